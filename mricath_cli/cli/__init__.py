@@ -1,0 +1,1 @@
+"""Typer command modules. Each keeps heavy imports inside its function."""

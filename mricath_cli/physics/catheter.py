@@ -1,0 +1,165 @@
+"""The physical catheter: tube section, densities, coil sets (paper Table III).
+
+Pure data with derived properties; built from the config by the stages.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+G_MPS2 = 9.80665
+"""Standard gravity in m/s² (kg · m/s² = N)."""
+
+RHO_COPPER_KG_PER_MM3 = 8.96e-6
+AWG38_DIAMETER_MM = 0.1007
+"""Bare diameter of 38-gauge (AWG) copper wire."""
+
+
+@dataclass(frozen=True)
+class Coil:
+    """One coil: N turns of area A (mm²) with its axis u in the body frame of its link."""
+
+    name: str
+    turns: int
+    area_mm2: float
+    axis_body: tuple[float, float, float]
+
+    @property
+    def moment_per_amp_amm2(self) -> np.ndarray:
+        """N·A·u: magnetic moment per ampere (A·mm² / A), body frame."""
+        u = np.asarray(self.axis_body, dtype=float)
+        return self.turns * self.area_mm2 * u / np.linalg.norm(u)
+
+    def wire_length_mm(self) -> float:
+        """Wire length estimate: turns × perimeter of a circle of the coil's area."""
+        return self.turns * 2.0 * np.sqrt(np.pi * self.area_mm2)
+
+
+@dataclass(frozen=True)
+class CoilSet:
+    """A set of coils centred at arc length ``s_mm`` (e.g. one axial + two side coils)."""
+
+    name: str
+    s_mm: float
+    coils: tuple[Coil, ...]
+    length_mm: float = 0.0
+    mass_kg: float | None = None
+    """Given mass, or ``None`` to estimate it from the wire (see :meth:`mass_estimate_kg`)."""
+    wire_diameter_mm: float = AWG38_DIAMETER_MM
+
+    def mass_estimate_kg(self) -> float:
+        """Copper mass: Σ turns·perimeter × wire cross-section × ρ_Cu (38 AWG by default)."""
+        wire_area = np.pi * self.wire_diameter_mm**2 / 4.0
+        length = sum(c.wire_length_mm() for c in self.coils)
+        return float(length * wire_area * RHO_COPPER_KG_PER_MM3)
+
+    @property
+    def mass(self) -> float:
+        return self.mass_estimate_kg() if self.mass_kg is None else float(self.mass_kg)
+
+    @property
+    def moment_matrix_amm2_per_a(self) -> np.ndarray:
+        """(3, n_coils): column k is the body-frame moment per ampere of coil k."""
+        return np.stack([c.moment_per_amp_amm2 for c in self.coils], axis=1)
+
+
+@dataclass(frozen=True)
+class Tube:
+    """Hollow circular tube."""
+
+    outer_diameter_mm: float
+    inner_diameter_mm: float
+    length_mm: float
+    youngs_modulus_mpa: float
+    shear_modulus_mpa: float
+
+    @property
+    def area_mm2(self) -> float:
+        return float(np.pi / 4.0 * (self.outer_diameter_mm**2 - self.inner_diameter_mm**2))
+
+    @property
+    def second_moment_mm4(self) -> float:
+        """I = π (D⁴ − d⁴) / 64."""
+        return float(np.pi / 64.0 * (self.outer_diameter_mm**4 - self.inner_diameter_mm**4))
+
+    @property
+    def polar_moment_mm4(self) -> float:
+        """J = π (D⁴ − d⁴) / 32 (= 2I for a circular tube)."""
+        return 2.0 * self.second_moment_mm4
+
+    @property
+    def bending_rigidity_nmm2(self) -> float:
+        """EI in N·mm²."""
+        return self.youngs_modulus_mpa * self.second_moment_mm4
+
+    @property
+    def torsional_rigidity_nmm2(self) -> float:
+        """GJ in N·mm²."""
+        return self.shear_modulus_mpa * self.polar_moment_mm4
+
+
+@dataclass(frozen=True)
+class Catheter:
+    """Catheter + environment: tube, coil sets, field B0, gravity and buoyancy."""
+
+    tube: Tube
+    coil_sets: tuple[CoilSet, ...] = ()
+    b0_t: tuple[float, float, float] = (0.0, 3.0, 0.0)
+    gravity_dir: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    gravity_mps2: float = G_MPS2
+    tube_density_kg_per_mm3: float = 1.12e-6
+    fluid_density_kg_per_mm3: float = 1.0e-6
+    gravity_on: bool = True
+    coil_names: tuple[str, ...] = field(init=False, default=())
+
+    def __post_init__(self):
+        object.__setattr__(self, "coil_names", tuple(c.name for cs in self.coil_sets for c in cs.coils))
+
+    @property
+    def length_mm(self) -> float:
+        return self.tube.length_mm
+
+    @property
+    def n_coils(self) -> int:
+        return len(self.coil_names)
+
+    @property
+    def b0(self) -> np.ndarray:
+        return np.asarray(self.b0_t, dtype=float)
+
+    @property
+    def weight_per_length_n_per_mm(self) -> float:
+        """Net (weight − buoyancy) of the tube wall per mm, in N/mm (lumen assumed flooded)."""
+        if not self.gravity_on:
+            return 0.0
+        rho = self.tube_density_kg_per_mm3 - self.fluid_density_kg_per_mm3
+        return float(rho * self.tube.area_mm2 * self.gravity_mps2)
+
+    def coil_set_net_weight_n(self, cs: CoilSet) -> float:
+        """Net weight of a coil set: m g (1 − ρ_fluid / ρ_Cu)."""
+        if not self.gravity_on:
+            return 0.0
+        return float(cs.mass * self.gravity_mps2 * (1.0 - self.fluid_density_kg_per_mm3 / RHO_COPPER_KG_PER_MM3))
+
+    @property
+    def gravity_unit(self) -> np.ndarray:
+        g = np.asarray(self.gravity_dir, dtype=float)
+        return g / np.linalg.norm(g)
+
+    def coil_moments_body_amm2(self, currents_a: np.ndarray) -> np.ndarray:
+        """Body-frame magnetic moment of each coil set: (..., n_sets, 3) from (..., n_coils) currents.
+
+        μ_body = Σ_k N_k A_k I_k u_k (paper Sec. III-C, μ_i(θ, u_i) before rotation).
+        """
+        currents_a = np.asarray(currents_a, dtype=float)
+        out = []
+        k = 0
+        for cs in self.coil_sets:
+            nc = len(cs.coils)
+            out.append(currents_a[..., k : k + nc] @ cs.moment_matrix_amm2_per_a.T)
+            k += nc
+        if not out:
+            return np.zeros(currents_a.shape[:-1] + (0, 3))
+        return np.stack(out, axis=-2)

@@ -1,0 +1,211 @@
+"""Pseudo-rigid-body (PRB) model with spherical 3-DOF joints (paper Sec. III-A, III-B).
+
+n spherical joints join n+1 rigid links of lengths r_0..r_n (Σ r = L). Joint i sits
+at p_i = (0, 0, r_0 + … + r_{i−1}) in the straight configuration; its rotation is
+R(θ_i) = exp(θ̂_i) with θ_i ∈ R³ in exponential coordinates.
+
+Functions are batched: ``lengths`` is ``(B, n+1)``, ``theta`` is ``(B, n, 3)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._so3 import exp_and_left_jacobian, hat, matrix_to_quat
+from .catheter import Tube
+
+Lengths = np.ndarray  # (B, n+1) link lengths r_0..r_n in mm
+Theta = np.ndarray  # (B, n, 3) joint exponential coordinates in rad
+Stiffness = np.ndarray  # (B, n, 3) per-joint (k_bend_x, k_bend_y, k_twist) in N·mm/rad
+
+
+@dataclass(frozen=True)
+class PRBModel:
+    """PRB parameters, optionally batched over leading axes.
+
+    ``lengths_mm``: (..., n+1) link lengths r_0..r_n. ``stiffness_nmm_per_rad``:
+    (..., n, 3) per joint (bending about body x, bending about body y, twist).
+    """
+
+    lengths_mm: np.ndarray
+    stiffness_nmm_per_rad: np.ndarray
+    name: str = "prb"
+
+    def __post_init__(self):
+        lengths = np.asarray(self.lengths_mm, dtype=float)
+        n = lengths.shape[-1] - 1
+        k = np.asarray(self.stiffness_nmm_per_rad, dtype=float)
+        # scalar → all joints and axes; (3,) → (k_bx, k_by, k_tw) for every joint; (n, 3) per joint
+        k = np.broadcast_to(k, lengths.shape[:-1] + (n, 3))
+        object.__setattr__(self, "lengths_mm", lengths)
+        object.__setattr__(self, "stiffness_nmm_per_rad", np.array(k, dtype=float))
+
+    @property
+    def n_joints(self) -> int:
+        return self.lengths_mm.shape[-1] - 1
+
+    @property
+    def total_length_mm(self) -> np.ndarray:
+        return self.lengths_mm.sum(axis=-1)
+
+    @property
+    def joint_s_mm(self) -> np.ndarray:
+        """(..., n) arc length of each joint, z_i = r_0 + … + r_{i−1}."""
+        return np.cumsum(self.lengths_mm, axis=-1)[..., :-1]
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return self.lengths_mm.shape[:-1]
+
+    def broadcast(self, batch: int) -> "PRBModel":
+        """Flatten/broadcast to a (batch,) leading axis."""
+        n = self.n_joints
+        lengths = np.broadcast_to(self.lengths_mm.reshape(-1, n + 1), (batch, n + 1)) if self.lengths_mm.size // (n + 1) in (1, batch) else None
+        if lengths is None:
+            raise ValueError(f"PRB parameter batch {self.batch_shape} does not broadcast to {batch}")
+        k = self.stiffness_nmm_per_rad.reshape(-1, n, 3)
+        k = np.broadcast_to(k, (batch, n, 3))
+        return PRBModel(np.ascontiguousarray(lengths), np.ascontiguousarray(k), self.name)
+
+    # ---- layouts -------------------------------------------------------------------
+    @classmethod
+    def uniform(cls, tube: Tube, n: int) -> "PRBModel":
+        """The paper's uniform nR model: n+1 equal links l = L/(n+1), k_b = EI/l, k_t = GJ/l."""
+        l = tube.length_mm / (n + 1)
+        k = np.tile([tube.bending_rigidity_nmm2 / l, tube.bending_rigidity_nmm2 / l, tube.torsional_rigidity_nmm2 / l], (n, 1))
+        return cls(np.full(n + 1, l), k, name=f"{n}R")
+
+    @classmethod
+    def centered(cls, tube: Tube, n: int) -> "PRBModel":
+        """Centred layout: joints at the centres of n equal segments (half-length end links),
+        k_b = EI·n/L and k_t = GJ·n/L. Each joint carries exactly the compliance of its segment."""
+        L = tube.length_mm
+        r = np.full(n + 1, L / n)
+        r[0] = r[-1] = L / (2 * n)
+        k = np.tile([tube.bending_rigidity_nmm2 * n / L, tube.bending_rigidity_nmm2 * n / L, tube.torsional_rigidity_nmm2 * n / L], (n, 1))
+        return cls(r, k, name=f"{n}R-centered")
+
+    @classmethod
+    def from_pairs(cls, lengths_mm, k_pairs, name: str = "prb") -> "PRBModel":
+        """From the paper's Table II reading: k = [k_b1, k_t1, k_b2, k_t2, …] (bend, twist) per joint."""
+        kp = np.asarray(k_pairs, dtype=float).reshape(-1, 2)
+        k = np.stack([kp[:, 0], kp[:, 0], kp[:, 1]], axis=-1)
+        return cls(np.asarray(lengths_mm, dtype=float), k, name=name)
+
+
+# ---- kinematics kernels ---------------------------------------------------------------
+@dataclass
+class Chain:
+    """Per-joint kinematic quantities of a batch of configurations.
+
+    R_joint (B,n,3,3): exp(θ̂_i). Jl (B,n,3,3): left Jacobians. R_cum (B,n+1,3,3):
+    orientation of link j (R_1⋯R_j; R_cum[:,0] = I). P (B,n+1,3): world position of
+    the start of link j (P[:,0] = base, P[:,i] = joint i). z (B,n+1): arc length of
+    the start of link j. W (B,n,3,3): world angular-velocity basis of joint i,
+    R_cum[i−1] J_l(θ_i) (the paper's ω_ix, ω_iy, ω_iz mapped to the world, eq. 5).
+    """
+
+    R_joint: np.ndarray
+    Jl: np.ndarray
+    R_cum: np.ndarray
+    P: np.ndarray
+    z: np.ndarray
+    W: np.ndarray
+
+
+def chain(lengths: Lengths, theta: Theta) -> Chain:
+    """Product of exponentials along the chain (paper eq. 2), batched.
+
+    e^{ξ̂_i φ_i} is a rotation R_i about the joint point p_i, so the link frames obey
+    R_cum[j] = R_cum[j−1] R_j and P[j] = P[j−1] + R_cum[j−1] e_z r_{j−1}.
+    """
+    B, n = theta.shape[0], theta.shape[1]
+    R, Jl = exp_and_left_jacobian(theta)
+    R_cum = np.empty((B, n + 1, 3, 3))
+    P = np.empty((B, n + 1, 3))
+    R_cum[:, 0] = np.eye(3)
+    P[:, 0] = 0.0
+    for i in range(1, n + 1):
+        P[:, i] = P[:, i - 1] + R_cum[:, i - 1, :, 2] * lengths[:, i - 1, None]
+        R_cum[:, i] = R_cum[:, i - 1] @ R[:, i - 1]
+    z = np.concatenate([np.zeros((B, 1)), np.cumsum(lengths[:, :-1], axis=1)], axis=1)
+    W = R_cum[:, :-1] @ Jl
+    return Chain(R, Jl, R_cum, P, z, W)
+
+
+def link_index(z_joints: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Link holding arc length s: j = #{i : z_i ≤ s} (a point at a joint is distal).
+
+    ``z_joints`` (B, n) joint arc lengths, ``s`` (B, S) → (B, S) ints in [0, n].
+    """
+    return (z_joints[:, None, :] <= s[:, :, None]).sum(axis=-1)
+
+
+def frames_at(ch: Chain, s: np.ndarray):
+    """World positions (B,S,3), rotations (B,S,3,3) and link indices (B,S) at arc lengths s (B,S)."""
+    j = link_index(ch.z[:, 1:], s)
+    b = np.arange(s.shape[0])[:, None]
+    R = ch.R_cum[b, j]
+    x = ch.P[b, j] + R[..., :, 2] * (s - ch.z[b, j])[..., None]
+    return x, R, j
+
+
+def forward_kinematics(model: PRBModel, theta: Theta, s_mm) -> tuple[np.ndarray, np.ndarray]:
+    """Frames at arc lengths ``s_mm`` by the product of exponentials (eqs. 1–2).
+
+    ``theta`` (B, n, 3) or (n, 3); ``s_mm`` (S,) or (B, S). Returns positions
+    (B, S, 3) in mm and rotation matrices (B, S, 3, 3) (body → world).
+    """
+    theta = np.asarray(theta, dtype=float)
+    theta = theta[None] if theta.ndim == 2 else theta
+    B = theta.shape[0]
+    m = model.broadcast(B)
+    s = np.broadcast_to(np.atleast_2d(np.asarray(s_mm, dtype=float)), (B, np.shape(s_mm)[-1] if np.ndim(s_mm) else 1))
+    ch = chain(m.lengths_mm, theta)
+    x, R, _ = frames_at(ch, s)
+    return x, R
+
+
+def body_jacobian(model: PRBModel, theta: Theta, s_mm) -> np.ndarray:
+    """Body Jacobian J^b (B, S, 6, 3n) of the frames at ``s_mm`` (paper eqs. 3–6).
+
+    Twist order [v; ω]. Column (i, a) for a joint i proximal of the frame is the body
+    twist produced by θ̇_{i,a}: the joint turns everything distal about p_i with world
+    angular velocity w = R_cum[i−1] J_l(θ_i) e_a (eq. 5), so
+    v_b = Rᵀ (w × (x − P_i)), ω_b = Rᵀ w; equal to Ad⁻¹ ξ_i(θ_i) of eq. (4).
+    Columns of distal joints are zero.
+    """
+    theta = np.asarray(theta, dtype=float)
+    theta = theta[None] if theta.ndim == 2 else theta
+    B, n = theta.shape[:2]
+    m = model.broadcast(B)
+    s = np.broadcast_to(np.atleast_2d(np.asarray(s_mm, dtype=float)), (B, np.shape(s_mm)[-1] if np.ndim(s_mm) else 1))
+    ch = chain(m.lengths_mm, theta)
+    x, R, j = frames_at(ch, s)
+    S = s.shape[1]
+    # lever arm from each joint to each frame: (B, S, n, 3)
+    r = x[:, :, None, :] - ch.P[:, None, 1:, :]
+    Wl = ch.W[:, None]  # (B,1,n,3,3)
+    v_w = -hat(r) @ Wl  # w × r = −r̂ w
+    Rt = np.swapaxes(R, -1, -2)[:, :, None]  # (B,S,1,3,3)
+    v_b = Rt @ v_w
+    w_b = Rt @ Wl
+    active = (np.arange(1, n + 1)[None, None, :] <= j[:, :, None])[..., None, None]
+    J = np.concatenate([v_b, w_b], axis=-2) * active  # (B,S,n,6,3)
+    return np.moveaxis(J, 2, 3).reshape(B, S, 6, 3 * n)
+
+
+def joint_torques(model: PRBModel, theta: Theta, s_mm, wrench_body) -> np.ndarray:
+    """τ = (J^b)ᵀ F (eq. 7) for body wrenches ``wrench_body`` (B, S, 6) [f; τ] at ``s_mm``.
+
+    Returns (B, 3n): summed over the S frames.
+    """
+    J = body_jacobian(model, theta, s_mm)
+    return np.einsum("bsij,bsi->bj", J, np.asarray(wrench_body, dtype=float).reshape(J.shape[0], J.shape[1], 6))
+
+
+def poses_to_arrays(x: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and wxyz quaternions from positions + rotation matrices."""
+    return x, matrix_to_quat(R)

@@ -1,0 +1,1 @@
+"""Stages: compose physics and vision over in-memory objects (no argument parsing)."""

@@ -1,0 +1,140 @@
+"""Builders shared by the stages: configs → physics objects, CSV inputs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..config import (CatheterConfig, LoadSetConfig, ModelConfig, PRBParamsFile, load_catheter, load_load_set,
+                      load_params_yaml)
+from ..errors import InputError
+from ..physics.catheter import Catheter
+from ..physics.loads import LoadSet, PointWrench, WrenchArrays, stack_load_sets
+from ..physics.prb import PRBModel
+
+
+def build_catheter(ref) -> tuple[Catheter, CatheterConfig, Path | None]:
+    cfg, path = load_catheter(ref)
+    return cfg.to_physics(), cfg, path
+
+
+def load_prb_params(path: Path) -> PRBModel:
+    """PRB parameters from a YAML params file or a ``params.h5`` written by ``calibrate``."""
+    p = Path(path)
+    if p.suffix.lower() in (".h5", ".hdf5"):
+        from ..artifacts import open_artifact
+
+        with open_artifact(p, "params") as art:
+            lengths = art.array("params/lengths_mm", ndim=1)
+            k = art.array("params/stiffness_nmm_per_rad", ndim=2)
+            name = str(art.attr("model", "prb"))
+        return PRBModel(lengths, k, name)
+    return load_params_yaml(p).to_model()
+
+
+def build_prb(model_cfg: ModelConfig, catheter: Catheter, source: str = "model") -> PRBModel:
+    """The PRB model selected by a :class:`ModelConfig` (layout or params file)."""
+    if model_cfg.params is not None:
+        m = load_prb_params(model_cfg.params)
+        L = catheter.length_mm
+        if abs(float(m.total_length_mm) - L) > 1e-6 * L:
+            raise InputError(model_cfg.params, "lengths_mm",
+                             f"links sum to {float(m.total_length_mm):.6g} mm but the catheter is {L:.6g} mm long (eq. 9b)")
+        return m
+    if model_cfg.n is None:
+        raise InputError(source, "model.n", "number of joints required for a PRB model without params")
+    if model_cfg.layout == "uniform":
+        return PRBModel.uniform(catheter.tube, model_cfg.n)
+    return PRBModel.centered(catheter.tube, model_cfg.n)
+
+
+def resolve_at(at, catheter: Catheter, source: str, field: str) -> float:
+    """Arc length of a load's 'at': 'tip', 'coil_set', 'coil_set:<name>' or a number (mm)."""
+    if isinstance(at, (int, float)):
+        s = float(at)
+    elif at == "tip":
+        s = catheter.length_mm
+    elif at == "coil_set" or str(at).startswith("coil_set:"):
+        if not catheter.coil_sets:
+            raise InputError(source, field, "refers to a coil set but the catheter has none")
+        name = str(at).split(":", 1)[1] if ":" in str(at) else None
+        sets = [cs for cs in catheter.coil_sets if name is None or cs.name == name]
+        if not sets:
+            raise InputError(source, field, f"no coil set named '{name}'")
+        s = sets[0].s_mm
+    else:
+        raise InputError(source, field, f"expected 'tip', 'coil_set', 'coil_set:<name>' or a number in mm, got {at!r}")
+    if not (0.0 <= s <= catheter.length_mm):
+        raise InputError(source, field, f"arc length {s} mm lies outside the catheter [0, {catheter.length_mm}]")
+    return s
+
+
+def expand_load_set(cfg: LoadSetConfig, catheter: Catheter, source: str = "load set") -> list[LoadSet]:
+    """One :class:`LoadSet` per value of every group (Table I: 6 groups × 5 = 30 cases)."""
+    cases = []
+    for gi, g in enumerate(cfg.groups):
+        s = resolve_at(g.at, catheter, source, f"groups.{gi}.at")
+        d = np.asarray(g.direction, dtype=float)
+        for v in g.value_list():
+            w = PointWrench(s, tuple(v * d[:3]), tuple(v * d[3:]), g.frame)
+            cases.append(LoadSet((w,), name=f"{g.name}={v:.6g}", group=g.name))
+    return cases
+
+
+def load_set_from_file(path: Path, catheter: Catheter) -> tuple[list[LoadSet], LoadSetConfig]:
+    cfg = load_load_set(path)
+    return expand_load_set(cfg, catheter, str(path)), cfg
+
+
+def read_currents_csv(path: Path, coil_names: tuple[str, ...]) -> np.ndarray:
+    """Currents (T, n_coils) in A from a CSV with a column '<coil>_a' per coil.
+
+    Rejects a missing file, missing columns, non-numeric cells and NaN/inf, naming the
+    file, the column and the row.
+    """
+    import pandas as pd
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(p, None, "file not found")
+    try:
+        df = pd.read_csv(p, comment="#", skipinitialspace=True)
+    except Exception as e:
+        raise InputError(p, None, f"cannot be parsed as CSV ({type(e).__name__}: {str(e).splitlines()[0]})")
+    df.columns = [str(c).strip() for c in df.columns]
+    need = [f"{c}_a" for c in coil_names]
+    missing = [c for c in need if c not in df.columns]
+    if missing:
+        raise InputError(p, missing[0], f"column missing; expected one column per coil: {', '.join(need)}")
+    if len(df) == 0:
+        raise InputError(p, None, "no rows; expected one row per time index")
+    out = np.empty((len(df), len(need)))
+    for j, c in enumerate(need):
+        col = pd.to_numeric(df[c], errors="coerce")
+        bad = np.flatnonzero(~np.isfinite(col.to_numpy(dtype=float)))
+        if bad.size:
+            raise InputError(p, c, f"row {bad[0] + 1}: expected a finite number in A, got {df[c].iloc[bad[0]]!r}")
+        out[:, j] = col.to_numpy(dtype=float)
+    return out
+
+
+def write_currents_csv(path: Path, currents_a: np.ndarray, coil_names) -> None:
+    import pandas as pd
+
+    df = pd.DataFrame(np.asarray(currents_a), columns=[f"{c}_a" for c in coil_names])
+    df.insert(0, "time_index", np.arange(len(df)))
+    df.to_csv(path, index=False, float_format="%.9g")
+
+
+def wrench_arrays(wrenches, catheter: Catheter, batch: int, source: str) -> WrenchArrays | None:
+    """Config wrenches applied in every case, as :class:`WrenchArrays` for ``batch`` cases."""
+    if not wrenches:
+        return None
+    pw = tuple(PointWrench(resolve_at(w.s_mm, catheter, source, f"actuation.wrenches.{i}.s_mm"), tuple(w.force_n),
+                           tuple(w.torque_nmm), w.frame) for i, w in enumerate(wrenches))
+    return stack_load_sets([LoadSet(pw)] * batch)
+
+
+def sample_arc_lengths(catheter: Catheter, n: int) -> np.ndarray:
+    return np.linspace(0.0, catheter.length_mm, n)

@@ -1,0 +1,111 @@
+"""``mricath simulate``: shapes of a PRB (or rod) model under currents and/or loads."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..artifacts import ShapeSet
+from ..config import SimulateConfig
+from ..errors import InputError
+from ..physics.catheter import Catheter
+from ..physics.equilibrium import SolverOptions, solve_cases
+from ..physics.loads import WrenchArrays, stack_load_sets
+from ..physics.prb import PRBModel, forward_kinematics
+from ..physics._so3 import matrix_to_quat
+from .common import build_catheter, build_prb, load_set_from_file, read_currents_csv, sample_arc_lengths, wrench_arrays
+
+
+@dataclass
+class Actuation:
+    """Resolved actuation: per-case currents, wrenches and names."""
+
+    currents_a: np.ndarray  # (T, n_coils)
+    wrenches: WrenchArrays | None
+    case_names: list[str] | None
+    inputs: list[Path] = field(default_factory=list)
+
+
+def solver_options(cfg) -> SolverOptions:
+    return SolverOptions(tol_residual_nmm=cfg.tol_residual_nmm, max_iter=cfg.max_iter, restarts=cfg.restarts, seed=cfg.seed)
+
+
+def resolve_actuation(cfg: SimulateConfig, catheter: Catheter, source: str) -> Actuation:
+    a = cfg.actuation
+    inputs: list[Path] = []
+    nc = catheter.n_coils
+    currents = None
+    if a.currents_csv is not None and a.currents_a is not None:
+        raise InputError(source, "actuation", "give currents_csv or currents_a, not both")
+    if a.currents_csv is not None:
+        currents = read_currents_csv(a.currents_csv, catheter.coil_names)
+        inputs.append(a.currents_csv)
+    elif a.currents_a is not None:
+        currents = np.asarray(a.currents_a, dtype=float)
+        if currents.ndim != 2 or currents.shape[1] != nc:
+            raise InputError(source, "actuation.currents_a", f"expected rows of {nc} currents ({', '.join(catheter.coil_names)})")
+    names = None
+    wr = None
+    if a.load_set is not None:
+        cases, _ = load_set_from_file(a.load_set, catheter)
+        inputs.append(a.load_set)
+        if currents is not None and currents.shape[0] not in (1, len(cases)):
+            raise InputError(source, "actuation.load_set", f"{len(cases)} load cases but {currents.shape[0]} rows of currents")
+        base = [w for w in (wrench_arrays(a.wrenches, catheter, 1, source),) if w is not None]
+        wr = stack_load_sets(cases)
+        if base:
+            b = base[0]
+            wr = WrenchArrays(np.concatenate([wr.s_mm, b.s_mm]), np.concatenate([wr.world, b.world]),
+                              np.concatenate([wr.force_n, np.repeat(b.force_n, len(cases), 0)], 1),
+                              np.concatenate([wr.torque_nmm, np.repeat(b.torque_nmm, len(cases), 0)], 1))
+        names = [c.name for c in cases]
+        T = len(cases)
+        currents = np.zeros((T, nc)) if currents is None else np.broadcast_to(currents, (T, nc)).copy()
+    else:
+        if currents is None:
+            currents = np.zeros((1, nc))
+        wr = wrench_arrays(a.wrenches, catheter, currents.shape[0], source)
+    return Actuation(currents, wr, names, inputs)
+
+
+def shapes_from_prb(model: PRBModel, catheter: Catheter, currents_a, wrenches, s_mm, options: SolverOptions,
+                    warm_start: bool, case_names=None) -> ShapeSet:
+    """Solve eq. (8) for every case and sample frames at ``s_mm``."""
+    res = solve_cases(model, catheter, currents_a, wrenches, options, warm_start=warm_start)
+    T = res.theta.shape[0]
+    x, R = forward_kinematics(model.broadcast(T), res.theta, s_mm)
+    per_case = getattr(res, "per_case_time_s", np.full(T, res.solve_time_s / max(T, 1)))
+    m1 = model.broadcast(1)
+    return ShapeSet(
+        s_mm=np.asarray(s_mm, float), positions_mm=x, quaternions_wxyz=matrix_to_quat(R),
+        currents_a=np.asarray(currents_a, float), coil_names=list(catheter.coil_names), model=model.name,
+        valid=res.converged.copy(), flag_reason=np.array(["" if c else "solver did not converge" for c in res.converged], dtype=object),
+        converged=res.converged, iterations=res.iterations, residual=res.residual, solve_time_s=per_case,
+        joint_angles_rad=res.theta, case_names=case_names, prb_lengths_mm=m1.lengths_mm[0],
+        prb_stiffness_nmm_per_rad=m1.stiffness_nmm_per_rad[0],
+        extras={"convergence/min_eig_nmm_per_rad": (res.min_eig, "N·mm/rad", "(T,) smallest eigenvalue of the symmetric tangent stiffness"),
+                "convergence/restarts": (res.restarts, "", "(T,) restarts used")},
+    )
+
+
+def run_simulate(cfg: SimulateConfig, source: str = "config") -> tuple[ShapeSet, list[Path]]:
+    """Run the simulate stage; returns the shape set and the input files used."""
+    catheter, _, cath_path = build_catheter(cfg.catheter)
+    act = resolve_actuation(cfg, catheter, source)
+    inputs = ([cath_path] if cath_path else []) + act.inputs
+    s = sample_arc_lengths(catheter, cfg.output.n_samples)
+    opts = solver_options(cfg.solver)
+    if cfg.model.type == "rod":
+        from .rod_shapes import shapes_from_rod
+
+        shapes = shapes_from_rod(catheter, cfg.model.rod, act.currents_a, act.wrenches, s, opts,
+                                 cfg.solver.warm_start, act.case_names)
+    else:
+        model = build_prb(cfg.model, catheter, source)
+        if cfg.model.params is not None:
+            inputs.append(cfg.model.params)
+        warm = cfg.solver.warm_start and act.case_names is None
+        shapes = shapes_from_prb(model, catheter, act.currents_a, act.wrenches, s, opts, warm, act.case_names)
+    return shapes, inputs
