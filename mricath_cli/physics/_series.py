@@ -76,3 +76,27 @@ def dcos_b(phi2):
 def dsin_c(phi2):
     """C'(φ)/φ, the derivative of C divided by φ (so ∂C/∂θ = (C'/φ) θ)."""
     return _switch(phi2, _DC, lambda p, p2: (3.0 * np.sin(p) - p * np.cos(p) - 2.0 * p) / (p2 * p2 * p))
+
+
+_COEF = np.array([_A, _B, _C, _DB, _DC])  # (5, 6): rows are the series of A, B, C, B'/φ, C'/φ
+_POW = np.arange(6)
+
+
+def rodrigues_coeffs(phi2):
+    """(A, B, C, B'/φ, C'/φ) at once, sharing sin/cos (the hot path of eq. 8)."""
+    phi2 = np.asarray(phi2, dtype=float)
+    small = phi2 < _SMALL2
+    if small.all():
+        ser = (phi2[..., None] ** _POW) @ _COEF.T
+        return tuple(np.moveaxis(ser, -1, 0))
+    p2 = np.where(small, 1.0, phi2)
+    p = np.sqrt(p2)
+    sn, cs = np.sin(p), np.cos(p)
+    omc = 1.0 - cs
+    p4 = p2 * p2
+    closed = np.stack([sn / p, omc / p2, (p - sn) / (p2 * p), (p * sn - 2.0 * omc) / p4,
+                       (3.0 * sn - p * cs - 2.0 * p) / (p4 * p)])
+    if small.any():
+        ser = np.moveaxis((phi2[..., None] ** _POW) @ _COEF.T, -1, 0)
+        closed = np.where(small, ser, closed)
+    return tuple(closed)

@@ -12,24 +12,30 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._series import cos_b, dcos_b, dsin_c, sin_c, sinc_a
+from ._series import cos_b, rodrigues_coeffs, sin_c, sinc_a
 
 Vec3 = np.ndarray  # (..., 3)
 Mat3 = np.ndarray  # (..., 3, 3)
 Quat = np.ndarray  # (..., 4), (w, x, y, z)
 
 
+# hat(v).reshape(9) = v @ _HAT
+_HAT = np.zeros((3, 9))
+_HAT[2, 1], _HAT[1, 2], _HAT[2, 3], _HAT[0, 5], _HAT[1, 6], _HAT[0, 7] = -1, 1, 1, -1, -1, 1
+
+
+_I3 = np.eye(3)
+
+
 def hat(v: Vec3) -> Mat3:
     """Skew-symmetric matrix v̂ with v̂ a = v × a."""
     v = np.asarray(v, dtype=float)
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1] = -v[..., 2]
-    out[..., 0, 2] = v[..., 1]
-    out[..., 1, 0] = v[..., 2]
-    out[..., 1, 2] = -v[..., 0]
-    out[..., 2, 0] = -v[..., 1]
-    out[..., 2, 1] = v[..., 0]
-    return out
+    return (v @ _HAT).reshape(v.shape[:-1] + (3, 3))
+
+
+def cross(a: Vec3, b: Vec3) -> Vec3:
+    """a × b for stacked vectors (faster than ``np.cross`` on small batches)."""
+    return (hat(a) @ np.asarray(b, dtype=float)[..., None])[..., 0]
 
 
 def vee(m: Mat3) -> Vec3:
@@ -41,7 +47,7 @@ def vee(m: Mat3) -> Vec3:
 
 def _outer_terms(theta: Vec3):
     th = np.asarray(theta, dtype=float)
-    phi2 = np.einsum("...i,...i->...", th, th)
+    phi2 = (th * th).sum(-1)
     T = hat(th)
     T2 = T @ T
     return th, phi2, T, T2
@@ -63,28 +69,30 @@ def left_jacobian(theta: Vec3) -> Mat3:
     return np.eye(3) + cos_b(phi2)[..., None, None] * T + sin_c(phi2)[..., None, None] * T2
 
 
-def exp_and_left_jacobian(theta: Vec3) -> tuple[Mat3, Mat3]:
+def exp_and_left_jacobian(theta: Vec3, coeffs=None) -> tuple[Mat3, Mat3]:
     """``(exp_so3(θ), left_jacobian(θ))`` sharing the common terms."""
     th, phi2, T, T2 = _outer_terms(theta)
-    a, b, c = sinc_a(phi2)[..., None, None], cos_b(phi2)[..., None, None], sin_c(phi2)[..., None, None]
-    eye = np.eye(3)
-    return eye + a * T + b * T2, eye + b * T + c * T2
+    a, b, c = (coeffs or rodrigues_coeffs(phi2))[:3]
+    a, b, c = a[..., None, None], b[..., None, None], c[..., None, None]
+    return _I3 + a * T + b * T2, _I3 + b * T + c * T2
 
 
-def left_jacobian_dT(theta: Vec3, m: Vec3) -> Mat3:
+def left_jacobian_dT(theta: Vec3, m: Vec3, coeffs=None) -> Mat3:
     """D with columns D[:, a] = (∂J_l/∂θ_a)ᵀ m, for the Hessian of eq. (8).
 
     With J_l = I + B θ̂ + C θ̂², B' = dB/dφ, C' = dC/dφ:
     D = u θᵀ + B m̂ − C ((θ × m)^ + θ̂ m̂),   u = −(B'/φ) θ × m + (C'/φ) θ × (θ × m).
+    ``coeffs``: precomputed :func:`~._series.rodrigues_coeffs` of ‖θ‖².
     """
     th = np.asarray(theta, dtype=float)
     m = np.asarray(m, dtype=float)
-    phi2 = np.einsum("...i,...i->...", th, th)
-    txm = np.cross(th, m)
-    u = -dcos_b(phi2)[..., None] * txm + dsin_c(phi2)[..., None] * np.cross(th, txm)
-    b = cos_b(phi2)[..., None, None]
-    c = sin_c(phi2)[..., None, None]
-    return u[..., :, None] * th[..., None, :] + b * hat(m) - c * (hat(txm) + hat(th) @ hat(m))
+    phi2 = (th * th).sum(-1)
+    _, b, c, db, dc = coeffs or rodrigues_coeffs(phi2)
+    T = hat(th)
+    M = hat(m)
+    txm = (T @ m[..., None])[..., 0]
+    u = -db[..., None] * txm + dc[..., None] * (T @ txm[..., None])[..., 0]
+    return u[..., :, None] * th[..., None, :] + b[..., None, None] * M - c[..., None, None] * (hat(txm) + T @ M)
 
 
 def log_so3(R: Mat3) -> Vec3:

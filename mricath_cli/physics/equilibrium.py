@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._so3 import hat, left_jacobian_dT
+from ._so3 import cross, hat, left_jacobian_dT
 from .loads import PackedLoads
 from .prb import PRBModel, chain, link_index
 
@@ -40,22 +40,47 @@ class Evaluation:
     jacobian: np.ndarray | None  # (B, 3n, 3n) ∂r/∂θ = K − ∂Q/∂θ
 
 
-def _hat_pair_sum(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Σ_ℓ mask[ℓ,c] â_ℓ b̂_ℓ for every c: (B,L,3),(B,L,3),(B,L,n) → (B,n,3,3).
+_EYE9 = np.eye(3).reshape(9)
+
+
+def _hat_pair_sum(DT: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Σ_ℓ D[ℓ,c] â_ℓ b̂_ℓ for every c: DT (B,n,L), a, b (B,L,3) → (B,n,3,3).
 
     Uses â b̂ = b aᵀ − (a·b) I.
     """
-    outer = np.einsum("blc,bli,blj->bcij", mask, b, a)
-    dot = np.einsum("blc,bl->bc", mask, np.einsum("bli,bli->bl", a, b))
-    return outer - dot[..., None, None] * np.eye(3)
+    B, L = a.shape[:2]
+    terms = (b[..., :, None] * a[..., None, :]).reshape(B, L, 9) - (a * b).sum(-1)[..., None] * _EYE9
+    return (DT @ terms).reshape(B, DT.shape[1], 3, 3)
+
+
+def _rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return (R @ v[..., None])[..., 0]
 
 
 def evaluate(lengths: np.ndarray, stiffness: np.ndarray, theta: np.ndarray, loads: PackedLoads,
              need_jacobian: bool = True) -> Evaluation:
     """Energy U, residual r = Kθ − Q and ∂r/∂θ for a batch (see module docstring).
 
-    ``lengths`` (B, n+1), ``stiffness`` (B, n, 3), ``theta`` (B, n, 3).
+    ``lengths`` (B, n+1), ``stiffness`` (B, n, 3), ``theta`` (B, n, 3). Runs the compiled
+    kernel (:mod:`._prb_kernel`); :func:`evaluate_numpy` is the vectorized reference.
     """
+    from ._prb_kernel import evaluate_kernel
+
+    B, n = theta.shape[:2]
+    N = 3 * n
+    energy = np.empty(B)
+    resid = np.empty((B, N))
+    jac = np.empty((B, N, N)) if need_jacobian else np.empty((0, N, N))
+    f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+    evaluate_kernel(f64(lengths), f64(stiffness), f64(theta), f64(loads.s_mm), f64(loads.f_world), f64(loads.f_body),
+                    f64(loads.tau_world), f64(loads.tau_body), f64(loads.mu_body), f64(loads.b_field), need_jacobian,
+                    energy, resid, jac)
+    return Evaluation(energy, resid, jac if need_jacobian else None)
+
+
+def evaluate_numpy(lengths: np.ndarray, stiffness: np.ndarray, theta: np.ndarray, loads: PackedLoads,
+                   need_jacobian: bool = True) -> Evaluation:
+    """Vectorized numpy reference of :func:`evaluate` (same formulas, batched with matmul)."""
     B, n = theta.shape[:2]
     ch = chain(lengths, theta)
     # --- load points in the world -----------------------------------------------------
@@ -63,57 +88,75 @@ def evaluate(lengths: np.ndarray, stiffness: np.ndarray, theta: np.ndarray, load
     bidx = np.arange(B)[:, None]
     Rl = ch.R_cum[bidx, j]  # (B, L, 3, 3)
     x = ch.P[bidx, j] + Rl[..., :, 2] * (loads.s_mm - ch.z[bidx, j])[..., None]
-    f_fol = np.einsum("blij,blj->bli", Rl, loads.f_body) if loads.follower else None
-    t_fol = np.einsum("blij,blj->bli", Rl, loads.tau_body) if loads.follower else None
-    f = loads.f_world + f_fol if loads.follower else loads.f_world
-    mu = np.einsum("blij,blj->bli", Rl, loads.mu_body)
     bf = loads.b_field[:, None, :]
-    tau = loads.tau_world + np.cross(mu, bf)
+    mu = _rotate(Rl, loads.mu_body)
+    tau = loads.tau_world + cross(mu, bf)
+    f = loads.f_world
     if loads.follower:
+        f_fol = _rotate(Rl, loads.f_body)
+        t_fol = _rotate(Rl, loads.tau_body)
+        f = f + f_fol
         tau = tau + t_fol
-    M = np.cross(x, f) + tau  # moment about the origin of each load point
-    D = (j[:, :, None] >= np.arange(1, n + 1)[None, None, :]).astype(float)  # (B, L, n) distal mask
-    Sf = np.einsum("bli,blk->bik", D, f)  # (B, n, 3)
-    SM = np.einsum("bli,blk->bik", D, M)
+    M = cross(x, f) + tau  # moment about the origin of each load point
+    DT = (j[:, None, :] > idx3(n)[:n, None]).astype(float)  # (B, n, L): load ℓ distal of joint i
+    Sf = DT @ f  # (B, n, 3)
+    SM = DT @ M
     P = ch.P[:, 1:]  # joint positions (B, n, 3)
-    m = SM - np.cross(P, Sf)  # moment of distal loads about joint i
-    Q = np.einsum("bnki,bnk->bni", ch.W, m)  # W_iᵀ m_i
-    k = stiffness
-    resid = (k * theta - Q).reshape(B, 3 * n)
-    energy = 0.5 * np.einsum("bni,bni->b", k * theta, theta) - np.einsum("bli,bli->b", loads.f_world, x) \
-        - np.einsum("bli,bli->b", mu, np.broadcast_to(bf, mu.shape))
+    m = SM - cross(P, Sf)  # moment of distal loads about joint i
+    WT = np.swapaxes(ch.W, -1, -2)
+    Q = _rotate(WT, m)  # W_iᵀ m_i
+    kth = stiffness * theta
+    resid = (kth - Q).reshape(B, 3 * n)
+    energy = 0.5 * (kth * theta).sum((1, 2)) - (loads.f_world * x).sum((1, 2)) - (mu * bf).sum((1, 2))
     if not need_jacobian:
         return Evaluation(energy, resid, None)
 
     # --- tangent stiffness ∂Q/∂θ -------------------------------------------------------
-    Bhat = hat(loads.b_field)[:, None]  # (B,1,3,3)
-    Nc = _hat_pair_sum(f, x, D) - hat(Sf) @ hat(P)  # Σ f̂ x̂ − Ŝ_f P̂
-    # Σ B̂ μ̂ = Σ (μ Bᵀ − (B·μ) I)
-    Smu = np.einsum("bli,blk->bik", D, mu)
-    Nc = Nc + Smu[..., :, None] * loads.b_field[:, None, None, :] \
-        - np.einsum("bni,bi->bn", Smu, loads.b_field)[..., None, None] * np.eye(3)
-    del Bhat
-    cmax = np.maximum.outer(np.arange(n), np.arange(n))  # c = max(i, k)
-    WT = np.swapaxes(ch.W, -1, -2)
+    Nc = _hat_pair_sum(DT, f, x) - hat(Sf) @ hat(P)  # Σ f̂ x̂ − Ŝ_f P̂
+    Smu = DT @ mu  # Σ B̂ μ̂ = Σ (μ Bᵀ − (B·μ) I)
+    Nc = Nc + Smu[..., :, None] * bf[:, :, None, :] - (Smu * bf).sum(-1)[..., None, None] * _I3
+    cmax = _cmax(n)  # c = max(i, k)
     inner = Nc[:, cmax]  # (B, n, n, 3, 3)
     if loads.follower:
-        G = _hat_pair_sum(np.zeros_like(x) if f_fol is None else x, f_fol, D)  # Σ x̂ f̂_fol
-        Sff = np.einsum("bli,blk->bik", D, f_fol)
-        Stf = np.einsum("bli,blk->bik", D, t_fol)
-        Fc = G + hat(Stf)  # (B, n, 3, 3) per c
-        # − [Fc − P̂_i Ŝff_c]
-        inner = inner - Fc[:, cmax] + hat(P)[:, :, None] @ hat(Sff)[:, cmax]
+        Fc = _hat_pair_sum(DT, x, f_fol) + hat(DT @ t_fol)  # Σ x̂ f̂_fol + Ŝ_τ,fol, per c
+        inner = inner - Fc[:, cmax] + hat(P)[:, :, None] @ hat(DT @ f_fol)[:, cmax]  # − [Fc − P̂_i Ŝ_ff,c]
     T = WT[:, :, None] @ inner @ ch.W[:, None, :]  # (B, n, n, 3, 3)
-    low = np.tril(np.ones((n, n)), -1)[None, :, :, None, None]
-    T = T + low * ((WT @ hat(m))[:, :, None] @ ch.W[:, None, :])
-    m_local = np.einsum("bnji,bnj->bni", ch.R_cum[:, :-1], m)
-    diag = left_jacobian_dT(theta, m_local)  # (B, n, 3, 3)
-    idx = np.arange(n)
-    T[:, idx, idx] += diag
-    dQ = T.transpose(0, 1, 3, 2, 4).reshape(B, 3 * n, 3 * n)
-    Kd = np.zeros((B, 3 * n, 3 * n))
-    Kd[:, np.arange(3 * n), np.arange(3 * n)] = k.reshape(B, 3 * n)
-    return Evaluation(energy, resid, Kd - dQ)
+    il, kl = _tril(n)
+    if il.size:
+        T[:, il, kl] += (WT @ hat(m))[:, il] @ ch.W[:, kl]
+    m_local = _rotate(np.swapaxes(ch.R_cum[:, :-1], -1, -2), m)
+    idx = idx3(n)[:n]
+    T[:, idx, idx] += left_jacobian_dT(theta, m_local, ch.coeffs)
+    J = -T.transpose(0, 1, 3, 2, 4).reshape(B, 3 * n, 3 * n)
+    J[:, idx3(n), idx3(n)] += stiffness.reshape(B, 3 * n)
+    return Evaluation(energy, resid, J)
+
+
+_CACHE: dict = {}
+
+
+def _cmax(n: int) -> np.ndarray:
+    key = ("cmax", n)
+    if key not in _CACHE:
+        _CACHE[key] = np.maximum.outer(np.arange(n), np.arange(n))
+    return _CACHE[key]
+
+
+def _tril(n: int):
+    key = ("tril", n)
+    if key not in _CACHE:
+        _CACHE[key] = np.tril_indices(n, -1)
+    return _CACHE[key]
+
+
+def idx3(n: int) -> np.ndarray:
+    key = ("idx3", n)
+    if key not in _CACHE:
+        _CACHE[key] = np.arange(3 * n)
+    return _CACHE[key]
+
+
+_I3 = np.eye(3)
 
 
 # ---------------------------------------------------------------------------------------
@@ -152,7 +195,55 @@ class EquilibriumResult:
                                  self.solve_time_s)
 
 
-def _newton(lengths, k, theta, loads: PackedLoads, opts: SolverOptions, rng):
+def _direction(g, J, cons: bool):
+    """Newton direction; eigenvalue-modified for indefinite Hessians (conservative), LM otherwise."""
+    N = g.shape[1]
+    if cons:
+        from ._prb_kernel import cholesky_solve
+
+        d = np.empty_like(g)
+        pd = np.empty(g.shape[0], bool)
+        cholesky_solve(np.ascontiguousarray(J), np.ascontiguousarray(g), d, pd)
+        if not pd.all():
+            bad = ~pd
+            w, V = np.linalg.eigh(J[bad])
+            wmod = np.maximum(np.abs(w), 1e-6 * np.maximum(1.0, np.abs(w).max(axis=1, keepdims=True)))
+            d[bad] = -(V @ ((np.swapaxes(V, -1, -2) @ g[bad][..., None])[..., 0] / wmod)[..., None])[..., 0]
+        return d
+    try:
+        d = -np.linalg.solve(J, g[..., None])[..., 0]
+        if np.all(np.isfinite(d)):
+            return d
+    except np.linalg.LinAlgError:
+        pass
+    JT = np.swapaxes(J, -1, -2)
+    lam = 1e-6 * np.maximum(1.0, np.abs(J).max(axis=(1, 2)))
+    return -np.linalg.solve(JT @ J + lam[:, None, None] * np.eye(N), (JT @ g[..., None]))[..., 0]
+
+
+class _Sub:
+    """The active sub-batch of a Newton solve (re-sliced only when it shrinks)."""
+
+    def __init__(self, lengths, k, loads, idx):
+        self.idx = idx
+        full = idx.size == lengths.shape[0]
+        self.lengths = lengths if full else lengths[idx]
+        self.k = k if full else k[idx]
+        self.loads = loads if full else loads.take(idx)
+
+    def keep(self, mask):
+        sub = np.flatnonzero(mask)
+        s = object.__new__(_Sub)
+        s.idx, s.lengths, s.k, s.loads = self.idx[sub], self.lengths[sub], self.k[sub], self.loads.take(sub)
+        return s
+
+    def eval(self, theta, rows=None):
+        if rows is None:
+            return evaluate(self.lengths, self.k, theta, self.loads)
+        return evaluate(self.lengths[rows], self.k[rows], theta, self.loads.take(rows))
+
+
+def _newton(lengths, k, theta, loads: PackedLoads, opts: SolverOptions):
     """Globalized Newton for a batch. Returns θ, converged, iterations, residual, min_eig, energy."""
     B, n = theta.shape[:2]
     N = 3 * n
@@ -163,118 +254,95 @@ def _newton(lengths, k, theta, loads: PackedLoads, opts: SolverOptions, rng):
     mineig = np.full(B, np.nan)
     energy = np.full(B, np.nan)
     escapes = np.zeros(B, int)
-    active = np.arange(B)
     cons = loads.conservative
-    ev = evaluate(lengths, k, theta, loads)
-    while active.size:
-        g = ev.residual  # gradient of U (conservative) — (A, N)
-        J = ev.jacobian
-        if cons:
-            J = 0.5 * (J + np.swapaxes(J, -1, -2))
-        qscale = np.maximum(1.0, np.abs(np.einsum("bn,bn->bn", k[active].reshape(-1, N), theta[active].reshape(-1, N)) - g).max(axis=1))
+    sub = _Sub(lengths, k, loads, np.arange(B))
+    th = theta
+    ev = sub.eval(th)
+    for _ in range(opts.max_iter + opts.saddle_escapes + 1):
+        g = ev.residual
+        J = 0.5 * (ev.jacobian + np.swapaxes(ev.jacobian, -1, -2)) if cons else ev.jacobian
         rn = np.abs(g).max(axis=1)
-        done = rn <= opts.tol_residual_nmm * qscale
-        if np.any(done):
-            # stability check: smallest eigenvalue of the symmetric tangent
-            Jd = J[done]
-            Js = Jd if cons else 0.5 * (Jd + np.swapaxes(Jd, -1, -2))
-            w, V = np.linalg.eigh(Js)
+        qn = np.abs((sub.k * th).reshape(-1, N) - g).max(axis=1)
+        done = rn <= opts.tol_residual_nmm * np.maximum(1.0, qn)
+        moved = np.zeros(done.shape, bool)
+        if done.any():
+            Jd = J[done] if cons else 0.5 * (J[done] + np.swapaxes(J[done], -1, -2))
+            w = np.linalg.eigvalsh(Jd)
             lam = w[:, 0]
-            ad = active[done]
-            saddle = cons & (lam < -1e-9 * np.maximum(1.0, np.abs(w).max(axis=1))) & (escapes[ad] < opts.saddle_escapes)
-            ok = ~saddle
-            conv[ad[ok]] = True
-            res[ad[ok]] = rn[done][ok]
-            mineig[ad[ok]] = lam[ok]
-            energy[ad[ok]] = ev.energy[done][ok]
-            if np.any(saddle):
+            di = np.flatnonzero(done)
+            saddle = cons & (lam < -1e-9 * np.maximum(1.0, np.abs(w).max(axis=1))) & (escapes[sub.idx[di]] < opts.saddle_escapes)
+            ok = di[~saddle]
+            gi = sub.idx[ok]
+            conv[gi], res[gi], mineig[gi], energy[gi], theta[gi] = True, rn[ok], lam[~saddle], ev.energy[ok], th[ok]
+            if saddle.any():
                 # leave the saddle along the direction of negative curvature (the side with lower U)
-                sd = ad[saddle]
-                v = V[saddle, :, 0].reshape(-1, n, 3)
+                si = di[saddle]
+                v = np.linalg.eigh(Jd[saddle])[1][:, :, 0].reshape(-1, n, 3)
                 step = 0.1 * v / np.abs(v).max(axis=(1, 2), keepdims=True)
-                tp, tm = theta[sd] + step, theta[sd] - step
-                up = evaluate(lengths[sd], k[sd], tp, loads.take(sd), False).energy
-                um = evaluate(lengths[sd], k[sd], tm, loads.take(sd), False).energy
-                theta[sd] = np.where((up <= um)[:, None, None], tp, tm)
-                escapes[sd] += 1
-            keep = ~done
-            if np.any(saddle):
-                # the moved ones stay active and are re-evaluated at their new θ
-                keep[np.flatnonzero(done)[saddle]] = True
-                active = active[keep]
-                ev = evaluate(lengths[active], k[active], theta[active], loads.take(active))
-                continue
-            sub = np.flatnonzero(keep)
-            active = active[sub]
-            if not active.size:
+                up = sub.eval(th[si] + step, si).energy
+                um = sub.eval(th[si] - step, si).energy
+                th = th.copy()
+                th[si] = th[si] + np.where((up <= um)[:, None, None], step, -step)
+                escapes[sub.idx[si]] += 1
+                moved[si] = True
+        over = iters[sub.idx] >= opts.max_iter
+        keep = (~done | moved) & ~over
+        if over.any():
+            oi = np.flatnonzero(over & ~done)
+            gi = sub.idx[oi]
+            res[gi], energy[gi], theta[gi] = rn[oi], ev.energy[oi], th[oi]
+        if not keep.all():
+            if not keep.any():
                 break
-            g, J = g[sub], J[sub]
-            ev = Evaluation(ev.energy[sub], g, J)
-        over = iters[active] >= opts.max_iter
-        if np.any(over):
-            res[active[over]] = np.abs(g[over]).max(axis=1)
-            energy[active[over]] = ev.energy[over]
-            sub = np.flatnonzero(~over)
-            active, g, J = active[sub], g[sub], J[sub]
-            ev = Evaluation(ev.energy[sub], g, J)
-            if not active.size:
-                break
-        A = active.size
-        # --- Newton direction ---------------------------------------------------------
+            sub, th = sub.keep(keep), th[keep]
+            g, J = g[keep], J[keep]
+            ev = Evaluation(ev.energy[keep], g, ev.jacobian[keep])
+            moved = moved[keep]
+        if moved.any():
+            ev = sub.eval(th)
+            continue
+        # --- Newton direction and backtracking line search ---------------------------
+        d = _direction(g, J, cons).reshape(-1, n, 3)
+        A = th.shape[0]
         if cons:
-            try:
-                np.linalg.cholesky(J)
-                d = -np.linalg.solve(J, g[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                w, V = np.linalg.eigh(J)
-                wmod = np.maximum(np.abs(w), 1e-6 * np.maximum(1.0, np.abs(w).max(axis=1, keepdims=True)))
-                d = -np.einsum("bij,bj->bi", V, np.einsum("bji,bj->bi", V, g) / wmod)
-            merit0 = ev.energy
-            slope = np.einsum("bi,bi->b", g, d)
+            merit0, slope = ev.energy, (g * d.reshape(A, N)).sum(1)
         else:
-            try:
-                d = -np.linalg.solve(J, g[..., None])[..., 0]
-                if not np.all(np.isfinite(d)):
-                    raise np.linalg.LinAlgError
-            except np.linalg.LinAlgError:
-                JT = np.swapaxes(J, -1, -2)
-                lam = 1e-6 * np.maximum(1.0, np.abs(J).max(axis=(1, 2)))
-                d = -np.linalg.solve(JT @ J + lam[:, None, None] * np.eye(N), np.einsum("bji,bj->bi", J, g)[..., None])[..., 0]
-            merit0 = 0.5 * np.einsum("bi,bi->b", g, g)
+            merit0 = 0.5 * (g * g).sum(1)
             slope = -2.0 * merit0
-        dmax = np.abs(d).max(axis=1)
+        dmax = np.abs(d).max(axis=(1, 2))
         alpha = np.minimum(1.0, opts.max_step_rad / np.maximum(dmax, 1e-300))
-        th0 = theta[active]
-        accepted = np.zeros(A, bool)
-        new_theta = th0.copy()
-        rn0 = np.abs(g).max(axis=1)
-        for _ in range(30):
-            todo = np.flatnonzero(~accepted)
-            if not todo.size:
-                break
-            trial = th0[todo] + (alpha[todo, None] * d[todo]).reshape(-1, n, 3)
-            at = active[todo]
-            evt = evaluate(lengths[at], k[at], trial, loads.take(at), need_jacobian=False)
-            if cons:
-                m1 = evt.energy
-            else:
-                m1 = 0.5 * np.einsum("bi,bi->b", evt.residual, evt.residual)
-            armijo = m1 <= merit0[todo] + 1e-4 * alpha[todo] * slope[todo]
+        rn0 = rn[keep] if not keep.all() else rn
+        trial = th + alpha[:, None, None] * d
+        evt = sub.eval(trial)
+        rows = np.arange(A)
+        for _ls in range(40):
+            m1 = evt.energy if cons else 0.5 * (evt.residual * evt.residual).sum(1)
+            armijo = m1 <= merit0[rows] + 1e-4 * alpha[rows] * slope[rows]
             # near convergence the merit is at round-off: accept a residual decrease instead
-            tiny = (dmax[todo] * alpha[todo] < 1e-5) & (np.abs(evt.residual).max(axis=1) < rn0[todo])
-            okk = (armijo | tiny) & np.isfinite(m1)
-            new_theta[todo[okk]] = trial[okk]
-            accepted[todo[okk]] = True
-            alpha[todo[~okk]] *= 0.5
-            if np.all(alpha[todo[~okk]] < 1e-10):
+            tiny = (dmax[rows] * alpha[rows] < 1e-5) & (np.abs(evt.residual).max(axis=1) < rn0[rows])
+            ok = (armijo | tiny) & np.isfinite(m1)
+            if _ls == 0:
+                new_th, new_ev = trial, evt
+                if ok.all():
+                    break
+                new_ev = Evaluation(evt.energy.copy(), evt.residual.copy(), evt.jacobian.copy())
+            else:
+                good = rows[ok]
+                new_th[good], new_ev.energy[good] = trial[ok], evt.energy[ok]
+                new_ev.residual[good], new_ev.jacobian[good] = evt.residual[ok], evt.jacobian[ok]
+            rows = rows[~ok]
+            if not rows.size:
                 break
-        # cases whose line search failed take the smallest step anyway (counted; may not converge)
-        fail = ~accepted
-        if np.any(fail):
-            new_theta[fail] = th0[fail] + (alpha[fail, None] * d[fail]).reshape(-1, n, 3)
-        theta[active] = new_theta
-        iters[active] += 1
-        ev = evaluate(lengths[active], k[active], theta[active], loads.take(active))
+            alpha[rows] *= 0.5
+            if np.all(alpha[rows] < 1e-12):
+                # line search failed: keep the smallest step (counted; reported if never converging)
+                break
+            trial = th[rows] + alpha[rows, None, None] * d[rows]
+            evt = sub.eval(trial, rows)
+            if rows.size and _ls == 39:
+                break
+        th, ev = new_th, new_ev
+        iters[sub.idx] += 1
     return theta, conv, iters, res, mineig, energy
 
 
@@ -296,24 +364,25 @@ def solve_equilibrium(model: PRBModel, loads: PackedLoads, theta0: np.ndarray | 
     n = m.n_joints
     lengths, k = m.lengths_mm, m.stiffness_nmm_per_rad
     theta0 = np.zeros((B, n, 3)) if theta0 is None else np.broadcast_to(np.asarray(theta0, float), (B, n, 3)).copy()
-    rng = np.random.default_rng(opts.seed)
-    theta, conv, iters, res, mineig, energy = _newton(lengths, k, theta0, loads, opts, rng)
+    theta, conv, iters, res, mineig, energy = _newton(lengths, k, theta0, loads, opts)
     restarts = np.zeros(B, int)
+    rng = None
     for attempt in range(opts.restarts):
         bad = np.flatnonzero(~conv)
         if not bad.size:
             break
+        rng = rng or np.random.default_rng(opts.seed)
         restarts[bad] += 1
         lb = loads.take(bad)
         if attempt == 0:
             # load continuation from the straight configuration
             th = np.zeros((bad.size, n, 3))
             for lam in (0.25, 0.5, 0.75):
-                th, c_, it_, *_ = _newton(lengths[bad], k[bad], th, lb.scaled(np.full(bad.size, lam)), opts, rng)
+                th, c_, it_, *_ = _newton(lengths[bad], k[bad], th, lb.scaled(np.full(bad.size, lam)), opts)
                 iters[bad] += it_
         else:
             th = theta0[bad] + rng.normal(scale=0.1 * attempt, size=(bad.size, n, 3))
-        th, c_, it_, r_, e_, en_ = _newton(lengths[bad], k[bad], th, lb, opts, rng)
+        th, c_, it_, r_, e_, en_ = _newton(lengths[bad], k[bad], th, lb, opts)
         iters[bad] += it_
         better = c_ | (r_ < res[bad])
         sel = bad[better]

@@ -13,9 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._series import rodrigues_coeffs
 from ._so3 import exp_and_left_jacobian, hat, matrix_to_quat
 from .catheter import Tube
 
+_I3 = np.eye(3)
 Lengths = np.ndarray  # (B, n+1) link lengths r_0..r_n in mm
 Theta = np.ndarray  # (B, n, 3) joint exponential coordinates in rad
 Stiffness = np.ndarray  # (B, n, 3) per-joint (k_bend_x, k_bend_y, k_twist) in N·mm/rad
@@ -62,11 +64,13 @@ class PRBModel:
     def broadcast(self, batch: int) -> "PRBModel":
         """Flatten/broadcast to a (batch,) leading axis."""
         n = self.n_joints
-        lengths = np.broadcast_to(self.lengths_mm.reshape(-1, n + 1), (batch, n + 1)) if self.lengths_mm.size // (n + 1) in (1, batch) else None
-        if lengths is None:
+        if self.lengths_mm.shape == (batch, n + 1) and self.stiffness_nmm_per_rad.shape == (batch, n, 3):
+            return self
+        nb = self.lengths_mm.size // (n + 1)
+        if nb not in (1, batch):
             raise ValueError(f"PRB parameter batch {self.batch_shape} does not broadcast to {batch}")
-        k = self.stiffness_nmm_per_rad.reshape(-1, n, 3)
-        k = np.broadcast_to(k, (batch, n, 3))
+        lengths = np.broadcast_to(self.lengths_mm.reshape(-1, n + 1), (batch, n + 1))
+        k = np.broadcast_to(self.stiffness_nmm_per_rad.reshape(-1, n, 3), (batch, n, 3))
         return PRBModel(np.ascontiguousarray(lengths), np.ascontiguousarray(k), self.name)
 
     # ---- layouts -------------------------------------------------------------------
@@ -113,6 +117,7 @@ class Chain:
     P: np.ndarray
     z: np.ndarray
     W: np.ndarray
+    coeffs: tuple  # Rodrigues coefficients (A, B, C, B'/φ, C'/φ) of each joint, (B, n) each
 
 
 def chain(lengths: Lengths, theta: Theta) -> Chain:
@@ -122,17 +127,19 @@ def chain(lengths: Lengths, theta: Theta) -> Chain:
     R_cum[j] = R_cum[j−1] R_j and P[j] = P[j−1] + R_cum[j−1] e_z r_{j−1}.
     """
     B, n = theta.shape[0], theta.shape[1]
-    R, Jl = exp_and_left_jacobian(theta)
+    coeffs = rodrigues_coeffs((theta * theta).sum(-1))
+    R, Jl = exp_and_left_jacobian(theta, coeffs)
     R_cum = np.empty((B, n + 1, 3, 3))
     P = np.empty((B, n + 1, 3))
-    R_cum[:, 0] = np.eye(3)
+    R_cum[:, 0] = _I3
     P[:, 0] = 0.0
     for i in range(1, n + 1):
         P[:, i] = P[:, i - 1] + R_cum[:, i - 1, :, 2] * lengths[:, i - 1, None]
         R_cum[:, i] = R_cum[:, i - 1] @ R[:, i - 1]
-    z = np.concatenate([np.zeros((B, 1)), np.cumsum(lengths[:, :-1], axis=1)], axis=1)
+    z = np.zeros((B, n + 1))
+    np.cumsum(lengths[:, :-1], axis=1, out=z[:, 1:])
     W = R_cum[:, :-1] @ Jl
-    return Chain(R, Jl, R_cum, P, z, W)
+    return Chain(R, Jl, R_cum, P, z, W, coeffs)
 
 
 def link_index(z_joints: np.ndarray, s: np.ndarray) -> np.ndarray:
