@@ -424,3 +424,13 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
                             cat("energy"), cat("restarts"), cat("stable"), time.perf_counter() - t0)
     res.per_case_time_s = cat("solve_time_s")
     return res
+
+
+def warmup() -> None:
+    """Load (or compile) the kernels once, so that timings exclude it."""
+    from .catheter import Catheter, Tube
+    from .loads import pack_loads
+
+    m = PRBModel(np.array([[1.0, 1.0]]), np.ones((1, 1, 3)))
+    cath = Catheter(Tube(1.0, 0.0, 2.0, 1.0, 1.0), gravity_on=False)
+    solve_equilibrium(m, pack_loads(cath, 1, None, None, link_lengths_mm=m.lengths_mm))

@@ -90,22 +90,25 @@ def shapes_from_prb(model: PRBModel, catheter: Catheter, currents_a, wrenches, s
     )
 
 
+def shapes_for_model(model_cfg, catheter: Catheter, currents_a, wrenches, s_mm, opts: SolverOptions, warm_start: bool,
+                     case_names=None, source: str = "config") -> tuple[ShapeSet, list[Path]]:
+    """Shapes of any configured model (PRB layout, PRB params file, or rod) for the given cases."""
+    if model_cfg.type == "rod":
+        from .rod_shapes import shapes_from_rod
+
+        return shapes_from_rod(catheter, model_cfg.rod, currents_a, wrenches, s_mm, opts, warm_start, case_names), []
+    model = build_prb(model_cfg, catheter, source)
+    inputs = [model_cfg.params] if model_cfg.params is not None else []
+    return shapes_from_prb(model, catheter, currents_a, wrenches, s_mm, opts, warm_start, case_names), inputs
+
+
 def run_simulate(cfg: SimulateConfig, source: str = "config") -> tuple[ShapeSet, list[Path]]:
     """Run the simulate stage; returns the shape set and the input files used."""
     catheter, _, cath_path = build_catheter(cfg.catheter)
     act = resolve_actuation(cfg, catheter, source)
-    inputs = ([cath_path] if cath_path else []) + act.inputs
     s = sample_arc_lengths(catheter, cfg.output.n_samples)
-    opts = solver_options(cfg.solver)
-    if cfg.model.type == "rod":
-        from .rod_shapes import shapes_from_rod
-
-        shapes = shapes_from_rod(catheter, cfg.model.rod, act.currents_a, act.wrenches, s, opts,
-                                 cfg.solver.warm_start, act.case_names)
-    else:
-        model = build_prb(cfg.model, catheter, source)
-        if cfg.model.params is not None:
-            inputs.append(cfg.model.params)
-        warm = cfg.solver.warm_start and act.case_names is None
-        shapes = shapes_from_prb(model, catheter, act.currents_a, act.wrenches, s, opts, warm, act.case_names)
-    return shapes, inputs
+    # a load set is a batch of independent cases; a currents trajectory may warm-start (branch following)
+    warm = cfg.solver.warm_start and act.case_names is None
+    shapes, more = shapes_for_model(cfg.model, catheter, act.currents_a, act.wrenches, s, solver_options(cfg.solver),
+                                    warm, act.case_names, source)
+    return shapes, ([cath_path] if cath_path else []) + act.inputs + more

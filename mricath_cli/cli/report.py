@@ -1,0 +1,26 @@
+"""``mricath report CONFIG``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from ._common import summary, user_errors
+
+
+def report(
+    config: Path = typer.Argument(..., help="Report config YAML (see configs/report.yaml)."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output Markdown file; the HTML goes next to it."),
+    set_: List[str] = typer.Option([], "--set", help="Override a config field."),
+) -> None:
+    """Write one Markdown + HTML report with the tables, figures and provenance of a run."""
+    with user_errors():
+        from ..config import ReportConfig, load_config
+        from ..stages.report import build_report, write_report
+
+        cfg, _ = load_config(ReportConfig, config, set_)
+        rep = build_report(cfg)
+        md, html = write_report(rep, out or Path("report.md"))
+        summary([f"wrote {md} and {html}"] + [f"  {h}" for h in rep.headline])

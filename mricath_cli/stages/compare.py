@@ -1,0 +1,258 @@
+"""``mricath compare``: PRB (and rod) models against measured shapes (paper Sec. V-C, Figs. 4–6).
+
+Each model is simulated under the measured currents (a trajectory, warm-started so it
+follows the branch connected to the previous state) and sampled at the measured arc
+lengths. Metrics per time index and model:
+
+- tip position error ‖x_tip − x̄_tip‖ (mm) — the paper's Fig. 4;
+- shape error: RMS over arc length of ‖x(s) − x̄(s)‖ (mm);
+- tip orientation error: angle between the tip tangents (deg). The roll about the tangent
+  is not observable from images, so the tangent (body z axis) is compared;
+- solve time per case (s), next to the paper's MATLAB figures.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..artifacts import ShapeSet, read_shape_set
+from ..config import CompareConfig
+from ..errors import InputError
+from ..physics._so3 import quat_to_matrix
+from ..physics.equilibrium import warmup
+from .common import build_catheter
+from .simulate import shapes_for_model, solver_options
+
+PAPER_COLORS = ["tab:red", "tab:blue", "gold", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:gray"]
+
+
+@dataclass
+class ModelComparison:
+    label: str
+    color: str
+    shapes: ShapeSet
+    tip_error_mm: np.ndarray  # (T,)
+    shape_rms_mm: np.ndarray  # (T,)
+    tip_angle_deg: np.ndarray  # (T,)
+    solve_time_s: float  # total wall time of the model's trajectory
+
+    def summary(self, valid: np.ndarray) -> dict:
+        ok = valid & self.shapes.valid_mask()
+        return {
+            "model": self.label,
+            "mean_tip_error_mm": float(np.mean(self.tip_error_mm[ok])) if ok.any() else float("nan"),
+            "max_tip_error_mm": float(np.max(self.tip_error_mm[ok])) if ok.any() else float("nan"),
+            "mean_shape_rms_mm": float(np.mean(self.shape_rms_mm[ok])) if ok.any() else float("nan"),
+            "mean_tip_angle_deg": float(np.mean(self.tip_angle_deg[ok])) if ok.any() else float("nan"),
+            "solve_time_per_case_s": self.solve_time_s / max(1, self.shapes.n_cases),
+            "converged": int(self.shapes.valid_mask().sum()),
+        }
+
+
+@dataclass
+class CompareResult:
+    measured: ShapeSet
+    models: list[ModelComparison]
+    paper_solve_time_s: dict[str, float] = field(default_factory=dict)
+    inputs: list[Path] = field(default_factory=list)
+
+    @property
+    def valid(self) -> np.ndarray:
+        return self.measured.valid_mask()
+
+    def summary_rows(self) -> list[dict]:
+        rows = []
+        for m in self.models:
+            r = m.summary(self.valid)
+            key = m.label.split(" ")[0]
+            r["paper_solve_time_s"] = self.paper_solve_time_s.get(key, float("nan"))
+            rows.append(r)
+        return rows
+
+    def tidy(self):
+        import pandas as pd
+
+        frames = []
+        for m in self.models:
+            T = m.tip_error_mm.size
+            frames.append(pd.DataFrame({
+                "model": m.label, "time_index": np.arange(T), "tip_error_mm": m.tip_error_mm,
+                "shape_rms_mm": m.shape_rms_mm, "tip_angle_deg": m.tip_angle_deg,
+                "converged": m.shapes.valid_mask(), "measured_valid": self.valid,
+                "solve_time_s": m.shapes.solve_time_s if m.shapes.solve_time_s is not None else np.nan,
+            }))
+        return pd.concat(frames, ignore_index=True)
+
+
+def shape_errors(model: ShapeSet, measured: ShapeSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(tip error mm, shape RMS mm, tip tangent angle deg) per case, on common arc lengths."""
+    if model.positions_mm.shape != measured.positions_mm.shape:
+        raise ValueError("model and measured shapes must be sampled alike")
+    d = np.linalg.norm(model.positions_mm - measured.positions_mm, axis=-1)  # (T, S)
+    tip = d[:, -1]
+    # RMS over arc length (trapezoid rule on the sampled s)
+    s = measured.s_mm
+    rms = np.sqrt(np.trapezoid(d**2, s, axis=1) / (s[-1] - s[0]))
+    tz = quat_to_matrix(model.tip_quaternion_wxyz)[..., :, 2]
+    tzm = quat_to_matrix(measured.tip_quaternion_wxyz)[..., :, 2]
+    ang = np.degrees(np.arccos(np.clip((tz * tzm).sum(-1), -1.0, 1.0)))
+    return tip, rms, ang
+
+
+def run_compare(cfg: CompareConfig, source: str = "config", progress=None) -> CompareResult:
+    catheter, _, cath_path = build_catheter(cfg.catheter)
+    measured = read_shape_set(cfg.measured)
+    if measured.currents_a.shape[1] != catheter.n_coils:
+        raise InputError(cfg.measured, "currents_a", f"has {measured.currents_a.shape[1]} coil columns; the catheter has "
+                         f"{catheter.n_coils} ({', '.join(catheter.coil_names)})")
+    if abs(measured.s_mm[-1] - catheter.length_mm) > 1e-6 * catheter.length_mm:
+        raise InputError(cfg.measured, "s_mm", f"ends at {measured.s_mm[-1]:.6g} mm but the catheter is {catheter.length_mm:.6g} mm long")
+    opts = solver_options(cfg.solver)
+    warmup()  # kernel load/compile stays out of the solve times
+    inputs = [p for p in (cath_path, cfg.measured) if p]
+    out = []
+    models = list(enumerate(cfg.models))
+    for i, mc in (progress(models, label="models") if progress else models):
+        t0 = time.perf_counter()
+        shapes, more = shapes_for_model(mc.model, catheter, measured.currents_a, None, measured.s_mm, opts, True,
+                                        None, f"{source}: models.{i}")
+        dt = time.perf_counter() - t0
+        inputs += more
+        shapes.model = mc.label
+        tip, rms, ang = shape_errors(shapes, measured)
+        out.append(ModelComparison(mc.label, mc.color or PAPER_COLORS[i % len(PAPER_COLORS)], shapes, tip, rms, ang, dt))
+    return CompareResult(measured, out, dict(cfg.paper_solve_time_s), inputs)
+
+
+# ---- figures ------------------------------------------------------------------------------
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def figure_tip_error(res: CompareResult, path: Path) -> Path:
+    """Paper Fig. 4: tip position error of each model against time index."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    t = np.arange(res.measured.n_cases)
+    for m in res.models:
+        e = np.where(res.valid & m.shapes.valid_mask(), m.tip_error_mm, np.nan)
+        ax.plot(t, e, "o-", color=m.color, label=m.label, ms=3)
+    ax.set_xlabel("time index")
+    ax.set_ylabel("tip position error (mm)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def figure_currents(res: CompareResult, path: Path) -> Path:
+    """Paper Fig. 5: coil currents against time index."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 3.2))
+    t = np.arange(res.measured.n_cases)
+    for j, name in enumerate(res.measured.coil_names):
+        ax.plot(t, 1e3 * res.measured.currents_a[:, j], "o-", ms=3, label=name)
+    ax.set_xlabel("time index")
+    ax.set_ylabel("current (mA)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def figure_shapes_3d(res: CompareResult, indices: list[int], path: Path) -> Path:
+    """3D shapes of every model and the measurement at chosen time indices."""
+    plt = _plt()
+    idx = [i for i in indices if i < res.measured.n_cases] or [0]
+    fig = plt.figure(figsize=(4.2 * len(idx), 4.4))
+    for k, ti in enumerate(idx):
+        ax = fig.add_subplot(1, len(idx), k + 1, projection="3d")
+        p = res.measured.positions_mm[ti]
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], "k-", lw=2.5, label="measured")
+        for m in res.models:
+            q = m.shapes.positions_mm[ti]
+            ax.plot(q[:, 0], q[:, 1], q[:, 2], "-", color=m.color, lw=1.2, label=m.label)
+        allp = np.concatenate([p] + [m.shapes.positions_mm[ti] for m in res.models])
+        c, h = allp.mean(0), 0.55 * np.ptp(allp, axis=0).max()
+        ax.set_xlim(c[0] - h, c[0] + h)
+        ax.set_ylim(c[1] - h, c[1] + h)
+        ax.set_zlim(c[2] - h, c[2] + h)
+        ax.set_box_aspect((1, 1, 1))
+        ax.set_title(f"time index {ti}")
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("y (mm) ∥ B0")
+        ax.set_zlabel("z (mm)")
+        ax.invert_zaxis()
+        if k == 0:
+            ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _frame_files(frames_dir: Path) -> list[Path]:
+    files = sorted(p for p in Path(frames_dir).iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff"))
+    if not files:
+        raise InputError(frames_dir, "figures.frames_dir", "no image files (.png/.jpg/.tif) found")
+    return files
+
+
+def overlay_figures(res: CompareResult, cfg: CompareConfig, stem: Path) -> dict[str, str]:
+    """Paper Fig. 6: every model's shape drawn over the raw image, in the direct and the mirror view.
+
+    Needs ``figures.rig`` (rig.h5 from reconstruct: camera, mirror, catheter registration)
+    and ``figures.frames_dir`` (one image per time index, in time order). Returns {} when
+    either is not configured.
+    """
+    if cfg.figures.rig is None or cfg.figures.frames_dir is None:
+        return {}
+    import cv2
+
+    from ..artifacts import read_rig
+
+    rig = read_rig(cfg.figures.rig)
+    files = _frame_files(cfg.figures.frames_dir)
+    if len(files) < res.measured.n_cases:
+        raise InputError(cfg.figures.frames_dir, "figures.frames_dir",
+                         f"{len(files)} images for {res.measured.n_cases} time indices")
+    plt = _plt()
+    out = {}
+    for ti in cfg.figures.time_indices:
+        if ti >= res.measured.n_cases:
+            continue
+        img = cv2.imread(str(files[ti]), cv2.IMREAD_GRAYSCALE)
+        if img is None:
+            raise InputError(files[ti], None, "cannot be read as an image")
+        fig, ax = plt.subplots(figsize=(8, 8 * img.shape[0] / img.shape[1]))
+        ax.imshow(img, cmap="gray", vmin=0, vmax=255)
+        series = [("measured", "white", res.measured.positions_mm[ti])] + [(m.label, m.color, m.shapes.positions_mm[ti]) for m in res.models]
+        for label, color, pts in series:
+            Xc = rig.to_cam(pts)
+            for k, uv in enumerate((rig.project_direct(Xc), rig.project_mirror(Xc))):
+                ax.plot(uv[:, 0], uv[:, 1], "-", color=color, lw=1.0 if label != "measured" else 1.6,
+                        ls="--" if label == "measured" else "-", label=label if k == 0 else None)
+        ax.set_xlim(0, img.shape[1])
+        ax.set_ylim(img.shape[0], 0)
+        ax.set_axis_off()
+        ax.set_title(f"time index {ti}: direct view and mirror view")
+        ax.legend(fontsize=7, loc="lower right")
+        fig.tight_layout()
+        p = Path(f"{stem}_fig6_overlay_t{ti:02d}.png")
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        out[f"fig6_overlay_t{ti:02d}"] = str(p)
+    return out

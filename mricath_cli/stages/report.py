@@ -1,0 +1,227 @@
+"""``mricath report``: one Markdown + HTML report of a pipeline run.
+
+The report is assembled as a list of blocks (heading, paragraph, table, figure) and
+rendered twice, to Markdown and to self-contained HTML (figures referenced relative to
+the report). It lists every input artifact with its provenance (stage, time, config,
+SHA-256 of the artifact and of the files it was made from).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import html
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..artifacts import open_artifact, read_compare_summary, sha256_file
+from ..config import ReportConfig
+
+
+@dataclass
+class Block:
+    kind: str  # "h1" | "h2" | "p" | "table" | "figure" | "code"
+    text: str = ""
+    header: list[str] = field(default_factory=list)
+    rows: list[list[str]] = field(default_factory=list)
+    path: str = ""
+
+
+@dataclass
+class Report:
+    title: str
+    blocks: list[Block] = field(default_factory=list)
+    headline: list[str] = field(default_factory=list)  # the lines printed at the end of `make demo`
+
+    def h2(self, t):
+        self.blocks.append(Block("h2", t))
+
+    def p(self, t):
+        self.blocks.append(Block("p", t))
+
+    def table(self, header, rows):
+        self.blocks.append(Block("table", header=list(header), rows=[[str(c) for c in r] for r in rows]))
+
+    def figure(self, path, caption):
+        self.blocks.append(Block("figure", caption, path=str(path)))
+
+    def code(self, t):
+        self.blocks.append(Block("code", t))
+
+    # -- rendering -----------------------------------------------------------------------
+    def markdown(self, base: Path) -> str:
+        out = [f"# {self.title}", ""]
+        for b in self.blocks:
+            if b.kind == "h2":
+                out += [f"## {b.text}", ""]
+            elif b.kind == "p":
+                out += [b.text, ""]
+            elif b.kind == "code":
+                out += ["```", b.text, "```", ""]
+            elif b.kind == "table":
+                out.append("| " + " | ".join(b.header) + " |")
+                out.append("|" + "|".join("---" for _ in b.header) + "|")
+                out += ["| " + " | ".join(r) + " |" for r in b.rows]
+                out.append("")
+            elif b.kind == "figure":
+                out += [f"![{b.text}]({_rel(b.path, base)})", "", f"*{b.text}*", ""]
+        return "\n".join(out)
+
+    def html(self, base: Path) -> str:
+        e = html.escape
+        out = ["<!doctype html><html><head><meta charset='utf-8'>", f"<title>{e(self.title)}</title>",
+               "<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;line-height:1.4}"
+               "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}"
+               "th{background:#eee}td:first-child{text-align:left}img{max-width:100%}figcaption{font-style:italic}"
+               "pre{background:#f6f6f6;padding:.5em;overflow-x:auto}</style></head><body>", f"<h1>{e(self.title)}</h1>"]
+        for b in self.blocks:
+            if b.kind == "h2":
+                out.append(f"<h2>{e(b.text)}</h2>")
+            elif b.kind == "p":
+                out.append(f"<p>{e(b.text)}</p>")
+            elif b.kind == "code":
+                out.append(f"<pre>{e(b.text)}</pre>")
+            elif b.kind == "table":
+                out.append("<table><tr>" + "".join(f"<th>{e(h)}</th>" for h in b.header) + "</tr>")
+                out += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in b.rows]
+                out.append("</table>")
+            elif b.kind == "figure":
+                out.append(f"<figure><img src='{e(_rel(b.path, base))}' alt='{e(b.text)}'><figcaption>{e(b.text)}</figcaption></figure>")
+        out.append("</body></html>")
+        return "\n".join(out)
+
+
+def _rel(path: str, base: Path) -> str:
+    try:
+        return os.path.relpath(path, base)
+    except ValueError:
+        return str(path)
+
+
+def _f(x, fmt="{:.3f}") -> str:
+    return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else fmt.format(x)
+
+
+def _provenance_rows(paths: list[Path]) -> list[list[str]]:
+    rows = []
+    for p in paths:
+        with open_artifact(p) as art:
+            a = art.attrs
+            ins = art.inputs
+        rows.append([str(p), str(a["kind"]), str(a["stage"]), str(a["created_utc"]), f"mricath {a['mricath_version']}",
+                     sha256_file(p)[:16], "; ".join(f"{Path(k).name} {v[:10]}" for k, v in ins.items())])
+    return rows
+
+
+def build_report(cfg: ReportConfig) -> Report:
+    r = Report(cfg.title)
+    r.p(f"Generated {_dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds')} by mricath {__version__}.")
+    arts = [p for p in [cfg.measured, *cfg.calibrate, cfg.compare, cfg.actuate] if p is not None]
+    if cfg.measured is not None:
+        _section_measured(r, cfg.measured)
+    for p in cfg.calibrate:
+        _section_calibration(r, p)
+    if cfg.compare is not None:
+        _section_compare(r, cfg.compare)
+    if cfg.actuate is not None:
+        _section_actuate(r, cfg.actuate)
+    for f in cfg.extra_figures:
+        r.figure(f, Path(f).stem)
+    r.h2("Inputs and provenance")
+    r.table(["artifact", "kind", "stage", "created (UTC)", "version", "sha256", "made from (sha256)"], _provenance_rows(arts))
+    return r
+
+
+def _section_measured(r: Report, path: Path) -> None:
+    from ..artifacts import read_shape_set
+
+    ss = read_shape_set(path)
+    r.h2("Measured shapes")
+    v = ss.valid_mask()
+    line = f"{ss.n_cases} frames, {int(v.sum())} reconstructed"
+    bad = [f"{i}: {ss.flag_reason[i]}" for i in np.flatnonzero(~v)] if ss.flag_reason is not None else []
+    if bad:
+        line += "; flagged: " + "; ".join(bad)
+    r.p(line + f" ({path}).")
+    with open_artifact(path) as art:
+        acc = {k: art.attr(k) for k in art.attrs if k.startswith("accuracy_")}
+        if art.has("accuracy/centerline_rms_mm") and art.has("accuracy/tip_error_mm"):
+            rms, tip = art.array("accuracy/centerline_rms_mm"), art.array("accuracy/tip_error_mm")
+            acc.setdefault("accuracy_centerline_rms_mm_max", float(np.nanmax(rms)))
+            acc.setdefault("accuracy_tip_error_mm_max", float(np.nanmax(tip)))
+    if acc:
+        r.table(["reconstruction accuracy vs ground truth", "value"], [[k.replace("accuracy_", ""), _f(float(v), "{:.4g}")] for k, v in acc.items()])
+        r.headline.append("reconstruction: " + ", ".join(f"{k.replace('accuracy_', '')} {float(v):.3g}" for k, v in acc.items()))
+
+
+def _section_calibration(r: Report, path: Path) -> None:
+    from ..artifacts import read_params
+
+    p = read_params(path)
+    r.h2(f"Calibration: {p.model_name}")
+    r.p(f"eq. (9a) objective {p.objective:.5g}; link lengths r = [{', '.join(f'{x:.3f}' for x in p.lengths_mm)}] mm (Σ = "
+        f"{p.lengths_mm.sum():.4f} mm, eq. 9b); stiffness (bend x, bend y, twist) per joint = "
+        + "; ".join("(" + ", ".join(f"{x:.4g}" for x in k) + ")" for k in p.stiffness_nmm_per_rad) + " N·mm/rad.")
+    rows = [[n, _f(o, "{:.5g}"), _f(t), _f(tm), str(int(c))] for n, o, t, tm, c in zip(
+        p.comparison_names, p.comparison_objective, p.comparison_tip_error_mean_mm, p.comparison_tip_error_max_mm, p.comparison_n_converged)]
+    r.table(["model", "objective (9a)", "mean tip error (mm)", "max tip error (mm)", "converged"], rows)
+    if p.group_names:
+        r.table(["load group", "weight", "objective"], [[g, _f(w, "{:g}"), _f(v, "{:.4g}")] for g, w, v in zip(p.group_names, p.group_weights, p.per_group)])
+    best = int(np.argmin(p.comparison_objective)) if len(p.comparison_objective) else None
+    if best is not None:
+        r.headline.append(f"calibration {p.model_name}: objective {p.objective:.4g} (" + ", ".join(
+            f"{n} {o:.4g}" for n, o in zip(p.comparison_names, p.comparison_objective)) + ")")
+
+
+def _section_compare(r: Report, path: Path) -> None:
+    rows = read_compare_summary(path)
+    r.h2("Models against the measured shapes (paper Sec. V-C)")
+    r.p("Every model is driven by the measured currents; errors are against the reconstructed shapes in the catheter frame. "
+        "Solve time is this machine's per time index; the paper's MATLAB inverse-kinematics times are shown for reference.")
+    r.table(["model", "mean tip error (mm)", "max tip error (mm)", "mean shape RMS (mm)", "mean tip angle (deg)",
+             "solve time / case (ms)", "paper (s)"],
+            [[x["model"], _f(x["mean_tip_error_mm"]), _f(x["max_tip_error_mm"]), _f(x["mean_shape_rms_mm"]),
+              _f(x["mean_tip_angle_deg"], "{:.2f}"), _f(1e3 * x["solve_time_per_case_s"], "{:.2f}"), _f(x["paper_solve_time_s"], "{:.3g}")]
+             for x in rows])
+    figs = rows[0]["figures"] if rows else {}
+    captions = {"fig4_tip_error": "Tip position error against time index (paper Fig. 4)",
+                "fig5_currents": "Coil currents against time index (paper Fig. 5)",
+                "shapes_3d": "3D shapes at the chosen time indices"}
+    for k, f in figs.items():
+        r.figure(f, captions.get(k, f"Models drawn over the raw image, direct and mirror view (paper Fig. 6), {k.split('_')[-1]}"))
+    r.headline.append("compare: mean tip error " + ", ".join(f"{x['model']} {x['mean_tip_error_mm']:.2f} mm" for x in rows))
+
+
+def _section_actuate(r: Report, path: Path) -> None:
+    from ..artifacts import read_actuate
+
+    a = read_actuate(path)
+    r.h2(f"Inverse problem: currents for a tip path ({a.model})")
+    reached = int(np.sum(a.reached))
+    r.p(f"{a.n_points} path points ({a.path_kind}), {reached} reached to {a.reach_tol_mm:g} mm "
+        f"(max residual {np.nanmax(a.residual_mm):.3g} mm); currents within ±{a.max_current_a:g} A.")
+    if a.eval_labels:
+        r.table(["model under these currents", "mean tip distance (mm)", "max (mm)"],
+                [[lab, _f(float(np.nanmean(e))), _f(float(np.nanmax(e)))] for lab, e in zip(a.eval_labels, a.eval_error_mm)])
+    stem = Path(path).with_suffix("")
+    for tag, cap in (("fig2", "Tip paths under the computed currents (paper Fig. 2)"), ("fig3", "Tip errors against the inverted model (paper Fig. 3)")):
+        f = Path(f"{stem}_{tag}.png")
+        if f.exists():
+            r.figure(f, cap)
+    r.headline.append(f"actuate: {reached}/{a.n_points} path points reached" + ("; " + ", ".join(
+        f"{lab} mean {np.nanmean(e):.2f} mm" for lab, e in zip(a.eval_labels, a.eval_error_mm)) if a.eval_labels else ""))
+
+
+def write_report(rep: Report, out_md: Path) -> tuple[Path, Path]:
+    """Write report.md and report.html (atomically)."""
+    out_md = Path(out_md)
+    out_md.parent.mkdir(parents=True, exist_ok=True)
+    out_html = out_md.with_suffix(".html")
+    for path, text in ((out_md, rep.markdown(out_md.parent)), (out_html, rep.html(out_md.parent))):
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+    return out_md, out_html
