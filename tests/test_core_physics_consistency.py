@@ -125,6 +125,17 @@ def _thetas(rng, B, n):
     return th
 
 
+def _central_differences(m, th, L, what: str, eps: float = 1e-6):
+    """Yield (a, ∂what/∂θ_a) by central differences, for every joint coordinate a."""
+    n = th.shape[1]
+    for a in range(3 * n):
+        d = np.zeros(3 * n)
+        d[a] = eps
+        up = getattr(evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, th + d.reshape(n, 3), L, False), what)
+        um = getattr(evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, th - d.reshape(n, 3), L, False), what)
+        yield a, (up - um) / (2 * eps)
+
+
 @pytest.mark.parametrize("load", ["dead-force", "magnetic+gravity", "gravity-only"])
 def test_gradient_fd(catheter, rng, load):
     B, n = 4, 3
@@ -133,13 +144,8 @@ def test_gradient_fd(catheter, rng, load):
     assert L.conservative
     th = _thetas(rng, B, n)
     ev = evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, th, L)
-    eps = 1e-6
-    for a in range(3 * n):
-        d = np.zeros(3 * n)
-        d[a] = eps
-        up = evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, th + d.reshape(n, 3), L, False).energy
-        um = evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, th - d.reshape(n, 3), L, False).energy
-        assert np.allclose((up - um) / (2 * eps), ev.residual[:, a], atol=1e-8)
+    for a, fd in _central_differences(m, th, L, "energy"):
+        assert np.allclose(fd, ev.residual[:, a], atol=1e-8)
 
 
 @pytest.mark.parametrize("load", ["dead-force", "world-torque", "follower", "magnetic+gravity"])
@@ -149,13 +155,8 @@ def test_tangent_fd(catheter, rng, load):
     L = _load_variants(catheter, B, rng, m.lengths_mm)[load]
     th = _thetas(rng, B, n)
     ev = evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, th, L)
-    eps = 1e-6
-    for a in range(3 * n):
-        d = np.zeros(3 * n)
-        d[a] = eps
-        rp = evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, th + d.reshape(n, 3), L, False).residual
-        rm = evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, th - d.reshape(n, 3), L, False).residual
-        assert np.allclose((rp - rm) / (2 * eps), ev.jacobian[:, :, a], atol=1e-7)
+    for a, fd in _central_differences(m, th, L, "residual"):
+        assert np.allclose(fd, ev.jacobian[:, :, a], atol=1e-7)
     if L.conservative:
         assert np.allclose(ev.jacobian, np.swapaxes(ev.jacobian, 1, 2), atol=1e-12)
 

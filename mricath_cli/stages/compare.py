@@ -138,39 +138,32 @@ def _plt():
     return plt
 
 
-def figure_tip_error(res: CompareResult, path: Path) -> Path:
-    """Paper Fig. 4: tip position error of each model against time index."""
+def _line_figure(path: Path, series, ylabel: str, height: float = 3.4) -> Path:
+    """Save a time-index line plot of ``series`` = [(label, y, color or None), …]."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 3.6))
-    t = np.arange(res.measured.n_cases)
-    for m in res.models:
-        e = np.where(res.valid & m.shapes.valid_mask(), m.tip_error_mm, np.nan)
-        ax.plot(t, e, "o-", color=m.color, label=m.label, ms=3)
+    fig, ax = plt.subplots(figsize=(6.4, height))
+    for label, y, color in series:
+        ax.plot(np.arange(len(y)), y, "o-", ms=3, color=color, label=label)
     ax.set_xlabel("time index")
-    ax.set_ylabel("tip position error (mm)")
+    ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def figure_tip_error(res: CompareResult, path: Path) -> Path:
+    """Paper Fig. 4: tip position error of each model against time index."""
+    return _line_figure(path, [(m.label, np.where(res.valid & m.shapes.valid_mask(), m.tip_error_mm, np.nan), m.color)
+                               for m in res.models], "tip position error (mm)", 3.6)
 
 
 def figure_currents(res: CompareResult, path: Path) -> Path:
     """Paper Fig. 5: coil currents against time index."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 3.2))
-    t = np.arange(res.measured.n_cases)
-    for j, name in enumerate(res.measured.coil_names):
-        ax.plot(t, 1e3 * res.measured.currents_a[:, j], "o-", ms=3, label=name)
-    ax.set_xlabel("time index")
-    ax.set_ylabel("current (mA)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _line_figure(path, [(name, 1e3 * res.measured.currents_a[:, j], None)
+                               for j, name in enumerate(res.measured.coil_names)], "current (mA)", 3.2)
 
 
 def figure_shapes_3d(res: CompareResult, indices: list[int], path: Path) -> Path:
