@@ -1,0 +1,753 @@
+"""Static Cosserat rod of the catheter: the continuum reference model (paper Sec. IV, ref. [11]).
+
+The rod is clamped at the base mount (s = 0, tangent +z) and free at the tip (s = L).
+State along the arc length s: position p, orientation R (body → world), internal force
+n and internal moment m (both in the world frame; n, m are the wrench that the distal
+part exerts on the proximal part, m taken about p(s)). The static Cosserat equations
+(Antman 2005, ch. 8; Rucker & Webster 2011, eqs. 1–6) are
+
+    p' = R v,     R' = R û,     n' = −f,     m' = −p' × n − l,
+    u  = u* + K_bt⁻¹ Rᵀ m,        K_bt = diag(EI_x, EI_y, GJ),
+    v  = e_z + K_se⁻¹ Rᵀ n,       K_se = diag(κGA, κGA, EA)   (shearable, extensible),
+    v  = e_z                                                   (Kirchhoff, the default),
+
+with the intrinsic curvature u* (body frame), distributed force f (tube weight minus
+buoyancy; a spread coil set's weight) and distributed couple l (a spread coil set's
+(R μ/ℓ) × B0). A point wrench (F, τ) at s_i makes the internal wrench jump,
+
+    n(s_i⁻) = n(s_i⁺) + F,        m(s_i⁻) = m(s_i⁺) + τ,
+
+with F = F_w + R(s_i) F_b and τ = τ_w + R(s_i) τ_b + (R(s_i) μ) × B0 for world-fixed,
+body-following and coil (magnetic, paper eq. 8 second term) loads. Boundary
+conditions: p(0) = 0, R(0) = I, n(L⁺) = 0, m(L⁺) = 0.
+
+Nondimensionalization: s̃ = s/L, p̃ = p/L, ñ = n L²/EI, m̃ = m L/EI (EI the bending
+rigidity about body x). A tip force P gives the classic load α = P L²/EI.
+
+Solver: multiple shooting. The rod is cut into M segments (boundaries at every load
+point, the coil-set ends when spread, and more to keep segments ≤ L/segments). The
+unknowns are the base wrench (6) and the full state at each interior segment start
+(12 each, the rotation as a body-frame increment R exp(δθ̂)); the residuals are the
+state mismatches at the segment joints and the free-tip wrench. All segments (and the
+12 finite-difference perturbations of each) are integrated at once with fixed-step
+RK4, vectorized over the batch; Newton's method with a backtracking line search runs
+on the resulting block-bidiagonal system (dense LU). Cases that fail are retried with
+adaptive load continuation from the unloaded shape. Cases that still fail are
+reported with ``converged = False``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._so3 import exp_so3, hat, left_jacobian
+from .catheter import Catheter
+from .loads import WrenchArrays, coil_points
+
+# hat(u) = (u @ _EPS).reshape(3, 3): _EPS[k, 3i + j] = −ε_ijk
+_EPS = np.zeros((3, 9))
+for _i, _j, _k, _s in ((0, 1, 2, 1), (1, 2, 0, 1), (2, 0, 1, 1), (0, 2, 1, -1), (2, 1, 0, -1), (1, 0, 2, -1)):
+    _EPS[_k, 3 * _i + _j] = -_s
+_E3 = np.array([0.0, 0.0, 1.0])
+_NX = 18  # state: p (3), R row-major (9), n (3), m (3)
+_NT = 12  # tangent: δp, δθ (body), δn, δm
+
+
+@dataclass
+class RodParams:
+    """Physics-level options of the rod model (built by the stage from ``config.RodOptions``)."""
+
+    youngs_scale: float = 1.0
+    """Multiplies E (bending rigidity EI and extension stiffness EA)."""
+    shear_scale: float = 1.0
+    """Multiplies G (torsional rigidity GJ and shear stiffness κGA)."""
+    intrinsic_curvature_per_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Unloaded curvature u* (body frame, rad/mm): [κ_x, κ_y, twist rate]."""
+    shearable: bool = False
+    """False: Kirchhoff rod (unshearable, inextensible). True: shear and extension."""
+    shear_coefficient: float | None = None
+    """Timoshenko κ; None: Cowper's value for a hollow circular section."""
+    shear_stiffness_n: float | None = None
+    """κGA in N (overrides κ, G and A); shearable only."""
+    extension_stiffness_n: float | None = None
+    """EA in N (overrides E and A); shearable only."""
+    coil_spread: bool = False
+    """Spread each coil set's couple and weight uniformly over its length (else a point)."""
+    segments: int = 16
+    """Shooting segments: every segment is at most L/segments long."""
+    steps_per_segment: int = 4
+    """Fixed RK4 steps per segment."""
+    tol: float = 1e-10
+    """Converged when the max-abs dimensionless residual ≤ tol · max(1, ‖ñ, m̃‖∞)."""
+    max_iter: int = 40
+    """Newton iterations per attempt (one continuation step)."""
+    first_step_level: float = 1.0
+    """Largest load of the first Newton solve, as the linear estimate of the bending angle
+    (max ‖m̃‖ = max ‖m‖ L/EI on the straight rod, rad); larger loads are reached by continuation."""
+    continuation_growth: float = 4.0
+    """Largest load ratio between continuation steps."""
+    max_step_rotation_rad: float = 1.5
+    """A continuation step that turns any cross-section by more than this is retried shorter
+    (branch following: it may have jumped to another equilibrium)."""
+    continuation_tol: float = 1e-6
+    """Residual tolerance of the intermediate continuation steps."""
+    max_halvings: int = 8
+    """How often a failed continuation step may be shortened before the case is given up."""
+    fd_step: float = 1e-7
+    """Relative finite-difference step of the Jacobian."""
+    check_stability: bool = True
+    """Flag equilibria of odd Morse index (sign of the shooting determinant, see :func:`_parity`)."""
+
+
+@dataclass
+class RodSolution:
+    """Rod shapes of a batch of B cases sampled at S arc lengths."""
+
+    s_mm: np.ndarray  # (S,)
+    positions_mm: np.ndarray  # (B, S, 3)
+    rotations: np.ndarray  # (B, S, 3, 3) body → world
+    converged: np.ndarray  # (B,) bool
+    iterations: np.ndarray  # (B,) Newton iterations, all attempts
+    residual: np.ndarray  # (B,) max-abs dimensionless shooting residual
+    base_wrench: np.ndarray  # (B, 6) [n; m] internal wrench at s = 0⁺, world frame, N and N·mm (about the base)
+    solve_time_s: np.ndarray  # (B,)
+    continuation: np.ndarray = field(default=None)  # (B,) continuation steps used (1: direct)
+    stable: np.ndarray = field(default=None)  # (B,) even Morse-index parity (see docs/rod.md); True when unchecked
+
+
+# ---------------------------------------------------------------------------------------
+# problem setup
+# ---------------------------------------------------------------------------------------
+@dataclass
+class _Rod:
+    """Nondimensional constants shared by the batch."""
+
+    L: float
+    EI: float
+    us: np.ndarray  # (3,) L u*
+    c: np.ndarray  # (3,) EI / K_bt
+    d: np.ndarray | None  # (3,) EI / (L² K_se), None for Kirchhoff
+    bt: np.ndarray  # (3,) 1e-3 B0 L / EI: τ̃ = (R μ[A·mm²]) × bt
+    Bh: np.ndarray  # (3, 3) hat(bt)
+    nodes: np.ndarray  # (M+1,) segment boundaries, dimensionless
+    h: np.ndarray  # (M,) segment lengths
+    steps: int
+    Ec: np.ndarray = field(init=False)  # (3, 9): hat(c ⊙ x) = (x @ Ec).reshape(3, 3)
+    ush: np.ndarray | None = field(init=False)  # (9,) hat(L u*) flattened, None if zero
+
+    def __post_init__(self):
+        self.Ec = self.c[:, None] * _EPS
+        self.ush = (self.us @ _EPS) if np.any(self.us) else None
+
+    @property
+    def M(self) -> int:
+        return self.h.size
+
+
+@dataclass
+class _Loads:
+    """Nondimensional loads per case and segment (the point loads act at the segment end)."""
+
+    Fw: np.ndarray  # (B, M, 3)
+    Fb: np.ndarray
+    Tw: np.ndarray
+    Tb: np.ndarray
+    mu: np.ndarray  # (B, M, 3) point coil moments, A·mm², body frame
+    fd: np.ndarray  # (B, M, 3) distributed force
+    mud: np.ndarray | None  # (B, M, 3) distributed coil moment per dimensionless length
+    lam: np.ndarray  # (B,) load factor (continuation)
+    body: bool = field(init=False)
+    magnetic: bool = field(init=False)
+
+    def __post_init__(self):
+        self.body = bool(np.any(self.Fb) or np.any(self.Tb))
+        self.magnetic = bool(np.any(self.mu))
+
+    def take(self, idx) -> "_Loads":
+        g = lambda a: None if a is None else a[idx]  # noqa: E731
+        return _Loads(self.Fw[idx], self.Fb[idx], self.Tw[idx], self.Tb[idx], self.mu[idx], self.fd[idx],
+                      g(self.mud), self.lam[idx])
+
+    def with_lam(self, lam) -> "_Loads":
+        return _Loads(self.Fw, self.Fb, self.Tw, self.Tb, self.mu, self.fd, self.mud,
+                      np.asarray(lam, float).copy())
+
+
+def _cowper(nu: float, ratio: float) -> float:
+    """Cowper's (1966) shear coefficient of a hollow circular section, ratio = d/D."""
+    m2 = ratio**2
+    return 6 * (1 + nu) * (1 + m2) ** 2 / ((7 + 6 * nu) * (1 + m2) ** 2 + (20 + 12 * nu) * m2)
+
+
+def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params: RodParams, batch: int):
+    tube = catheter.tube
+    L = tube.length_mm
+    E = tube.youngs_modulus_mpa * params.youngs_scale
+    G = tube.shear_modulus_mpa * params.shear_scale
+    EI = E * tube.second_moment_mm4
+    GJ = G * tube.polar_moment_mm4
+    c = np.array([1.0, 1.0, EI / GJ])
+    d = None
+    if params.shearable:
+        nu = tube.youngs_modulus_mpa / (2 * tube.shear_modulus_mpa) - 1.0
+        kappa = params.shear_coefficient if params.shear_coefficient is not None else \
+            _cowper(nu, tube.inner_diameter_mm / tube.outer_diameter_mm)
+        kga = params.shear_stiffness_n if params.shear_stiffness_n is not None else kappa * G * tube.area_mm2
+        ea = params.extension_stiffness_n if params.extension_stiffness_n is not None else E * tube.area_mm2
+        d = EI / (L**2 * np.array([kga, kga, ea]))
+    bt = 1e-3 * catheter.b0 * L / EI
+
+    # --- load points (mm) ---------------------------------------------------------------
+    pts_s, pts = [], []  # pts: (Fw, Fb, Tw, Tb, mu) each (B, 3), physical units
+    z = np.zeros((batch, 3))
+    spread = []  # (a_mm, b_mm, weight_n (3,), mu (B,3))
+    if catheter.coil_sets:
+        cs_s, cs_f, cs_mu = coil_points(catheter, currents_a, batch)
+        for i, cs in enumerate(catheter.coil_sets):
+            if params.coil_spread and cs.length_mm > 0:
+                spread.append((cs.s_mm - cs.length_mm / 2, cs.s_mm + cs.length_mm / 2, cs_f[0, i], cs_mu[:, i]))
+            else:
+                pts_s.append(float(cs.s_mm))
+                pts.append((np.broadcast_to(cs_f[:, i], (batch, 3)), z, z, z, cs_mu[:, i]))
+    if wrenches is not None and wrenches.s_mm.size:
+        fw = np.broadcast_to(wrenches.force_n, (batch,) + wrenches.force_n.shape[1:])
+        tw = np.broadcast_to(wrenches.torque_nmm, (batch,) + wrenches.torque_nmm.shape[1:])
+        for k, s in enumerate(np.asarray(wrenches.s_mm, float)):
+            if wrenches.world[k]:
+                pts.append((fw[:, k], z, tw[:, k], z, z))
+            else:
+                pts.append((z, fw[:, k], z, tw[:, k], z))
+            pts_s.append(float(s))
+    for s in pts_s + [x for sp in spread for x in sp[:2]]:
+        if not (-1e-9 * L <= s <= L * (1 + 1e-9)):
+            raise ValueError(f"load at s = {s} mm lies outside the rod [0, {L}] mm")
+
+    # --- segment grid ---------------------------------------------------------------------
+    breaks = {0.0, L}
+    breaks.update(min(max(s, 0.0), L) for s in pts_s)
+    for a, b, *_ in spread:
+        breaks.update((a, b))
+    breaks = np.array(sorted(breaks))
+    hmax = L / max(1, params.segments)
+    nodes = [0.0]
+    for a, b in zip(breaks[:-1], breaks[1:]):
+        if b - a <= 1e-12 * L:
+            continue
+        k = max(1, int(np.ceil((b - a) / hmax - 1e-9)))
+        nodes.extend(a + (b - a) * np.arange(1, k + 1) / k)
+    nodes[-1] = L
+    nodes_mm = np.array(nodes)
+    M = nodes_mm.size - 1
+    rod = _Rod(L, EI, L * np.asarray(params.intrinsic_curvature_per_mm, float), c, d, bt, hat(bt),
+               nodes_mm / L, np.diff(nodes_mm) / L, max(1, int(params.steps_per_segment)))
+
+    # --- loads per segment (nondimensional) -------------------------------------------------
+    sF, sT = L**2 / EI, L / EI
+    arr = [np.zeros((batch, M, 3)) for _ in range(5)]
+    ends = nodes_mm[1:]
+    for s, parts in zip(pts_s, pts):
+        if s <= 1e-12 * L:
+            continue  # a load at the mount goes straight into the clamp
+        k = int(np.argmin(np.abs(ends - s)))
+        for a, v, sc in zip(arr, parts, (sF, sF, sT, sT, 1.0)):
+            a[:, k] += sc * np.asarray(v, float)
+    fd = np.broadcast_to(catheter.weight_per_length_n_per_mm * catheter.gravity_unit * L**3 / EI, (batch, M, 3)).copy()
+    mud = None
+    if spread:
+        mud = np.zeros((batch, M, 3))
+        mid = 0.5 * (nodes_mm[1:] + nodes_mm[:-1])
+        for a, b, w, mu in spread:
+            inside = (mid > a) & (mid < b)
+            ln = (b - a)
+            fd[:, inside] += w * L**3 / EI / ln
+            mud[:, inside] += (np.asarray(mu, float) * L / ln)[:, None, :]
+    loads = _Loads(arr[0], arr[1], arr[2], arr[3], arr[4], fd, mud, np.ones(batch))
+    return rod, loads
+
+
+# ---------------------------------------------------------------------------------------
+# integration kernels
+# ---------------------------------------------------------------------------------------
+def _rhs(y, fd, mud, rod: _Rod):
+    """dy/ds̃ of the Cosserat equations for stacked states y (..., 18).
+
+    û = hat(u* + c ⊙ Rᵀm) is formed in one product with the precomputed (3, 9) map
+    ``rod.Ec`` (= diag(c) · hat-basis), since small-axis elementwise ops are slow in numpy.
+    """
+    sh = y.shape[:-1]
+    R = y[..., 3:12].reshape(sh + (3, 3))
+    RTm = (y[..., None, 15:18] @ R)[..., 0, :]
+    uh = RTm @ rod.Ec
+    if rod.ush is not None:
+        uh += rod.ush
+    out = np.empty(y.shape)
+    out[..., 3:12] = (R @ uh.reshape(sh + (3, 3))).reshape(sh + (9,))
+    if rod.d is None:
+        dp = R[..., :, 2]
+    else:
+        RTn = (y[..., None, 12:15] @ R)[..., 0, :]
+        dp = (R @ (_E3 + rod.d * RTn)[..., None])[..., 0]
+    out[..., 0:3] = dp
+    out[..., 12:15] = -fd
+    dm = ((y[..., 12:15] @ _EPS).reshape(sh + (3, 3)) @ dp[..., None])[..., 0]  # n × p'
+    if mud is not None:
+        dm += (R @ mud[..., None])[..., 0] @ rod.Bh.T  # − (R μ) × b
+    out[..., 15:18] = dm
+    return out
+
+
+def _rk4(y, h, fd, mud, rod: _Rod, steps: int):
+    """Fixed-step RK4 over a length h (broadcast (..., 1)) in ``steps`` steps."""
+    dt = h / steps
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    for _ in range(steps):
+        k1 = _rhs(y, fd, mud, rod)
+        k2 = _rhs(y + half * k1, fd, mud, rod)
+        k3 = _rhs(y + half * k2, fd, mud, rod)
+        k4 = _rhs(y + dt * k3, fd, mud, rod)
+        y = y + sixth * (k1 + 2.0 * (k2 + k3) + k4)
+    return y
+
+
+def _segment_ends(Y, rod: _Rod, ld: _Loads):
+    """Integrate every segment from its start state Y (B, M, C, 18) and apply its end jump."""
+    lam = ld.lam[:, None, None, None]
+    fd = lam * ld.fd[:, :, None]
+    mud = None if ld.mud is None else lam * ld.mud[:, :, None]
+    ye = _rk4(Y, rod.h[None, :, None, None], fd, mud, rod, rod.steps)
+    return _jump(ye, ld, rod)
+
+
+def _jump(y, ld: _Loads, rod: _Rod):
+    """Point-load jump conditions n⁺ = n⁻ − F, m⁺ = m⁻ − τ at every segment end."""
+    lam = ld.lam[:, None, None, None]
+    F = ld.Fw[:, :, None]
+    T = ld.Tw[:, :, None]
+    if ld.body or ld.magnetic:
+        R = y[..., 3:12].reshape(y.shape[:-1] + (3, 3))
+        if ld.body:
+            F = F + (R @ ld.Fb[:, :, None, :, None])[..., 0]
+            T = T + (R @ ld.Tb[:, :, None, :, None])[..., 0]
+        if ld.magnetic:
+            T = T - (R @ ld.mu[:, :, None, :, None])[..., 0] @ rod.Bh.T  # + (R μ) × b
+    y = y.copy()
+    y[..., 12:15] -= lam * F
+    y[..., 15:18] -= lam * T
+    return y
+
+
+# ---------------------------------------------------------------------------------------
+# multiple shooting
+# ---------------------------------------------------------------------------------------
+_GEN = hat(np.eye(3))  # (3, 3, 3): hat(e_a)
+
+
+def _mismatch(Ye, Y, rod: _Rod):
+    """Residual blocks (B, M, C, 12): joint mismatches Φ_k(Y_k) ⊖ Y_{k+1}; the tip wrench in the last block.
+
+    The rotation mismatch is vee(skew(R_{k+1}ᵀ R_end)), zero exactly when the frames agree.
+    """
+    B, M, C = Ye.shape[:3]
+    out = np.zeros((B, M, C, _NT))
+    if M > 1:
+        Yn = Y[:, 1:, None]
+        out[:, :-1, :, 0:3] = Ye[:, :-1, :, 0:3] - Yn[..., 0:3]
+        Rn = Yn[..., 3:12].reshape(B, M - 1, 1, 3, 3)
+        Re = Ye[:, :-1, :, 3:12].reshape(B, M - 1, C, 3, 3)
+        A = np.swapaxes(Rn, -1, -2) @ Re
+        out[:, :-1, :, 3] = 0.5 * (A[..., 2, 1] - A[..., 1, 2])
+        out[:, :-1, :, 4] = 0.5 * (A[..., 0, 2] - A[..., 2, 0])
+        out[:, :-1, :, 5] = 0.5 * (A[..., 1, 0] - A[..., 0, 1])
+        out[:, :-1, :, 6:12] = Ye[:, :-1, :, 12:18] - Yn[..., 12:18]
+    out[:, -1, :, 6:12] = Ye[:, -1, :, 12:18]
+    return out
+
+
+def _flat(blocks):
+    """(B, M, 12) residual blocks → (B, N) with N = 12 (M − 1) + 6."""
+    B, M = blocks.shape[:2]
+    return np.concatenate([blocks[:, :-1].reshape(B, -1), blocks[:, -1, 6:12]], axis=1)
+
+
+def _unflat(delta, M):
+    """(B, N) unknown increments → per-segment tangents (B, M, 12) (segment 0: only δn, δm)."""
+    B = delta.shape[0]
+    d = np.zeros((B, M, _NT))
+    d[:, 0, 6:12] = delta[:, :6]
+    d[:, 1:] = delta[:, 6:].reshape(B, M - 1, _NT)
+    return d
+
+
+def _retract(Y, d):
+    """Y ⊕ d: p + δp, R exp(δθ̂), n + δn, m + δm."""
+    B, M = Y.shape[:2]
+    out = Y.copy()
+    out[..., 0:3] += d[..., 0:3]
+    R = Y[..., 3:12].reshape(B, M, 3, 3)
+    out[..., 3:12] = (R @ exp_so3(d[..., 3:6])).reshape(B, M, 9)
+    out[..., 12:18] += d[..., 6:12]
+    return out
+
+
+def _residual(Y, rod, ld):
+    Ye = _segment_ends(Y[:, :, None], rod, ld)
+    return _flat(_mismatch(Ye, Y, rod)[:, :, 0])
+
+
+def _residual_and_jacobian(Y, rod: _Rod, ld: _Loads, fd_step: float):
+    """Residual (B, N) and its Jacobian (B, N, N) by forward differences of every segment map."""
+    B, M = Y.shape[:2]
+    N = 12 * (M - 1) + 6
+    # p does not enter the right-hand side: ∂(segment end)/∂p_start = [I; 0], so only the
+    # 9 columns of δθ, δn, δm are differenced.
+    eps = np.full((B, M, 9), fd_step)
+    eps[..., 3:9] *= np.maximum(1.0, np.abs(Y[..., 12:18]).max(axis=-1, keepdims=True))
+    Yc = np.repeat(Y[:, :, None], 10, axis=2)
+    R = Y[..., 3:12].reshape(B, M, 3, 3)
+    dR = (R[:, :, None] @ _GEN) * eps[..., 0:3, None, None]  # (B, M, 3, 3, 3)
+    Yc[:, :, 1:4, 3:12] += dR.reshape(B, M, 3, 9)
+    Yc[:, :, 4 + np.arange(6), 12 + np.arange(6)] += eps[..., 3:9]
+    Ye = _segment_ends(Yc, rod, ld)
+    blk = _mismatch(Ye, Y, rod)  # (B, M, 10, 12)
+    r = _flat(blk[:, :, 0])
+    A = np.zeros((B, M, _NT, _NT))  # (B, M, rows, cols)
+    A[:, :-1, np.arange(3), np.arange(3)] = 1.0
+    A[:, :, :, 3:] = np.swapaxes((blk[:, :, 1:] - blk[:, :, :1]) / eps[..., None], -1, -2)
+    J = np.zeros((B, N, N))
+    for k in range(M):
+        c0, cs = (0, slice(6, 12)) if k == 0 else (6 + 12 * (k - 1), slice(0, 12))
+        nc = 6 if k == 0 else 12
+        if k < M - 1:
+            J[:, 12 * k:12 * k + 12, c0:c0 + nc] = A[:, k, :, cs]
+            J[:, 12 * k + np.arange(12), 6 + 12 * k + np.arange(12)] = -1.0
+        else:
+            J[:, 12 * k:12 * k + 6, c0:c0 + nc] = A[:, k, 6:12, cs]
+    return r, J
+
+
+def _scale(Y):
+    return np.maximum(1.0, np.abs(Y[..., 12:18]).max(axis=(1, 2)))
+
+
+def _inverse(J):
+    """Batched inverse; singular systems fall back to the pseudo-inverse."""
+    try:
+        H = np.linalg.inv(J)
+        if np.all(np.isfinite(H)):
+            return H
+    except np.linalg.LinAlgError:
+        pass
+    return np.linalg.pinv(J)
+
+
+def _newton(Y, rod: _Rod, ld: _Loads, p: RodParams, tol: float):
+    """Damped quasi-Newton on the multiple-shooting system for a batch.
+
+    A fresh finite-difference Jacobian is taken whenever the last step was not a full,
+    strongly contracting one; otherwise the inverse is updated by Broyden's rank-one
+    formula. A backtracking line search on ‖r‖₂ globalizes; cases that stagnate
+    (no halving of ‖r‖ over 6 iterations) or exhaust ``max_iter`` are returned unconverged.
+    Returns Y, converged, iterations, residual (max-abs).
+    """
+    B, M = Y.shape[:2]
+    N = 12 * (M - 1) + 6
+    Y = Y.copy()
+    iters = np.zeros(B, int)
+    r = _residual(Y, rod, ld)
+    res = np.abs(r).max(axis=1)
+    conv = res <= tol * _scale(Y)
+    H = np.zeros((B, N, N))
+    broyden = np.zeros(B, bool)
+    hist = [np.linalg.norm(r, axis=1)]
+    active = np.flatnonzero(~conv & np.isfinite(res))
+    while active.size:
+        fresh = active[~broyden[active]]
+        if fresh.size:
+            rf, J = _residual_and_jacobian(Y[fresh], rod, ld.take(fresh), p.fd_step)
+            r[fresh] = rf
+            H[fresh] = _inverse(J)
+        la = ld.take(active)
+        Ya, ra, Ha = Y[active], r[active], H[active]
+        delta = -np.einsum("bij,bj->bi", Ha, ra)
+        d = _unflat(delta, M)
+        rot = np.linalg.norm(d[..., 3:6], axis=-1).max(axis=1)
+        alpha = np.minimum(1.0, 1.0 / np.maximum(rot, 1e-300))
+        norm0 = np.linalg.norm(ra, axis=1)
+        Ynew, rnew = Ya.copy(), ra.copy()
+        ok = np.zeros(active.size, bool)
+        for _ in range(10):
+            todo = np.flatnonzero(~ok)
+            if not todo.size:
+                break
+            Yt = _retract(Ya[todo], alpha[todo, None, None] * d[todo])
+            rt = _residual(Yt, rod, la.take(todo))
+            nt = np.linalg.norm(rt, axis=1)
+            acc = np.isfinite(nt) & (nt <= (1.0 - 1e-4 * alpha[todo]) * norm0[todo])
+            Ynew[todo[acc]], rnew[todo[acc]] = Yt[acc], rt[acc]
+            ok[todo[acc]] = True
+            alpha[todo[~acc]] *= 0.5
+        iters[active] += 1
+        # a failed Broyden step is retried with a fresh Jacobian; a failed Newton step ends the case
+        retry = ~ok & broyden[active]
+        dead = ~ok & ~broyden[active]
+        nnew = np.linalg.norm(rnew, axis=1)
+        good = ok & (alpha == 1.0) & (nnew < 0.5 * norm0)
+        if np.any(good):
+            g = np.flatnonzero(good)
+            sv = delta[g]
+            yv = rnew[g] - ra[g]
+            Hy = np.einsum("bij,bj->bi", Ha[g], yv)
+            den = np.einsum("bi,bi->b", sv, Hy)
+            okd = np.abs(den) > 1e-300
+            sH = np.einsum("bi,bij->bj", sv, Ha[g])
+            upd = (sv - Hy)[:, :, None] * sH[:, None, :] / np.where(okd, den, 1.0)[:, None, None]
+            H[active[g]] = Ha[g] + upd * okd[:, None, None]
+            good[g[~okd]] = False
+        broyden[active] = good
+        Y[active[ok]] = Ynew[ok]
+        r[active[ok]] = rnew[ok]
+        res[active[ok]] = np.abs(rnew[ok]).max(axis=1)
+        c = ok & (res[active] <= tol * _scale(Ynew))
+        conv[active[c]] = True
+        nrm = np.linalg.norm(r, axis=1)
+        hist.append(nrm)
+        stall = np.zeros(active.size, bool)
+        if len(hist) > 6:
+            stall = nrm[active] > 0.5 * hist[-7][active]
+        keep = ~c & ~dead & (iters[active] < p.max_iter) & (~stall | retry)
+        active = active[keep]
+    return Y, conv, iters, res
+
+
+# ---------------------------------------------------------------------------------------
+# initial guesses
+# ---------------------------------------------------------------------------------------
+def _unloaded(rod: _Rod, B: int):
+    """The exact unloaded shape at the segment starts: R = exp(s ũ*), p = s J_l(s ũ*) e_z; n = m = 0."""
+    s = rod.nodes[:-1]
+    th = s[:, None] * rod.us
+    Y = np.zeros((B, rod.M, _NX))
+    Y[..., 3:12] = exp_so3(th).reshape(rod.M, 9)
+    Y[..., 0:3] = s[:, None] * left_jacobian(th)[..., :, 2]
+    return Y
+
+
+def _statics_guess(Y, rod: _Rod, ld: _Loads):
+    """Internal wrench at the segment starts that balances the loads on the geometry of Y."""
+    B, M = Y.shape[:2]
+    Ye = _rk4(Y, rod.h[None, :, None], np.zeros((1, 1, 3)), None, rod, 1)  # geometry at the segment ends
+    Y0 = Ye.copy()
+    Y0[..., 12:18] = 0.0
+    jumped = _jump(Y0[:, :, None], ld, rod)[:, :, 0]
+    F = -jumped[..., 12:15]  # point force at each segment end
+    T = -jumped[..., 15:18]
+    x = Ye[..., 0:3]
+    lam = ld.lam[:, None, None]
+    fseg = lam * ld.fd * rod.h[None, :, None]
+    xm = 0.5 * (Y[..., 0:3] + x)
+    Tseg = np.zeros_like(fseg)
+    if ld.mud is not None:
+        R = Y[..., 3:12].reshape(B, M, 3, 3)
+        Tseg = -(R @ (lam * ld.mud)[..., None])[..., 0] @ rod.Bh.T * rod.h[None, :, None]
+    Ft = F + fseg
+    Mt = np.cross(x, F) + T + np.cross(xm, fseg) + Tseg  # about the origin
+    rc = lambda a: np.flip(np.cumsum(np.flip(a, 1), 1), 1)  # noqa: E731  Σ_{j ≥ k}
+    n = rc(Ft)
+    m = rc(Mt) - np.cross(Y[..., 0:3], n)
+    out = Y.copy()
+    out[..., 12:15] = n
+    out[..., 15:18] = m
+    return out
+
+
+def _max_turn(Ya, Yb):
+    """Largest rotation angle between corresponding segment-start frames of two states (B,)."""
+    Ra = Ya[..., 3:12].reshape(Ya.shape[:-1] + (3, 3))
+    Rb = Yb[..., 3:12].reshape(Yb.shape[:-1] + (3, 3))
+    tr = np.einsum("...ij,...ij->...", Ra, Rb)
+    return np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0)).max(axis=-1)
+
+
+def _continuation(Yu, Ystat, rod: _Rod, ld: _Loads, p: RodParams, level, guess=None):
+    """Load continuation λ → 1, per case and batched (paper's large-deflection loads).
+
+    The first step goes from ``guess`` (or the statics guess on the unloaded shape) to
+    λ₁ = min(1, first_step_level / level), where ``level`` is the linear estimate of the
+    bending angle at full load; each further step multiplies λ by at most
+    ``continuation_growth``. A failed step is retried at the geometric mean of the two
+    load levels, up to ``max_halvings`` times per case. Intermediate steps are solved to
+    ``continuation_tol``, the last to ``tol``.
+    """
+    B = Yu.shape[0]
+    lam = np.zeros(B)
+    first = np.minimum(1.0, p.first_step_level / np.maximum(level, 1e-300))
+    if guess is not None:
+        first[:] = 1.0
+    growth = np.full(B, float(p.continuation_growth))
+    Y = Yu.copy()
+    iters = np.zeros(B, int)
+    nsteps = np.zeros(B, int)
+    halv = np.zeros(B, int)
+    res = np.full(B, np.inf)
+    failed = np.zeros(B, bool)
+    while True:
+        act = np.flatnonzero((lam < 1.0) & ~failed)
+        if not act.size:
+            break
+        start = lam[act] == 0.0
+        target = np.where(start, first[act], np.minimum(1.0, lam[act] * growth[act]))
+        lt = ld.take(act).with_lam(target * ld.lam[act])
+        Yg = Y[act].copy()
+        if np.any(start):
+            st = act[start]
+            if guess is not None and halv[st].max(initial=0) == 0:
+                Yg[start] = guess[st]
+            else:
+                Yg[start] = _statics_guess(Yu[st], rod, lt.take(np.flatnonzero(start)))
+        tol = np.where(target >= 1.0, p.tol, p.continuation_tol)
+        Yn = Yg.copy()
+        c = np.zeros(act.size, bool)
+        it = np.zeros(act.size, int)
+        r = np.zeros(act.size)
+        for tv in np.unique(tol):
+            sel = np.flatnonzero(tol == tv)
+            Yn[sel], c[sel], it[sel], r[sel] = _newton(Yg[sel], rod, lt.take(sel), p, float(tv))
+        iters[act] += it
+        # branch following: a continuation step may not turn any cross-section by more
+        # than max_step_rotation_rad (else it may have jumped to another equilibrium)
+        cont = c & ((guess is None) | ~start)
+        if np.any(cont):
+            turn = _max_turn(Y[act[cont]], Yn[cont])
+            c[np.flatnonzero(cont)[turn > p.max_step_rotation_rad]] = False
+        good = act[c]
+        Y[good] = Yn[c]
+        lam[good] = target[c]
+        res[good] = r[c]
+        nsteps[good] += 1
+        bad = act[~c]
+        res[bad] = np.minimum(res[bad], r[~c])
+        halv[bad] += 1
+        b0 = bad[lam[bad] == 0.0]
+        first[b0] = first[b0] / p.continuation_growth
+        growth[bad] = np.sqrt(growth[bad])
+        failed[bad[halv[bad] > p.max_halvings]] = True
+    # a case that failed along the way keeps its last iterate (flagged)
+    return Y, lam >= 1.0, iters, res, nsteps
+
+
+# ---------------------------------------------------------------------------------------
+# public API
+# ---------------------------------------------------------------------------------------
+def _magnetic_level(rod: _Rod, ld: _Loads):
+    """Σ |μ| |b̃| over the coil sets (point and spread), per case."""
+    bn = np.linalg.norm(rod.bt)
+    lev = np.linalg.norm(ld.mu, axis=-1).sum(axis=1) * bn
+    if ld.mud is not None:
+        lev = lev + (np.linalg.norm(ld.mud, axis=-1) * rod.h).sum(axis=1) * bn
+    return lev * ld.lam
+
+
+def _solve_batch(rod: _Rod, ld: _Loads, p: RodParams, guess=None):
+    B = ld.lam.size
+    Yu = _unloaded(rod, B)
+    stat = _statics_guess(Yu, rod, ld)
+    # linear estimate of the bending angle: the straight rod's moments, and the magnitude
+    # of the coil couples |μ||B| L/EI whatever their direction (μ anti-parallel to B destabilizes)
+    level = np.maximum(np.abs(stat[..., 15:18]).max(axis=(1, 2)), _magnetic_level(rod, ld))
+    if guess is None:
+        return _continuation(Yu, stat, rod, ld, p, level)
+    Y, conv, it, res, ns = _continuation(Yu, stat, rod, ld, p, level, guess)
+    if not conv.all():  # the previous solution was a poor start: begin again from the unloaded shape
+        bad = np.flatnonzero(~conv)
+        Y2, c2, it2, r2, ns2 = _continuation(Yu[bad], stat[bad], rod, ld.take(bad), p, level[bad])
+        Y[bad], conv[bad], res[bad], ns[bad] = Y2, c2, r2, ns2
+        it[bad] += it2
+    return Y, conv, it, res, ns
+
+
+_PARITY_CACHE: dict = {}  # sign det J of the unloaded rod per discretization (pure function of the key)
+
+
+def _parity(Y, rod: _Rod, ld: _Loads, p: RodParams):
+    """sign det of the shooting Jacobian at Y, relative to the unloaded rod's (+1 / −1).
+
+    det changes sign exactly when an eigenvalue of the tangent stiffness crosses zero, so
+    −1 flags an equilibrium of odd Morse index (unstable) reached along the path from the
+    stable unloaded rod.
+    """
+    _, J = _residual_and_jacobian(Y, rod, ld, p.fd_step)
+    sgn = np.linalg.slogdet(J)[0]
+    key = (rod.nodes.tobytes(), rod.us.tobytes(), rod.c.tobytes(), None if rod.d is None else rod.d.tobytes(),
+           rod.steps, p.fd_step)
+    ref = _PARITY_CACHE.get(key)
+    if ref is None:
+        l0 = ld.take([0]).with_lam([0.0])
+        _, J0 = _residual_and_jacobian(_unloaded(rod, 1), rod, l0, p.fd_step)
+        ref = _PARITY_CACHE.setdefault(key, float(np.linalg.slogdet(J0)[0][0]))
+    return sgn * ref
+
+
+def _sample(Y, rod: _Rod, ld: _Loads, s_out_mm):
+    """Positions and rotations at arc lengths s_out: integrate from the start of the holding segment."""
+    B = Y.shape[0]
+    s = np.asarray(s_out_mm, float) / rod.L
+    k = np.clip(np.searchsorted(rod.nodes, s, side="right") - 1, 0, rod.M - 1)
+    ds = s - rod.nodes[k]
+    lam = ld.lam[:, None, None]
+    fd = lam * ld.fd[:, k]
+    mud = None if ld.mud is None else lam * ld.mud[:, k]
+    y = _rk4(Y[:, k], ds[None, :, None], fd, mud, rod, rod.steps)
+    U, _, Vt = np.linalg.svd(y[..., 3:12].reshape(B, s.size, 3, 3))
+    return y[..., 0:3] * rod.L, U @ Vt
+
+
+def solve_rod(catheter: Catheter, currents_a: np.ndarray | None, wrenches: WrenchArrays | None,
+              s_out_mm: np.ndarray, params: RodParams | None = None, warm_start: bool = False) -> RodSolution:
+    """Static equilibrium of the Cosserat rod for B load cases, sampled at ``s_out_mm`` (S,).
+
+    ``currents_a`` (B, n_coils) drive the coil couples μ(R(s_c)) × B0; ``wrenches`` are
+    point wrenches (world-fixed or body-following); gravity with buoyancy acts along the
+    tube and at the coil sets. ``warm_start=True`` treats the cases as a trajectory:
+    each starts from the previous solution (falling back to continuation from the
+    unloaded shape). Non-converged cases are flagged (``converged == False``).
+    """
+    p = params or RodParams()
+    if currents_a is not None:
+        B = np.shape(currents_a)[0]
+    elif wrenches is not None:
+        B = wrenches.batch
+    else:
+        B = 1
+    rod, ld = _setup(catheter, currents_a, wrenches, p, B)
+    t0 = time.perf_counter()
+    if not warm_start or B == 1:
+        Y, conv, iters, res, ncont = _solve_batch(rod, ld, p)
+        times = np.full(B, (time.perf_counter() - t0) / B)
+    else:
+        Y = np.zeros((B, rod.M, _NX))
+        conv = np.zeros(B, bool)
+        iters = np.zeros(B, int)
+        res = np.zeros(B)
+        ncont = np.zeros(B, int)
+        times = np.zeros(B)
+        prev = None
+        for b in range(B):
+            tb = time.perf_counter()
+            out = _solve_batch(rod, ld.take(slice(b, b + 1)), p, prev)
+            Y[b], conv[b], iters[b], res[b], ncont[b] = (o[0] for o in out)
+            if conv[b]:
+                prev = out[0]
+            times[b] = time.perf_counter() - tb
+    stable = np.ones(B, bool)
+    if p.check_stability and np.any(conv):
+        tc = time.perf_counter()
+        ci = np.flatnonzero(conv)
+        stable[ci] = _parity(Y[ci], rod, ld.take(ci), p) > 0
+        times += (time.perf_counter() - tc) / B
+    x, R = _sample(Y, rod, ld, s_out_mm)
+    base = np.concatenate([Y[:, 0, 12:15] * rod.EI / rod.L**2, Y[:, 0, 15:18] * rod.EI / rod.L], axis=1)
+    return RodSolution(np.asarray(s_out_mm, float).copy(), x, R, conv, iters, res, base, times, ncont, stable)
