@@ -1,0 +1,361 @@
+"""``mricath actuate``: the currents that drive a model's tip along a target path (issue 5, paper Figs. 2–3).
+
+Composes :mod:`mricath_cli.physics.inverse` (damped Newton on the currents with the
+implicit-function derivative of eq. 8) over a path from the config, then optionally
+simulates other models under the computed currents and measures their tip error
+against the inverted model (the paper's Fig. 3: 3R and 3R* against the continuum rod).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..artifacts import ActuateSet
+from ..config import ActuateConfig, ActuatePathConfig, ModelConfig
+from ..errors import InputError
+from ..physics.catheter import Catheter
+from ..physics.equilibrium import SolverOptions
+from ..physics.inverse import (FiniteDifferenceForward, InverseOptions, PRBForward, circle_path, plane_basis,
+                               solve_tip_path)
+from ..physics.loads import WrenchArrays
+from .common import build_catheter, build_prb, wrench_arrays
+from .simulate import shapes_for_model, solver_options
+
+TIP_COLUMNS = ("x_mm", "y_mm", "z_mm")
+REPLAY_TOL_MM = 1e-3
+"""A replayed tip farther than this from the inverse's tip is reported as another equilibrium branch."""
+
+
+@dataclass
+class ActuateRun:
+    """Result of the stage: the artifact content, the input files, and headline numbers."""
+
+    result: ActuateSet
+    inputs: list[Path] = field(default_factory=list)
+    n_forward_solves: int = 0
+
+
+# ---------------------------------------------------------------------------------------
+# paths
+# ---------------------------------------------------------------------------------------
+def read_tip_path_csv(path: Path) -> np.ndarray:
+    """Target tip positions (T, 3) in mm from a CSV with columns x_mm, y_mm, z_mm.
+
+    Rejects a missing file, missing columns, an empty table and non-numeric, NaN or
+    infinite cells, naming the file, the column and the (1-based data) row.
+    """
+    import pandas as pd
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(p, None, "file not found")
+    try:
+        df = pd.read_csv(p, comment="#", skipinitialspace=True)
+    except Exception as e:
+        raise InputError(p, None, f"cannot be parsed as CSV ({type(e).__name__}: {str(e).splitlines()[0]})")
+    df.columns = [str(c).strip() for c in df.columns]
+    missing = [c for c in TIP_COLUMNS if c not in df.columns]
+    if missing:
+        raise InputError(p, missing[0], f"column missing; expected columns {', '.join(TIP_COLUMNS)} (tip positions in mm)")
+    if len(df) == 0:
+        raise InputError(p, None, "no rows; expected one row per target point")
+    out = np.empty((len(df), 3))
+    for j, c in enumerate(TIP_COLUMNS):
+        col = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(~np.isfinite(col))
+        if bad.size:
+            raise InputError(p, c, f"row {bad[0] + 1}: expected a finite number in mm, got {df[c].iloc[bad[0]]!r}")
+        out[:, j] = col
+    return out
+
+
+def build_path(cfg: ActuatePathConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str, list[Path]]:
+    """Targets (T, 3), the matching projector (k, 3), the plane normal (or None), the path kind, input files."""
+    inputs: list[Path] = []
+    if cfg.circle is not None:
+        c = cfg.circle
+        X = circle_path(c.center_mm, c.radius_mm, c.normal, c.n_points, c.start_angle_rad, c.turns)
+        kind = "circle"
+        normal = cfg.normal if cfg.normal is not None else c.normal
+    else:
+        X = read_tip_path_csv(cfg.csv)
+        inputs.append(cfg.csv)
+        kind = "csv"
+        normal = cfg.normal
+    if cfg.match == "in_plane":
+        nrm = np.asarray(normal, float)
+        nrm = nrm / np.linalg.norm(nrm)
+        return X, plane_basis(nrm), nrm, kind, inputs
+    return X, np.eye(3), None, kind, inputs
+
+
+# ---------------------------------------------------------------------------------------
+# models
+# ---------------------------------------------------------------------------------------
+def rod_tips(catheter: Catheter, params, wrenches: WrenchArrays | None) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """Rod tip map currents (B, n_coils) → tips (B, 3), converged (B,).
+
+    Each case is solved on its own (from the unloaded shape, by the rod's own
+    continuation): the multiple-shooting Newton of a batch costs more than B single
+    solves (measured: 7 cases ≈ 1.4 s batched vs ≈ 1.1 s one by one), and the
+    finite-difference columns need no shared state.
+    """
+    from ..physics.rod import solve_rod
+
+    def tips(U):
+        U = np.atleast_2d(np.asarray(U, float))
+        x = np.empty((U.shape[0], 3))
+        ok = np.empty(U.shape[0], bool)
+        for b in range(U.shape[0]):
+            sol = solve_rod(catheter, U[b:b + 1], wrenches, np.array([catheter.length_mm]), params)
+            x[b], ok[b] = sol.positions_mm[0, -1], sol.converged[0]
+        return x, ok
+
+    return tips
+
+
+def model_label(model_cfg: ModelConfig, catheter: Catheter, source: str) -> str:
+    return "rod" if model_cfg.type == "rod" else build_prb(model_cfg, catheter, source).name
+
+
+def make_forward(model_cfg: ModelConfig, catheter: Catheter, wrenches: WrenchArrays | None, eq: SolverOptions,
+                 fd_step_a: float, source: str):
+    """The inverse solver's view of the model: PRB (analytic dx/du) or rod (finite differences)."""
+    if model_cfg.type == "rod":
+        from .rod_shapes import rod_params
+
+        params = rod_params(model_cfg.rod, eq)
+        return FiniteDifferenceForward(rod_tips(catheter, params, wrenches), catheter.n_coils, "rod", fd_step_a,
+                                       catheter.coil_names)
+    model = build_prb(model_cfg, catheter, source)
+    return PRBForward(model, catheter, wrenches, eq)
+
+
+def evaluate_model(model_cfg: ModelConfig, catheter: Catheter, currents_a: np.ndarray, wrenches: WrenchArrays | None,
+                   eq: SolverOptions, warm_start: bool, source: str) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+    """Label, tips (T, 3), converged (T,) and solve times (T,) of a model under a currents trajectory
+    (``warm_start``: each case starts from the previous one, as the catheter follows the currents)."""
+    T = currents_a.shape[0]
+    shapes, _ = shapes_for_model(model_cfg, catheter, currents_a, wrenches, np.array([catheter.length_mm]), eq,
+                                 warm_start, None, source)
+    conv = shapes.valid_mask()
+    times = shapes.solve_time_s if shapes.solve_time_s is not None else np.full(T, np.nan)
+    return shapes.model, shapes.tip_position_mm, conv, np.asarray(times, float).reshape(T)
+
+
+# ---------------------------------------------------------------------------------------
+# the stage
+# ---------------------------------------------------------------------------------------
+def inverse_options(cfg: ActuateConfig) -> InverseOptions:
+    s = cfg.solver
+    return InverseOptions(tol_mm=s.tol_mm, reach_tol_mm=s.reach_tol_mm, max_iter=s.max_iter, damping=s.damping,
+                          current_regularization=s.current_regularization, max_current_a=s.max_current_a,
+                          max_step_a=s.max_step_a, approach_steps=s.approach_steps)
+
+
+def run_actuate(cfg: ActuateConfig, source: str = "config", on_point: Callable[[int], None] | None = None) -> ActuateRun:
+    """Run the actuate stage: path → currents (inverse) → optional model evaluation."""
+    catheter, _, cath_path = build_catheter(cfg.catheter)
+    if catheter.n_coils == 0:
+        raise InputError(source, "catheter", "has no coils: there are no currents to compute")
+    inputs: list[Path] = ([cath_path] if cath_path else [])
+    X, P, normal, kind, path_inputs = build_path(cfg.path)
+    inputs += path_inputs
+    T = X.shape[0]
+    u0 = None
+    if cfg.solver.initial_currents_a is not None:
+        u0 = np.asarray(cfg.solver.initial_currents_a, float)
+        if u0.size != catheter.n_coils:
+            raise InputError(source, "solver.initial_currents_a", f"expected {catheter.n_coils} values ({', '.join(catheter.coil_names)})")
+        if np.abs(u0).max() > cfg.solver.max_current_a:
+            raise InputError(source, "solver.initial_currents_a", f"exceeds max_current_a = {cfg.solver.max_current_a} A")
+    wr1 = wrench_arrays(cfg.wrenches, catheter, 1, source)
+    eq = solver_options(cfg.equilibrium)
+    fwd = make_forward(cfg.model, catheter, wr1, eq, cfg.solver.fd_step_a, source)
+    for m in [cfg.model] + list(cfg.evaluate_models):
+        if m.type == "prb" and m.params is not None and m.params not in inputs:
+            inputs.append(m.params)
+    # resolve the evaluated models before the (long) inverse solve, so a bad one fails early
+    labels = [model_label(m, catheter, f"{source}: evaluate_models.{i}") for i, m in enumerate(cfg.evaluate_models)]
+    surrogate = cfg.solver.surrogate
+    if surrogate is None and cfg.model.type == "rod":
+        surrogate = ModelConfig(type="prb", n=10, layout="centered")
+    u_guess, sur = None, None
+    if surrogate is not None:
+        if surrogate.type != "prb":
+            raise InputError(source, "solver.surrogate.type", "the surrogate must be a PRB model (analytic derivative)")
+        sfwd = make_forward(surrogate, catheter, wr1, eq, cfg.solver.fd_step_a, f"{source}: solver.surrogate")
+        sur = solve_tip_path(sfwd, X, P, u0, None, inverse_options(cfg), warm_start=cfg.solver.warm_start)
+        u_guess = sur.currents_a
+    inv = solve_tip_path(fwd, X, P, u0, None, inverse_options(cfg), warm_start=cfg.solver.warm_start, on_point=on_point,
+                         u_guess=u_guess)
+    theta = None
+    if isinstance(fwd, PRBForward):
+        n = fwd.model.n_joints
+        theta = np.stack([np.full((n, 3), np.nan) if s is None else np.asarray(s).reshape(n, 3) for s in inv.states])
+    result = ActuateSet(
+        target_mm=X, currents_a=inv.currents_a, coil_names=list(catheter.coil_names), tip_mm=inv.tip_mm,
+        residual_mm=inv.residual_mm, distance_mm=inv.distance_mm, converged=inv.converged, reached=inv.reached,
+        flag_reason=list(inv.flag_reason), iterations=inv.iterations, model=fwd.name if cfg.model.type == "prb" else "rod",
+        match=cfg.path.match, plane_normal=normal, reach_tol_mm=cfg.solver.reach_tol_mm,
+        max_current_a=cfg.solver.max_current_a, path_kind=kind, rank=inv.rank, solve_time_s=inv.solve_time_s,
+        joint_angles_rad=theta,
+    )
+    result.approach_currents_a = inv.approach_currents_a
+    result.approach_tip_mm = inv.approach_tip_mm
+    # every model is simulated along the same current history: the approach from zero, then the path
+    hist = np.concatenate([inv.approach_currents_a, inv.currents_a]) if cfg.solver.warm_start else inv.currents_a
+    A = hist.shape[0] - T
+    wrH = wrench_arrays(cfg.wrenches, catheter, hist.shape[0], source)
+    warm = cfg.equilibrium.warm_start
+    if cfg.output.replay:
+        _, x, c, _ = evaluate_model(cfg.model, catheter, hist, wrH, eq, warm, source)
+        x = np.where(c[A:, None], x[A:], np.nan)
+        result.replay_tip_mm = x
+        result.replay_error_mm = np.linalg.norm(x - inv.tip_mm, axis=1)
+    if cfg.evaluate_models:
+        tips, errs, convs, times = [], [], [], []
+        for i, m in enumerate(cfg.evaluate_models):
+            _, x, c, t = evaluate_model(m, catheter, hist, wrH, eq, warm, f"{source}: evaluate_models.{i}")
+            x, c, t = x[A:], c[A:], t[A:]
+            x = np.where(c[:, None], x, np.nan)
+            tips.append(x)
+            errs.append(np.linalg.norm(x - inv.tip_mm, axis=1))
+            convs.append(c)
+            times.append(t)
+        result.eval_labels = labels
+        result.eval_tip_mm = np.stack(tips)
+        result.eval_error_mm = np.stack(errs)
+        result.eval_converged = np.stack(convs)
+        result.eval_solve_time_s = np.stack(times)
+    if sur is not None:
+        result.surrogate = sfwd.name
+        result.surrogate_currents_a = sur.currents_a
+    return ActuateRun(result, inputs, inv.n_forward_solves + (0 if sur is None else sur.n_forward_solves))
+
+
+def summary_lines(a: ActuateSet) -> list[str]:
+    """Headline figures: points reached, residuals, unreachable points, evaluated models' errors."""
+    T = a.n_points
+    nr = int(np.sum(a.reached))
+    res = a.residual_mm[np.isfinite(a.residual_mm)]
+    lines = [f"model {a.model}: reached {nr}/{T} target points (match: {a.match}, tolerance {a.reach_tol_mm:g} mm); "
+             f"max residual {res.max():.3g} mm" if res.size else f"model {a.model}: no point could be solved"]
+    reached_res = a.residual_mm[a.reached]
+    if reached_res.size:
+        lines.append(f"  reached points: max residual {reached_res.max():.3g} mm; max |current| "
+                     f"{np.abs(a.currents_a[a.reached]).max():.4g} A (limit {a.max_current_a:g} A)")
+    if a.match == "in_plane":
+        d = a.distance_mm[a.reached]
+        if d.size:
+            lines.append(f"  height along the plane normal is free: the achieved tip lies {d.min():.3g}–{d.max():.3g} mm from the 3-D targets")
+    bad = np.flatnonzero(~a.reached)
+    if bad.size:
+        lines.append(f"  UNREACHABLE: {bad.size} point(s), indices {_ranges(bad)}; first: {a.flag_reason[bad[0]]}")
+    if a.replay_error_mm is not None:
+        r = a.replay_error_mm
+        off = np.flatnonzero(~(r <= REPLAY_TOL_MM))
+        if off.size:
+            lines.append(f"  WARNING: re-simulated from zero currents along the approach and the path, {off.size} point(s) "
+                         f"(indices {_ranges(off)}) settle on another equilibrium branch (up to {np.nanmax(r):.3g} mm away)")
+        else:
+            lines.append(f"  replayed from zero currents (approach of {0 if a.approach_currents_a is None else len(a.approach_currents_a)} steps + path): "
+                         f"same equilibria, max deviation {np.max(r):.2g} mm")
+    for i, lab in enumerate(a.eval_labels):
+        e = a.eval_error_mm[i]
+        ok = np.isfinite(e)
+        if ok.any():
+            lines.append(f"  {lab}: tip error vs {a.model} mean {np.mean(e[ok]):.3f} mm, max {np.max(e[ok]):.3f} mm "
+                         f"({int(ok.sum())}/{T} solved)")
+        else:
+            lines.append(f"  {lab}: no case converged")
+    return lines
+
+
+def _ranges(idx: np.ndarray) -> str:
+    out, start, prev = [], None, None
+    for i in list(idx) + [None]:
+        if start is None:
+            start = prev = i
+        elif i is not None and i == prev + 1:
+            prev = i
+        else:
+            out.append(f"{start}" if start == prev else f"{start}–{prev}")
+            start = prev = i
+    return ", ".join(out[:8]) + (" …" if len(out) > 8 else "")
+
+
+# ---------------------------------------------------------------------------------------
+# figures (paper Figs. 2–3)
+# ---------------------------------------------------------------------------------------
+def make_figures(a: ActuateSet, stem: Path) -> list[Path]:
+    """<stem>_fig2.png: tip paths (3-D and the view along the plane normal); <stem>_fig3.png:
+    tip error of every evaluated model against the inverted model, per path index."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stem = Path(stem)
+    out = []
+    fig = plt.figure(figsize=(11, 5))
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    ax2 = fig.add_subplot(1, 2, 2)
+    nrm = a.plane_normal if a.plane_normal is not None else np.array([0.0, 0.0, 1.0])
+    E = plane_basis(nrm)
+
+    def close(x):
+        return np.vstack([x, x[:1]]) if a.path_kind == "circle" and len(x) > 2 else x
+
+    curves = [("target", a.target_mm, dict(color="k", ls="--", lw=1.2, zorder=5)),
+              (f"{a.model} (inverted)", a.tip_mm, dict(color="tab:blue", lw=2.0))]
+    colors = ["tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown"]
+    for i, lab in enumerate(a.eval_labels):
+        curves.append((lab, a.eval_tip_mm[i], dict(color=colors[i % len(colors)], lw=1.4)))
+    for lab, x, st in curves:
+        xc = close(x)
+        ax3.plot(xc[:, 0], xc[:, 1], xc[:, 2], label=lab, **st)
+        q = xc @ E.T
+        ax2.plot(q[:, 0], q[:, 1], label=lab, **st)
+    bad = ~a.reached
+    if bad.any():
+        q = a.target_mm[bad] @ E.T
+        ax2.plot(q[:, 0], q[:, 1], "x", color="crimson", ms=7, label="unreachable target")
+        ax3.plot(a.target_mm[bad, 0], a.target_mm[bad, 1], a.target_mm[bad, 2], "x", color="crimson", ms=7)
+    ax3.set_xlabel("x (mm)")
+    ax3.set_ylabel("y (mm)")
+    ax3.set_zlabel("z (mm)")
+    ax3.invert_zaxis()
+    ax3.set_title("tip paths (catheter frame; z down)")
+    ax2.set_aspect("equal", adjustable="datalim")
+    ax2.set_xlabel("e1 (mm)")
+    ax2.set_ylabel("e2 (mm)")
+    ax2.set_title(f"view along the normal {np.round(nrm, 3).tolist()}")
+    ax2.grid(True, alpha=0.3)
+    ax2.legend(fontsize=8, loc="best")
+    fig.suptitle(f"Tip paths under the currents computed with the {a.model} model (cf. paper Fig. 2)")
+    fig.tight_layout()
+    p2 = stem.with_name(stem.name + "_fig2.png")
+    fig.savefig(p2, dpi=120)
+    plt.close(fig)
+    out.append(p2)
+    if a.eval_labels:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        idx = np.arange(a.n_points)
+        for i, lab in enumerate(a.eval_labels):
+            ax.plot(idx, a.eval_error_mm[i], "-o", ms=3, color=colors[i % len(colors)], label=lab)
+        ax.set_xlabel("path index")
+        ax.set_ylabel(f"tip error vs {a.model} (mm)")
+        ax.set_title(f"Tip position error against the {a.model} model (cf. paper Fig. 3)")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        p3 = stem.with_name(stem.name + "_fig3.png")
+        fig.savefig(p3, dpi=120)
+        plt.close(fig)
+        out.append(p3)
+    return out
