@@ -366,12 +366,10 @@ def solve_equilibrium(model: PRBModel, loads: PackedLoads, theta0: np.ndarray | 
     theta0 = np.zeros((B, n, 3)) if theta0 is None else np.broadcast_to(np.asarray(theta0, float), (B, n, 3)).copy()
     theta, conv, iters, res, mineig, energy = _newton(lengths, k, theta0, loads, opts)
     restarts = np.zeros(B, int)
-    rng = None
     for attempt in range(opts.restarts):
         bad = np.flatnonzero(~conv)
         if not bad.size:
             break
-        rng = rng or np.random.default_rng(opts.seed)
         restarts[bad] += 1
         lb = loads.take(bad)
         if attempt == 0:
@@ -381,7 +379,10 @@ def solve_equilibrium(model: PRBModel, loads: PackedLoads, theta0: np.ndarray | 
                 th, c_, it_, *_ = _newton(lengths[bad], k[bad], th, lb.scaled(np.full(bad.size, lam)), opts)
                 iters[bad] += it_
         else:
-            th = theta0[bad] + rng.normal(scale=0.1 * attempt, size=(bad.size, n, 3))
+            # each case's perturbation depends only on (seed, attempt, case index), never on
+            # which other cases of the batch failed
+            rng = np.random.default_rng((opts.seed, attempt))
+            th = theta0[bad] + rng.normal(scale=0.1 * attempt, size=(B, n, 3))[bad]
         th, c_, it_, r_, e_, en_ = _newton(lengths[bad], k[bad], th, lb, opts)
         iters[bad] += it_
         better = c_ | (r_ < res[bad])

@@ -1,0 +1,602 @@
+"""``mricath calibrate``: particle-swarm optimization of the PRB parameters (paper Sec. IV, eq. 9).
+
+Steps:
+
+1. Resolve the problem: catheter, load cases (a load set such as Table I, or the
+   currents of a measured shape set), reference points P with their weights α_i, β_i,
+   and per-group weights.
+2. Reference deflections x̄, q̄ at the points: computed once by the reference model
+   (the Cosserat rod by default, or a fine PRB) and cached in ``reference.h5`` under a
+   hash of catheter, loads, points and reference-model options; or taken from a
+   measured shape set (interpolated to the points).
+3. PSO (pyswarms ``GlobalBestPSO``) over the unit search cube of
+   :class:`~mricath_cli.stages._objective.ParamSpace`; every iteration solves all
+   particles × loads in one batched equilibrium call. Seeded; boundary handling that
+   keeps particles physical; early stopping; optional scipy polish of the best particle.
+4. Side-by-side comparison with baselines (uniform nR, the paper's 3R*, …) on the same
+   reference and loads.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..artifacts import ParamsResult, Provenance, ReferenceSet, read_reference, read_reference_key, write_reference
+from ..config import CalibrateConfig, LoadSetConfig, ModelConfig, load_load_set
+from ..errors import InputError
+from ..physics.catheter import Catheter
+from ..physics.equilibrium import SolverOptions
+from ..physics.loads import WrenchArrays, stack_load_sets
+from ..physics.prb import PRBModel
+from ._objective import Breakdown, Objective, ParamSpace, Targets
+from .common import build_catheter, build_prb, expand_load_set, resolve_at
+
+Progress = Callable[[str, int, int, float], None]  # (phase, step, total, best cost)
+
+REFERENCE_KEY_VERSION = 1
+
+
+# ---------------------------------------------------------------------------------------
+# problem
+# ---------------------------------------------------------------------------------------
+@dataclass
+class Problem:
+    """Everything eq. (9) needs except the reference deflections."""
+
+    catheter: Catheter
+    catheter_json: dict
+    point_names: list[str]
+    point_s_mm: np.ndarray  # (P,)
+    alpha: np.ndarray  # (P,)
+    beta: np.ndarray  # (P,)
+    case_names: list[str]
+    case_groups: list[str]
+    currents_a: np.ndarray  # (C, n_coils)
+    wrenches: WrenchArrays | None
+    group_names: list[str]
+    group_weights: dict[str, float]
+    measured: Path | None
+    loads_label: str
+    inputs: list[Path] = field(default_factory=list)
+
+    @property
+    def case_weights(self) -> np.ndarray:
+        return np.array([self.group_weights[g] for g in self.case_groups], dtype=float)
+
+
+def _resolve_points(cfg: CalibrateConfig, catheter: Catheter, source: str):
+    names, s, a, b = [], [], [], []
+    for i, p in enumerate(cfg.points):
+        si = resolve_at(p.at, catheter, source, f"points.{i}.at")
+        nm = p.name or (str(p.at) if not isinstance(p.at, (int, float)) else f"s={si:g}mm")
+        if nm in names:
+            raise InputError(source, f"points.{i}.name", f"point name '{nm}' is used twice")
+        names.append(nm)
+        s.append(si)
+        a.append(p.alpha)
+        b.append(p.beta)
+    return names, np.array(s), np.array(a), np.array(b)
+
+
+def resolve_problem(cfg: CalibrateConfig, source: str) -> Problem:
+    """Catheter, load cases (or measured currents), points and weights from the config."""
+    catheter, cath_cfg, cath_path = build_catheter(cfg.catheter)
+    inputs: list[Path] = [cath_path] if cath_path else []
+    names, s, a, b = _resolve_points(cfg, catheter, source)
+    measured = cfg.reference.measured
+    if measured is not None and cfg.loads is not None:
+        raise InputError(source, "loads", "give loads or reference.measured (its currents are the loads), not both")
+    if measured is None and cfg.loads is None:
+        raise InputError(source, "loads", "a load set is required (e.g. loads/table1.yaml) unless reference.measured is given")
+    if measured is not None:
+        from ..artifacts import read_shape_set
+
+        shapes = read_shape_set(measured)
+        if list(shapes.coil_names) != list(catheter.coil_names):
+            raise InputError(measured, "coil_names", f"the shape set's coils {shapes.coil_names} differ from the catheter's "
+                             f"{list(catheter.coil_names)}")
+        T = shapes.n_cases
+        case_names = list(shapes.case_names) if shapes.case_names is not None else [f"t={i}" for i in range(T)]
+        groups = ["measured"] * T
+        currents = np.asarray(shapes.currents_a, float).reshape(T, catheter.n_coils)
+        wrenches = None
+        group_src: dict[str, float] = {}
+        inputs.append(measured)
+        label = f"measured shapes {Path(measured).name} ({T} time indices)"
+    else:
+        if isinstance(cfg.loads, LoadSetConfig):
+            lcfg, lsrc = cfg.loads, source
+        else:
+            lcfg, lsrc = load_load_set(cfg.loads), str(cfg.loads)
+            inputs.append(cfg.loads)
+        cases = expand_load_set(lcfg, catheter, lsrc)
+        if not cases:
+            raise InputError(lsrc, "groups", "the load set has no cases")
+        case_names = [c.name for c in cases]
+        groups = [c.group for c in cases]
+        currents = np.zeros((len(cases), catheter.n_coils))
+        wrenches = stack_load_sets(cases)
+        group_src = dict(lcfg.group_weights)
+        for g in group_src:
+            if g not in groups:
+                raise InputError(lsrc, f"group_weights.{g}", f"no load group named '{g}' (groups: {', '.join(dict.fromkeys(groups))})")
+        label = f"load set '{lcfg.name}' ({len(cases)} cases)"
+    group_names = list(dict.fromkeys(groups))
+    for g in cfg.group_weights:
+        if g not in group_names:
+            raise InputError(source, f"group_weights.{g}", f"no load group named '{g}' (groups: {', '.join(group_names)})")
+    gw = {g: float(cfg.group_weights.get(g, group_src.get(g, 1.0))) for g in group_names}
+    if not any(gw.values()):
+        raise InputError(source, "group_weights", "every group has weight 0: nothing to fit")
+    return Problem(catheter, cath_cfg.model_dump(mode="json"), names, s, a, b, case_names, groups, currents, wrenches,
+                   group_names, gw, measured, label, inputs)
+
+
+# ---------------------------------------------------------------------------------------
+# reference deflections (computed once, cached by hash)
+# ---------------------------------------------------------------------------------------
+def _solver_options(cfg) -> SolverOptions:
+    return SolverOptions(tol_residual_nmm=cfg.tol_residual_nmm, max_iter=cfg.max_iter, restarts=cfg.restarts, seed=cfg.seed)
+
+
+def _model_description(model_cfg: ModelConfig, catheter: Catheter, source: str):
+    """(JSON-able description of the reference model, built PRB model or None)."""
+    if model_cfg.type == "rod":
+        return {"type": "rod", "rod": model_cfg.rod.model_dump(mode="json")}, None
+    m = build_prb(model_cfg, catheter, source)
+    return {"type": "prb", "name": m.name, "lengths_mm": m.lengths_mm.tolist(),
+            "stiffness_nmm_per_rad": m.stiffness_nmm_per_rad.tolist()}, m
+
+
+def reference_key(problem: Problem, cfg: CalibrateConfig, source: str) -> tuple[str, PRBModel | None]:
+    """SHA-256 of (catheter, loads, points, reference model and its solver options) — the cache key."""
+    from ..artifacts import sha256_file
+
+    w = problem.wrenches
+    from .. import __version__
+
+    d = {
+        "version": REFERENCE_KEY_VERSION,
+        "mricath_version": __version__,  # a new release may change the reference model itself
+        "catheter": problem.catheter_json,
+        "points_s_mm": problem.point_s_mm.tolist(),
+        "cases": problem.case_names,
+        "groups": problem.case_groups,
+        "currents_a": problem.currents_a.tolist(),
+        "wrenches": None if w is None else {"s_mm": w.s_mm.tolist(), "world": w.world.tolist(),
+                                            "force_n": w.force_n.tolist(), "torque_nmm": w.torque_nmm.tolist()},
+    }
+    prb = None
+    if problem.measured is not None:
+        d["measured_sha256"] = sha256_file(problem.measured)
+    else:
+        d["model"], prb = _model_description(cfg.reference.model, problem.catheter, source)
+        d["solver"] = cfg.reference.solver.model_dump(mode="json")
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest(), prb
+
+
+def _interp_shapes(shapes, s_points: np.ndarray, source, field_prefix: str):
+    """Positions (T, P, 3) and quaternions (T, P, 4) of a shape set at arc lengths s (linear / nlerp)."""
+    s = np.asarray(shapes.s_mm, float)
+    tol = 1e-9 * max(1.0, float(np.abs(s).max()))
+    pos = np.empty((shapes.n_cases, s_points.size, 3))
+    quat = np.empty((shapes.n_cases, s_points.size, 4))
+    for i, sp in enumerate(s_points):
+        if sp < s[0] - tol or sp > s[-1] + tol:
+            raise InputError(source, f"{field_prefix}.{i}.at", f"arc length {sp:g} mm lies outside the shapes' "
+                             f"range [{s[0]:g}, {s[-1]:g}] mm")
+        j = int(np.clip(np.searchsorted(s, sp) - 1, 0, s.size - 2)) if s.size > 1 else 0
+        if s.size == 1:
+            pos[:, i], quat[:, i] = shapes.positions_mm[:, 0], shapes.quaternions_wxyz[:, 0]
+            continue
+        t = float(np.clip((sp - s[j]) / (s[j + 1] - s[j]), 0.0, 1.0))
+        pos[:, i] = (1 - t) * shapes.positions_mm[:, j] + t * shapes.positions_mm[:, j + 1]
+        q0, q1 = shapes.quaternions_wxyz[:, j], shapes.quaternions_wxyz[:, j + 1]
+        q1 = np.where((np.einsum("ti,ti->t", q0, q1) < 0)[:, None], -q1, q1)
+        q = (1 - t) * q0 + t * q1
+        quat[:, i] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return pos, quat
+
+
+def compute_reference(problem: Problem, cfg: CalibrateConfig, key: str, prb: PRBModel | None, source: str) -> ReferenceSet:
+    """Reference deflections at the points: the rod / fine-PRB model, or measured shapes."""
+    t0 = time.perf_counter()
+    P = problem.point_s_mm.size
+    if problem.measured is not None:
+        from ..artifacts import read_shape_set
+
+        shapes = read_shape_set(problem.measured)
+        pos, quat = _interp_shapes(shapes, problem.point_s_mm, source, "points")
+        valid = shapes.valid_mask() & np.all(np.isfinite(pos), axis=(1, 2)) & np.all(np.isfinite(quat), axis=(1, 2))
+        reason = [("" if v else (str(shapes.flag_reason[i]) if shapes.flag_reason is not None and str(shapes.flag_reason[i])
+                                 else "not reconstructed")) for i, v in enumerate(valid)]
+        src = f"measured:{Path(problem.measured).name}"
+    else:
+        order = np.argsort(problem.point_s_mm, kind="stable")
+        s_sorted, inv = np.unique(problem.point_s_mm[order], return_inverse=True)
+        opts = _solver_options(cfg.reference.solver)
+        if cfg.reference.model.type == "rod":
+            try:
+                from .rod_shapes import shapes_from_rod
+            except ImportError:
+                raise InputError(source, "reference.model.type", "the rod model is not available in this installation; "
+                                 "use a fine PRB reference (type: prb, n: 24, layout: centered)") from None
+            shapes = shapes_from_rod(problem.catheter, cfg.reference.model.rod, problem.currents_a, problem.wrenches,
+                                     s_sorted, opts, False, problem.case_names)
+            src = "rod"
+        else:
+            from .simulate import shapes_from_prb
+
+            shapes = shapes_from_prb(prb, problem.catheter, problem.currents_a, problem.wrenches, s_sorted, opts, False,
+                                     problem.case_names)
+            src = f"prb:{prb.name}"
+        back = np.empty(P, int)
+        back[order] = inv
+        pos = shapes.positions_mm[:, back]
+        quat = shapes.quaternions_wxyz[:, back]
+        valid = shapes.valid_mask()
+        reason = ["" if v else "reference model did not converge" for v in valid]
+    w = problem.wrenches
+    C = len(problem.case_names)
+    return ReferenceSet(
+        key=key, source=src, point_names=list(problem.point_names), s_mm=problem.point_s_mm.copy(),
+        positions_mm=np.asarray(pos, float), quaternions_wxyz=np.asarray(quat, float), valid=np.asarray(valid, bool),
+        flag_reason=reason, case_names=list(problem.case_names), case_groups=list(problem.case_groups),
+        currents_a=problem.currents_a, coil_names=list(problem.catheter.coil_names),
+        wrench_s_mm=np.zeros(0) if w is None else w.s_mm, wrench_world=np.zeros(0, bool) if w is None else w.world,
+        force_n=np.zeros((C, 0, 3)) if w is None else w.force_n, torque_nmm=np.zeros((C, 0, 3)) if w is None else w.torque_nmm,
+        compute_time_s=time.perf_counter() - t0,
+    )
+
+
+def get_reference(problem: Problem, cfg: CalibrateConfig, cache: Path, provenance: Provenance,
+                  source: str) -> tuple[ReferenceSet, bool]:
+    """The cached reference when its key matches (and ``recompute`` is off), else compute and write it."""
+    key, prb = reference_key(problem, cfg, source)
+    if not cfg.reference.recompute and cache.is_file() and read_reference_key(cache) == key:
+        return read_reference(cache), True
+    ref = compute_reference(problem, cfg, key, prb, source)
+    if not ref.valid.any():
+        raise InputError(source, "reference", f"no usable reference case ({ref.flag_reason[0] if ref.flag_reason else 'none'})")
+    write_reference(cache, ref, provenance)
+    return ref, False
+
+
+# ---------------------------------------------------------------------------------------
+# objective, swarm, polish
+# ---------------------------------------------------------------------------------------
+def build_space(cfg: CalibrateConfig, catheter: Catheter, source: str) -> ParamSpace:
+    p = cfg.params
+    try:
+        return ParamSpace(p.n, catheter.length_mm, p.min_link_mm, tuple(p.bend_nmm_per_rad), tuple(p.twist_nmm_per_rad),
+                          p.separate_bend_xy, p.log_scale)
+    except ValueError as e:
+        raise InputError(source, "params.min_link_mm", str(e)) from None
+
+
+def build_objective(problem: Problem, ref: ReferenceSet, space: ParamSpace | None, cfg: CalibrateConfig) -> tuple[Objective, np.ndarray]:
+    """The eq. (9a) objective over the usable reference cases; returns it and their indices."""
+    use = np.flatnonzero(ref.valid & (problem.case_weights > 0))
+    t = Targets(ref.s_mm, list(ref.point_names), ref.positions_mm[use], ref.quaternions_wxyz[use],
+                [problem.case_names[i] for i in use], [problem.case_groups[i] for i in use])
+    w = problem.wrenches
+    wr = None if w is None else w.take(use)
+    cur = problem.currents_a[use]
+    obj = Objective(problem.catheter, space, cur if np.any(cur) else None, wr, t, problem.alpha, problem.beta,
+                    problem.case_weights[use], _solver_options(cfg.solver), cfg.solver.penalty)
+    return obj, use
+
+
+@contextlib.contextmanager
+def quiet_pyswarms():
+    """Keep pyswarms from writing ``report.log`` into the working directory.
+
+    pyswarms's ``Reporter`` (created on import and by every optimizer, topology and
+    handler) calls ``logging.config.dictConfig`` with a file handler on
+    ``$PWD/report.log`` unless ``$LOG_CFG`` names a logging config. We point
+    ``LOG_CFG`` at an *incremental* (no-op) config in a temporary directory, so neither
+    the file nor pyswarms's root stream handler is created.
+    """
+    old = os.environ.get("LOG_CFG")
+    with tempfile.TemporaryDirectory(prefix="mricath-pyswarms-") as d:
+        cfgp = Path(d) / "logging.yaml"
+        cfgp.write_text("version: 1\nincremental: true\n")
+        os.environ["LOG_CFG"] = str(cfgp)
+        try:
+            yield
+        finally:
+            if old is None:
+                os.environ.pop("LOG_CFG", None)
+            else:
+                os.environ["LOG_CFG"] = old
+
+
+@dataclass
+class SwarmOutcome:
+    x: np.ndarray  # (D,) best particle
+    cost: float
+    history_best: np.ndarray  # (I,)
+    history_mean_pbest: np.ndarray  # (I,)
+    iterations: int
+    stopped_early: bool
+    evaluations: int  # particle evaluations
+
+
+def run_swarm(objective: Objective, space: ParamSpace, ocfg, seed_particles: list[np.ndarray],
+              progress: Progress | None = None) -> SwarmOutcome:
+    """pyswarms GlobalBestPSO over the unit cube, seeded bit for bit.
+
+    The initial swarm comes from ``numpy.random.default_rng(seed)`` (with the optional
+    seed particles in the first rows); pyswarms's own draws (initial velocities, the
+    r1/r2 factors) use numpy's global generator, which is seeded from the same seed
+    for the run and restored afterwards.
+    """
+    P, D = ocfg.particles, space.dim
+    rng = np.random.default_rng(ocfg.seed)
+    X0 = rng.random((P, D))
+    for i, x in enumerate(seed_particles[:P]):
+        X0[i] = np.clip(x, 0.0, 1.0)
+    global_seed = int(rng.integers(0, 2**32 - 1))
+    best = [np.inf]
+    step = [0]
+    total = ocfg.iterations
+
+    def f(X):
+        c = objective(np.array(X, dtype=float, copy=True))
+        best[0] = min(best[0], float(c.min()))
+        step[0] += 1
+        if progress is not None:
+            progress("swarm", step[0], total, best[0])
+        return c
+
+    with quiet_pyswarms():
+        from pyswarms.single import GlobalBestPSO
+
+        state = np.random.get_state()
+        np.random.seed(global_seed)
+        try:
+            vc = None if ocfg.velocity_clamp is None else (-ocfg.velocity_clamp, ocfg.velocity_clamp)
+            opt = GlobalBestPSO(n_particles=P, dimensions=D, options={"c1": ocfg.c1, "c2": ocfg.c2, "w": ocfg.w},
+                                bounds=(np.zeros(D), np.ones(D)), bh_strategy=ocfg.boundary, velocity_clamp=vc,
+                                vh_strategy="unmodified", ftol=ocfg.early_stop.ftol if ocfg.early_stop.ftol > 0 else -np.inf,
+                                ftol_iter=ocfg.early_stop.patience, init_pos=X0)
+            cost, pos = opt.optimize(f, iters=ocfg.iterations, verbose=False)
+        finally:
+            np.random.set_state(state)
+    hist = np.asarray(opt.cost_history, float)
+    return SwarmOutcome(np.asarray(pos, float), float(cost), hist, np.asarray(opt.mean_pbest_history, float),
+                        hist.size, hist.size < ocfg.iterations, P * hist.size)
+
+
+@dataclass
+class PolishOutcome:
+    x: np.ndarray
+    cost: float
+    method: str
+    evaluations: int
+    improved: bool
+
+
+def polish(objective: Objective, x0: np.ndarray, cost0: float, pcfg, progress: Progress | None = None) -> PolishOutcome:
+    """Local polish of the best particle with scipy, inside the unit cube.
+
+    ``l-bfgs-b``: the forward-difference gradient (x and D perturbed copies) is one
+    batched objective call. ``nelder-mead``: bounded simplex search, one particle a call.
+    The polished point is kept only if it lowers the cost.
+    """
+    if pcfg.method == "none":
+        return PolishOutcome(x0, cost0, "none", 0, False)
+    from scipy.optimize import minimize
+
+    D = x0.size
+    n_eval = [0]
+    best = [cost0, x0.copy()]
+    step = [0]
+
+    def note(x, c):
+        if c < best[0]:
+            best[0], best[1] = float(c), np.array(x, float)
+
+    if pcfg.method == "l-bfgs-b":
+        h = pcfg.fd_step
+
+        def fg(x):
+            x = np.clip(x, 0.0, 1.0)
+            sign = np.where(x + h <= 1.0, 1.0, -1.0)
+            X = np.repeat(x[None], D + 1, axis=0)
+            X[1 + np.arange(D), np.arange(D)] += sign * h
+            c = objective(X)
+            n_eval[0] += D + 1
+            note(x, c[0])
+            step[0] += 1
+            if progress is not None:
+                progress("polish", min(step[0], pcfg.max_iter), pcfg.max_iter, best[0])
+            return float(c[0]), (c[1:] - c[0]) / (sign * h)
+
+        minimize(fg, x0, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * D,
+                 options={"maxiter": pcfg.max_iter, "maxfun": 4 * pcfg.max_iter})
+    else:
+        def fn(x):
+            c = float(objective(np.clip(x, 0.0, 1.0)[None])[0])
+            n_eval[0] += 1
+            note(np.clip(x, 0.0, 1.0), c)
+            step[0] += 1
+            if progress is not None:
+                progress("polish", min(step[0], pcfg.max_iter * D), pcfg.max_iter * D, best[0])
+            return c
+
+        minimize(fn, x0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * D,
+                 options={"maxiter": pcfg.max_iter * D, "xatol": 1e-8, "fatol": 1e-12})
+    improved = best[0] < cost0
+    return PolishOutcome(best[1] if improved else x0, best[0] if improved else cost0, pcfg.method, n_eval[0], improved)
+
+
+# ---------------------------------------------------------------------------------------
+# comparison and the stage
+# ---------------------------------------------------------------------------------------
+@dataclass
+class ComparisonRow:
+    name: str
+    model: PRBModel
+    breakdown: Breakdown  # a batch of 1
+
+
+def _tip_point(problem: Problem) -> int:
+    return int(np.argmax(problem.point_s_mm))
+
+
+def comparison_models(cfg: CalibrateConfig, catheter: Catheter, source: str) -> list[tuple[str, PRBModel, Path | None]]:
+    out: list[tuple[str, PRBModel, Path | None]] = []
+    if cfg.comparison.uniform_baseline:
+        m = PRBModel.uniform(catheter.tube, cfg.params.n)
+        out.append((f"{cfg.params.n}R uniform", m, None))
+    for i, c in enumerate(cfg.comparison.models):
+        if c.model.type != "prb":
+            raise InputError(source, f"comparison.models.{i}.model.type", "only PRB models can be compared here")
+        out.append((c.name, build_prb(c.model, catheter, f"{source}: comparison.models.{i}"), c.model.params))
+    return out
+
+
+@dataclass
+class CalibrationOutput:
+    """What ``run_calibrate`` produced (the CLI writes ``params`` and the YAML export)."""
+
+    model: PRBModel
+    params: ParamsResult
+    reference: ReferenceSet
+    reference_path: Path
+    reference_reused: bool
+    comparison: list[ComparisonRow]
+    problem: Problem
+    inputs: list[Path]
+    swarm: SwarmOutcome
+    polish: PolishOutcome
+    elapsed_s: float
+    optimize_s: float
+
+
+def run_calibrate(cfg: CalibrateConfig, source: str, reference_path: Path, config_text: str = "",
+                  config_path: str | os.PathLike | None = None, progress: Progress | None = None) -> CalibrationOutput:
+    """Run the calibrate stage (see the module docstring). Writes only the reference cache."""
+    t_start = time.perf_counter()
+    problem = resolve_problem(cfg, source)
+    space = build_space(cfg, problem.catheter, source)
+    baselines = comparison_models(cfg, problem.catheter, source)
+    inputs = list(problem.inputs) + [p for _, _, p in baselines if p is not None]
+    if cfg.reference.model.params is not None and problem.measured is None:
+        inputs.append(cfg.reference.model.params)
+    prov = Provenance.for_inputs("calibrate", config_text, config_path, inputs)
+    ref, reused = get_reference(problem, cfg, Path(reference_path), prov, source)
+    obj, use = build_objective(problem, ref, space, cfg)
+    if use.size == 0:
+        raise InputError(source, "reference", "no usable reference case with non-zero group weight")
+
+    t_opt = time.perf_counter()
+    seeds = []
+    for layout in cfg.optimizer.seed_layouts:
+        m = getattr(PRBModel, layout)(problem.catheter.tube, cfg.params.n)
+        seeds.append(space.encode(m.lengths_mm, m.stiffness_nmm_per_rad)[0])
+    sw = run_swarm(obj, space, cfg.optimizer, seeds, progress)
+    po = polish(obj, sw.x, sw.cost, cfg.optimizer.polish, progress)
+    optimize_s = time.perf_counter() - t_opt
+
+    name = cfg.params.name or f"{cfg.params.n}R*"
+    r, k = space.decode(po.x[None])
+    model = PRBModel(r[0], k[0], name)
+    best = obj.evaluate_models(r, k)
+    rows = [ComparisonRow(nm, m, obj.evaluate_model(m)) for nm, m, _ in baselines]
+    rows.append(ComparisonRow(f"{name} (new)", model, best))
+
+    G = problem.group_names
+    cg = obj.targets.case_groups
+    tip = _tip_point(problem)
+    bw = np.array([problem.group_weights[g] for g in G])
+    params = ParamsResult(
+        model_name=name, lengths_mm=r[0], stiffness_nmm_per_rad=k[0], vector=po.x, vector_names=space.names,
+        objective=float(best.cost[0]), group_names=G, group_weights=bw, per_group=best.per_group(G, cg)[0],
+        point_names=problem.point_names, point_s_mm=problem.point_s_mm, alpha=problem.alpha, beta=problem.beta,
+        per_point=best.per_point[0], per_point_position=best.position_term.sum(1)[0],
+        per_point_orientation=best.orientation_term.sum(1)[0], case_names=obj.targets.case_names, case_groups=cg,
+        per_case=best.per_case[0], position_error_mm=best.position_error_mm[0], angle_error_rad=best.angle_error_rad[0],
+        converged=best.converged[0], history_best_cost=sw.history_best, history_mean_pbest_cost=sw.history_mean_pbest,
+        comparison_names=[x.name for x in rows],
+        comparison_objective=np.array([x.breakdown.cost[0] for x in rows]),
+        comparison_per_group=np.stack([x.breakdown.per_group(G, cg)[0] for x in rows]),
+        comparison_per_point=np.stack([x.breakdown.per_point[0] for x in rows]),
+        comparison_tip_error_mean_mm=np.array([_nanstat(np.nanmean, x.breakdown.position_error_mm[0, :, tip]) for x in rows]),
+        comparison_tip_error_max_mm=np.array([_nanstat(np.nanmax, x.breakdown.position_error_mm[0, :, tip]) for x in rows]),
+        comparison_n_converged=np.array([int(x.breakdown.converged[0].sum()) for x in rows]),
+        comparison_n_joints=np.array([x.model.n_joints for x in rows]),
+        meta={
+            "reference_key": ref.key, "reference_source": ref.source, "reference_path": str(reference_path),
+            "loads": problem.loads_label, "n_cases_used": int(use.size), "n_cases_total": len(problem.case_names),
+            "seed": cfg.optimizer.seed, "particles": cfg.optimizer.particles, "iterations_max": cfg.optimizer.iterations,
+            "iterations_run": sw.iterations, "stopped_early": bool(sw.stopped_early), "pso_best_cost": sw.cost,
+            "polish_method": po.method, "polish_improved": bool(po.improved), "polish_cost": po.cost,
+            "polish_evaluations": po.evaluations, "particle_evaluations": sw.evaluations, "cases_solved": obj.n_solves,
+            "optimize_time_s": optimize_s, "min_link_mm": cfg.params.min_link_mm, "tip_point": problem.point_names[tip],
+            "bend_bounds_nmm_per_rad": list(cfg.params.bend_nmm_per_rad),
+            "twist_bounds_nmm_per_rad": list(cfg.params.twist_nmm_per_rad),
+        },
+    )
+    elapsed = time.perf_counter() - t_start
+    params.meta["elapsed_s"] = elapsed
+    return CalibrationOutput(model, params, ref, Path(reference_path), reused, rows, problem, inputs, sw, po, elapsed,
+                             optimize_s)
+
+
+def _nanstat(fn, a) -> float:
+    a = np.asarray(a, float)
+    return float(fn(a)) if np.isfinite(a).any() else float("nan")
+
+
+# ---------------------------------------------------------------------------------------
+# reports
+# ---------------------------------------------------------------------------------------
+def comparison_table(p: ParamsResult) -> list[str]:
+    """The side-by-side comparison (objective total, per group, per point, tip error) as text lines."""
+    groups, points = p.group_names, p.point_names
+    w0 = max(12, max(len(n) for n in p.comparison_names))
+    head = f"{'model':<{w0}} {'objective':>10} " + " ".join(f"{g[:10]:>10}" for g in groups) + " " + \
+        " ".join(f"{('@' + q)[:10]:>10}" for q in points) + f" {'tip mean':>9} {'tip max':>9} {'conv':>7}"
+    lines = [head]
+    C = len(p.case_names)
+    for i, nm in enumerate(p.comparison_names):
+        lines.append(f"{nm:<{w0}} {p.comparison_objective[i]:>10.5f} "
+                     + " ".join(f"{v:>10.5f}" for v in p.comparison_per_group[i]) + " "
+                     + " ".join(f"{v:>10.5f}" for v in p.comparison_per_point[i])
+                     + f" {p.comparison_tip_error_mean_mm[i]:>7.3f}mm {p.comparison_tip_error_max_mm[i]:>7.3f}mm"
+                     + f" {int(p.comparison_n_converged[i]):>3}/{C:<3}")
+    return lines
+
+
+def params_yaml_text(p: ParamsResult, loads_label: str, reference_source: str) -> str:
+    """The YAML export, accepted by ``config.PRBParamsFile`` (``simulate``/``compare``: ``model: {params: …}``).
+
+    Floats are written with ``repr`` precision, so the reloaded model is bit-identical.
+    """
+    import yaml
+
+    body = {
+        "name": p.model_name,
+        "lengths_mm": [float(x) for x in p.lengths_mm],
+        "stiffness_nmm_per_rad": [[float(v) for v in row] for row in p.stiffness_nmm_per_rad],
+        "source": f"mricath calibrate: PSO of eq. (9) against {reference_source} on {loads_label}; "
+                  f"objective {p.objective:.6g}",
+    }
+    head = ("# PRB parameters from `mricath calibrate` (paper Sec. IV, eq. 9).\n"
+            f"# Link lengths r_0..r_n in mm (sum = r_total, eq. 9b); per joint (k_bend_x, k_bend_y, k_twist) in N·mm/rad.\n"
+            f"# Objective (eq. 9a) {p.objective:.6g}; per group: "
+            + ", ".join(f"{g} {v:.4g}" for g, v in zip(p.group_names, p.per_group)) + "\n")
+    return head + yaml.safe_dump(body, sort_keys=False, default_flow_style=None, allow_unicode=True, width=120)
