@@ -21,6 +21,7 @@ bench: setup
 	$(BIN)/python -m mricath_cli.bench
 
 include pipelines/demo.mk
+include pipelines/sample_data.mk
 
 clean:
 	rm -rf build/ .pytest_cache

@@ -178,9 +178,49 @@ class PRBParamsFile(Strict):
 
 
 class RodOptions(Strict):
-    """Options of the Cosserat rod model (see the rod-model docs)."""
+    """Options of the static Cosserat rod model (``model: {type: rod, rod: {...}}``; docs/rod.md).
 
-    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+    The rod takes E, G and the section from the catheter's tube; these options scale
+    them, add intrinsic curvature or shear/extension, and tune the shooting solver.
+    ``solver.max_iter`` caps the Newton iterations when ``max_iter`` is not given;
+    ``solver.warm_start`` warm-starts along a currents trajectory (not over a load set).
+    """
+
+    youngs_scale: PositiveFloat = Field(1.0, description="Multiplies Young's modulus E (EI and EA).")
+    shear_scale: PositiveFloat = Field(1.0, description="Multiplies the shear modulus G (GJ and κGA).")
+    intrinsic_curvature_per_mm: Vec3 = Field((0.0, 0.0, 0.0), description="Unloaded curvature u* in the body frame, "
+                                             "rad/mm: [κ_x, κ_y, twist rate] (a prototype that is not straight).")
+    shearable: bool = Field(False, description="false: Kirchhoff rod (unshearable, inextensible); true: shear and extension.")
+    shear_coefficient: PositiveFloat | None = Field(None, description="Timoshenko shear coefficient κ (shearable); "
+                                                    "null: Cowper's value for a hollow circular section.")
+    shear_stiffness_n: PositiveFloat | None = Field(None, description="Shear stiffness κGA in N (shearable); null: from κ, G, A.")
+    extension_stiffness_n: PositiveFloat | None = Field(None, description="Extension stiffness EA in N (shearable); null: from E, A.")
+    coil_spread: bool = Field(False, description="false: each coil set's couple and weight act at its centre (a point); "
+                              "true: spread uniformly over the coil set's length_mm.")
+    segments: Annotated[int, Field(ge=1, le=400)] = Field(16, description="Multiple-shooting segments: none longer than L/segments "
+                                                          "(load points always start a new segment).")
+    steps_per_segment: Annotated[int, Field(ge=1, le=1000)] = Field(4, description="Fixed RK4 steps per segment.")
+    tol: PositiveFloat = Field(1e-10, description="Converged when the max-abs dimensionless shooting residual "
+                               "≤ tol · max(1, max |n L²/EI|, |m L/EI|).")
+    max_iter: Annotated[int, Field(ge=1)] | None = Field(None, description="Newton iterations per continuation step; null: solver.max_iter.")
+    first_step_level: PositiveFloat = Field(1.0, description="Largest load solved without continuation, as the linear "
+                                            "estimate of the bending angle (max |m| L/EI on the straight rod, or Σ|μ||B| L/EI, rad).")
+    continuation_growth: Annotated[float, Field(gt=1.0)] = Field(4.0, description="Largest load ratio between continuation steps.")
+    continuation_tol: PositiveFloat = Field(1e-6, description="Residual tolerance of the intermediate continuation steps.")
+    max_step_rotation_rad: PositiveFloat = Field(1.5, description="A continuation step that turns any cross-section by more "
+                                                 "than this is retried shorter (branch following).")
+    check_stability: bool = Field(True, description="Flag equilibria of odd Morse index (sign of the shooting determinant) as invalid.")
+    max_halvings: Annotated[int, Field(ge=0, le=50)] = Field(8, description="Times a failed continuation step may be "
+                                                             "shortened before the case is reported unconverged.")
+    fd_step: Annotated[float, Field(gt=0, le=1e-3)] = Field(1e-7, description="Relative finite-difference step of the shooting Jacobian.")
+
+    @model_validator(mode="after")
+    def _shear_only_if_shearable(self):
+        if not self.shearable:
+            for k in ("shear_coefficient", "shear_stiffness_n", "extension_stiffness_n"):
+                if getattr(self, k) is not None:
+                    raise ValueError(f"{k} needs shearable: true (the Kirchhoff rod is unshearable and inextensible)")
+        return self
 
 
 class ModelConfig(Strict):
@@ -286,6 +326,50 @@ class SimulateConfig(Strict):
 
 
 # ---------------------------------------------------------------------------------------
+# compare and report (issue 5)
+# ---------------------------------------------------------------------------------------
+class CompareModelConfig(Strict):
+    """One model of a comparison: a label and a model (uniform nR, params file or rod)."""
+
+    label: str = Field(description="Label in tables and figures, e.g. 3R, 3R* (paper).")
+    model: ModelConfig = Field(description="The model.")
+    color: str | None = Field(None, description="Matplotlib colour for figures (default: the paper's red/blue/yellow/green, then others).")
+
+
+class CompareFiguresConfig(Strict):
+    """Figures of ``compare`` (paper Figs. 4–6)."""
+
+    time_indices: list[Annotated[int, Field(ge=0)]] = Field(default_factory=lambda: [5, 11], description="Time indices drawn over the raw images (Fig. 6).")
+    frames_dir: Path | None = Field(None, description="Directory of the experiment's raw frames (for the Fig. 6 overlays).")
+    rig: Path | None = Field(None, description="rig.h5 from reconstruct (camera, mirror and registration) for the overlays.")
+    enabled: bool = Field(True, description="Write figures.")
+
+
+class CompareConfig(Strict):
+    """``mricath compare``: models against measured shapes under the same currents (paper Sec. V-C)."""
+
+    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (path) or inline.")
+    measured: Path = Field(description="Measured shape set (from reconstruct, or any shape set with currents).")
+    models: list[CompareModelConfig] = Field(min_length=1, description="Models to compare.")
+    solver: SolverConfig = Field(default_factory=SolverConfig, description="Solver settings for the PRB models.")
+    figures: CompareFiguresConfig = Field(default_factory=CompareFiguresConfig, description="Figures.")
+    csv: Path | None = Field(None, description="Tidy CSV of the metrics (default: next to the artifact, .csv).")
+    paper_solve_time_s: dict[str, float] = Field(default_factory=lambda: {"3R": 0.2093, "6R": 0.5761, "9R": 1.1957, "3R*": 0.2500},
+                                                 description="The paper's average inverse-kinematics times (MATLAB), shown for reference.")
+
+
+class ReportConfig(Strict):
+    """``mricath report``: one Markdown + HTML report of a run (tables, figures, provenance)."""
+
+    title: str = Field("mricath report", description="Report title.")
+    compare: Path | None = Field(None, description="compare.h5.")
+    calibrate: list[Path] = Field(default_factory=list, description="params.h5 files from calibrate.")
+    actuate: Path | None = Field(None, description="actuate.h5.")
+    measured: Path | None = Field(None, description="Measured shape set (reconstruction summary).")
+    extra_figures: list[Path] = Field(default_factory=list, description="More figures to include.")
+
+
+# ---------------------------------------------------------------------------------------
 # Loading with clear errors
 # ---------------------------------------------------------------------------------------
 def _parse_value(text: str) -> Any:
@@ -295,7 +379,8 @@ def _parse_value(text: str) -> Any:
         return text
 
 
-def _apply_override(data: dict, dotted: str, source: str) -> None:
+def _apply_override(data: dict, dotted: str, source: str) -> tuple[list[str], Any]:
+    """Set ``key.sub.0.x=value`` in ``data`` (integers index lists); returns (key path, value)."""
     if "=" not in dotted:
         raise InputError(source, dotted, "override must look like key.sub=value")
     key, val = dotted.split("=", 1)
@@ -303,13 +388,26 @@ def _apply_override(data: dict, dotted: str, source: str) -> None:
     if not parts:
         raise InputError(source, dotted, "override must look like key.sub=value")
     d = data
-    for p in parts[:-1]:
-        if not isinstance(d.get(p), dict):
-            d[p] = {} if d.get(p) is None else d[p]
-            if not isinstance(d[p], dict):
-                raise InputError(source, key, f"cannot set inside non-mapping '{p}'")
+    for i, p in enumerate(parts[:-1]):
+        if isinstance(d, list):
+            if not p.isdigit() or int(p) >= len(d):
+                raise InputError(source, key, f"'{p}' is not an index of the {len(d)}-item list at '{'.'.join(parts[:i])}'")
+            d = d[int(p)]
+            continue
+        if d.get(p) is None:
+            d[p] = {}
+        if not isinstance(d[p], (dict, list)):
+            raise InputError(source, key, f"cannot set inside '{p}', which is not a mapping or list")
         d = d[p]
-    d[parts[-1]] = _parse_value(val)
+    last = parts[-1]
+    value = _parse_value(val)
+    if isinstance(d, list):
+        if not last.isdigit() or int(last) >= len(d):
+            raise InputError(source, key, f"'{last}' is not an index of a {len(d)}-item list")
+        d[int(last)] = value
+    else:
+        d[last] = value
+    return parts, value
 
 
 def read_yaml(path: str | os.PathLike) -> tuple[dict, str]:
@@ -342,7 +440,9 @@ def _fmt_loc(loc) -> str:
 
 
 def validation_error(path, err: ValidationError) -> InputError:
-    e = err.errors()[0]
+    errs = err.errors()
+    # a misspelt key also shows up as a missing field: name the unknown key first
+    e = next((x for x in errs if x["type"] == "extra_forbidden"), errs[0])
     loc = _fmt_loc(e["loc"])
     msg = e["msg"]
     typ = e["type"]
@@ -369,19 +469,32 @@ def parse_config(model: type[T], data: dict, source: str | os.PathLike) -> T:
 def load_config(model: type[T], path: str | os.PathLike, overrides: list[str] | None = None) -> tuple[T, str]:
     """Load and validate ``path`` as ``model``; returns (config, effective text).
 
-    Paths inside are resolved relative to the file's directory. ``overrides``
-    (``--set`` flags) win over ``MRICATH_SET``, which wins over the file.
+    Paths inside are resolved relative to the file's directory. For a stage's top-level
+    config, pass ``overrides`` (the ``--set`` flags, possibly empty): they win over
+    ``MRICATH_SET``, which wins over the file. Nested files (``overrides=None``) take neither.
     """
     data, text = read_yaml(path)
-    env = os.environ.get("MRICATH_SET", "")
-    ov = [x for x in env.split(";") if x.strip()] + list(overrides or [])
-    for o in ov:
-        _apply_override(data, o, str(path))
+    ov: list[str] = []
+    if overrides is not None:  # a stage's top-level config (CLI): environment, then flags
+        ov = [x for x in os.environ.get("MRICATH_SET", "").split(";") if x.strip()] + list(overrides)
+    keys = [_apply_override(data, o, str(path)) for o in ov]
     if ov:
         text = yaml.safe_dump(data, sort_keys=False)
     cfg = parse_config(model, data, path)
     resolve_paths(cfg, Path(path).parent)
+    for parts, value in keys:  # paths given on the command line stay relative to the current directory
+        _set_cli_path(cfg, parts, value)
     return cfg, text
+
+
+def _set_cli_path(obj, parts: list[str], value) -> None:
+    for p in parts[:-1]:
+        obj = obj[int(p)] if isinstance(obj, list) else getattr(obj, p, None)
+        if obj is None:
+            return
+    last = parts[-1]
+    if isinstance(obj, BaseModel) and isinstance(getattr(obj, last, None), Path) and isinstance(value, str):
+        object.__setattr__(obj, last, Path(value))
 
 
 def resolve_paths(obj: BaseModel, base: Path) -> None:
@@ -419,3 +532,434 @@ def load_load_set(path: Path) -> LoadSetConfig:
 # ---------------------------------------------------------------------------------------
 # Sections owned by later stages (added by their issues)
 # ---------------------------------------------------------------------------------------
+
+
+# --- calibrate (issue 6) ---------------------------------------------------------------
+class CalibratePointConfig(Strict):
+    """A reference point of eq. (9a): an arc length with its weights α_i (position) and β_i (orientation)."""
+
+    at: str | NonNegFloat = Field(description="'tip', 'coil_set', 'coil_set:<name>' or an arc length in mm.")
+    name: str | None = Field(None, description="Label for reports (default: the value of 'at').")
+    alpha: NonNegFloat = Field(1.0, description="α_i: weight of the position error ‖x − x̄‖ / r_total.")
+    beta: NonNegFloat = Field(1.0, description="β_i: weight of the orientation error acos(|q·q̄|) / π.")
+
+    @model_validator(mode="after")
+    def _some_weight(self):
+        if self.alpha == 0 and self.beta == 0:
+            raise ValueError("alpha and beta are both 0: the point would not count")
+        return self
+
+
+def _default_points() -> list[CalibratePointConfig]:
+    return [CalibratePointConfig(at="coil_set"), CalibratePointConfig(at="tip")]
+
+
+class CalibrateParamsConfig(Strict):
+    """The PRB parameters searched: n+1 link lengths (eq. 9b exact) and per-joint stiffness."""
+
+    n: Annotated[int, Field(ge=1, le=50)] = Field(3, description="Number of spherical joints of the calibrated model.")
+    name: str | None = Field(None, description="Label of the calibrated model (default '<n>R*').")
+    min_link_mm: PositiveFloat = Field(0.1, description="Smallest allowed link length, mm (every link, r_0..r_n).")
+    bend_nmm_per_rad: tuple[PositiveFloat, PositiveFloat] = Field((0.02, 50.0), description="[min, max] bending stiffness, N·mm/rad.")
+    twist_nmm_per_rad: tuple[PositiveFloat, PositiveFloat] = Field((0.02, 50.0), description="[min, max] twist stiffness, N·mm/rad.")
+    separate_bend_xy: bool = Field(False, description="Search bending about body x and y separately (else one k_bend per joint).")
+    log_scale: bool = Field(True, description="Search the stiffness on a log scale between its bounds.")
+
+    @model_validator(mode="after")
+    def _bounds(self):
+        for key in ("bend_nmm_per_rad", "twist_nmm_per_rad"):
+            lo, hi = getattr(self, key)
+            if not lo < hi:
+                raise ValueError(f"{key}: min ({lo}) must be smaller than max ({hi})")
+        return self
+
+
+class EarlyStopConfig(Strict):
+    """Stop the swarm when its best cost improves by less than ftol·(1 + |best|) for ``patience`` iterations."""
+
+    ftol: NonNegFloat = Field(1e-6, description="Relative improvement of the best cost counted as no progress.")
+    patience: Annotated[int, Field(ge=1)] = Field(30, description="Iterations without progress before stopping.")
+
+
+class PolishConfig(Strict):
+    """Local polish of the swarm's best particle (scipy)."""
+
+    method: Literal["none", "l-bfgs-b", "nelder-mead"] = Field(
+        "nelder-mead", description="none, nelder-mead (bounded simplex; robust on the non-smooth eq. 9a) or l-bfgs-b "
+        "(batched finite-difference gradient).")
+    max_iter: Annotated[int, Field(ge=1)] = Field(100, description="Iterations of the local method (nelder-mead: this × the dimension).")
+    fd_step: Annotated[float, Field(gt=0, lt=0.1)] = Field(1e-5, description="Finite-difference step in the unit search cube (l-bfgs-b).")
+
+
+class OptimizerConfig(Strict):
+    """pyswarms GlobalBestPSO in the unit search cube (every parameter mapped to [0, 1])."""
+
+    particles: Annotated[int, Field(ge=2, le=10000)] = Field(40, description="Swarm size.")
+    iterations: Annotated[int, Field(ge=1, le=100000)] = Field(200, description="Largest number of PSO iterations.")
+    seed: Annotated[int, Field(ge=0)] = Field(0, description="Seed of the initial swarm and of pyswarms's random draws (same seed → same result, bit for bit).")
+    w: Annotated[float, Field(ge=0, le=2)] = Field(0.72, description="Inertia weight.")
+    c1: Annotated[float, Field(ge=0, le=4)] = Field(1.49, description="Cognitive coefficient.")
+    c2: Annotated[float, Field(ge=0, le=4)] = Field(1.49, description="Social coefficient.")
+    boundary: Literal["nearest", "reflective", "shrink", "intermediate"] = Field(
+        "nearest", description="pyswarms boundary handling that keeps particles physical (no periodic wrap-around).")
+    velocity_clamp: Annotated[float, Field(gt=0, le=1)] | None = Field(0.25, description="Largest |velocity| per dimension (unit cube); null: none.")
+    seed_layouts: list[Literal["uniform", "centered"]] = Field(
+        ["uniform", "centered"], description="Baseline layouts put in the initial swarm (one particle each); [] for a purely random start.")
+    early_stop: EarlyStopConfig = Field(default_factory=EarlyStopConfig, description="Early stopping.")
+    polish: PolishConfig = Field(default_factory=PolishConfig, description="Local polish of the best particle.")
+
+
+class CalibrateSolverConfig(Strict):
+    """Equilibrium-solver settings inside the objective (all particles × loads in one batched call)."""
+
+    tol_residual_nmm: PositiveFloat = Field(1e-9, description="Residual tolerance (relative to max(1, ‖Q‖∞)), N·mm.")
+    max_iter: Annotated[int, Field(ge=1)] = Field(30, description="Newton iterations per attempt.")
+    restarts: Annotated[int, Field(ge=0)] = Field(1, description="Retries of unconverged cases.")
+    seed: int = Field(0, description="Seed of the solver's perturbed restarts.")
+    penalty: Annotated[float, Field(ge=1)] = Field(10.0, description="Cost of a non-converged particle/load: this factor × the largest possible eq. (9a) term of that load.")
+
+
+class ReferenceConfig(Strict):
+    """Reference deflections: a model (the rod by default) computed once and cached by hash, or measured shapes."""
+
+    model: ModelConfig = Field(default_factory=lambda: ModelConfig(type="rod"), description="Reference model (rod, or a fine PRB).")
+    solver: SolverConfig = Field(default_factory=SolverConfig, description="Solver settings of the reference model.")
+    measured: Path | None = Field(None, description="A shape set from 'mricath reconstruct' (with its currents) used as the reference instead.")
+    cache: Path | None = Field(None, description="reference.h5 path (default: next to the params output).")
+    recompute: bool = Field(False, description="Recompute even when the cached reference matches.")
+
+
+class ComparisonModelConfig(Strict):
+    """A model compared side by side with the calibrated one."""
+
+    name: str = Field(description="Label in the comparison table.")
+    model: ModelConfig = Field(description="The model (a layout, or params from a file).")
+
+
+class ComparisonConfig(Strict):
+    """Side-by-side comparison on the same reference and loads."""
+
+    uniform_baseline: bool = Field(True, description="Include the uniform nR baseline of the calibrated n.")
+    models: list[ComparisonModelConfig] = Field(default_factory=list, description="Further models (e.g. the paper's 3R*).")
+
+
+class CalibrateConfig(Strict):
+    """``mricath calibrate``: PSO of the PRB parameters against a reference (paper Sec. IV, eq. 9)."""
+
+    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (path) or inline.")
+    loads: Path | LoadSetConfig | None = Field(None, description="Load set (e.g. loads/table1.yaml); not with reference.measured.")
+    group_weights: dict[str, NonNegFloat] = Field(default_factory=dict, description="Per-group weights; override the load set's group_weights.")
+    points: list[CalibratePointConfig] = Field(default_factory=_default_points, min_length=1,
+                                               description="Reference points P of eq. (9a) (default: coil-set centre and tip).")
+    params: CalibrateParamsConfig = Field(default_factory=CalibrateParamsConfig, description="Searched parameters and bounds.")
+    reference: ReferenceConfig = Field(default_factory=ReferenceConfig, description="Reference deflections.")
+    optimizer: OptimizerConfig = Field(default_factory=OptimizerConfig, description="Particle swarm.")
+    solver: CalibrateSolverConfig = Field(default_factory=CalibrateSolverConfig, description="Solver inside the objective.")
+    comparison: ComparisonConfig = Field(default_factory=ComparisonConfig, description="Side-by-side comparison.")
+
+
+# --- actuate (issue 5) -----------------------------------------------------------------
+class CirclePathConfig(Strict):
+    """A circle of tip targets (paper Fig. 2): c + ρ (cos φ e1 + sin φ e2) in the plane ⟂ ``normal``.
+
+    e1 is the catheter-frame x axis projected onto the plane (y if x is nearly normal),
+    e2 = normal × e1; φ_k = start_angle_rad + 2π·turns·k/n_points.
+    """
+
+    center_mm: Vec3 = Field(description="Centre of the circle in the catheter frame, mm (e.g. [0, 15, 99]).")
+    radius_mm: PositiveFloat = Field(description="Radius, mm.")
+    normal: Vec3 = Field((0.0, 0.0, 1.0), description="Normal of the circle's plane (default: the catheter axis z).")
+    n_points: Annotated[int, Field(ge=1, le=100000)] = Field(36, description="Number of target points.")
+    start_angle_rad: float = Field(0.0, description="Angle of the first point from e1, rad.")
+    turns: PositiveFloat = Field(1.0, description="Number of turns (a full turn does not repeat its first point).")
+
+    @field_validator("normal")
+    @classmethod
+    def _nonzero_normal(cls, v):
+        if math.hypot(*v) == 0:
+            raise ValueError("normal must be a non-zero vector")
+        return v
+
+
+class ActuatePathConfig(Strict):
+    """The target tip path: a circle or a CSV of tip positions (columns x_mm, y_mm, z_mm).
+
+    ``match: position`` drives the full 3-D tip position to each target.
+    ``match: in_plane`` matches only the components in the plane ⟂ ``normal`` (the
+    circle's plane by default) and leaves the height along the normal free: the coil
+    set makes no torque about B0, so the reachable tips form a 2-D surface and a
+    general 3-D curve lies off it (see docs/actuate.md).
+    """
+
+    circle: CirclePathConfig | None = Field(None, description="A circle of targets.")
+    csv: Path | None = Field(None, description="CSV of targets, one row per point, columns x_mm, y_mm, z_mm (catheter frame).")
+    match: Literal["position", "in_plane"] = Field("position", description="position: all three components; in_plane: the projection onto the plane ⟂ normal.")
+    normal: Vec3 | None = Field(None, description="Plane normal for match: in_plane (default: the circle's normal; required for a CSV).")
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if (self.circle is None) == (self.csv is None):
+            raise ValueError("give exactly one of circle or csv")
+        if self.normal is not None and math.hypot(*self.normal) == 0:
+            raise ValueError("normal must be a non-zero vector")
+        if self.match == "in_plane" and self.csv is not None and self.normal is None:
+            raise ValueError("match: in_plane with a csv path needs a plane normal")
+        return self
+
+
+class ActuateSolverConfig(Strict):
+    """Damped Newton on the currents (implicit-function derivative of eq. 8)."""
+
+    max_current_a: PositiveFloat = Field(0.3, description="Current limit |u_k| ≤ max_current_a on every coil, A.")
+    tol_mm: PositiveFloat = Field(1e-8, description="Iterate until the matched tip residual is below this, mm.")
+    reach_tol_mm: PositiveFloat = Field(1e-6, description="A point counts as reached when its residual is ≤ this, mm.")
+    max_iter: Annotated[int, Field(ge=1, le=10000)] = Field(60, description="Newton iterations per point.")
+    damping: NonNegFloat = Field(1e-3, description="Initial Levenberg–Marquardt damping, relative to the largest squared singular value of dx/du.")
+    current_regularization: Annotated[float, Field(ge=0, le=1)] = Field(
+        1.0, description="Gain of the pull towards the smallest current norm inside the null space of dx/du (0: off); it leaves the tip in place.")
+    max_step_a: PositiveFloat = Field(0.05, description="Largest change of any current in one Newton step, A.")
+    approach_steps: Annotated[int, Field(ge=0, le=1000)] = Field(8, description="Continuation sub-targets from the starting tip to the first point.")
+    warm_start: bool = Field(True, description="Start each point from the previous point's currents and shape (branch following).")
+    initial_currents_a: list[float] | None = Field(None, description="Starting currents (one per coil), A; default zero.")
+    fd_step_a: PositiveFloat = Field(1e-6, description="Forward finite-difference step of dx/du for models without an analytic derivative (rod), A.")
+    surrogate: ModelConfig | None = Field(None, description="PRB model inverted first (analytic derivative) to predict the currents "
+                                          "of every point; default for the rod: {type: prb, n: 10, layout: centered}; none for a PRB.")
+
+    @model_validator(mode="after")
+    def _tols(self):
+        if self.tol_mm > self.reach_tol_mm:
+            raise ValueError(f"tol_mm ({self.tol_mm}) must not exceed reach_tol_mm ({self.reach_tol_mm})")
+        return self
+
+
+class ActuateOutputConfig(Strict):
+    """What ``actuate`` writes next to its artifact."""
+
+    currents_csv: bool = Field(True, description="Write <out>_currents.csv (columns <coil>_a), readable by `mricath simulate`.")
+    figures: bool = Field(True, description="Write <out>_fig2.png (tip paths) and <out>_fig3.png (tip errors, with evaluate_models).")
+    replay: bool = Field(True, description="Re-simulate the inverted model from zero currents along the approach and the path, "
+                         "and report points that settle on another equilibrium branch.")
+
+
+class ActuateConfig(Strict):
+    """``mricath actuate``: currents that drive a model's tip along a path (paper Figs. 2–3)."""
+
+    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (path) or inline.")
+    model: ModelConfig = Field(default_factory=ModelConfig, description="The model inverted (PRB or rod).")
+    path: ActuatePathConfig = Field(description="Target tip path.")
+    wrenches: list[WrenchConfig] = Field(default_factory=list, description="Wrenches applied at every point (e.g. a contact force).")
+    solver: ActuateSolverConfig = Field(default_factory=ActuateSolverConfig, description="Inverse solver.")
+    equilibrium: SolverConfig = Field(default_factory=SolverConfig, description="Forward (equilibrium) solver; warm_start also applies to evaluate_models.")
+    evaluate_models: list[ModelConfig] = Field(default_factory=list, description="Models simulated under the computed currents and compared with the inverted model's tip (Figs. 2–3).")
+    output: ActuateOutputConfig = Field(default_factory=ActuateOutputConfig, description="Side outputs.")
+
+
+# --- synth / reconstruct (issue 4) ---------------------------------------------------------
+class BoardConfig(Strict):
+    """A checkerboard: nx × ny inner corners (exactly one of them odd, so the colours fix the IDs)."""
+
+    nx: Annotated[int, Field(ge=3)] = Field(8, description="Inner corners along the board's x (i) axis.")
+    ny: Annotated[int, Field(ge=3)] = Field(5, description="Inner corners along the board's y (j) axis.")
+    square_mm: PositiveFloat = Field(4.5, description="Square size, mm.")
+    margin_mm: NonNegFloat = Field(3.0, description="White plate margin around the outer squares, mm.")
+
+    @model_validator(mode="after")
+    def _parity(self):
+        if (self.nx % 2) == (self.ny % 2):
+            raise ValueError(f"exactly one of nx ({self.nx}) and ny ({self.ny}) must be odd, so that the corner IDs are unique")
+        return self
+
+    def to_vision(self):
+        from .vision.render import Board
+
+        return Board(self.nx, self.ny, self.square_mm, self.margin_mm)
+
+
+class BoardFrameConfig(Strict):
+    """A board pose in the catheter frame: its x and y axes (y is orthogonalised) and the origin (corner (0, 0))."""
+
+    x_axis: Vec3 = Field(description="Board x axis (along corner index i) in the catheter frame.")
+    y_axis: Vec3 = Field(description="Board y axis (along corner index j) in the catheter frame.")
+    origin_mm: Vec3 = Field(description="Corner (0, 0) in the catheter frame, mm.")
+
+    def rotation(self):
+        import numpy as np
+
+        x = np.asarray(self.x_axis, float)
+        y = np.asarray(self.y_axis, float)
+        if np.linalg.norm(x) == 0 or np.linalg.norm(np.cross(x, y)) == 0:
+            raise ValueError("x_axis and y_axis must be non-zero and not parallel")
+        x = x / np.linalg.norm(x)
+        y = y - (y @ x) * x
+        y = y / np.linalg.norm(y)
+        return np.column_stack([x, y, np.cross(x, y)])
+
+
+class SynthCameraConfig(Strict):
+    """The true camera of a synthetic rig (pinhole + optional distortion), placed in the catheter frame."""
+
+    focal_mm: PositiveFloat = Field(301.2, description="True focal length, mm (a nominal 300 mm lens, +0.4 %).")
+    pixel_mm: PositiveFloat = Field(0.005, description="Pixel pitch, mm.")
+    width_px: Annotated[int, Field(ge=16)] = Field(1500, description="Image width, px.")
+    height_px: Annotated[int, Field(ge=16)] = Field(1200, description="Image height, px.")
+    principal_offset_px: tuple[float, float] = Field((8.0, -5.0), description="Principal point minus the image centre, px.")
+    distortion: tuple[float, float, float, float, float] = Field((0.0, 0.0, 0.0, 0.0, 0.0), description="OpenCV k1, k2, p1, p2, k3.")
+    position_mm: Vec3 = Field((-61.5, -6000.0, 45.0), description="Camera centre in the catheter frame, mm (6 m away, looking along +y = B0).")
+    look_at_mm: Vec3 = Field((-61.5, 0.0, 45.0), description="Point the optical axis passes through, catheter frame, mm.")
+    up: Vec3 = Field((0.0, 0.0, -1.0), description="Image 'up' direction in the catheter frame (−z: the catheter hangs down).")
+    roll_deg: float = Field(0.25, description="Roll about the optical axis, degrees.")
+
+
+class SynthMirrorConfig(Strict):
+    """The planar mirror, in the catheter frame."""
+
+    center_mm: Vec3 = Field((-77.0, 1.0, 45.0), description="Centre of the mirror rectangle, mm.")
+    normal: Vec3 = Field((1.0, -1.02, 0.0), description="Mirror normal (towards the catheter and camera); ~45° to the optical axis.")
+    width_mm: PositiveFloat = Field(172.0, description="Width of the mirror (horizontal), mm.")
+    height_mm: PositiveFloat = Field(132.0, description="Height of the mirror (along the catheter), mm.")
+    reflectance: Annotated[float, Field(gt=0, le=1)] = Field(0.9, description="Reflectance (first-surface mirror).")
+
+
+class SceneConfig(Strict):
+    """Appearance of the synthetic scene (8-bit digital numbers before noise); see vision.render.Scene."""
+
+    background_dn: NonNegFloat = Field(140.0, description="Mean tank background.")
+    mirror_background_dn: NonNegFloat = Field(150.0, description="Mean background seen in the mirror (before reflectance).")
+    texture_dn: NonNegFloat = Field(12.0, description="Standard deviation of the smooth background texture.")
+    tube_dn: NonNegFloat = Field(30.0, description="Tube base level.")
+    tube_shade_dn: NonNegFloat = Field(28.0, description="Lambert shading amplitude of the tube.")
+    specular_dn: NonNegFloat = Field(16.0, description="Specular stripe amplitude.")
+    coil_dn: NonNegFloat = Field(14.0, description="Coil band base level.")
+    coil_band_mm: NonNegFloat = Field(6.0, description="Visible length of the coil band, centred on the coil set, mm.")
+    mount_dn: NonNegFloat = Field(215.0, description="Base mount (bright block) level.")
+    mount_half_mm: tuple[PositiveFloat, PositiveFloat] = Field((9.0, 9.0), description="Half sizes of the mount block in x, y, mm.")
+    mount_height_mm: PositiveFloat = Field(14.0, description="Height of the mount block above the base, mm.")
+    blur_sigma_px: NonNegFloat = Field(0.9, description="Gaussian PSF sigma, px.")
+    read_noise_dn: NonNegFloat = Field(0.6, description="Read noise, DN.")
+    gain_e_per_dn: NonNegFloat = Field(80.0, description="Electrons per DN (Poisson shot noise); 0 disables shot noise.")
+    supersample: Annotated[int, Field(ge=1, le=6)] = Field(2, description="Supersampling factor per axis.")
+
+    def to_vision(self):
+        from .vision.render import Scene
+
+        d = self.model_dump()
+        d.pop("coil_band_mm")
+        d["mount_half_mm"] = tuple(d["mount_half_mm"])
+        return Scene(**d)
+
+
+class SynthBoardPoseConfig(Strict):
+    """A calibration-board pose: a tilt from the orientation facing both the camera and the mirror, and its centre."""
+
+    tilt_deg: Vec3 = Field((0.0, 0.0, 0.0), description="Rotation vector (degrees, catheter frame) applied to the facing orientation.")
+    center_mm: Vec3 = Field(description="Board centre in the catheter frame, mm.")
+
+
+class SynthCalibrationConfig(Strict):
+    """Calibration images: a board in several poses, plus the registration board in its fixture."""
+
+    board: BoardConfig = Field(default_factory=BoardConfig, description="The board.")
+    poses: list[SynthBoardPoseConfig] = Field(description="Board poses (one image each); at least 3.", min_length=3)
+    registration: BoardFrameConfig = Field(description="The registration board's pose in the catheter frame (the fixture on the base mount).")
+
+
+class SynthOutputConfig(Strict):
+    """Where and how ``synth`` writes the experiment."""
+
+    dir: Path = Field(Path("sample_data"), description="Output directory (relative to the config file).")
+    render_step_mm: PositiveFloat = Field(0.75, description="Centreline resampling step for rendering, mm.")
+    write_currents_csv: bool = Field(True, description="Write currents.csv (the trajectory) into the output directory.")
+
+
+class SynthConfig(Strict):
+    """``mricath synth``: a synthetic catadioptric experiment with exact ground truth."""
+
+    seed: int = Field(4, description="Seed of the textures and the sensor noise.")
+    truth: SimulateConfig = Field(description="Ground-truth shapes: catheter, model (the rod, perturbed), actuation (currents), solver.")
+    camera: SynthCameraConfig = Field(default_factory=SynthCameraConfig, description="True camera.")
+    mirror: SynthMirrorConfig = Field(default_factory=SynthMirrorConfig, description="True mirror.")
+    scene: SceneConfig = Field(default_factory=SceneConfig, description="Appearance and sensor.")
+    calibration: SynthCalibrationConfig = Field(description="Calibration and registration images.")
+    output: SynthOutputConfig = Field(default_factory=SynthOutputConfig, description="Output.")
+
+
+class ReconCameraConfig(Strict):
+    """What is known of the camera before calibration (long lens: fix what cannot be observed)."""
+
+    focal_mm: PositiveFloat = Field(300.0, description="Nominal focal length, mm.")
+    pixel_mm: PositiveFloat = Field(0.005, description="Pixel pitch, mm.")
+    principal_point_px: tuple[float, float] | None = Field(None, description="Principal point, px; null: the image centre (fixed).")
+    estimate_focal: bool = Field(False, description="Refine the focal length (weakly observable at 6 m; registration absorbs it).")
+    estimate_k1: bool = Field(False, description="Refine the first radial distortion coefficient.")
+
+
+class ReconCalibrationConfig(Strict):
+    """Rig calibration from board images (seen directly and in the mirror)."""
+
+    images: list[Path] | str = Field(description="Board images: a list, or a glob pattern relative to the config file.")
+    board: BoardConfig = Field(default_factory=BoardConfig, description="The board.")
+
+
+class RegistrationConfig(Strict):
+    """Registration to the catheter frame by a fiducial board held in a fixture on the base mount."""
+
+    image: Path = Field(description="Image of the registration board (direct and mirrored).")
+    board_in_catheter: BoardFrameConfig = Field(description="The board's pose in the catheter frame (from the fixture drawing).")
+    reference_frame: Annotated[int, Field(ge=0)] | None = Field(0, description="Frame index with zero currents used as a registration check (null: none).")
+
+
+class ReconFramesConfig(Strict):
+    """The experiment's frames and currents."""
+
+    images: list[Path] | str = Field(description="Frames in time order: a list, or a glob pattern relative to the config file.")
+    currents_csv: Path = Field(description="Currents of each frame (columns <coil>_a), one row per frame.")
+
+
+class SegmentationConfig(Strict):
+    """Segmentation and centreline settings."""
+
+    threshold_dn: PositiveFloat = Field(15.0, description="Black-hat threshold, DN (tube darker than its surroundings by more).")
+    scale: Annotated[int, Field(ge=1, le=8)] = Field(4, description="Downsampling factor of the segmentation.")
+    seed_radius_mm: PositiveFloat = Field(4.0, description="The tube must be found within this distance of the base's projection, mm.")
+    step_px: PositiveFloat = Field(3.0, description="Spacing of the centreline profiles, px.")
+
+
+class FitConfig(Strict):
+    """Correspondence and 3D curve fit."""
+
+    n_ctrl: Annotated[int, Field(ge=5, le=60)] = Field(14, description="B-spline control points.")
+    smooth: NonNegFloat = Field(0.02, description="Second-difference penalty weight.")
+    min_sin: Annotated[float, Field(ge=0, lt=1)] = Field(0.3, description="Reject epipolar matches whose line meets a curve at |sin| below this.")
+    iterations: Annotated[int, Field(ge=1, le=50)] = Field(8, description="Assignment/solve alternations.")
+    n_samples: Annotated[int, Field(ge=2, le=10000)] = Field(101, description="Arc-length samples of the output shapes.")
+
+
+class ReconChecksConfig(Strict):
+    """When a frame is flagged instead of reported."""
+
+    max_rms_px: PositiveFloat = Field(1.0, description="Largest per-view RMS of the centreline residual, px.")
+    max_end_px: PositiveFloat = Field(6.0, description="Largest distance of the fitted tip from the observed end, px.")
+    length_tol_mm: PositiveFloat = Field(2.5, description="Largest |fitted length − catheter length|, mm (catches cut-off views).")
+    min_matches: Annotated[int, Field(ge=3)] = Field(10, description="Fewest epipolar matches for the initial triangulation.")
+    border_px: NonNegFloat = Field(3.0, description="A visible end closer than this to the image border means the tube is cut off.")
+
+
+class ReconstructConfig(Strict):
+    """``mricath reconstruct``: 3D catheter shapes from catadioptric images."""
+
+    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (tube radius, length, coil names).")
+    camera: ReconCameraConfig = Field(default_factory=ReconCameraConfig, description="Camera prior.")
+    rig: Path | None = Field(None, description="An existing rig artifact (rig.h5) to reuse instead of calibrating.")
+    calibration: ReconCalibrationConfig | None = Field(None, description="Board images for the rig calibration (when rig is null).")
+    registration: RegistrationConfig | None = Field(None, description="Registration to the catheter frame (when rig is null).")
+    frames: ReconFramesConfig = Field(description="Frames and currents.")
+    segmentation: SegmentationConfig = Field(default_factory=SegmentationConfig, description="Segmentation.")
+    fit: FitConfig = Field(default_factory=FitConfig, description="Curve fit.")
+    checks: ReconChecksConfig = Field(default_factory=ReconChecksConfig, description="Failure flags.")
+    truth: Path | None = Field(None, description="Ground truth (truth.h5 from synth) to report accuracy against.")
+
+    @model_validator(mode="after")
+    def _rig_or_calib(self):
+        if self.rig is None and (self.calibration is None or self.registration is None):
+            raise ValueError("give either rig (an existing rig.h5) or both calibration and registration")
+        return self

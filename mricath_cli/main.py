@@ -9,6 +9,12 @@ import typer
 
 from .cli import inspect as _inspect
 from .cli import simulate as _simulate
+from .cli import synth as _synth
+from .cli import reconstruct as _reconstruct
+from .cli import calibrate as _calibrate
+from .cli import actuate as _actuate
+from .cli import compare as _compare
+from .cli import report as _report
 
 app = typer.Typer(
     name="mricath",
@@ -21,7 +27,13 @@ app = typer.Typer(
 # (name, function) — every subcommand of the pipeline, in pipeline order.
 COMMANDS = [
     ("simulate", _simulate.simulate),
+    ("synth", _synth.synth),
+    ("reconstruct", _reconstruct.reconstruct),
+    ("calibrate", _calibrate.calibrate),
     ("inspect", _inspect.inspect),
+    ("actuate", _actuate.actuate),
+    ("compare", _compare.compare),
+    ("report", _report.report),
 ]
 for _name, _fn in COMMANDS:
     app.command(_name)(_fn)

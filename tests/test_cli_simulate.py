@@ -158,3 +158,18 @@ def test_inspect_rejects_foreign_and_corrupt(work):
 def test_help_lists_commands():
     r = run_cli("--help")
     assert r.returncode == 0 and "simulate" in r.stdout and "inspect" in r.stdout
+
+
+def test_set_paths_are_relative_to_cwd_and_lists_index(work, tmp_path_factory):
+    """A path in a file is relative to the file; a path on the command line to the current directory."""
+    sub = work / "sub"
+    sub.mkdir()
+    (sub / "sim.yaml").write_text("catheter: ../catheter.yaml\nmodel: {type: prb, n: 3}\nactuation:\n  currents_csv: nowhere.csv\n"
+                                  "  wrenches: [{s_mm: tip, force_n: [0.001, 0, 0]}]\n")
+    r = run_cli("simulate", sub / "sim.yaml", "-o", work / "o.h5", "--set", "actuation.currents_csv=cur.csv",
+                "--set", "actuation.wrenches.0.force_n=[0, 0.002, 0]", cwd=work)
+    assert r.returncode == 0, r.stderr
+    ss = read_shape_set(work / "o.h5")
+    assert ss.n_cases == 3 and ss.tip_position_mm[0, 1] > 0.1  # wrench override applied along +y
+    r = run_cli("simulate", sub / "sim.yaml", "-o", work / "o.h5", "--set", "actuation.wrenches.3.s_mm=1", cwd=work)
+    assert r.returncode == 2 and "actuation.wrenches.3.s_mm" in r.stderr

@@ -44,5 +44,5 @@ def compare(
         for r in res.summary_rows():
             lines.append(f"{r['model']:24s} {r['mean_tip_error_mm']:9.3f} mm {r['max_tip_error_mm']:9.3f} mm "
                          f"{r['mean_shape_rms_mm']:7.3f} mm {r['mean_tip_angle_deg']:7.2f} deg {1e3 * r['solve_time_per_case_s']:8.2f} ms "
-                         f"{r['paper_solve_time_s']:7.3g} s")
+                         + (f"{r['paper_solve_time_s']:7.3g} s" if r['paper_solve_time_s'] == r['paper_solve_time_s'] else f"{'–':>9s}"))
         summary(lines)

@@ -1,0 +1,85 @@
+"""Reconstruction speed on the sample experiment, after rig calibration (issue 4 target: ≥ 5 frames/s per core).
+
+Times :func:`mricath_cli.vision.frame.reconstruct_frame` on the in-memory sample frames
+(OpenCV limited to one thread), and, as the baseline in the same process, the naive method:
+a global threshold, a fixed direct/mirror split of the image, per-row midpoints matched by
+row and triangulated (no sub-pixel edges, no epipolar lines, no curve fit). Both are also
+scored against the ground truth, since speed alone says little.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+SAMPLE = ROOT / "sample_data"
+
+
+def _naive(img, rig, thr=90):
+    from ..vision import _geometry as G
+
+    base = rig.to_cam(np.zeros(3))
+    ud = rig.camera.project(base[None])[0]
+    um = rig.project_mirror(base[None])[0]
+    split = int(0.5 * (ud[0] + um[0]))
+    mask = img < thr
+    cols = np.arange(img.shape[1])
+    left, right = mask.copy(), mask.copy()
+    lo, hi = (split, None) if ud[0] < um[0] else (None, split)
+    left[:, slice(lo, hi)] = False
+    right[:, slice(hi, lo) if hi is not None else slice(None, lo)] = False
+    right &= ~left
+    rows = np.flatnonzero(left.any(1) & right.any(1) & (np.arange(img.shape[0]) > ud[1]))
+    if rows.size < 2:
+        return None
+    cd = (left[rows] * cols).sum(1) / left[rows].sum(1)
+    cm = (right[rows] * cols).sum(1) / right[rows].sum(1)
+    X = G.triangulate_dlt(rig.P_direct_cath(), rig.P_mirror_cath(), np.stack([cd, rows], 1), np.stack([cm, rows], 1))
+    return X
+
+
+def run(quick: bool) -> list[str]:
+    import cv2
+
+    from ..artifacts import read_rig, read_shape_set
+    from ..stages.reconstruct import rig_from_data
+    from ..vision.frame import FrameParams, reconstruct_frame
+
+    if not (SAMPLE / "truth.h5").exists():
+        return ["sample_data/truth.h5 missing: run `make sample-data` first"]
+    cv2.setNumThreads(1)
+    truth = read_shape_set(SAMPLE / "truth.h5", ("truth",))
+    rig = rig_from_data(read_rig(SAMPLE / "truth.h5"))
+    files = sorted((SAMPLE / "frames").glob("frame_*.png"))
+    if quick:
+        files = files[:4]
+    imgs = [cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) for f in files]
+    p = FrameParams(1.59, 101.35)
+    repeat = 1 if quick else 3
+
+    def timed(fn):
+        ts, out = [], []
+        for _ in range(repeat):
+            for im in imgs:
+                t0 = time.perf_counter()
+                out.append(fn(im))
+                ts.append(time.perf_counter() - t0)
+        return float(np.median(ts)), out[: len(imgs)]
+
+    reconstruct_frame(imgs[0], rig, p)  # warm-up (imports, caches)
+    t_ours, res = timed(lambda im: reconstruct_frame(im, rig, p))
+    t_naive, nres = timed(lambda im: _naive(im, rig))
+    tip_ours = [np.linalg.norm(r.positions_mm[-1] - truth.positions_mm[i, -1]) if not r.flag else np.inf for i, r in enumerate(res)]
+    tip_naive = [np.linalg.norm(X[-1] - truth.positions_mm[i, -1]) if X is not None else np.inf for i, X in enumerate(nres)]
+    h, w = imgs[0].shape
+    return [
+        f"sample frames: {len(imgs)} × {w}×{h} px (0.1 mm/px), exact rig from truth.h5, OpenCV 1 thread",
+        f"reconstruct_frame: median {1e3 * t_ours:.1f} ms/frame = {1 / t_ours:.1f} frames/s per core "
+        f"(target ≥ 5); max tip error {max(tip_ours):.3f} mm; flagged {sum(bool(r.flag) for r in res)}",
+        f"baseline (threshold, fixed split, per-row midpoints): median {1e3 * t_naive:.1f} ms/frame; "
+        f"max tip error {max(tip_naive):.1f} mm",
+        f"ratio baseline/ours time: {t_naive / t_ours:.2f}×; tip error ours/baseline: {max(tip_ours) / max(tip_naive):.4f}",
+    ]

@@ -1,0 +1,47 @@
+"""``mricath synth CONFIG``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from ._common import progress, summary, user_errors
+
+
+def synth(
+    config: Path = typer.Argument(..., help="Synth config YAML (see configs/synth.yaml)."),
+    out_dir: Optional[Path] = typer.Option(None, "-o", "--out-dir", help="Output directory (default: output.dir of the config)."),
+    set_: List[str] = typer.Option([], "--set", help="Override a config field, e.g. --set seed=5."),
+) -> None:
+    """Render a synthetic catadioptric experiment (frames, board images) with exact ground truth (truth.h5)."""
+    with user_errors():
+        import time
+
+        import numpy as np
+
+        from ..artifacts import Provenance, write_truth
+        from ..config import SynthConfig, load_config
+        from ..stages.synth import rig_data, run_synth, write_experiment
+
+        t0 = time.perf_counter()
+        cfg, text = load_config(SynthConfig, config, set_)
+        res = run_synth(cfg, str(config), progress=lambda it, n, label: progress(it, n, label))
+        od = Path(out_dir) if out_dir is not None else cfg.output.dir
+        files = write_experiment(res, od)
+        truth = od / "truth.h5"
+        rel_inputs = [str(p) for p in res.inputs]
+        write_truth(truth, res.shapes, rig_data(res.rig), Provenance.for_inputs("synth", text, config, rel_inputs),
+                    res.extras, {"experiment_dir": "."})
+        size = sum(p.stat().st_size for p in files) + truth.stat().st_size
+        tip = res.shapes.tip_position_mm
+        defl = tip[:, :2] - tip[:1, :2]
+        summary([
+            f"wrote {od}/: {len(res.frame_files)} frames, {len(res.board_files)} board images + registration.png, truth.h5 "
+            f"({size / 1e6:.1f} MB) in {time.perf_counter() - t0:.1f} s",
+            f"truth model {res.shapes.model}; tip lateral range x [{tip[:, 0].min():.1f}, {tip[:, 0].max():.1f}] mm, "
+            f"y [{tip[:, 1].min():.1f}, {tip[:, 1].max():.1f}] mm; max deflection {np.linalg.norm(defl, axis=1).max():.1f} mm",
+            f"rig: {res.rig.camera.width}×{res.rig.camera.height} px, f = {res.rig.camera.f_px:.0f} px, "
+            f"{res.rig.t_cam_cath[2] / res.rig.camera.f_px:.3f} mm/px at the catheter",
+        ])

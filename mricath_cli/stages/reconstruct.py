@@ -1,0 +1,273 @@
+"""``mricath reconstruct``: rig calibration, registration and per-frame 3D reconstruction.
+
+Registration to the catheter frame (origin at the base mount, z along the unloaded
+catheter, y along B0): a fiducial board is held in a fixture on the base mount whose pose
+in the catheter frame is known from its drawing (``registration.board_in_catheter``). Its
+image is calibrated jointly with the other board images, so its pose in the camera frame,
+T_cam←board, is as good as the mirror-stereo calibration; then T_cam←cath = T_cam←board ·
+T_cath←board⁻¹. The zero-current reference frame (``registration.reference_frame``) is a
+check: its reconstruction must start at the projected base in both views (fit residuals)
+and hang along z.
+"""
+
+from __future__ import annotations
+
+import glob as _glob
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..artifacts import RigData, ShapeSet, read_rig, read_shape_set
+from ..config import ReconstructConfig
+from ..errors import InputError
+from ..physics._so3 import matrix_to_quat
+from ..vision import calib as CB
+from ..vision.frame import FrameParams, reconstruct_frame
+from ..vision.rig import Camera, Mirror, Rig
+from .common import build_catheter, read_currents_csv
+
+
+@dataclass
+class ReconResult:
+    shapes: ShapeSet
+    rig: RigData
+    calibrated: bool
+    calib: CB.Calibration | None
+    accuracy: dict | None
+    reference: dict | None
+    inputs: list[Path] = field(default_factory=list)
+    calib_inputs: list[Path] = field(default_factory=list)
+    frame_time_s: np.ndarray | None = None
+
+    @property
+    def n_flagged(self) -> int:
+        return int((~self.shapes.valid.astype(bool)).sum())
+
+    @property
+    def first_flag(self) -> str:
+        bad = np.flatnonzero(~self.shapes.valid.astype(bool))
+        return f"frame {bad[0]}: {self.shapes.flag_reason[bad[0]]}" if bad.size else ""
+
+
+def resolve_images(spec, base: Path, source: str, field_name: str) -> list[Path]:
+    """A list of image paths, or a glob pattern (sorted), relative to the config's directory."""
+    if isinstance(spec, str):
+        pat = spec if Path(spec).is_absolute() else str(base / spec)
+        files = sorted(Path(p) for p in _glob.glob(pat))
+        if not files:
+            raise InputError(source, field_name, f"no image matches the pattern {pat!r}")
+        return files
+    files = [p if Path(p).is_absolute() else base / p for p in spec]
+    if not files:
+        raise InputError(source, field_name, "no images given")
+    return files
+
+
+def read_image(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
+    """An 8-bit grayscale image; a missing, unreadable, non-8-bit or wrong-size file is an InputError naming it."""
+    import cv2
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(p, None, "image file not found")
+    img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise InputError(p, None, "cannot be read as an image (corrupt or unsupported format)")
+    if img.dtype != np.uint8:
+        raise InputError(p, None, f"expected an 8-bit image, found {img.dtype}")
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
+    if size is not None and (img.shape[1], img.shape[0]) != tuple(size):
+        raise InputError(p, None, f"image is {img.shape[1]}×{img.shape[0]} px, expected {size[0]}×{size[1]} px like the other images")
+    return img
+
+
+def rig_from_data(d: RigData) -> Rig:
+    return Rig(Camera(d.K, d.dist, d.width, d.height), Mirror(d.mirror_normal, d.mirror_d_mm), d.R_cam_cath, d.t_cam_cath_mm)
+
+
+def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, int]) -> tuple[RigData, CB.Calibration, list[Path]]:
+    """Rig calibration from the board images plus the registration image (module doc)."""
+    board = cfg.calibration.board.to_vision()
+    files = resolve_images(cfg.calibration.images, base, source, "calibration.images")
+    reg_file = cfg.registration.image
+    c = cfg.camera
+    f = c.focal_mm / c.pixel_mm
+    pp = c.principal_point_px or ((size[0] - 1) / 2, (size[1] - 1) / 2)
+    K0 = np.array([[f, 0, pp[0]], [0, f, pp[1]], [0, 0, 1.0]])
+    pairs = []
+    for fp in files + [reg_file]:
+        img = read_image(fp, size)
+        dets = CB.find_boards(img, board)
+        try:
+            pairs.append(CB.pair_views(img, dets, board, K0, None))
+        except CB.BoardNotFound as e:
+            raise InputError(fp, None, f"calibration board ({board.nx}×{board.ny} inner corners) not found: {e}")
+    cal = CB.calibrate_rig(pairs, board, K0, None, c.estimate_focal, c.estimate_k1)
+    if not cal.success or max(cal.rms_direct_px, cal.rms_mirror_px) > 2.0:
+        raise InputError(source, "calibration", f"rig calibration did not converge (RMS {cal.rms_direct_px:.2f} / "
+                         f"{cal.rms_mirror_px:.2f} px); check the board geometry and the images")
+    try:
+        R_kb = cfg.registration.board_in_catheter.rotation()
+    except ValueError as e:
+        raise InputError(source, "registration.board_in_catheter", str(e))
+    o = np.asarray(cfg.registration.board_in_catheter.origin_mm, float)
+    R_cb, t_cb = cal.R_boards[-1], cal.t_boards[-1]
+    R_cc = R_cb @ R_kb.T
+    t_cc = t_cb - R_cc @ o
+    names = np.array([str(p) for p in files + [reg_file]], dtype=object)
+    stats = {
+        "calibration/rms_direct_px": (cal.rms_direct_px, "px", "reprojection RMS of the direct view, all images"),
+        "calibration/rms_mirror_px": (cal.rms_mirror_px, "px", "reprojection RMS of the mirror view, all images"),
+        "calibration/rms_per_image_px": (cal.rms_per_image_px, "px", "(B, 2) RMS per image (direct, mirror); last = registration"),
+        "calibration/pairing_consistency": (cal.consistency, "", "(B,) scatter of the reflection directions X − X' (0: perfect)"),
+        "calibration/ids_verified": (cal.ids_verified, "", "(B,) the reflection test agreed with the colour/handedness corner IDs"),
+        "calibration/R_cam_board": (cal.R_boards, "", "(B, 3, 3) board rotations, camera frame"),
+        "calibration/t_cam_board_mm": (cal.t_boards, "mm", "(B, 3) board origins, camera frame"),
+        "calibration/images": (names, "", "(B,) images, in order; the last is the registration image"),
+        "calibration/focal_estimated": (bool(c.estimate_focal), "", "whether f was refined"),
+    }
+    d = RigData(cal.K, cal.dist, size[0], size[1], cal.normal, cal.d, R_cc, t_cc, "calibrated", stats)
+    return d, cal, files + [reg_file]
+
+
+def accuracy(truth: ShapeSet, pos: np.ndarray, lengths: np.ndarray, valid: np.ndarray) -> dict:
+    """Per-frame errors against ground truth, in the catheter frame (registration error included).
+
+    ``rms_arc_mm``: RMS over the truth samples of |X(s) − X̄(s)| at equal arc length from the
+    base; ``rms_closest_mm``: RMS distance of the truth samples to the reconstructed curve;
+    ``tip_mm``; ``tip_angle_deg`` between the tip tangents (last 5 mm chords).
+    """
+    T = truth.n_cases
+    out = {k: np.full(T, np.nan) for k in ("rms_arc_mm", "rms_closest_mm", "max_closest_mm", "tip_mm", "tip_angle_deg")}
+    st = truth.s_mm
+    for t in np.flatnonzero(valid):
+        Xr, Xt = pos[t], truth.positions_mm[t]
+        sr = np.linspace(0, lengths[t], len(Xr))
+        Xi = np.stack([np.interp(np.minimum(st, sr[-1]), sr, Xr[:, k]) for k in range(3)], axis=1)
+        out["rms_arc_mm"][t] = np.sqrt(np.mean(np.sum((Xi - Xt) ** 2, 1)))
+        dense = np.stack([np.interp(np.linspace(0, sr[-1], 2000), sr, Xr[:, k]) for k in range(3)], axis=1)
+        d = np.sqrt(((Xt[:, None] - dense[None]) ** 2).sum(-1)).min(1)
+        out["rms_closest_mm"][t] = np.sqrt(np.mean(d ** 2))
+        out["max_closest_mm"][t] = d.max()
+        out["tip_mm"][t] = np.linalg.norm(Xr[-1] - Xt[-1])
+        def tip_dir(X, s):
+            j = np.searchsorted(s, s[-1] - 5.0)
+            v = X[-1] - X[min(j, len(X) - 2)]
+            return v / np.linalg.norm(v)
+        out["tip_angle_deg"][t] = np.degrees(np.arccos(np.clip(tip_dir(Xr, sr) @ tip_dir(Xt, st), -1, 1)))
+    return out
+
+
+def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=None) -> ReconResult:
+    base = Path(source).parent
+    catheter, _, cath_path = build_catheter(cfg.catheter)
+    frames = resolve_images(cfg.frames.images, base, source, "frames.images")
+    for fp in frames:
+        if not Path(fp).is_file():
+            raise InputError(fp, None, "image file not found")
+    currents = read_currents_csv(cfg.frames.currents_csv, catheter.coil_names)
+    if currents.shape[0] != len(frames):
+        raise InputError(cfg.frames.currents_csv, None, f"{currents.shape[0]} rows of currents but {len(frames)} frames")
+    first = read_image(frames[0])
+    size = (first.shape[1], first.shape[0])
+    calib_inputs: list[Path] = []
+    cal = None
+    if cfg.rig is not None:
+        rd = read_rig(cfg.rig)
+        if (rd.width, rd.height) != size:
+            raise InputError(frames[0], None, f"image is {size[0]}×{size[1]} px but the rig {cfg.rig} was calibrated for "
+                             f"{rd.width}×{rd.height} px")
+        calibrated = False
+    else:
+        rd, cal, calib_inputs = calibrate(cfg, base, source, size)
+        calibrated = True
+    rig = rig_from_data(rd)
+    sg, ft, ck = cfg.segmentation, cfg.fit, cfg.checks
+    params = FrameParams(catheter.tube.outer_diameter_mm / 2, catheter.length_mm, sg.threshold_dn, sg.scale, sg.seed_radius_mm,
+                         sg.step_px, ft.n_ctrl, ft.smooth, ft.min_sin, ft.iterations, ft.n_samples, ck.max_rms_px,
+                         ck.max_end_px, ck.length_tol_mm, ck.min_matches, ck.border_px)
+    T, S = len(frames), ft.n_samples
+    pos = np.full((T, S, 3), np.nan)
+    quat = np.full((T, S, 4), np.nan)
+    lengths = np.full(T, np.nan)
+    stats = {k: np.full((T, 2), np.nan) for k in ("rms", "max", "end")}
+    nmatch = np.zeros(T, int)
+    times = np.zeros(T)
+    flags = []
+    it = range(T) if progress is None else progress(range(T), T, "reconstructing frames")
+    for t in it:
+        img = first if t == 0 else read_image(frames[t], size)
+        r = reconstruct_frame(img, rig, params)
+        times[t] = r.time_s
+        flags.append(r.flag)
+        nmatch[t] = r.n_matches
+        if r.positions_mm is not None:
+            stats["rms"][t], stats["max"][t], stats["end"][t] = r.rms_px, r.max_px, r.end_residual_px
+            lengths[t] = r.length_mm
+        if not r.flag:
+            pos[t] = r.positions_mm
+            quat[t] = matrix_to_quat(r.rotations)
+    valid = np.array([not f for f in flags])
+    s_mm = np.linspace(0.0, catheter.length_mm, S)
+    extras = {
+        "reconstruct/length_mm": (lengths, "mm", "(T,) fitted centreline length; positions are at equal fractions of it"),
+        "reconstruct/rms_px": (stats["rms"], "px", "(T, 2) centreline residual RMS per view (direct, mirror)"),
+        "reconstruct/max_px": (stats["max"], "px", "(T, 2) largest centreline residual per view"),
+        "reconstruct/end_residual_px": (stats["end"], "px", "(T, 2) fitted tip to observed end per view"),
+        "reconstruct/n_matches": (nmatch, "", "(T,) epipolar matches triangulated for the initial curve"),
+        "reconstruct/time_s": (times, "s", "(T,) reconstruction time per frame (after calibration)"),
+        "reconstruct/frames": (np.array([str(f) for f in frames], dtype=object), "", "(T,) frame images"),
+    }
+    acc = None
+    inputs = ([cath_path] if cath_path else []) + frames + [cfg.frames.currents_csv] + calib_inputs + ([cfg.rig] if cfg.rig else [])
+    if cfg.truth is not None:
+        truth = read_shape_set(cfg.truth, ("truth", "shape_set"))
+        if truth.n_cases != T:
+            raise InputError(cfg.truth, "positions_mm", f"{truth.n_cases} truth cases but {T} frames")
+        acc = accuracy(truth, pos, lengths, valid)
+        for k, v in acc.items():
+            extras[f"accuracy/{k}"] = (v, "deg" if k.endswith("deg") else "mm", f"(T,) {k} against {cfg.truth}")
+        inputs.append(cfg.truth)
+    ref = None
+    rf = cfg.registration.reference_frame if cfg.registration is not None else None
+    if rf is not None and rf < T and valid[rf] and np.allclose(currents[rf], 0):
+        ref = {"frame": rf, "rms_px": stats["rms"][rf], "max_lateral_mm": float(np.linalg.norm(pos[rf][:, :2], axis=1).max()),
+               "tip_mm": pos[rf][-1]}
+    shapes = ShapeSet(s_mm=s_mm, positions_mm=pos, quaternions_wxyz=quat, currents_a=currents,
+                      coil_names=list(catheter.coil_names), model="measured", valid=valid,
+                      flag_reason=np.array(flags, dtype=object), extras=extras)
+    return ReconResult(shapes, rd, calibrated, cal, acc, ref, inputs, calib_inputs, times)
+
+
+def summary_lines(res: ReconResult, out_p: Path, rig_p: Path | None) -> list[str]:
+    sh = res.shapes
+    v = sh.valid.astype(bool)
+    lines = [f"wrote {out_p}: {sh.n_cases} frame(s), {int(v.sum())} reconstructed, {res.n_flagged} flagged; "
+             f"median {1e3 * float(np.median(res.frame_time_s)):.0f} ms per frame"]
+    if rig_p is not None and res.calib is not None:
+        c = res.calib
+        lines.append(f"wrote {rig_p}: reprojection RMS direct {c.rms_direct_px:.3f} px, mirror {c.rms_mirror_px:.3f} px over "
+                     f"{len(c.rms_per_image_px)} images; corner IDs verified by reflection in {int(c.ids_verified.sum())}/"
+                     f"{len(c.ids_verified)}")
+    rms = sh.extras["reconstruct/rms_px"][0]
+    if v.any():
+        lines.append(f"centreline residual RMS (median over frames): direct {np.nanmedian(rms[v, 0]):.3f} px, "
+                     f"mirror {np.nanmedian(rms[v, 1]):.3f} px")
+    if res.reference is not None:
+        r = res.reference
+        lines.append(f"registration check (frame {r['frame']}, zero currents): residual {r['rms_px'][0]:.2f} / {r['rms_px'][1]:.2f} px, "
+                     f"max lateral offset from z {r['max_lateral_mm']:.2f} mm")
+    if res.accuracy is not None:
+        a = res.accuracy
+        ok = np.isfinite(a["rms_closest_mm"])
+        if ok.any():
+            passed = (a["rms_arc_mm"] <= 0.25) & (a["tip_mm"] <= 0.5)
+            lines.append(f"accuracy vs truth (catheter frame, {int(ok.sum())} frames): centreline RMS at equal arc length max "
+                         f"{np.nanmax(a['rms_arc_mm']):.3f} mm (median {np.nanmedian(a['rms_arc_mm']):.3f}), closest-point RMS max "
+                         f"{np.nanmax(a['rms_closest_mm']):.3f} mm; tip error max {np.nanmax(a['tip_mm']):.3f} mm "
+                         f"(median {np.nanmedian(a['tip_mm']):.3f}); tip angle max {np.nanmax(a['tip_angle_deg']):.2f}°")
+            lines.append(f"targets (RMS ≤ 0.25 mm, tip ≤ 0.5 mm on every frame): "
+                         f"{'met' if passed.sum() == sh.n_cases else 'NOT met'} on {int(passed.sum())}/{sh.n_cases} frames")
+    return lines

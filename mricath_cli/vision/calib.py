@@ -1,0 +1,261 @@
+"""Rig calibration from checkerboard images seen directly and in the mirror (paper Sec. V-B).
+
+Recipe (Gluckman & Nayar 2001; Takahashi et al. CVPR 2012; Hesch et al. ECCV 2010):
+
+1. Find both boards in each image (``findChessboardCornersSB`` twice, masking the first).
+2. Give the corners physical IDs. The square cell outside corner (0, 0) is black, which
+   fixes the board's i axis; the handedness of the grid in the image fixes the j axis:
+   seen directly the grid is right-handed (cross(∂i, ∂j) > 0 in image coordinates), seen
+   in the mirror it is left-handed — mirrored corner order comes out reversed.
+3. Planar PnP (IPPE, both solutions) on each view with the long-lens intrinsics guess.
+   The mirrored board is fitted as a proper pose of the reflected board, R_v = (I − 2nnᵀ)R
+   diag(1, 1, −1). **Pairing check**: for each of the 4 row/column reversals of the mirror
+   corners (and each IPPE solution) the differences X_i − X'_i of each corner and its
+   reflection must all be parallel (to n); the most consistent one is kept and compared
+   with the colour/handedness IDs. Which detection is direct is decided by requiring the
+   real board and the camera on the same side of the mirror.
+4. Initial mirror: n is the eigenvector of R_v R_dᵀ ≈ I − 2nnᵀ with eigenvalue −1,
+   d = mean nᵀ(X + X')/2.
+5. Joint refinement (``scipy.optimize.least_squares``) of every board pose, the mirror
+   (n as two angles, d) and, optionally, the focal length and k1, on the direct + mirrored
+   reprojection errors. With a long lens the principal point, aspect ratio, tangential and
+   higher radial terms are unobservable and stay fixed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _geometry as G
+from .render import Board
+
+
+class BoardNotFound(Exception):
+    """Raised when an image does not show the board both directly and in the mirror."""
+
+
+@dataclass
+class ViewPair:
+    """The corners of one board image, with physical IDs, for the direct and the mirror view."""
+
+    direct_px: np.ndarray  # (N, 2)
+    mirror_px: np.ndarray  # (N, 2)
+    consistency: float  # scatter of the reflection directions (0 for perfect)
+    ids_verified: bool  # the consistency test picked the colour/handedness IDs
+    R0: np.ndarray = field(default=None)  # initial board pose (camera frame)
+    t0: np.ndarray = field(default=None)
+    n0: np.ndarray = field(default=None)  # initial mirror normal from this image
+    d0: float = 0.0
+
+
+@dataclass
+class Calibration:
+    """Result of :func:`calibrate_rig`."""
+
+    K: np.ndarray
+    dist: np.ndarray
+    normal: np.ndarray
+    d: float
+    R_boards: np.ndarray  # (B, 3, 3)
+    t_boards: np.ndarray  # (B, 3)
+    rms_direct_px: float
+    rms_mirror_px: float
+    rms_per_image_px: np.ndarray  # (B, 2) direct, mirror
+    consistency: np.ndarray  # (B,)
+    ids_verified: np.ndarray  # (B,)
+    n_iterations: int
+    success: bool
+
+
+def find_boards(img: np.ndarray, board: Board, max_boards: int = 2) -> list[np.ndarray]:
+    """Up to ``max_boards`` checkerboards (corners (N, 2), detector order): the direct and the mirrored one."""
+    import cv2
+
+    work = np.array(img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), copy=True)
+    fill = int(np.median(work))
+    found = []
+    flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+    for _ in range(max_boards):
+        ok, c = cv2.findChessboardCornersSB(work, (board.nx, board.ny), flags=flags)
+        if not ok:
+            break
+        c = c.reshape(-1, 2).astype(float)
+        found.append(c)
+        g = c.reshape(board.ny, board.nx, 2)
+        di, dj = g[0, -1] - g[0, 0], g[-1, 0] - g[0, 0]
+        ext = [g[0, 0] - (di / (board.nx - 1) + dj / (board.ny - 1)) * 2.5, g[0, -1] + (di / (board.nx - 1) - dj / (board.ny - 1)) * 2.5,
+               g[-1, -1] + (di / (board.nx - 1) + dj / (board.ny - 1)) * 2.5, g[-1, 0] - (di / (board.nx - 1) - dj / (board.ny - 1)) * 2.5]
+        cv2.fillConvexPoly(work, np.round(np.array(ext)).astype(np.int32), fill)
+    return found
+
+
+def _variants(c, board: Board) -> list[np.ndarray]:
+    g = c.reshape(board.ny, board.nx, 2)
+    return [g, g[:, ::-1], g[::-1], g[::-1, ::-1]]
+
+
+def _sample(img, p) -> float:
+    x, y = int(round(float(p[0]))), int(round(float(p[1])))
+    h, w = img.shape[:2]
+    if not (2 <= x < w - 2 and 2 <= y < h - 2):
+        return float("nan")
+    return float(img[y - 2:y + 3, x - 2:x + 3].mean())
+
+
+def _colour_ids(img, c, board: Board, handed: int) -> np.ndarray:
+    """Corners reordered to physical IDs for a view of given handedness (+1 direct, −1 mirror)."""
+    for g in _variants(c, board):
+        di, dj = g[0, 1] - g[0, 0], g[1, 0] - g[0, 0]
+        orient = np.sign(di[0] * dj[1] - di[1] * dj[0])
+        black = _sample(img, g[0, 0] - 0.5 * di - 0.5 * dj) < _sample(img, g[0, 0] + 0.5 * di - 0.5 * dj)
+        if orient == handed and black:
+            return g.reshape(-1, 2)
+    return None
+
+
+def _pnp_all(K, obj, px):
+    import cv2
+
+    n, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj.astype(np.float64), px.reshape(-1, 1, 2).astype(np.float64), K, None,
+                                                flags=cv2.SOLVEPNP_IPPE)
+    out = [(G.rotvec_to_matrix(np.asarray(r).ravel()), np.asarray(t).ravel()) for r, t in zip(rvecs, tvecs)
+           if np.all(np.isfinite(r)) and np.all(np.isfinite(t))]
+    if not out:  # IPPE can fail on exact data; SQPnP gives one solution
+        ok, r, t = cv2.solvePnP(obj.astype(np.float64), px.reshape(-1, 1, 2).astype(np.float64), K, None, flags=cv2.SOLVEPNP_SQPNP)
+        if ok and np.all(np.isfinite(r)) and np.all(np.isfinite(t)):
+            out = [(G.rotvec_to_matrix(r.ravel()), t.ravel())]
+    return out
+
+
+def pair_corners(direct_px, mirror_px, board: Board, K, dist, mirror_ids: np.ndarray | None = None) -> ViewPair | None:
+    """Pair the direct corners (physical IDs) with the mirror detection (detector order).
+
+    Every one of the 4 row/column reversals of the mirror corners, and every IPPE solution of
+    both views, is scored by the scatter of the directions X_i − X'_i (all parallel to n for
+    the right pairing); the real board must lie on the camera's side of the plane. With
+    ``mirror_ids`` (the colour/handedness IDs) that order is used and ``ids_verified`` tells
+    whether it was also the most consistent; without, the most consistent order is used.
+    Returns None when no pairing puts the camera and the board on the same side.
+    """
+    obj = board.object_points()
+    dpx = G.undistort_pixels(K, dist, np.asarray(direct_px, float))
+    per_variant = []
+    for mv in _variants(np.asarray(mirror_px, float), board):
+        mv = mv.reshape(-1, 2)
+        mpx = G.undistort_pixels(K, dist, mv)
+        best_v = None
+        for Rd, td in _pnp_all(K, obj, dpx):
+            Xd = obj @ Rd.T + td
+            for Rm, tm in _pnp_all(K, obj, mpx):
+                Xm = obj @ Rm.T + tm
+                diff = Xd - Xm
+                score = float(np.linalg.norm(G.unit(diff).std(0)))
+                n = G.unit(diff.mean(0))
+                if float(np.mean(((Xd + Xm) / 2) @ n)) >= 0:  # camera behind the mirror: wrong roles
+                    continue
+                if best_v is None or score < best_v[0]:
+                    best_v = (score, Rd, td, Rm, tm, n, Xd, Xm, mv)
+        per_variant.append(best_v)
+    cands = [v for v in per_variant if v is not None]
+    if not cands:
+        return None
+    best = min(cands, key=lambda v: v[0])
+    verified = True
+    if mirror_ids is not None:
+        chosen = [v for v in cands if np.allclose(v[8], mirror_ids)]
+        if not chosen:
+            return None
+        verified = chosen[0] is best
+        best = chosen[0]
+    score, Rd, td, Rm, tm, n, Xd, Xm, mirror = best
+    Rv = Rm @ np.diag([1.0, 1.0, -1.0])
+    M = Rv @ Rd.T
+    w, V = np.linalg.eigh(0.5 * (M + M.T))
+    nr = V[:, np.argmin(w)]
+    nr = nr if nr @ n > 0 else -nr
+    dr = float(np.mean(((Xd + Xm) / 2) @ nr))
+    return ViewPair(np.asarray(direct_px, float), mirror, score, bool(verified), Rd, td, nr, dr)
+
+
+def pair_views(img, dets: list[np.ndarray], board: Board, K, dist) -> ViewPair:
+    """Assign physical IDs and the direct/mirror roles to the two detections of one image (module doc)."""
+    if len(dets) < 2:
+        raise BoardNotFound(f"found {len(dets)} of 2 boards (direct and mirrored)")
+    best = None
+    for a, b in ((0, 1), (1, 0)):
+        direct = _colour_ids(img, dets[a], board, +1)
+        mirror_cid = _colour_ids(img, dets[b], board, -1)
+        if direct is None or mirror_cid is None:
+            continue
+        vp = pair_corners(direct, dets[b], board, K, dist, mirror_cid)
+        if vp is not None and (best is None or vp.consistency < best.consistency):
+            best = vp
+    if best is None:
+        raise BoardNotFound("no consistent direct/mirror pairing of the two boards")
+    return best
+
+
+def _normal_angles(n):
+    n = G.unit(n)
+    return np.array([np.arccos(np.clip(n[2], -1, 1)), np.arctan2(n[1], n[0])])
+
+
+def _angles_normal(a):
+    th, ph = a
+    return np.array([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
+
+
+def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_focal: bool = False,
+                  estimate_k1: bool = False, max_nfev: int = 200) -> Calibration:
+    """Joint bundle refinement of board poses, mirror plane and (optionally) f and k1."""
+    from scipy.optimize import least_squares
+
+    K0 = np.asarray(K0, float)
+    dist0 = np.zeros(5) if dist0 is None else np.asarray(dist0, float)
+    B = len(pairs)
+    obj = board.object_points()
+    obs_d = np.stack([p.direct_px for p in pairs])  # (B, N, 2)
+    obs_m = np.stack([p.mirror_px for p in pairs])
+    ns = np.stack([p.n0 for p in pairs])
+    ns = ns * np.sign(ns @ ns[0])[:, None]
+    n0 = G.unit(ns.mean(0))
+    d0 = float(np.mean([p.d0 for p in pairs]))
+    n0, d0 = (-n0, -d0) if d0 < 0 else (n0, d0)
+    x0 = [np.log(K0[0, 0])] if estimate_focal else []
+    x0 += [dist0[0]] if estimate_k1 else []
+    x0 += list(_normal_angles(n0)) + [d0]
+    for p in pairs:
+        x0 += list(G.matrix_to_rotvec(p.R0)) + list(p.t0)
+    x0 = np.array(x0, float)
+
+    def unpack(x):
+        i = 0
+        K = K0.copy()
+        dist = dist0.copy()
+        if estimate_focal:
+            f = np.exp(x[i]); K[0, 0] = K[1, 1] = f; i += 1
+        if estimate_k1:
+            dist[0] = x[i]; i += 1
+        n = _angles_normal(x[i:i + 2]); d = x[i + 2]; i += 3
+        poses = x[i:].reshape(B, 6)
+        return K, dist, n, d, G.rotvec_to_matrix(poses[:, :3]), poses[:, 3:]
+
+    def resid(x):
+        K, dist, n, d, R, t = unpack(x)
+        X = np.einsum("bij,nj->bni", R, obj) + t[:, None]
+        rd = G.project(K, dist, X) - obs_d
+        rm = G.project(K, dist, G.reflect_points(X, n, d)) - obs_m
+        return np.concatenate([rd.ravel(), rm.ravel()])
+
+    sol = least_squares(resid, x0, method="trf", x_scale="jac", loss="huber", f_scale=2.0, max_nfev=max_nfev)
+    K, dist, n, d, R, t = unpack(sol.x)
+    r = resid(sol.x).reshape(2, B, -1, 2)
+    per = np.sqrt((r ** 2).sum(-1).mean(-1)).T  # (B, 2)
+    rms_d = float(np.sqrt((r[0] ** 2).sum(-1).mean()))
+    rms_m = float(np.sqrt((r[1] ** 2).sum(-1).mean()))
+    n, d = (-n, -d) if d < 0 else (n, d)
+    return Calibration(K, dist, G.unit(n), float(d), R, t, rms_d, rms_m, per,
+                       np.array([p.consistency for p in pairs]), np.array([p.ids_verified for p in pairs]),
+                       int(sol.nfev), bool(sol.success))

@@ -1,0 +1,380 @@
+"""Synthetic catadioptric frames and calibration-board images (for ``mricath synth``).
+
+Each image is rendered in ideal (undistorted) pixel coordinates, layer by layer, and only
+inside regions of interest, with ``ss × ss`` supersampling:
+
+1. a textured tank background;
+2. the mirror: its polygon (the projection of the mirror rectangle) shows the reflected
+   scene (a second background texture, the reflected mount, the reflected tube or board)
+   scaled by the reflectance — the reflected objects are rendered by projecting their
+   reflected 3D geometry, i.e. through the virtual left-handed camera K[I − 2nnᵀ | 2dn];
+   a thin frame line marks the mirror's edge;
+3. the direct view (mount, tube or board) on top, so the tube hides the mirror behind it.
+
+The tube is a shaded cylinder of the outer diameter around the 3D centreline, rasterised
+segment by segment: each sample takes the nearest point on the projected centreline, the
+projected radius f·r/Z, a Lambert-like profile √(1 − (ρ/r)²) plus an off-centre specular
+stripe, and a depth; a z-buffer keeps the nearest surface (self-occlusion). The coil set
+is a darker striped band; the ends are flat cuts: a sample whose surface point lies beyond
+an end plane is not tube, and the end disk is hit exactly by intersecting the sample's ray
+with it (its projection is an ellipse of semi-axes r and r·|t̂·v̂|).
+
+Then: Gaussian blur (optical PSF), lens distortion (by remapping), Poisson shot noise
+plus Gaussian read noise, and 8-bit quantisation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _geometry as G
+from .rig import Rig
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Appearance of the scene (digital numbers, DN, of an 8-bit camera before noise)."""
+
+    background_dn: float = 150.0
+    texture_dn: float = 12.0
+    texture_scale_px: float = 80.0
+    mirror_background_dn: float = 140.0
+    frame_dn: float = 70.0
+    frame_width_px: float = 3.0
+    tube_dn: float = 48.0
+    tube_shade_dn: float = 30.0
+    specular_dn: float = 22.0
+    coil_dn: float = 28.0
+    coil_stripe_dn: float = 6.0
+    coil_stripe_pitch_mm: float = 0.8
+    mount_dn: float = 215.0
+    mount_half_mm: tuple[float, float] = (9.0, 9.0)
+    mount_height_mm: float = 14.0
+    board_black_dn: float = 35.0
+    board_white_dn: float = 205.0
+    board_plate_dn: float = 200.0
+    blur_sigma_px: float = 0.9
+    read_noise_dn: float = 0.8
+    gain_e_per_dn: float = 40.0
+    supersample: int = 3
+
+
+@dataclass(frozen=True)
+class Board:
+    """A checkerboard: ``nx × ny`` inner corners, square size, white plate margin.
+
+    Board coordinates: inner corner (i, j) at (i·square, j·square, 0); the square cell
+    (0, 0) (outside corner (0, 0)) is black; cell (ci, cj) is black when ci + cj is even.
+    """
+
+    nx: int = 9
+    ny: int = 6
+    square_mm: float = 6.0
+    margin_mm: float = 4.0
+
+    def object_points(self) -> np.ndarray:
+        j, i = np.mgrid[0:self.ny, 0:self.nx]
+        return np.stack([i.ravel() * self.square_mm, j.ravel() * self.square_mm, np.zeros(i.size)], axis=1)
+
+    def plate_corners(self) -> np.ndarray:
+        lo = -self.square_mm - self.margin_mm
+        hx, hy = self.nx * self.square_mm + self.margin_mm, self.ny * self.square_mm + self.margin_mm
+        return np.array([[lo, lo, 0], [hx, lo, 0], [hx, hy, 0], [lo, hy, 0]], float)
+
+
+@dataclass
+class RenderContext:
+    """Per-rig precomputation: background textures, mirror polygon coverage, distortion maps."""
+
+    tank: np.ndarray
+    mirror_bg: np.ndarray
+    mirror_alpha: np.ndarray
+    frame_alpha: np.ndarray
+    maps: tuple[np.ndarray, np.ndarray] | None
+
+
+def _smooth_texture(h, w, scale_px, rng) -> np.ndarray:
+    import cv2
+
+    gh, gw = max(2, int(np.ceil(h / scale_px)) + 2), max(2, int(np.ceil(w / scale_px)) + 2)
+    coarse = rng.standard_normal((gh, gw)).astype(np.float32)
+    big = cv2.resize(coarse, (int(gw * scale_px), int(gh * scale_px)), interpolation=cv2.INTER_CUBIC)[:h, :w]
+    big = cv2.GaussianBlur(big, (0, 0), scale_px / 3)
+    return big / max(float(big.std()), 1e-6)
+
+
+def polygon_coverage(poly, h, w, ss=4, thickness: float | None = None) -> np.ndarray:
+    """Anti-aliased coverage (h, w) of a filled polygon (or, with ``thickness``, its outline) in ideal pixels."""
+    import cv2
+
+    poly = np.asarray(poly, float)
+    cov = np.zeros((h, w), np.float32)
+    lo = np.floor(poly.min(0) - (thickness or 0) - 2).astype(int)
+    hi = np.ceil(poly.max(0) + (thickness or 0) + 2).astype(int)
+    x0, y0 = max(lo[0], 0), max(lo[1], 0)
+    x1, y1 = min(hi[0], w), min(hi[1], h)
+    if x1 <= x0 or y1 <= y0:
+        return cov
+    canvas = np.zeros(((y1 - y0) * ss, (x1 - x0) * ss), np.uint8)
+    pts = ((poly - [x0, y0] + 0.5) * ss - 0.5)
+    pts_i = np.round(pts * 16).astype(np.int32).reshape(-1, 1, 2)
+    if thickness is None:
+        cv2.fillPoly(canvas, [pts_i], 255, lineType=cv2.LINE_8, shift=4)
+    else:
+        cv2.polylines(canvas, [pts_i], True, 255, thickness=max(1, int(round(thickness * ss))), lineType=cv2.LINE_8, shift=4)
+    cov[y0:y1, x0:x1] = canvas.reshape(y1 - y0, ss, x1 - x0, ss).mean(axis=(1, 3)) / 255.0
+    return cov
+
+
+def _mount_corners_cath(scene: Scene) -> np.ndarray:
+    hx, hy = scene.mount_half_mm
+    zz = [-scene.mount_height_mm, 0.0]
+    return np.array([[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in zz], float)
+
+
+def _hull(pts) -> np.ndarray:
+    import cv2
+
+    return cv2.convexHull(np.asarray(pts, np.float32).reshape(-1, 1, 2)).reshape(-1, 2).astype(float)
+
+
+def prepare(rig: Rig, scene: Scene, seed: int) -> RenderContext:
+    """Textures, mirror polygon and distortion maps shared by all images of one rig."""
+    cam = rig.camera
+    h, w = cam.height, cam.width
+    rng = np.random.default_rng(seed)
+    tank = scene.background_dn + scene.texture_dn * _smooth_texture(h, w, scene.texture_scale_px, rng)
+    yy = np.linspace(-1, 1, h, dtype=np.float32)[:, None]
+    tank = tank + 0.5 * scene.texture_dn * yy  # a faint vertical light gradient
+    mbg = scene.mirror_background_dn + scene.texture_dn * _smooth_texture(h, w, scene.texture_scale_px * 1.5, rng)
+    poly = cam.project_ideal(rig.mirror.corners())
+    ma = polygon_coverage(poly, h, w)
+    fa = polygon_coverage(poly, h, w, thickness=scene.frame_width_px)
+    maps = None
+    if cam.has_distortion:
+        ys, xs = np.mgrid[0:h, 0:w].astype(np.float64)
+        ideal = cam.undistort(np.stack([xs.ravel(), ys.ravel()], axis=1))
+        maps = (ideal[:, 0].reshape(h, w).astype(np.float32), ideal[:, 1].reshape(h, w).astype(np.float32))
+    return RenderContext(tank.astype(np.float32), mbg.astype(np.float32), ma, fa, maps)
+
+
+def _grid_pairs(lo, hi, ss, w, h):
+    """All (box, sample) pairs of per-box ss-grids: ``lo``, ``hi`` (B, 2) boxes in ideal pixels."""
+    k0 = np.ceil((lo + 0.5) * ss - 0.5).astype(np.int64)
+    k1 = np.floor((hi + 0.5) * ss - 0.5).astype(np.int64)
+    k0 = np.maximum(k0, 0)
+    k1 = np.minimum(k1, np.array([w * ss - 1, h * ss - 1]))
+    nx = np.maximum(k1[:, 0] - k0[:, 0] + 1, 0)
+    ny = np.maximum(k1[:, 1] - k0[:, 1] + 1, 0)
+    cnt = nx * ny
+    idx = np.repeat(np.arange(len(lo)), cnt)
+    off = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    kx = k0[idx, 0] + off % np.maximum(nx[idx], 1)
+    ky = k0[idx, 1] + off // np.maximum(nx[idx], 1)
+    return idx, kx, ky
+
+
+def _splat(kx, ky, val, depth, ss, w, h):
+    """Z-buffer the samples (nearest wins) and block-average to pixels; returns (x0, y0, alpha, value)."""
+    if kx.size == 0:
+        return None
+    X0, Y0 = int(kx.min() // ss), int(ky.min() // ss)
+    X1, Y1 = int(kx.max() // ss) + 1, int(ky.max() // ss) + 1
+    Ws, Hs = (X1 - X0) * ss, (Y1 - Y0) * ss
+    lin = (ky - Y0 * ss) * Ws + (kx - X0 * ss)
+    order = np.lexsort((depth, lin))
+    lin_s = lin[order]
+    first = np.ones(lin_s.size, bool)
+    first[1:] = lin_s[1:] != lin_s[:-1]
+    sel = order[first]
+    cov = np.zeros(Hs * Ws, np.float32)
+    vc = np.zeros(Hs * Ws, np.float32)
+    cov[lin[sel]] = 1.0
+    vc[lin[sel]] = val[sel]
+    cov = cov.reshape(Y1 - Y0, ss, X1 - X0, ss).sum(axis=(1, 3))
+    vsum = vc.reshape(Y1 - Y0, ss, X1 - X0, ss).sum(axis=(1, 3))
+    alpha = cov / (ss * ss)
+    value = np.where(cov > 0, vsum / np.maximum(cov, 1), 0).astype(np.float32)
+    return X0, Y0, alpha.astype(np.float32), value
+
+
+def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
+    """Rasterise a shaded tube around the camera-frame centreline ``X`` (S, 3) (or its reflection).
+
+    Returns (x0, y0, alpha, value) for the ROI, or None when nothing is visible.
+    """
+    ss = ss or scene.supersample
+    X = np.asarray(X, float)
+    s_mm = np.asarray(s_mm, float)
+    f = float(K[0, 0])
+    z = X[:, 2]
+    p = X[:, :2] / z[:, None] * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
+    r = f * radius_mm / z
+    a, b = p[:-1], p[1:]
+    rmax = np.maximum(r[:-1], r[1:])[:, None] + 1.0
+    lo, hi = np.minimum(a, b) - rmax, np.maximum(a, b) + rmax
+    idx, kx, ky = _grid_pairs(lo, hi, ss, w, h)
+    if idx.size == 0:
+        return None
+    q = np.stack([(kx + 0.5) / ss - 0.5, (ky + 0.5) / ss - 0.5], axis=1)
+    A, D = a[idx], (b - a)[idx]
+    L2 = np.maximum((D * D).sum(1), 1e-12)
+    traw = ((q - A) * D).sum(1) / L2
+    t = np.clip(traw, 0.0, 1.0)
+    foot = A + t[:, None] * D
+    dv = q - foot
+    rho = np.hypot(dv[:, 0], dv[:, 1])
+    ri = r[idx] + t * (r[idx + 1] - r[idx])
+    u = np.clip(rho / ri, 0, 1)
+    cosn = np.sqrt(1.0 - u * u)
+    # the 3D surface point of each sample (axis foot + in-plane offset + depth towards the camera)
+    X3 = X[idx] + t[:, None] * (X[idx + 1] - X[idx])
+    zf = X3[:, 2] / f
+    P3 = X3 + np.stack([dv[:, 0] * zf, dv[:, 1] * zf, -radius_mm * cosn], axis=1)
+    t3 = G.unit(np.diff(X, axis=0))
+    t_end, t_start = t3[-1], -t3[0]
+    beyond = ((P3 - X[-1]) @ t_end > 0) | ((P3 - X[0]) @ t_start > 0)
+    body = (rho < ri) & ~beyond
+    # flat end caps: exact ray / end-disk intersection, for the samples of the end segments
+    ray = np.stack([(q[:, 0] - K[0, 2]) / K[0, 0], (q[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(q))], axis=1)
+    cap = np.zeros(len(q), bool)
+    cap_depth = np.full(len(q), np.inf)
+    for seg_i, Xe, te in ((0, X[0], t_start), (len(X) - 2, X[-1], t_end)):
+        m = idx == seg_i
+        den = ray[m] @ te
+        lam = (Xe @ te) / np.where(np.abs(den) > 1e-12, den, np.nan)
+        hit = np.linalg.norm(lam[:, None] * ray[m] - Xe, axis=1) < radius_mm
+        hit &= np.isfinite(lam) & (lam > 0)
+        cm = np.flatnonzero(m)[hit]
+        cap[cm] = True
+        cap_depth[cm] = np.minimum(cap_depth[cm], lam[hit])
+    body_depth = np.where(body, P3[:, 2], np.inf)
+    use_cap = cap & (cap_depth < body_depth)
+    inside = body | cap
+    side = np.sign(D[:, 0] * dv[:, 1] - D[:, 1] * dv[:, 0])
+    val = scene.tube_dn + scene.tube_shade_dn * cosn + scene.specular_dn * np.exp(-((side * u - 0.4) / 0.15) ** 2)
+    s_pair = s_mm[idx] + t * (s_mm[idx + 1] - s_mm[idx])
+    if band_mm is not None:
+        inb = (s_pair >= band_mm[0]) & (s_pair <= band_mm[1])
+        coil = scene.coil_dn + 0.6 * scene.tube_shade_dn * cosn + scene.coil_stripe_dn * np.cos(
+            2 * np.pi * s_pair / scene.coil_stripe_pitch_mm)
+        val = np.where(inb, coil, val)
+    val = np.where(use_cap, scene.tube_dn + 0.5 * scene.tube_shade_dn, val)
+    depth = np.where(use_cap, cap_depth, body_depth)
+    m = inside
+    return _splat(kx[m], ky[m], val[m].astype(np.float32), depth[m], ss, w, h)
+
+
+def board_layer(K, Hmat, board: Board, scene: Scene, w, h, ss=None):
+    """Rasterise a checkerboard plate through the homography ``Hmat`` (board mm → ideal pixels)."""
+    ss = ss or scene.supersample
+    pc = board.plate_corners()[:, :2]
+    ph = G.to_h(pc) @ Hmat.T
+    pp = ph[:, :2] / ph[:, 2:3]
+    lo, hi = pp.min(0)[None] - 1, pp.max(0)[None] + 1
+    _, kx, ky = _grid_pairs(lo, hi, ss, w, h)
+    if kx.size == 0:
+        return None
+    q = np.stack([(kx + 0.5) / ss - 0.5, (ky + 0.5) / ss - 0.5, np.ones(kx.size)], axis=1)
+    bq = q @ np.linalg.inv(Hmat).T
+    bu, bv = bq[:, 0] / bq[:, 2], bq[:, 1] / bq[:, 2]
+    sq, mg = board.square_mm, board.margin_mm
+    on_plate = (bu >= -sq - mg) & (bu <= board.nx * sq + mg) & (bv >= -sq - mg) & (bv <= board.ny * sq + mg)
+    in_sq = (bu >= -sq) & (bu <= board.nx * sq) & (bv >= -sq) & (bv <= board.ny * sq)
+    ci = np.floor(bu / sq).astype(np.int64) + 1
+    cj = np.floor(bv / sq).astype(np.int64) + 1
+    black = ((ci + cj) % 2 == 0) & in_sq
+    val = np.where(black, scene.board_black_dn, np.where(in_sq, scene.board_white_dn, scene.board_plate_dn)).astype(np.float32)
+    m = on_plate
+    return _splat(kx[m], ky[m], val[m], np.zeros(int(m.sum())), ss, w, h)
+
+
+def _composite(img, layer, gain=1.0, clip_alpha=None):
+    if layer is None:
+        return
+    x0, y0, alpha, value = layer
+    hh, ww = alpha.shape
+    y1, x1 = min(y0 + hh, img.shape[0]), min(x0 + ww, img.shape[1])
+    alpha, value = alpha[: y1 - y0, : x1 - x0], value[: y1 - y0, : x1 - x0]
+    if clip_alpha is not None:
+        alpha = alpha * clip_alpha[y0:y1, x0:x1]
+    sub = img[y0:y1, x0:x1]
+    img[y0:y1, x0:x1] = sub * (1 - alpha) + gain * value * alpha
+
+
+def _poly_layer(poly, value, w, h):
+    cov = polygon_coverage(poly, h, w)
+    return 0, 0, cov, np.full((h, w), value, np.float32)
+
+
+def board_homographies(rig: Rig, board: Board, R_board, t_board):
+    """Homographies (direct, mirror) from board (mm) to ideal pixels, for a board pose in the camera frame."""
+    K = rig.camera.K
+    Hd = K @ np.column_stack([R_board[:, 0], R_board[:, 1], t_board])
+    M = rig.mirror.matrix
+    Rm, tm = M[:3, :3] @ R_board, M[:3, :3] @ t_board + M[:3, 3]
+    Hm = K @ np.column_stack([Rm[:, 0], Rm[:, 1], tm])
+    return Hd, Hm
+
+
+def compose(rig: Rig, scene: Scene, ctx: RenderContext, direct_layers, mirror_layers, mount: bool = True) -> np.ndarray:
+    """Background + mirror (with reflected layers) + direct layers, in ideal pixels (float32)."""
+    cam = rig.camera
+    w, h = cam.width, cam.height
+    img = ctx.tank.copy()
+    mimg = ctx.mirror_bg.copy()
+    K = cam.K
+    if mount:
+        mc = rig.to_cam(_mount_corners_cath(scene))
+        _composite(mimg, _poly_layer(_hull(G.project(K, None, rig.mirror.reflect(mc))), scene.mount_dn, w, h))
+    for lay in mirror_layers:
+        _composite(mimg, lay)
+    a = ctx.mirror_alpha
+    img = img * (1 - a) + rig.mirror.reflectance * mimg * a
+    img = img * (1 - ctx.frame_alpha) + scene.frame_dn * ctx.frame_alpha
+    if mount:
+        _composite(img, _poly_layer(_hull(G.project(K, None, mc)), scene.mount_dn, w, h))
+    for lay in direct_layers:
+        _composite(img, lay)
+    return img
+
+
+def finish(rig: Rig, scene: Scene, ctx: RenderContext, ideal: np.ndarray, rng) -> np.ndarray:
+    """Optical blur, lens distortion, shot + read noise, 8-bit quantisation."""
+    import cv2
+
+    img = cv2.GaussianBlur(ideal.astype(np.float32), (0, 0), scene.blur_sigma_px) if scene.blur_sigma_px > 0 else ideal
+    if ctx.maps is not None:
+        img = cv2.remap(img, ctx.maps[0], ctx.maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    g = scene.gain_e_per_dn
+    e = rng.poisson(np.clip(img, 0, None).astype(np.float64) * g) / g if g > 0 else img
+    e = e + rng.normal(0.0, scene.read_noise_dn, img.shape) if scene.read_noise_dn > 0 else e
+    return np.clip(np.rint(e), 0, 255).astype(np.uint8)
+
+
+def render_frame(rig: Rig, scene: Scene, ctx: RenderContext, X_cath, s_mm, radius_mm, band_mm, rng) -> np.ndarray:
+    """One 8-bit catadioptric frame of the catheter whose centreline (catheter frame) is ``X_cath`` (S, 3)."""
+    cam = rig.camera
+    Xc = rig.to_cam(X_cath)
+    direct = tube_layer(cam.K, Xc, s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
+    mirror = tube_layer(cam.K, rig.mirror.reflect(Xc), s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
+    return finish(rig, scene, ctx, compose(rig, scene, ctx, [direct], [mirror]), rng)
+
+
+def render_board(rig: Rig, scene: Scene, ctx: RenderContext, board: Board, R_board, t_board, rng) -> np.ndarray:
+    """One 8-bit image of a checkerboard at pose (R, t) in the camera frame, seen directly and in the mirror."""
+    cam = rig.camera
+    Hd, Hm = board_homographies(rig, board, R_board, t_board)
+    d = board_layer(cam.K, Hd, board, scene, cam.width, cam.height)
+    m = board_layer(cam.K, Hm, board, scene, cam.width, cam.height)
+    return finish(rig, scene, ctx, compose(rig, scene, ctx, [d], [m]), rng)
+
+
+def board_faces(rig: Rig, R_board, t_board) -> tuple[bool, bool]:
+    """Whether the printed face (board −z side) faces the camera, and the virtual camera (mirror view)."""
+    nz = R_board[:, 2]
+    to_cam = -t_board
+    to_virt = rig.virtual_center() - t_board
+    return bool(nz @ to_cam < 0), bool(nz @ to_virt < 0)

@@ -1,0 +1,263 @@
+"""Mirror-stereo correspondence, triangulation and the smooth 3D curve fit (paper Sec. V-B).
+
+* **Correspondence.** For one mirror F ∝ [e]ₓ with e = K n: the epipolar line of a direct
+  point x is the line through x and e. Each direct centreline point is matched to the
+  crossing of its epipolar line with the ordered mirror centreline; crossings that graze
+  (|sin| of the angle between the line and either curve < ``min_sin``) are dropped, since
+  triangulation is ill-conditioned where the curve runs along the epipolar lines; of
+  several crossings the one nearest in relative arc length is kept (monotone order).
+* **Triangulation**: linear DLT with P = K[I|0] and the improper P_v = K[I − 2nnᵀ | 2dn].
+* **Curve fit.** The centreline is a clamped cubic B-spline X(τ) = Σ B_j(τ) C_j in the
+  catheter frame with C_0 = 0 (the base mount) and C_1 = α ẑ (the clamp direction). It is
+  started from the triangulated points and refined by alternating (i) assignment of every
+  2D centreline point to the nearest point of the projected curve and (ii) a linear least-
+  squares solve of the point-to-tangent-line distances, which are linear in C once the
+  depth is frozen: each 2D point with unit normal m constrains X(τ) to the back-projected
+  plane (m_x(p₁ − u p₃) + m_y(p₂ − v p₃))·X̃ = 0, divided by the current depth p₃X̃ to be in
+  pixels. Both views enter, so the parts that are degenerate for point matching are still
+  fixed. The visible ends give the tip, after removing the flat end disk's apparent
+  extension r·|t̂·v̂| along the projected tangent. A small second-difference penalty keeps
+  the control polygon regular.
+* **Frames**: arc-length resampling, then a minimal-rotation (Bishop) frame propagated from
+  the base, where it equals the catheter frame; a centreline cannot observe twist.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _geometry as G
+
+
+@dataclass
+class CurveFit:
+    """A fitted 3D centreline (catheter frame)."""
+
+    ctrl: np.ndarray  # (M, 3) control points
+    knots: np.ndarray
+    length_mm: float
+    rms_px: tuple[float, float]  # (direct, mirror) point-to-curve RMS
+    max_px: tuple[float, float]
+    end_residual_px: tuple[float, float]
+    n_matches: int
+    iterations: int
+
+    def sample(self, tau) -> np.ndarray:
+        return _design(np.asarray(tau, float), self.knots, len(self.ctrl)) @ self.ctrl
+
+
+def _knots(M, k=3):
+    inner = np.linspace(0, 1, M - k + 1)
+    return np.concatenate([[0] * k, inner, [1] * k])
+
+
+def _design(tau, knots, M, k=3):
+    from scipy.interpolate import BSpline
+
+    tau = np.clip(tau, 0, 1)
+    return BSpline.design_matrix(tau, knots, k).toarray()[:, :M]
+
+
+def match_epipolar(xd, xm, e_h, min_sin: float = 0.3):
+    """Indices and mirror positions of epipolar matches (see module doc). ``xd``, ``xm`` ideal pixels."""
+    if len(xd) < 2 or len(xm) < 2:
+        return np.zeros(0, int), np.zeros((0, 2))
+    L = G.line_through(e_h, xd)  # (Nd, 3)
+    D = L @ G.to_h(xm).T  # signed distances (Nd, Nm)
+    cross = (D[:, :-1] * D[:, 1:]) <= 0
+    cross &= ~((D[:, :-1] == 0) & (D[:, 1:] == 0))
+    i, j = np.nonzero(cross)
+    if i.size == 0:
+        return np.zeros(0, int), np.zeros((0, 2))
+    w = D[i, j] / (D[i, j] - D[i, j + 1])
+    pm = xm[j] + w[:, None] * (xm[j + 1] - xm[j])
+    # grazing tests
+    tm = G.unit(xm[j + 1] - xm[j])
+    td = G.unit(np.gradient(xd, axis=0))[i]
+    ln = L[i, :2]  # line normal; line direction = (-b, a)
+    sin_m = np.abs((tm * ln).sum(1))
+    sin_d = np.abs((td * ln).sum(1))
+    ok = (sin_m >= min_sin) & (sin_d >= min_sin)
+    # keep the crossing nearest in relative arc length for each direct point
+    fd = i / max(len(xd) - 1, 1)
+    fm = (j + w) / max(len(xm) - 1, 1)
+    cost = np.abs(fd - fm) + np.where(ok, 0, 10)
+    order = np.lexsort((cost, i))
+    first = np.ones(order.size, bool)
+    first[1:] = i[order][1:] != i[order][:-1]
+    sel = order[first]
+    sel = sel[ok[sel]]
+    return i[sel], pm[sel]
+
+
+def _proj(P, X):
+    Xh = G.to_h(X) @ P.T
+    return Xh[:, :2] / Xh[:, 2:3], Xh[:, 2]
+
+
+def _nearest_tau(P, ctrl, knots, pts, n_dense=400):
+    tau = np.linspace(0, 1, n_dense)
+    Xd = _design(tau, knots, len(ctrl)) @ ctrl
+    from scipy.spatial import cKDTree
+
+    uv, _ = _proj(P, Xd)
+    dist, k = cKDTree(uv).query(pts)
+    # refine on the adjacent segments
+    k0 = np.clip(k - 1, 0, n_dense - 2)
+    best_t = tau[k].copy()
+    best_d = dist ** 2
+    for kk in (k0, np.clip(k, 0, n_dense - 2)):
+        a, b = uv[kk], uv[kk + 1]
+        ab = b - a
+        t = np.clip(((pts - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-12), 0, 1)
+        dd = ((a + t[:, None] * ab - pts) ** 2).sum(1)
+        better = dd < best_d
+        best_t = np.where(better, tau[kk] + t * (tau[kk + 1] - tau[kk]), best_t)
+        best_d = np.minimum(dd, best_d)
+    return best_t, np.sqrt(best_d)
+
+
+def _end_target(P, C, end, cc, radius_mm, f_px):
+    """Where the tip's centre should project, given the observed visible end of a flat-cut tube:
+    the end disk's projection reaches r·|t̂·v̂| beyond it along the projected tangent."""
+    Xtip, ttip = C[-1], G.unit(C[-1] - C[-2])
+    uv_tip, wt = _proj(P, Xtip[None])
+    uv_ahead, _ = _proj(P, (Xtip + ttip)[None])
+    u2 = G.unit(uv_ahead[0] - uv_tip[0])
+    cosv = abs(float(ttip @ G.unit(Xtip - cc)))
+    r_px = f_px * radius_mm / abs(wt[0])
+    return end - r_px * cosv * u2, float(wt[0])
+
+
+def fit_curve(P_views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_px, cam_centers,
+              n_ctrl: int = 14, smooth: float = 0.02, end_weight: float = 3.0, iterations: int = 8) -> CurveFit:
+    """Fit the clamped B-spline to both views (module doc). All geometry in the catheter frame.
+
+    ``P_views``: two 3×4 matrices (catheter frame → ideal pixels); ``pts_views``/``nrm_views``:
+    2D centreline points and unit normals; ``ends``: observed visible ends (2,) per view;
+    ``X_init``: (K, 3) initial 3D points (triangulated), ordered from the base;
+    ``cam_centers``: the (real, virtual) camera centres in the catheter frame.
+    """
+    M = n_ctrl
+    knots = _knots(M)
+    z = G.unit(base_dir)
+    # --- initial fit to the triangulated points (positions, chord-length parameter)
+    pts3 = np.vstack([np.zeros(3), X_init])
+    ch = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(pts3, axis=0), axis=1))])
+    tau0 = ch / ch[-1]
+    Bm = _design(tau0, knots, M)
+    # unknowns: alpha, C_2..C_{M-1}
+    I3 = np.eye(3)
+
+    def lin_map(Bmat):
+        """(n, 3, P): X(τ) = A p for p = [α, C_2, …, C_{M−1}] (C_0 = 0, C_1 = α ẑ)."""
+        A = np.empty((Bmat.shape[0], 3, 1 + 3 * (M - 2)))
+        A[:, :, 0] = Bmat[:, 1:2] * z[None]
+        A[:, :, 1:] = np.einsum("nj,cd->ncjd", Bmat[:, 2:], I3).reshape(Bmat.shape[0], 3, -1)
+        return A
+
+    def smooth_rows():
+        rows = []
+        for j in range(1, M - 1):
+            for c in range(3):
+                r = np.zeros(1 + 3 * (M - 2))
+                for jj, cf in ((j - 1, 1.0), (j, -2.0), (j + 1, 1.0)):
+                    if jj == 1:
+                        r[0] += cf * z[c]
+                    elif jj >= 2:
+                        r[1 + 3 * (jj - 2) + c] += cf
+                rows.append(r)
+        return np.array(rows)
+
+    S = smooth_rows()
+    A0 = lin_map(Bm).reshape(-1, 1 + 3 * (M - 2))
+    p = np.linalg.lstsq(np.vstack([A0, 0.1 * S]), np.concatenate([pts3.ravel(), np.zeros(len(S))]), rcond=None)[0]
+
+    def ctrl_of(p):
+        C = np.zeros((M, 3))
+        C[1] = p[0] * z
+        C[2:] = p[1:].reshape(M - 2, 3)
+        return C
+
+    C = ctrl_of(p)
+    scale = None
+    for it in range(iterations):
+        rows, rhs = [], []
+        for P, pts, nrm, end, cc in zip(P_views, pts_views, nrm_views, ends, cam_centers):
+            tau, _ = _nearest_tau(P, C, knots, pts)
+            Bv = _design(tau, knots, M)
+            X = Bv @ C
+            _, w = _proj(P, X)
+            g = nrm[:, 0:1] * (P[0] - pts[:, 0:1] * P[2]) + nrm[:, 1:2] * (P[1] - pts[:, 1:2] * P[2])  # (N, 4)
+            g = g / w[:, None]
+            A = np.einsum("nc,ncp->np", g[:, :3], lin_map(Bv))
+            rows.append(A)
+            rhs.append(-g[:, 3])
+            # end constraint with the end-disk correction
+            e, wt = _end_target(P, C, end, cc, radius_mm, f_px)
+            B1 = _design(np.array([1.0]), knots, M)
+            for k in range(2):
+                gk = (P[k] - e[k] * P[2]) / wt
+                rows.append(end_weight * (gk[:3] @ lin_map(B1)[0])[None])
+                rhs.append(np.array([-end_weight * gk[3]]))
+        A = np.vstack(rows)
+        b = np.concatenate(rhs)
+        if scale is None:
+            scale = np.sqrt(len(b))
+        p = np.linalg.lstsq(np.vstack([A, smooth * scale * S]), np.concatenate([b, np.zeros(len(S))]), rcond=None)[0]
+        Cn = ctrl_of(p)
+        delta = np.abs(Cn - C).max()
+        C = Cn
+        if delta < 1e-4:
+            break
+    # residuals
+    rms, mx, endr = [], [], []
+    Xtip = C[-1]
+    for P, pts, end, cc in zip(P_views, pts_views, ends, cam_centers):
+        _, d = _nearest_tau(P, C, knots, pts)
+        rms.append(float(np.sqrt(np.mean(d ** 2))))
+        mx.append(float(d.max()))
+        e, _ = _end_target(P, C, end, cc, radius_mm, f_px)
+        endr.append(float(np.linalg.norm(_proj(P, Xtip[None])[0][0] - e)))
+    tau = np.linspace(0, 1, 2001)
+    Xd = _design(tau, knots, M) @ C
+    L = float(np.linalg.norm(np.diff(Xd, axis=0), axis=1).sum())
+    return CurveFit(C, knots, L, tuple(rms), tuple(mx), tuple(endr), len(X_init), it + 1)
+
+
+def arc_length_samples(fit: CurveFit, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions and unit tangents at n equal fractions of the fitted length, and the lengths."""
+    tau = np.linspace(0, 1, 4001)
+    X = fit.sample(tau)
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))])
+    sq = np.linspace(0, s[-1], n)
+    tq = np.interp(sq, s, tau)
+    Xq = fit.sample(tq)
+    h = 1e-4
+    T = G.unit(fit.sample(np.clip(tq + h, 0, 1)) - fit.sample(np.clip(tq - h, 0, 1)))
+    return Xq, T, sq
+
+
+def bishop_frames(T: np.ndarray, R0: np.ndarray | None = None) -> np.ndarray:
+    """Minimal-rotation frames (S, 3, 3) along unit tangents T (S, 3): body z = tangent,
+    each frame the previous one rotated by the smallest rotation taking t_k to t_{k+1};
+    the first is ``R0`` (default: the rotation taking ẑ to t_0 minimally, i.e. the catheter frame)."""
+    S = len(T)
+    R = np.empty((S, 3, 3))
+    z = np.array([0.0, 0.0, 1.0])
+    R[0] = _min_rot(z, T[0]) if R0 is None else R0
+    for k in range(1, S):
+        R[k] = _min_rot(T[k - 1], T[k]) @ R[k - 1]
+    return R
+
+
+def _min_rot(a, b) -> np.ndarray:
+    v = np.cross(a, b)
+    c = float(a @ b)
+    s = np.linalg.norm(v)
+    if s < 1e-15:
+        return np.eye(3)
+    ang = np.arctan2(s, c)
+    return G.rotvec_to_matrix(v / s * ang)

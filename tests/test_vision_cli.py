@@ -1,0 +1,128 @@
+"""``mricath synth`` + ``mricath reconstruct`` end to end on a tiny experiment, and bad inputs (exit 2, file named)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import run_cli
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+SMALL = ["camera.focal_mm=150.6", "camera.width_px=750", "camera.height_px=600"]  # 0.2 mm/px
+
+
+@pytest.fixture(scope="module")
+def experiment(tmp_path_factory):
+    d = tmp_path_factory.mktemp("exp")
+    cur = d / "currents_in.csv"
+    cur.write_text("time_index,axial_a,side_x_a,side_y_a\n0,0,0,0\n1,0.09,0.03,0.0\n2,-0.08,-0.04,0.02\n")
+    sets = SMALL + [f"truth.actuation.currents_csv={cur}"]
+    r = run_cli("synth", CONFIGS / "synth.yaml", "-o", d, *[a for s in sets for a in ("--set", s)])
+    assert r.returncode == 0, r.stderr
+    assert "3 frames" in r.stdout
+    cfg = yaml.safe_load((CONFIGS / "reconstruct.yaml").read_text())
+    cfg["catheter"] = str(CONFIGS / "catheter.yaml")
+    cfg["calibration"]["images"] = str(d / "calib" / "board_*.png")
+    cfg["registration"]["image"] = str(d / "calib" / "registration.png")
+    cfg["frames"] = {"images": str(d / "frames" / "frame_*.png"), "currents_csv": str(d / "currents.csv")}
+    cfg["truth"] = str(d / "truth.h5")
+    cfg["camera"]["focal_mm"] = 150.0
+    return d, cfg
+
+
+def _write(tmp_path, cfg, name="rec.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(cfg))
+    return p
+
+
+def test_synth_then_reconstruct_meets_targets(experiment, tmp_path):
+    import h5py
+
+    d, cfg = experiment
+    out = tmp_path / "measured.h5"
+    r = run_cli("reconstruct", _write(tmp_path, cfg), "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert "met on 3/3 frames" in r.stdout
+    assert "reprojection RMS" in r.stdout
+    with h5py.File(out) as h:
+        assert h.attrs["kind"] == "shape_set" and h.attrs["model"] == "measured"
+        assert h["positions_mm"].shape == (3, 101, 3)
+        assert h["valid"][()].all()
+        assert (h["accuracy/tip_mm"][()] <= 0.5).all()
+        assert h["reconstruct/rms_px"].shape == (3, 2)
+        assert np.allclose(h["currents_a"][()][1], [0.09, 0.03, 0.0])
+    with h5py.File(tmp_path / "rig.h5") as h:
+        assert h.attrs["kind"] == "rig"
+        assert h["calibration/rms_per_image_px"].shape == (6, 2)
+    # the rig artifact is reusable: reconstruct again without calibrating
+    cfg2 = dict(cfg, rig=str(tmp_path / "rig.h5"), calibration=None, registration=None)
+    r = run_cli("reconstruct", _write(tmp_path, cfg2, "rec2.yaml"), "-o", tmp_path / "m2.h5")
+    assert r.returncode == 0, r.stderr
+    assert "met on 3/3 frames" in r.stdout
+
+
+def _fails(tmp_path, cfg, needle):
+    r = run_cli("reconstruct", _write(tmp_path, cfg), "-o", tmp_path / "x.h5")
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert needle in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "x.h5").exists()
+    return r.stderr
+
+
+def test_missing_frame_image(experiment, tmp_path):
+    d, cfg = experiment
+    missing = str(d / "frames" / "nope.png")
+    cfg = dict(cfg, frames=dict(cfg["frames"], images=[str(d / "frames" / "frame_000.png"), missing, missing]))
+    _fails(tmp_path, cfg, "nope.png")
+
+
+def test_wrong_size_image(experiment, tmp_path):
+    import cv2
+
+    d, cfg = experiment
+    small = tmp_path / "board_small.png"
+    cv2.imwrite(str(small), cv2.imread(str(d / "calib" / "board_00.png"), 0)[:500, :700])
+    cfg = dict(cfg, calibration=dict(cfg["calibration"], images=[str(small)]))
+    err = _fails(tmp_path, cfg, "board_small.png")
+    assert "700×500" in err
+
+
+def test_unreadable_image(experiment, tmp_path):
+    d, cfg = experiment
+    bad = tmp_path / "board_bad.png"
+    bad.write_bytes(b"\x89PNG\r\n\x1a\nthis is not an image")
+    cfg = dict(cfg, calibration=dict(cfg["calibration"], images=[str(bad)]))
+    _fails(tmp_path, cfg, "board_bad.png")
+
+
+def test_board_not_found(experiment, tmp_path):
+    d, cfg = experiment
+    frame = str(d / "frames" / "frame_001.png")
+    cfg = dict(cfg, calibration=dict(cfg["calibration"], images=[frame]))
+    err = _fails(tmp_path, cfg, "frame_001.png")
+    assert "board" in err
+
+
+def test_bad_rig_artifact(experiment, tmp_path):
+    d, cfg = experiment
+    junk = tmp_path / "rig.h5"
+    junk.write_text("not hdf5")
+    cfg = dict(cfg, rig=str(junk), calibration=None, registration=None)
+    _fails(tmp_path, cfg, "rig.h5")
+
+
+def test_synth_rejects_a_board_pose_that_hides_from_the_mirror(tmp_path):
+    cfg = yaml.safe_load((CONFIGS / "synth.yaml").read_text())
+    cfg["truth"]["catheter"] = str(CONFIGS / "catheter.yaml")
+    cfg["truth"]["actuation"] = {"currents_a": [[0.0, 0.0, 0.0]]}
+    cfg["calibration"]["poses"][1]["tilt_deg"] = [0, 0, 120]  # turned away from the mirror
+    p = tmp_path / "synth.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    r = run_cli("synth", p, "-o", tmp_path / "out", *[a for s in SMALL for a in ("--set", s)])
+    assert r.returncode == 2, r.stderr
+    assert "calibration.poses.1" in r.stderr and "face" in r.stderr
+    assert not (tmp_path / "out" / "truth.h5").exists()
