@@ -493,8 +493,12 @@ def _set_cli_path(obj, parts: list[str], value) -> None:
         if obj is None:
             return
     last = parts[-1]
-    if isinstance(obj, BaseModel) and isinstance(getattr(obj, last, None), Path) and isinstance(value, str):
+    cur = getattr(obj, last, None) if isinstance(obj, BaseModel) else None
+    if isinstance(cur, Path) and isinstance(value, str):
         object.__setattr__(obj, last, Path(value))
+    elif isinstance(cur, list) and isinstance(value, list) and all(isinstance(x, Path) for x in cur) \
+            and all(isinstance(x, str) for x in value):
+        object.__setattr__(obj, last, [Path(x) for x in value])
 
 
 def resolve_paths(obj: BaseModel, base: Path) -> None:

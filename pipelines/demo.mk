@@ -1,31 +1,65 @@
-# The demo pipeline: stages chained by their artifacts (Make re-runs only what changed).
+# The demo pipeline on sample_data/, chained by artifacts (Make re-runs only what changed):
+#   reconstruct → calibrate (rod reference, Table I) → compare → actuate → report
+# Every stage's config can be swapped (the CI smoke test uses shortened ones):
+#   make demo OUTDIR=build/ci CALIB_CFG=configs/calibrate_ci.yaml ACTUATE_CFG=configs/actuate_circle_ci.yaml
 OUTDIR ?= build/demo
+SAMPLE ?= sample_data
 MRICATH := $(BIN)/mricath
+RECON_CFG ?= configs/reconstruct.yaml
+CALIB_CFG ?= configs/calibrate_3r.yaml
+COMPARE_CFG ?= configs/compare.yaml
+ACTUATE_CFG ?= configs/actuate_circle.yaml
+REPORT_CFG ?= configs/report.yaml
+# extra params files to report and extra compare overrides (make paper adds the 6R* and 9R* calibrations)
+EXTRA_PARAMS ?=
+COMPARE_EXTRA ?=
+CODE := $(shell find mricath_cli -name '*.py' 2>/dev/null)
+COMMON_DEPS := configs/catheter.yaml $(CODE) $(STAMP)
 
-demo: setup $(OUTDIR)/shapes_3r.h5
-	@echo "demo artifacts in $(OUTDIR)/"
+.PHONY: demo paper reconstruct calibration
 
-$(OUTDIR)/shapes_3r.h5: configs/simulate_demo.yaml configs/catheter.yaml configs/currents_demo.csv $(STAMP)
+demo: setup $(OUTDIR)/compare.h5 $(OUTDIR)/actuate.h5
+	@$(MRICATH) report $(REPORT_CFG) -o $(OUTDIR)/report.md --set compare=$(OUTDIR)/compare.h5 \
+	  --set actuate=$(OUTDIR)/actuate.h5 --set measured=$(OUTDIR)/shapes_measured.h5 \
+	  --set 'calibrate=[$(OUTDIR)/params_3r.h5$(foreach p,$(EXTRA_PARAMS),$(comma) $(p))]'
+
+comma := ,
+
+# --- reconstruct (issue 4): rig calibration + 3D shapes from the sample experiment's images ---
+RECON_DEPS := $(RECON_CFG) $(SAMPLE)/currents.csv $(SAMPLE)/truth.h5 \
+	$(wildcard $(SAMPLE)/frames/*.png) $(wildcard $(SAMPLE)/calib/*.png) $(COMMON_DEPS)
+reconstruct: $(OUTDIR)/shapes_measured.h5
+
+$(OUTDIR)/shapes_measured.h5 $(OUTDIR)/rig.h5 &: $(RECON_DEPS)
 	@mkdir -p $(OUTDIR)
-	$(MRICATH) simulate configs/simulate_demo.yaml -o $@
+	$(MRICATH) reconstruct $(RECON_CFG) -o $(OUTDIR)/shapes_measured.h5 --rig-out $(OUTDIR)/rig.h5
 
 # --- calibrate (issue 6): PSO of the PRB parameters against the rod under Table I ---
-CALIB_DEPS := configs/catheter.yaml configs/loads/table1.yaml configs/prb_3r_star_paper.yaml $(STAMP)
-.PHONY: calibration
+CALIB_DEPS := configs/loads/table1.yaml configs/prb_3r_star_paper.yaml $(COMMON_DEPS)
 calibration: $(OUTDIR)/params_3r.h5 $(OUTDIR)/params_6r.h5 $(OUTDIR)/params_9r.h5
+
+$(OUTDIR)/params_3r.h5 $(OUTDIR)/params_3r.yaml &: $(CALIB_CFG) $(CALIB_DEPS)
+	@mkdir -p $(OUTDIR)
+	$(MRICATH) calibrate $(CALIB_CFG) -o $(OUTDIR)/params_3r.h5
 
 $(OUTDIR)/params_%.h5: configs/calibrate_%.yaml $(CALIB_DEPS)
 	@mkdir -p $(OUTDIR)
 	$(MRICATH) calibrate $< -o $@
 
-# --- reconstruct (issue 4): rig calibration + 3D shapes from the sample experiment's images ---
-RECON_DEPS := configs/reconstruct.yaml configs/catheter.yaml sample_data/currents.csv sample_data/truth.h5 \
-	$(wildcard sample_data/frames/*.png) $(wildcard sample_data/calib/*.png) $(STAMP)
-.PHONY: reconstruct
-reconstruct: $(OUTDIR)/shapes_measured.h5
+# --- compare (issue 5): every model under the measured currents, paper Figs. 4–6 ---
+$(OUTDIR)/compare.h5: $(COMPARE_CFG) $(OUTDIR)/shapes_measured.h5 $(OUTDIR)/rig.h5 $(OUTDIR)/params_3r.yaml $(COMMON_DEPS)
+	$(MRICATH) compare $(COMPARE_CFG) -o $@ --set measured=$(OUTDIR)/shapes_measured.h5 \
+	  --set models.3.model.params=$(OUTDIR)/params_3r.yaml --set figures.rig=$(OUTDIR)/rig.h5 \
+	  --set figures.frames_dir=$(SAMPLE)/frames $(COMPARE_EXTRA)
 
-$(OUTDIR)/shapes_measured.h5: $(RECON_DEPS)
+# --- actuate (issue 5): currents for a circular tip path, paper Figs. 2–3 ---
+$(OUTDIR)/actuate.h5: $(ACTUATE_CFG) configs/prb_3r_star_paper.yaml $(COMMON_DEPS)
 	@mkdir -p $(OUTDIR)
-	$(MRICATH) reconstruct configs/reconstruct.yaml -o $@ --rig-out $(OUTDIR)/rig.h5
+	$(MRICATH) actuate $(ACTUATE_CFG) -o $@
 
-$(OUTDIR)/rig.h5: $(OUTDIR)/shapes_measured.h5
+# --- make paper: the same at full settings (6R*/9R* calibrations, the rod in the comparison) ---
+paper: setup
+	$(MAKE) --no-print-directory build/paper/params_6r.h5 build/paper/params_9r.h5 OUTDIR=build/paper
+	$(MAKE) --no-print-directory demo OUTDIR=build/paper COMPARE_CFG=configs/compare_paper.yaml \
+	  COMPARE_EXTRA="--set models.5.model.params=build/paper/params_6r.yaml --set models.6.model.params=build/paper/params_9r.yaml" \
+	  EXTRA_PARAMS="build/paper/params_6r.h5 build/paper/params_9r.h5"

@@ -23,4 +23,7 @@ def report(
         cfg, _ = load_config(ReportConfig, config, set_)
         rep = build_report(cfg)
         md, html = write_report(rep, out or Path("report.md"))
-        summary([f"wrote {md} and {html}"] + [f"  {h}" for h in rep.headline])
+        lines = [f"report: {md} (and {html})"] + [f"  {h}" for h in rep.headline]
+        if rep.table_text:
+            lines += ["", rep.table_text]
+        summary(lines)

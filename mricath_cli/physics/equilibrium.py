@@ -433,5 +433,5 @@ def warmup() -> None:
     from .loads import pack_loads
 
     m = PRBModel(np.array([[1.0, 1.0]]), np.ones((1, 1, 3)))
-    cath = Catheter(Tube(1.0, 0.0, 2.0, 1.0, 1.0), gravity_on=False)
-    solve_equilibrium(m, pack_loads(cath, 1, None, None, link_lengths_mm=m.lengths_mm))
+    cath = Catheter(Tube(1.0, 0.0, 2.0, 1.0, 1.0), gravity_dir=(1.0, 0.0, 0.0), tube_density_kg_per_mm3=1.0)
+    solve_equilibrium(m, pack_loads(cath, 1, None, None, link_lengths_mm=m.lengths_mm))  # takes Newton steps

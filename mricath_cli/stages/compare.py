@@ -216,8 +216,9 @@ def overlay_figures(res: CompareResult, cfg: CompareConfig, stem: Path) -> dict[
     import cv2
 
     from ..artifacts import read_rig
+    from .reconstruct import rig_from_data
 
-    rig = read_rig(cfg.figures.rig)
+    rig = rig_from_data(read_rig(cfg.figures.rig))
     files = _frame_files(cfg.figures.frames_dir)
     if len(files) < res.measured.n_cases:
         raise InputError(cfg.figures.frames_dir, "figures.frames_dir",
@@ -236,7 +237,7 @@ def overlay_figures(res: CompareResult, cfg: CompareConfig, stem: Path) -> dict[
         for label, color, pts in series:
             Xc = rig.to_cam(pts)
             for k, uv in enumerate((rig.project_direct(Xc), rig.project_mirror(Xc))):
-                ax.plot(uv[:, 0], uv[:, 1], "-", color=color, lw=1.0 if label != "measured" else 1.6,
+                ax.plot(uv[:, 0], uv[:, 1], color=color, lw=1.0 if label != "measured" else 1.6,
                         ls="--" if label == "measured" else "-", label=label if k == 0 else None)
         ax.set_xlim(0, img.shape[1])
         ax.set_ylim(img.shape[0], 0)

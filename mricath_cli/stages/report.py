@@ -35,6 +35,7 @@ class Report:
     title: str
     blocks: list[Block] = field(default_factory=list)
     headline: list[str] = field(default_factory=list)  # the lines printed at the end of `make demo`
+    table_text: str = ""  # the headline table (models against the measurement), as plain text
 
     def h2(self, t):
         self.blocks.append(Block("h2", t))
@@ -146,15 +147,27 @@ def _section_measured(r: Report, path: Path) -> None:
     if bad:
         line += "; flagged: " + "; ".join(bad)
     r.p(line + f" ({path}).")
+    names = {"accuracy/rms_arc_mm": "centreline RMS at equal arc length (mm)", "accuracy/rms_closest_mm": "closest-point RMS (mm)",
+             "accuracy/tip_mm": "tip position error (mm)", "accuracy/tip_angle_deg": "tip direction error (deg)",
+             "reconstruct/rms_px": "centreline residual RMS, direct / mirror (px)", "reconstruct/time_s": "time per frame (s)"}
+    rows = []
     with open_artifact(path) as art:
-        acc = {k: art.attr(k) for k in art.attrs if k.startswith("accuracy_")}
-        if art.has("accuracy/centerline_rms_mm") and art.has("accuracy/tip_error_mm"):
-            rms, tip = art.array("accuracy/centerline_rms_mm"), art.array("accuracy/tip_error_mm")
-            acc.setdefault("accuracy_centerline_rms_mm_max", float(np.nanmax(rms)))
-            acc.setdefault("accuracy_tip_error_mm_max", float(np.nanmax(tip)))
-    if acc:
-        r.table(["reconstruction accuracy vs ground truth", "value"], [[k.replace("accuracy_", ""), _f(float(v), "{:.4g}")] for k, v in acc.items()])
-        r.headline.append("reconstruction: " + ", ".join(f"{k.replace('accuracy_', '')} {float(v):.3g}" for k, v in acc.items()))
+        for key, label in names.items():
+            if art.has(key):
+                a = art.array(key)
+                if a.ndim == 2:
+                    rows.append([label, " / ".join(_f(float(np.nanmedian(a[:, j])), "{:.3g}") for j in range(a.shape[1])),
+                                 " / ".join(_f(float(np.nanmax(a[:, j])), "{:.3g}") for j in range(a.shape[1]))])
+                else:
+                    rows.append([label, _f(float(np.nanmedian(a)), "{:.3g}"), _f(float(np.nanmax(a)), "{:.3g}")])
+        has_truth = art.has("accuracy/tip_mm")
+        if has_truth:
+            rms, tip = art.array("accuracy/rms_arc_mm"), art.array("accuracy/tip_mm")
+    if rows:
+        r.table(["reconstruction" + (" against the ground truth" if has_truth else ""), "median", "max"], rows)
+    if has_truth:
+        r.headline.append(f"reconstruct: {int(v.sum())}/{ss.n_cases} frames, centreline RMS max {np.nanmax(rms):.3f} mm, "
+                          f"tip error max {np.nanmax(tip):.3f} mm (targets 0.25 / 0.5 mm)")
 
 
 def _section_calibration(r: Report, path: Path) -> None:
@@ -193,6 +206,13 @@ def _section_compare(r: Report, path: Path) -> None:
     for k, f in figs.items():
         r.figure(f, captions.get(k, f"Models drawn over the raw image, direct and mirror view (paper Fig. 6), {k.split('_')[-1]}"))
     r.headline.append("compare: mean tip error " + ", ".join(f"{x['model']} {x['mean_tip_error_mm']:.2f} mm" for x in rows))
+    w = max(len(x["model"]) for x in rows) if rows else 5
+    lines = [f"{'model':{w}s}  mean tip error  max tip error  shape RMS  solve/case   paper"]
+    for x in rows:
+        paper = f"{x['paper_solve_time_s']:.3g} s" if np.isfinite(x["paper_solve_time_s"]) else "–"
+        lines.append(f"{x['model']:{w}s}  {x['mean_tip_error_mm']:11.3f} mm {x['max_tip_error_mm']:10.3f} mm "
+                     f"{x['mean_shape_rms_mm']:7.3f} mm {1e3 * x['solve_time_per_case_s']:7.2f} ms  {paper:>7s}")
+    r.table_text = "\n".join(lines)
 
 
 def _section_actuate(r: Report, path: Path) -> None:

@@ -1,0 +1,36 @@
+"""CI smoke test of the `make demo` pipeline (reconstruct → calibrate → compare → actuate → report)
+on the sample data, with the shortened calibration and actuation configs."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT
+from mricath_cli.artifacts import read_compare_summary, read_shape_set
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
+def test_demo_pipeline_smoke(tmp_path):
+    out = tmp_path / "ci"
+    bin_dir = Path(sys.executable).parent
+    cmd = ["make", "--no-print-directory", "demo", f"OUTDIR={out}", f"BIN={bin_dir}",
+           "CALIB_CFG=configs/calibrate_ci.yaml", "ACTUATE_CFG=configs/actuate_circle_ci.yaml"]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    # ends with the report path and its headline table
+    assert f"report: {out}/report.md" in r.stdout and "mean tip error" in r.stdout.splitlines()[-6]
+    for f in ("shapes_measured.h5", "rig.h5", "params_3r.h5", "params_3r.yaml", "compare.h5", "compare.csv",
+              "actuate.h5", "report.md", "report.html", "compare_fig4_tip_error.png", "compare_fig6_overlay_t05.png"):
+        assert (out / f).exists(), f
+    meas = read_shape_set(out / "shapes_measured.h5")
+    assert meas.valid_mask().all()
+    rows = {x["model"]: x["mean_tip_error_mm"] for x in read_compare_summary(out / "compare.h5")}
+    assert rows["3R"] > rows["6R"] > rows["9R"]  # the paper's finding, on the sample experiment
+    # Make re-runs only what changed: a second run rebuilds nothing but the report
+    r2 = subprocess.run(cmd + ["-n"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert "mricath reconstruct" not in r2.stdout and "mricath calibrate" not in r2.stdout
