@@ -119,6 +119,12 @@ class ArtifactWriter:
         for k, v in attrs.items():
             ds.attrs[k] = _attr(v)
 
+    def optional(self, entries: dict[str, tuple[Any, str, str]]) -> None:
+        """Write each ``name: (data, unit, description)`` whose data is not None."""
+        for name, (data, unit, desc) in entries.items():
+            if data is not None:
+                self.dataset(name, data, unit, desc)
+
     def group_attrs(self, name: str, **attrs) -> None:
         g = self.h5.require_group(name)
         for k, v in attrs.items():
@@ -310,13 +316,10 @@ def write_shape_set(path, shapes: ShapeSet, provenance: Provenance, attrs: dict 
             "model/lengths_mm": (shapes.prb_lengths_mm, "mm", "(n+1,) PRB link lengths r_0..r_n"),
             "model/stiffness_nmm_per_rad": (shapes.prb_stiffness_nmm_per_rad, "N·mm/rad", "(n, 3) PRB joint stiffness (bend x, bend y, twist)"),
         }
-        for name, (data, unit, desc) in opt.items():
-            if data is not None:
-                w.dataset(name, data, unit, desc)
+        w.optional(opt)
         if shapes.case_names is not None:
             w.dataset("case_names", np.array(list(shapes.case_names), dtype=object), "", "(T,) load-case names")
-        for name, (data, unit, desc) in shapes.extras.items():
-            w.dataset(name, data, unit, desc)
+        w.optional(shapes.extras)
 
 
 def read_shape_set(path, kinds: tuple[str, ...] = ("shape_set",)) -> ShapeSet:
@@ -613,9 +616,7 @@ def write_actuate(path, a: ActuateSet, provenance: Provenance) -> None:
             "surrogate/currents_a": (a.surrogate_currents_a, "A", "(T, n_coils) currents of the surrogate PRB inverse (the predictor)"),
             "replay/error_mm": (a.replay_error_mm, "mm", "(T,) distance replay − achieved (non-zero: the sequence reaches another equilibrium branch)"),
         }
-        for name, (data, unit, desc) in opt.items():
-            if data is not None:
-                w.dataset(name, data, unit, desc)
+        w.optional(opt)
         if a.eval_labels:
             w.dataset("evaluation/labels", np.array(list(a.eval_labels), dtype=object), "", "(M,) evaluated model labels")
 
@@ -737,8 +738,7 @@ def write_rig(path, rig: RigData, provenance: Provenance, attrs: dict | None = N
     a = {"source": rig.source}
     a.update(attrs or {})
     with ArtifactWriter(path, "rig", provenance, a) as w:
-        for name, (data, unit, desc) in _rig_datasets(rig).items():
-            w.dataset(name, data, unit, desc)
+        w.optional(_rig_datasets(rig))
 
 
 def _read_rig(art: Artifact, prefix: str = "") -> RigData:

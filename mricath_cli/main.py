@@ -7,14 +7,14 @@ from __future__ import annotations
 
 import typer
 
+from .cli import actuate as _actuate
+from .cli import calibrate as _calibrate
+from .cli import compare as _compare
 from .cli import inspect as _inspect
+from .cli import reconstruct as _reconstruct
+from .cli import report as _report
 from .cli import simulate as _simulate
 from .cli import synth as _synth
-from .cli import reconstruct as _reconstruct
-from .cli import calibrate as _calibrate
-from .cli import actuate as _actuate
-from .cli import compare as _compare
-from .cli import report as _report
 
 app = typer.Typer(
     name="mricath",
@@ -30,10 +30,10 @@ COMMANDS = [
     ("synth", _synth.synth),
     ("reconstruct", _reconstruct.reconstruct),
     ("calibrate", _calibrate.calibrate),
-    ("inspect", _inspect.inspect),
-    ("actuate", _actuate.actuate),
     ("compare", _compare.compare),
+    ("actuate", _actuate.actuate),
     ("report", _report.report),
+    ("inspect", _inspect.inspect),
 ]
 for _name, _fn in COMMANDS:
     app.command(_name)(_fn)

@@ -22,7 +22,7 @@ from ..physics.equilibrium import SolverOptions
 from ..physics.inverse import (FiniteDifferenceForward, InverseOptions, PRBForward, circle_path, plane_basis,
                                solve_tip_path)
 from ..physics.loads import WrenchArrays
-from .common import build_catheter, build_prb, wrench_arrays
+from .common import build_catheter, build_prb, read_numeric_csv, wrench_arrays
 from .simulate import shapes_for_model, solver_options
 
 TIP_COLUMNS = ("x_mm", "y_mm", "z_mm")
@@ -43,34 +43,8 @@ class ActuateRun:
 # paths
 # ---------------------------------------------------------------------------------------
 def read_tip_path_csv(path: Path) -> np.ndarray:
-    """Target tip positions (T, 3) in mm from a CSV with columns x_mm, y_mm, z_mm.
-
-    Rejects a missing file, missing columns, an empty table and non-numeric, NaN or
-    infinite cells, naming the file, the column and the (1-based data) row.
-    """
-    import pandas as pd
-
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(p, None, "file not found")
-    try:
-        df = pd.read_csv(p, comment="#", skipinitialspace=True)
-    except Exception as e:
-        raise InputError(p, None, f"cannot be parsed as CSV ({type(e).__name__}: {str(e).splitlines()[0]})")
-    df.columns = [str(c).strip() for c in df.columns]
-    missing = [c for c in TIP_COLUMNS if c not in df.columns]
-    if missing:
-        raise InputError(p, missing[0], f"column missing; expected columns {', '.join(TIP_COLUMNS)} (tip positions in mm)")
-    if len(df) == 0:
-        raise InputError(p, None, "no rows; expected one row per target point")
-    out = np.empty((len(df), 3))
-    for j, c in enumerate(TIP_COLUMNS):
-        col = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
-        bad = np.flatnonzero(~np.isfinite(col))
-        if bad.size:
-            raise InputError(p, c, f"row {bad[0] + 1}: expected a finite number in mm, got {df[c].iloc[bad[0]]!r}")
-        out[:, j] = col
-    return out
+    """Target tip positions (T, 3) in mm from a CSV with columns x_mm, y_mm, z_mm (validated like every CSV input)."""
+    return read_numeric_csv(path, list(TIP_COLUMNS), "mm", "target point", "columns (tip positions in mm)")
 
 
 def build_path(cfg: ActuatePathConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str, list[Path]]:

@@ -87,11 +87,11 @@ def load_set_from_file(path: Path, catheter: Catheter) -> tuple[list[LoadSet], L
     return expand_load_set(cfg, catheter, str(path)), cfg
 
 
-def read_currents_csv(path: Path, coil_names: tuple[str, ...]) -> np.ndarray:
-    """Currents (T, n_coils) in A from a CSV with a column '<coil>_a' per coil.
+def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, columns_are: str) -> np.ndarray:
+    """A (rows, len(columns)) float table from a CSV, by column name.
 
-    Rejects a missing file, missing columns, non-numeric cells and NaN/inf, naming the
-    file, the column and the row.
+    Rejects a missing file, an unparsable file, missing columns, an empty table and
+    non-numeric, NaN or infinite cells, naming the file, the column and the (1-based) row.
     """
     import pandas as pd
 
@@ -103,20 +103,24 @@ def read_currents_csv(path: Path, coil_names: tuple[str, ...]) -> np.ndarray:
     except Exception as e:
         raise InputError(p, None, f"cannot be parsed as CSV ({type(e).__name__}: {str(e).splitlines()[0]})")
     df.columns = [str(c).strip() for c in df.columns]
-    need = [f"{c}_a" for c in coil_names]
-    missing = [c for c in need if c not in df.columns]
+    missing = [c for c in columns if c not in df.columns]
     if missing:
-        raise InputError(p, missing[0], f"column missing; expected one column per coil: {', '.join(need)}")
+        raise InputError(p, missing[0], f"column missing; expected {columns_are}: {', '.join(columns)}")
     if len(df) == 0:
-        raise InputError(p, None, "no rows; expected one row per time index")
-    out = np.empty((len(df), len(need)))
-    for j, c in enumerate(need):
-        col = pd.to_numeric(df[c], errors="coerce")
-        bad = np.flatnonzero(~np.isfinite(col.to_numpy(dtype=float)))
+        raise InputError(p, None, f"no rows; expected one row per {rows_are}")
+    out = np.empty((len(df), len(columns)))
+    for j, c in enumerate(columns):
+        col = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(~np.isfinite(col))
         if bad.size:
-            raise InputError(p, c, f"row {bad[0] + 1}: expected a finite number in A, got {df[c].iloc[bad[0]]!r}")
-        out[:, j] = col.to_numpy(dtype=float)
+            raise InputError(p, c, f"row {bad[0] + 1}: expected a finite number in {unit}, got {df[c].iloc[bad[0]]!r}")
+        out[:, j] = col
     return out
+
+
+def read_currents_csv(path: Path, coil_names: tuple[str, ...]) -> np.ndarray:
+    """Currents (T, n_coils) in A from a CSV with a column '<coil>_a' per coil."""
+    return read_numeric_csv(path, [f"{c}_a" for c in coil_names], "A", "time index", "one column per coil")
 
 
 def write_currents_csv(path: Path, currents_a: np.ndarray, coil_names) -> None:
