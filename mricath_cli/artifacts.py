@@ -22,6 +22,7 @@ layouts; this module owns them.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import hashlib
 import json
@@ -66,6 +67,25 @@ class Provenance:
             if p and Path(p).is_file():
                 hashes[str(p)] = sha256_file(p)
         return cls(stage, config_text, str(config_path or ""), hashes)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
+    """Yield a temporary path next to ``path``; rename it onto ``path`` only on success.
+
+    For side files (CSV exports, figures, reports): an interrupted run leaves no partial file.
+    ``suffix`` keeps the file extension for writers that dispatch on it (matplotlib).
+    """
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=suffix if suffix is not None else p.suffix, dir=p.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, p)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 class ArtifactWriter:

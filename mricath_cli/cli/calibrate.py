@@ -49,12 +49,9 @@ def calibrate(
 ) -> None:
     """Fit PRB link lengths and joint stiffnesses to a reference by particle swarm (paper Sec. IV, eq. 9)."""
     with user_errors():
-        import os
-        import tempfile
-
         import numpy as np
 
-        from ..artifacts import Provenance, write_params
+        from ..artifacts import Provenance, atomic_path, write_params
         from ..config import CalibrateConfig, load_config
         from ..stages.calibrate import comparison_table, params_yaml_text, run_calibrate
 
@@ -70,10 +67,8 @@ def calibrate(
         yaml_p = out_p.with_suffix(".yaml")
         yaml_text = params_yaml_text(p, res.problem.loads_label, res.reference.source)
         write_params(out_p, p, Provenance.for_inputs("calibrate", text, config, res.inputs + [ref_p]))
-        fd, tmp = tempfile.mkstemp(prefix=f".{yaml_p.name}.", suffix=".tmp", dir=yaml_p.parent)
-        with os.fdopen(fd, "w") as f:
-            f.write(yaml_text)
-        os.replace(tmp, yaml_p)
+        with atomic_path(yaml_p) as tmp:
+            tmp.write_text(yaml_text)
 
         ref = res.reference
         nv = int(np.sum(ref.valid))

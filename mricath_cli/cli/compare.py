@@ -17,7 +17,7 @@ def compare(
 ) -> None:
     """Compare models (3R, 6R, 9R, 3R*, rod, …) against measured shapes under the same currents (paper Figs. 4–6)."""
     with user_errors():
-        from ..artifacts import Provenance, write_compare
+        from ..artifacts import Provenance, atomic_path, write_compare
         from ..config import CompareConfig, load_config
         from ..stages.compare import figure_currents, figure_shapes_3d, figure_tip_error, overlay_figures, run_compare
 
@@ -34,9 +34,8 @@ def compare(
             figs.update(overlay_figures(res, cfg, stem))
         csv = cfg.csv or Path(f"{stem}.csv")
         df = res.tidy()
-        tmp = csv.with_name(f".{csv.name}.tmp")
-        df.to_csv(tmp, index=False, float_format="%.6g")
-        tmp.replace(csv)
+        with atomic_path(csv) as tmp:
+            df.to_csv(tmp, index=False, float_format="%.6g")
         write_compare(out_p, res, Provenance.for_inputs("compare", text, config, res.inputs), figs)
         lines = [f"wrote {out_p}, {csv} and {len(figs)} figure(s); {res.measured.n_cases} time indices, "
                  f"{int(res.valid.sum())} valid measured frames"]

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..artifacts import ActuateSet
+from ..artifacts import ActuateSet, atomic_path
 from ..config import ActuateConfig, ActuatePathConfig, ModelConfig
 from ..errors import InputError
 from ..physics.catheter import Catheter
@@ -314,7 +314,8 @@ def make_figures(a: ActuateSet, stem: Path) -> list[Path]:
     fig.suptitle(f"Tip paths under the currents computed with the {a.model} model (cf. paper Fig. 2)")
     fig.tight_layout()
     p2 = stem.with_name(stem.name + "_fig2.png")
-    fig.savefig(p2, dpi=120)
+    with atomic_path(p2) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
     out.append(p2)
     if a.eval_labels:
@@ -329,7 +330,8 @@ def make_figures(a: ActuateSet, stem: Path) -> list[Path]:
         ax.legend()
         fig.tight_layout()
         p3 = stem.with_name(stem.name + "_fig3.png")
-        fig.savefig(p3, dpi=120)
+        with atomic_path(p3) as tmp:
+            fig.savefig(tmp, dpi=120)
         plt.close(fig)
         out.append(p3)
     return out

@@ -128,7 +128,10 @@ def write_currents_csv(path: Path, currents_a: np.ndarray, coil_names) -> None:
 
     df = pd.DataFrame(np.asarray(currents_a), columns=[f"{c}_a" for c in coil_names])
     df.insert(0, "time_index", np.arange(len(df)))
-    df.to_csv(path, index=False, float_format="%.9g")
+    from ..artifacts import atomic_path
+
+    with atomic_path(path) as tmp:
+        df.to_csv(tmp, index=False, float_format="%.9g")
 
 
 def wrench_arrays(wrenches, catheter: Catheter, batch: int, source: str) -> WrenchArrays | None:

@@ -138,6 +138,14 @@ def _plt():
     return plt
 
 
+def _save(fig, path: Path, dpi: int) -> None:
+    """Save a figure atomically."""
+    from ..artifacts import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi)
+
+
 def _line_figure(path: Path, series, ylabel: str, height: float = 3.4) -> Path:
     """Save a time-index line plot of ``series`` = [(label, y, color or None), …]."""
     plt = _plt()
@@ -149,7 +157,7 @@ def _line_figure(path: Path, series, ylabel: str, height: float = 3.4) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    _save(fig, path, 120)
     plt.close(fig)
     return path
 
@@ -192,7 +200,7 @@ def figure_shapes_3d(res: CompareResult, indices: list[int], path: Path) -> Path
         if k == 0:
             ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _save(fig, path, 110)
     plt.close(fig)
     return path
 
@@ -246,7 +254,7 @@ def overlay_figures(res: CompareResult, cfg: CompareConfig, stem: Path) -> dict[
         ax.legend(fontsize=7, loc="lower right")
         fig.tight_layout()
         p = Path(f"{stem}_fig6_overlay_t{ti:02d}.png")
-        fig.savefig(p, dpi=110)
+        _save(fig, p, 110)
         plt.close(fig)
         out[f"fig6_overlay_t{ti:02d}"] = str(p)
     return out

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..artifacts import open_artifact, read_compare_summary, sha256_file
+from ..artifacts import atomic_path, open_artifact, read_compare_summary, sha256_file
 from ..config import ReportConfig
 
 
@@ -241,7 +241,6 @@ def write_report(rep: Report, out_md: Path) -> tuple[Path, Path]:
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_html = out_md.with_suffix(".html")
     for path, text in ((out_md, rep.markdown(out_md.parent)), (out_html, rep.html(out_md.parent))):
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
+        with atomic_path(path) as tmp:
+            tmp.write_text(text)
     return out_md, out_html
