@@ -294,6 +294,7 @@ class ShapeSet:
     prb_lengths_mm: np.ndarray | None = None  # (n+1,)
     prb_stiffness_nmm_per_rad: np.ndarray | None = None  # (n, 3)
     extras: dict[str, tuple[np.ndarray, str, str]] = field(default_factory=dict)  # name → (data, unit, description)
+    residual_unit: str = "N·mm"  # the PRB's residual is a generalized force; the rod's is dimensionless
 
     @property
     def n_cases(self) -> int:
@@ -330,7 +331,7 @@ def write_shape_set(path, shapes: ShapeSet, provenance: Provenance, attrs: dict 
         opt = {
             "convergence/converged": (shapes.converged, "", "(T,) solver converged"),
             "convergence/iterations": (shapes.iterations, "", "(T,) solver iterations"),
-            "convergence/residual": (shapes.residual, "N·mm", "(T,) final residual"),
+            "convergence/residual": (shapes.residual, shapes.residual_unit, "(T,) final solver residual"),
             "convergence/solve_time_s": (shapes.solve_time_s, "s", "(T,) wall time per case"),
             "joint_angles_rad": (shapes.joint_angles_rad, "rad", "(T, n, 3) PRB joint exponential coordinates"),
             "model/lengths_mm": (shapes.prb_lengths_mm, "mm", "(n+1,) PRB link lengths r_0..r_n"),

@@ -46,7 +46,7 @@ def shape_set_from_solution(sol: RodSolution, catheter: Catheter, currents_a, ca
         s_mm=sol.s_mm, positions_mm=sol.positions_mm, quaternions_wxyz=matrix_to_quat(sol.rotations),
         currents_a=cur, coil_names=list(catheter.coil_names), model="rod", valid=conv & stable,
         flag_reason=reason,
-        converged=conv, iterations=sol.iterations, residual=sol.residual, solve_time_s=sol.solve_time_s,
+        converged=conv, iterations=sol.iterations, residual=sol.residual, residual_unit="", solve_time_s=sol.solve_time_s,
         case_names=case_names,
         extras={
             "rod/base_wrench": (sol.base_wrench, "N, N·mm",
