@@ -187,12 +187,13 @@ class EquilibriumResult:
     energy: np.ndarray  # (B,) N·mm
     restarts: np.ndarray = field(default=None)  # (B,) restarts used
     stable: np.ndarray = field(default=None)  # (B,) min_eig > 0
-    solve_time_s: float = 0.0
+    solve_time_s: float = 0.0  # wall time of the whole call
+    case_time_s: np.ndarray | None = None  # (B,) per case (warm-started trajectories); None for one batched call
 
-    def take(self, idx) -> "EquilibriumResult":
-        return EquilibriumResult(self.theta[idx], self.converged[idx], self.iterations[idx], self.residual[idx],
-                                 self.min_eig[idx], self.energy[idx], self.restarts[idx], self.stable[idx],
-                                 self.solve_time_s)
+    def per_case_time_s(self) -> np.ndarray:
+        """(B,) wall time per case: measured along a trajectory, the batch average otherwise."""
+        B = self.theta.shape[0]
+        return self.case_time_s if self.case_time_s is not None else np.full(B, self.solve_time_s / max(B, 1))
 
 
 def _direction(g, J, cons: bool):
@@ -339,8 +340,6 @@ def _newton(lengths, k, theta, loads: PackedLoads, opts: SolverOptions):
                 break
             trial = th[rows] + alpha[rows, None, None] * d[rows]
             evt = sub.eval(trial, rows)
-            if rows.size and _ls == 39:
-                break
         th, ev = new_th, new_ev
         iters[sub.idx] += 1
     return theta, conv, iters, res, mineig, energy
@@ -416,15 +415,13 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
     for b in range(batch):
         r = solve_equilibrium(PRBModel(m.lengths_mm[b:b + 1], m.stiffness_nmm_per_rad[b:b + 1], m.name),
                               loads.take(slice(b, b + 1)), th, options)
-        r.solve_time_s = np.array([r.solve_time_s])
         parts.append(r)
         if r.converged[0]:
             th = r.theta
     cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
-    res = EquilibriumResult(cat("theta"), cat("converged"), cat("iterations"), cat("residual"), cat("min_eig"),
-                            cat("energy"), cat("restarts"), cat("stable"), time.perf_counter() - t0)
-    res.per_case_time_s = cat("solve_time_s")
-    return res
+    return EquilibriumResult(cat("theta"), cat("converged"), cat("iterations"), cat("residual"), cat("min_eig"),
+                             cat("energy"), cat("restarts"), cat("stable"), time.perf_counter() - t0,
+                             np.array([p.solve_time_s for p in parts]))
 
 
 def warmup() -> None:

@@ -76,7 +76,7 @@ def shapes_from_prb(model: PRBModel, catheter: Catheter, currents_a, wrenches, s
     res = solve_cases(model, catheter, currents_a, wrenches, options, warm_start=warm_start)
     T = res.theta.shape[0]
     x, R = forward_kinematics(model.broadcast(T), res.theta, s_mm)
-    per_case = getattr(res, "per_case_time_s", np.full(T, res.solve_time_s / max(T, 1)))
+    per_case = res.per_case_time_s()
     m1 = model.broadcast(1)
     return ShapeSet(
         s_mm=np.asarray(s_mm, float), positions_mm=x, quaternions_wxyz=matrix_to_quat(R),
