@@ -239,3 +239,18 @@ def test_prb_tip_error_decreases_toward_rod(catheter, rod_reference, layout):
         # the centred layout puts the same compliance (2/3 of L) proximal of the coil set at
         # 72.9 mm for 3R, 6R and 9R, so the coil-driven error only falls overall (docs/rod.md)
         assert mean_c[-1] < min(mean_c[:-1]) and mean_c[1] < mean_c[0], mean_c
+
+
+@pytest.mark.parametrize("shearable", [False, True])
+def test_compiled_rk4_matches_numpy_reference(catheter, shearable):
+    """The compiled RK4 kernel integrates exactly the numpy reference equations."""
+    from mricath_cli.physics import rod as R
+
+    rng = np.random.default_rng(7)
+    p = R.RodParams(shearable=shearable, intrinsic_curvature_per_mm=(0.001, -0.002, 0.0005))
+    rod, _ = R._setup(catheter, rng.normal(scale=0.1, size=(3, 3)), None, p, 3)
+    y = rng.normal(size=(3, 4, 5, 18))
+    h = rng.uniform(0.01, 0.1, size=(1, 4, 1, 1))
+    fd, mud = rng.normal(size=(3, 4, 1, 3)), rng.normal(size=(3, 4, 1, 3))
+    for m in (mud, None):
+        assert np.allclose(R._rk4(y, h, fd, m, rod, 4), R._rk4_numpy(y, h, fd, m, rod, 4), atol=1e-13, rtol=1e-13)

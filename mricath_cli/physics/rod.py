@@ -300,7 +300,29 @@ def _rhs(y, fd, mud, rod: _Rod):
 
 
 def _rk4(y, h, fd, mud, rod: _Rod, steps: int):
-    """Fixed-step RK4 over a length h (broadcast (..., 1)) in ``steps`` steps."""
+    """Fixed-step RK4 over a length h (broadcast (..., 1)) in ``steps`` steps (compiled kernel).
+
+    ``fd``/``mud`` broadcast against ``y[..., :3]``. :func:`_rk4_numpy` is the vectorized reference.
+    """
+    from ._rod_kernel import rk4_kernel
+
+    y = np.asarray(y, float)
+    sh = y.shape[:-1]
+    K = int(np.prod(sh))
+    Y = np.ascontiguousarray(y.reshape(K, _NX))
+    H = np.ascontiguousarray(np.broadcast_to(h, sh + (1,)).reshape(K), dtype=float)
+    FD = np.ascontiguousarray(np.broadcast_to(fd, sh + (3,)).reshape(K, 3), dtype=float)
+    MUD = np.zeros((K, 3)) if mud is None else np.ascontiguousarray(np.broadcast_to(mud, sh + (3,)).reshape(K, 3), dtype=float)
+    us = rod.us if rod.ush is not None else np.zeros(3)
+    d = np.zeros(3) if rod.d is None else np.asarray(rod.d, float)
+    out = np.empty((K, _NX))
+    rk4_kernel(Y, H, FD, MUD, np.asarray(rod.c, float), np.asarray(us, float), d, rod.d is not None,
+               np.asarray(rod.bt, float), int(steps), out)
+    return out.reshape(sh + (_NX,))
+
+
+def _rk4_numpy(y, h, fd, mud, rod: _Rod, steps: int):
+    """Fixed-step RK4 over a length h (broadcast (..., 1)) in ``steps`` steps (numpy reference)."""
     dt = h / steps
     half = 0.5 * dt
     sixth = dt / 6.0
@@ -472,7 +494,7 @@ def _newton(Y, rod: _Rod, ld: _Loads, p: RodParams, tol: float):
             H[fresh] = _inverse(J)
         la = ld.take(active)
         Ya, ra, Ha = Y[active], r[active], H[active]
-        delta = -np.einsum("bij,bj->bi", Ha, ra)
+        delta = -(Ha @ ra[..., None])[..., 0]
         d = _unflat(delta, M)
         rot = np.linalg.norm(d[..., 3:6], axis=-1).max(axis=1)
         alpha = np.minimum(1.0, 1.0 / np.maximum(rot, 1e-300))
@@ -500,12 +522,13 @@ def _newton(Y, rod: _Rod, ld: _Loads, p: RodParams, tol: float):
             g = np.flatnonzero(good)
             sv = delta[g]
             yv = rnew[g] - ra[g]
-            Hy = np.einsum("bij,bj->bi", Ha[g], yv)
-            den = np.einsum("bi,bi->b", sv, Hy)
+            Hg = Ha[g]
+            Hy = (Hg @ yv[..., None])[..., 0]
+            den = (sv * Hy).sum(axis=1)
             okd = np.abs(den) > 1e-300
-            sH = np.einsum("bi,bij->bj", sv, Ha[g])
+            sH = (sv[:, None, :] @ Hg)[:, 0]
             upd = (sv - Hy)[:, :, None] * sH[:, None, :] / np.where(okd, den, 1.0)[:, None, None]
-            H[active[g]] = Ha[g] + upd * okd[:, None, None]
+            H[active[g]] = Hg + upd * okd[:, None, None]
             good[g[~okd]] = False
         broyden[active] = good
         Y[active[ok]] = Ynew[ok]
