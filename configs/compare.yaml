@@ -8,6 +8,7 @@ models:
   - {label: 9R, model: {type: prb, n: 9, layout: uniform}, color: gold}
   - {label: 3R* (calibrated), model: {type: prb, params: ../build/demo/params_3r.yaml}, color: tab:green}
   - {label: 3R* (paper Table II), model: {type: prb, params: prb_3r_star_paper.yaml}, color: tab:purple}
+  - {label: rod, model: {type: rod}, color: black}   # the nominal continuum model (the truth is a perturbed rod)
 solver: {warm_start: true}
 figures:
   time_indices: [5, 11]
