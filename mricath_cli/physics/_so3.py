@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._series import cos_b, rodrigues_coeffs, sin_c, sinc_a
+from ._series import rodrigues_coeffs
 
 Vec3 = np.ndarray  # (..., 3)
 Mat3 = np.ndarray  # (..., 3, 3)
@@ -56,7 +56,8 @@ def _outer_terms(theta: Vec3):
 def exp_so3(theta: Vec3) -> Mat3:
     """Rodrigues' formula R = exp(θ̂) = I + A θ̂ + B θ̂² (paper: R(θ_i) = e^{ω̂_i φ_i})."""
     th, phi2, T, T2 = _outer_terms(theta)
-    return np.eye(3) + sinc_a(phi2)[..., None, None] * T + cos_b(phi2)[..., None, None] * T2
+    a, b = rodrigues_coeffs(phi2)[:2]
+    return _I3 + a[..., None, None] * T + b[..., None, None] * T2
 
 
 def left_jacobian(theta: Vec3) -> Mat3:
@@ -66,7 +67,8 @@ def left_jacobian(theta: Vec3) -> Mat3:
     ∂R/∂θ_a Rᵀ = (J_l e_a)^ — the spatial angular velocity is ω_s = J_l θ̇.
     """
     th, phi2, T, T2 = _outer_terms(theta)
-    return np.eye(3) + cos_b(phi2)[..., None, None] * T + sin_c(phi2)[..., None, None] * T2
+    b, c = rodrigues_coeffs(phi2)[1:3]
+    return _I3 + b[..., None, None] * T + c[..., None, None] * T2
 
 
 def exp_and_left_jacobian(theta: Vec3, coeffs=None) -> tuple[Mat3, Mat3]:

@@ -98,7 +98,7 @@ def evaluate_numpy(lengths: np.ndarray, stiffness: np.ndarray, theta: np.ndarray
         f = f + f_fol
         tau = tau + t_fol
     M = cross(x, f) + tau  # moment about the origin of each load point
-    DT = (j[:, None, :] > idx3(n)[:n, None]).astype(float)  # (B, n, L): load ℓ distal of joint i
+    DT = (j[:, None, :] > _arange(n)[:, None]).astype(float)  # (B, n, L): load ℓ distal of joint i
     Sf = DT @ f  # (B, n, 3)
     SM = DT @ M
     P = ch.P[:, 1:]  # joint positions (B, n, 3)
@@ -125,10 +125,10 @@ def evaluate_numpy(lengths: np.ndarray, stiffness: np.ndarray, theta: np.ndarray
     if il.size:
         T[:, il, kl] += (WT @ hat(m))[:, il] @ ch.W[:, kl]
     m_local = _rotate(np.swapaxes(ch.R_cum[:, :-1], -1, -2), m)
-    idx = idx3(n)[:n]
+    idx = _arange(n)
     T[:, idx, idx] += left_jacobian_dT(theta, m_local, ch.coeffs)
     J = -T.transpose(0, 1, 3, 2, 4).reshape(B, 3 * n, 3 * n)
-    J[:, idx3(n), idx3(n)] += stiffness.reshape(B, 3 * n)
+    J[:, _arange(3 * n), _arange(3 * n)] += stiffness.reshape(B, 3 * n)
     return Evaluation(energy, resid, J)
 
 
@@ -149,10 +149,10 @@ def _tril(n: int):
     return _CACHE[key]
 
 
-def idx3(n: int) -> np.ndarray:
-    key = ("idx3", n)
+def _arange(n: int) -> np.ndarray:
+    key = ("arange", n)
     if key not in _CACHE:
-        _CACHE[key] = np.arange(3 * n)
+        _CACHE[key] = np.arange(n)
     return _CACHE[key]
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._series import rodrigues_coeffs
-from ._so3 import exp_and_left_jacobian, hat, matrix_to_quat
+from ._so3 import exp_and_left_jacobian, hat
 from .catheter import Tube
 
 _I3 = np.eye(3)
@@ -212,7 +212,3 @@ def joint_torques(model: PRBModel, theta: Theta, s_mm, wrench_body) -> np.ndarra
     J = body_jacobian(model, theta, s_mm)
     return np.einsum("bsij,bsi->bj", J, np.asarray(wrench_body, dtype=float).reshape(J.shape[0], J.shape[1], 6))
 
-
-def poses_to_arrays(x: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Positions and wxyz quaternions from positions + rotation matrices."""
-    return x, matrix_to_quat(R)
