@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..artifacts import ActuateSet, atomic_path
+from ..artifacts import ActuateSet
 from ..config import ActuateConfig, ActuatePathConfig, ModelConfig
 from ..errors import InputError
 from ..physics.catheter import Catheter
@@ -22,6 +22,7 @@ from ..physics.equilibrium import SolverOptions
 from ..physics.inverse import (FiniteDifferenceForward, InverseOptions, PRBForward, circle_path, plane_basis,
                                solve_tip_path)
 from ..physics.loads import WrenchArrays
+from ._figures import pyplot, save_figure
 from .common import build_catheter, build_prb, read_numeric_csv, wrench_arrays
 from .simulate import shapes_for_model, solver_options
 
@@ -269,11 +270,7 @@ def _ranges(idx: np.ndarray) -> str:
 def make_figures(a: ActuateSet, stem: Path) -> list[Path]:
     """<stem>_fig2.png: tip paths (3-D and the view along the plane normal); <stem>_fig3.png:
     tip error of every evaluated model against the inverted model, per path index."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     stem = Path(stem)
     out = []
     fig = plt.figure(figsize=(11, 5))
@@ -313,11 +310,7 @@ def make_figures(a: ActuateSet, stem: Path) -> list[Path]:
     ax2.legend(fontsize=8, loc="best")
     fig.suptitle(f"Tip paths under the currents computed with the {a.model} model (cf. paper Fig. 2)")
     fig.tight_layout()
-    p2 = stem.with_name(stem.name + "_fig2.png")
-    with atomic_path(p2) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    out.append(p2)
+    out.append(save_figure(fig, stem.with_name(stem.name + "_fig2.png")))
     if a.eval_labels:
         fig, ax = plt.subplots(figsize=(7, 4))
         idx = np.arange(a.n_points)
@@ -329,9 +322,5 @@ def make_figures(a: ActuateSet, stem: Path) -> list[Path]:
         ax.grid(True, alpha=0.3)
         ax.legend()
         fig.tight_layout()
-        p3 = stem.with_name(stem.name + "_fig3.png")
-        with atomic_path(p3) as tmp:
-            fig.savefig(tmp, dpi=120)
-        plt.close(fig)
-        out.append(p3)
+        out.append(save_figure(fig, stem.with_name(stem.name + "_fig3.png")))
     return out

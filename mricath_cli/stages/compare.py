@@ -24,6 +24,7 @@ from ..config import CompareConfig
 from ..errors import InputError
 from ..physics._so3 import quat_to_matrix
 from ..physics.equilibrium import warmup
+from ._figures import pyplot, save_figure
 from .common import build_catheter
 from .simulate import shapes_for_model, solver_options
 
@@ -129,26 +130,9 @@ def run_compare(cfg: CompareConfig, source: str = "config", progress=None) -> Co
 
 
 # ---- figures ------------------------------------------------------------------------------
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path, dpi: int) -> None:
-    """Save a figure atomically."""
-    from ..artifacts import atomic_path
-
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi)
-
-
 def _line_figure(path: Path, series, ylabel: str, height: float = 3.4) -> Path:
     """Save a time-index line plot of ``series`` = [(label, y, color or None), …]."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, height))
     for label, y, color in series:
         ax.plot(np.arange(len(y)), y, "o-", ms=3, color=color, label=label)
@@ -157,9 +141,7 @@ def _line_figure(path: Path, series, ylabel: str, height: float = 3.4) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, path, 120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, 120)
 
 
 def figure_tip_error(res: CompareResult, path: Path) -> Path:
@@ -176,7 +158,7 @@ def figure_currents(res: CompareResult, path: Path) -> Path:
 
 def figure_shapes_3d(res: CompareResult, indices: list[int], path: Path) -> Path:
     """3D shapes of every model and the measurement at chosen time indices."""
-    plt = _plt()
+    plt = pyplot()
     idx = [i for i in indices if i < res.measured.n_cases] or [0]
     fig = plt.figure(figsize=(4.2 * len(idx), 4.4))
     for k, ti in enumerate(idx):
@@ -200,9 +182,7 @@ def figure_shapes_3d(res: CompareResult, indices: list[int], path: Path) -> Path
         if k == 0:
             ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    _save(fig, path, 110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, 110)
 
 
 def _frame_files(frames_dir: Path) -> list[Path]:
@@ -231,7 +211,7 @@ def overlay_figures(res: CompareResult, cfg: CompareConfig, stem: Path) -> dict[
     if len(files) < res.measured.n_cases:
         raise InputError(cfg.figures.frames_dir, "figures.frames_dir",
                          f"{len(files)} images for {res.measured.n_cases} time indices")
-    plt = _plt()
+    plt = pyplot()
     out = {}
     for ti in cfg.figures.time_indices:
         if ti >= res.measured.n_cases:
@@ -254,7 +234,6 @@ def overlay_figures(res: CompareResult, cfg: CompareConfig, stem: Path) -> dict[
         ax.legend(fontsize=7, loc="lower right")
         fig.tight_layout()
         p = Path(f"{stem}_fig6_overlay_t{ti:02d}.png")
-        _save(fig, p, 110)
-        plt.close(fig)
+        save_figure(fig, p, 110)
         out[f"fig6_overlay_t{ti:02d}"] = str(p)
     return out
