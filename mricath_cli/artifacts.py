@@ -69,27 +69,83 @@ class Provenance:
         return cls(stage, config_text, str(config_path or ""), hashes)
 
 
+def _file_mode() -> int:
+    """The mode a new file gets under the process umask (0o644 under the usual 022)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _temp_beside(p: Path, suffix: str) -> str:
+    """A new empty temporary file in ``p``'s directory (which must exist or be creatable)."""
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=suffix, dir=p.parent)
+    os.close(fd)
+    return tmp
+
+
+def _publish(tmp: str, p: Path) -> None:
+    """Give ``tmp`` the umask's mode and rename it onto ``p`` (refusing to replace a directory)."""
+    if p.is_dir():
+        raise IsADirectoryError(21, "is a directory; expected a file path", str(p))
+    os.chmod(tmp, _file_mode())
+    os.replace(tmp, p)
+
+
+def _discard(tmp: str | None) -> None:
+    if tmp and os.path.lexists(tmp):
+        os.unlink(tmp)
+
+
+def refuse_overwrite(path: str | os.PathLike, kind: str, what: str = "output") -> None:
+    """Refuse to replace an existing file that is not an mricath artifact of ``kind``.
+
+    An artifact of another kind, a foreign file or a directory at an output path is far
+    more likely a typo than an intent; it is never overwritten.
+    """
+    import h5py
+
+    p = Path(path)
+    if not os.path.lexists(p):
+        return
+    if p.is_dir():
+        raise ArtifactError(p, None, f"{what} is a directory; expected a file path")
+    found = None
+    try:
+        if p.is_file() and h5py.is_hdf5(p):
+            with h5py.File(p, "r") as h5:
+                if _decode(h5.attrs.get("format")) == FORMAT:
+                    found = _decode(h5.attrs.get("kind"))
+    except Exception:  # noqa: BLE001 - unreadable: not ours
+        found = None
+    if found != kind:
+        desc = f"a '{found}' artifact" if found else "not an mricath artifact"
+        raise ArtifactError(p, None, f"{what} exists and is {desc}; refusing to overwrite it with a '{kind}' artifact "
+                            "(remove it or choose another path)")
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it onto ``path`` only on success.
 
-    For side files (CSV exports, figures, reports): an interrupted run leaves no partial file.
+    For side files (CSV exports, figures, reports): an interrupted run leaves no partial file,
+    and every failure path removes the temporary file. The file gets the umask's mode.
     ``suffix`` keeps the file extension for writers that dispatch on it (matplotlib).
     """
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=suffix if suffix is not None else p.suffix, dir=p.parent)
-    os.close(fd)
+    tmp = _temp_beside(p, suffix if suffix is not None else p.suffix)
     try:
         yield Path(tmp)
-        os.replace(tmp, p)
+        _publish(tmp, p)
     finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        _discard(tmp)
 
 
 class ArtifactWriter:
-    """Context manager writing an artifact atomically.
+    """Context manager writing an artifact atomically (temporary file, then rename).
+
+    Refuses to replace a file that is not an artifact of the same kind; the new file gets
+    the umask's mode; every failure path removes the temporary file.
 
     >>> with ArtifactWriter(path, "shape_set", prov) as w:
     ...     w.dataset("s_mm", s, unit="mm", description="sample arc lengths")
@@ -107,22 +163,25 @@ class ArtifactWriter:
     def __enter__(self) -> "ArtifactWriter":
         import h5py
 
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, self._tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
-        os.close(fd)
-        self.h5 = h5py.File(self._tmp, "w")
-        a = self.h5.attrs
-        a["format"] = FORMAT
-        a["kind"] = self.kind
-        a["schema_version"] = SCHEMA_VERSION
-        a["mricath_version"] = __version__
-        a["stage"] = self.provenance.stage
-        a["created_utc"] = _created_utc()
-        a["config_text"] = self.provenance.config_text
-        a["config_path"] = self.provenance.config_path
-        a["inputs_json"] = json.dumps(self.provenance.inputs, sort_keys=True)
-        for k, v in self.attrs.items():
-            a[k] = _attr(v)
+        refuse_overwrite(self.path, self.kind)
+        self._tmp = _temp_beside(self.path, ".tmp")
+        try:
+            self.h5 = h5py.File(self._tmp, "w")
+            a = self.h5.attrs
+            a["format"] = FORMAT
+            a["kind"] = self.kind
+            a["schema_version"] = SCHEMA_VERSION
+            a["mricath_version"] = __version__
+            a["stage"] = self.provenance.stage
+            a["created_utc"] = _created_utc()
+            a["config_text"] = self.provenance.config_text
+            a["config_path"] = self.provenance.config_path
+            a["inputs_json"] = json.dumps(self.provenance.inputs, sort_keys=True)
+            for k, v in self.attrs.items():
+                a[k] = _attr(v)
+        except BaseException:
+            self._abort()
+            raise
         return self
 
     def dataset(self, name: str, data: Any, unit: str = "", description: str = "", **attrs) -> None:
@@ -150,14 +209,22 @@ class ArtifactWriter:
         for k, v in attrs.items():
             g.attrs[k] = _attr(v)
 
+    def _abort(self) -> None:
+        try:
+            if self.h5 is not None:
+                self.h5.close()
+        finally:
+            _discard(self._tmp)
+
     def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            self._abort()
+            return
         try:
             self.h5.close()
+            _publish(self._tmp, self.path)
         finally:
-            if exc_type is None:
-                os.replace(self._tmp, self.path)
-            elif self._tmp and os.path.exists(self._tmp):
-                os.unlink(self._tmp)
+            _discard(self._tmp)
 
 
 def _created_utc() -> str:
@@ -173,48 +240,404 @@ def _attr(v):
     return v
 
 
-class Artifact:
-    """A checked, read-only view of an artifact (use :func:`open_artifact`)."""
+# ---- the schema: what every dataset must hold ----------------------------------------------
+@dataclass(frozen=True)
+class Spec:
+    """What one dataset must hold (the tables of ``docs/artifacts.md``).
 
-    def __init__(self, path: Path, h5):
+    ``shape`` holds ints (exact sizes) and dimension names; a name is bound by the root
+    attribute that fixes it (e.g. ``n_cases`` → ``T``) or by the first dataset read that
+    carries it, and every later dataset must agree. ``"n+1"`` is one more than ``n``.
+    ``dtype``: ``"f"`` real numbers, ``"i"`` integers, ``"b"`` booleans, ``"s"`` strings.
+    ``finite``: True (every value), False (NaN allowed, ±inf never), or the name of a
+    boolean dataset over the first axis whose true rows must be finite.
+    ``gt``/``ge``/``le`` bound the finite values; ``check`` names an identity of
+    :data:`_CHECKS` (unit quaternions, rotations, arc lengths from 0).
+    """
+
+    shape: tuple = ()
+    dtype: str = "f"
+    finite: bool | str = True
+    gt: float | None = None
+    ge: float | None = None
+    le: float | None = None
+    check: str | None = None
+
+
+def _rows(arr: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+    return arr if mask is None else arr[mask]
+
+
+def _check_arc(a: np.ndarray, mask) -> str | None:
+    if a.size < 2 or abs(a[0]) > 1e-9 * max(1.0, abs(a[-1])):
+        return f"arc lengths must start at 0 mm (base mount) and hold at least 2 samples, found {a[:1].tolist()} … ({a.size} values)"
+    bad = np.flatnonzero(np.diff(a) <= 0)
+    if bad.size:
+        return f"arc lengths must increase strictly from 0 to L; they do not at index {bad[0] + 1} ({a[bad[0]]:.6g} → {a[bad[0] + 1]:.6g} mm)"
+    return None
+
+
+def _check_unit(a: np.ndarray, mask, what: str) -> str | None:
+    v = _rows(a, mask)
+    v = v[np.isfinite(v).all(axis=-1)] if v.size else v
+    n = np.linalg.norm(v, axis=-1) if v.size else np.ones(1)
+    if np.any(np.abs(n - 1.0) > 1e-6):
+        return f"expected {what} (norm 1), found norm {float(n.flat[np.argmax(np.abs(n - 1.0))]):.6g}"
+    return None
+
+
+def _check_rotation(a: np.ndarray, mask) -> str | None:
+    R = _rows(a, mask).reshape(-1, 3, 3)
+    err = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(initial=0.0)
+    if err > 1e-6 or np.any(np.linalg.det(R) < 0):
+        return "expected a rotation matrix (orthonormal, det +1)"
+    return None
+
+
+_CHECKS = {
+    "arc": _check_arc,
+    "unit_quat": lambda a, m: _check_unit(a, m, "unit quaternions"),
+    "unit_vector": lambda a, m: _check_unit(a, m, "a unit vector"),
+    "rotation": _check_rotation,
+}
+
+_S = Spec  # short alias for the tables below
+_SHAPE_SET = {
+    "s_mm": _S(("S",), check="arc"),
+    "positions_mm": _S(("T", "S", 3), finite="valid"),
+    "quaternions_wxyz": _S(("T", "S", 4), finite="valid", check="unit_quat"),
+    "tip/position_mm": _S(("T", 3), finite="valid"),
+    "tip/quaternion_wxyz": _S(("T", 4), finite="valid", check="unit_quat"),
+    "currents_a": _S(("T", "K")),
+    "valid": _S(("T",), "b"),
+    "flag_reason": _S(("T",), "s"),
+    "case_names": _S(("T",), "s"),
+    "convergence/converged": _S(("T",), "b"),
+    "convergence/iterations": _S(("T",), "i", ge=0),
+    "convergence/residual": _S(("T",), finite=False, ge=0),
+    "convergence/solve_time_s": _S(("T",), finite=False, ge=0),
+    "convergence/*": _S(("T",), finite=False),
+    "joint_angles_rad": _S(("T", "n", 3), finite="valid"),
+    "model/lengths_mm": _S(("n+1",), gt=0),
+    "model/stiffness_nmm_per_rad": _S(("n", 3), gt=0),
+    "reconstruct/frames": _S(("T",), "s"),
+    "reconstruct/n_matches": _S(("T",), "i", ge=0),
+    "reconstruct/*": _S(("T", ...), finite=False),
+    "accuracy/*": _S(("T",), finite=False, ge=0),
+}
+_RIG = {
+    "camera/K": _S((3, 3)),
+    "camera/dist": _S((5,)),
+    "camera/image_size_px": _S((2,), "i", gt=0, le=100_000),
+    "mirror/normal": _S((3,), check="unit_vector"),
+    "mirror/d_mm": _S((), gt=0),
+    "registration/R_cam_cath": _S((3, 3), check="rotation"),
+    "registration/t_cam_cath_mm": _S((3,)),
+    "calibration/images": _S(("B",), "s"),
+    "calibration/ids_verified": _S(("B",), "b"),
+    "calibration/R_cam_board": _S(("B", 3, 3), check="rotation"),
+    "calibration/t_cam_board_mm": _S(("B", 3)),
+    "calibration/rms_per_image_px": _S(("B", 2), finite=False, ge=0),
+    "calibration/*": _S((...,), finite=False),
+}
+_TRUTH = {**_SHAPE_SET, **{f"rig/{k}": v for k, v in _RIG.items()},
+          "rig/mirror/corners_cam_mm": _S((4, 3)), "rig/*": _S((...,)),
+          "frames/files": _S(("T",), "s"), "calib/files": _S(("B",), "s"),
+          "frames/*": _S(("T", ...), finite=False), "calib/*": _S((...,)), "registration/*": _S((...,)),
+          "scene/*": _S((...,)), "experiment/files": _S(("F",), "s"), "experiment/sha256": _S(("F",), "s")}
+_PARAMS = {
+    "params/lengths_mm": _S(("n+1",), gt=0),
+    "params/stiffness_nmm_per_rad": _S(("n", 3), gt=0),
+    "params/vector": _S(("D",), ge=0, le=1),
+    "params/vector_names": _S(("D",), "s"),
+    "objective/total": _S((), ge=0),
+    "objective/group_names": _S(("G",), "s"),
+    "objective/group_weights": _S(("G",), ge=0),
+    "objective/per_group": _S(("G",), ge=0),
+    "objective/point_names": _S(("P",), "s"),
+    "objective/point_s_mm": _S(("P",), ge=0),
+    "objective/alpha": _S(("P",), ge=0),
+    "objective/beta": _S(("P",), ge=0),
+    "objective/per_point": _S(("P",), ge=0),
+    "objective/per_point_position": _S(("P",), ge=0),
+    "objective/per_point_orientation": _S(("P",), ge=0),
+    "objective/case_names": _S(("C",), "s"),
+    "objective/case_groups": _S(("C",), "s"),
+    "objective/per_case": _S(("C",), ge=0),
+    "objective/position_error_mm": _S(("C", "P"), finite=False, ge=0),
+    "objective/angle_error_rad": _S(("C", "P"), finite=False, ge=0),
+    "objective/converged": _S(("C",), "b"),
+    "history/best_cost": _S(("I",), ge=0),
+    "history/mean_pbest_cost": _S(("I",), ge=0),
+    "comparison/names": _S(("M",), "s"),
+    "comparison/objective": _S(("M",), ge=0),
+    "comparison/per_group": _S(("M", "G"), ge=0),
+    "comparison/per_point": _S(("M", "P"), ge=0),
+    "comparison/tip_error_mean_mm": _S(("M",), finite=False, ge=0),
+    "comparison/tip_error_max_mm": _S(("M",), finite=False, ge=0),
+    "comparison/n_converged": _S(("M",), "i", ge=0),
+    "comparison/n_joints": _S(("M",), "i", ge=0),
+}
+_REFERENCE = {
+    "points/s_mm": _S(("P",), ge=0),
+    "points/names": _S(("P",), "s"),
+    "positions_mm": _S(("C", "P", 3), finite="cases/valid"),
+    "quaternions_wxyz": _S(("C", "P", 4), finite="cases/valid", check="unit_quat"),
+    "cases/names": _S(("C",), "s"),
+    "cases/groups": _S(("C",), "s"),
+    "cases/valid": _S(("C",), "b"),
+    "cases/flag_reason": _S(("C",), "s"),
+    "currents_a": _S(("C", "K")),
+    "loads/s_mm": _S(("W",), ge=0),
+    "loads/world": _S(("W",), "b"),
+    "loads/force_n": _S(("C", "W", 3)),
+    "loads/torque_nmm": _S(("C", "W", 3)),
+}
+_ACTUATE = {
+    "target/position_mm": _S(("T", 3)),
+    "target/plane_normal": _S((3,), check="unit_vector"),
+    "currents_a": _S(("T", "K")),
+    "achieved/position_mm": _S(("T", 3), finite=False),
+    "residual_mm": _S(("T",), finite=False, ge=0),
+    "distance_mm": _S(("T",), finite=False, ge=0),
+    "converged": _S(("T",), "b"),
+    "reached": _S(("T",), "b"),
+    "unreachable": _S(("T",), "b"),
+    "flag_reason": _S(("T",), "s"),
+    "iterations": _S(("T",), "i", ge=0),
+    "rank": _S(("T",), "i", ge=0),
+    "solve_time_s": _S(("T",), finite=False, ge=0),
+    "joint_angles_rad": _S(("T", "n", 3), finite=False),
+    "evaluation/labels": _S(("M",), "s"),
+    "evaluation/tip_position_mm": _S(("M", "T", 3), finite=False),
+    "evaluation/tip_error_mm": _S(("M", "T"), finite=False, ge=0),
+    "evaluation/converged": _S(("M", "T"), "b"),
+    "evaluation/solve_time_s": _S(("M", "T"), finite=False, ge=0),
+    "approach/currents_a": _S(("A", "K")),
+    "approach/tip_position_mm": _S(("A", 3), finite=False),
+    "replay/tip_position_mm": _S(("T", 3), finite=False),
+    "replay/error_mm": _S(("T",), finite=False, ge=0),
+    "surrogate/currents_a": _S(("T", "K"), finite=False),
+}
+_COMPARE = {
+    "measured/s_mm": _S(("S",), check="arc"),
+    "measured/positions_mm": _S(("T", "S", 3), finite="measured/valid"),
+    "measured/currents_a": _S(("T", "K")),
+    "measured/valid": _S(("T",), "b"),
+    "models/*/positions_mm": _S(("T", "S", 3), finite=False),
+    "models/*/converged": _S(("T",), "b"),
+    "models/*": _S(("T",), finite=False),
+    "summary/label": _S(("M",), "s"),
+    "summary/*": _S(("M",), finite=False),
+}
+SCHEMAS: dict[str, dict[str, Spec]] = {"shape_set": _SHAPE_SET, "truth": _TRUTH, "rig": _RIG, "params": _PARAMS,
+                                       "reference": _REFERENCE, "actuate": _ACTUATE, "compare": _COMPARE}
+# root attributes that fix a dimension: integer counts, and JSON lists whose length counts
+_DIM_ATTRS = {"shape_set": {"T": "n_cases"}, "truth": {"T": "n_cases"}, "reference": {"C": "n_cases", "P": "n_points"},
+              "actuate": {"T": "n_points"}, "compare": {"M": "n_models"}}
+_LIST_ATTRS = {"shape_set": {"K": "coil_names"}, "truth": {"K": "coil_names"}, "reference": {"K": "coil_names"},
+               "actuate": {"K": "coil_names", "M": "eval_labels"}, "compare": {"M": "labels"}}
+_ROOT_ATTRS = ("format", "kind", "schema_version", "mricath_version", "stage", "created_utc", "config_text",
+               "config_path", "inputs_json")
+
+
+def spec_for(kind: str, name: str) -> Spec | None:
+    """The :class:`Spec` of dataset ``name`` in an artifact of ``kind`` (exact name first, then patterns)."""
+    import fnmatch
+
+    table = SCHEMAS.get(kind, {})
+    if name in table:
+        return table[name]
+    return next((s for pat, s in table.items() if "*" in pat and fnmatch.fnmatchcase(name, pat)), None)
+
+
+def _decode(x):
+    return x.decode("utf-8", "replace") if isinstance(x, bytes) else x
+
+
+class Artifact:
+    """A checked, read-only view of an artifact (use :func:`open_artifact`).
+
+    Every dataset read through :meth:`read` is checked against the kind's :data:`SCHEMAS`
+    entry (dtype, full shape, finiteness, range, identities) before it is returned.
+    """
+
+    def __init__(self, path: Path, h5, kind: str):
         self.path = path
         self.h5 = h5
+        self.kind = kind
+        self.dims: dict[str, int] = {}
+        self._masks: dict[str, np.ndarray] = {}
+        for dim, name in _DIM_ATTRS.get(kind, {}).items():
+            if name in h5.attrs:
+                self.dims[dim] = self.int_attr(name, ge=0)
+        for dim, name in _LIST_ATTRS.get(kind, {}).items():
+            if name in h5.attrs:
+                self.dims[dim] = len(self.json_attr(name, list))
 
     @property
     def attrs(self) -> dict:
-        return dict(self.h5.attrs)
-
-    @property
-    def kind(self) -> str:
-        return str(self.h5.attrs["kind"])
+        try:
+            return {k: _decode(v) for k, v in self.h5.attrs.items()}
+        except Exception as e:  # noqa: BLE001 - a damaged attribute heap
+            raise ArtifactError(self.path, "attributes", f"cannot be read ({type(e).__name__}); the file is corrupt")
 
     @property
     def inputs(self) -> dict[str, str]:
-        return json.loads(self.h5.attrs.get("inputs_json", "{}"))
+        return self.json_attr("inputs_json", dict, {})
 
     def has(self, name: str) -> bool:
-        return name in self.h5
+        try:
+            return name in self.h5
+        except Exception:  # noqa: BLE001
+            return False
+
+    def attr(self, name: str, default=None):
+        try:
+            return _decode(self.h5.attrs.get(name, default))
+        except Exception as e:  # noqa: BLE001
+            raise ArtifactError(self.path, name, f"attribute cannot be read ({type(e).__name__}); the file is corrupt")
+
+    def int_attr(self, name: str, ge: int | None = None, default=None) -> int:
+        v = self.attr(name, default)
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+            raise ArtifactError(self.path, name, f"expected an integer attribute, found {v!r}")
+        if ge is not None and v < ge:
+            raise ArtifactError(self.path, name, f"expected an integer ≥ {ge}, found {v}")
+        return int(v)
+
+    def float_attr(self, name: str, default=None) -> float:
+        v = self.attr(name, default)
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
+            raise ArtifactError(self.path, name, f"expected a finite number, found {v!r}")
+        return float(v)
+
+    def json_attr(self, name: str, typ: type, default=None):
+        raw = self.attr(name, None)
+        if raw is None:
+            if default is not None:
+                return default
+            raise ArtifactError(self.path, name, "attribute missing")
+        try:
+            v = json.loads(raw) if isinstance(raw, str) else None
+        except ValueError:
+            v = None
+        if not isinstance(v, typ) or (typ is list and not all(isinstance(x, str) for x in v)) \
+                or (typ is dict and not all(isinstance(k, str) and isinstance(x, str) for k, x in v.items())):
+            raise ArtifactError(self.path, name, f"expected a JSON {typ.__name__} of strings, found {str(raw)[:60]!r}")
+        return v
+
+    def read(self, name: str, optional: bool = False) -> np.ndarray | None:
+        """Dataset ``name``, checked against the schema; None if missing and ``optional``."""
+        import h5py
+
+        if not self.has(name):
+            if optional:
+                return None
+            raise ArtifactError(self.path, name, f"dataset missing; expected a '{self.kind}' artifact with '{name}'")
+        try:
+            obj = self.h5[name]
+            if not isinstance(obj, h5py.Dataset):
+                raise ArtifactError(self.path, name, "is a group; expected a dataset")
+            data = obj[()]
+        except ArtifactError:
+            raise
+        except Exception as e:  # noqa: BLE001 - HDF5 raises many types on damaged files
+            raise ArtifactError(self.path, name, f"cannot be read ({type(e).__name__}); the file is corrupt")
+        arr = _as_array(data)
+        spec = spec_for(self.kind, name)
+        return self._check(name, arr, spec) if spec is not None else self._check(name, arr, Spec((...,), _dtype_of(arr), False))
 
     def array(self, name: str, ndim: int | None = None, shape_prefix: tuple | None = None) -> np.ndarray:
-        if name not in self.h5:
-            raise ArtifactError(self.path, name, f"dataset missing; expected a '{self.kind}' artifact with '{name}'")
-        data = self.h5[name][()]
-        if isinstance(data, bytes):
-            data = data.decode()
-        arr = np.asarray(data)
-        if arr.dtype.kind == "O":
-            arr = np.asarray([x.decode() if isinstance(x, bytes) else x for x in arr.ravel()], dtype=object).reshape(arr.shape)
+        """:meth:`read`, with optional extra shape requirements."""
+        arr = self.read(name)
         if ndim is not None and arr.ndim != ndim:
             raise ArtifactError(self.path, name, f"expected {ndim}-D data, found shape {arr.shape}")
         if shape_prefix is not None and arr.shape[: len(shape_prefix)] != tuple(shape_prefix):
             raise ArtifactError(self.path, name, f"expected shape starting {tuple(shape_prefix)}, found {arr.shape}")
-        if arr.dtype.kind == "f" and np.isinf(arr).any():
-            raise ArtifactError(self.path, name, "contains infinite values")
         return arr
 
-    def attr(self, name: str, default=None):
-        v = self.h5.attrs.get(name, default)
-        return v.decode() if isinstance(v, bytes) else v
+    # -- the checks of one dataset -----------------------------------------------------------
+    def _check(self, name: str, arr: np.ndarray, spec: Spec) -> np.ndarray:
+        arr = self._check_dtype(name, arr, spec.dtype)
+        self._check_shape(name, arr.shape, spec.shape)
+        if spec.dtype == "f":
+            mask = self._finite_mask(name, arr, spec.finite)
+            self._check_values(name, arr, mask, spec)
+        elif spec.dtype == "i":
+            self._check_values(name, arr, None, spec)
+        return arr
+
+    def _check_dtype(self, name: str, arr: np.ndarray, want: str) -> np.ndarray:
+        k = arr.dtype.kind
+        ok = {"f": k in "fiu", "i": k in "iu", "b": k == "b", "s": k in "OU"}[want]
+        if not ok:
+            words = {"f": "real numbers", "i": "integers", "b": "booleans", "s": "strings"}
+            raise ArtifactError(self.path, name, f"expected {words[want]}, found dtype {arr.dtype}")
+        if want == "s" and k == "O" and not all(isinstance(x, str) for x in arr.ravel()):
+            raise ArtifactError(self.path, name, "expected strings")
+        return arr.astype(float) if want == "f" else arr
+
+    def _check_shape(self, name: str, shape: tuple, want: tuple) -> None:
+        if want and want[-1] is ... and len(want) == 1:
+            return
+        fixed = [w for w in want if w is not ...]
+        if (... in want and len(shape) < len(fixed)) or (... not in want and len(shape) != len(want)):
+            raise ArtifactError(self.path, name, f"expected shape {self._shape_text(want)}, found {shape}")
+        for w, n in zip(want, shape):
+            if w is ...:
+                break
+            if isinstance(w, str):
+                base, off = (w[:-2], 1) if w.endswith("+1") else (w, 0)
+                if base not in self.dims:
+                    self.dims[base] = n - off
+                w = self.dims[base] + off
+            if n != w:
+                raise ArtifactError(self.path, name, f"expected shape {self._shape_text(want)}, found {shape}")
+
+    def _shape_text(self, want: tuple) -> str:
+        def one(w):
+            if isinstance(w, str):
+                base, off = (w[:-2], 1) if w.endswith("+1") else (w, 0)
+                return f"{w}={self.dims[base] + off}" if base in self.dims else w
+            return "…" if w is ... else str(w)
+        return "(" + ", ".join(one(w) for w in want) + ("," if len(want) == 1 else "") + ")"
+
+    def _finite_mask(self, name: str, arr: np.ndarray, finite: bool | str) -> np.ndarray | None:
+        if finite is False:
+            bad = np.isinf(arr)
+            mask = None
+        else:
+            mask = None if finite is True else self._mask(finite, arr.shape[:1])
+            bad = ~np.isfinite(_rows(arr, mask))
+        if bad.any():
+            idx = np.argwhere(bad)[0]
+            row = np.flatnonzero(mask)[idx[0]] if mask is not None and idx.size else (idx[0] if idx.size else 0)
+            where = f" (case {row})" if arr.ndim else ""
+            what = "infinite values" if finite is False else "NaN or infinite values" + (f" where '{finite}' is true" if isinstance(finite, str) else "")
+            raise ArtifactError(self.path, name, f"contains {what}{where}")
+        return mask
+
+    def _mask(self, mask_name: str, rows: tuple) -> np.ndarray:
+        if mask_name not in self._masks:
+            m = self.read(mask_name, optional=True)
+            self._masks[mask_name] = np.ones(rows, bool) if m is None else m.astype(bool)
+        m = self._masks[mask_name]
+        if m.shape != tuple(rows):
+            raise ArtifactError(self.path, mask_name, f"expected {rows[0] if rows else 0} entries, found {m.shape}")
+        return m
+
+    def _check_values(self, name: str, arr: np.ndarray, mask: np.ndarray | None, spec: Spec) -> None:
+        v = _rows(arr, mask)
+        v = v[np.isfinite(v)] if spec.dtype == "f" else v.ravel()
+        for bound, ok, word in ((spec.gt, lambda b: v > b, ">"), (spec.ge, lambda b: v >= b, "≥"), (spec.le, lambda b: v <= b, "≤")):
+            if bound is not None and v.size and not np.all(ok(bound)):
+                bad = v[~ok(bound)][0]
+                raise ArtifactError(self.path, name, f"expected values {word} {bound:g}, found {bad:.6g}")
+        if spec.check is not None:
+            problem = _CHECKS[spec.check](arr, mask)
+            if problem:
+                raise ArtifactError(self.path, name, problem)
 
     def close(self) -> None:
         self.h5.close()
@@ -226,38 +649,118 @@ class Artifact:
         self.close()
 
 
+def _as_array(data) -> np.ndarray:
+    data = _decode(data)
+    arr = np.asarray(data)
+    if arr.dtype.kind in "OS":
+        arr = np.asarray([_decode(x) for x in arr.ravel()], dtype=object).reshape(arr.shape)
+    return arr
+
+
+def _dtype_of(arr: np.ndarray) -> str:
+    return {"b": "b", "O": "s", "U": "s", "i": "i", "u": "i"}.get(arr.dtype.kind, "f")
+
+
+def _refuse_foreign_storage(p: Path, h5) -> None:
+    """Refuse external links, soft links, external storage and virtual datasets — before any data is read."""
+    import h5py
+
+    found: list[tuple[str, str]] = []
+
+    def visit(name, link):
+        if isinstance(link, h5py.ExternalLink):
+            found.append((name, f"is an external link to '{link.filename}'; artifacts must hold their own data"))
+        elif isinstance(link, h5py.SoftLink):
+            found.append((name, "is a soft link; artifacts hold plain datasets"))
+        else:
+            obj = h5.get(name)
+            if isinstance(obj, h5py.Dataset):
+                if obj.external:
+                    found.append((name, "uses external storage (data in another file); artifacts must hold their own data"))
+                elif obj.is_virtual:
+                    found.append((name, "is a virtual dataset (data in other files); artifacts must hold their own data"))
+        return True if found else None
+
+    try:
+        h5.visititems_links(visit)
+    except Exception as e:  # noqa: BLE001 - a damaged B-tree
+        raise ArtifactError(p, None, f"cannot be read as HDF5 ({type(e).__name__}); the file is corrupt")
+    if found:
+        raise ArtifactError(p, *found[0])
+
+
+def _check_root(p: Path, h5, kinds: tuple[str, ...] | None) -> str:
+    """The root attributes: mricath's format, this schema version (an integer), a known kind."""
+    try:
+        attrs = {k: _decode(h5.attrs[k]) for k in _ROOT_ATTRS if k in h5.attrs}
+    except Exception as e:  # noqa: BLE001
+        raise ArtifactError(p, "attributes", f"cannot be read ({type(e).__name__}); the file is corrupt")
+    if attrs.get("format") != FORMAT:
+        raise ArtifactError(p, "format", "not an mricath artifact (foreign HDF5 file)")
+    ver = attrs.get("schema_version")
+    if isinstance(ver, (bool, np.bool_)) or not isinstance(ver, (int, np.integer)):
+        raise ArtifactError(p, "schema_version", f"expected the integer {SCHEMA_VERSION}, found {ver!r} ({type(ver).__name__})")
+    if ver != SCHEMA_VERSION:
+        raise ArtifactError(p, "schema_version", f"found version {ver}, this mricath reads version {SCHEMA_VERSION}; re-run the stage that wrote it")
+    k = attrs.get("kind")
+    if k not in KINDS:
+        raise ArtifactError(p, "kind", f"expected one of {', '.join(KINDS)}, found {k!r}")
+    if kinds and k not in kinds:
+        raise ArtifactError(p, "kind", f"is a '{k}' artifact; expected {' or '.join(repr(x) for x in kinds)}")
+    for name in ("mricath_version", "stage", "created_utc"):
+        if not isinstance(attrs.get(name), str):
+            raise ArtifactError(p, name, f"expected a string attribute, found {attrs.get(name)!r}")
+    return k
+
+
 def open_artifact(path: str | os.PathLike, kind: str | tuple[str, ...] | None = None) -> Artifact:
-    """Open an artifact, checking it exists, is HDF5, is mricath's, has the right kind
-    and the current schema version. Raises :class:`ArtifactError` with one clear line."""
+    """Open an artifact, checking it is a regular file, HDF5, mricath's, of the right kind and
+    the current schema version, and holds no data outside itself (external links, external
+    storage, virtual datasets) — before reading any data. Raises :class:`ArtifactError`
+    with one clear line."""
+    import stat
+
     import h5py
 
     p = Path(path)
-    if not p.exists():
-        raise ArtifactError(p, None, "file not found")
-    if not p.is_file():
-        raise ArtifactError(p, None, "not a file")
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise ArtifactError(p, None, "file not found") from None
+    except OSError as e:
+        raise ArtifactError(p, None, f"cannot be accessed ({e.strerror or type(e).__name__})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ArtifactError(p, None, "not a regular file (a directory, FIFO or device); expected an mricath artifact")
     try:
         if not h5py.is_hdf5(p):
             raise ArtifactError(p, None, "not an HDF5 file (corrupt or foreign); expected an mricath artifact")
         h5 = h5py.File(p, "r")
     except ArtifactError:
         raise
-    except Exception as e:  # truncated or unreadable
+    except Exception as e:  # noqa: BLE001 - truncated or unreadable
         raise ArtifactError(p, None, f"cannot be read as HDF5 ({type(e).__name__}); expected an mricath artifact")
-    fmt = h5.attrs.get("format")
-    if fmt != FORMAT:
+    try:
+        kinds = (kind,) if isinstance(kind, str) else kind
+        k = _check_root(p, h5, kinds)
+        _refuse_foreign_storage(p, h5)
+        art = Artifact(p, h5, k)
+        art.inputs  # noqa: B018 - checks inputs_json
+        return art
+    except BaseException:
         h5.close()
-        raise ArtifactError(p, "format", "not an mricath artifact (foreign HDF5 file)")
-    ver = h5.attrs.get("schema_version")
-    if ver != SCHEMA_VERSION:
-        h5.close()
-        raise ArtifactError(p, "schema_version", f"found {ver}, this mricath reads version {SCHEMA_VERSION}; re-run the stage that wrote it")
-    k = h5.attrs.get("kind")
-    kinds = (kind,) if isinstance(kind, str) else kind
-    if kinds and k not in kinds:
-        h5.close()
-        raise ArtifactError(p, "kind", f"is a '{k}' artifact; expected {' or '.join(repr(x) for x in kinds)}")
-    return Artifact(p, h5)
+        raise
+
+
+def check_artifact(path: str | os.PathLike) -> tuple[str, int]:
+    """Validate every dataset of an artifact against its schema; returns (kind, datasets checked).
+
+    Raises :class:`ArtifactError` on the first problem. Used by ``mricath inspect --check``.
+    """
+    with open_artifact(path) as art:
+        names = [n for n, _ in iter_datasets(art.h5)]
+        for n in sorted(names, key=lambda x: (spec_for(art.kind, x) is None, x)):
+            art.read(n)
+        return art.kind, len(names)
 
 
 def iter_datasets(h5) -> Iterator[tuple[str, Any]]:
@@ -344,17 +847,15 @@ def write_shape_set(path, shapes: ShapeSet, provenance: Provenance, attrs: dict 
 
 
 def read_shape_set(path, kinds: tuple[str, ...] = ("shape_set",)) -> ShapeSet:
+    """A shape set (or the shape-set layout of a ``truth`` artifact), every dataset checked (:data:`SCHEMAS`)."""
     with open_artifact(path, kinds) as art:
-        s = art.array("s_mm", ndim=1)
-        T = int(art.attr("n_cases", art.array("positions_mm").shape[0]))
-        pos = art.array("positions_mm", ndim=3, shape_prefix=(T, s.size))
-        quat = art.array("quaternions_wxyz", ndim=3, shape_prefix=(T, s.size))
-        cur = art.array("currents_a", ndim=2, shape_prefix=(T,))
-        get = lambda n: art.array(n) if art.has(n) else None  # noqa: E731
+        if "T" not in art.dims:
+            raise ArtifactError(art.path, "n_cases", "attribute missing")
+        get = lambda n: art.read(n, optional=True)  # noqa: E731
         cn = get("case_names")
         return ShapeSet(
-            s_mm=s, positions_mm=pos, quaternions_wxyz=quat, currents_a=cur,
-            coil_names=json.loads(art.attr("coil_names", "[]")), model=str(art.attr("model", "")),
+            s_mm=art.read("s_mm"), positions_mm=art.read("positions_mm"), quaternions_wxyz=art.read("quaternions_wxyz"),
+            currents_a=art.read("currents_a"), coil_names=art.json_attr("coil_names", list), model=str(art.attr("model", "")),
             valid=get("valid"), flag_reason=get("flag_reason"), converged=get("convergence/converged"),
             iterations=get("convergence/iterations"), residual=get("convergence/residual"),
             solve_time_s=get("convergence/solve_time_s"), joint_angles_rad=get("joint_angles_rad"),
@@ -390,6 +891,8 @@ class ReferenceSet:
     force_n: np.ndarray  # (C, W, 3)
     torque_nmm: np.ndarray  # (C, W, 3)
     compute_time_s: float = 0.0
+    checksum: str = ""  # SHA-256 of the data (:func:`reference_checksum`), stored with the key
+    cache_note: str = ""  # why a cached copy was or was not reused (set by calibrate)
 
     @property
     def n_cases(self) -> int:
@@ -399,7 +902,8 @@ class ReferenceSet:
 def write_reference(path, ref: ReferenceSet, provenance: Provenance) -> None:
     C, P = ref.positions_mm.shape[:2]
     a = {"reference_key": ref.key, "source": ref.source, "n_cases": C, "n_points": P,
-         "coil_names": json.dumps(list(ref.coil_names)), "compute_time_s": float(ref.compute_time_s)}
+         "coil_names": json.dumps(list(ref.coil_names)), "compute_time_s": float(ref.compute_time_s),
+         "data_sha256": reference_checksum(ref)}
     with ArtifactWriter(path, "reference", provenance, a) as w:
         w.dataset("points/s_mm", ref.s_mm, "mm", "(P,) arc lengths of the reference points")
         w.dataset("points/names", np.array(ref.point_names, dtype=object), "", "(P,) reference-point labels")
@@ -417,38 +921,61 @@ def write_reference(path, ref: ReferenceSet, provenance: Provenance) -> None:
         w.dataset("loads/torque_nmm", ref.torque_nmm, "N·mm", "(C, W, 3) torque per case and slot")
 
 
+def reference_checksum(ref: ReferenceSet) -> str:
+    """SHA-256 of a reference's data (every array and label), stored with its key and checked on reuse."""
+    h = hashlib.sha256()
+    arrays = [(ref.s_mm, float), (ref.positions_mm, float), (ref.quaternions_wxyz, float), (ref.valid, bool),
+              (ref.currents_a, float), (ref.wrench_s_mm, float), (ref.wrench_world, bool), (ref.force_n, float),
+              (ref.torque_nmm, float)]
+    for a, t in arrays:
+        a = np.ascontiguousarray(np.asarray(a, dtype=t))
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(a.tobytes())
+    for names in (ref.point_names, ref.case_names, ref.case_groups, ref.coil_names, ref.flag_reason):
+        h.update(json.dumps([str(x) for x in names]).encode())
+    return h.hexdigest()
+
+
 def read_reference(path) -> ReferenceSet:
+    """A reference artifact, every dataset checked (:data:`SCHEMAS`); ``checksum`` is the stored one."""
     with open_artifact(path, "reference") as art:
-        C, P = int(art.attr("n_cases")), int(art.attr("n_points"))
-        s = art.array("points/s_mm", ndim=1)
-        if s.size != P:
-            raise ArtifactError(path, "points/s_mm", f"expected {P} points, found {s.size}")
-        ws = art.array("loads/s_mm", ndim=1)
-        return ReferenceSet(
+        for dim, name in (("C", "n_cases"), ("P", "n_points")):
+            if dim not in art.dims:
+                raise ArtifactError(art.path, name, "attribute missing")
+        r = art.read
+        ref = ReferenceSet(
             key=str(art.attr("reference_key", "")), source=str(art.attr("source", "")),
-            point_names=list(art.array("points/names", ndim=1)), s_mm=s,
-            positions_mm=art.array("positions_mm", ndim=3, shape_prefix=(C, P)),
-            quaternions_wxyz=art.array("quaternions_wxyz", ndim=3, shape_prefix=(C, P)),
-            valid=art.array("cases/valid", ndim=1, shape_prefix=(C,)).astype(bool),
-            flag_reason=list(art.array("cases/flag_reason", ndim=1, shape_prefix=(C,))),
-            case_names=list(art.array("cases/names", ndim=1, shape_prefix=(C,))),
-            case_groups=list(art.array("cases/groups", ndim=1, shape_prefix=(C,))),
-            currents_a=art.array("currents_a", ndim=2, shape_prefix=(C,)),
-            coil_names=json.loads(art.attr("coil_names", "[]")),
-            wrench_s_mm=ws, wrench_world=art.array("loads/world", ndim=1, shape_prefix=(ws.size,)).astype(bool),
-            force_n=art.array("loads/force_n", ndim=3, shape_prefix=(C, ws.size)),
-            torque_nmm=art.array("loads/torque_nmm", ndim=3, shape_prefix=(C, ws.size)),
+            point_names=list(r("points/names")), s_mm=r("points/s_mm"),
+            positions_mm=r("positions_mm"), quaternions_wxyz=r("quaternions_wxyz"),
+            valid=r("cases/valid"), flag_reason=list(r("cases/flag_reason")),
+            case_names=list(r("cases/names")), case_groups=list(r("cases/groups")),
+            currents_a=r("currents_a"), coil_names=art.json_attr("coil_names", list),
+            wrench_s_mm=r("loads/s_mm"), wrench_world=r("loads/world"),
+            force_n=r("loads/force_n"), torque_nmm=r("loads/torque_nmm"),
             compute_time_s=float(art.attr("compute_time_s", 0.0)),
         )
+        ref.checksum = str(art.attr("data_sha256", ""))
+        return ref
 
 
-def read_reference_key(path) -> str | None:
-    """The ``reference_key`` of an existing reference artifact, or None when there is no usable one."""
+def reusable_reference(path, key: str) -> tuple[ReferenceSet | None, str]:
+    """The cached reference at ``path`` if it is intact and its key is ``key``; else (None, why not).
+
+    Intact means it passes the schema checks and its data match the checksum stored with
+    the key, so a tampered or damaged cache is recomputed, never reused.
+    """
+    p = Path(path)
+    if not p.exists():
+        return None, "no cached reference"
     try:
-        with open_artifact(path, "reference") as art:
-            return str(art.attr("reference_key", "")) or None
-    except ArtifactError:
-        return None
+        ref = read_reference(p)
+    except ArtifactError as e:
+        return None, f"the cache is unusable ({e.expected})"
+    if ref.key != key:
+        return None, "the cached reference was made for other inputs (key changed)"
+    if ref.checksum != reference_checksum(ref):
+        return None, "the cached data do not match their stored checksum (modified or damaged)"
+    return ref, "reused"
 
 
 @dataclass
@@ -529,29 +1056,39 @@ def write_params(path, p: ParamsResult, provenance: Provenance) -> None:
         w.dataset("comparison/n_joints", p.comparison_n_joints, "", "(M,) joints of each model")
 
 
+_ROOT_KNOWN = {"model", "n_joints", "objective", *_ROOT_ATTRS}
+
+
+def read_prb_params(art: Artifact, prefix: str = "params/") -> tuple[np.ndarray, np.ndarray]:
+    """Checked PRB parameters (link lengths > 0, stiffnesses > 0, shapes (n+1,) and (n, 3))."""
+    lengths = art.read(f"{prefix}lengths_mm")
+    k = art.read(f"{prefix}stiffness_nmm_per_rad")
+    if lengths.size < 2:
+        raise ArtifactError(art.path, f"{prefix}lengths_mm", f"expected at least 2 link lengths (n ≥ 1 joints), found {lengths.size}")
+    return lengths, k
+
+
 def read_params(path) -> ParamsResult:
+    """A params artifact, every dataset checked (:data:`SCHEMAS`)."""
     with open_artifact(path, "params") as art:
-        g = art.array
-        lengths = g("params/lengths_mm", ndim=1)
-        k = g("params/stiffness_nmm_per_rad", ndim=2, shape_prefix=(lengths.size - 1,))
-        known = {"model", "n_joints", "objective", "format", "kind", "schema_version", "mricath_version", "stage",
-                 "created_utc", "config_text", "config_path", "inputs_json"}
-        meta = {key: (v.decode() if isinstance(v, bytes) else v) for key, v in art.attrs.items() if key not in known}
+        g = art.read
+        lengths, k = read_prb_params(art)
+        meta = {key: v for key, v in art.attrs.items() if key not in _ROOT_KNOWN}
         L = list
         return ParamsResult(
             model_name=str(art.attr("model", "prb")), lengths_mm=lengths, stiffness_nmm_per_rad=k,
-            vector=g("params/vector", ndim=1), vector_names=L(g("params/vector_names")),
+            vector=g("params/vector"), vector_names=L(g("params/vector_names")),
             objective=float(g("objective/total")), group_names=L(g("objective/group_names")),
             group_weights=g("objective/group_weights"), per_group=g("objective/per_group"),
             point_names=L(g("objective/point_names")), point_s_mm=g("objective/point_s_mm"), alpha=g("objective/alpha"),
             beta=g("objective/beta"), per_point=g("objective/per_point"),
             per_point_position=g("objective/per_point_position"), per_point_orientation=g("objective/per_point_orientation"),
             case_names=L(g("objective/case_names")), case_groups=L(g("objective/case_groups")),
-            per_case=g("objective/per_case"), position_error_mm=g("objective/position_error_mm", ndim=2),
-            angle_error_rad=g("objective/angle_error_rad", ndim=2), converged=g("objective/converged").astype(bool),
+            per_case=g("objective/per_case"), position_error_mm=g("objective/position_error_mm"),
+            angle_error_rad=g("objective/angle_error_rad"), converged=g("objective/converged"),
             history_best_cost=g("history/best_cost"), history_mean_pbest_cost=g("history/mean_pbest_cost"),
             comparison_names=L(g("comparison/names")), comparison_objective=g("comparison/objective"),
-            comparison_per_group=g("comparison/per_group", ndim=2), comparison_per_point=g("comparison/per_point", ndim=2),
+            comparison_per_group=g("comparison/per_group"), comparison_per_point=g("comparison/per_point"),
             comparison_tip_error_mean_mm=g("comparison/tip_error_mean_mm"),
             comparison_tip_error_max_mm=g("comparison/tip_error_max_mm"),
             comparison_n_converged=g("comparison/n_converged"), comparison_n_joints=g("comparison/n_joints"), meta=meta,
@@ -643,32 +1180,27 @@ def write_actuate(path, a: ActuateSet, provenance: Provenance) -> None:
 
 
 def read_actuate(path) -> ActuateSet:
+    """An actuate artifact, every dataset checked (:data:`SCHEMAS`)."""
     with open_artifact(path, "actuate") as art:
-        T = int(art.attr("n_points"))
-        g = lambda n, **kw: art.array(n, **kw) if art.has(n) else None  # noqa: E731
+        if "T" not in art.dims:
+            raise ArtifactError(art.path, "n_points", "attribute missing")
+        r = art.read
+        g = lambda n: art.read(n, optional=True)  # noqa: E731
         labels = g("evaluation/labels")
         return ActuateSet(
-            target_mm=art.array("target/position_mm", ndim=2, shape_prefix=(T, 3)),
-            currents_a=art.array("currents_a", ndim=2, shape_prefix=(T,)),
-            coil_names=json.loads(art.attr("coil_names", "[]")),
-            tip_mm=art.array("achieved/position_mm", ndim=2, shape_prefix=(T, 3)),
-            residual_mm=art.array("residual_mm", ndim=1, shape_prefix=(T,)),
-            distance_mm=art.array("distance_mm", ndim=1, shape_prefix=(T,)),
-            converged=art.array("converged", ndim=1, shape_prefix=(T,)).astype(bool),
-            reached=art.array("reached", ndim=1, shape_prefix=(T,)).astype(bool),
-            flag_reason=[str(x) for x in art.array("flag_reason", ndim=1, shape_prefix=(T,))],
-            iterations=art.array("iterations", ndim=1, shape_prefix=(T,)),
-            model=str(art.attr("model", "")), match=str(art.attr("match", "position")),
-            plane_normal=g("target/plane_normal"), reach_tol_mm=float(art.attr("reach_tol_mm")),
-            max_current_a=float(art.attr("max_current_a")), path_kind=str(art.attr("path_kind", "")),
+            target_mm=r("target/position_mm"), currents_a=r("currents_a"), coil_names=art.json_attr("coil_names", list),
+            tip_mm=r("achieved/position_mm"), residual_mm=r("residual_mm"), distance_mm=r("distance_mm"),
+            converged=r("converged"), reached=r("reached"), flag_reason=[str(x) for x in r("flag_reason")],
+            iterations=r("iterations"), model=str(art.attr("model", "")), match=str(art.attr("match", "position")),
+            plane_normal=g("target/plane_normal"), reach_tol_mm=art.float_attr("reach_tol_mm"),
+            max_current_a=art.float_attr("max_current_a"), path_kind=str(art.attr("path_kind", "")),
             rank=g("rank"), solve_time_s=g("solve_time_s"), joint_angles_rad=g("joint_angles_rad"),
             eval_labels=[] if labels is None else [str(x) for x in labels],
             eval_tip_mm=g("evaluation/tip_position_mm"), eval_error_mm=g("evaluation/tip_error_mm"),
-            eval_converged=None if g("evaluation/converged") is None else g("evaluation/converged").astype(bool),
-            eval_solve_time_s=g("evaluation/solve_time_s"), approach_currents_a=g("approach/currents_a"),
-            approach_tip_mm=g("approach/tip_position_mm"), replay_tip_mm=g("replay/tip_position_mm"),
-            replay_error_mm=g("replay/error_mm"), surrogate=str(art.attr("surrogate", "")),
-            surrogate_currents_a=g("surrogate/currents_a"),
+            eval_converged=g("evaluation/converged"), eval_solve_time_s=g("evaluation/solve_time_s"),
+            approach_currents_a=g("approach/currents_a"), approach_tip_mm=g("approach/tip_position_mm"),
+            replay_tip_mm=g("replay/tip_position_mm"), replay_error_mm=g("replay/error_mm"),
+            surrogate=str(art.attr("surrogate", "")), surrogate_currents_a=g("surrogate/currents_a"),
         )
 
 
@@ -708,11 +1240,11 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
 def read_compare_summary(path) -> list[dict]:
     """The summary table of a compare artifact (one dict per model)."""
     with open_artifact(path, "compare") as art:
-        labels = list(art.array("summary/label"))
+        labels = list(art.read("summary/label"))
         keys = ["mean_tip_error_mm", "max_tip_error_mm", "mean_shape_rms_mm", "mean_tip_angle_deg",
                 "solve_time_per_case_s", "paper_solve_time_s"]
-        cols = {k: art.array(f"summary/{k}") for k in keys}
-        figs = json.loads(art.attr("figures", "{}"))
+        cols = {k: art.read(f"summary/{k}") for k in keys}
+        figs = art.json_attr("figures", dict, {})
     rows = [{"model": lab, **{k: float(cols[k][i]) for k in keys}} for i, lab in enumerate(labels)]
     for r in rows:
         r["figures"] = figs
@@ -763,15 +1295,14 @@ def write_rig(path, rig: RigData, provenance: Provenance, attrs: dict | None = N
 
 
 def _read_rig(art: Artifact, prefix: str = "") -> RigData:
-    K = art.array(f"{prefix}camera/K", ndim=2, shape_prefix=(3, 3))
-    size = art.array(f"{prefix}camera/image_size_px", ndim=1, shape_prefix=(2,))
-    n = art.array(f"{prefix}mirror/normal", ndim=1, shape_prefix=(3,))
-    if not np.isfinite(K).all() or abs(np.linalg.norm(n) - 1) > 1e-6:
-        raise ArtifactError(art.path, f"{prefix}camera/K", "rig is not finite or its mirror normal is not a unit vector")
-    return RigData(K=K, dist=art.array(f"{prefix}camera/dist", ndim=1, shape_prefix=(5,)), width=int(size[0]), height=int(size[1]),
-                   mirror_normal=n, mirror_d_mm=float(art.array(f"{prefix}mirror/d_mm")),
-                   R_cam_cath=art.array(f"{prefix}registration/R_cam_cath", ndim=2, shape_prefix=(3, 3)),
-                   t_cam_cath_mm=art.array(f"{prefix}registration/t_cam_cath_mm", ndim=1, shape_prefix=(3,)),
+    r = lambda n: art.read(prefix + n)  # noqa: E731
+    K = r("camera/K")
+    if not (K[0, 0] > 0 and K[1, 1] > 0 and K[2, 2] == 1 and K[1, 0] == K[2, 0] == K[2, 1] == 0):
+        raise ArtifactError(art.path, f"{prefix}camera/K", "expected camera intrinsics [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
+    size = r("camera/image_size_px")
+    return RigData(K=K, dist=r("camera/dist"), width=int(size[0]), height=int(size[1]),
+                   mirror_normal=r("mirror/normal"), mirror_d_mm=float(r("mirror/d_mm")),
+                   R_cam_cath=r("registration/R_cam_cath"), t_cam_cath_mm=r("registration/t_cam_cath_mm"),
                    source=str(art.attr("source", "calibrated")))
 
 

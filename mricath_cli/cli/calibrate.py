@@ -74,7 +74,8 @@ def calibrate(
         nv = int(np.sum(ref.valid))
         lines = [
             f"reference {ref_p}: {ref.source}, {nv}/{ref.n_cases} usable cases, "
-            + (f"reused (key {ref.key[:12]})" if res.reference_reused else f"computed in {ref.compute_time_s:.1f} s (key {ref.key[:12]})"),
+            + (f"reused (key {ref.key[:12]}, data checksum verified)" if res.reference_reused
+               else f"computed in {ref.compute_time_s:.1f} s (key {ref.key[:12]}; {ref.cache_note})"),
             f"swarm: {cfg.optimizer.particles} particles × {res.swarm.iterations}/{cfg.optimizer.iterations} iterations"
             + (" (stopped early)" if res.swarm.stopped_early else "")
             + f", best {res.swarm.cost:.6g}; polish {res.polish.method}: {res.polish.cost:.6g}"

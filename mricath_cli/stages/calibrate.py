@@ -31,7 +31,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..artifacts import ParamsResult, Provenance, ReferenceSet, read_reference, read_reference_key, write_reference
+from ..artifacts import ParamsResult, Provenance, ReferenceSet, refuse_overwrite, reusable_reference, write_reference
 from ..config import CalibrateConfig, LoadSetConfig, ModelConfig, load_load_set
 from ..errors import InputError
 from ..physics.catheter import Catheter
@@ -262,11 +262,19 @@ def compute_reference(problem: Problem, cfg: CalibrateConfig, key: str, prb: PRB
 
 def get_reference(problem: Problem, cfg: CalibrateConfig, cache: Path, provenance: Provenance,
                   source: str) -> tuple[ReferenceSet, bool]:
-    """The cached reference when its key matches (and ``recompute`` is off), else compute and write it."""
+    """The cached reference when it is intact and its key matches (and ``recompute`` is off), else
+    compute and write it. Returns (reference, reused); ``reference.cache_note`` says why."""
     key, prb = reference_key(problem, cfg, source)
-    if not cfg.reference.recompute and cache.is_file() and read_reference_key(cache) == key:
-        return read_reference(cache), True
+    refuse_overwrite(cache, "reference", "--reference / reference.cache")
+    if cfg.reference.recompute:
+        ref, why = None, "recompute requested"
+    else:
+        ref, why = reusable_reference(cache, key)
+    if ref is not None:
+        ref.cache_note = why
+        return ref, True
     ref = compute_reference(problem, cfg, key, prb, source)
+    ref.cache_note = why
     if not ref.valid.any():
         raise InputError(source, "reference", f"no usable reference case ({ref.flag_reason[0] if ref.flag_reason else 'none'})")
     write_reference(cache, ref, provenance)

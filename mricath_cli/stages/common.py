@@ -23,11 +23,10 @@ def load_prb_params(path: Path) -> PRBModel:
     """PRB parameters from a YAML params file or a ``params.h5`` written by ``calibrate``."""
     p = Path(path)
     if p.suffix.lower() in (".h5", ".hdf5"):
-        from ..artifacts import open_artifact
+        from ..artifacts import open_artifact, read_prb_params
 
         with open_artifact(p, "params") as art:
-            lengths = art.array("params/lengths_mm", ndim=1)
-            k = art.array("params/stiffness_nmm_per_rad", ndim=2)
+            lengths, k = read_prb_params(art)
             name = str(art.attr("model", "prb"))
         return PRBModel(lengths, k, name)
     return load_params_yaml(p).to_model()
