@@ -69,11 +69,16 @@ class Provenance:
         return cls(stage, config_text, str(config_path or ""), hashes)
 
 
-def _file_mode() -> int:
-    """The mode a new file gets under the process umask (0o644 under the usual 022)."""
+def _umask() -> int:
+    """The process umask (read without changing it for longer than a call)."""
     mask = os.umask(0o022)
     os.umask(mask)
-    return 0o666 & ~mask
+    return mask
+
+
+def _file_mode() -> int:
+    """The mode a new file gets under the umask (0o644 under the usual 022)."""
+    return 0o666 & ~_umask()
 
 
 def _temp_beside(p: Path, suffix: str) -> str:
@@ -92,9 +97,87 @@ def _publish(tmp: str, p: Path) -> None:
     os.replace(tmp, p)
 
 
+_PENDING: list[list[tuple[str, Path]]] = []  # open output transactions: (temporary, destination) pairs
+
+
+@contextlib.contextmanager
+def output_transaction() -> Iterator[None]:
+    """Make every file written inside the block appear together, or none of them.
+
+    :func:`atomic_path` and :class:`ArtifactWriter` hand their finished temporary files
+    to the innermost transaction instead of renaming them at once; on success they are
+    renamed in the order written (the main artifact last, as the stages write it), on any
+    failure all are removed. A stage's outputs (artifact, CSV, figures, YAML export) are
+    thus never left half-new, half-old.
+    """
+    batch: list[tuple[str, Path]] = []
+    _PENDING.append(batch)
+    try:
+        yield
+    except BaseException:
+        for tmp, _ in batch:
+            _discard(tmp)
+        raise
+    finally:
+        _PENDING.remove(batch)
+    try:
+        for tmp, dest in batch:
+            _publish(tmp, dest)
+    finally:
+        for tmp, _ in batch:
+            _discard(tmp)
+
+
+def _finish(tmp: str, p: Path) -> bool:
+    """Publish now, or hand over to the open transaction; True if the caller must not discard ``tmp``."""
+    if _PENDING:
+        _PENDING[-1].append((tmp, p))
+        return True
+    _publish(tmp, p)
+    return False
+
+
 def _discard(tmp: str | None) -> None:
     if tmp and os.path.lexists(tmp):
         os.unlink(tmp)
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary sibling folder of ``path``; swap it in for ``path`` only on success.
+
+    For multi-file outputs that must never be read half-written (``synth``'s experiment
+    folder). Top-level entries of an existing ``path`` that the new folder does not
+    contain (a README, an input CSV) are carried over; entries it does contain are
+    replaced whole. A failure, a kill or Ctrl-C leaves the old folder untouched (a killed
+    run leaves only a hidden ``.<name>.*`` sibling, which the next run ignores). Folders
+    get the umask's mode.
+    """
+    import shutil
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ArtifactError(p, None, "output folder exists and is a file")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent))
+    try:
+        yield tmp
+        if p.is_dir():
+            for entry in p.iterdir():
+                if not os.path.lexists(tmp / entry.name):
+                    (shutil.copytree if entry.is_dir() and not entry.is_symlink() else shutil.copy2)(entry, tmp / entry.name)
+        for d in [tmp, *(x for x in tmp.rglob("*") if x.is_dir())]:
+            os.chmod(d, 0o777 & ~_umask())
+        old = None
+        if p.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".old", dir=p.parent))
+            os.replace(p, old / p.name)
+        os.replace(tmp, p)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def refuse_overwrite(path: str | os.PathLike, kind: str, what: str = "output") -> None:
@@ -134,11 +217,13 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     """
     p = Path(path)
     tmp = _temp_beside(p, suffix if suffix is not None else p.suffix)
+    handed = False
     try:
         yield Path(tmp)
-        _publish(tmp, p)
+        handed = _finish(tmp, p)
     finally:
-        _discard(tmp)
+        if not handed:
+            _discard(tmp)
 
 
 class ArtifactWriter:
@@ -220,11 +305,13 @@ class ArtifactWriter:
         if exc_type is not None:
             self._abort()
             return
+        handed = False
         try:
             self.h5.close()
-            _publish(self._tmp, self.path)
+            handed = _finish(self._tmp, self.path)
         finally:
-            _discard(self._tmp)
+            if not handed:
+                _discard(self._tmp)
 
 
 def _created_utc() -> str:

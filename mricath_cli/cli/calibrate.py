@@ -8,7 +8,7 @@ from typing import List, Optional
 
 import typer
 
-from ._common import summary, user_errors
+from ._common import STRICT_HELP, finish, output_file, outputs, summary, user_errors
 
 
 class _SwarmBar:
@@ -46,6 +46,7 @@ def calibrate(
     reference: Optional[Path] = typer.Option(None, "--reference", help="Reference cache (.h5); default: reference.cache or reference.h5 next to --out."),
     set_: List[str] = typer.Option([], "--set", help="Override a config field, e.g. --set optimizer.seed=3 (wins over MRICATH_SET)."),
     show_progress: Optional[bool] = typer.Option(None, "--progress/--no-progress", help="Progress bar with the best cost (default: when stderr is a terminal)."),
+    strict: bool = typer.Option(False, "--strict", help=STRICT_HELP),
 ) -> None:
     """Fit PRB link lengths and joint stiffnesses to a reference by particle swarm (paper Sec. IV, eq. 9)."""
     with user_errors():
@@ -56,19 +57,21 @@ def calibrate(
         from ..stages.calibrate import comparison_table, params_yaml_text, run_calibrate
 
         cfg, text = load_config(CalibrateConfig, config, set_)
-        out_p = Path(out) if out is not None else Path("params.h5")
-        ref_p = Path(reference) if reference is not None else (cfg.reference.cache or out_p.parent / "reference.h5")
+        out_p = output_file(Path(out) if out is not None else Path("params.h5"), "params")
+        yaml_p = output_file(out_p.with_suffix(".yaml"), None, "params YAML export")
+        ref_p = output_file(Path(reference) if reference is not None else (cfg.reference.cache or out_p.parent / "reference.h5"),
+                            "reference", "--reference")
         bar = _SwarmBar(show_progress)
         try:
             res = run_calibrate(cfg, str(config), ref_p, text, config, bar)
         finally:
             bar.close()
         p = res.params
-        yaml_p = out_p.with_suffix(".yaml")
         yaml_text = params_yaml_text(p, res.problem.loads_label, res.reference.source)
-        write_params(out_p, p, Provenance.for_inputs("calibrate", text, config, res.inputs + [ref_p]))
-        with atomic_path(yaml_p) as tmp:
-            tmp.write_text(yaml_text)
+        with outputs():
+            with atomic_path(yaml_p) as tmp:
+                tmp.write_text(yaml_text)
+            write_params(out_p, p, Provenance.for_inputs("calibrate", text, config, res.inputs + [ref_p]))
 
         ref = res.reference
         nv = int(np.sum(ref.valid))
@@ -98,3 +101,4 @@ def calibrate(
         nc = int(np.sum(~p.converged))
         if nc:
             typer.echo(f"warning: {nc} load case(s) did not converge for the calibrated model (penalized)", err=True)
+        finish(nc + int(np.sum(~ref.valid)), strict, "load case(s)")

@@ -7,7 +7,7 @@ from typing import List, Optional
 
 import typer
 
-from ._common import progress, summary, user_errors
+from ._common import STRICT_HELP, finish, output_file, outputs, progress, summary, user_errors
 
 
 def reconstruct(
@@ -15,6 +15,7 @@ def reconstruct(
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output shape-set artifact (.h5)."),
     rig_out: Optional[Path] = typer.Option(None, "--rig-out", help="Where to write the calibrated rig (default: rig.h5 next to --out)."),
     set_: List[str] = typer.Option([], "--set", help="Override a config field, e.g. --set fit.n_ctrl=16."),
+    strict: bool = typer.Option(False, "--strict", help=STRICT_HELP),
 ) -> None:
     """Calibrate the catadioptric rig, reconstruct 3D catheter shapes from the frames; write a shape set."""
     with user_errors():
@@ -23,13 +24,15 @@ def reconstruct(
         from ..stages.reconstruct import run_reconstruct, summary_lines
 
         cfg, text = load_config(ReconstructConfig, config, set_)
+        out_p = output_file(out or Path("shapes_measured.h5"), "shape_set")
+        rig_p = output_file(rig_out or out_p.with_name("rig.h5"), "rig", "--rig-out") if cfg.rig is None else None
         res = run_reconstruct(cfg, str(config), progress=lambda it, n, label: progress(it, n, label))
-        out_p = out or Path("shapes_measured.h5")
-        rig_p = rig_out or out_p.with_name("rig.h5")
-        if res.calibrated:
-            write_rig(rig_p, res.rig, Provenance.for_inputs("reconstruct", text, config, res.calib_inputs))
-        write_shape_set(out_p, res.shapes, Provenance.for_inputs("reconstruct", text, config, res.inputs),
-                        {"rig": str(rig_p) if res.calibrated else str(cfg.rig)})
+        with outputs():
+            if res.calibrated:
+                write_rig(rig_p, res.rig, Provenance.for_inputs("reconstruct", text, config, res.calib_inputs))
+            write_shape_set(out_p, res.shapes, Provenance.for_inputs("reconstruct", text, config, res.inputs),
+                            {"rig": str(rig_p) if res.calibrated else str(cfg.rig)})
         summary(summary_lines(res, out_p, rig_p if res.calibrated else None))
         if res.n_flagged:
             typer.echo(f"warning: {res.n_flagged} frame(s) flagged invalid (first: {res.first_flag})", err=True)
+        finish(res.n_flagged, strict, "frame(s)")

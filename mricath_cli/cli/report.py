@@ -7,7 +7,7 @@ from typing import List, Optional
 
 import typer
 
-from ._common import summary, user_errors
+from ._common import output_file, outputs, summary, user_errors
 
 
 def report(
@@ -21,8 +21,11 @@ def report(
         from ..stages.report import build_report, write_report
 
         cfg, _ = load_config(ReportConfig, config, set_)
+        md_p = output_file(out or Path("report.md"))
+        output_file(md_p.with_suffix(".html"))
         rep = build_report(cfg)
-        md, html = write_report(rep, out or Path("report.md"))
+        with outputs():
+            md, html = write_report(rep, md_p)
         lines = [f"report: {md} (and {html})"] + [f"  {h}" for h in rep.headline]
         if rep.table_text:
             lines += ["", rep.table_text]

@@ -7,13 +7,14 @@ from typing import List, Optional
 
 import typer
 
-from ._common import summary, user_errors
+from ._common import STRICT_HELP, finish, output_file, summary, user_errors
 
 
 def simulate(
     config: Path = typer.Argument(..., help="Simulate config YAML (see configs/simulate_*.yaml)."),
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output shape-set artifact (.h5)."),
     set_: List[str] = typer.Option([], "--set", help="Override a config field, e.g. --set model.n=6 (wins over MRICATH_SET)."),
+    strict: bool = typer.Option(False, "--strict", help=STRICT_HELP),
 ) -> None:
     """Solve the quasi-static equilibrium (eq. 8) of a PRB or rod model under currents/loads; write a shape set."""
     with user_errors():
@@ -24,10 +25,10 @@ def simulate(
         from ..stages.simulate import run_simulate
 
         cfg, text = load_config(SimulateConfig, config, set_)
+        out_p = output_file(out or Path("shapes.h5"), "shape_set")
         shapes, inputs = run_simulate(cfg, str(config))
-        out_p = out or Path("shapes.h5")
         write_shape_set(out_p, shapes, Provenance.for_inputs("simulate", text, config, inputs))
-        conv = shapes.converged if shapes.converged is not None else np.ones(shapes.n_cases, bool)
+        conv = shapes.valid_mask()
         tip = shapes.tip_position_mm
         defl = np.linalg.norm(tip[:, :2], axis=1)
         t = shapes.solve_time_s
@@ -39,3 +40,4 @@ def simulate(
         if not conv.all():
             bad = np.flatnonzero(~conv)
             typer.echo(f"warning: {bad.size} case(s) did not converge (first: index {bad[0]}); they are flagged invalid in the artifact", err=True)
+        finish(int((~conv).sum()), strict, "case(s)")

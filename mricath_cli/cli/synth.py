@@ -21,7 +21,7 @@ def synth(
 
         import numpy as np
 
-        from ..artifacts import Provenance, write_truth
+        from ..artifacts import Provenance, atomic_dir, write_truth
         from ..config import SynthConfig, load_config
         from ..stages.synth import rig_data, run_synth, write_experiment
 
@@ -29,12 +29,12 @@ def synth(
         cfg, text = load_config(SynthConfig, config, set_)
         res = run_synth(cfg, str(config), progress=lambda it, n, label: progress(it, n, label))
         od = Path(out_dir) if out_dir is not None else cfg.output.dir
-        files = write_experiment(res, od)
-        truth = od / "truth.h5"
         rel_inputs = [str(p) for p in res.inputs]
-        write_truth(truth, res.shapes, rig_data(res.rig), Provenance.for_inputs("synth", text, config, rel_inputs),
-                    res.extras, {"experiment_dir": "."})
-        size = sum(p.stat().st_size for p in files) + truth.stat().st_size
+        with atomic_dir(od) as stage:  # the experiment appears whole, or the old one stays
+            files = write_experiment(res, stage, od)
+            write_truth(stage / "truth.h5", res.shapes, rig_data(res.rig), Provenance.for_inputs("synth", text, config, rel_inputs),
+                        res.extras, {"experiment_dir": "."})
+            size = sum(p.stat().st_size for p in files) + (stage / "truth.h5").stat().st_size
         tip = res.shapes.tip_position_mm
         defl = tip[:, :2] - tip[:1, :2]
         summary([

@@ -179,8 +179,11 @@ def _check_board(rig, board, Rm, tm, source, field):
             raise InputError(source, field, f"the board seen {what} leaves the image")
 
 
-def write_experiment(res: SynthResult, out_dir: Path) -> list[Path]:
-    """Write the images (PNG, maximum compression) and, unless it is the input, currents.csv."""
+def write_experiment(res: SynthResult, out_dir: Path, dest: Path | None = None) -> list[Path]:
+    """Write the images (PNG, maximum compression) and, unless it is the input, currents.csv.
+
+    ``dest`` is where ``out_dir`` will end up (it may be a temporary folder swapped in later);
+    a currents input that lives at ``dest``/currents.csv is kept as it is, not rewritten."""
     import cv2
 
     out_dir = Path(out_dir)
@@ -194,7 +197,8 @@ def write_experiment(res: SynthResult, out_dir: Path) -> list[Path]:
         tmp.replace(p)
         written.append(p)
     cur = out_dir / "currents.csv"
-    if res.currents_source is None or Path(res.currents_source).resolve() != cur.resolve():
+    final = Path(dest if dest is not None else out_dir) / "currents.csv"
+    if res.currents_source is None or Path(res.currents_source).resolve() != final.resolve():
         write_currents_csv(cur, res.shapes.currents_a, res.shapes.coil_names)
         written.append(cur)
     return written
