@@ -137,6 +137,17 @@ def _finish(tmp: str, p: Path) -> bool:
     return False
 
 
+@contextlib.contextmanager
+def _naming(p: Path) -> Iterator[None]:
+    """OS errors raised while writing a temporary file name the file the user asked for."""
+    try:
+        yield
+    except OSError as e:
+        if e.filename is None or str(e.filename).startswith(str(p.parent / f".{p.name}.")):
+            raise OSError(e.errno, e.strerror or str(e), str(p)) from None
+        raise
+
+
 def _discard(tmp: str | None) -> None:
     if tmp and os.path.lexists(tmp):
         os.unlink(tmp)
@@ -219,7 +230,8 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     tmp = _temp_beside(p, suffix if suffix is not None else p.suffix)
     handed = False
     try:
-        yield Path(tmp)
+        with _naming(p):
+            yield Path(tmp)
         handed = _finish(tmp, p)
     finally:
         if not handed:
@@ -251,7 +263,9 @@ class ArtifactWriter:
         refuse_overwrite(self.path, self.kind)
         self._tmp = _temp_beside(self.path, ".tmp")
         try:
-            self.h5 = h5py.File(self._tmp, "w")
+            # built in memory, then written with plain file I/O: a full disk or a quota is then a
+            # clean OSError, never an HDF5 flush failure at close (which can crash the process)
+            self.h5 = h5py.File(self._tmp, "w", driver="core", backing_store=False)
             a = self.h5.attrs
             a["format"] = FORMAT
             a["kind"] = self.kind
@@ -307,7 +321,11 @@ class ArtifactWriter:
             return
         handed = False
         try:
+            self.h5.flush()
+            image = self.h5.id.get_file_image()
             self.h5.close()
+            with _naming(self.path), open(self._tmp, "wb") as f:
+                f.write(image)
             handed = _finish(self._tmp, self.path)
         finally:
             if not handed:
@@ -844,7 +862,10 @@ def check_artifact(path: str | os.PathLike) -> tuple[str, int]:
     Raises :class:`ArtifactError` on the first problem. Used by ``mricath inspect --check``.
     """
     with open_artifact(path) as art:
-        names = [n for n, _ in iter_datasets(art.h5)]
+        try:
+            names = [n for n, _ in iter_datasets(art.h5)]
+        except Exception as e:  # noqa: BLE001 - a damaged object header
+            raise ArtifactError(art.path, None, f"cannot be listed ({type(e).__name__}); the file is corrupt") from None
         for n in sorted(names, key=lambda x: (spec_for(art.kind, x) is None, x)):
             art.read(n)
         return art.kind, len(names)

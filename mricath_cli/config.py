@@ -271,6 +271,10 @@ class LoadGroupConfig(Strict):
             raise ValueError("give exactly one of values or linspace")
         return self
 
+    def count(self) -> int:
+        """Number of values, without building them."""
+        return len(self.values) if self.values is not None else int(self.linspace[2])
+
     def value_list(self) -> list[float]:
         if self.values is not None:
             return list(self.values)
@@ -290,6 +294,25 @@ class LoadSetConfig(Strict):
 # ---------------------------------------------------------------------------------------
 # simulate
 # ---------------------------------------------------------------------------------------
+class LimitsConfig(Strict):
+    """Bounds on the size of the work, so a typo (10⁸ load values, a 200000² image) fails in
+    a second instead of running until memory or patience runs out. Raise one explicitly,
+    e.g. ``--set limits.max_cases=1000000``, when the work is intended."""
+
+    max_cases: Annotated[int, Field(ge=1)] = Field(100_000, description="Most load cases or time indices in one run, and values in one load group.")
+    max_path_points: Annotated[int, Field(ge=1)] = Field(10_000, description="Most target points of an actuate path (circle or CSV).")
+    max_particle_iterations: Annotated[int, Field(ge=1)] = Field(1_000_000, description="Most PSO particles × iterations of one calibration.")
+    max_image_pixels: Annotated[int, Field(ge=1)] = Field(50_000_000, description="Most pixels (width × height) of an image read or rendered.")
+    max_images: Annotated[int, Field(ge=1)] = Field(10_000, description="Most frames or board images in one experiment.")
+
+    def check(self, n: int, key: str, source, field: str | None, what: str) -> None:
+        """Raise a one-line :class:`InputError` when ``n`` exceeds the limit ``key``."""
+        lim = getattr(self, key)
+        if n > lim:
+            raise InputError(source, field, f"{n:,} {what} exceed limits.{key} = {lim:,}; "
+                             f"raise it with --set limits.{key}=N if the work is intended")
+
+
 class SolverConfig(Strict):
     """Equilibrium-solver settings."""
 
@@ -323,6 +346,7 @@ class SimulateConfig(Strict):
     actuation: ActuationConfig = Field(default_factory=ActuationConfig, description="Currents and loads.")
     solver: SolverConfig = Field(default_factory=SolverConfig, description="Solver settings.")
     output: OutputConfig = Field(default_factory=OutputConfig, description="Sampling.")
+    limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
 
 
 # ---------------------------------------------------------------------------------------
@@ -459,11 +483,27 @@ def validation_error(path, err: ValidationError) -> InputError:
     return InputError(path, loc, msg)
 
 
-def parse_config(model: type[T], data: dict, source: str | os.PathLike) -> T:
+def parse_config(model: type[T], data: dict, source: str | os.PathLike,
+                 overridden: list[tuple[list[str], str]] = ()) -> T:
+    """Validate ``data``; an error in a field set by an override is blamed on that override."""
     try:
         return model.model_validate(data)
     except ValidationError as err:
-        raise validation_error(source, err) from None
+        e = validation_error(source, err)
+        loc = (e.field or "").split(".")
+        for parts, origin in reversed(list(overridden)):
+            n = min(len(parts), len(loc))
+            if parts[:n] == loc[:n]:
+                raise InputError(f"{origin} (applied to {source})", e.field, e.expected) from None
+        raise e from None
+
+
+def _override_sources(overrides: list[str] | None) -> list[tuple[str, str]]:
+    """(override, where it came from): ``MRICATH_SET`` first, then the ``--set`` flags."""
+    if overrides is None:
+        return []
+    env = [(x, f"MRICATH_SET '{x.strip()}'") for x in os.environ.get("MRICATH_SET", "").split(";") if x.strip()]
+    return env + [(x, f"--set '{x}'") for x in overrides]
 
 
 def load_config(model: type[T], path: str | os.PathLike, overrides: list[str] | None = None) -> tuple[T, str]:
@@ -472,17 +512,16 @@ def load_config(model: type[T], path: str | os.PathLike, overrides: list[str] | 
     Paths inside are resolved relative to the file's directory. For a stage's top-level
     config, pass ``overrides`` (the ``--set`` flags, possibly empty): they win over
     ``MRICATH_SET``, which wins over the file. Nested files (``overrides=None``) take neither.
+    A bad override is blamed on the override (``MRICATH_SET`` or ``--set``), not on the file.
     """
     data, text = read_yaml(path)
-    ov: list[str] = []
-    if overrides is not None:  # a stage's top-level config (CLI): environment, then flags
-        ov = [x for x in os.environ.get("MRICATH_SET", "").split(";") if x.strip()] + list(overrides)
-    keys = [_apply_override(data, o, str(path)) for o in ov]
+    ov = _override_sources(overrides)
+    keys = [(_apply_override(data, o, origin), origin) for o, origin in ov]
     if ov:
         text = yaml.safe_dump(data, sort_keys=False)
-    cfg = parse_config(model, data, path)
+    cfg = parse_config(model, data, path, [(parts, origin) for (parts, _), origin in keys])
     resolve_paths(cfg, Path(path).parent)
-    for parts, value in keys:  # paths given on the command line stay relative to the current directory
+    for (parts, value), _ in keys:  # paths given on the command line stay relative to the current directory
         _set_cli_path(cfg, parts, value)
     return cfg, text
 
@@ -660,6 +699,7 @@ class CalibrateConfig(Strict):
     optimizer: OptimizerConfig = Field(default_factory=OptimizerConfig, description="Particle swarm.")
     solver: CalibrateSolverConfig = Field(default_factory=CalibrateSolverConfig, description="Solver inside the objective.")
     comparison: ComparisonConfig = Field(default_factory=ComparisonConfig, description="Side-by-side comparison.")
+    limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
 
 
 # --- actuate (issue 5) -----------------------------------------------------------------
@@ -756,6 +796,7 @@ class ActuateConfig(Strict):
     equilibrium: SolverConfig = Field(default_factory=SolverConfig, description="Forward (equilibrium) solver; warm_start also applies to evaluate_models.")
     evaluate_models: list[ModelConfig] = Field(default_factory=list, description="Models simulated under the computed currents and compared with the inverted model's tip (Figs. 2–3).")
     output: ActuateOutputConfig = Field(default_factory=ActuateOutputConfig, description="Side outputs.")
+    limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
 
 
 # --- synth / reconstruct (issue 4) ---------------------------------------------------------
@@ -885,6 +926,7 @@ class SynthConfig(Strict):
     scene: SceneConfig = Field(default_factory=SceneConfig, description="Appearance and sensor.")
     calibration: SynthCalibrationConfig = Field(description="Calibration and registration images.")
     output: SynthOutputConfig = Field(default_factory=SynthOutputConfig, description="Output.")
+    limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
 
 
 class ReconCameraConfig(Strict):
@@ -961,6 +1003,7 @@ class ReconstructConfig(Strict):
     fit: FitConfig = Field(default_factory=FitConfig, description="Curve fit.")
     checks: ReconChecksConfig = Field(default_factory=ReconChecksConfig, description="Failure flags.")
     truth: Path | None = Field(None, description="Ground truth (truth.h5 from synth) to report accuracy against.")
+    limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
 
     @model_validator(mode="after")
     def _rig_or_calib(self):

@@ -39,8 +39,16 @@ for _name, _fn in COMMANDS:
     app.command(_name)(_fn)
 
 
+def _terminate(signum, frame):  # noqa: ARG001
+    """SIGTERM (a cluster's scheduler, ``kill``) unwinds like Ctrl-C: temporary files are removed, exit 130."""
+    raise KeyboardInterrupt
+
+
 @app.callback()
 def _main(version: bool = typer.Option(False, "--version", help="Print the version and exit.", is_eager=True)) -> None:
+    import signal
+
+    signal.signal(signal.SIGTERM, _terminate)
     if version:
         from . import __version__
 

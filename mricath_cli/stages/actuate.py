@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from ..artifacts import ActuateSet
-from ..config import ActuateConfig, ActuatePathConfig, ModelConfig
+from ..config import ActuateConfig, ActuatePathConfig, LimitsConfig, ModelConfig
 from ..errors import InputError
 from ..physics.catheter import Catheter
 from ..physics.equilibrium import SolverOptions
@@ -43,21 +43,25 @@ class ActuateRun:
 # ---------------------------------------------------------------------------------------
 # paths
 # ---------------------------------------------------------------------------------------
-def read_tip_path_csv(path: Path) -> np.ndarray:
+def read_tip_path_csv(path: Path, max_rows: int | None = None) -> np.ndarray:
     """Target tip positions (T, 3) in mm from a CSV with columns x_mm, y_mm, z_mm (validated like every CSV input)."""
-    return read_numeric_csv(path, list(TIP_COLUMNS), "mm", "target point", "columns (tip positions in mm)")
+    return read_numeric_csv(path, list(TIP_COLUMNS), "mm", "target point", "columns (tip positions in mm)", max_rows,
+                            "max_path_points")
 
 
-def build_path(cfg: ActuatePathConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str, list[Path]]:
+def build_path(cfg: ActuatePathConfig, limits: LimitsConfig | None = None,
+               source: str = "config") -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str, list[Path]]:
     """Targets (T, 3), the matching projector (k, 3), the plane normal (or None), the path kind, input files."""
     inputs: list[Path] = []
+    lim = limits or LimitsConfig()
     if cfg.circle is not None:
         c = cfg.circle
+        lim.check(c.n_points, "max_path_points", source, "path.circle.n_points", "target points")
         X = circle_path(c.center_mm, c.radius_mm, c.normal, c.n_points, c.start_angle_rad, c.turns)
         kind = "circle"
         normal = cfg.normal if cfg.normal is not None else c.normal
     else:
-        X = read_tip_path_csv(cfg.csv)
+        X = read_tip_path_csv(cfg.csv, lim.max_path_points)
         inputs.append(cfg.csv)
         kind = "csv"
         normal = cfg.normal
@@ -138,7 +142,7 @@ def run_actuate(cfg: ActuateConfig, source: str = "config", on_point: Callable[[
     if catheter.n_coils == 0:
         raise InputError(source, "catheter", "has no coils: there are no currents to compute")
     inputs: list[Path] = ([cath_path] if cath_path else [])
-    X, P, normal, kind, path_inputs = build_path(cfg.path)
+    X, P, normal, kind, path_inputs = build_path(cfg.path, cfg.limits, source)
     inputs += path_inputs
     T = X.shape[0]
     u0 = None

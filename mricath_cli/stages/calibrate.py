@@ -119,7 +119,7 @@ def resolve_problem(cfg: CalibrateConfig, source: str) -> Problem:
         else:
             lcfg, lsrc = load_load_set(cfg.loads), str(cfg.loads)
             inputs.append(cfg.loads)
-        cases = expand_load_set(lcfg, catheter, lsrc)
+        cases = expand_load_set(lcfg, catheter, lsrc, cfg.limits)
         if not cases:
             raise InputError(lsrc, "groups", "the load set has no cases")
         case_names = [c.name for c in cases]
@@ -498,6 +498,9 @@ def run_calibrate(cfg: CalibrateConfig, source: str, reference_path: Path, confi
                   config_path: str | os.PathLike | None = None, progress: Progress | None = None) -> CalibrationOutput:
     """Run the calibrate stage (see the module docstring). Writes only the reference cache."""
     t_start = time.perf_counter()
+    o = cfg.optimizer
+    cfg.limits.check(o.particles * o.iterations, "max_particle_iterations", source, "optimizer",
+                     f"particle × iteration evaluations ({o.particles} × {o.iterations})")
     problem = resolve_problem(cfg, source)
     space = build_space(cfg, problem.catheter, source)
     baselines = comparison_models(cfg, problem.catheter, source)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import (CatheterConfig, LoadSetConfig, ModelConfig, PRBParamsFile, load_catheter, load_load_set,
+from ..config import (CatheterConfig, LimitsConfig, LoadSetConfig, ModelConfig, PRBParamsFile, load_catheter, load_load_set,
                       load_params_yaml)
 from ..errors import InputError
 from ..physics.catheter import Catheter
@@ -69,8 +69,15 @@ def resolve_at(at, catheter: Catheter, source: str, field: str) -> float:
     return s
 
 
-def expand_load_set(cfg: LoadSetConfig, catheter: Catheter, source: str = "load set") -> list[LoadSet]:
-    """One :class:`LoadSet` per value of every group (Table I: 6 groups × 5 = 30 cases)."""
+def expand_load_set(cfg: LoadSetConfig, catheter: Catheter, source: str = "load set",
+                    limits: LimitsConfig | None = None) -> list[LoadSet]:
+    """One :class:`LoadSet` per value of every group (Table I: 6 groups × 5 = 30 cases).
+
+    The group sizes are checked against ``limits.max_cases`` before any value is built."""
+    lim = limits or LimitsConfig()
+    for gi, g in enumerate(cfg.groups):
+        lim.check(g.count(), "max_cases", source, f"groups.{gi}", f"values in load group '{g.name}'")
+    lim.check(sum(g.count() for g in cfg.groups), "max_cases", source, "groups", "load cases")
     cases = []
     for gi, g in enumerate(cfg.groups):
         s = resolve_at(g.at, catheter, source, f"groups.{gi}.at")
@@ -81,16 +88,18 @@ def expand_load_set(cfg: LoadSetConfig, catheter: Catheter, source: str = "load 
     return cases
 
 
-def load_set_from_file(path: Path, catheter: Catheter) -> tuple[list[LoadSet], LoadSetConfig]:
+def load_set_from_file(path: Path, catheter: Catheter, limits: LimitsConfig | None = None) -> tuple[list[LoadSet], LoadSetConfig]:
     cfg = load_load_set(path)
-    return expand_load_set(cfg, catheter, str(path)), cfg
+    return expand_load_set(cfg, catheter, str(path), limits), cfg
 
 
-def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, columns_are: str) -> np.ndarray:
+def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, columns_are: str,
+                     max_rows: int | None = None, limit_key: str = "max_cases") -> np.ndarray:
     """A (rows, len(columns)) float table from a CSV, by column name.
 
-    Rejects a missing file, an unparsable file, missing columns, an empty table and
-    non-numeric, NaN or infinite cells, naming the file, the column and the (1-based) row.
+    Rejects a missing file, an unparsable file, missing columns, an empty table, more than
+    ``max_rows`` rows (read no further) and non-numeric, NaN or infinite cells, naming the
+    file, the column and the (1-based) row.
     """
     import pandas as pd
 
@@ -98,7 +107,7 @@ def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, c
     if not p.is_file():
         raise InputError(p, None, "file not found")
     try:
-        df = pd.read_csv(p, comment="#", skipinitialspace=True)
+        df = pd.read_csv(p, comment="#", skipinitialspace=True, nrows=None if max_rows is None else max_rows + 1)
     except Exception as e:
         raise InputError(p, None, f"cannot be parsed as CSV ({type(e).__name__}: {str(e).splitlines()[0]})")
     df.columns = [str(c).strip() for c in df.columns]
@@ -107,6 +116,9 @@ def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, c
         raise InputError(p, missing[0], f"column missing; expected {columns_are}: {', '.join(columns)}")
     if len(df) == 0:
         raise InputError(p, None, f"no rows; expected one row per {rows_are}")
+    if max_rows is not None and len(df) > max_rows:
+        raise InputError(p, None, f"more than {max_rows:,} rows ({rows_are}s) exceed limits.{limit_key} = {max_rows:,}; "
+                         f"raise it with --set limits.{limit_key}=N if the work is intended")
     out = np.empty((len(df), len(columns)))
     for j, c in enumerate(columns):
         col = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
@@ -117,9 +129,9 @@ def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, c
     return out
 
 
-def read_currents_csv(path: Path, coil_names: tuple[str, ...]) -> np.ndarray:
+def read_currents_csv(path: Path, coil_names: tuple[str, ...], max_rows: int | None = None) -> np.ndarray:
     """Currents (T, n_coils) in A from a CSV with a column '<coil>_a' per coil."""
-    return read_numeric_csv(path, [f"{c}_a" for c in coil_names], "A", "time index", "one column per coil")
+    return read_numeric_csv(path, [f"{c}_a" for c in coil_names], "A", "time index", "one column per coil", max_rows)
 
 
 def write_currents_csv(path: Path, currents_a: np.ndarray, coil_names) -> None:

@@ -201,10 +201,8 @@ def overlay_figures(res: CompareResult, cfg: CompareConfig, stem: Path) -> dict[
     """
     if cfg.figures.rig is None or cfg.figures.frames_dir is None:
         return {}
-    import cv2
-
     from ..artifacts import read_rig
-    from .reconstruct import rig_from_data
+    from .reconstruct import read_image, rig_from_data
 
     rig = rig_from_data(read_rig(cfg.figures.rig))
     files = _frame_files(cfg.figures.frames_dir)
@@ -216,9 +214,7 @@ def overlay_figures(res: CompareResult, cfg: CompareConfig, stem: Path) -> dict[
     for ti in cfg.figures.time_indices:
         if ti >= res.measured.n_cases:
             continue
-        img = cv2.imread(str(files[ti]), cv2.IMREAD_GRAYSCALE)
-        if img is None:
-            raise InputError(files[ti], None, "cannot be read as an image")
+        img = read_image(files[ti], (rig.camera.width, rig.camera.height))
         fig, ax = plt.subplots(figsize=(8, 8 * img.shape[0] / img.shape[1]))
         ax.imshow(img, cmap="gray", vmin=0, vmax=255)
         series = [("measured", "white", res.measured.positions_mm[ti])] + [(m.label, m.color, m.shapes.positions_mm[ti]) for m in res.models]

@@ -12,7 +12,10 @@ and hang along z.
 
 from __future__ import annotations
 
+import contextlib
 import glob as _glob
+import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -64,16 +67,57 @@ def resolve_images(spec, base: Path, source: str, field_name: str) -> list[Path]
     return files
 
 
-def read_image(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
-    """An 8-bit grayscale image; a missing, unreadable, non-8-bit or wrong-size file is an InputError naming it."""
+def image_size(path: Path) -> tuple[int, int]:
+    """(width, height) of an image file from its header alone (nothing is decoded)."""
+    import warnings
+
+    from PIL import Image, UnidentifiedImageError
+
+    old = Image.MAX_IMAGE_PIXELS
+    Image.MAX_IMAGE_PIXELS = None  # mricath's own limit applies (limits.max_image_pixels)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with Image.open(path) as im:
+                return im.size
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as e:
+        raise InputError(path, None, f"cannot be read as an image ({type(e).__name__}: corrupt or unsupported format)") from None
+    finally:
+        Image.MAX_IMAGE_PIXELS = old
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Silence C libraries (libpng, libjpeg) that print to file descriptor 2 while an image decodes."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def read_image(path: Path, size: tuple[int, int] | None = None, max_pixels: int | None = None) -> np.ndarray:
+    """An 8-bit grayscale image; a missing, unreadable, truncated, non-8-bit, oversized or wrong-size file
+    is an InputError naming it (checked from the header before anything is decoded)."""
     import cv2
 
     p = Path(path)
     if not p.is_file():
         raise InputError(p, None, "image file not found")
-    img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    w, h = image_size(p)
+    if max_pixels is not None and w * h > max_pixels:
+        raise InputError(p, None, f"image is {w}×{h} px, above limits.max_image_pixels = {max_pixels:,}; "
+                         "raise it with --set limits.max_image_pixels=N if intended")
+    if size is not None and (w, h) != tuple(size):
+        raise InputError(p, None, f"image is {w}×{h} px, expected {size[0]}×{size[1]} px like the other images")
+    with _quiet_stderr():
+        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
     if img is None:
-        raise InputError(p, None, "cannot be read as an image (corrupt or unsupported format)")
+        raise InputError(p, None, "cannot be decoded as an image (truncated or corrupt)")
     if img.dtype != np.uint8:
         raise InputError(p, None, f"expected an 8-bit image, found {img.dtype}")
     if img.ndim == 3:
@@ -164,13 +208,14 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     base = Path(source).parent
     catheter, _, cath_path = build_catheter(cfg.catheter)
     frames = resolve_images(cfg.frames.images, base, source, "frames.images")
+    cfg.limits.check(len(frames), "max_images", source, "frames.images", "frames")
     for fp in frames:
         if not Path(fp).is_file():
             raise InputError(fp, None, "image file not found")
-    currents = read_currents_csv(cfg.frames.currents_csv, catheter.coil_names)
+    currents = read_currents_csv(cfg.frames.currents_csv, catheter.coil_names, cfg.limits.max_images)
     if currents.shape[0] != len(frames):
         raise InputError(cfg.frames.currents_csv, None, f"{currents.shape[0]} rows of currents but {len(frames)} frames")
-    first = read_image(frames[0])
+    first = read_image(frames[0], max_pixels=cfg.limits.max_image_pixels)
     size = (first.shape[1], first.shape[0])
     calib_inputs: list[Path] = []
     cal = None

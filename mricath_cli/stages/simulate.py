@@ -40,16 +40,17 @@ def resolve_actuation(cfg: SimulateConfig, catheter: Catheter, source: str) -> A
     if a.currents_csv is not None and a.currents_a is not None:
         raise InputError(source, "actuation", "give currents_csv or currents_a, not both")
     if a.currents_csv is not None:
-        currents = read_currents_csv(a.currents_csv, catheter.coil_names)
+        currents = read_currents_csv(a.currents_csv, catheter.coil_names, cfg.limits.max_cases)
         inputs.append(a.currents_csv)
     elif a.currents_a is not None:
+        cfg.limits.check(len(a.currents_a), "max_cases", source, "actuation.currents_a", "rows of currents")
         currents = np.asarray(a.currents_a, dtype=float)
         if currents.ndim != 2 or currents.shape[1] != nc:
             raise InputError(source, "actuation.currents_a", f"expected rows of {nc} currents ({', '.join(catheter.coil_names)})")
     names = None
     wr = None
     if a.load_set is not None:
-        cases, _ = load_set_from_file(a.load_set, catheter)
+        cases, _ = load_set_from_file(a.load_set, catheter, cfg.limits)
         inputs.append(a.load_set)
         if currents is not None and currents.shape[0] not in (1, len(cases)):
             raise InputError(source, "actuation.load_set", f"{len(cases)} load cases but {currents.shape[0]} rows of currents")

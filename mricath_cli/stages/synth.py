@@ -88,7 +88,11 @@ def resample_curve(X, step):
 
 def run_synth(cfg: SynthConfig, source: str = "config", progress=None) -> SynthResult:
     """Simulate the ground truth, build the rig, render every image (in memory)."""
+    cam, lim = cfg.camera, cfg.limits
+    lim.check(cam.width_px * cam.height_px, "max_image_pixels", source, "camera", "pixels per image")
+    lim.check(len(cfg.calibration.poses), "max_images", source, "calibration.poses", "board images")
     shapes, inputs = run_simulate(cfg.truth, source)
+    lim.check(shapes.n_cases, "max_images", source, "truth.actuation", "frames")
     if shapes.valid is not None and not np.all(shapes.valid_mask()):
         bad = int(np.flatnonzero(~shapes.valid_mask())[0])
         raise InputError(source, "truth", f"ground-truth case {bad} did not converge; synth needs every shape")
