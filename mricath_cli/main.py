@@ -5,6 +5,8 @@ Heavy imports happen inside the commands so ``mricath --help`` is instant.
 
 from __future__ import annotations
 
+from typing import Optional
+
 import typer
 
 from .cli import actuate as _actuate
@@ -20,32 +22,57 @@ app = typer.Typer(
     name="mricath",
     help="Model, calibrate and validate MRI-actuated robotic catheters (PRB and Cosserat rod models).",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
 )
 
-# (name, function) — every subcommand of the pipeline, in pipeline order.
+# (name, function, example) — every subcommand of the pipeline, in pipeline order; the
+# example is shown at the end of the command's --help.
 COMMANDS = [
-    ("simulate", _simulate.simulate),
-    ("synth", _synth.synth),
-    ("reconstruct", _reconstruct.reconstruct),
-    ("calibrate", _calibrate.calibrate),
-    ("compare", _compare.compare),
-    ("actuate", _actuate.actuate),
-    ("report", _report.report),
-    ("inspect", _inspect.inspect),
+    ("simulate", _simulate.simulate, "mricath simulate configs/simulate_demo.yaml -o shapes.h5 --json | jq .summary"),
+    ("synth", _synth.synth, "mricath synth configs/synth.yaml -o build/synth"),
+    ("reconstruct", _reconstruct.reconstruct,
+     "mricath reconstruct configs/reconstruct.yaml -o build/shapes_measured.h5 --rig-out build/rig.h5"),
+    ("calibrate", _calibrate.calibrate, "mricath calibrate configs/calibrate_3r.yaml -o build/params_3r.h5 --set optimizer.seed=3"),
+    ("compare", _compare.compare, "mricath compare configs/compare.yaml -o build/compare.h5 --json > compare_summary.json"),
+    ("actuate", _actuate.actuate, "mricath actuate configs/actuate_circle.yaml -o build/actuate.h5 --set path.circle.radius_mm=6"),
+    ("report", _report.report, "mricath report configs/report.yaml -o build/report.md   # report.html stands alone"),
+    ("inspect", _inspect.inspect, "mricath inspect build/compare.h5 --show summary/mean_tip_error_mm"),
 ]
-for _name, _fn in COMMANDS:
-    app.command(_name)(_fn)
+for _name, _fn, _example in COMMANDS:
+    app.command(_name, epilog=f"Example:  {_example}")(_fn)
 
 
-@app.callback()
-def _main(version: bool = typer.Option(False, "--version", help="Print the version and exit.", is_eager=True)) -> None:
-    if version:
+def _hide_flag_types() -> None:
+    """Show boolean flags without a ``<bool>`` type in typer's rich help (as plain click help does)."""
+    from typer.core import TyperOption
+
+    show = TyperOption.display_type_rich
+    if getattr(show, "_mricath", False):
+        return
+
+    def display_type_rich(self, ctx):
+        return None if (self.is_flag or self.count) else show(self, ctx)
+
+    display_type_rich._mricath = True
+    TyperOption.display_type_rich = display_type_rich
+
+
+_hide_flag_types()
+
+
+def _print_version(value: bool) -> None:
+    if value:
         from . import __version__
 
         typer.echo(f"mricath {__version__}")
         raise typer.Exit()
+
+
+@app.callback()
+def _main(version: Optional[bool] = typer.Option(None, "--version", help="Print the version and exit.", is_eager=True,
+                                                 callback=_print_version)) -> None:
+    """Model, calibrate and validate MRI-actuated robotic catheters (PRB and Cosserat rod models)."""
 
 
 def main() -> None:  # pragma: no cover

@@ -9,6 +9,8 @@ and over-limit targets are reported unreachable; bad inputs exit 2 naming the fi
 
 from __future__ import annotations
 
+import json
+
 import dataclasses
 from pathlib import Path
 
@@ -284,11 +286,14 @@ def test_bad_config_exits_2_naming_the_field(tmp_path, over, field):
 
 
 def test_cli_smoke_on_the_short_config(tmp_path):
-    r = run_cli("actuate", CONFIGS / "actuate_circle_ci.yaml", "-o", tmp_path / "act.h5", cwd=tmp_path)
+    r = run_cli("actuate", CONFIGS / "actuate_circle_ci.yaml", "-o", tmp_path / "act.h5", "--json", cwd=tmp_path,
+                env={"MRICATH_PROGRESS": "1"})
     assert r.returncode == 0, r.stderr
     for name in ("act.h5", "act_currents.csv", "act_fig2.png", "act_fig3.png"):
         assert (tmp_path / name).stat().st_size > 0
-    assert "reached 12/12" in r.stdout
+    assert "reached 12/12" in r.stderr and "actuate (prb): 12/12 path points (100 %)" in r.stderr
+    d = json.loads(r.stdout)
+    assert d["summary"]["n_reached"] == 12 and d["n_flagged"] == 0 and d["artifacts"]["actuate"] == str(tmp_path / "act.h5")
     from mricath_cli.artifacts import read_actuate
 
     a = read_actuate(tmp_path / "act.h5")

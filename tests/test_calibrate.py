@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import math
 from pathlib import Path
 
@@ -247,9 +249,14 @@ def test_measured_reference_from_a_shape_set(tmp_path, catheter):
 # ---- CLI --------------------------------------------------------------------------------------
 def test_cli_smoke_with_ci_config(tmp_path):
     out = tmp_path / "out" / "params.h5"
-    r = run_cli("calibrate", CONFIGS / "calibrate_ci.yaml", "-o", out, cwd=tmp_path)
+    r = run_cli("calibrate", CONFIGS / "calibrate_ci.yaml", "-o", out, cwd=tmp_path, env={"MRICATH_PROGRESS": "1"})
     assert r.returncode == 0, r.stderr
     assert "comparison" in r.stdout and "3R* (paper)" in r.stdout and "computed" in r.stdout
+    # forced progress into a file: the rod reference in cases, the swarm in particles × iterations
+    log = r.stderr.splitlines()
+    assert any(x.startswith("reference: ") and " cases (100 %)" in x for x in log), r.stderr
+    assert any(x.startswith("swarm (") and "particle evaluations" in x and "best " in x for x in log), r.stderr
+    assert (out.parent / "params_convergence.png").stat().st_size > 1000
     assert not (tmp_path / "report.log").exists() and not Path("report.log").exists()
     from mricath_cli.artifacts import read_params
     from mricath_cli.config import ModelConfig
@@ -273,10 +280,16 @@ def test_cli_smoke_with_ci_config(tmp_path):
     np.testing.assert_array_equal(m2.lengths_mm, p.lengths_mm)
     # a second run reuses the cached reference and gives the same result, bit for bit
     out2 = tmp_path / "out" / "params2.h5"
-    r2 = run_cli("calibrate", CONFIGS / "calibrate_ci.yaml", "-o", out2, cwd=tmp_path)
+    r2 = run_cli("calibrate", CONFIGS / "calibrate_ci.yaml", "-o", out2, cwd=tmp_path, env={"MRICATH_PROGRESS": "0"})
     assert r2.returncode == 0, r2.stderr
     assert "reused" in r2.stdout
     p2 = read_params(out2)
+    r2j = run_cli("calibrate", CONFIGS / "calibrate_ci.yaml", "-o", out2, "--json", cwd=tmp_path)
+    d = json.loads(r2j.stdout)
+    assert d["summary"]["reference"]["reused"] is True and d["artifacts"]["params"] == str(out2)
+    assert d["summary"]["objective"] == pytest.approx(p2.objective, rel=1e-12)
+    assert [c["objective"] for c in d["summary"]["comparison"]] == pytest.approx(list(p2.comparison_objective), rel=1e-12)
+    assert "comparison on the same reference" in r2j.stderr
     np.testing.assert_array_equal(p2.lengths_mm, p.lengths_mm)
     np.testing.assert_array_equal(p2.history_best_cost, p.history_best_cost)
     # simulate accepts the export

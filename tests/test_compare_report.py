@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import numpy as np
@@ -40,9 +41,13 @@ figures: {time_indices: [2, 5]}
 def test_compare_metrics_and_self_consistency(measured):
     d = measured
     (d / "cmp.yaml").write_text(CMP)
-    r = run_cli("compare", d / "cmp.yaml", "-o", d / "cmp.h5")
+    r = run_cli("compare", d / "cmp.yaml", "-o", d / "cmp.h5", "--json")
     assert r.returncode == 0, r.stderr
     rows = {x["model"]: x for x in read_compare_summary(d / "cmp.h5")}
+    js = json.loads(r.stdout)
+    assert [x["model"] for x in js["summary"]["models"]] == list(rows)
+    assert js["summary"]["models"][0]["mean_tip_error_mm"] == pytest.approx(rows["3R"]["mean_tip_error_mm"], rel=1e-12)
+    assert js["artifacts"]["figure:fig4_tip_error"] == str(d / "cmp_fig4_tip_error.png")
     # the model that generated the shapes reproduces them exactly
     assert rows["same"]["max_tip_error_mm"] < 1e-9
     # uniform models converge toward the finer model: 3R > 6R > 9R

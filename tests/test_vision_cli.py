@@ -59,9 +59,15 @@ def test_synth_then_reconstruct_meets_targets(experiment, tmp_path):
         assert h["calibration/rms_per_image_px"].shape == (6, 2)
     # the rig artifact is reusable: reconstruct again without calibrating
     cfg2 = dict(cfg, rig=str(tmp_path / "rig.h5"), calibration=None, registration=None)
-    r = run_cli("reconstruct", _write(tmp_path, cfg2, "rec2.yaml"), "-o", tmp_path / "m2.h5")
+    r = run_cli("reconstruct", _write(tmp_path, cfg2, "rec2.yaml"), "-o", tmp_path / "m2.h5", "--json",
+                env={"MRICATH_PROGRESS": "1"})
     assert r.returncode == 0, r.stderr
-    assert "met on 3/3 frames" in r.stdout
+    assert "met on 3/3 frames" in r.stderr and "reconstructing frames: 3/3 frames (100 %)" in r.stderr
+    import json
+
+    d = json.loads(r.stdout)
+    assert d["summary"]["n_reconstructed"] == 3 and d["summary"]["accuracy"]["tip_mm"]["max"] <= 0.5
+    assert d["artifacts"] == {"shapes": str(tmp_path / "m2.h5")}
 
 
 def _fails(tmp_path, cfg, needle):

@@ -2,41 +2,39 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
-from ._common import summary, user_errors
+from ._common import FIGURE_FORMAT_OPTION, JSON_OPTION, Bar, StageSummary, finish, user_errors
 
 
 def actuate(
     config: Path = typer.Argument(..., help="Actuate config YAML (see configs/actuate_circle.yaml)."),
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output actuate artifact (.h5); side files are named after it."),
     set_: List[str] = typer.Option([], "--set", help="Override a config field, e.g. --set path.circle.radius_mm=6 (wins over MRICATH_SET)."),
+    json_out: bool = JSON_OPTION,
+    figure_format: List[str] = FIGURE_FORMAT_OPTION,
 ) -> None:
     """Compute the currents that drive a model's tip along a circle or CSV path (paper Figs. 2–3).
 
     Writes actuate.h5, a currents CSV for `mricath simulate` and the figures next to it.
     """
     with user_errors():
-        import contextlib
-
         import numpy as np
 
         from ..artifacts import Provenance, write_actuate
         from ..config import ActuateConfig, load_config
+        from ..stages._figures import export_formats
         from ..stages.actuate import make_figures, run_actuate, summary_lines
         from ..stages.common import write_currents_csv
 
         cfg, text = load_config(ActuateConfig, config, set_)
         out_p = Path(out) if out is not None else Path("actuate.h5")
-        n = cfg.path.circle.n_points if cfg.path.circle is not None else None
-        bar_cm = (typer.progressbar(length=n, label="actuate", file=sys.stderr)
-                  if sys.stderr.isatty() and n else contextlib.nullcontext())
-        with bar_cm as bar:
-            run = run_actuate(cfg, str(config), on_point=(lambda t: bar.update(1)) if bar is not None else None)
+        n = cfg.path.circle.n_points if cfg.path.circle is not None else 0
+        with Bar(f"actuate ({cfg.model.type})", n, "path points") as bar:
+            run = run_actuate(cfg, str(config), on_point=lambda t: bar.update(advance=1))
         a = run.result
         write_actuate(out_p, a, Provenance.for_inputs("actuate", text, config, run.inputs))
         stem = out_p.with_suffix("")
@@ -50,10 +48,23 @@ def actuate(
                 full_p = stem.with_name(stem.name + "_currents_from_zero.csv")
                 write_currents_csv(full_p, np.concatenate([a.approach_currents_a, a.currents_a]), a.coil_names)
                 written.append(str(full_p))
+        figs = []
         if cfg.output.figures:
-            written += [str(p) for p in make_figures(a, stem)]
-        summary([f"wrote {', '.join(written)}: {a.n_points} point(s), {run.n_forward_solves} forward solves"]
-                + summary_lines(a))
-        if not a.reached.all():
-            typer.echo(f"warning: {int((~a.reached).sum())} target point(s) unreachable by the {a.model} model; "
-                       "they are flagged in the artifact (reached = false, flag_reason)", err=True)
+            with export_formats(figure_format):
+                figs = [str(p) for p in make_figures(a, stem)]
+            written += figs
+        bad = np.flatnonzero(~a.reached)
+        finish(StageSummary(
+            "actuate",
+            [f"wrote {', '.join(written)}: {a.n_points} point(s), {run.n_forward_solves} forward solves"] + summary_lines(a),
+            {"model": a.model, "path": a.path_kind, "n_points": a.n_points, "n_reached": int(a.reached.sum()),
+             "max_residual_mm": float(np.nanmax(a.residual_mm)) if a.n_points else None,
+             "max_abs_current_a": float(np.abs(a.currents_a[a.reached]).max()) if a.reached.any() else None,
+             "max_current_a": a.max_current_a, "forward_solves": run.n_forward_solves, "unreachable_indices": bad,
+             "evaluated": [{"model": lab, "mean_tip_error_mm": float(np.nanmean(e)) if np.isfinite(e).any() else None,
+                            "max_tip_error_mm": float(np.nanmax(e)) if np.isfinite(e).any() else None}
+                           for lab, e in zip(a.eval_labels, a.eval_error_mm)]},
+            {"actuate": str(out_p)} | {f"file:{Path(w).name}": w for w in written[1:]},
+            n_flagged=int(bad.size),
+            warnings=[f"{bad.size} target point(s) unreachable by the {a.model} model; they are flagged in the artifact "
+                      "(reached = false, flag_reason)"] if bad.size else []), json_out)

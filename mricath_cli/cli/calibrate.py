@@ -2,41 +2,35 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
-from ._common import summary, user_errors
+from ._common import JSON_OPTION, Bar, StageSummary, finish, user_errors
 
 
-class _SwarmBar:
-    """Progress bar on stderr showing the best cost (only when stderr is a terminal, unless forced)."""
+class _PhaseBar:
+    """One counted bar per calibrate phase: rod reference (cases), swarm (particles × iterations), polish."""
 
-    def __init__(self, enabled: bool | None):
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self.bar = None
-        self.phase = None
-        self.done = 0
+    UNITS = {"reference": "cases", "swarm": "particle evaluations", "polish": "iterations"}
+
+    def __init__(self, enabled: bool | None, particles: int):
+        self.enabled, self.particles = enabled, particles
+        self.bar, self.phase = None, None
 
     def __call__(self, phase: str, step: int, total: int, best: float) -> None:
-        if not self.enabled:
-            return
+        scale = self.particles if phase == "swarm" else 1
         if phase != self.phase:
             self.close()
-            self.phase, self.done = phase, 0
-            self.bar = typer.progressbar(length=total, label=f"{phase:<6}", file=sys.stderr, show_pos=True,
-                                         item_show_func=lambda c: None if c is None else f"best {c:.6g}")
-            self.bar.__enter__()
-        n = max(0, min(step, total) - self.done)
-        self.done += n
-        self.bar.current_item = best
-        self.bar.update(n)
+            self.phase = phase
+            label = f"{phase} ({self.particles} particles × {total} iterations)" if phase == "swarm" else phase
+            self.bar = Bar(label, total * scale, self.UNITS.get(phase, "steps"), self.enabled)
+        self.bar.update(step * scale, info=f"best {best:.6g}" if best == best else "")
 
     def close(self) -> None:
         if self.bar is not None:
-            self.bar.__exit__(None, None, None)
+            self.bar.close()
             self.bar = None
 
 
@@ -45,7 +39,8 @@ def calibrate(
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output params artifact (.h5); the YAML export goes next to it (.yaml)."),
     reference: Optional[Path] = typer.Option(None, "--reference", help="Reference cache (.h5); default: reference.cache or reference.h5 next to --out."),
     set_: List[str] = typer.Option([], "--set", help="Override a config field, e.g. --set optimizer.seed=3 (wins over MRICATH_SET)."),
-    show_progress: Optional[bool] = typer.Option(None, "--progress/--no-progress", help="Progress bar with the best cost (default: when stderr is a terminal)."),
+    show_progress: Optional[bool] = typer.Option(None, "--progress/--no-progress", help="Progress bars (reference cases, swarm, polish) with the best cost; default: when stderr is a terminal or MRICATH_PROGRESS=1."),
+    json_out: bool = JSON_OPTION,
 ) -> None:
     """Fit PRB link lengths and joint stiffnesses to a reference by particle swarm (paper Sec. IV, eq. 9)."""
     with user_errors():
@@ -53,12 +48,12 @@ def calibrate(
 
         from ..artifacts import Provenance, atomic_path, write_params
         from ..config import CalibrateConfig, load_config
-        from ..stages.calibrate import comparison_table, params_yaml_text, run_calibrate
+        from ..stages.calibrate import comparison_table, figure_convergence, params_yaml_text, run_calibrate
 
         cfg, text = load_config(CalibrateConfig, config, set_)
         out_p = Path(out) if out is not None else Path("params.h5")
         ref_p = Path(reference) if reference is not None else (cfg.reference.cache or out_p.parent / "reference.h5")
-        bar = _SwarmBar(show_progress)
+        bar = _PhaseBar(show_progress, cfg.optimizer.particles)
         try:
             res = run_calibrate(cfg, str(config), ref_p, text, config, bar)
         finally:
@@ -89,11 +84,31 @@ def calibrate(
             + "; ".join("(" + ", ".join(f"{v:.4g}" for v in row) + ")" for row in p.stiffness_nmm_per_rad) + " N·mm/rad",
             f"wrote {out_p} and {yaml_p} (use with simulate/compare: model: {{params: {yaml_p.name}}}); total {res.elapsed_s:.1f} s",
         ]
-        summary(lines)
+        conv_p = figure_convergence(p, out_p.with_name(out_p.stem + "_convergence.png"))
+        lines.append(f"wrote {conv_p} (PSO convergence)")
+        warnings = []
         others = p.comparison_objective[:-1]
         if others.size and not np.all(p.comparison_objective[-1] < others):
             worse = [n for n, v in zip(p.comparison_names[:-1], others) if v <= p.comparison_objective[-1]]
-            typer.echo(f"warning: the calibrated model does not beat {', '.join(worse)} on this reference", err=True)
+            warnings.append(f"the calibrated model does not beat {', '.join(worse)} on this reference")
         nc = int(np.sum(~p.converged))
         if nc:
-            typer.echo(f"warning: {nc} load case(s) did not converge for the calibrated model (penalized)", err=True)
+            warnings.append(f"{nc} load case(s) did not converge for the calibrated model (penalized)")
+        figures = {
+            "model": p.model_name, "objective": p.objective, "lengths_mm": p.lengths_mm,
+            "stiffness_nmm_per_rad": p.stiffness_nmm_per_rad,
+            "reference": {"path": str(ref_p), "source": ref.source, "n_usable": nv, "n_cases": ref.n_cases,
+                          "reused": bool(res.reference_reused), "key": ref.key,
+                          "compute_time_s": None if res.reference_reused else ref.compute_time_s},
+            "swarm": {"particles": cfg.optimizer.particles, "iterations": res.swarm.iterations,
+                      "iterations_max": cfg.optimizer.iterations, "stopped_early": bool(res.swarm.stopped_early),
+                      "best_cost": res.swarm.cost},
+            "polish": {"method": res.polish.method, "cost": res.polish.cost, "improved": bool(res.polish.improved)},
+            "comparison": [{"model": n, "objective": o, "mean_tip_error_mm": t, "max_tip_error_mm": tm, "n_converged": c}
+                           for n, o, t, tm, c in zip(p.comparison_names, p.comparison_objective, p.comparison_tip_error_mean_mm,
+                                                     p.comparison_tip_error_max_mm, p.comparison_n_converged)],
+            "optimize_time_s": res.optimize_s, "elapsed_s": res.elapsed_s,
+        }
+        finish(StageSummary("calibrate", lines, figures,
+                            {"params": str(out_p), "params_yaml": str(yaml_p), "reference": str(ref_p),
+                             "figure:convergence": str(conv_p)}, n_flagged=nc, warnings=warnings), json_out)

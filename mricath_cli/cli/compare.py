@@ -7,27 +7,35 @@ from typing import List, Optional
 
 import typer
 
-from ._common import progress, summary, user_errors
+from ._common import FIGURE_FORMAT_OPTION, JSON_OPTION, Bar, StageSummary, counter, finish, user_errors
 
 
 def compare(
     config: Path = typer.Argument(..., help="Compare config YAML (see configs/compare.yaml)."),
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output compare artifact (.h5); CSV and figures go next to it."),
     set_: List[str] = typer.Option([], "--set", help="Override a config field, e.g. --set figures.enabled=false."),
+    json_out: bool = JSON_OPTION,
+    figure_format: List[str] = FIGURE_FORMAT_OPTION,
 ) -> None:
     """Compare models (3R, 6R, 9R, 3R*, rod, …) against measured shapes under the same currents (paper Figs. 4–6)."""
     with user_errors():
+        import contextlib
+
         from ..artifacts import Provenance, atomic_path, write_compare
         from ..config import CompareConfig, load_config
+        from ..stages._figures import export_formats
         from ..stages.compare import figure_currents, figure_shapes_3d, figure_tip_error, overlay_figures, run_compare
 
+        stack = contextlib.ExitStack()
         cfg, text = load_config(CompareConfig, config, set_)
         out_p = out or Path("compare.h5")
-        res = run_compare(cfg, str(config), progress=progress)
+        with Bar(f"compare ({len(cfg.models)} models)", 0, "model cases") as bar:
+            res = run_compare(cfg, str(config), on_cases=counter(bar))
         figs: dict[str, str] = {}
         stem = out_p.with_suffix("")
         if cfg.figures.enabled:
             out_p.parent.mkdir(parents=True, exist_ok=True)
+            stack.enter_context(export_formats(figure_format))
             figs["fig4_tip_error"] = str(figure_tip_error(res, Path(f"{stem}_fig4_tip_error.png")))
             figs["fig5_currents"] = str(figure_currents(res, Path(f"{stem}_fig5_currents.png")))
             figs["shapes_3d"] = str(figure_shapes_3d(res, cfg.figures.time_indices, Path(f"{stem}_shapes_3d.png")))
@@ -44,4 +52,13 @@ def compare(
             lines.append(f"{r['model']:24s} {r['mean_tip_error_mm']:9.3f} mm {r['max_tip_error_mm']:9.3f} mm "
                          f"{r['mean_shape_rms_mm']:7.3f} mm {r['mean_tip_angle_deg']:7.2f} deg {1e3 * r['solve_time_per_case_s']:8.2f} ms "
                          + (f"{r['paper_solve_time_s']:7.3g} s" if r['paper_solve_time_s'] == r['paper_solve_time_s'] else f"{'–':>9s}"))
-        summary(lines)
+        stack.close()
+        rows = res.summary_rows()
+        n_bad = sum(int((res.valid & ~m.shapes.valid_mask()).sum()) for m in res.models)
+        finish(StageSummary(
+            "compare", lines,
+            {"n_time_indices": res.measured.n_cases, "n_valid_measured": int(res.valid.sum()), "models": rows},
+            {"compare": str(out_p), "csv": str(csv)} | {f"figure:{k}": v for k, v in figs.items()},
+            n_flagged=int((~res.valid).sum()) + n_bad,
+            warnings=[f"{n_bad} model solve(s) did not converge on valid measured frames (excluded from the means)"]
+            if n_bad else []), json_out)

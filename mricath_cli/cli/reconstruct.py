@@ -7,7 +7,7 @@ from typing import List, Optional
 
 import typer
 
-from ._common import progress, summary, user_errors
+from ._common import JSON_OPTION, StageSummary, finish, stage_progress, user_errors
 
 
 def reconstruct(
@@ -15,6 +15,7 @@ def reconstruct(
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output shape-set artifact (.h5)."),
     rig_out: Optional[Path] = typer.Option(None, "--rig-out", help="Where to write the calibrated rig (default: rig.h5 next to --out)."),
     set_: List[str] = typer.Option([], "--set", help="Override a config field, e.g. --set fit.n_ctrl=16."),
+    json_out: bool = JSON_OPTION,
 ) -> None:
     """Calibrate the catadioptric rig, reconstruct 3D catheter shapes from the frames; write a shape set."""
     with user_errors():
@@ -23,13 +24,32 @@ def reconstruct(
         from ..stages.reconstruct import run_reconstruct, summary_lines
 
         cfg, text = load_config(ReconstructConfig, config, set_)
-        res = run_reconstruct(cfg, str(config), progress=lambda it, n, label: progress(it, n, label))
+        res = run_reconstruct(cfg, str(config), progress=stage_progress("frames"))
         out_p = out or Path("shapes_measured.h5")
         rig_p = rig_out or out_p.with_name("rig.h5")
         if res.calibrated:
             write_rig(rig_p, res.rig, Provenance.for_inputs("reconstruct", text, config, res.calib_inputs))
         write_shape_set(out_p, res.shapes, Provenance.for_inputs("reconstruct", text, config, res.inputs),
                         {"rig": str(rig_p) if res.calibrated else str(cfg.rig)})
-        summary(summary_lines(res, out_p, rig_p if res.calibrated else None))
-        if res.n_flagged:
-            typer.echo(f"warning: {res.n_flagged} frame(s) flagged invalid (first: {res.first_flag})", err=True)
+        finish(_summary(res, out_p, rig_p if res.calibrated else None, summary_lines), json_out)
+
+
+def _summary(res, out_p: Path, rig_p: Path | None, summary_lines) -> StageSummary:
+    import numpy as np
+
+    sh = res.shapes
+    v = sh.valid.astype(bool)
+    rms = sh.extras["reconstruct/rms_px"][0]
+    fig = {"n_frames": sh.n_cases, "n_reconstructed": int(v.sum()), "n_flagged": res.n_flagged,
+           "median_time_per_frame_s": float(np.median(res.frame_time_s)),
+           "median_residual_rms_px": [float(np.nanmedian(rms[v, j])) for j in range(2)] if v.any() else None}
+    if rig_p is not None and res.calib is not None:
+        fig["calibration"] = {"rms_direct_px": res.calib.rms_direct_px, "rms_mirror_px": res.calib.rms_mirror_px,
+                              "n_images": len(res.calib.rms_per_image_px)}
+    if res.accuracy is not None:
+        a = res.accuracy
+        fig["accuracy"] = {k: {"median": float(np.nanmedian(a[k])), "max": float(np.nanmax(a[k]))}
+                           for k in ("rms_arc_mm", "rms_closest_mm", "tip_mm", "tip_angle_deg") if np.isfinite(a[k]).any()}
+    arts = {"shapes": str(out_p)} | ({"rig": str(rig_p)} if rig_p is not None else {})
+    warn = [f"{res.n_flagged} frame(s) flagged invalid (first: {res.first_flag})"] if res.n_flagged else []
+    return StageSummary("reconstruct", summary_lines(res, out_p, rig_p), fig, arts, res.n_flagged, warn)

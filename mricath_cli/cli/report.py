@@ -7,15 +7,16 @@ from typing import List, Optional
 
 import typer
 
-from ._common import summary, user_errors
+from ._common import JSON_OPTION, StageSummary, finish, user_errors
 
 
 def report(
     config: Path = typer.Argument(..., help="Report config YAML (see configs/report.yaml)."),
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output Markdown file; the HTML goes next to it."),
     set_: List[str] = typer.Option([], "--set", help="Override a config field."),
+    json_out: bool = JSON_OPTION,
 ) -> None:
-    """Write one Markdown + HTML report with the tables, figures and provenance of a run."""
+    """Write one Markdown report and its self-contained HTML (figures embedded) with the tables, figures and provenance of a run."""
     with user_errors():
         from ..config import ReportConfig, load_config
         from ..stages.report import build_report, write_report
@@ -23,7 +24,8 @@ def report(
         cfg, _ = load_config(ReportConfig, config, set_)
         rep = build_report(cfg)
         md, html = write_report(rep, out or Path("report.md"))
-        lines = [f"report: {md} (and {html})"] + [f"  {h}" for h in rep.headline]
+        lines = [f"report: {md} (and {html}, self-contained)"] + [f"  {h}" for h in rep.headline]
         if rep.table_text:
             lines += ["", rep.table_text]
-        summary(lines)
+        finish(StageSummary("report", lines, {"title": rep.title, "headline": rep.headline, "n_figures": rep.n_figures},
+                            {"markdown": str(md), "html": str(html)}), json_out)

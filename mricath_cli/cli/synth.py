@@ -7,13 +7,14 @@ from typing import List, Optional
 
 import typer
 
-from ._common import progress, summary, user_errors
+from ._common import JSON_OPTION, StageSummary, finish, stage_progress, user_errors
 
 
 def synth(
     config: Path = typer.Argument(..., help="Synth config YAML (see configs/synth.yaml)."),
     out_dir: Optional[Path] = typer.Option(None, "-o", "--out-dir", help="Output directory (default: output.dir of the config)."),
     set_: List[str] = typer.Option([], "--set", help="Override a config field, e.g. --set seed=5."),
+    json_out: bool = JSON_OPTION,
 ) -> None:
     """Render a synthetic catadioptric experiment (frames, board images) with exact ground truth (truth.h5)."""
     with user_errors():
@@ -27,7 +28,7 @@ def synth(
 
         t0 = time.perf_counter()
         cfg, text = load_config(SynthConfig, config, set_)
-        res = run_synth(cfg, str(config), progress=lambda it, n, label: progress(it, n, label))
+        res = run_synth(cfg, str(config), progress=stage_progress("frames"))
         od = Path(out_dir) if out_dir is not None else cfg.output.dir
         files = write_experiment(res, od)
         truth = od / "truth.h5"
@@ -37,11 +38,23 @@ def synth(
         size = sum(p.stat().st_size for p in files) + truth.stat().st_size
         tip = res.shapes.tip_position_mm
         defl = tip[:, :2] - tip[:1, :2]
-        summary([
+        elapsed = time.perf_counter() - t0
+        mm_px = res.rig.t_cam_cath[2] / res.rig.camera.f_px
+        lines = [
             f"wrote {od}/: {len(res.frame_files)} frames, {len(res.board_files)} board images + registration.png, truth.h5 "
-            f"({size / 1e6:.1f} MB) in {time.perf_counter() - t0:.1f} s",
+            f"({size / 1e6:.1f} MB) in {elapsed:.1f} s",
             f"truth model {res.shapes.model}; tip lateral range x [{tip[:, 0].min():.1f}, {tip[:, 0].max():.1f}] mm, "
             f"y [{tip[:, 1].min():.1f}, {tip[:, 1].max():.1f}] mm; max deflection {np.linalg.norm(defl, axis=1).max():.1f} mm",
             f"rig: {res.rig.camera.width}×{res.rig.camera.height} px, f = {res.rig.camera.f_px:.0f} px, "
-            f"{res.rig.t_cam_cath[2] / res.rig.camera.f_px:.3f} mm/px at the catheter",
-        ])
+            f"{mm_px:.3f} mm/px at the catheter",
+        ]
+        conv = res.shapes.valid_mask()
+        finish(StageSummary(
+            "synth", lines,
+            {"n_frames": len(res.frame_files), "n_board_images": len(res.board_files), "size_mb": size / 1e6,
+             "elapsed_s": elapsed, "truth_model": res.shapes.model,
+             "tip_range_x_mm": [tip[:, 0].min(), tip[:, 0].max()], "tip_range_y_mm": [tip[:, 1].min(), tip[:, 1].max()],
+             "max_deflection_mm": np.linalg.norm(defl, axis=1).max(),
+             "image_px": [res.rig.camera.width, res.rig.camera.height], "focal_px": res.rig.camera.f_px,
+             "mm_per_px": mm_px},
+            {"truth": str(truth), "experiment_dir": str(od)}, n_flagged=int((~conv).sum())), json_out)

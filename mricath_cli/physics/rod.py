@@ -595,7 +595,7 @@ def _max_turn(Ya, Yb):
     return np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0)).max(axis=-1)
 
 
-def _continuation(Yu, Ystat, rod: _Rod, ld: _Loads, p: RodParams, level, guess=None):
+def _continuation(Yu, Ystat, rod: _Rod, ld: _Loads, p: RodParams, level, guess=None, on_done=None):
     """Load continuation λ → 1, per case and batched (paper's large-deflection loads).
 
     The first step goes from ``guess`` (or the statics guess on the unloaded shape) to
@@ -603,7 +603,8 @@ def _continuation(Yu, Ystat, rod: _Rod, ld: _Loads, p: RodParams, level, guess=N
     bending angle at full load; each further step multiplies λ by at most
     ``continuation_growth``. A failed step is retried at the geometric mean of the two
     load levels, up to ``max_halvings`` times per case. Intermediate steps are solved to
-    ``continuation_tol``, the last to ``tol``.
+    ``continuation_tol``, the last to ``tol``. ``on_done(n)`` (optional) is told the
+    number of cases finished (converged at full load or failed) after every step.
     """
     B = Yu.shape[0]
     lam = np.zeros(B)
@@ -619,6 +620,8 @@ def _continuation(Yu, Ystat, rod: _Rod, ld: _Loads, p: RodParams, level, guess=N
     failed = np.zeros(B, bool)
     while True:
         act = np.flatnonzero((lam < 1.0) & ~failed)
+        if on_done is not None:
+            on_done(B - act.size)
         if not act.size:
             break
         start = lam[act] == 0.0
@@ -674,7 +677,7 @@ def _magnetic_level(rod: _Rod, ld: _Loads):
     return lev * ld.lam
 
 
-def _solve_batch(rod: _Rod, ld: _Loads, p: RodParams, guess=None):
+def _solve_batch(rod: _Rod, ld: _Loads, p: RodParams, guess=None, on_done=None):
     B = ld.lam.size
     Yu = _unloaded(rod, B)
     stat = _statics_guess(Yu, rod, ld)
@@ -682,7 +685,7 @@ def _solve_batch(rod: _Rod, ld: _Loads, p: RodParams, guess=None):
     # of the coil couples |μ||B| L/EI whatever their direction (μ anti-parallel to B destabilizes)
     level = np.maximum(np.abs(stat[..., 15:18]).max(axis=(1, 2)), _magnetic_level(rod, ld))
     if guess is None:
-        return _continuation(Yu, stat, rod, ld, p, level)
+        return _continuation(Yu, stat, rod, ld, p, level, on_done=on_done)
     Y, conv, it, res, ns = _continuation(Yu, stat, rod, ld, p, level, guess)
     if not conv.all():  # the previous solution was a poor start: begin again from the unloaded shape
         bad = np.flatnonzero(~conv)
@@ -729,7 +732,8 @@ def _sample(Y, rod: _Rod, ld: _Loads, s_out_mm):
 
 
 def solve_rod(catheter: Catheter, currents_a: np.ndarray | None, wrenches: WrenchArrays | None,
-              s_out_mm: np.ndarray, params: RodParams | None = None, warm_start: bool = False) -> RodSolution:
+              s_out_mm: np.ndarray, params: RodParams | None = None, warm_start: bool = False,
+              on_cases=None) -> RodSolution:
     """Static equilibrium of the Cosserat rod for B load cases, sampled at ``s_out_mm`` (S,).
 
     ``currents_a`` (B, n_coils) drive the coil couples μ(R(s_c)) × B0; ``wrenches`` are
@@ -737,6 +741,7 @@ def solve_rod(catheter: Catheter, currents_a: np.ndarray | None, wrenches: Wrenc
     tube and at the coil sets. ``warm_start=True`` treats the cases as a trajectory:
     each starts from the previous solution (falling back to continuation from the
     unloaded shape). Non-converged cases are flagged (``converged == False``).
+    ``on_cases(done, B)`` (optional, e.g. a progress bar) is told how many cases are finished.
     """
     p = params or RodParams()
     if currents_a is not None:
@@ -748,7 +753,7 @@ def solve_rod(catheter: Catheter, currents_a: np.ndarray | None, wrenches: Wrenc
     rod, ld = _setup(catheter, currents_a, wrenches, p, B)
     t0 = time.perf_counter()
     if not warm_start or B == 1:
-        Y, conv, iters, res, ncont = _solve_batch(rod, ld, p)
+        Y, conv, iters, res, ncont = _solve_batch(rod, ld, p, on_done=None if on_cases is None else lambda n: on_cases(n, B))
         times = np.full(B, (time.perf_counter() - t0) / B)
     else:
         Y = np.zeros((B, rod.M, _NX))
@@ -765,6 +770,8 @@ def solve_rod(catheter: Catheter, currents_a: np.ndarray | None, wrenches: Wrenc
             if conv[b]:
                 prev = out[0]
             times[b] = time.perf_counter() - tb
+            if on_cases is not None:
+                on_cases(b + 1, B)
     stable = np.ones(B, bool)
     if p.check_stability and np.any(conv):
         tc = time.perf_counter()

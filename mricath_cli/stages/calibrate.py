@@ -41,7 +41,7 @@ from ..physics.prb import PRBModel
 from ._objective import Breakdown, Objective, ParamSpace, Targets
 from .common import build_catheter, build_prb, expand_load_set, resolve_at
 
-Progress = Callable[[str, int, int, float], None]  # (phase, step, total, best cost)
+Progress = Callable[[str, int, int, float], None]  # (phase, step, total, best cost); phase reference|swarm|polish
 
 REFERENCE_KEY_VERSION = 1
 
@@ -209,8 +209,9 @@ def _interp_shapes(shapes, s_points: np.ndarray, source, field_prefix: str):
     return pos, quat
 
 
-def compute_reference(problem: Problem, cfg: CalibrateConfig, key: str, prb: PRBModel | None, source: str) -> ReferenceSet:
-    """Reference deflections at the points: the rod / fine-PRB model, or measured shapes."""
+def compute_reference(problem: Problem, cfg: CalibrateConfig, key: str, prb: PRBModel | None, source: str,
+                      progress: Progress | None = None) -> ReferenceSet:
+    """Reference deflections at the points: the rod / fine-PRB model, or measured shapes (rod: progress in cases)."""
     t0 = time.perf_counter()
     P = problem.point_s_mm.size
     if problem.measured is not None:
@@ -233,7 +234,8 @@ def compute_reference(problem: Problem, cfg: CalibrateConfig, key: str, prb: PRB
                 raise InputError(source, "reference.model.type", "the rod model is not available in this installation; "
                                  "use a fine PRB reference (type: prb, n: 24, layout: centered)") from None
             shapes = shapes_from_rod(problem.catheter, cfg.reference.model.rod, problem.currents_a, problem.wrenches,
-                                     s_sorted, opts, False, problem.case_names)
+                                     s_sorted, opts, False, problem.case_names,
+                                     None if progress is None else lambda d, n: progress("reference", d, n, float("nan")))
             src = "rod"
         else:
             from .simulate import shapes_from_prb
@@ -241,6 +243,8 @@ def compute_reference(problem: Problem, cfg: CalibrateConfig, key: str, prb: PRB
             shapes = shapes_from_prb(prb, problem.catheter, problem.currents_a, problem.wrenches, s_sorted, opts, False,
                                      problem.case_names)
             src = f"prb:{prb.name}"
+            if progress is not None:  # one vectorized batch: report it done
+                progress("reference", shapes.n_cases, shapes.n_cases, float("nan"))
         back = np.empty(P, int)
         back[order] = inv
         pos = shapes.positions_mm[:, back]
@@ -261,12 +265,12 @@ def compute_reference(problem: Problem, cfg: CalibrateConfig, key: str, prb: PRB
 
 
 def get_reference(problem: Problem, cfg: CalibrateConfig, cache: Path, provenance: Provenance,
-                  source: str) -> tuple[ReferenceSet, bool]:
+                  source: str, progress: Progress | None = None) -> tuple[ReferenceSet, bool]:
     """The cached reference when its key matches (and ``recompute`` is off), else compute and write it."""
     key, prb = reference_key(problem, cfg, source)
     if not cfg.reference.recompute and cache.is_file() and read_reference_key(cache) == key:
         return read_reference(cache), True
-    ref = compute_reference(problem, cfg, key, prb, source)
+    ref = compute_reference(problem, cfg, key, prb, source, progress)
     if not ref.valid.any():
         raise InputError(source, "reference", f"no usable reference case ({ref.flag_reason[0] if ref.flag_reason else 'none'})")
     write_reference(cache, ref, provenance)
@@ -497,7 +501,7 @@ def run_calibrate(cfg: CalibrateConfig, source: str, reference_path: Path, confi
     if cfg.reference.model.params is not None and problem.measured is None:
         inputs.append(cfg.reference.model.params)
     prov = Provenance.for_inputs("calibrate", config_text, config_path, inputs)
-    ref, reused = get_reference(problem, cfg, Path(reference_path), prov, source)
+    ref, reused = get_reference(problem, cfg, Path(reference_path), prov, source, progress)
     obj, use = build_objective(problem, ref, space, cfg)
     if use.size == 0:
         raise InputError(source, "reference", "no usable reference case with non-zero group weight")
@@ -600,3 +604,21 @@ def params_yaml_text(p: ParamsResult, loads_label: str, reference_source: str) -
             f"# Objective (eq. 9a) {p.objective:.6g}; per group: "
             + ", ".join(f"{g} {v:.4g}" for g, v in zip(p.group_names, p.per_group)) + "\n")
     return head + yaml.safe_dump(body, sort_keys=False, default_flow_style=None, allow_unicode=True, width=120)
+
+
+def figure_convergence(p: ParamsResult, path: Path) -> Path:
+    """PSO convergence: the swarm's best and mean personal-best eq. (9a) cost per iteration (log scale)."""
+    from ._figures import pyplot, save_figure
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5.6, 3.4))
+    it = np.arange(1, p.history_best_cost.size + 1)
+    ax.semilogy(it, p.history_best_cost, "-", color="tab:blue", label="swarm best")
+    ax.semilogy(it, p.history_mean_pbest_cost, "--", color="tab:orange", label="mean personal best")
+    final = p.objective
+    ax.axhline(final, color="tab:green", lw=1.0, ls=":", label=f"after polish ({p.meta.get('polish_method', '')}): {final:.4g}")
+    ax.set_xlabel("PSO iteration")
+    ax.set_ylabel("objective, eq. (9a)")
+    ax.set_title(f"Calibration of {p.model_name}: PSO convergence")
+    ax.legend()
+    return save_figure(fig, path)

@@ -104,7 +104,8 @@ def shape_errors(model: ShapeSet, measured: ShapeSet) -> tuple[np.ndarray, np.nd
     return tip, rms, ang
 
 
-def run_compare(cfg: CompareConfig, source: str = "config", progress=None) -> CompareResult:
+def run_compare(cfg: CompareConfig, source: str = "config", on_cases=None) -> CompareResult:
+    """Every model under the measured currents, with its errors (``on_cases(done, total)``: progress in model cases)."""
     catheter, _, cath_path = build_catheter(cfg.catheter)
     measured = read_shape_set(cfg.measured)
     if measured.currents_a.shape[1] != catheter.n_coils:
@@ -116,11 +117,12 @@ def run_compare(cfg: CompareConfig, source: str = "config", progress=None) -> Co
     warmup()  # kernel load/compile stays out of the solve times
     inputs = [p for p in (cath_path, cfg.measured) if p]
     out = []
-    models = list(enumerate(cfg.models))
-    for i, mc in (progress(models, label="models") if progress else models):
+    T, N = measured.n_cases, len(cfg.models)
+    for i, mc in enumerate(cfg.models):
         t0 = time.perf_counter()
+        tick = None if on_cases is None else (lambda d, n, i=i: on_cases(i * T + d, N * T))
         shapes, more = shapes_for_model(mc.model, catheter, measured.currents_a, None, measured.s_mm, opts, True,
-                                        None, f"{source}: models.{i}")
+                                        None, f"{source}: models.{i}", tick)
         dt = time.perf_counter() - t0
         inputs += more
         shapes.model = mc.label

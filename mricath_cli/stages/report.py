@@ -1,13 +1,16 @@
-"""``mricath report``: one Markdown + HTML report of a pipeline run.
+"""``mricath report``: one Markdown report of a pipeline run, rendered to self-contained HTML.
 
-The report is assembled as a list of blocks (heading, paragraph, table, figure) and
-rendered twice, to Markdown and to self-contained HTML (figures referenced relative to
-the report). It lists every input artifact with its provenance (stage, time, config,
-SHA-256 of the artifact and of the files it was made from).
+The report is assembled as a list of blocks (heading, paragraph, table, figure, details)
+and written once, as Markdown (figures referenced relative to the report). The HTML is
+that same Markdown rendered by markdown-it-py, with every figure embedded as a data URI,
+so report.html stands alone (copy it anywhere). It lists every input artifact with its
+provenance (stage, time, version, shortened SHA-256; the full hashes of the artifact and
+of the files it was made from in a details block).
 """
 
 from __future__ import annotations
 
+import base64
 import datetime as _dt
 import html
 import os
@@ -19,11 +22,19 @@ import numpy as np
 from .. import __version__
 from ..artifacts import atomic_path, open_artifact, read_compare_summary, sha256_file
 from ..config import ReportConfig
+from ..errors import InputError
+
+_MIME = {".png": "image/png", ".svg": "image/svg+xml", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".gif": "image/gif"}
+_CSS = ("body{font-family:system-ui,sans-serif;max-width:1000px;margin:2em auto;padding:0 1em;line-height:1.45}"
+        "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}"
+        "th{background:#eee}td:first-child,th:first-child{text-align:left}img{max-width:100%}"
+        "p>em:only-child{display:block;color:#444;margin-top:-.6em}code{font-size:90%}"
+        "details{margin:1em 0}summary{cursor:pointer}pre{background:#f6f6f6;padding:.5em;overflow-x:auto}")
 
 
 @dataclass
 class Block:
-    kind: str  # "h1" | "h2" | "p" | "table" | "figure" | "code"
+    kind: str  # "h2" | "p" | "table" | "figure" | "code" | "details" | "end_details"
     text: str = ""
     header: list[str] = field(default_factory=list)
     rows: list[list[str]] = field(default_factory=list)
@@ -52,47 +63,79 @@ class Report:
     def code(self, t):
         self.blocks.append(Block("code", t))
 
-    # -- rendering -----------------------------------------------------------------------
+    def details(self, summary: str):
+        """Open a collapsed block (closed by :meth:`end_details`)."""
+        self.blocks.append(Block("details", summary))
+
+    def end_details(self):
+        self.blocks.append(Block("end_details"))
+
+    @property
+    def n_figures(self) -> int:
+        return sum(b.kind == "figure" for b in self.blocks)
+
+    # -- rendering: one Markdown source ----------------------------------------------------
     def markdown(self, base: Path) -> str:
-        out = [f"# {self.title}", ""]
+        """The report as CommonMark (+ tables); figures referenced relative to ``base``."""
+        out = [f"# {_esc(self.title)}", ""]
         for b in self.blocks:
             if b.kind == "h2":
-                out += [f"## {b.text}", ""]
+                out += [f"## {_esc(b.text)}", ""]
             elif b.kind == "p":
-                out += [b.text, ""]
+                out += [_esc(b.text), ""]
             elif b.kind == "code":
                 out += ["```", b.text, "```", ""]
             elif b.kind == "table":
-                out.append("| " + " | ".join(b.header) + " |")
+                out.append("| " + " | ".join(_esc(h) for h in b.header) + " |")
                 out.append("|" + "|".join("---" for _ in b.header) + "|")
-                out += ["| " + " | ".join(r) + " |" for r in b.rows]
+                out += ["| " + " | ".join(_esc(c) for c in r) + " |" for r in b.rows]
                 out.append("")
             elif b.kind == "figure":
-                out += [f"![{b.text}]({_rel(b.path, base)})", "", f"*{b.text}*", ""]
+                out += [f"![{_esc(b.text)}](<{_rel(b.path, base)}>)", "", f"*{_esc(b.text)}*", ""]
+            elif b.kind == "details":
+                out += [f"<details><summary>{html.escape(b.text)}</summary>", ""]
+            elif b.kind == "end_details":
+                out += ["</details>", ""]
         return "\n".join(out)
 
     def html(self, base: Path) -> str:
-        e = html.escape
-        out = ["<!doctype html><html><head><meta charset='utf-8'>", f"<title>{e(self.title)}</title>",
-               "<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;line-height:1.4}"
-               "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}"
-               "th{background:#eee}td:first-child{text-align:left}img{max-width:100%}figcaption{font-style:italic}"
-               "pre{background:#f6f6f6;padding:.5em;overflow-x:auto}</style></head><body>", f"<h1>{e(self.title)}</h1>"]
-        for b in self.blocks:
-            if b.kind == "h2":
-                out.append(f"<h2>{e(b.text)}</h2>")
-            elif b.kind == "p":
-                out.append(f"<p>{e(b.text)}</p>")
-            elif b.kind == "code":
-                out.append(f"<pre>{e(b.text)}</pre>")
-            elif b.kind == "table":
-                out.append("<table><tr>" + "".join(f"<th>{e(h)}</th>" for h in b.header) + "</tr>")
-                out += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in b.rows]
-                out.append("</table>")
-            elif b.kind == "figure":
-                out.append(f"<figure><img src='{e(_rel(b.path, base))}' alt='{e(b.text)}'><figcaption>{e(b.text)}</figcaption></figure>")
-        out.append("</body></html>")
-        return "\n".join(out)
+        """The same Markdown rendered to one standalone HTML page (figures as data URIs)."""
+        return render_html(self.markdown(base), self.title, base)
+
+
+def render_html(markdown: str, title: str, base: Path) -> str:
+    """Render ``markdown`` with markdown-it-py; every image (relative to ``base``) is embedded as a data URI."""
+    from markdown_it import MarkdownIt
+
+    md = MarkdownIt("commonmark", {"html": True}).enable("table")
+    default_image = md.renderer.rules["image"]
+
+    def image(self, tokens, idx, options, env):
+        tok = tokens[idx]
+        tok.attrSet("src", _data_uri(Path(base) / tok.attrGet("src")))
+        return default_image(tokens, idx, options, env)
+
+    md.add_render_rule("image", image)
+    body = md.render(markdown)
+    return (f"<!doctype html>\n<html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+            f"<style>{_CSS}</style></head>\n<body>\n{body}</body></html>\n")
+
+
+def _data_uri(path: Path) -> str:
+    if not path.is_file():
+        raise InputError(path, "figure", "file not found; re-run the stage that writes it")
+    mime = _MIME.get(path.suffix.lower())
+    if mime is None:
+        raise InputError(path, "figure", f"unsupported image type (expected {', '.join(_MIME)})")
+    return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+
+
+def _esc(text: str) -> str:
+    """Text as literal Markdown: the characters that would start markup are escaped."""
+    out = str(text).replace("\\", "\\\\")
+    for ch in "*`[]<>|":
+        out = out.replace(ch, "\\" + ch)
+    return out
 
 
 def _rel(path: str, base: Path) -> str:
@@ -106,15 +149,21 @@ def _f(x, fmt="{:.3f}") -> str:
     return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else fmt.format(x)
 
 
-def _provenance_rows(paths: list[Path]) -> list[list[str]]:
-    rows = []
+def _provenance(r: Report, paths: list[Path]) -> None:
+    """One row per artifact (hashes shortened) and the full hashes of it and its inputs in a details block."""
+    rows, full = [], []
     for p in paths:
         with open_artifact(p) as art:
-            a = art.attrs
+            kind, stage, created, ver = (art.attr(k) for k in ("kind", "stage", "created_utc", "mricath_version"))
             ins = art.inputs
-        rows.append([str(p), str(a["kind"]), str(a["stage"]), str(a["created_utc"]), f"mricath {a['mricath_version']}",
-                     sha256_file(p)[:16], "; ".join(f"{Path(k).name} {v[:10]}" for k, v in ins.items())])
-    return rows
+        h = sha256_file(p)
+        rows.append([str(p), str(kind), str(stage), str(created), f"mricath {ver}", h[:12], str(len(ins))])
+        full.append([str(p), "(this artifact)", h])
+        full += [[str(p), k, v] for k, v in ins.items()]
+    r.table(["artifact", "kind", "stage", "created (UTC)", "version", "sha256", "inputs"], rows)
+    r.details("Full SHA-256 of every artifact and of the files it was made from")
+    r.table(["artifact", "file", "sha256"], full)
+    r.end_details()
 
 
 def build_report(cfg: ReportConfig) -> Report:
@@ -132,7 +181,7 @@ def build_report(cfg: ReportConfig) -> Report:
     for f in cfg.extra_figures:
         r.figure(f, Path(f).stem)
     r.h2("Inputs and provenance")
-    r.table(["artifact", "kind", "stage", "created (UTC)", "version", "sha256", "made from (sha256)"], _provenance_rows(arts))
+    _provenance(r, arts)
     return r
 
 

@@ -58,15 +58,16 @@ def shape_set_from_solution(sol: RodSolution, catheter: Catheter, currents_a, ca
 
 
 def shapes_from_rod(catheter: Catheter, rod_cfg: RodOptions | None, currents_a, wrenches: WrenchArrays | None,
-                    s_mm, opts: SolverOptions | None = None, warm_start: bool = False, case_names=None) -> ShapeSet:
+                    s_mm, opts: SolverOptions | None = None, warm_start: bool = False, case_names=None,
+                    on_cases=None) -> ShapeSet:
     """Solve the rod for every case (currents (T, n_coils) and/or wrenches) and sample it at ``s_mm``.
 
     ``warm_start`` treats the cases as a trajectory (each starts from the previous
     solution). Cases whose solver did not converge are flagged invalid with the reason
     "solver did not converge", and unstable equilibria with "unstable equilibrium
     (odd Morse-index parity)". The shape set's residual is the dimensionless shooting
-    residual (see docs/rod.md).
+    residual (see docs/rod.md). ``on_cases(done, total)`` reports progress (cases finished).
     """
     params = rod_params(rod_cfg, opts)
-    sol = solve_rod(catheter, currents_a, wrenches, np.asarray(s_mm, float), params, warm_start=warm_start)
+    sol = solve_rod(catheter, currents_a, wrenches, np.asarray(s_mm, float), params, warm_start=warm_start, on_cases=on_cases)
     return shape_set_from_solution(sol, catheter, currents_a, case_names)

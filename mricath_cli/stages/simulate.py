@@ -91,24 +91,32 @@ def shapes_from_prb(model: PRBModel, catheter: Catheter, currents_a, wrenches, s
 
 
 def shapes_for_model(model_cfg, catheter: Catheter, currents_a, wrenches, s_mm, opts: SolverOptions, warm_start: bool,
-                     case_names=None, source: str = "config") -> tuple[ShapeSet, list[Path]]:
-    """Shapes of any configured model (PRB layout, PRB params file, or rod) for the given cases."""
+                     case_names=None, source: str = "config", on_cases=None) -> tuple[ShapeSet, list[Path]]:
+    """Shapes of any configured model (PRB layout, PRB params file, or rod) for the given cases.
+
+    ``on_cases(done, total)`` (optional) reports progress in cases solved (per case for the
+    rod; once at the end for the PRB models, which solve a batch in milliseconds).
+    """
     if model_cfg.type == "rod":
         from .rod_shapes import shapes_from_rod
 
-        return shapes_from_rod(catheter, model_cfg.rod, currents_a, wrenches, s_mm, opts, warm_start, case_names), []
+        return shapes_from_rod(catheter, model_cfg.rod, currents_a, wrenches, s_mm, opts, warm_start, case_names,
+                               on_cases), []
     model = build_prb(model_cfg, catheter, source)
     inputs = [model_cfg.params] if model_cfg.params is not None else []
-    return shapes_from_prb(model, catheter, currents_a, wrenches, s_mm, opts, warm_start, case_names), inputs
+    shapes = shapes_from_prb(model, catheter, currents_a, wrenches, s_mm, opts, warm_start, case_names)
+    if on_cases is not None:
+        on_cases(shapes.n_cases, shapes.n_cases)
+    return shapes, inputs
 
 
-def run_simulate(cfg: SimulateConfig, source: str = "config") -> tuple[ShapeSet, list[Path]]:
-    """Run the simulate stage; returns the shape set and the input files used."""
+def run_simulate(cfg: SimulateConfig, source: str = "config", on_cases=None) -> tuple[ShapeSet, list[Path]]:
+    """Run the simulate stage; returns the shape set and the input files used (``on_cases``: progress)."""
     catheter, _, cath_path = build_catheter(cfg.catheter)
     act = resolve_actuation(cfg, catheter, source)
     s = sample_arc_lengths(catheter, cfg.output.n_samples)
     # a load set is a batch of independent cases; a currents trajectory may warm-start (branch following)
     warm = cfg.solver.warm_start and act.case_names is None
     shapes, more = shapes_for_model(cfg.model, catheter, act.currents_a, act.wrenches, s, solver_options(cfg.solver),
-                                    warm, act.case_names, source)
+                                    warm, act.case_names, source, on_cases)
     return shapes, ([cath_path] if cath_path else []) + act.inputs + more
