@@ -126,7 +126,10 @@ class ArtifactWriter:
         return self
 
     def dataset(self, name: str, data: Any, unit: str = "", description: str = "", **attrs) -> None:
+        """Write a dataset with its unit and description; text is stored as variable-length UTF-8."""
         arr = np.asarray(data)
+        if arr.dtype.kind == "S":
+            arr = np.char.decode(arr, "utf-8")
         if arr.dtype.kind in "UO":
             import h5py
 
@@ -138,6 +141,15 @@ class ArtifactWriter:
         ds.attrs["description"] = description
         for k, v in attrs.items():
             ds.attrs[k] = _attr(v)
+
+    def dimension(self, name: str, values: Any, unit: str = "", description: str = "", dims: tuple[str, ...] = ()) -> None:
+        """A coordinate (HDF5 dimension scale, netCDF-4 style) named after its last path part, attached to
+        axis 0 of every dataset in ``dims``: xarray/h5netcdf read those with a labelled dimension."""
+        self.dataset(name, values, unit, description)
+        scale = self.h5[name]
+        scale.make_scale(name.rsplit("/", 1)[-1])
+        for d in dims:
+            self.h5[d].dims[0].attach_scale(scale)
 
     def optional(self, entries: dict[str, tuple[Any, str, str]]) -> None:
         """Write each ``name: (data, unit, description)`` whose data is not None."""
@@ -678,8 +690,12 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
 
     Layout: ``measured/`` (s_mm, positions_mm, currents_a, valid), one group
     ``models/<k>/`` per model (attrs label, color; positions_mm, tip_error_mm,
-    shape_rms_mm, tip_angle_deg, converged, solve_time_s) and ``summary/`` (one entry
-    per model: label, mean/max tip error, mean shape RMS, mean tip angle, solve time).
+    shape_rms_mm, tip_angle_deg, converged, solve_time_s), ``summary/`` (one entry
+    per model: label, mean/max tip error, mean shape RMS, mean tip angle, solve time) and
+    ``series/`` (the per-time-index metrics as (models, time_index) tables). ``summary/``
+    and ``series/`` carry netCDF-4 style coordinates (``models``: the labels,
+    ``time_index``), so ``xarray.open_dataset(path, group="summary", engine="h5netcdf")``
+    reads them without mricath.
     """
     rows = res.summary_rows()
     attrs = {"n_models": len(res.models), "labels": json.dumps([m.label for m in res.models]),
@@ -699,10 +715,28 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
             w.dataset(f"{g}/tip_angle_deg", mc.tip_angle_deg, "deg", "(T,) angle between tip tangents")
             w.dataset(f"{g}/converged", mc.shapes.valid_mask(), "", "(T,) model solve converged")
             w.dataset(f"{g}/solve_time_s", mc.shapes.solve_time_s if mc.shapes.solve_time_s is not None else np.full(m.n_cases, np.nan), "s", "(T,) solve time per case")
-        w.dataset("summary/label", np.array([r["model"] for r in rows], dtype=object), "", "model labels")
-        for key, unit in [("mean_tip_error_mm", "mm"), ("max_tip_error_mm", "mm"), ("mean_shape_rms_mm", "mm"),
-                          ("mean_tip_angle_deg", "deg"), ("solve_time_per_case_s", "s"), ("paper_solve_time_s", "s")]:
+        labels = np.array([r["model"] for r in rows], dtype=object)
+        w.dataset("summary/label", labels, "", "model labels")
+        keys = [("mean_tip_error_mm", "mm"), ("max_tip_error_mm", "mm"), ("mean_shape_rms_mm", "mm"),
+                ("mean_tip_angle_deg", "deg"), ("solve_time_per_case_s", "s"), ("paper_solve_time_s", "s")]
+        for key, unit in keys:
             w.dataset(f"summary/{key}", np.array([r[key] for r in rows], float), unit, key.replace("_", " "))
+        w.dimension("summary/models", labels, "", "(M,) model labels: the coordinate of the summary table",
+                    ("summary/label", *(f"summary/{k}" for k, _ in keys)))
+        # series/: the per-time-index metrics as (models, time_index) tables, netCDF-4 readable
+        series = [("tip_error_mm", "mm", "tip position error (paper Fig. 4)", lambda mc: mc.tip_error_mm),
+                  ("shape_rms_mm", "mm", "RMS over arc length of the position error", lambda mc: mc.shape_rms_mm),
+                  ("tip_angle_deg", "deg", "angle between tip tangents", lambda mc: mc.tip_angle_deg),
+                  ("converged", "", "1: the model's solve converged", lambda mc: mc.shapes.valid_mask().astype(np.int8)),
+                  ("solve_time_s", "s", "solve time per case", lambda mc: mc.shapes.solve_time_s
+                   if mc.shapes.solve_time_s is not None else np.full(m.n_cases, np.nan))]
+        for key, unit, desc, get in series:
+            w.dataset(f"series/{key}", np.stack([get(mc) for mc in res.models]), unit, f"(M, T) {desc}")
+        w.dataset("series/measured_valid", res.valid.astype(np.int8), "", "(T,) 1: the measured frame is usable")
+        w.dimension("series/models", labels, "", "(M,) model labels", tuple(f"series/{k}" for k, *_ in series))
+        w.dimension("series/time_index", np.arange(m.n_cases), "", "(T,) time index", ("series/measured_valid",))
+        for key, *_ in series:
+            w.h5[f"series/{key}"].dims[1].attach_scale(w.h5["series/time_index"])
 
 
 def read_compare_summary(path) -> list[dict]:

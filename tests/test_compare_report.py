@@ -60,8 +60,42 @@ def test_compare_metrics_and_self_consistency(measured):
     r = run_cli("report", d / "rep.yaml", "-o", d / "report.md")
     assert r.returncode == 0, r.stderr
     md = (d / "report.md").read_text()
-    assert "| 3R |" in md and "cmp_fig4_tip_error.png" in md and "sha256" in md
-    assert "<table>" in (d / "report.html").read_text()
+    assert "| 3R |" in md and "](<cmp_fig4_tip_error.png>)" in md and "sha256" in md
+    html = (d / "report.html").read_text()
+    assert "<table>" in html
+    _assert_self_contained(html, n_images=3)
+    # provenance: one row per artifact with a shortened hash; the full hashes in a details block
+    from mricath_cli.artifacts import sha256_file
+
+    h = sha256_file(d / "cmp.h5")
+    assert f"| {d / 'cmp.h5'} | compare | compare |" in md and f"| {h[:12]} |" in md
+    assert "<details>" in html and h in html.split("<details>")[1]
+
+
+def _assert_self_contained(html: str, n_images: int) -> None:
+    """Every resource of the page is embedded: no src/href/srcset/url() pointing to a file or the network."""
+    from html.parser import HTMLParser
+
+    refs, imgs = [], []
+
+    class P(HTMLParser):
+        def handle_starttag(self, tag, attrs):
+            for k, v in attrs:
+                if k in ("src", "href", "srcset", "data", "poster", "background", "action"):
+                    refs.append((tag, k, v or ""))
+            if tag == "img":
+                imgs.append(dict(attrs))
+            assert tag not in ("script", "iframe", "link", "object", "embed"), tag
+
+    P().feed(html)
+    assert len(imgs) == n_images
+    for tag, k, v in refs:
+        assert v.startswith("data:image/") or v.startswith("#"), (tag, k, v[:80])
+    assert "url(" not in html
+    import base64
+
+    for im in imgs:
+        assert base64.b64decode(im["src"].split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_shape_errors_known_offset(measured):
@@ -86,3 +120,32 @@ def test_compare_bad_config(measured, text, expect):
     r = run_cli("compare", d / "bad.yaml", "-o", d / "bad.h5")
     assert r.returncode == 2 and expect in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert not (d / "bad.h5").exists()
+
+
+def test_compare_tables_read_without_mricath(measured):
+    """summary/ and series/ carry a labelled `models` coordinate (netCDF-4 dimension scales, UTF-8 labels)."""
+    import h5py
+    import xarray as xr
+
+    d = measured
+    (d / "cmp2.yaml").write_text("catheter: catheter.yaml\nmeasured: meas.h5\nmodels:\n"
+                                 "  - {label: 3R, model: {type: prb, n: 3}}\n"
+                                 "  - {label: 12R (β = same), model: {type: prb, n: 12, layout: centered}}\n"
+                                 "figures: {enabled: false}\n")
+    r = run_cli("compare", d / "cmp2.yaml", "-o", d / "cmp2.h5")
+    assert r.returncode == 0, r.stderr
+    rows = read_compare_summary(d / "cmp2.h5")
+    with h5py.File(d / "cmp2.h5") as f:
+        ds = f["summary/models"]
+        assert h5py.check_string_dtype(ds.dtype).encoding == "utf-8"
+        assert list(ds.asstr()[()]) == ["3R", "12R (β = same)"]
+    s = xr.open_dataset(d / "cmp2.h5", group="summary", engine="h5netcdf")
+    assert list(s["models"].values) == ["3R", "12R (β = same)"]
+    assert float(s["mean_tip_error_mm"].sel(models="3R")) == rows[0]["mean_tip_error_mm"]
+    df = s.to_dataframe()  # pandas, indexed by model
+    assert df.loc["12R (β = same)", "max_tip_error_mm"] < 1e-9
+    t = xr.open_dataset(d / "cmp2.h5", group="series", engine="h5netcdf")
+    assert t["tip_error_mm"].dims == ("models", "time_index") and t.sizes == {"models": 2, "time_index": 16}
+    csv = pd.read_csv(d / "cmp2.csv")
+    np.testing.assert_allclose(t["tip_error_mm"].sel(models="3R").values, csv[csv.model == "3R"].tip_error_mm, rtol=1e-5)
+    assert int(t["converged"].sum()) == 32 and int(t["measured_valid"].sum()) == 16

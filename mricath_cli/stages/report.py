@@ -232,6 +232,9 @@ def _section_calibration(r: Report, path: Path) -> None:
     r.table(["model", "objective (9a)", "mean tip error (mm)", "max tip error (mm)", "converged"], rows)
     if p.group_names:
         r.table(["load group", "weight", "objective"], [[g, _f(w, "{:g}"), _f(v, "{:.4g}")] for g, w, v in zip(p.group_names, p.group_weights, p.per_group)])
+    conv = Path(path).with_name(Path(path).stem + "_convergence.png")
+    if conv.is_file():
+        r.figure(conv, f"PSO convergence of the {p.model_name} calibration: best and mean personal-best cost per iteration")
     best = int(np.argmin(p.comparison_objective)) if len(p.comparison_objective) else None
     if best is not None:
         r.headline.append(f"calibration {p.model_name}: objective {p.objective:.4g} (" + ", ".join(
@@ -276,7 +279,9 @@ def _section_actuate(r: Report, path: Path) -> None:
         r.table(["model under these currents", "mean tip distance (mm)", "max (mm)"],
                 [[lab, _f(float(np.nanmean(e))), _f(float(np.nanmax(e)))] for lab, e in zip(a.eval_labels, a.eval_error_mm)])
     stem = Path(path).with_suffix("")
-    for tag, cap in (("fig2", "Tip paths under the computed currents (paper Fig. 2)"), ("fig3", "Tip errors against the inverted model (paper Fig. 3)")):
+    for tag, cap in (("fig2", "Tip paths under the computed currents (paper Fig. 2)"),
+                     ("fig3_currents", "Coil currents along the path (paper Fig. 3, currents)"),
+                     ("fig3", "Tip errors against the inverted model (paper Fig. 3)")):
         f = Path(f"{stem}_{tag}.png")
         if f.exists():
             r.figure(f, cap)
