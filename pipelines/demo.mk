@@ -13,6 +13,9 @@ REPORT_CFG ?= configs/report.yaml
 # extra params files to report and extra compare overrides (make paper adds the 6R* and 9R* calibrations)
 EXTRA_PARAMS ?=
 COMPARE_EXTRA ?=
+# figures for a paper besides the PNGs: make demo FIGURE_FORMATS="svg pdf"
+FIGURE_FORMATS ?=
+FIGFMT = $(foreach f,$(FIGURE_FORMATS),--figure-format $(f))
 CODE := $(shell find mricath_cli -name '*.py' 2>/dev/null)
 COMMON_DEPS := configs/catheter.yaml $(CODE) $(STAMP)
 
@@ -40,22 +43,23 @@ calibration: $(OUTDIR)/params_3r.h5 $(OUTDIR)/params_6r.h5 $(OUTDIR)/params_9r.h
 
 $(OUTDIR)/params_3r.h5 $(OUTDIR)/params_3r.yaml &: $(CALIB_CFG) $(CALIB_DEPS)
 	@mkdir -p $(OUTDIR)
-	$(MRICATH) calibrate $(CALIB_CFG) -o $(OUTDIR)/params_3r.h5
+	$(MRICATH) calibrate $(CALIB_CFG) -o $(OUTDIR)/params_3r.h5 $(FIGFMT)
 
 $(OUTDIR)/params_%.h5: configs/calibrate_%.yaml $(CALIB_DEPS)
 	@mkdir -p $(OUTDIR)
-	$(MRICATH) calibrate $< -o $@
+	$(MRICATH) calibrate $< -o $@ $(FIGFMT)
 
 # --- compare (issue 5): every model under the measured currents, paper Figs. 4–6 ---
 $(OUTDIR)/compare.h5: $(COMPARE_CFG) $(OUTDIR)/shapes_measured.h5 $(OUTDIR)/rig.h5 $(OUTDIR)/params_3r.yaml $(COMMON_DEPS)
 	$(MRICATH) compare $(COMPARE_CFG) -o $@ --set measured=$(OUTDIR)/shapes_measured.h5 \
 	  --set models.3.model.params=$(OUTDIR)/params_3r.yaml --set figures.rig=$(OUTDIR)/rig.h5 \
-	  --set figures.frames_dir=$(SAMPLE)/frames $(COMPARE_EXTRA)
+	  --set figures.frames_dir=$(SAMPLE)/frames $(COMPARE_EXTRA) $(FIGFMT)
 
 # --- actuate (issue 5): currents for a circular tip path, paper Figs. 2–3 ---
-$(OUTDIR)/actuate.h5: $(ACTUATE_CFG) configs/prb_3r_star_paper.yaml $(COMMON_DEPS)
+# evaluated model 2 is the calibrated 3R* (paper Fig. 3 compares it under the inverted model's currents)
+$(OUTDIR)/actuate.h5: $(ACTUATE_CFG) configs/prb_3r_star_paper.yaml $(OUTDIR)/params_3r.yaml $(COMMON_DEPS)
 	@mkdir -p $(OUTDIR)
-	$(MRICATH) actuate $(ACTUATE_CFG) -o $@
+	$(MRICATH) actuate $(ACTUATE_CFG) -o $@ --set evaluate_models.2.params=$(OUTDIR)/params_3r.yaml $(FIGFMT)
 
 # --- make paper: the same at full settings (6R*/9R* calibrations, the rod in the comparison) ---
 paper: setup

@@ -30,3 +30,23 @@ def run_cli(*args, cwd=None, env=None):
     e.update(env or {})
     return subprocess.run([sys.executable, "-m", "mricath_cli", *map(str, args)], capture_output=True, text=True,
                           cwd=cwd, env=e, timeout=600)
+
+
+def svg_text(path) -> str:
+    """All the text of an SVG figure (mricath's style keeps text as text: svg.fonttype none)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()
+    return " ".join(" ".join(t.itertext()) for t in root.iter("{http://www.w3.org/2000/svg}text"))
+
+
+def assert_figures(out_dir, expected: dict) -> None:
+    """Every figure ``name`` is written as PNG and SVG, and the SVG shows every expected label."""
+    from pathlib import Path
+
+    for name, labels in expected.items():
+        png, svg = Path(out_dir) / f"{name}.png", Path(out_dir) / f"{name}.svg"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000, name
+        text = svg_text(svg)
+        missing = [lab for lab in labels if lab not in text]
+        assert not missing, f"{name}.svg lacks {missing}; has: {text[:400]}"

@@ -297,7 +297,7 @@ def test_cli_smoke_on_the_short_config(tmp_path):
     from mricath_cli.artifacts import read_actuate
 
     a = read_actuate(tmp_path / "act.h5")
-    assert a.reached.all() and np.isfinite(a.eval_error_mm).all() and len(a.eval_labels) == 2
+    assert a.reached.all() and np.isfinite(a.eval_error_mm).all() and len(a.eval_labels) == 3
     # the exported currents drive `mricath simulate`
     sim = tmp_path / "sim.yaml"
     sim.write_text(yaml.safe_dump({"catheter": str(CONFIGS / "catheter.yaml"), "model": {"type": "prb", "n": 3},

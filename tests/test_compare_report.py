@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import CONFIGS, run_cli
+from conftest import CONFIGS, assert_figures, run_cli
 from mricath_cli.artifacts import read_compare_summary
 from mricath_cli.stages.compare import shape_errors
 
@@ -41,7 +41,7 @@ figures: {time_indices: [2, 5]}
 def test_compare_metrics_and_self_consistency(measured):
     d = measured
     (d / "cmp.yaml").write_text(CMP)
-    r = run_cli("compare", d / "cmp.yaml", "-o", d / "cmp.h5", "--json")
+    r = run_cli("compare", d / "cmp.yaml", "-o", d / "cmp.h5", "--json", "--figure-format", "svg", "--figure-format", "pdf")
     assert r.returncode == 0, r.stderr
     rows = {x["model"]: x for x in read_compare_summary(d / "cmp.h5")}
     js = json.loads(r.stdout)
@@ -54,8 +54,13 @@ def test_compare_metrics_and_self_consistency(measured):
     assert rows["3R"]["mean_tip_error_mm"] > rows["6R"]["mean_tip_error_mm"] > rows["9R"]["mean_tip_error_mm"] > 0
     df = pd.read_csv(d / "cmp.csv")
     assert len(df) == 5 * 16 and set(df.columns) >= {"model", "time_index", "tip_error_mm", "shape_rms_mm"}
-    for f in ("cmp_fig4_tip_error.png", "cmp_fig5_currents.png", "cmp_shapes_3d.png"):
-        assert (d / f).stat().st_size > 1000
+    assert_figures(d, {"cmp_fig4_tip_error": ["cf. paper Fig. 4", "tip position error (mm)", "3R* (paper)", "same"],
+                       "cmp_fig5_currents": ["cf. paper Fig. 5", "current (mA)", "side_x"],
+                       "cmp_shapes_3d": ["(a)", "(b)", "time index 2", "time index 5", "z (mm), down", "measured"]})
+    for f in ("cmp_fig4_tip_error", "cmp_fig5_currents", "cmp_shapes_3d"):
+        assert (d / f"{f}.pdf").read_bytes()[:5] == b"%PDF-"
+    r = run_cli("compare", d / "cmp.yaml", "-o", d / "cmp_bad.h5", "--figure-format", "tiff")
+    assert r.returncode == 2 and "--figure-format" in r.stderr and "tiff" in r.stderr and not (d / "cmp_bad.h5").exists()
     (d / "rep.yaml").write_text("title: t\ncompare: cmp.h5\nmeasured: meas.h5\n")
     r = run_cli("report", d / "rep.yaml", "-o", d / "report.md")
     assert r.returncode == 0, r.stderr

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, assert_figures
 from mricath_cli.artifacts import read_compare_summary, read_shape_set
 
 
@@ -19,7 +19,7 @@ def test_demo_pipeline_smoke(tmp_path):
     out = tmp_path / "ci"
     bin_dir = Path(sys.executable).parent
     cmd = ["make", "--no-print-directory", "demo", f"OUTDIR={out}", f"BIN={bin_dir}",
-           "CALIB_CFG=configs/calibrate_ci.yaml", "ACTUATE_CFG=configs/actuate_circle_ci.yaml"]
+           "CALIB_CFG=configs/calibrate_ci.yaml", "ACTUATE_CFG=configs/actuate_circle_ci.yaml", "FIGURE_FORMATS=svg"]
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     # ends with the report path and its headline table
@@ -30,6 +30,21 @@ def test_demo_pipeline_smoke(tmp_path):
     for f in ("shapes_measured.h5", "rig.h5", "params_3r.h5", "params_3r.yaml", "compare.h5", "compare.csv",
               "actuate.h5", "report.md", "report.html", "compare_fig4_tip_error.png", "compare_fig6_overlay_t05.png"):
         assert (out / f).exists(), f
+    # every figure as PNG and SVG, with its title, axis and panel labels and legend entries
+    assert_figures(out, {
+        "compare_fig4_tip_error": ["cf. paper Fig. 4", "time index", "tip position error (mm)", "3R* (calibrated)", "rod"],
+        "compare_fig5_currents": ["cf. paper Fig. 5", "current (mA)", "axial", "side_x", "side_y"],
+        "compare_shapes_3d": ["(a)", "(b)", "time index 5", "x (mm)", "y (mm), along B0", "z (mm), down", "measured", "rod"],
+        "compare_fig6_overlay_t05": ["(a) direct view", "(b) mirror view", "10 mm", "cf. paper Fig. 6", "measured"],
+        "compare_fig6_overlay_t11": ["(a) direct view", "(b) mirror view", "10 mm"],
+        "actuate_fig2": ["cf. paper Fig. 2", "(a) tip paths", "(b) seen along z", "x (mm)", "y (mm), along B0", "target",
+                         "3R*-ci (calibrated)"],
+        "actuate_fig3_currents": ["cf. paper Fig. 3", "path index", "current (mA)", "axial", "limit"],
+        "actuate_fig3": ["cf. paper Fig. 3", "3R* (paper Table II)", "3R*-ci (calibrated)", "6R"],
+        "params_3r_convergence": ["PSO convergence", "PSO iteration", "swarm best", "mean personal best", "after polish"],
+    })
+    html = (out / "report.html").read_text()
+    assert html.count("<img src=\"data:image/png;base64,") == 9  # every figure embedded, the HTML stands alone
     meas = read_shape_set(out / "shapes_measured.h5")
     assert meas.valid_mask().all()
     rows = {x["model"]: x["mean_tip_error_mm"] for x in read_compare_summary(out / "compare.h5")}

@@ -26,10 +26,11 @@ def actuate(
 
         from ..artifacts import Provenance, write_actuate
         from ..config import ActuateConfig, load_config
-        from ..stages._figures import export_formats
+        from ..stages._figures import export_formats, extra_formats
         from ..stages.actuate import make_figures, run_actuate, summary_lines
         from ..stages.common import write_currents_csv
 
+        extra_formats(figure_format)  # a bad --figure-format fails before any work
         cfg, text = load_config(ActuateConfig, config, set_)
         out_p = Path(out) if out is not None else Path("actuate.h5")
         n = cfg.path.circle.n_points if cfg.path.circle is not None else 0

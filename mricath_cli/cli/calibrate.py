@@ -7,7 +7,7 @@ from typing import List, Optional
 
 import typer
 
-from ._common import JSON_OPTION, Bar, StageSummary, finish, user_errors
+from ._common import FIGURE_FORMAT_OPTION, JSON_OPTION, Bar, StageSummary, finish, user_errors
 
 
 class _PhaseBar:
@@ -41,6 +41,7 @@ def calibrate(
     set_: List[str] = typer.Option([], "--set", help="Override a config field, e.g. --set optimizer.seed=3 (wins over MRICATH_SET)."),
     show_progress: Optional[bool] = typer.Option(None, "--progress/--no-progress", help="Progress bars (reference cases, swarm, polish) with the best cost; default: when stderr is a terminal or MRICATH_PROGRESS=1."),
     json_out: bool = JSON_OPTION,
+    figure_format: List[str] = FIGURE_FORMAT_OPTION,
 ) -> None:
     """Fit PRB link lengths and joint stiffnesses to a reference by particle swarm (paper Sec. IV, eq. 9)."""
     with user_errors():
@@ -48,8 +49,10 @@ def calibrate(
 
         from ..artifacts import Provenance, atomic_path, write_params
         from ..config import CalibrateConfig, load_config
+        from ..stages._figures import export_formats, extra_formats
         from ..stages.calibrate import comparison_table, figure_convergence, params_yaml_text, run_calibrate
 
+        extra_formats(figure_format)  # a bad --figure-format fails before any work
         cfg, text = load_config(CalibrateConfig, config, set_)
         out_p = Path(out) if out is not None else Path("params.h5")
         ref_p = Path(reference) if reference is not None else (cfg.reference.cache or out_p.parent / "reference.h5")
@@ -84,7 +87,8 @@ def calibrate(
             + "; ".join("(" + ", ".join(f"{v:.4g}" for v in row) + ")" for row in p.stiffness_nmm_per_rad) + " N·mm/rad",
             f"wrote {out_p} and {yaml_p} (use with simulate/compare: model: {{params: {yaml_p.name}}}); total {res.elapsed_s:.1f} s",
         ]
-        conv_p = figure_convergence(p, out_p.with_name(out_p.stem + "_convergence.png"))
+        with export_formats(figure_format):
+            conv_p = figure_convergence(p, out_p.with_name(out_p.stem + "_convergence.png"))
         lines.append(f"wrote {conv_p} (PSO convergence)")
         warnings = []
         others = p.comparison_objective[:-1]

@@ -19,14 +19,12 @@ def compare(
 ) -> None:
     """Compare models (3R, 6R, 9R, 3R*, rod, …) against measured shapes under the same currents (paper Figs. 4–6)."""
     with user_errors():
-        import contextlib
-
         from ..artifacts import Provenance, atomic_path, write_compare
         from ..config import CompareConfig, load_config
-        from ..stages._figures import export_formats
+        from ..stages._figures import export_formats, extra_formats
         from ..stages.compare import figure_currents, figure_shapes_3d, figure_tip_error, overlay_figures, run_compare
 
-        stack = contextlib.ExitStack()
+        extra_formats(figure_format)  # a bad --figure-format fails before any work
         cfg, text = load_config(CompareConfig, config, set_)
         out_p = out or Path("compare.h5")
         with Bar(f"compare ({len(cfg.models)} models)", 0, "model cases") as bar:
@@ -35,11 +33,11 @@ def compare(
         stem = out_p.with_suffix("")
         if cfg.figures.enabled:
             out_p.parent.mkdir(parents=True, exist_ok=True)
-            stack.enter_context(export_formats(figure_format))
-            figs["fig4_tip_error"] = str(figure_tip_error(res, Path(f"{stem}_fig4_tip_error.png")))
-            figs["fig5_currents"] = str(figure_currents(res, Path(f"{stem}_fig5_currents.png")))
-            figs["shapes_3d"] = str(figure_shapes_3d(res, cfg.figures.time_indices, Path(f"{stem}_shapes_3d.png")))
-            figs.update(overlay_figures(res, cfg, stem))
+            with export_formats(figure_format):
+                figs["fig4_tip_error"] = str(figure_tip_error(res, Path(f"{stem}_fig4_tip_error.png")))
+                figs["fig5_currents"] = str(figure_currents(res, Path(f"{stem}_fig5_currents.png")))
+                figs["shapes_3d"] = str(figure_shapes_3d(res, cfg.figures.time_indices, Path(f"{stem}_shapes_3d.png")))
+                figs.update(overlay_figures(res, cfg, stem))
         csv = cfg.csv or Path(f"{stem}.csv")
         df = res.tidy()
         with atomic_path(csv) as tmp:
@@ -52,7 +50,6 @@ def compare(
             lines.append(f"{r['model']:24s} {r['mean_tip_error_mm']:9.3f} mm {r['max_tip_error_mm']:9.3f} mm "
                          f"{r['mean_shape_rms_mm']:7.3f} mm {r['mean_tip_angle_deg']:7.2f} deg {1e3 * r['solve_time_per_case_s']:8.2f} ms "
                          + (f"{r['paper_solve_time_s']:7.3g} s" if r['paper_solve_time_s'] == r['paper_solve_time_s'] else f"{'–':>9s}"))
-        stack.close()
         rows = res.summary_rows()
         n_bad = sum(int((res.valid & ~m.shapes.valid_mask()).sum()) for m in res.models)
         finish(StageSummary(

@@ -36,15 +36,21 @@ def pyplot():
     return plt
 
 
-@contextlib.contextmanager
-def export_formats(formats) -> Iterator[None]:
-    """Within the block, :func:`save_figure` also writes each of ``formats`` (``svg``, ``pdf``)."""
+def extra_formats(formats) -> list[str]:
+    """The checked extra formats (besides PNG) of ``--figure-format`` values; exit 2 on an unknown one."""
     extra = [f.lower().lstrip(".") for f in formats if f.lower().lstrip(".") != "png"]
     bad = [f for f in extra if f not in FORMATS]
     if bad:
         from ..errors import InputError
 
         raise InputError("command line", "--figure-format", f"one of {', '.join(FORMATS)}; got {', '.join(bad)}")
+    return extra
+
+
+@contextlib.contextmanager
+def export_formats(formats) -> Iterator[None]:
+    """Within the block, :func:`save_figure` also writes each of ``formats`` (``svg``, ``pdf``)."""
+    extra = extra_formats(formats)
     old = list(_extra)
     _extra[:] = extra
     try:

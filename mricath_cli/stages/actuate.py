@@ -94,7 +94,17 @@ def rod_tips(catheter: Catheter, params, wrenches: WrenchArrays | None) -> Calla
 
 
 def model_label(model_cfg: ModelConfig, catheter: Catheter, source: str) -> str:
-    return "rod" if model_cfg.type == "rod" else build_prb(model_cfg, catheter, source).name
+    """The model's name; "NAME (calibrated)" for parameters written by ``mricath calibrate``."""
+    if model_cfg.type == "rod":
+        return "rod"
+    name = build_prb(model_cfg, catheter, source).name
+    p = model_cfg.params
+    if p is not None and "calibrated" not in name:
+        from ..config import load_params_yaml
+
+        if Path(p).suffix.lower() in (".h5", ".hdf5") or load_params_yaml(p).source.startswith("mricath calibrate"):
+            return f"{name} (calibrated)"
+    return name
 
 
 def make_forward(model_cfg: ModelConfig, catheter: Catheter, wrenches: WrenchArrays | None, eq: SolverOptions,
@@ -267,9 +277,18 @@ def _ranges(idx: np.ndarray) -> str:
 # ---------------------------------------------------------------------------------------
 # figures (paper Figs. 2–3)
 # ---------------------------------------------------------------------------------------
+def _axis_name(e: np.ndarray) -> str:
+    """A catheter-frame direction as an axis name: "x", "−y", … or its components."""
+    k = int(np.argmax(np.abs(e)))
+    if abs(abs(e[k]) - 1.0) < 1e-9:
+        return ("" if e[k] > 0 else "−") + "xyz"[k]
+    return "(" + ", ".join(f"{v:.2f}" for v in e) + ")·x"
+
+
 def make_figures(a: ActuateSet, stem: Path) -> list[Path]:
-    """<stem>_fig2.png: tip paths (3-D and the view along the plane normal); <stem>_fig3.png:
-    tip error of every evaluated model against the inverted model, per path index."""
+    """<stem>_fig2.png: tip paths (3-D and the view along the plane normal); <stem>_fig3_currents.png:
+    the coil currents along the path; <stem>_fig3.png: tip error of every evaluated model against
+    the inverted model, per path index (paper Figs. 2–3)."""
     plt = pyplot()
     stem = Path(stem)
     out = []
@@ -284,9 +303,8 @@ def make_figures(a: ActuateSet, stem: Path) -> list[Path]:
 
     curves = [("target", a.target_mm, dict(color="k", ls="--", lw=1.2, zorder=5)),
               (f"{a.model} (inverted)", a.tip_mm, dict(color="tab:blue", lw=2.0))]
-    colors = ["tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown"]
     for i, lab in enumerate(a.eval_labels):
-        curves.append((lab, a.eval_tip_mm[i], dict(color=colors[i % len(colors)], lw=1.4)))
+        curves.append((lab, a.eval_tip_mm[i], dict(color=_COLORS[i % len(_COLORS)], lw=1.4)))
     for lab, x, st in curves:
         xc = close(x)
         ax3.plot(xc[:, 0], xc[:, 1], xc[:, 2], label=lab, **st)
@@ -298,29 +316,52 @@ def make_figures(a: ActuateSet, stem: Path) -> list[Path]:
         ax2.plot(q[:, 0], q[:, 1], "x", color="crimson", ms=7, label="unreachable target")
         ax3.plot(a.target_mm[bad, 0], a.target_mm[bad, 1], a.target_mm[bad, 2], "x", color="crimson", ms=7)
     ax3.set_xlabel("x (mm)")
-    ax3.set_ylabel("y (mm)")
-    ax3.set_zlabel("z (mm)")
+    ax3.set_ylabel("y (mm), along B0")
+    ax3.set_zlabel("z (mm), down")
+    ax3.set_box_aspect(None, zoom=0.85)
     ax3.invert_zaxis()
-    ax3.set_title("tip paths (catheter frame; z down)")
+    ax3.set_title("(a) tip paths, catheter frame")
     ax2.set_aspect("equal", adjustable="datalim")
-    ax2.set_xlabel("e1 (mm)")
-    ax2.set_ylabel("e2 (mm)")
-    ax2.set_title(f"view along the normal {np.round(nrm, 3).tolist()}")
-    ax2.grid(True, alpha=0.3)
-    ax2.legend(fontsize=8, loc="best")
+    n1, n2 = _axis_name(E[0]), _axis_name(E[1])
+    ax2.set_xlabel(f"{n1} (mm)")
+    ax2.set_ylabel(f"{n2} (mm)" + (", along B0" if n2 == "y" else ""))
+    ax2.set_title(f"(b) seen along {_axis_name(np.asarray(nrm, float) / np.linalg.norm(nrm))} (catheter frame)")
+    ax2.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.suptitle(f"Tip paths under the currents computed with the {a.model} model (cf. paper Fig. 2)")
-    fig.tight_layout()
     out.append(save_figure(fig, stem.with_name(stem.name + "_fig2.png")))
+    out.append(figure_path_currents(a, stem.with_name(stem.name + "_fig3_currents.png")))
     if a.eval_labels:
         fig, ax = plt.subplots(figsize=(7, 4))
         idx = np.arange(a.n_points)
         for i, lab in enumerate(a.eval_labels):
-            ax.plot(idx, a.eval_error_mm[i], "-o", ms=3, color=colors[i % len(colors)], label=lab)
+            ax.plot(idx, a.eval_error_mm[i], "-o", color=_COLORS[i % len(_COLORS)], label=lab)
         ax.set_xlabel("path index")
         ax.set_ylabel(f"tip error vs {a.model} (mm)")
         ax.set_title(f"Tip position error against the {a.model} model (cf. paper Fig. 3)")
-        ax.grid(True, alpha=0.3)
         ax.legend()
-        fig.tight_layout()
         out.append(save_figure(fig, stem.with_name(stem.name + "_fig3.png")))
     return out
+
+
+_COLORS = ["tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown"]
+
+
+def figure_path_currents(a: ActuateSet, path: Path) -> Path:
+    """The coil currents that drive the tip along the path, per path point (paper Fig. 3, currents);
+    unreachable points are marked, the current limit drawn."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    idx = np.arange(a.n_points)
+    for j, name in enumerate(a.coil_names):
+        ax.plot(idx, 1e3 * a.currents_a[:, j], "-o", label=name)
+    lim = 1e3 * a.max_current_a
+    ax.axhline(lim, color="0.4", ls=":", lw=1.0, label=f"limit ±{lim:g} mA")
+    ax.axhline(-lim, color="0.4", ls=":", lw=1.0)
+    bad = np.flatnonzero(~a.reached)
+    if bad.size:
+        ax.plot(bad, np.zeros(bad.size), "x", color="crimson", ms=7, label="unreachable")
+    ax.set_xlabel("path index" + (" (around the circle)" if a.path_kind == "circle" else ""))
+    ax.set_ylabel("current (mA)")
+    ax.set_title(f"Coil currents along the path, {a.model} model inverted (cf. paper Fig. 3)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return save_figure(fig, path)

@@ -616,7 +616,9 @@ def figure_convergence(p: ParamsResult, path: Path) -> Path:
     ax.semilogy(it, p.history_best_cost, "-", color="tab:blue", label="swarm best")
     ax.semilogy(it, p.history_mean_pbest_cost, "--", color="tab:orange", label="mean personal best")
     final = p.objective
-    ax.axhline(final, color="tab:green", lw=1.0, ls=":", label=f"after polish ({p.meta.get('polish_method', '')}): {final:.4g}")
+    ax.plot([it[-1]], [final], "*", ms=9, color="tab:green", label=f"after polish ({p.meta.get('polish_method', '')}): {final:.4g}")
+    lo = np.nanmin(np.concatenate([p.history_best_cost, [final]]))
+    ax.set_ylim(bottom=0.8 * lo)
     ax.set_xlabel("PSO iteration")
     ax.set_ylabel("objective, eq. (9a)")
     ax.set_title(f"Calibration of {p.model_name}: PSO convergence")

@@ -132,41 +132,47 @@ def run_compare(cfg: CompareConfig, source: str = "config", on_cases=None) -> Co
 
 
 # ---- figures ------------------------------------------------------------------------------
-def _line_figure(path: Path, series, ylabel: str, height: float = 3.4) -> Path:
+MEASURED_STYLE = dict(color="0.55", lw=4.0, alpha=0.75, solid_capstyle="round")  # drawn under the models
+
+
+def _line_figure(path: Path, series, ylabel: str, title: str, height: float = 3.4) -> Path:
     """Save a time-index line plot of ``series`` = [(label, y, color or None), …]."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, height))
     for label, y, color in series:
-        ax.plot(np.arange(len(y)), y, "o-", ms=3, color=color, label=label)
+        ax.plot(np.arange(len(y)), y, "o-", color=color, label=label)
     ax.set_xlabel("time index")
     ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return save_figure(fig, path, 120)
+    ax.set_title(title)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return save_figure(fig, path)
 
 
 def figure_tip_error(res: CompareResult, path: Path) -> Path:
     """Paper Fig. 4: tip position error of each model against time index."""
     return _line_figure(path, [(m.label, np.where(res.valid & m.shapes.valid_mask(), m.tip_error_mm, np.nan), m.color)
-                               for m in res.models], "tip position error (mm)", 3.6)
+                               for m in res.models], "tip position error (mm)",
+                        "Tip position error of each model against the measured shapes (cf. paper Fig. 4)", 3.6)
 
 
 def figure_currents(res: CompareResult, path: Path) -> Path:
     """Paper Fig. 5: coil currents against time index."""
     return _line_figure(path, [(name, 1e3 * res.measured.currents_a[:, j], None)
-                               for j, name in enumerate(res.measured.coil_names)], "current (mA)", 3.2)
+                               for j, name in enumerate(res.measured.coil_names)], "current (mA)",
+                        "Coil currents of the experiment (cf. paper Fig. 5)", 3.2)
 
 
 def figure_shapes_3d(res: CompareResult, indices: list[int], path: Path) -> Path:
-    """3D shapes of every model and the measurement at chosen time indices."""
+    """3D shapes of every model and the measurement at chosen time indices (catheter frame, z down)."""
+    from matplotlib.ticker import MaxNLocator
+
     plt = pyplot()
     idx = [i for i in indices if i < res.measured.n_cases] or [0]
-    fig = plt.figure(figsize=(4.2 * len(idx), 4.4))
+    fig = plt.figure(figsize=(3.9 * len(idx) + 1.6, 4.4))
     for k, ti in enumerate(idx):
         ax = fig.add_subplot(1, len(idx), k + 1, projection="3d")
         p = res.measured.positions_mm[ti]
-        ax.plot(p[:, 0], p[:, 1], p[:, 2], "k-", lw=2.5, label="measured")
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], label="measured", **MEASURED_STYLE)
         for m in res.models:
             q = m.shapes.positions_mm[ti]
             ax.plot(q[:, 0], q[:, 1], q[:, 2], "-", color=m.color, lw=1.2, label=m.label)
@@ -175,16 +181,21 @@ def figure_shapes_3d(res: CompareResult, indices: list[int], path: Path) -> Path
         ax.set_xlim(c[0] - h, c[0] + h)
         ax.set_ylim(c[1] - h, c[1] + h)
         ax.set_zlim(c[2] - h, c[2] + h)
-        ax.set_box_aspect((1, 1, 1))
+        ax.set_box_aspect((1, 1, 1), zoom=0.85)  # room for the axis labels
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+            axis.set_major_locator(MaxNLocator(4))
+        ax.tick_params(labelsize=7, pad=1)
         ax.set_title(f"time index {ti}")
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("y (mm) ∥ B0")
-        ax.set_zlabel("z (mm)")
+        ax.set_xlabel("x (mm)", labelpad=2)
+        ax.set_ylabel("y (mm), along B0", labelpad=2)
+        ax.set_zlabel("z (mm), down", labelpad=2)
         ax.invert_zaxis()
-        if k == 0:
-            ax.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    return save_figure(fig, path, 110)
+        ax.text2D(0.0, 0.97, f"({'abcdefgh'[k % 8]})", transform=ax.transAxes, fontweight="bold", fontsize=10)
+    handles, labels = fig.axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="center right", bbox_to_anchor=(1.0, 0.5))
+    fig.suptitle("Shapes of every model under the measured currents (catheter frame)")
+    fig.subplots_adjust(left=0.02, right=1.0 - 1.5 / fig.get_figwidth(), wspace=0.15)
+    return save_figure(fig, path)
 
 
 def _frame_files(frames_dir: Path) -> list[Path]:
@@ -224,18 +235,43 @@ def overlay_figures(res: CompareResult, cfg: CompareConfig, stem: Path) -> dict[
         fig, ax = plt.subplots(figsize=(8, 8 * img.shape[0] / img.shape[1]))
         ax.imshow(img, cmap="gray", vmin=0, vmax=255)
         series = [("measured", "white", res.measured.positions_mm[ti])] + [(m.label, m.color, m.shapes.positions_mm[ti]) for m in res.models]
+        views = {}
         for label, color, pts in series:
             Xc = rig.to_cam(pts)
             for k, uv in enumerate((rig.project_direct(Xc), rig.project_mirror(Xc))):
+                if label == "measured":
+                    views[k] = uv
                 ax.plot(uv[:, 0], uv[:, 1], color=color, lw=1.0 if label != "measured" else 1.6,
                         ls="--" if label == "measured" else "-", label=label if k == 0 else None)
+        for k, name in enumerate(("direct view", "mirror view")):
+            uv = views[k]
+            ax.text(float(np.median(uv[:, 0])), max(float(uv[:, 1].min()) - 12, 14), f"({'ab'[k]}) {name}", color="white",
+                    ha="center", va="bottom", fontweight="bold", bbox=dict(facecolor="black", alpha=0.55, lw=0, pad=2))
+        _scale_bar(ax, rig, res.measured.positions_mm[ti][0], img.shape)
         ax.set_xlim(0, img.shape[1])
         ax.set_ylim(img.shape[0], 0)
         ax.set_axis_off()
-        ax.set_title(f"time index {ti}: direct view and mirror view")
-        ax.legend(fontsize=7, loc="lower right")
-        fig.tight_layout()
+        ax.set_title(f"Models over the raw image at time index {ti}: direct and mirror view (cf. paper Fig. 6)")
+        handles, labels = ax.get_legend_handles_labels()
+        handles[0].set_color("0.3")  # the dashed white "measured" line, legible on the page
+        ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         p = Path(f"{stem}_fig6_overlay_t{ti:02d}.png")
         save_figure(fig, p, 110)
         out[f"fig6_overlay_t{ti:02d}"] = str(p)
     return out
+
+
+def _scale_bar(ax, rig, base_mm: np.ndarray, shape, length_mm: float = 10.0) -> None:
+    """A ``length_mm`` scale bar (bottom left), sized at the catheter's base in the direct view.
+
+    The pixel length is that of a ``length_mm`` segment through the base point along the
+    catheter-frame axis most nearly parallel to the image plane (the projection is exact
+    there; it is approximate at other depths, and in the mirror view)."""
+    X0 = rig.to_cam(np.asarray(base_mm, float)[None])
+    uv0 = rig.project_direct(X0)[0]
+    px = max(float(np.linalg.norm(rig.project_direct(rig.to_cam(np.asarray(base_mm, float) + length_mm * e[None]))[0] - uv0))
+             for e in np.eye(3))
+    x0, y0 = 0.04 * shape[1], 0.95 * shape[0]
+    ax.plot([x0, x0 + px], [y0, y0], color="white", lw=3, solid_capstyle="butt")
+    ax.text(x0, y0 - 0.015 * shape[0], f"{length_mm:g} mm (direct view, at the catheter)", color="white",
+            ha="left", va="bottom", fontsize=7, bbox=dict(facecolor="black", alpha=0.55, lw=0, pad=1.5))
