@@ -199,11 +199,5 @@ def finish(s: StageSummary, json_out: bool = False) -> None:
         typer.echo(json.dumps(s.to_dict(), indent=2, allow_nan=False, ensure_ascii=False))
 
 
-def summary(lines: list[str]) -> None:
-    """Print plain summary lines (commands without a JSON summary)."""
-    for line in lines:
-        typer.echo(line)
-
-
 def out_path(out: Path | None, default: str) -> Path:
     return Path(out) if out is not None else Path(default)

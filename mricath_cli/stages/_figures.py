@@ -71,14 +71,3 @@ def save_figure(fig, path: Path, dpi: int | None = None) -> Path:
     finally:
         pyplot().close(fig)
     return path
-
-
-def figure_files(png: Path) -> list[Path]:
-    """The files written for the figure whose PNG is ``png`` (the PNG first)."""
-    png = Path(png)
-    return [png] + [png.with_suffix(f".{f}") for f in _extra]
-
-
-def panel_label(ax, letter: str) -> None:
-    """A bold panel label "(a)", "(b)", … at the top-left corner of ``ax`` (outside the data)."""
-    ax.text(0.0, 1.02, f"({letter})", transform=ax.transAxes, fontweight="bold", fontsize=10, va="bottom", ha="left")
