@@ -44,10 +44,17 @@ for _name, _fn, _example in COMMANDS:
 
 
 def _hide_flag_types() -> None:
-    """Show boolean flags without a ``<bool>`` type in typer's rich help (as plain click help does)."""
-    from typer.core import TyperOption
+    """Show boolean flags without a ``<bool>`` type in typer's rich help (as plain click help does).
 
-    show = TyperOption.display_type_rich
+    A small patch of typer's help rendering (tested in tests/test_cli_ux.py); if a typer
+    release moves it, the help keeps working, only with the type shown.
+    """
+    try:
+        from typer.core import TyperOption
+
+        show = TyperOption.display_type_rich
+    except (ImportError, AttributeError):  # pragma: no cover - another typer layout
+        return
     if getattr(show, "_mricath", False):
         return
 

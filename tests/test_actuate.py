@@ -294,6 +294,9 @@ def test_cli_smoke_on_the_short_config(tmp_path):
     assert "reached 12/12" in r.stderr and "actuate (prb): 12/12 path points (100 %)" in r.stderr
     d = json.loads(r.stdout)
     assert d["summary"]["n_reached"] == 12 and d["n_flagged"] == 0 and d["artifacts"]["actuate"] == str(tmp_path / "act.h5")
+    assert d["artifacts"]["figure:fig3_currents"] == str(tmp_path / "act_fig3_currents.png")
+    assert set(d["artifacts"]) == {"actuate", "currents_csv", "currents_from_zero_csv", "figure:fig2", "figure:fig3_currents",
+                                   "figure:fig3"}
     from mricath_cli.artifacts import read_actuate
 
     a = read_actuate(tmp_path / "act.h5")

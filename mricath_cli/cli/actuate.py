@@ -39,21 +39,20 @@ def actuate(
         a = run.result
         write_actuate(out_p, a, Provenance.for_inputs("actuate", text, config, run.inputs))
         stem = out_p.with_suffix("")
-        written = [str(out_p)]
+        arts = {"actuate": str(out_p)}
         if cfg.output.currents_csv:
             csv_p = stem.with_name(stem.name + "_currents.csv")
             write_currents_csv(csv_p, a.currents_a, a.coil_names)
-            written.append(str(csv_p))
+            arts["currents_csv"] = str(csv_p)
             if a.approach_currents_a is not None and len(a.approach_currents_a):
                 # the whole history from zero currents: approach rows first, then the path
                 full_p = stem.with_name(stem.name + "_currents_from_zero.csv")
                 write_currents_csv(full_p, np.concatenate([a.approach_currents_a, a.currents_a]), a.coil_names)
-                written.append(str(full_p))
-        figs = []
+                arts["currents_from_zero_csv"] = str(full_p)
         if cfg.output.figures:
             with export_formats(figure_format):
-                figs = [str(p) for p in make_figures(a, stem)]
-            written += figs
+                arts |= {f"figure:{Path(p).stem[len(stem.name) + 1:]}": str(p) for p in make_figures(a, stem)}
+        written = list(arts.values())
         bad = np.flatnonzero(~a.reached)
         finish(StageSummary(
             "actuate",
@@ -65,7 +64,7 @@ def actuate(
              "evaluated": [{"model": lab, "mean_tip_error_mm": float(np.nanmean(e)) if np.isfinite(e).any() else None,
                             "max_tip_error_mm": float(np.nanmax(e)) if np.isfinite(e).any() else None}
                            for lab, e in zip(a.eval_labels, a.eval_error_mm)]},
-            {"actuate": str(out_p)} | {f"file:{Path(w).name}": w for w in written[1:]},
+            arts,
             n_flagged=int(bad.size),
             warnings=[f"{bad.size} target point(s) unreachable by the {a.model} model; they are flagged in the artifact "
                       "(reached = false, flag_reason)"] if bad.size else []), json_out)
