@@ -36,3 +36,22 @@ def test_roundtrip_and_kind_check(tmp_path):
             art.array("y")
     with pytest.raises(ArtifactError, match="expected 'shape_set'"):
         open_artifact(out, "shape_set")
+
+
+def test_text_is_stored_as_utf8_and_coordinates_are_dimension_scales(tmp_path):
+    import h5py
+
+    p = tmp_path / "t.h5"
+    with ArtifactWriter(p, "compare", Provenance("test")) as w:
+        w.dataset("names", np.array(["3R", "θ-model"], dtype=object))
+        w.dataset("raw", np.array([b"ab", "µ".encode()]))  # bytes are decoded, not stored as fixed-length ASCII
+        w.dataset("v", np.array([1.0, 2.0]), "mm")
+        w.dimension("models", np.array(["a", "b"], dtype=object), dims=("v",))
+    with h5py.File(p) as f:
+        for name in ("names", "raw", "models"):
+            assert h5py.check_string_dtype(f[name].dtype).encoding == "utf-8" and f[name].dtype.kind == "O"
+        assert list(f["names"].asstr()[()]) == ["3R", "θ-model"] and list(f["raw"].asstr()[()]) == ["ab", "µ"]
+        assert f["models"].is_scale and f["v"].dims[0][0].name == "/models"
+        assert isinstance(f.attrs["stage"], str)
+    with open_artifact(p) as art:
+        assert list(art.array("names")) == ["3R", "θ-model"]
