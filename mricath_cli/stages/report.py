@@ -256,7 +256,8 @@ def _section_compare(r: Report, path: Path) -> None:
                 "fig5_currents": "Coil currents against time index (paper Fig. 5)",
                 "shapes_3d": "3D shapes at the chosen time indices"}
     for k, f in figs.items():
-        r.figure(f, captions.get(k, f"Models drawn over the raw image, direct and mirror view (paper Fig. 6), {k.split('_')[-1]}"))
+        r.figure(f, captions.get(k, "Models drawn over the raw image, direct and mirror view (paper Fig. 6), time index "
+                                    + k.rsplit("_t", 1)[-1].lstrip("0").rjust(1, "0")))
     r.headline.append("compare: mean tip error " + ", ".join(f"{x['model']} {x['mean_tip_error_mm']:.2f} mm" for x in rows))
     w = max(len(x["model"]) for x in rows) if rows else 5
     lines = [f"{'model':{w}s}  mean tip error  max tip error  shape RMS  solve/case   paper"]
