@@ -22,6 +22,7 @@ bench: setup
 
 include pipelines/demo.mk
 include pipelines/sample_data.mk
+include pipelines/sweep.mk
 
 clean:
 	rm -rf build/ .pytest_cache

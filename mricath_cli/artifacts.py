@@ -39,7 +39,7 @@ from .errors import ArtifactError
 
 SCHEMA_VERSION = 1
 FORMAT = "mricath"
-KINDS = ("shape_set", "rig", "truth", "params", "reference", "compare", "actuate")
+KINDS = ("shape_set", "rig", "truth", "params", "reference", "compare", "actuate", "sweep")
 
 
 def sha256_file(path: str | os.PathLike) -> str:
@@ -547,11 +547,25 @@ _COMPARE = {
     "summary/label": _S(("M",), "s"),
     "summary/*": _S(("M",), finite=False),
 }
+_SWEEP = {
+    "points/index": _S(("N",), "i", ge=0),
+    "points/id": _S(("N",), "s"),
+    "points/status": _S(("N",), "s"),
+    "points/exit_code": _S(("N",), "i"),
+    "points/reason": _S(("N",), "s"),
+    "points/elapsed_s": _S(("N",), ge=0),
+    "parameters/names": _S(("P",), "s"),
+    "parameters/text": _S(("N", "P"), "s"),
+    "parameters/values": _S(("N", "P"), finite=False),
+    "outputs/names": _S(("Q",), "s"),
+    "outputs/values": _S(("N", "Q"), finite=False),
+    "sensitivity/first_order": _S(("Q", "P"), finite=False, ge=0, le=1),
+}
 SCHEMAS: dict[str, dict[str, Spec]] = {"shape_set": _SHAPE_SET, "truth": _TRUTH, "rig": _RIG, "params": _PARAMS,
-                                       "reference": _REFERENCE, "actuate": _ACTUATE, "compare": _COMPARE}
+                                       "reference": _REFERENCE, "actuate": _ACTUATE, "compare": _COMPARE, "sweep": _SWEEP}
 # root attributes that fix a dimension: integer counts, and JSON lists whose length counts
 _DIM_ATTRS = {"shape_set": {"T": "n_cases"}, "truth": {"T": "n_cases"}, "reference": {"C": "n_cases", "P": "n_points"},
-              "actuate": {"T": "n_points"}, "compare": {"M": "n_models"}}
+              "actuate": {"T": "n_points"}, "compare": {"M": "n_models"}, "sweep": {"N": "n_points"}}
 _LIST_ATTRS = {"shape_set": {"K": "coil_names"}, "truth": {"K": "coil_names"}, "reference": {"K": "coil_names"},
                "actuate": {"K": "coil_names", "M": "eval_labels"}, "compare": {"M": "labels"}}
 _ROOT_ATTRS = ("format", "kind", "schema_version", "mricath_version", "stage", "created_utc", "config_text",
@@ -883,7 +897,8 @@ def check_artifact(path: str | os.PathLike) -> tuple[str, int]:
             art.read(n)
         kind = art.kind
     readers = {"shape_set": read_shape_set, "truth": lambda p: (read_shape_set(p, ("truth",)), read_rig(p)), "rig": read_rig,
-               "params": read_params, "reference": read_reference, "compare": read_compare_summary, "actuate": read_actuate}
+               "params": read_params, "reference": read_reference, "compare": read_compare_summary, "actuate": read_actuate,
+               "sweep": read_sweep}
     readers[kind](path)
     return kind, len(names)
 
@@ -1468,3 +1483,39 @@ def write_truth(path, shapes: ShapeSet, rig: RigData, provenance: Provenance, ex
     ex.update(extras or {})
     s2 = ShapeSet(**{**shapes.__dict__, "extras": ex})
     write_shape_set(path, s2, provenance, attrs, kind="truth")
+
+
+# --- sweep (issue 14): kind "sweep" ----------------------------------------------------------
+def write_sweep(path, res, provenance: Provenance, attrs: dict | None = None) -> None:
+    """Write a :class:`~mricath_cli.stages.sweep.SweepResult`: N points, P parameters, Q outputs."""
+    d = res.design
+    a = {"n_points": d.n_points, "design": d.kind, "n_failed": res.n_failed, "n_flagged": res.n_flagged}
+    a.update(attrs or {})
+    s = lambda xs: np.array(list(xs), dtype=object)  # noqa: E731
+    with ArtifactWriter(path, "sweep", provenance, a) as w:
+        R = res.results
+        w.dataset("points/index", np.array([r.index for r in R], int), "", "(N,) point number")
+        w.dataset("points/id", s(r.id for r in R), "", "(N,) point folder name (points/<id>): hash of stage, base config and overrides")
+        w.dataset("points/status", s(r.status for r in R), "", "(N,) ok | flagged | failed")
+        w.dataset("points/exit_code", np.array([r.exit_code for r in R], int), "", "(N,) the stage's exit code")
+        w.dataset("points/reason", s(r.reason for r in R), "", "(N,) one-line reason of a failed or flagged point")
+        w.dataset("points/elapsed_s", np.array([r.elapsed_s for r in R], float), "s", "(N,) wall time of the point")
+        w.dataset("parameters/names", s(d.names), "", "(P,) parameter paths")
+        w.dataset("parameters/text", np.array(d.text, dtype=object).reshape(d.n_points, len(d.names)), "", "(N, P) values as set")
+        w.dataset("parameters/values", d.values, "", "(N, P) values as numbers (NaN: not numeric)")
+        w.dataset("outputs/names", s(res.output_names), "", "(Q,) collected outputs")
+        w.dataset("outputs/values", res.outputs, "", "(N, Q) collected outputs (NaN: the point failed)")
+        if res.sensitivity is not None:
+            w.dataset("sensitivity/first_order", np.nan_to_num(res.sensitivity, nan=0.0), "", "(Q, P) first-order sensitivity indices")
+
+
+def read_sweep(path) -> dict:
+    """A sweep artifact's tables (checked), as a dict of arrays."""
+    with open_artifact(path, "sweep") as art:
+        if "N" not in art.dims:
+            raise ArtifactError(art.path, "n_points", "attribute missing")
+        names = ["points/index", "points/id", "points/status", "points/exit_code", "points/reason", "parameters/names",
+                 "parameters/text", "parameters/values", "outputs/names", "outputs/values"]
+        out = {n: art.read(n) for n in names}
+        out["sensitivity/first_order"] = art.read("sensitivity/first_order", optional=True)
+        return out

@@ -16,6 +16,7 @@ from .cli import inspect as _inspect
 from .cli import reconstruct as _reconstruct
 from .cli import report as _report
 from .cli import simulate as _simulate
+from .cli import sweep as _sweep
 from .cli import synth as _synth
 
 app = typer.Typer(
@@ -37,6 +38,7 @@ COMMANDS = [
     ("compare", _compare.compare, "mricath compare configs/compare.yaml -o build/compare.h5 --json > compare_summary.json"),
     ("actuate", _actuate.actuate, "mricath actuate configs/actuate_circle.yaml -o build/actuate.h5 --set path.circle.radius_mm=6"),
     ("report", _report.report, "mricath report configs/report.yaml -o build/report.md   # report.html stands alone"),
+    ("sweep", _sweep.sweep, "mricath sweep configs/sweeps/tolerance.yaml -o build/sweep-tolerance --workers 2"),
     ("inspect", _inspect.inspect, "mricath inspect build/compare.h5 --show summary/mean_tip_error_mm"),
 ]
 for _name, _fn, _example in COMMANDS:
@@ -86,8 +88,10 @@ def _main(version: Optional[bool] = typer.Option(None, "--version", help="Print 
                                                  callback=_print_version)) -> None:
     """Model, calibrate and validate MRI-actuated robotic catheters (PRB and Cosserat rod models)."""
     import signal
+    import threading
 
-    signal.signal(signal.SIGTERM, _terminate)
+    if threading.current_thread() is threading.main_thread():  # not inside a sweep's worker thread
+        signal.signal(signal.SIGTERM, _terminate)
 
 
 def main() -> None:  # pragma: no cover

@@ -1,0 +1,93 @@
+"""``mricath sweep CONFIG -o DIR``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from ._common import JSON_OPTION, STRICT_OPTION, Bar, StageSummary, finish, output_file, outputs, user_errors
+
+
+def sweep(
+    config: Path = typer.Argument(..., help="Sweep config YAML (see configs/sweeps/*.yaml)."),
+    out_dir: Path = typer.Option(..., "-o", "--out-dir", help="Sweep folder: points/<id>/ per point, sweep.csv, sweep.h5, figures."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (tcp://host:8786) of a running "
+                                            "cluster; 'serial' runs in this process; default: a local cluster on this machine's cores."),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Worker processes of the local cluster (default: one per core)."),
+    set_: List[str] = typer.Option([], "--set", help="Override a field of the sweep config, e.g. --set design.samples=50."),
+    json_out: bool = JSON_OPTION,
+    strict: bool = STRICT_OPTION,
+) -> None:
+    """Run one stage over a design of parameter values (grid, random, Sobol', Latin hypercube, table) on Dask.
+
+    Each point runs in its own folder; completed points are skipped, so a killed sweep resumes.
+    """
+    with user_errors():
+        from ..artifacts import Provenance, atomic_path, write_sweep
+        from ..config import SweepConfig, load_config
+        from ..stages.sweep import figures, run_sweep
+
+        cfg, text = load_config(SweepConfig, config, set_)
+        od = Path(out_dir)
+        csv_p = output_file(od / "sweep.csv")
+        h5_p = output_file(od / "sweep.h5", "sweep")
+        counts = {"ok": 0, "flagged": 0, "failed": 0, "resumed": 0}
+        where: list[str] = []
+        with Bar("sweep", 0, "points") as bar:
+            def on_result(r, running):
+                counts[r.status] += 1
+                counts["resumed"] += r.resumed
+                done = counts["ok"] + counts["flagged"] + counts["failed"]
+                bar.update(done, info=f"{counts['failed']} failed, {running} running")
+
+            res, inputs = run_sweep(cfg, str(config), od, scheduler, workers, on_result,
+                                    on_start=lambda w: (where.append(w), typer.echo(f"sweep: running on {w}", err=True)))
+            bar.update(total=res.design.n_points)
+        with outputs():
+            with atomic_path(csv_p) as tmp:
+                res.table().to_csv(tmp, index=False, float_format="%.9g")
+            extra = {}
+            parquet = _parquet(res, od / "sweep.parquet")
+            if parquet:
+                extra["parquet"] = str(parquet)
+            figs = figures(res, od)
+            write_sweep(h5_p, res, Provenance.for_inputs("sweep", text, config, inputs),
+                        {"stage": cfg.stage, "base": str(cfg.base), "where": where[0] if where else "resumed"})
+        n = res.design.n_points
+        lines = [f"wrote {od}/: sweep.csv, sweep.h5 and {len(figs)} figure(s); {n} point(s) of a {res.design.kind} design "
+                 f"over {', '.join(res.design.names)}",
+                 f"{counts['ok']} ok, {res.n_flagged} flagged, {res.n_failed} failed, {counts['resumed']} resumed from earlier "
+                 f"runs; {res.elapsed_s:.1f} s" + (f" on {where[0]}" if where else "")]
+        for k, name in enumerate(res.output_names):
+            y = res.outputs[:, k]
+            if (y == y).any():
+                import numpy as np
+
+                lines.append(f"  {name}: mean {np.nanmean(y):.6g}, sd {np.nanstd(y):.3g}, range [{np.nanmin(y):.6g}, {np.nanmax(y):.6g}]"
+                             + ("" if res.sensitivity is None else "; S " + ", ".join(
+                                 f"{p}={s:.2f}" for p, s in zip(res.design.names, res.sensitivity[k]) if s == s)))
+        bad = [r for r in res.results if r.status == "failed"]
+        finish(StageSummary(
+            "sweep", lines,
+            {"n_points": n, "design": res.design.kind, "parameters": res.design.names, "counts": counts,
+             "elapsed_s": res.elapsed_s, "outputs": {nm: res.outputs[:, k] for k, nm in enumerate(res.output_names)},
+             "sensitivity": None if res.sensitivity is None else res.sensitivity},
+            {"csv": str(csv_p), "sweep": str(h5_p), **extra, **{f"figure:{k}": str(v) for k, v in figs.items()}},
+            n_flagged=res.n_failed,
+            warnings=[f"{len(bad)} point(s) failed (first: point {bad[0].index}: {bad[0].reason})"] if bad else []),
+            json_out, strict)
+
+
+def _parquet(res, path: Path):
+    """sweep.parquet when pyarrow is installed (optional), else None."""
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return None
+    from ..artifacts import atomic_path
+
+    with atomic_path(path) as tmp:
+        res.table().to_parquet(tmp, index=False)
+    return path

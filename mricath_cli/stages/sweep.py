@@ -1,0 +1,514 @@
+"""``mricath sweep``: one stage run over a design of parameter values, on Dask (issue 14).
+
+A sweep is a base stage config, a list of dotted parameter paths (applied through the
+``--set`` mechanism, so they reach into referenced files too) and a design that turns
+them into points: a grid, random draws, a Sobol' or Latin-hypercube design
+(``scipy.stats.qmc``) mapped through each parameter's distribution, or a CSV table.
+
+Each point runs the stage in its own folder ``points/<id>/`` (``id`` hashes the stage,
+the base config's text and the point's overrides), with its own reference cache. A point
+whose folder holds a complete result — ``result.json`` written after its artifact, and
+the artifact's recorded inputs unchanged — is skipped, so a killed sweep resumes where it
+stopped. A failing point is recorded with its one-line reason and the sweep goes on.
+
+Execution goes through :func:`run_points`: serially in this process, on a local Dask
+cluster (one single-threaded worker process per core, started and stopped here), or on
+an existing cluster by its scheduler address — the same ``Client`` API for both.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import hashlib
+import itertools
+import json
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, Iterator
+
+import numpy as np
+
+from ..config import SweepConfig, SweepParameterConfig
+from ..errors import InputError
+
+
+# ---------------------------------------------------------------------------------------
+# the design
+# ---------------------------------------------------------------------------------------
+@dataclass
+class Design:
+    """The points of a sweep: for each point, the text set on each parameter (and its number)."""
+
+    names: list[str]  # (P,) parameter paths
+    text: list[list[str]]  # (N, P) values as --set reads them
+    values: np.ndarray  # (N, P) the same as numbers (NaN where not numeric)
+    kind: str
+
+    @property
+    def n_points(self) -> int:
+        return len(self.text)
+
+
+def _scalar_text(v) -> str:
+    """A value as YAML 1.2 reads it back exactly (floats by their shortest round-trip repr)."""
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    return str(v)
+
+
+def _levels(p: SweepParameterConfig) -> list:
+    if p.values is not None:
+        return list(p.values)
+    lo, hi, k = p.linspace
+    return [lo + (hi - lo) * i / (k - 1) for i in range(k)] if k > 1 else [lo]
+
+
+def _ppf(p: SweepParameterConfig, u: np.ndarray) -> np.ndarray:
+    """Map unit samples ``u`` through the parameter's distribution (inverse CDF)."""
+    from scipy.stats import norm
+
+    u = np.clip(u, 1e-12, 1 - 1e-12)
+    if p.normal is not None:
+        x = norm.ppf(u, loc=p.normal[0], scale=p.normal[1])
+    elif p.uniform is not None:
+        x = p.uniform[0] + u * (p.uniform[1] - p.uniform[0])
+    else:
+        x = p.lognormal[0] * np.exp(p.lognormal[1] * norm.ppf(u))
+    return np.rint(x) if p.integer else x
+
+
+def unit_samples(kind: str, n: int, d: int, seed: int) -> np.ndarray:
+    """(n, d) samples in the unit cube: independent uniforms, a scrambled Sobol' or a Latin hypercube."""
+    import warnings
+
+    from scipy.stats import qmc
+
+    if kind == "random":
+        return np.random.default_rng(seed).random((n, d))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Sobol' balance warnings for n not a power of 2
+        eng = qmc.Sobol(d, scramble=True, seed=seed) if kind == "sobol" else qmc.LatinHypercube(d, seed=seed)
+        return eng.random(n)
+
+
+def build_design(cfg: SweepConfig, source: str) -> Design:
+    """The points of ``cfg.design`` (module doc), checked against ``cfg.max_points``."""
+    names = [p.path for p in cfg.parameters]
+    if len(set(names)) != len(names):
+        raise InputError(source, "parameters", "each parameter path may appear once")
+    d = cfg.design
+    if d.kind == "grid":
+        levels = [_levels(p) for p in cfg.parameters]
+        n = int(np.prod([len(x) for x in levels]))
+        _check_points(n, cfg, source)
+        rows = [list(r) for r in itertools.product(*levels)]
+    elif d.kind == "table":
+        from .common import read_numeric_csv
+
+        rows = read_numeric_csv(d.table, names, "the parameter's unit", "point", "one column per parameter path",
+                                cfg.max_points).tolist()
+    else:
+        _check_points(d.samples, cfg, source)
+        u = unit_samples(d.kind, d.samples, len(names), d.seed)
+        cols = [_ppf(p, u[:, j]) for j, p in enumerate(cfg.parameters)]
+        rows = [[int(c[i]) if p.integer else float(c[i]) for c, p in zip(cols, cfg.parameters)] for i in range(d.samples)]
+    text = [[_scalar_text(v) for v in r] for r in rows]
+    values = np.array([[float(v) if isinstance(v, (int, float, np.number)) and not isinstance(v, bool) else np.nan
+                        for v in r] for r in rows], float).reshape(len(rows), len(names))
+    return Design(names, text, values, d.kind)
+
+
+def _check_points(n: int, cfg: SweepConfig, source: str) -> None:
+    if n > cfg.max_points:
+        raise InputError(source, "design", f"{n:,} points exceed max_points = {cfg.max_points:,}; raise it with "
+                         "--set max_points=N if the study is intended")
+
+
+# ---------------------------------------------------------------------------------------
+# one point
+# ---------------------------------------------------------------------------------------
+@dataclass
+class PointSpec:
+    """Everything a worker needs to run one point (picklable)."""
+
+    index: int
+    id: str
+    stage: str
+    base: str
+    overrides: list[str]
+    folder: str
+    collect: list[dict]
+
+
+@dataclass
+class PointResult:
+    """What one point gave: its status (ok | flagged | failed), the reason, the collected outputs."""
+
+    index: int
+    id: str
+    status: str
+    exit_code: int
+    reason: str
+    outputs: dict[str, float] = field(default_factory=dict)
+    artifact: str = ""
+    elapsed_s: float = 0.0
+    resumed: bool = False
+
+
+def point_id(stage: str, base_text: str, overrides: list[str]) -> str:
+    """A point's folder name: the hash of the stage, the base config's text and its overrides."""
+    blob = json.dumps({"stage": stage, "base": base_text, "overrides": overrides}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def point_specs(cfg: SweepConfig, design: Design, base_text: str, out_dir: Path) -> list[PointSpec]:
+    collect = [o.model_dump() for o in cfg.collect]
+    specs = []
+    for i, row in enumerate(design.text):
+        ov = list(cfg.fixed) + [f"{n}={v}" for n, v in zip(design.names, row)]
+        pid = point_id(cfg.stage, base_text, ov)
+        specs.append(PointSpec(i, pid, cfg.stage, str(cfg.base), ov, str(out_dir / "points" / pid), collect))
+    return specs
+
+
+@functools.lru_cache(maxsize=1)
+def _command():
+    """mricath's click command, built once per process (typer rebuilds it on every call)."""
+    import typer
+
+    from ..main import app
+
+    return typer.main.get_command(app)
+
+
+def _invoke(args: list[str]) -> tuple[int, str, str]:
+    """Run ``mricath ARGS`` in this process; returns (exit code, stdout, stderr)."""
+    import io
+
+    import click
+
+    so, se = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
+        try:
+            rv = _command().main(args, prog_name="mricath", standalone_mode=False)
+            code = rv if isinstance(rv, int) else 0
+        except SystemExit as e:
+            code = e.code if isinstance(e.code, int) else 1
+        except click.exceptions.Exit as e:
+            code = e.exit_code
+        except click.ClickException as e:
+            se.write(f"error: {e.format_message()}\n")
+            code = 2
+        except Exception as e:  # noqa: BLE001 - an internal error of one point must not stop the sweep
+            se.write(f"error: internal error {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}\n")
+            code = 1
+    return code, so.getvalue(), se.getvalue()
+
+
+def _reason(code: int, stdout: str, stderr: str) -> str:
+    errs = [x[len("error: "):] for x in stderr.splitlines() if x.startswith("error: ")]
+    if errs:
+        return errs[-1]
+    warns = [x[len("warning: "):] for x in stderr.splitlines() if x.startswith("warning: ")]
+    if code == 3 and warns:
+        return "flagged: " + "; ".join(warns)
+    return "" if code == 0 else f"exit code {code}"
+
+
+def collect_outputs(path: Path, collect: list[dict]) -> dict[str, float]:
+    """The scalars of ``collect`` from an artifact, read through the checked reader."""
+    from ..artifacts import open_artifact
+
+    out = {}
+    with open_artifact(path) as art:
+        for c in collect:
+            a = art.read(c["dataset"])
+            if c.get("index") is not None:
+                try:
+                    a = a[tuple(c["index"])]
+                except IndexError:
+                    raise InputError(path, c["dataset"], f"index {c['index']} is outside shape {a.shape}") from None
+            out[c["name"]] = _reduce(np.asarray(a), c.get("reduce", "none"), path, c["dataset"])
+    return out
+
+
+def _reduce(a: np.ndarray, how: str, path, name: str) -> float:
+    if a.dtype.kind not in "fiub":
+        raise InputError(path, name, f"holds {a.dtype} values; collect needs numbers")
+    a = a.astype(float)
+    if how == "none":
+        if a.size != 1:
+            raise InputError(path, name, f"has shape {a.shape}; give index or reduce to collect one number")
+        return float(a.ravel()[0])
+    fns = {"mean": np.nanmean, "max": np.nanmax, "min": np.nanmin, "sum": np.nansum, "last": lambda x: x.ravel()[-1],
+           "count_true": lambda x: np.sum(x != 0), "norm_max": lambda x: np.nanmax(np.linalg.norm(np.atleast_1d(x), axis=-1))}
+    return float(fns[how](a))
+
+
+def run_point(spec: PointSpec) -> PointResult:
+    """Run one point's stage in its folder and collect its outputs; never raises (failures are results)."""
+    os.environ["MRICATH_PROGRESS"] = "0"
+    t0 = time.perf_counter()
+    folder = Path(spec.folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    art = folder / f"{spec.stage}.h5"
+    args = [spec.stage, spec.base, "-o", str(art), "--json"] + [a for o in spec.overrides for a in ("--set", o)]
+    code, so, se = _invoke(args)
+    res = PointResult(spec.index, spec.id, "ok" if code == 0 else "flagged" if code == 3 else "failed", code,
+                      _reason(code, so, se), artifact=str(art) if code in (0, 3) else "")
+    if code in (0, 3):
+        try:
+            res.outputs = collect_outputs(art, spec.collect)
+        except InputError as e:
+            res.status, res.reason = "failed", f"collect: {e}"
+    res.elapsed_s = time.perf_counter() - t0
+    _save_result(folder, res)
+    return res
+
+
+def _save_result(folder: Path, res: PointResult) -> None:
+    from ..artifacts import atomic_path
+
+    with atomic_path(folder / "result.json") as tmp:
+        tmp.write_text(json.dumps(asdict(res), sort_keys=True))
+
+
+def completed(spec: PointSpec) -> PointResult | None:
+    """The stored result of a point whose artifact is complete and whose inputs are unchanged; else None."""
+    from ..artifacts import open_artifact, sha256_file
+    from ..errors import ArtifactError
+
+    f = Path(spec.folder) / "result.json"
+    try:
+        res = PointResult(**json.loads(f.read_text()))
+    except (OSError, ValueError, TypeError):
+        return None
+    if res.status == "failed" or res.id != spec.id or not res.artifact:
+        return None
+    try:
+        with open_artifact(res.artifact) as a:
+            inputs = a.inputs
+    except ArtifactError:
+        return None
+    for p, h in inputs.items():
+        if not Path(p).is_file() or sha256_file(p) != h:
+            return None
+    res.index, res.resumed = spec.index, True
+    return res
+
+
+# ---------------------------------------------------------------------------------------
+# execution: serial, a local Dask cluster or a remote scheduler (one API)
+# ---------------------------------------------------------------------------------------
+@contextlib.contextmanager
+def dask_client(scheduler: str | None, workers: int | None) -> Iterator[tuple[object, str]]:
+    """A ``distributed.Client``: on a new local cluster (one single-threaded worker process per
+    core, closed on exit) when ``scheduler`` is None, else connected to that address.
+    Yields (client, where) where ``where`` names the cluster and its dashboard."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as e:
+            raise InputError("--scheduler", None, f"cannot connect to {scheduler} ({type(e).__name__}: {e})") from None
+        with client:
+            yield client, f"scheduler {scheduler}"
+        return
+    n = workers or os.cpu_count() or 1
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, Client(cluster) as client:
+        link = getattr(client, "dashboard_link", "") or ""
+        yield client, f"local cluster, {n} worker process(es)" + (f", dashboard {link}" if link else "")
+
+
+def run_points(specs: list[PointSpec], scheduler: str | None, workers: int | None,
+               on_result: Callable[[PointResult, int], None] | None = None,
+               on_start: Callable[[str], None] | None = None) -> list[PointResult]:
+    """Run ``specs`` (``scheduler``: ``"serial"``, None for a local cluster, or an address); results by index."""
+    out: list[PointResult] = []
+
+    def done(r: PointResult, running: int) -> None:
+        out.append(r)
+        if on_result:
+            on_result(r, running)
+
+    if scheduler == "serial":
+        if on_start:
+            on_start("serial, in this process")
+        for i, s in enumerate(specs):
+            done(run_point(s), 0)
+        return sorted(out, key=lambda r: r.index)
+    with dask_client(scheduler, workers) as (client, where):
+        if on_start:
+            on_start(where)
+        run_on_client(client, specs, done)
+    return sorted(out, key=lambda r: r.index)
+
+
+def run_on_client(client, specs: list[PointSpec], done: Callable[[PointResult, int], None]) -> None:
+    """Submit every point to a ``distributed.Client`` and report each result as it completes."""
+    from distributed import as_completed
+
+    n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+    futures = client.map(run_point, specs, pure=False, key=[f"mricath-point-{s.index}-{s.id}" for s in specs])
+    by_key = {f.key: s for f, s in zip(futures, specs)}
+    left = len(futures)
+    for fut in as_completed(futures):
+        left -= 1
+        try:
+            r = fut.result()
+        except Exception as e:  # noqa: BLE001 - a worker died or the task could not be sent
+            s = by_key[fut.key]
+            r = PointResult(s.index, s.id, "failed", 1, f"worker failure: {type(e).__name__}: {e}")
+        done(r, min(left, n_workers))
+
+
+# ---------------------------------------------------------------------------------------
+# results: table, sensitivity, figures
+# ---------------------------------------------------------------------------------------
+def first_order_indices(x: np.ndarray, y: np.ndarray, grid: bool = False, bins: int | None = None) -> float:
+    """First-order (main-effect) sensitivity index S = Var(E[y | x]) / Var(y).
+
+    ``grid``: x takes the levels of a full-factorial design, whose other factors are
+    balanced at every level, so the conditional means are exact. Otherwise (random,
+    Sobol', Latin-hypercube samples) x is cut into B ≈ √N equal-count bins; the
+    correlation ratio η² of the bins is biased up by c = (B − 1)/N·(1 − η²) on average,
+    so S = (η² − c′)/(1 − c′) with c′ = (B − 1)/N, clipped to [0, 1]. NaN where y is
+    constant or there are fewer than 4 points.
+    """
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    n = x.size
+    if n < 4 or np.var(y) == 0:
+        return float("nan")
+    if grid:
+        groups = [y[x == v] for v in np.unique(x)]
+    else:
+        b = bins or max(2, int(np.sqrt(n)))
+        groups = np.array_split(y[np.argsort(x, kind="stable")], b)
+    ym = y.mean()
+    eta2 = sum(g.size * (g.mean() - ym) ** 2 for g in groups if g.size) / n / np.var(y)
+    c = 0.0 if grid else (len(groups) - 1) / n
+    return float(np.clip((eta2 - c) / (1 - c), 0.0, 1.0))
+
+
+@dataclass
+class SweepResult:
+    design: Design
+    results: list[PointResult]
+    output_names: list[str]
+    outputs: np.ndarray  # (N, Q) NaN where a point failed
+    sensitivity: np.ndarray | None  # (Q, P) first-order indices, when the design allows
+    where: str = ""
+    elapsed_s: float = 0.0
+
+    @property
+    def n_failed(self) -> int:
+        return sum(r.status == "failed" for r in self.results)
+
+    @property
+    def n_flagged(self) -> int:
+        return sum(r.status == "flagged" for r in self.results)
+
+    def table(self):
+        import pandas as pd
+
+        d = {"point": [r.index for r in self.results], "id": [r.id for r in self.results],
+             "status": [r.status for r in self.results], "exit_code": [r.exit_code for r in self.results],
+             "reason": [r.reason for r in self.results], "resumed": [r.resumed for r in self.results]}
+        for j, n in enumerate(self.design.names):
+            col = self.design.values[:, j]
+            d[n] = col if np.isfinite(col).all() else [row[j] for row in self.design.text]
+        for k, n in enumerate(self.output_names):
+            d[n] = self.outputs[:, k]
+        d["elapsed_s"] = [r.elapsed_s for r in self.results]
+        return pd.DataFrame(d)
+
+
+def assemble(design: Design, results: list[PointResult], output_names: list[str]) -> SweepResult:
+    Y = np.full((design.n_points, len(output_names)), np.nan)
+    for r in results:
+        if r.status != "failed":
+            Y[r.index] = [r.outputs.get(n, np.nan) for n in output_names]
+    S = None
+    if design.n_points >= 8 and np.isfinite(design.values).all():
+        ok = np.array([r.status != "failed" for r in results])
+        grid = design.kind == "grid"
+        S = np.array([[first_order_indices(design.values[ok, j], Y[ok, k], grid) for j in range(len(design.names))]
+                      for k in range(len(output_names))])
+    return SweepResult(design, results, output_names, Y, S)
+
+
+def figures(res: SweepResult, out_dir: Path) -> dict[str, Path]:
+    """Outputs against each parameter; histograms (random designs); sensitivity indices."""
+    from ._figures import pyplot, save_figure
+
+    plt = pyplot()
+    d, Y, names = res.design, res.outputs, res.output_names
+    P, Q = len(d.names), len(names)
+    figs: dict[str, Path] = {}
+    fig, axes = plt.subplots(Q, P, figsize=(2.8 * P + 0.6, 2.3 * Q + 0.6), squeeze=False)
+    for k in range(Q):
+        for j in range(P):
+            ax = axes[k, j]
+            x = d.values[:, j] if np.isfinite(d.values[:, j]).all() else np.arange(d.n_points)
+            ax.plot(x, Y[:, k], ".", ms=3)
+            ax.set_xlabel(d.names[j])
+            ax.set_ylabel(names[k])
+    fig.suptitle(f"sweep: outputs against parameters ({d.n_points} points, {d.kind} design)")
+    figs["outputs"] = save_figure(fig, out_dir / "sweep_outputs.png")
+    plt.close(fig)
+    if d.kind in ("random", "sobol", "lhs"):
+        fig, axes = plt.subplots(1, Q, figsize=(3.0 * Q + 0.6, 2.6), squeeze=False)
+        for k in range(Q):
+            y = Y[:, k][np.isfinite(Y[:, k])]
+            axes[0, k].hist(y, bins=max(5, int(np.sqrt(max(y.size, 1)))), color="C0", alpha=0.8)
+            axes[0, k].set_xlabel(names[k])
+            axes[0, k].set_ylabel("points")
+        fig.suptitle(f"sweep: distribution of the outputs ({int(np.isfinite(Y[:, 0]).sum())} points)")
+        figs["histograms"] = save_figure(fig, out_dir / "sweep_histograms.png")
+        plt.close(fig)
+    if res.sensitivity is not None:
+        fig, ax = plt.subplots(figsize=(1.2 * P * Q + 2.5, 2.8))
+        w = 0.8 / max(Q, 1)
+        for k in range(Q):
+            ax.bar(np.arange(P) + k * w, np.nan_to_num(res.sensitivity[k]), w, label=names[k])
+        ax.set_xticks(np.arange(P) + 0.4 - w / 2, d.names, rotation=15)
+        ax.set_ylabel("first-order index S")
+        ax.set_ylim(0, 1)
+        ax.legend()
+        ax.set_title("sweep: first-order sensitivity indices")
+        figs["sensitivity"] = save_figure(fig, out_dir / "sweep_sensitivity.png")
+        plt.close(fig)
+    return figs
+
+
+def run_sweep(cfg: SweepConfig, source: str, out_dir: Path, scheduler: str | None, workers: int | None,
+              on_result=None, on_start=None) -> tuple[SweepResult, list[Path]]:
+    """Build the design, skip completed points, run the rest; returns the result and the inputs."""
+    from ..config import read_yaml
+
+    _, base_text = read_yaml(cfg.base)
+    design = build_design(cfg, source)
+    specs = point_specs(cfg, design, base_text, Path(out_dir))
+    done = {s.index: r for s in specs if (r := completed(s)) is not None}
+    todo = [s for s in specs if s.index not in done]
+    if on_result:
+        for r in done.values():
+            on_result(r, 0)
+    t0 = time.perf_counter()
+    ran = run_points(todo, scheduler, workers, on_result, on_start) if todo else []
+    res = assemble(design, sorted([*done.values(), *ran], key=lambda r: r.index), [o.name for o in cfg.collect])
+    res.elapsed_s = time.perf_counter() - t0
+    inputs = [cfg.base] + ([cfg.design.table] if cfg.design.table is not None else [])
+    return res, inputs

@@ -1,0 +1,16 @@
+# --- sweeps (issue 14) ------------------------------------------------------------------------
+# `make sweep-tolerance`: tolerance study of the prototype (200 random samples) on a local Dask
+# cluster. `make sweep-design`: coil-set position against actuate's reach and the 3R* objective.
+# SCHEDULER=tcp://host:8786 runs them on an existing cluster instead.
+SWEEP_OUT ?= build/sweeps
+SCHEDULER ?=
+SWEEP_FLAGS = $(if $(SCHEDULER),--scheduler $(SCHEDULER),)
+
+.PHONY: sweep-tolerance sweep-design
+
+sweep-tolerance: setup
+	$(BIN)/mricath sweep configs/sweeps/tolerance.yaml -o $(SWEEP_OUT)/tolerance $(SWEEP_FLAGS)
+
+sweep-design: setup
+	$(BIN)/mricath sweep configs/sweeps/design_coil_position_actuate.yaml -o $(SWEEP_OUT)/design-actuate $(SWEEP_FLAGS)
+	$(BIN)/mricath sweep configs/sweeps/design_coil_position_calibrate.yaml -o $(SWEEP_OUT)/design-calibrate $(SWEEP_FLAGS)
