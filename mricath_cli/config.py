@@ -37,21 +37,45 @@ class Strict(BaseModel):
 # ---------------------------------------------------------------------------------------
 # Catheter (paper Table III) and environment
 # ---------------------------------------------------------------------------------------
-class TubeConfig(Strict):
-    """Silicone tube of the catheter body."""
+POISSON_TOL = 1e-3
+"""Relative tolerance between a given G and E / (2 (1 + ν)) when both are given."""
 
-    outer_diameter_mm: PositiveFloat = Field(3.18, description="Outer diameter of the tube, mm.")
-    inner_diameter_mm: NonNegFloat = Field(1.98, description="Inner (lumen) diameter, mm; 0 for a solid rod.")
-    length_mm: PositiveFloat = Field(101.35, description="Total length from the base mount to the tip, mm.")
-    youngs_modulus_mpa: PositiveFloat = Field(5.05, description="Young's modulus E, MPa (= N/mm²).")
-    shear_modulus_mpa: PositiveFloat = Field(1.87, description="Shear modulus G, MPa (the paper prints 'Unit'; it is MPa).")
-    density_kg_per_mm3: PositiveFloat = Field(1.12e-6, description="Density of the tube material, kg/mm³.")
+
+class TubeConfig(Strict):
+    """Silicone tube of the catheter body (every field physical, so every field required).
+
+    Give the shear modulus G (``shear_modulus_mpa``) or Poisson's ratio ν (``poisson_ratio``);
+    giving both, they must agree: |G − E / (2 (1 + ν))| ≤ 1e-3 · G.
+    """
+
+    outer_diameter_mm: PositiveFloat = Field(description="Outer diameter of the tube, mm.")
+    inner_diameter_mm: NonNegFloat = Field(description="Inner (lumen) diameter, mm; 0 for a solid rod.")
+    length_mm: PositiveFloat = Field(description="Total length from the base mount to the tip, mm.")
+    youngs_modulus_mpa: PositiveFloat = Field(description="Young's modulus E, MPa (= N/mm²).")
+    shear_modulus_mpa: PositiveFloat | None = Field(None, description="Shear modulus G, MPa; null: from poisson_ratio "
+                                                    "(the paper prints 'Unit'; it is MPa).")
+    poisson_ratio: Annotated[float, Field(gt=-1.0, lt=0.5)] | None = Field(
+        None, description="Poisson's ratio ν (dimensionless, −1 < ν < 0.5); null: from shear_modulus_mpa. G = E / (2 (1 + ν)).")
+    density_kg_per_mm3: PositiveFloat = Field(description="Density of the tube material, kg/mm³ (silicone: about 1.1e-6).")
 
     @model_validator(mode="after")
-    def _inner_lt_outer(self):
+    def _section_and_moduli(self):
         if self.inner_diameter_mm >= self.outer_diameter_mm:
             raise ValueError(f"inner_diameter_mm ({self.inner_diameter_mm}) must be smaller than outer_diameter_mm ({self.outer_diameter_mm})")
+        G, nu, E = self.shear_modulus_mpa, self.poisson_ratio, self.youngs_modulus_mpa
+        if G is None and nu is None:
+            raise ValueError("give shear_modulus_mpa (G) or poisson_ratio (ν): the torsional stiffness needs one of them")
+        if G is not None and nu is not None and abs(G - E / (2.0 * (1.0 + nu))) > POISSON_TOL * G:
+            raise ValueError(f"shear_modulus_mpa ({G}) and poisson_ratio ({nu}) disagree: E / (2 (1 + ν)) = "
+                             f"{E / (2.0 * (1.0 + nu)):.6g} MPa; give one of them")
         return self
+
+    @property
+    def shear_modulus(self) -> float:
+        """G in MPa: as given, or E / (2 (1 + ν))."""
+        if self.shear_modulus_mpa is not None:
+            return float(self.shear_modulus_mpa)
+        return self.youngs_modulus_mpa / (2.0 * (1.0 + self.poisson_ratio))
 
 
 class CoilConfig(Strict):
@@ -73,11 +97,11 @@ class CoilConfig(Strict):
 class CoilSetConfig(Strict):
     """A coil set (one axial and two side coils on the prototype)."""
 
-    name: str = Field("coil_set", description="Coil-set name.")
-    s_mm: NonNegFloat = Field(72.9, description="Arc length of the coil-set centre from the base mount, mm.")
-    length_mm: NonNegFloat = Field(0.0, description="Axial extent of the coil set, mm (0: a point).")
-    mass_kg: NonNegFloat | None = Field(None, description="Coil-set mass, kg; null estimates it from the wire (38 AWG copper, "
-                                        "turns × perimeter of a circle of the coil area).")
+    name: str = Field(description="Coil-set name (referred to as 'coil_set:<name>' in load sets and calibration points).")
+    s_mm: NonNegFloat = Field(description="Arc length of the coil-set centre from the base mount, mm.")
+    length_mm: NonNegFloat = Field(description="Axial extent of the coil set, mm (0: a point).")
+    mass_kg: NonNegFloat | None = Field(description="Coil-set mass, kg; null (explicitly) estimates it from the wire "
+                                        "(copper of wire_diameter_mm, turns × perimeter of a circle of the coil area).")
     wire_diameter_mm: PositiveFloat = Field(0.1007, description="Bare wire diameter for the mass estimate, mm (38 AWG).")
     coils: list[CoilConfig] = Field(description="The coils of the set.")
 
@@ -85,26 +109,33 @@ class CoilSetConfig(Strict):
 class FieldConfig(Strict):
     """The scanner's static field."""
 
-    b0_t: Vec3 = Field((0.0, 3.0, 0.0), description="B0 in the catheter frame, T (3 T along +y).")
+    b0_t: Vec3 = Field(description="B0 in the catheter frame, T (the paper: [0, 3, 0], 3 T along +y).")
 
 
 class GravityConfig(Strict):
     """Gravity and buoyancy."""
 
-    enabled: bool = Field(True, description="Include weight and buoyancy.")
-    direction: Vec3 = Field((0.0, 0.0, 1.0), description="Gravity direction in the catheter frame (the catheter hangs along +z).")
-    acceleration_mps2: PositiveFloat = Field(9.80665, description="Gravitational acceleration, m/s².")
-    fluid_density_kg_per_mm3: NonNegFloat = Field(1.0e-6, description="Density of the surrounding fluid (water), kg/mm³.")
+    enabled: bool = Field(description="Include weight and buoyancy.")
+    direction: Vec3 = Field(description="Gravity direction in the catheter frame (the paper: [0, 0, 1], the catheter hangs along +z).")
+    acceleration_mps2: PositiveFloat = Field(9.80665, description="Gravitational acceleration, m/s² (standard gravity).")
+    fluid_density_kg_per_mm3: NonNegFloat = Field(description="Density of the surrounding fluid, kg/mm³ (water: 1.0e-6; air: 1.2e-9).")
+
+    @field_validator("direction")
+    @classmethod
+    def _nonzero_dir(cls, v):
+        if math.hypot(*v) == 0:
+            raise ValueError("direction must be a non-zero vector")
+        return v
 
 
 class CatheterConfig(Strict):
     """The catheter prototype and its environment (paper Table III)."""
 
-    name: str = Field("prototype", description="A label for reports.")
-    tube: TubeConfig = Field(default_factory=TubeConfig, description="The tube.")
-    coil_sets: list[CoilSetConfig] = Field(default_factory=list, description="Coil sets, base to tip.")
-    field: FieldConfig = Field(default_factory=FieldConfig, description="MRI field.")
-    gravity: GravityConfig = Field(default_factory=GravityConfig, description="Gravity and buoyancy.")
+    name: str = Field("catheter", description="A label for reports.")
+    tube: TubeConfig = Field(description="The tube.")
+    coil_sets: list[CoilSetConfig] = Field(description="Coil sets, base to tip ([] for a passive tube driven by loads only).")
+    field: FieldConfig = Field(description="MRI field.")
+    gravity: GravityConfig = Field(description="Gravity and buoyancy.")
 
     @model_validator(mode="after")
     def _coils_inside(self):
@@ -126,7 +157,7 @@ class CatheterConfig(Strict):
         from .physics.catheter import Catheter, Coil, CoilSet, Tube
 
         t = self.tube
-        tube = Tube(t.outer_diameter_mm, t.inner_diameter_mm, t.length_mm, t.youngs_modulus_mpa, t.shear_modulus_mpa)
+        tube = Tube(t.outer_diameter_mm, t.inner_diameter_mm, t.length_mm, t.youngs_modulus_mpa, t.shear_modulus)
         sets = tuple(
             CoilSet(cs.name, cs.s_mm, tuple(Coil(c.name, c.turns, c.area_mm2, tuple(c.axis_body)) for c in cs.coils),
                     cs.length_mm, cs.mass_kg, cs.wire_diameter_mm)
@@ -318,7 +349,7 @@ class OutputConfig(Strict):
 class SimulateConfig(Strict):
     """``mricath simulate``: shapes of a model under a currents trajectory or loads."""
 
-    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (path) or inline.")
+    catheter: Path | CatheterConfig = Field(description="Catheter YAML (path) or inline.")
     model: ModelConfig = Field(default_factory=ModelConfig, description="Model.")
     actuation: ActuationConfig = Field(default_factory=ActuationConfig, description="Currents and loads.")
     solver: SolverConfig = Field(default_factory=SolverConfig, description="Solver settings.")
@@ -348,7 +379,7 @@ class CompareFiguresConfig(Strict):
 class CompareConfig(Strict):
     """``mricath compare``: models against measured shapes under the same currents (paper Sec. V-C)."""
 
-    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (path) or inline.")
+    catheter: Path | CatheterConfig = Field(description="Catheter YAML (path) or inline.")
     measured: Path = Field(description="Measured shape set (from reconstruct, or any shape set with currents).")
     models: list[CompareModelConfig] = Field(min_length=1, description="Models to compare.")
     solver: SolverConfig = Field(default_factory=SolverConfig, description="Solver settings for the PRB models.")
@@ -650,7 +681,7 @@ class ComparisonConfig(Strict):
 class CalibrateConfig(Strict):
     """``mricath calibrate``: PSO of the PRB parameters against a reference (paper Sec. IV, eq. 9)."""
 
-    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (path) or inline.")
+    catheter: Path | CatheterConfig = Field(description="Catheter YAML (path) or inline.")
     loads: Path | LoadSetConfig | None = Field(None, description="Load set (e.g. loads/table1.yaml); not with reference.measured.")
     group_weights: dict[str, NonNegFloat] = Field(default_factory=dict, description="Per-group weights; override the load set's group_weights.")
     points: list[CalibratePointConfig] = Field(default_factory=_default_points, min_length=1,
@@ -748,7 +779,7 @@ class ActuateOutputConfig(Strict):
 class ActuateConfig(Strict):
     """``mricath actuate``: currents that drive a model's tip along a path (paper Figs. 2–3)."""
 
-    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (path) or inline.")
+    catheter: Path | CatheterConfig = Field(description="Catheter YAML (path) or inline.")
     model: ModelConfig = Field(default_factory=ModelConfig, description="The model inverted (PRB or rod).")
     path: ActuatePathConfig = Field(description="Target tip path.")
     wrenches: list[WrenchConfig] = Field(default_factory=list, description="Wrenches applied at every point (e.g. a contact force).")
@@ -951,7 +982,7 @@ class ReconChecksConfig(Strict):
 class ReconstructConfig(Strict):
     """``mricath reconstruct``: 3D catheter shapes from catadioptric images."""
 
-    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (tube radius, length, coil names).")
+    catheter: Path | CatheterConfig = Field(description="Catheter YAML (tube radius, length, coil names).")
     camera: ReconCameraConfig = Field(default_factory=ReconCameraConfig, description="Camera prior.")
     rig: Path | None = Field(None, description="An existing rig artifact (rig.h5) to reuse instead of calibrating.")
     calibration: ReconCalibrationConfig | None = Field(None, description="Board images for the rig calibration (when rig is null).")

@@ -102,6 +102,13 @@ BAD_CATHETERS = {
     "inner-ge-outer": ("inner_diameter_mm: 1.98", "inner_diameter_mm: 3.5", "inner_diameter_mm"),
     "coil-outside": ("s_mm: 72.9", "s_mm: 150.0", "outside the catheter"),
     "nan-modulus": ("youngs_modulus_mpa: 5.05", "youngs_modulus_mpa: .nan", "youngs_modulus_mpa"),
+    # no silent defaults: every physical field of the tube and the coil sets is required
+    "missing-E": ("  youngs_modulus_mpa: 5.05\n", "", "tube.youngs_modulus_mpa: required field is missing"),
+    "missing-length": ("  length_mm: 101.35\n", "", "tube.length_mm: required field is missing"),
+    "missing-G-and-nu": ("  shear_modulus_mpa: 1.87      # the paper prints \"Unit\"; it is MPa\n", "", "poisson_ratio"),
+    "G-nu-disagree": ("  shear_modulus_mpa: 1.87", "  poisson_ratio: 0.45\n  shear_modulus_mpa: 1.87", "disagree"),
+    "missing-coil-s": ("    s_mm: 72.9                 # distance of the coil set from the base\n", "", "coil_sets.0.s_mm: required field"),
+    "missing-b0": ("field:\n  b0_t: [0.0, 3.0, 0.0]        # 3 T along +y\n", "field: {}\n", "field.b0_t: required field"),
 }
 
 
@@ -109,6 +116,7 @@ BAD_CATHETERS = {
 def test_bad_catheter(work, case):
     old, new, expect = BAD_CATHETERS[case]
     p = work / "catheter.yaml"
+    assert old in p.read_text()
     p.write_text(p.read_text().replace(old, new))
     cfg = _write(work, "sim.yaml", SIM)
     r = run_cli("simulate", cfg, "-o", work / "out.h5")
@@ -120,6 +128,8 @@ def test_bad_catheter(work, case):
     ("time_index,axial_a,side_x_a,side_y_a\n0,nan,0,0\n", "axial_a: row 1"),
     ("time_index,axial_a,side_x_a,side_y_a\n0,0,0,0\n1,0,inf,0\n", "side_x_a: row 2"),
     ("time_index,axial_a,side_x_a\n0,0,0\n", "side_y_a: column missing"),
+    ("time_index,axial_a,side_x_a,side_y_a,tip_a\n0,0,0,0,0.1\n", "tip_a: unexpected column"),
+    ("axial_a,side_x_a,side_y_a,coil2_axial_a,note\n0,0,0,0.1,x\n", "coil2_axial_a, note: unexpected columns"),
     ("time_index,axial_a,side_x_a,side_y_a\n0,0,abc,0\n", "side_x_a: row 1"),
 ])
 def test_bad_currents_csv(work, csv, expect):
@@ -128,6 +138,34 @@ def test_bad_currents_csv(work, csv, expect):
     r = run_cli("simulate", cfg, "-o", work / "out.h5")
     assert r.returncode == 2 and expect in r.stderr and "cur.csv" in r.stderr, r.stderr
     assert not (work / "out.h5").exists()
+
+
+def test_poisson_ratio_gives_g(work):
+    """G from ν: E / (2 (1 + ν)); G and ν together must agree."""
+    from mricath_cli.config import CatheterConfig, load_config
+
+    p = work / "catheter.yaml"
+    nu = 5.05 / (2 * 1.87) - 1
+    p.write_text(p.read_text().replace("  shear_modulus_mpa: 1.87", f"  poisson_ratio: {nu!r}"))
+    cfg, _ = load_config(CatheterConfig, p)
+    assert abs(cfg.to_physics().tube.shear_modulus_mpa - 1.87) < 1e-12
+
+
+def test_no_coils_with_currents(work):
+    p = work / "catheter.yaml"
+    text = p.read_text()
+    p.write_text(text[:text.index("coil_sets:")] + "coil_sets: []\n" + text[text.index("field:"):])
+    for act, field in (("{currents_csv: cur.csv}", "cur.csv"), ("{currents_a: [[0.1]]}", "actuation.currents_a")):
+        cfg = _write(work, "sim.yaml", f"catheter: catheter.yaml\nmodel: {{type: prb, n: 3}}\nactuation: {act}\n")
+        r = run_cli("simulate", cfg, "-o", work / "out.h5")
+        assert r.returncode == 2 and field in r.stderr and "no coil sets" in r.stderr, r.stderr
+        assert not (work / "out.h5").exists()
+
+
+def test_stage_config_names_its_catheter(work):
+    cfg = _write(work, "sim.yaml", "model: {type: prb, n: 3}\nactuation: {currents_csv: cur.csv}\n")
+    r = run_cli("simulate", cfg, "-o", work / "out.h5")
+    assert r.returncode == 2 and "catheter: required field is missing" in r.stderr, r.stderr
 
 
 def test_params_length_mismatch(work):

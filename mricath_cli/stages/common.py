@@ -87,11 +87,14 @@ def load_set_from_file(path: Path, catheter: Catheter) -> tuple[list[LoadSet], L
     return expand_load_set(cfg, catheter, str(path)), cfg
 
 
-def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, columns_are: str) -> np.ndarray:
+def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, columns_are: str,
+                     other_columns: tuple[str, ...] | None = None) -> np.ndarray:
     """A (rows, len(columns)) float table from a CSV, by column name.
 
     Rejects a missing file, an unparsable file, missing columns, an empty table and
     non-numeric, NaN or infinite cells, naming the file, the column and the (1-based) row.
+    With ``other_columns`` given, any column that is neither in ``columns`` nor in
+    ``other_columns`` is an error too (a current for a coil that does not exist).
     """
     import pandas as pd
 
@@ -105,7 +108,14 @@ def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, c
     df.columns = [str(c).strip() for c in df.columns]
     missing = [c for c in columns if c not in df.columns]
     if missing:
-        raise InputError(p, missing[0], f"column missing; expected {columns_are}: {', '.join(columns)}")
+        raise InputError(p, ", ".join(missing), f"column{'s' if len(missing) > 1 else ''} missing; expected {columns_are}: "
+                         f"{', '.join(columns)}")
+    if other_columns is not None:
+        extra = [c for c in df.columns if c not in columns and c not in other_columns]
+        if extra:
+            raise InputError(p, ", ".join(extra), f"unexpected column{'s' if len(extra) > 1 else ''}: expected exactly "
+                             f"{columns_are}: {', '.join(columns)}" + (f" (and optionally {', '.join(other_columns)})"
+                                                                        if other_columns else ""))
     if len(df) == 0:
         raise InputError(p, None, f"no rows; expected one row per {rows_are}")
     out = np.empty((len(df), len(columns)))
@@ -118,9 +128,20 @@ def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, c
     return out
 
 
+CURRENTS_OTHER_COLUMNS = ("time_index", "time_s")
+"""Columns a currents CSV may have besides exactly one '<coil>_a' per coil."""
+
+
 def read_currents_csv(path: Path, coil_names: tuple[str, ...]) -> np.ndarray:
-    """Currents (T, n_coils) in A from a CSV with a column '<coil>_a' per coil."""
-    return read_numeric_csv(path, [f"{c}_a" for c in coil_names], "A", "time index", "one column per coil")
+    """Currents (T, n_coils) in A from a CSV with exactly one column '<coil>_a' per coil.
+
+    A column for a coil the catheter does not have (or any column other than
+    ``time_index`` / ``time_s``) is an error, as is a catheter without coils.
+    """
+    if not coil_names:
+        raise InputError(path, None, "currents given, but the catheter has no coil sets (no coil to drive)")
+    return read_numeric_csv(path, [f"{c}_a" for c in coil_names], "A", "time index", "one column per coil",
+                            other_columns=CURRENTS_OTHER_COLUMNS)
 
 
 def write_currents_csv(path: Path, currents_a: np.ndarray, coil_names) -> None:

@@ -43,6 +43,8 @@ def resolve_actuation(cfg: SimulateConfig, catheter: Catheter, source: str) -> A
         currents = read_currents_csv(a.currents_csv, catheter.coil_names)
         inputs.append(a.currents_csv)
     elif a.currents_a is not None:
+        if nc == 0:
+            raise InputError(source, "actuation.currents_a", "currents given, but the catheter has no coil sets (no coil to drive)")
         currents = np.asarray(a.currents_a, dtype=float)
         if currents.ndim != 2 or currents.shape[1] != nc:
             raise InputError(source, "actuation.currents_a", f"expected rows of {nc} currents ({', '.join(catheter.coil_names)})")
