@@ -14,10 +14,11 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Annotated, Any, Literal, TypeVar
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import InputError
 
@@ -26,6 +27,15 @@ T = TypeVar("T", bound=BaseModel)
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
 Vec3 = tuple[float, float, float]
+
+
+def _nonzero_vec(v):
+    if math.hypot(*v) == 0:
+        raise ValueError("must be a non-zero vector")
+    return v
+
+
+NonZeroVec3 = Annotated[Vec3, AfterValidator(_nonzero_vec)]
 
 
 class Strict(BaseModel):
@@ -84,14 +94,7 @@ class CoilConfig(Strict):
     name: str = Field(description="Coil name; the currents CSV has a column '<name>_a'.")
     turns: Annotated[int, Field(gt=0)] = Field(description="Number of winding turns.")
     area_mm2: PositiveFloat = Field(description="Surface area enclosed by one turn, mm².")
-    axis_body: Vec3 = Field(description="Coil axis in the body frame of its link (normalized).")
-
-    @field_validator("axis_body")
-    @classmethod
-    def _nonzero(cls, v):
-        if math.hypot(*v) == 0:
-            raise ValueError("axis_body must be a non-zero vector")
-        return v
+    axis_body: NonZeroVec3 = Field(description="Coil axis in the body frame of its link (normalized).")
 
 
 class CoilSetConfig(Strict):
@@ -116,16 +119,9 @@ class GravityConfig(Strict):
     """Gravity and buoyancy."""
 
     enabled: bool = Field(description="Include weight and buoyancy.")
-    direction: Vec3 = Field(description="Gravity direction in the catheter frame (the paper: [0, 0, 1], the catheter hangs along +z).")
+    direction: NonZeroVec3 = Field(description="Gravity direction in the catheter frame (the paper: [0, 0, 1], the catheter hangs along +z).")
     acceleration_mps2: PositiveFloat = Field(9.80665, description="Gravitational acceleration, m/s² (standard gravity).")
     fluid_density_kg_per_mm3: NonNegFloat = Field(description="Density of the surrounding fluid, kg/mm³ (water: 1.0e-6; air: 1.2e-9).")
-
-    @field_validator("direction")
-    @classmethod
-    def _nonzero_dir(cls, v):
-        if math.hypot(*v) == 0:
-            raise ValueError("direction must be a non-zero vector")
-        return v
 
 
 class CatheterConfig(Strict):
@@ -403,33 +399,136 @@ class ReportConfig(Strict):
 # ---------------------------------------------------------------------------------------
 # Loading with clear errors
 # ---------------------------------------------------------------------------------------
+class Yaml12Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with the YAML 1.2 core schema's scalars.
+
+    YAML 1.1 (PyYAML's default) reads ``1e1`` as a string and ``yes``/``on`` as booleans;
+    YAML 1.2 reads ``1e1`` as the number 10 and only ``true``/``false`` as booleans,
+    ``0o17``/``0x1f`` as integers and ``017`` as 17.
+    """
+
+
+_CORE_TAGS = ("bool", "int", "float", "null")
+Yaml12Loader.yaml_implicit_resolvers = {
+    k: [r for r in v if r[0] not in {f"tag:yaml.org,2002:{t}" for t in _CORE_TAGS}]
+    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_YAML12 = {
+    "bool": (r"^(?:true|True|TRUE|false|False|FALSE)$", "tTfF"),
+    "null": (r"^(?:~|null|Null|NULL|)$", ["~", "n", "N", ""]),
+    "int": (r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$", "-+0123456789"),
+    "float": (r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$",
+              "-+.0123456789"),
+}
+for _tag, (_rx, _first) in _YAML12.items():
+    import re as _re
+
+    Yaml12Loader.add_implicit_resolver(f"tag:yaml.org,2002:{_tag}", _re.compile(_rx), list(_first))
+
+
+def _construct_int12(loader, node):
+    v = loader.construct_scalar(node)
+    return int(v, 0) if v[:2] in ("0o", "0x") else int(v, 10)
+
+
+def _construct_float12(loader, node):
+    v = loader.construct_scalar(node).lower()
+    return float(v.replace(".inf", "inf").replace(".nan", "nan"))
+
+
+Yaml12Loader.add_constructor("tag:yaml.org,2002:int", _construct_int12)
+Yaml12Loader.add_constructor("tag:yaml.org,2002:float", _construct_float12)
+
+
+def yaml_load(text: str) -> Any:
+    """Parse YAML text with the YAML 1.2 core schema (see :class:`Yaml12Loader`)."""
+    return yaml.load(text, Loader=Yaml12Loader)  # noqa: S506 (a SafeLoader subclass)
+
+
 def _parse_value(text: str) -> Any:
     try:
-        return yaml.safe_load(text)
+        return yaml_load(text)
     except yaml.YAMLError:
         return text
 
 
-def _apply_override(data: dict, dotted: str, source: str) -> tuple[list[str], Any]:
-    """Set ``key.sub.0.x=value`` in ``data`` (integers index lists); returns (key path, value)."""
+def _field_models(model: type[BaseModel] | None, name: str) -> tuple[list[type[BaseModel]], bool, bool]:
+    """What field ``name`` of ``model`` accepts: (config models, whether a Path, whether a list of them);
+    for a list field, the models and paths are those of its items."""
+    import types
+    import typing
+
+    info = model.model_fields.get(name) if model is not None else None
+    if info is None:
+        return [], False, False
+    ann = info.annotation
+
+    def members(t):
+        if typing.get_origin(t) is Annotated:
+            return members(typing.get_args(t)[0])
+        if typing.get_origin(t) in (typing.Union, types.UnionType):
+            return [m for a in typing.get_args(t) for m in members(a)]
+        return [t]
+
+    ms = members(ann)
+    is_list = any(typing.get_origin(m) is list for m in ms)
+    if is_list:
+        ms = [x for m in ms if typing.get_origin(m) is list for x in members(typing.get_args(m)[0])]
+    models = [m for m in ms if isinstance(m, type) and issubclass(m, BaseModel)]
+    return models, any(m is Path for m in ms), is_list
+
+
+@dataclass
+class Override:
+    """One ``key.sub=value`` override as applied: its key path, the parsed value and, when it
+    reached into a file the config references, that file (inlined for the run)."""
+
+    text: str
+    parts: list[str]
+    value: Any
+    into_file: Path | None = None
+
+
+def apply_override(data: dict, dotted: str, source: str | os.PathLike, model: type[BaseModel] | None = None,
+                   base_dir: Path | None = None, inlined: dict | None = None) -> Override:
+    """Set ``key.sub.0.x=value`` in the raw config ``data`` (integers index lists).
+
+    The value is typed as YAML 1.2 reads it (``1e1`` is a number, ``[1, 2]`` a list).
+    Given the config's ``model`` and ``base_dir``, a key that continues past a field
+    naming another config file (``catheter.tube.youngs_modulus_mpa=8`` where
+    ``catheter: catheter.yaml``) reads that file, inlines it into ``data`` and sets the
+    field inside it: the override applies to the run only, the file is not touched.
+    ``inlined`` collects {key path: file} of every file so inlined (for the provenance
+    and for resolving the paths inside it against its own directory).
+    """
     if "=" not in dotted:
         raise InputError(source, dotted, "override must look like key.sub=value")
     key, val = dotted.split("=", 1)
     parts = [p for p in key.strip().split(".") if p]
     if not parts:
         raise InputError(source, dotted, "override must look like key.sub=value")
-    d = data
+    inlined = {} if inlined is None else inlined
+    d, m = data, model
     for i, p in enumerate(parts[:-1]):
+        here = ".".join(parts[:i])
         if isinstance(d, list):
             if not p.isdigit() or int(p) >= len(d):
-                raise InputError(source, key, f"'{p}' is not an index of the {len(d)}-item list at '{'.'.join(parts[:i])}'")
+                raise InputError(source, key, f"'{p}' is not an index of the {len(d)}-item list at '{here}'")
             d = d[int(p)]
             continue
+        models, takes_path, _ = _field_models(m, p)
+        if isinstance(d.get(p), str) and takes_path and models and base_dir is not None:
+            ref = Path(d[p]) if Path(d[p]).is_absolute() else base_dir / d[p]
+            d[p], _ = read_yaml(ref)
+            inlined[".".join(parts[: i + 1])] = ref
+            base_dir = ref.parent
+        elif isinstance(d.get(p), str) and takes_path:
+            raise InputError(source, key, f"'{'.'.join(parts[: i + 1])}' names a file ({d[p]}) whose fields cannot be set from here")
         if d.get(p) is None:
             d[p] = {}
         if not isinstance(d[p], (dict, list)):
             raise InputError(source, key, f"cannot set inside '{p}', which is not a mapping or list")
         d = d[p]
+        m = models[0] if len(models) == 1 else None  # of a list field: the item model (the next part indexes it)
     last = parts[-1]
     value = _parse_value(val)
     if isinstance(d, list):
@@ -438,7 +537,8 @@ def _apply_override(data: dict, dotted: str, source: str) -> tuple[list[str], An
         d[int(last)] = value
     else:
         d[last] = value
-    return parts, value
+    into = [ref for k, ref in inlined.items() if parts[: len(k.split("."))] == k.split(".")]
+    return Override(dotted, parts, value, into[-1] if into else None)
 
 
 def read_yaml(path: str | os.PathLike) -> tuple[dict, str]:
@@ -453,7 +553,7 @@ def read_yaml(path: str | os.PathLike) -> tuple[dict, str]:
     except (OSError, UnicodeDecodeError) as e:
         raise InputError(p, None, f"cannot be read as text ({type(e).__name__})")
     try:
-        data = yaml.safe_load(text)
+        data = yaml_load(text)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else None
@@ -466,14 +566,20 @@ def read_yaml(path: str | os.PathLike) -> tuple[dict, str]:
     return data, text
 
 
+def _clean_loc(loc) -> tuple:
+    """A pydantic error location without the union-member tags (``CatheterConfig``, ``lax-or-strict[…]``)."""
+    return tuple(x for x in loc if not (isinstance(x, str) and ("[" in x or (x[:1].isupper() and x.endswith("Config")))))
+
+
 def _fmt_loc(loc) -> str:
-    return ".".join(str(x) for x in loc) or "(top level)"
+    return ".".join(str(x) for x in _clean_loc(loc)) or "(top level)"
 
 
 def validation_error(path, err: ValidationError) -> InputError:
     errs = err.errors()
-    # a misspelt key also shows up as a missing field: name the unknown key first
-    e = next((x for x in errs if x["type"] == "extra_forbidden"), errs[0])
+    # a misspelt key also shows up as a missing field: name the unknown key first; of a union
+    # (a path or an inline section), name the deepest problem (the one inside the section given)
+    e = min(errs, key=lambda x: (x["type"] != "extra_forbidden", -len(_clean_loc(x["loc"]))))
     loc = _fmt_loc(e["loc"])
     msg = e["msg"]
     typ = e["type"]
@@ -502,27 +608,56 @@ def load_config(model: type[T], path: str | os.PathLike, overrides: list[str] | 
 
     Paths inside are resolved relative to the file's directory. For a stage's top-level
     config, pass ``overrides`` (the ``--set`` flags, possibly empty): they win over
-    ``MRICATH_SET``, which wins over the file. Nested files (``overrides=None``) take neither.
+    ``MRICATH_SET``, which wins over the file (see :func:`apply_override`, which also
+    reaches into referenced files). Nested files (``overrides=None``) take neither.
+    With overrides, the effective text is the config after them, headed by a comment
+    that lists them and the files they reached into (the artifact's provenance).
     """
     data, text = read_yaml(path)
     ov: list[str] = []
     if overrides is not None:  # a stage's top-level config (CLI): environment, then flags
         ov = [x for x in os.environ.get("MRICATH_SET", "").split(";") if x.strip()] + list(overrides)
-    keys = [_apply_override(data, o, str(path)) for o in ov]
+    base = Path(path).parent
+    inlined: dict[str, Path] = {}
+    applied = [apply_override(data, o, str(path), model, base, inlined) for o in ov]
     if ov:
-        text = yaml.safe_dump(data, sort_keys=False)
+        text = override_header(applied, inlined) + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
     cfg = parse_config(model, data, path)
-    resolve_paths(cfg, Path(path).parent)
-    for parts, value in keys:  # paths given on the command line stay relative to the current directory
-        _set_cli_path(cfg, parts, value)
+    for dotted, ref in inlined.items():  # paths inside an inlined file stay relative to that file
+        sub = _walk(cfg, dotted.split("."))
+        if isinstance(sub, BaseModel):
+            resolve_paths(sub, ref.parent.resolve())
+    resolve_paths(cfg, base)
+    for o in applied:  # paths given on the command line stay relative to the current directory
+        _set_cli_path(cfg, o.parts, o.value)
     return cfg, text
 
 
-def _set_cli_path(obj, parts: list[str], value) -> None:
-    for p in parts[:-1]:
+def override_header(applied: list[Override], inlined: dict[str, Path]) -> str:
+    """YAML comment lines recording the overrides of a run and the files they reached into."""
+    lines = [f"# override: {o.text}" + (f"  (into {o.into_file})" if o.into_file else "") for o in applied]
+    lines += [f"# {k}: inlined from {p} (sha256 {_sha256(p)})" for k, p in inlined.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _sha256(p: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(Path(p).read_bytes()).hexdigest()
+
+
+def _walk(obj, parts: list[str]):
+    for p in parts:
         obj = obj[int(p)] if isinstance(obj, list) else getattr(obj, p, None)
         if obj is None:
-            return
+            return None
+    return obj
+
+
+def _set_cli_path(obj, parts: list[str], value) -> None:
+    obj = _walk(obj, parts[:-1])
+    if obj is None:
+        return
     last = parts[-1]
     cur = getattr(obj, last, None) if isinstance(obj, BaseModel) else None
     if isinstance(cur, Path) and isinstance(value, str):
@@ -703,17 +838,10 @@ class CirclePathConfig(Strict):
 
     center_mm: Vec3 = Field(description="Centre of the circle in the catheter frame, mm (e.g. [0, 15, 99]).")
     radius_mm: PositiveFloat = Field(description="Radius, mm.")
-    normal: Vec3 = Field((0.0, 0.0, 1.0), description="Normal of the circle's plane (default: the catheter axis z).")
+    normal: NonZeroVec3 = Field((0.0, 0.0, 1.0), description="Normal of the circle's plane (default: the catheter axis z).")
     n_points: Annotated[int, Field(ge=1, le=100000)] = Field(36, description="Number of target points.")
     start_angle_rad: float = Field(0.0, description="Angle of the first point from e1, rad.")
     turns: PositiveFloat = Field(1.0, description="Number of turns (a full turn does not repeat its first point).")
-
-    @field_validator("normal")
-    @classmethod
-    def _nonzero_normal(cls, v):
-        if math.hypot(*v) == 0:
-            raise ValueError("normal must be a non-zero vector")
-        return v
 
 
 class ActuatePathConfig(Strict):
