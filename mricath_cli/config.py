@@ -125,7 +125,7 @@ class GravityConfig(Strict):
 
 
 class CatheterConfig(Strict):
-    """The catheter prototype and its environment (paper Table III)."""
+    """A catheter and its environment: tube, coil sets, MRI field, gravity (the paper's prototype, Table III, is configs/catheter.yaml)."""
 
     name: str = Field("catheter", description="A label for reports.")
     tube: TubeConfig = Field(description="The tube.")

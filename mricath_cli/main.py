@@ -10,6 +10,7 @@ import typer
 from .cli import actuate as _actuate
 from .cli import calibrate as _calibrate
 from .cli import compare as _compare
+from .cli import config as _config
 from .cli import inspect as _inspect
 from .cli import reconstruct as _reconstruct
 from .cli import report as _report
@@ -37,6 +38,7 @@ COMMANDS = [
 ]
 for _name, _fn in COMMANDS:
     app.command(_name)(_fn)
+app.add_typer(_config.app, name="config")
 
 
 @app.callback()
