@@ -597,6 +597,11 @@ class ActuateSet:
     replay_error_mm: np.ndarray | None = None  # (T,) ‖replay − achieved‖ (≠ 0: another equilibrium branch)
     surrogate: str = ""  # PRB model whose inverse predicted the currents ("" if none)
     surrogate_currents_a: np.ndarray | None = None  # (T, n_coils)
+    status: list[str] | None = None  # (T,) reached | unreachable (proven closest point) | stalled (solver failed)
+    restarts: np.ndarray | None = None  # (T,) restarts of stalled points
+    trail_currents_a: np.ndarray | None = None  # (H, n_coils) every accepted currents vector from zero, in solve order
+    trail_point: np.ndarray | None = None  # (H,) path index of the row holding that point's currents, −1 otherwise
+    eval_flag_reason: list[list[str]] | None = None  # (M, T) why an evaluated model's case failed ("" if solved)
 
     @property
     def n_points(self) -> int:
@@ -635,11 +640,22 @@ def write_actuate(path, a: ActuateSet, provenance: Provenance) -> None:
             "approach/tip_position_mm": (a.approach_tip_mm, "mm", "(A, 3) tip of the inverted model along the approach"),
             "replay/tip_position_mm": (a.replay_tip_mm, "mm", "(T, 3) inverted model re-simulated from zero currents along approach + path"),
             "surrogate/currents_a": (a.surrogate_currents_a, "A", "(T, n_coils) currents of the surrogate PRB inverse (the predictor)"),
+            "trail/currents_a": (a.trail_currents_a, "A", "(H, n_coils) every accepted currents vector from zero, in solve order "
+                                 "(replayed in order with warm starts it reproduces the achieved equilibria)"),
+            "trail/path_index": (a.trail_point, "", "(H,) path index of the row that is that point's currents, −1 otherwise"),
             "replay/error_mm": (a.replay_error_mm, "mm", "(T,) distance replay − achieved (non-zero: the sequence reaches another equilibrium branch)"),
         }
         w.optional(opt)
         if a.eval_labels:
             w.dataset("evaluation/labels", np.array(list(a.eval_labels), dtype=object), "", "(M,) evaluated model labels")
+        if a.eval_flag_reason is not None:
+            w.dataset("evaluation/flag_reason", np.array(a.eval_flag_reason, dtype=object).reshape(len(a.eval_labels), T), "",
+                      "(M, T) why an evaluated model's case failed ('' if solved)")
+        if a.status is not None:
+            w.dataset("status", np.array(list(a.status), dtype=object), "",
+                      "(T,) reached | unreachable (proven closest reachable point) | stalled (solver failed, not shown unreachable)")
+        if a.restarts is not None:
+            w.dataset("restarts", np.asarray(a.restarts, int), "", "(T,) restarts tried for a stalled point")
 
 
 def read_actuate(path) -> ActuateSet:
@@ -669,6 +685,9 @@ def read_actuate(path) -> ActuateSet:
             approach_tip_mm=g("approach/tip_position_mm"), replay_tip_mm=g("replay/tip_position_mm"),
             replay_error_mm=g("replay/error_mm"), surrogate=str(art.attr("surrogate", "")),
             surrogate_currents_a=g("surrogate/currents_a"),
+            status=None if g("status") is None else [str(x) for x in g("status")], restarts=g("restarts"),
+            trail_currents_a=g("trail/currents_a"), trail_point=g("trail/path_index"),
+            eval_flag_reason=None if g("evaluation/flag_reason") is None else [[str(x) for x in r] for r in g("evaluation/flag_reason")],
         )
 
 

@@ -382,7 +382,7 @@ class CompareConfig(Strict):
     figures: CompareFiguresConfig = Field(default_factory=CompareFiguresConfig, description="Figures.")
     csv: Path | None = Field(None, description="Tidy CSV of the metrics (default: next to the artifact, .csv).")
     paper_solve_time_s: dict[str, float] = Field(default_factory=lambda: {"3R": 0.2093, "6R": 0.5761, "9R": 1.1957, "3R*": 0.2500},
-                                                 description="The paper's average inverse-kinematics times (MATLAB), shown for reference.")
+                                                 description="The paper's average inverse-kinematics times (MATLAB) by label, shown only on the paper's prototype and only for the paper's models (nR: uniform n joints; 3R*: a 3-joint params file).")
 
 
 class ReportConfig(Strict):

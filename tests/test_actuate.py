@@ -247,7 +247,8 @@ def test_unreachable_point_is_flagged_in_artifact_and_summary(tmp_path):
     assert a.reached[0] and a.residual_mm[0] <= 1e-6
     assert not a.reached[1] and a.flag_reason[1].startswith("unreachable") and a.residual_mm[1] > 15
     lines = "\n".join(summary_lines(a))
-    assert "UNREACHABLE: 1 point(s), indices 1" in lines
+    assert "UNREACHABLE (proven: the closest reachable point): 1 point(s), indices 1" in lines and f"1: {a.residual_mm[1]:.3g} mm" in lines
+    assert a.status == ["reached", "unreachable"]
 
 
 @pytest.mark.parametrize("content, column, row", [
@@ -308,5 +309,62 @@ def test_cli_smoke_on_the_short_config(tmp_path):
     assert r.returncode == 0, r.stderr
     from mricath_cli.artifacts import read_shape_set
 
-    tips = read_shape_set(tmp_path / "sim0.h5").tip_position_mm[-a.n_points:]
+    import pandas as pd
+
+    rows = pd.read_csv(tmp_path / "act_currents_from_zero.csv")["path_index"].to_numpy()
+    assert sorted(rows[rows >= 0]) == list(range(a.n_points))
+    tips = read_shape_set(tmp_path / "sim0.h5").tip_position_mm[np.argsort(np.where(rows >= 0, rows, 10**9))[:a.n_points]]
     np.testing.assert_allclose(tips, a.tip_mm, atol=1e-6)
+
+
+def _two_set_cfg(tmp_path, max_current_a):
+    from mricath_cli.config import ActuateConfig, load_config
+
+    p = tmp_path / f"act2_{max_current_a}.yaml"
+    p.write_text(yaml.safe_dump({
+        "catheter": str(CONFIGS / "examples" / "catheter_two_sets.yaml"), "model": {"type": "prb", "n": 5, "layout": "centered"},
+        "path": {"circle": {"center_mm": [0.0, 20.0, 70.0], "radius_mm": 8.0, "normal": [0, 0, 1], "n_points": 24},
+                 "match": "in_plane"},
+        "solver": {"max_current_a": max_current_a}, "output": {"figures": False}}))
+    return load_config(ActuateConfig, p)[0], p
+
+
+def test_two_coil_sets_reach_every_reachable_point(tmp_path):
+    """Two coil sets (6 currents, 2 matched components): every point is either reached to 1e-6 mm or
+    shown unreachable — a KKT point of the residual under the current limit, and reached once
+    the limit is raised — with its distance and reason; none stalls."""
+    from mricath_cli.physics.inverse import PRBForward
+    from mricath_cli.stages.actuate import run_actuate, summary_lines
+    from mricath_cli.stages.common import build_catheter, build_prb
+
+    cfg, p = _two_set_cfg(tmp_path, 0.012)
+    a = run_actuate(cfg, str(p)).result
+    status = np.array(a.status)
+    assert "stalled" not in status
+    assert 0 < a.reached.sum() < a.n_points  # the circle leaves the reachable set at the current limit
+    assert np.all(a.residual_mm[a.reached] <= 1e-6)
+    assert np.all(a.residual_mm[~a.reached] > 0.1)
+    assert all(a.flag_reason[i].startswith("unreachable: current limit") for i in np.flatnonzero(~a.reached))
+    text = "\n".join(summary_lines(a))
+    for i in np.flatnonzero(~a.reached):
+        assert f"{i}: {a.residual_mm[i]:.3g} mm" in text
+    # KKT: at an unreachable point no feasible current change decreases the residual to first order
+    cath, _, _ = build_catheter(cfg.catheter)
+    fwd = PRBForward(build_prb(cfg.model, cath), cath)
+    from mricath_cli.physics.inverse import plane_basis
+
+    P = plane_basis(np.array([0.0, 0.0, 1.0]))
+    for i in np.flatnonzero(~a.reached):
+        u = a.currents_a[i]
+        fp = fwd.solve(u, a.joint_angles_rad[i], True)
+        grad = -(P @ fp.jac).T @ (P @ (a.target_mm[i] - fp.tip_mm))  # d(½‖e‖²)/du
+        at_upper, at_lower = u >= 0.012 * (1 - 1e-9), u <= -0.012 * (1 - 1e-9)
+        free = ~(at_upper | at_lower)
+        assert np.all(np.abs(grad[free]) <= 1e-3 * np.abs(grad).max())  # stationary in the free currents
+        assert np.all(grad[at_upper] <= 1e-9) and np.all(grad[at_lower] >= -1e-9)
+    # ... and the limit is the reason: with 10 × the limit every point is reached
+    cfg2, p2 = _two_set_cfg(tmp_path, 0.12)
+    b = run_actuate(cfg2, str(p2)).result
+    assert b.reached.all() and np.all(b.residual_mm <= 1e-6)
+    # the exported trail, replayed in order from zero currents, reproduces every achieved tip
+    assert np.nanmax(b.replay_error_mm) <= 1e-6 and np.nanmax(a.replay_error_mm) <= 1e-6

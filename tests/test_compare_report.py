@@ -81,3 +81,31 @@ def test_compare_bad_config(measured, text, expect):
     r = run_cli("compare", d / "bad.yaml", "-o", d / "bad.h5")
     assert r.returncode == 2 and expect in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert not (d / "bad.h5").exists()
+
+
+def test_paper_times_only_for_the_papers_models_on_its_prototype(tmp_path):
+    """The paper's solve times label only the paper's models, and only on the paper's prototype."""
+    import yaml
+
+    from mricath_cli.config import CompareConfig, parse_config, resolve_paths
+    from mricath_cli.physics.catheter import is_paper_prototype
+    from mricath_cli.stages.common import build_catheter
+    from mricath_cli.stages.compare import paper_times
+
+    models = [{"label": "3R", "model": {"type": "prb", "n": 3}}, {"label": "3R-ish", "model": {"type": "prb", "n": 3}},
+              {"label": "6R", "model": {"type": "prb", "n": 5}},
+              {"label": "3R* (paper)", "model": {"type": "prb", "params": str(CONFIGS / "prb_3r_star_paper.yaml")}},
+              {"label": "9R centred", "model": {"type": "prb", "n": 9, "layout": "centered"}}]
+
+    def times(cath):
+        cfg = parse_config(CompareConfig, {"catheter": str(cath), "measured": "m.h5", "models": models}, "t")
+        return paper_times(cfg, build_catheter(cfg.catheter)[0])
+
+    assert times(CONFIGS / "catheter.yaml") == {"3R": 0.2093, "3R* (paper)": 0.25}
+    other = tmp_path / "other.yaml"
+    other.write_text((CONFIGS / "catheter.yaml").read_text().replace("youngs_modulus_mpa: 5.05", "youngs_modulus_mpa: 8"))
+    assert not is_paper_prototype(build_catheter(other)[0]) and is_paper_prototype(build_catheter(CONFIGS / "catheter.yaml")[0])
+    # a 3-joint PRB on another catheter: no paper figure (the params file's lengths would not fit; use layouts)
+    models[:] = [m for m in models if "params" not in m["model"]]
+    assert times(other) == {}
+    assert not is_paper_prototype(build_catheter(CONFIGS / "examples" / "catheter_two_sets.yaml")[0])

@@ -45,15 +45,17 @@ def actuate(
             csv_p = stem.with_name(stem.name + "_currents.csv")
             write_currents_csv(csv_p, a.currents_a, a.coil_names)
             written.append(str(csv_p))
-            if a.approach_currents_a is not None and len(a.approach_currents_a):
-                # the whole history from zero currents: approach rows first, then the path
+            if a.trail_currents_a is not None and len(a.trail_currents_a):
+                # every accepted step from zero currents, in solve order; path_index marks each point's row
                 full_p = stem.with_name(stem.name + "_currents_from_zero.csv")
-                write_currents_csv(full_p, np.concatenate([a.approach_currents_a, a.currents_a]), a.coil_names)
+                write_currents_csv(full_p, a.trail_currents_a, a.coil_names, a.trail_point)
                 written.append(str(full_p))
         if cfg.output.figures:
             written += [str(p) for p in make_figures(a, stem)]
         summary([f"wrote {', '.join(written)}: {a.n_points} point(s), {run.n_forward_solves} forward solves"]
                 + summary_lines(a))
         if not a.reached.all():
-            typer.echo(f"warning: {int((~a.reached).sum())} target point(s) unreachable by the {a.model} model; "
-                       "they are flagged in the artifact (reached = false, flag_reason)", err=True)
+            st = list(a.status or [])
+            typer.echo(f"warning: {int((~a.reached).sum())} target point(s) not reached by the {a.model} model "
+                       f"({st.count('unreachable')} unreachable, {st.count('stalled')} stalled solve(s)); "
+                       "they are flagged in the artifact (reached = false, status, flag_reason)", err=True)

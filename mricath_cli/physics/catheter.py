@@ -163,3 +163,23 @@ class Catheter:
         if not out:
             return np.zeros(currents_a.shape[:-1] + (0, 3))
         return np.stack(out, axis=-2)
+
+
+# The paper's prototype (Table III): tube and coil set, for the reference figures that only apply to it
+_PAPER_TUBE = (3.18, 1.98, 101.35, 5.05, 1.87)
+_PAPER_COILS = ((100, 15.55, (0.0, 0.0, 1.0)), (30, 48.02, (1.0, 0.0, 0.0)), (30, 48.02, (0.0, 1.0, 0.0)))
+_PAPER_COIL_S_MM = 72.9
+
+
+def is_paper_prototype(catheter: Catheter, rtol: float = 1e-9) -> bool:
+    """True when ``catheter`` is the paper's prototype (Table III: tube, one coil set at 72.9 mm, its
+    three coils) in a 3 T field. Reference numbers of the paper (e.g. its solve times) apply only then."""
+    t = catheter.tube
+    tube = (t.outer_diameter_mm, t.inner_diameter_mm, t.length_mm, t.youngs_modulus_mpa, t.shear_modulus_mpa)
+    if not np.allclose(tube, _PAPER_TUBE, rtol=rtol, atol=0.0) or len(catheter.coil_sets) != 1:
+        return False
+    cs = catheter.coil_sets[0]
+    coils = tuple((c.turns, c.area_mm2, tuple(np.asarray(c.axis_body, float) / np.linalg.norm(c.axis_body))) for c in cs.coils)
+    same = len(coils) == 3 and all(a[0] == b[0] and np.isclose(a[1], b[1], rtol=rtol) and np.allclose(a[2], b[2])
+                                   for a, b in zip(coils, _PAPER_COILS))
+    return same and np.isclose(cs.s_mm, _PAPER_COIL_S_MM, rtol=rtol) and np.isclose(np.linalg.norm(catheter.b0), 3.0, rtol=rtol)

@@ -278,6 +278,19 @@ class InverseResult:
     rank: np.ndarray | None = None  # (T,) numerical rank of dx/du at the solution
     solve_time_s: np.ndarray | None = None  # (T,)
     n_forward_solves: int = 0
+    restarts: np.ndarray | None = None  # (T,) restarts of stalled points (see recover_point)
+    trail_currents_a: np.ndarray | None = None  # (H, n_coils) every accepted currents vector from u0, in solve order
+    trail_point: np.ndarray | None = None  # (H,) path index of the row that is that point's currents, −1 otherwise
+
+    @property
+    def status(self) -> np.ndarray:
+        """(T,) 'reached', 'unreachable' (a proven closest point: current limit or off the surface) or 'stalled'."""
+        return np.array(["reached" if r else "stalled" if w.startswith(STALLED) or not c else "unreachable"
+                         for r, c, w in zip(self.reached, self.converged, self.flag_reason)], dtype=object)
+
+
+LINE_SEARCH_TRIES = 12
+"""Trial steps per Newton iteration on the currents before the point is reported stalled."""
 
 
 def _ls_step(A: np.ndarray, e: np.ndarray, u: np.ndarray, lam2: float, gamma: float, rtol: float):
@@ -325,6 +338,7 @@ def solve_tip_point(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, u0:
     if not fp.ok:
         return u, fp, False, 0, f"start: {fp.reason}", 0
     lam2 = opts.damping
+    gam = opts.current_regularization  # gain of the null-space pull, reduced while it spoils the steps
     rank = 0
     it = 0
     e = P @ (target_mm - fp.tip_mm)
@@ -353,7 +367,8 @@ def solve_tip_point(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, u0:
         if dmax > opts.max_step_a:
             d *= opts.max_step_a / dmax
         accepted = False
-        for _ in range(12):
+        gamma = gam
+        for k in range(LINE_SEARCH_TRIES):
             trial = np.clip(u + d, -umax, umax)
             ft = fwd.solve(trial, fp.state, False)
             if ft.ok:
@@ -362,8 +377,14 @@ def solve_tip_point(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, u0:
                 if etn < en or etn <= opts.tol_mm or (etn <= en * (1 + 1e-12) and pred <= 1e-30):
                     accepted = True
                     break
-            lam2 = max(lam2, 1e-8) * 8.0
-            d_f, rank, corr, pred = _ls_step(A[:, free], e, u[free], lam2, opts.current_regularization, rtol)
+            if gamma > 0.0:
+                # first drop the null-space pull: it leaves the tip in place only to first order, and
+                # its second-order motion can exceed the residual when the null space is large (two
+                # coil sets matched in a plane: 6 currents, 2 matched components); pull less from now on
+                gamma, gam = 0.0, gam / 4.0
+            else:
+                lam2 = max(lam2, 1e-8) * 8.0
+            d_f, rank, corr, pred = _ls_step(A[:, free], e, u[free], lam2, gamma, rtol)
             d = np.zeros_like(u)
             d[free] = d_f
             dmax = np.abs(d).max()
@@ -386,6 +407,86 @@ def solve_tip_point(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, u0:
         if history is not None:
             history.append((u.copy(), fp.tip_mm.copy()))
         lam2 = lam2 / 4.0 if lam2 > 1e-14 else 0.0
+        if gamma > 0.0:
+            gam = min(2.0 * gam, opts.current_regularization)
+
+
+def continue_to_target(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, u: np.ndarray, fp: ForwardPoint,
+                       opts: InverseOptions, steps: int, history: list | None = None, final: bool = True):
+    """Continuation in the target: solve for ``steps`` sub-targets on the straight line from the
+    current tip ``fp.tip_mm`` to ``target_mm``, each from the previous solution, then (``final``)
+    the target itself.
+
+    Sub-targets that fail are skipped (the next one starts from the last good solution).
+    Returns the final :func:`solve_tip_point` tuple with the iterations of all sub-solves
+    (without ``final``: the last sub-target's).
+    """
+    x0 = fp.tip_mm.copy()
+    its = 0
+    for k in range(1, steps + 1):
+        hist: list = []
+        u2, fp2, _, it, *_ = solve_tip_point(fwd, x0 + (target_mm - x0) * k / (steps + 1), P, u, fp.state, opts,
+                                             start=fp, history=hist)
+        its += it
+        if fp2.ok:
+            u, fp = u2, fp2
+            if history is not None:
+                history.extend(hist)
+    if not final:
+        return u, fp, True, its, "", 0
+    u, fp, c, it, why, rk = solve_tip_point(fwd, target_mm, P, u, fp.state, opts, start=fp, history=history)
+    return u, fp, c, its + it, why, rk
+
+
+STALLED = "stalled"
+"""Prefix of the reason of a point the solver could neither reach nor prove unreachable."""
+
+
+def _outcome_key(out, target_mm, P, reach_tol):
+    """Ranking of solve outcomes: reached, then proven closest points, then the smallest residual."""
+    u, fp, c, it, why, rk = out
+    res = float(np.linalg.norm(P @ (target_mm - fp.tip_mm))) if fp.ok else np.inf
+    return (0 if res <= reach_tol else 1 if c else 2, res)
+
+
+def recover_point(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, stalled, stalled_rows: list, seeds: list,
+                  opts: InverseOptions, u_start: np.ndarray):
+    """Restarts of a point whose Newton iteration stalled (not reached, not shown unreachable).
+
+    Tries, with the null-space pull off: continuation in the target from where it stalled
+    (``2 (approach_steps + 1)`` sub-targets), then from every seed ``(currents, state)``
+    (e.g. zero currents, the surrogate's prediction) a continuation from the seed's tip.
+    Returns the best outcome (reached, else a proven closest point, else the smallest
+    residual), the currents rows that lead to it (each row's solve warm-started from the
+    previous row's; a seed's rows start at ``u_start``, the currents of a fresh solve) and
+    the number of restarts tried. A point that still stalls has a reason starting with
+    :data:`STALLED`.
+    """
+    from dataclasses import replace
+
+    plain = replace(opts, current_regularization=0.0)
+    steps = 2 * (max(opts.approach_steps, 0) + 1)
+    u, fp = stalled[0], stalled[1]
+    outs = [(stalled, list(stalled_rows))]
+    key = lambda o: _outcome_key(o[0], target_mm, P, opts.reach_tol_mm)  # noqa: E731
+    if fp.ok:
+        rows = list(stalled_rows)
+        outs.append((continue_to_target(fwd, target_mm, P, u, fp, plain, steps, rows), rows))
+    for su, sstate in seeds:
+        if key(min(outs, key=key))[0] == 0:
+            break
+        su = np.clip(np.asarray(su, float), -opts.max_current_a, opts.max_current_a)
+        fs = fwd.solve(su, sstate, True)
+        if fs.ok:
+            rows = [(np.asarray(u_start, float).copy(), np.full(3, np.nan)), (su.copy(), fs.tip_mm.copy())]
+            outs.append((continue_to_target(fwd, target_mm, P, su, fs, plain, steps, rows), rows))
+    best, rows = min(outs, key=key)
+    u, fp, c, it, why, rk = best
+    it = sum(o[0][3] for o in outs)
+    if not c and not (fp.ok and float(np.linalg.norm(P @ (target_mm - fp.tip_mm))) <= opts.reach_tol_mm):
+        why = (f"{STALLED} (not shown unreachable): {why}; still after {len(outs) - 1} restart(s) (continuation in the "
+               f"target, {len(seeds)} other seed(s))")
+    return (u, fp, c, it, why, rk), rows, len(outs) - 1
 
 
 def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.ndarray | None = None,
@@ -418,6 +519,7 @@ def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.nda
     reached = np.zeros(T, bool)
     iters = np.zeros(T, int)
     ranks = np.zeros(T, int)
+    restarts = np.zeros(T, int)
     times = np.zeros(T)
     reasons = [""] * T
     states: list = [None] * T
@@ -428,40 +530,49 @@ def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.nda
     def approach(target, P):
         """From u0 through sub-targets towards ``target``; records the accepted currents."""
         approach_hist.clear()
-        u, st = ustart.copy(), state0
-        fp = fwd.solve(u, st, True)
+        u, fp = ustart.copy(), fwd.solve(ustart, state0, True)
         if not fp.ok:
             return u, fp
         approach_hist.append((u.copy(), fp.tip_mm.copy()))
-        x_start = fp.tip_mm.copy()
-        for k in range(1, max(opts.approach_steps, 0) + 1):
-            sub = x_start + (target - x_start) * k / (opts.approach_steps + 1)
-            hist: list = []
-            u2, fp2, *_ = solve_tip_point(fwd, sub, P, u, fp.state, opts, start=fp, history=hist)
-            if fp2.ok:
-                u, fp = u2, fp2
-                approach_hist.extend(hist)
+        u, fp, *_ = continue_to_target(fwd, target, P, u, fp, opts, max(opts.approach_steps, 0), approach_hist, final=False)
         return u, fp
 
     u_prev, fp_prev = None, None
     app_u, app_x = np.zeros((0, nc)), np.zeros((0, 3))
+    trail_u: list = []  # every accepted currents vector, in the order of the warm-started solves
+    trail_t: list = []  # the path index whose reported currents a row is (−1: an intermediate row)
     for t in range(T):
         t0 = time.perf_counter()
+        pre: list = []  # rows from the previous point's solution (or a fresh start) to this point's start
         if u_guess is not None:
             g = np.clip(np.asarray(u_guess[t], float), -opts.max_current_a, opts.max_current_a)
-            if warm_start and fp_prev is not None and fp_prev.ok:
+            warm = warm_start and fp_prev is not None and fp_prev.ok
+            if warm:
                 g = np.clip(u_prev + (u_guess[t] - u_guess[t - 1]), -opts.max_current_a, opts.max_current_a)
-            fp_start = fwd.solve(g, fp_prev.state if (warm_start and fp_prev is not None) else state0, True)
+            fp_start = fwd.solve(g, fp_prev.state if warm else state0, True)
             u_start = g
-            if not fp_start.ok and warm_start and fp_prev is not None and fp_prev.ok:
-                u_start, fp_start = u_prev, fp_prev
+            pre = ([] if warm else [(ustart.copy(), None)]) + [(g.copy(), None)]
+            if not fp_start.ok and warm:
+                u_start, fp_start, pre = u_prev, fp_prev, []
         elif warm_start and fp_prev is not None and fp_prev.ok:
             u_start, fp_start = u_prev, fp_prev
         else:
             u_start, fp_start = approach(X[t], Pm[t])
+            pre = list(approach_hist)
         hist: list = []
-        u, fp, c, it, why, rk = solve_tip_point(fwd, X[t], Pm[t], u_start, fp_start.state, opts, start=fp_start,
-                                                history=hist)
+        out = solve_tip_point(fwd, X[t], Pm[t], u_start, fp_start.state, opts, start=fp_start, history=hist)
+        rows = pre + hist
+        if not out[2] and not (out[1].ok and np.linalg.norm(Pm[t] @ (X[t] - out[1].tip_mm)) <= opts.reach_tol_mm):
+            seeds = [(ustart, state0)]
+            if u_guess is not None:
+                seeds.insert(0, (u_guess[t], state0))
+            out, rows, nr = recover_point(fwd, X[t], Pm[t], out, pre + hist, seeds, opts, ustart)
+            restarts[t] = nr
+        u, fp, c, it, why, rk = out
+        if not rows or not np.array_equal(rows[-1][0], u):
+            rows.append((u.copy(), None))
+        trail_u += [r[0] for r in rows]
+        trail_t += [-1] * (len(rows) - 1) + [t]
         if t == 0:
             # the iterates towards the first point belong to the approach (all but the final one)
             approach_hist.extend(hist[:-1])
@@ -488,7 +599,8 @@ def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.nda
         if on_point is not None:
             on_point(t)
     return InverseResult(cur, tips, res, dist, conv, reached, iters, reasons, states, app_u, app_x, ranks, times,
-                         getattr(fwd, "n_solves", 0) - n0)
+                         getattr(fwd, "n_solves", 0) - n0, restarts, np.array(trail_u).reshape(-1, nc),
+                         np.array(trail_t, int))
 
 
 # ---------------------------------------------------------------------------------------

@@ -110,16 +110,35 @@ def make_forward(model_cfg: ModelConfig, catheter: Catheter, wrenches: WrenchArr
     return PRBForward(model, catheter, wrenches, eq)
 
 
+@dataclass
+class Evaluation:
+    """A model simulated under a currents trajectory: label, tips (T, 3), converged (T,),
+    solve times (T,) and why each failed case failed (T,; '' where solved)."""
+
+    label: str
+    tip_mm: np.ndarray
+    converged: np.ndarray
+    solve_time_s: np.ndarray
+    reason: list[str]
+
+    def tail(self, A: int) -> "Evaluation":
+        """The cases from index A on (the path after the approach), tips NaN where unsolved."""
+        c = self.converged[A:]
+        return Evaluation(self.label, np.where(c[:, None], self.tip_mm[A:], np.nan), c, self.solve_time_s[A:], self.reason[A:])
+
+
 def evaluate_model(model_cfg: ModelConfig, catheter: Catheter, currents_a: np.ndarray, wrenches: WrenchArrays | None,
-                   eq: SolverOptions, warm_start: bool, source: str) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
-    """Label, tips (T, 3), converged (T,) and solve times (T,) of a model under a currents trajectory
-    (``warm_start``: each case starts from the previous one, as the catheter follows the currents)."""
+                   eq: SolverOptions, warm_start: bool, source: str) -> Evaluation:
+    """A model under a currents trajectory (``warm_start``: each case starts from the previous one,
+    as the catheter follows the currents), with the solver's reason for every failed case."""
     T = currents_a.shape[0]
     shapes, _ = shapes_for_model(model_cfg, catheter, currents_a, wrenches, np.array([catheter.length_mm]), eq,
                                  warm_start, None, source)
     conv = shapes.valid_mask()
     times = shapes.solve_time_s if shapes.solve_time_s is not None else np.full(T, np.nan)
-    return shapes.model, shapes.tip_position_mm, conv, np.asarray(times, float).reshape(T)
+    fr = shapes.flag_reason if shapes.flag_reason is not None else [""] * T
+    reason = ["" if c else (str(r) or "solver did not converge") for c, r in zip(conv, fr)]
+    return Evaluation(shapes.model, shapes.tip_position_mm, conv, np.asarray(times, float).reshape(T), reason)
 
 
 # ---------------------------------------------------------------------------------------
@@ -182,31 +201,32 @@ def run_actuate(cfg: ActuateConfig, source: str = "config", on_point: Callable[[
     )
     result.approach_currents_a = inv.approach_currents_a
     result.approach_tip_mm = inv.approach_tip_mm
+    result.status = list(inv.status)
+    result.restarts = inv.restarts
     # every model is simulated along the same current history: the approach from zero, then the path
     hist = np.concatenate([inv.approach_currents_a, inv.currents_a]) if cfg.solver.warm_start else inv.currents_a
     A = hist.shape[0] - T
     wrH = wrench_arrays(cfg.wrenches, catheter, hist.shape[0], source)
     warm = cfg.equilibrium.warm_start
+    result.trail_currents_a, result.trail_point = inv.trail_currents_a, inv.trail_point
     if cfg.output.replay:
-        _, x, c, _ = evaluate_model(cfg.model, catheter, hist, wrH, eq, warm, source)
-        x = np.where(c[A:, None], x[A:], np.nan)
+        # the inverted model along every accepted currents vector from zero (the trail), read at the path points
+        H = inv.trail_currents_a.shape[0]
+        ev = evaluate_model(cfg.model, catheter, inv.trail_currents_a, wrench_arrays(cfg.wrenches, catheter, H, source),
+                            eq, True, source)
+        rows = np.array([np.flatnonzero(inv.trail_point == t)[-1] for t in range(T)])
+        x = np.where(ev.converged[rows, None], ev.tip_mm[rows], np.nan)
         result.replay_tip_mm = x
         result.replay_error_mm = np.linalg.norm(x - inv.tip_mm, axis=1)
     if cfg.evaluate_models:
-        tips, errs, convs, times = [], [], [], []
-        for i, m in enumerate(cfg.evaluate_models):
-            _, x, c, t = evaluate_model(m, catheter, hist, wrH, eq, warm, f"{source}: evaluate_models.{i}")
-            x, c, t = x[A:], c[A:], t[A:]
-            x = np.where(c[:, None], x, np.nan)
-            tips.append(x)
-            errs.append(np.linalg.norm(x - inv.tip_mm, axis=1))
-            convs.append(c)
-            times.append(t)
+        ev = [evaluate_model(m, catheter, hist, wrH, eq, warm, f"{source}: evaluate_models.{i}").tail(A)
+              for i, m in enumerate(cfg.evaluate_models)]
         result.eval_labels = labels
-        result.eval_tip_mm = np.stack(tips)
-        result.eval_error_mm = np.stack(errs)
-        result.eval_converged = np.stack(convs)
-        result.eval_solve_time_s = np.stack(times)
+        result.eval_tip_mm = np.stack([e.tip_mm for e in ev])
+        result.eval_error_mm = np.stack([np.linalg.norm(e.tip_mm - inv.tip_mm, axis=1) for e in ev])
+        result.eval_converged = np.stack([e.converged for e in ev])
+        result.eval_solve_time_s = np.stack([e.solve_time_s for e in ev])
+        result.eval_flag_reason = [e.reason for e in ev]
     if sur is not None:
         result.surrogate = sfwd.name
         result.surrogate_currents_a = sur.currents_a
@@ -228,18 +248,32 @@ def summary_lines(a: ActuateSet) -> list[str]:
         d = a.distance_mm[a.reached]
         if d.size:
             lines.append(f"  height along the plane normal is free: the achieved tip lies {d.min():.3g}–{d.max():.3g} mm from the 3-D targets")
+    status = np.asarray(a.status if a.status is not None else ["reached" if r else "unreachable" for r in a.reached], dtype=object)
+    for kind, head in (("unreachable", "UNREACHABLE (proven: the closest reachable point)"),
+                       ("stalled", "STALLED (the solver failed after its restarts; not shown unreachable)")):
+        idx = np.flatnonzero(status == kind)
+        if idx.size:
+            d = a.residual_mm[idx]
+            lines.append(f"  {head}: {idx.size} point(s), indices {_ranges(idx)}; residual {np.nanmin(d):.3g}–{np.nanmax(d):.3g} mm; "
+                         f"first: {a.flag_reason[idx[0]]}")
     bad = np.flatnonzero(~a.reached)
     if bad.size:
-        lines.append(f"  UNREACHABLE: {bad.size} point(s), indices {_ranges(bad)}; first: {a.flag_reason[bad[0]]}")
+        lines.append("  distance to the target (matched residual) of every point not reached: "
+                     + ", ".join(f"{i}: {a.residual_mm[i]:.3g} mm" for i in bad[:24]) + (" …" if bad.size > 24 else ""))
     if a.replay_error_mm is not None:
         r = a.replay_error_mm
-        off = np.flatnonzero(~(r <= REPLAY_TOL_MM))
+        failed = np.flatnonzero(~np.isfinite(r) & np.isfinite(a.residual_mm))
+        if failed.size:
+            lines.append(f"  WARNING: re-simulated from zero currents along every accepted step, the {a.model} solve "
+                         f"failed at {failed.size} point(s) (indices {_ranges(failed)})")
+        off = np.flatnonzero(np.isfinite(r) & (r > REPLAY_TOL_MM))
         if off.size:
-            lines.append(f"  WARNING: re-simulated from zero currents along the approach and the path, {off.size} point(s) "
+            lines.append(f"  WARNING: re-simulated from zero currents along every accepted step, {off.size} point(s) "
                          f"(indices {_ranges(off)}) settle on another equilibrium branch (up to {np.nanmax(r):.3g} mm away)")
-        else:
-            lines.append(f"  replayed from zero currents (approach of {0 if a.approach_currents_a is None else len(a.approach_currents_a)} steps + path): "
-                         f"same equilibria, max deviation {np.max(r):.2g} mm")
+        elif not failed.size:
+            lines.append(f"  replayed from zero currents along the {0 if a.trail_currents_a is None else len(a.trail_currents_a)} "
+                         "accepted steps (<out>_currents_from_zero.csv): "
+                         f"same equilibria, max deviation {np.nanmax(r):.2g} mm")
     for i, lab in enumerate(a.eval_labels):
         e = a.eval_error_mm[i]
         ok = np.isfinite(e)
@@ -248,6 +282,10 @@ def summary_lines(a: ActuateSet) -> list[str]:
                          f"({int(ok.sum())}/{T} solved)")
         else:
             lines.append(f"  {lab}: no case converged")
+        reasons = [r for r in (a.eval_flag_reason[i] if a.eval_flag_reason is not None else []) if r]
+        if reasons:
+            first = max(set(reasons), key=reasons.count)
+            lines.append(f"  {lab}: {len(reasons)}/{T} case(s) failed; most common reason: {first}")
     return lines
 
 

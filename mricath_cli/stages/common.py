@@ -128,7 +128,7 @@ def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, c
     return out
 
 
-CURRENTS_OTHER_COLUMNS = ("time_index", "time_s")
+CURRENTS_OTHER_COLUMNS = ("time_index", "time_s", "path_index")
 """Columns a currents CSV may have besides exactly one '<coil>_a' per coil."""
 
 
@@ -144,11 +144,14 @@ def read_currents_csv(path: Path, coil_names: tuple[str, ...]) -> np.ndarray:
                             other_columns=CURRENTS_OTHER_COLUMNS)
 
 
-def write_currents_csv(path: Path, currents_a: np.ndarray, coil_names) -> None:
+def write_currents_csv(path: Path, currents_a: np.ndarray, coil_names, path_index: np.ndarray | None = None) -> None:
+    """Currents as a CSV readable by ``simulate`` (time_index, optionally path_index, then '<coil>_a')."""
     import pandas as pd
 
     df = pd.DataFrame(np.asarray(currents_a), columns=[f"{c}_a" for c in coil_names])
     df.insert(0, "time_index", np.arange(len(df)))
+    if path_index is not None:
+        df.insert(1, "path_index", np.asarray(path_index, int))
     from ..artifacts import atomic_path
 
     with atomic_path(path) as tmp:

@@ -25,7 +25,7 @@ from ..errors import InputError
 from ..physics._so3 import quat_to_matrix
 from ..physics.equilibrium import warmup
 from ._figures import pyplot, save_figure
-from .common import build_catheter
+from .common import build_catheter, build_prb
 from .simulate import shapes_for_model, solver_options
 
 PAPER_COLORS = ["tab:red", "tab:blue", "gold", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:gray"]
@@ -69,8 +69,7 @@ class CompareResult:
         rows = []
         for m in self.models:
             r = m.summary(self.valid)
-            key = m.label.split(" ")[0]
-            r["paper_solve_time_s"] = self.paper_solve_time_s.get(key, float("nan"))
+            r["paper_solve_time_s"] = self.paper_solve_time_s.get(m.label, float("nan"))
             rows.append(r)
         return rows
 
@@ -126,7 +125,30 @@ def run_compare(cfg: CompareConfig, source: str = "config", progress=None) -> Co
         shapes.model = mc.label
         tip, rms, ang = shape_errors(shapes, measured)
         out.append(ModelComparison(mc.label, mc.color or PAPER_COLORS[i % len(PAPER_COLORS)], shapes, tip, rms, ang, dt))
-    return CompareResult(measured, out, dict(cfg.paper_solve_time_s), inputs)
+    return CompareResult(measured, out, paper_times(cfg, catheter), inputs)
+
+
+def paper_times(cfg: CompareConfig, catheter) -> dict[str, float]:
+    """The paper's solve time of each model it applies to, by label: only on the paper's prototype, and
+    only for a model that is the paper's (label 'nR' a uniform n-joint PRB, '3R*' a 3-joint PRB from a
+    params file; the label's first word is the key of ``paper_solve_time_s``)."""
+    from ..physics.catheter import is_paper_prototype
+
+    if not is_paper_prototype(catheter):
+        return {}
+    out = {}
+    for mc in cfg.models:
+        key, m = mc.label.split(" ")[0], mc.model
+        if key not in cfg.paper_solve_time_s or m.type != "prb":
+            continue
+        n = key.rstrip("R*")
+        if not n.isdigit():
+            continue
+        uniform = key.endswith("R") and m.params is None and m.layout == "uniform" and m.n == int(n)
+        starred = key.endswith("R*") and m.params is not None and build_prb(m, catheter).n_joints == int(n)
+        if uniform or starred:
+            out[mc.label] = cfg.paper_solve_time_s[key]
+    return out
 
 
 # ---- figures ------------------------------------------------------------------------------
