@@ -314,6 +314,22 @@ class LoadSetConfig(Strict):
     group_weights: dict[str, NonNegFloat] = Field(default_factory=dict, description="Optional weight per group in calibration.")
 
 
+class ScaledLoadSetConfig(Strict):
+    """A load set written for one catheter (e.g. the paper's Table I for its prototype), rescaled to this one.
+
+    Every group at a coil set of the reference catheter is repeated at every coil set of
+    this catheter (named ``<group>:<set>``), a tip group stays at the tip, a group at an
+    arc length moves with the length. Each wrench component is scaled so that it bends
+    (or twists) this catheter as much as it bent the reference at its own point:
+    forces by the slope compliance ∫₀ˢ (s − x)/EI, bending torques by ∫₀ˢ 1/EI, torques
+    about the axis by ∫₀ˢ 1/GJ (the ratio reference / this catheter; for uniform tubes
+    F' = F · (EI'/EI) (s/s')²). Gravity and coil masses are this catheter's own.
+    """
+
+    scaled_from: Path = Field(description="The load set (e.g. loads/table1.yaml).")
+    reference_catheter: Path | CatheterConfig = Field(description="The catheter that load set was written for (e.g. catheter.yaml).")
+
+
 # ---------------------------------------------------------------------------------------
 # simulate
 # ---------------------------------------------------------------------------------------
@@ -333,7 +349,8 @@ class ActuationConfig(Strict):
     currents_csv: Path | None = Field(None, description="CSV, one row per time index, one column '<coil>_a' per coil, in A.")
     currents_a: list[list[float]] | None = Field(None, description="Inline currents, rows of per-coil amps.")
     wrenches: list[WrenchConfig] = Field(default_factory=list, description="Wrenches applied in every case.")
-    load_set: Path | None = Field(None, description="A load-set YAML: one case per load (currents zero).")
+    load_set: Path | ScaledLoadSetConfig | None = Field(None, description="A load-set YAML: one case per load (currents "
+                                                        "zero); or {scaled_from, reference_catheter} to rescale one to this catheter.")
 
 
 class OutputConfig(Strict):
@@ -720,10 +737,6 @@ class CalibratePointConfig(Strict):
         return self
 
 
-def _default_points() -> list[CalibratePointConfig]:
-    return [CalibratePointConfig(at="coil_set"), CalibratePointConfig(at="tip")]
-
-
 class CalibrateParamsConfig(Strict):
     """The PRB parameters searched: n+1 link lengths (eq. 9b exact) and per-joint stiffness."""
 
@@ -817,10 +830,12 @@ class CalibrateConfig(Strict):
     """``mricath calibrate``: PSO of the PRB parameters against a reference (paper Sec. IV, eq. 9)."""
 
     catheter: Path | CatheterConfig = Field(description="Catheter YAML (path) or inline.")
-    loads: Path | LoadSetConfig | None = Field(None, description="Load set (e.g. loads/table1.yaml); not with reference.measured.")
+    loads: Path | LoadSetConfig | ScaledLoadSetConfig | None = Field(
+        None, description="Load set (e.g. loads/table1.yaml), inline, or {scaled_from, reference_catheter} (the Table I "
+        "scheme for any catheter); not with reference.measured.")
     group_weights: dict[str, NonNegFloat] = Field(default_factory=dict, description="Per-group weights; override the load set's group_weights.")
-    points: list[CalibratePointConfig] = Field(default_factory=_default_points, min_length=1,
-                                               description="Reference points P of eq. (9a) (default: coil-set centre and tip).")
+    points: Annotated[list[CalibratePointConfig], Field(min_length=1)] | None = Field(
+        None, description="Reference points P of eq. (9a); null: every coil set's centre and the tip.")
     params: CalibrateParamsConfig = Field(default_factory=CalibrateParamsConfig, description="Searched parameters and bounds.")
     reference: ReferenceConfig = Field(default_factory=ReferenceConfig, description="Reference deflections.")
     optimizer: OptimizerConfig = Field(default_factory=OptimizerConfig, description="Particle swarm.")

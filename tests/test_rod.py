@@ -164,7 +164,7 @@ def test_table1_largest_coil_force_converges(catheter):
 
     from pathlib import Path
 
-    cases, _ = load_set_from_file(Path(__file__).parents[1] / "configs/loads/table1.yaml", catheter)
+    cases, *_ = load_set_from_file(Path(__file__).parents[1] / "configs/loads/table1.yaml", catheter)
     big = [c for c in cases if c.group == "coil_fx"][-1]
     assert big.wrenches[0].force_n[0] == pytest.approx(0.5)
     sol = solve_rod(catheter, np.zeros((1, 3)), stack_load_sets([big]), ENDS)
@@ -209,7 +209,7 @@ def rod_reference(catheter):
 
     from mricath_cli.stages.common import load_set_from_file
 
-    cases, _ = load_set_from_file(Path(__file__).parents[1] / "configs/loads/table1.yaml", catheter)
+    cases, *_ = load_set_from_file(Path(__file__).parents[1] / "configs/loads/table1.yaml", catheter)
     w = stack_load_sets(cases)
     tw = solve_rod(catheter, np.zeros((len(cases), 3)), w, ENDS)
     tc = solve_rod(catheter, CURRENTS, None, ENDS)

@@ -66,7 +66,7 @@ def run(quick: bool) -> list[str]:
     root_dir = Path(__file__).resolve().parents[2] / "configs"
     cfg, _ = load_config(CatheterConfig, root_dir / "catheter.yaml")
     cat = cfg.to_physics()
-    cases, _ = load_set_from_file(root_dir / "loads" / "table1.yaml", cat)
+    cases, *_ = load_set_from_file(root_dir / "loads" / "table1.yaml", cat)
     L = cat.length_mm
     s = np.linspace(0, L, 101)
     nc = cat.n_coils

@@ -148,6 +148,16 @@ class Catheter:
         g = np.asarray(self.gravity_dir, dtype=float)
         return g / np.linalg.norm(g)
 
+    def compliance_integrals(self, s_mm: float) -> tuple[float, float, float]:
+        """Cantilever compliances of a load at arc length ``s_mm`` (small deflections, Euler–Bernoulli):
+
+        (∫₀ˢ (s − x)/EI dx, ∫₀ˢ dx/EI, ∫₀ˢ dx/GJ) in 1/N, 1/(N·mm), 1/(N·mm): the slope at s per unit
+        force (s²/2EI for a uniform tube), per unit bending moment (s/EI), the twist per unit torque (s/GJ).
+        """
+        s = float(s_mm)
+        t = self.tube
+        return s * s / (2.0 * t.bending_rigidity_nmm2), s / t.bending_rigidity_nmm2, s / t.torsional_rigidity_nmm2
+
     def coil_moments_body_amm2(self, currents_a: np.ndarray) -> np.ndarray:
         """Body-frame magnetic moment of each coil set: (..., n_sets, 3) from (..., n_coils) currents.
 

@@ -32,14 +32,14 @@ from typing import Callable
 import numpy as np
 
 from ..artifacts import ParamsResult, Provenance, ReferenceSet, read_reference, read_reference_key, write_reference
-from ..config import CalibrateConfig, LoadSetConfig, ModelConfig, load_load_set
+from ..config import CalibrateConfig, CalibratePointConfig, ModelConfig
 from ..errors import InputError
 from ..physics.catheter import Catheter
 from ..physics.equilibrium import SolverOptions
 from ..physics.loads import WrenchArrays, stack_load_sets
 from ..physics.prb import PRBModel
 from ._objective import Breakdown, Objective, ParamSpace, Targets
-from .common import build_catheter, build_prb, expand_load_set, resolve_at
+from .common import build_catheter, build_prb, expand_load_set, resolve_at, resolve_load_set
 
 Progress = Callable[[str, int, int, float], None]  # (phase, step, total, best cost)
 
@@ -74,9 +74,16 @@ class Problem:
         return np.array([self.group_weights[g] for g in self.case_groups], dtype=float)
 
 
+def default_points(catheter: Catheter) -> list[CalibratePointConfig]:
+    """Eq. (9a)'s points when none are given: every coil set's centre, then the tip."""
+    sets = catheter.coil_sets
+    ats = ["coil_set"] if len(sets) == 1 else [f"coil_set:{cs.name}" for cs in sets]
+    return [CalibratePointConfig(at=a) for a in ats] + [CalibratePointConfig(at="tip")]
+
+
 def _resolve_points(cfg: CalibrateConfig, catheter: Catheter, source: str):
     names, s, a, b = [], [], [], []
-    for i, p in enumerate(cfg.points):
+    for i, p in enumerate(cfg.points if cfg.points is not None else default_points(catheter)):
         si = resolve_at(p.at, catheter, source, f"points.{i}.at")
         nm = p.name or (str(p.at) if not isinstance(p.at, (int, float)) else f"s={si:g}mm")
         if nm in names:
@@ -114,11 +121,8 @@ def resolve_problem(cfg: CalibrateConfig, source: str) -> Problem:
         inputs.append(measured)
         label = f"measured shapes {Path(measured).name} ({T} time indices)"
     else:
-        if isinstance(cfg.loads, LoadSetConfig):
-            lcfg, lsrc = cfg.loads, source
-        else:
-            lcfg, lsrc = load_load_set(cfg.loads), str(cfg.loads)
-            inputs.append(cfg.loads)
+        lcfg, lsrc, files = resolve_load_set(cfg.loads, catheter, source)
+        inputs += files
         cases = expand_load_set(lcfg, catheter, lsrc)
         if not cases:
             raise InputError(lsrc, "groups", "the load set has no cases")

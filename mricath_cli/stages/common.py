@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import (CatheterConfig, LoadSetConfig, ModelConfig, PRBParamsFile, load_catheter, load_load_set,
-                      load_params_yaml)
+from ..config import (CatheterConfig, LoadGroupConfig, LoadSetConfig, ModelConfig, PRBParamsFile, ScaledLoadSetConfig,
+                      load_catheter, load_load_set, load_params_yaml)
 from ..errors import InputError
 from ..physics.catheter import Catheter
 from ..physics.loads import LoadSet, PointWrench, WrenchArrays, stack_load_sets
@@ -82,9 +82,62 @@ def expand_load_set(cfg: LoadSetConfig, catheter: Catheter, source: str = "load 
     return cases
 
 
-def load_set_from_file(path: Path, catheter: Catheter) -> tuple[list[LoadSet], LoadSetConfig]:
-    cfg = load_load_set(path)
-    return expand_load_set(cfg, catheter, str(path)), cfg
+def load_set_from_file(path, catheter: Catheter) -> tuple[list[LoadSet], LoadSetConfig, list[Path]]:
+    """The load cases of a load-set reference (file, inline or scaled); also the files read."""
+    cfg, src, files = resolve_load_set(path, catheter, "load set")
+    return expand_load_set(cfg, catheter, src), cfg, files
+
+
+def resolve_load_set(ref, catheter: Catheter, source: str) -> tuple[LoadSetConfig, str, list[Path]]:
+    """A load set given as a file, inline, or scaled from another catheter's: (config, its source, files read)."""
+    if isinstance(ref, LoadSetConfig):
+        return ref, source, []
+    if isinstance(ref, ScaledLoadSetConfig):
+        base = load_load_set(ref.scaled_from)
+        refcat, _, refpath = build_catheter(ref.reference_catheter)
+        scaled = scale_load_set(base, refcat, catheter, str(ref.scaled_from))
+        return scaled, str(ref.scaled_from), [ref.scaled_from] + ([refpath] if refpath else [])
+    return load_load_set(ref), str(ref), [Path(ref)]
+
+
+def _scale_factors(ref: Catheter, s_ref: float, cath: Catheter, s: float) -> np.ndarray:
+    """Per wrench component [f_x f_y f_z τ_x τ_y τ_z]: reference compliance / this catheter's at its point."""
+    a, b = np.asarray(ref.compliance_integrals(s_ref)), np.asarray(cath.compliance_integrals(s))
+    cf, cb, ct = a / b
+    return np.array([cf, cf, cf, cb, cb, ct])
+
+
+def scale_load_set(base: LoadSetConfig, ref: Catheter, catheter: Catheter, source: str) -> LoadSetConfig:
+    """The load set ``base`` (written for ``ref``) rescaled to ``catheter`` (see :class:`ScaledLoadSetConfig`)."""
+    groups, weights = [], {}
+    for gi, g in enumerate(base.groups):
+        s_ref = resolve_at(g.at, ref, source, f"groups.{gi}.at")
+        if isinstance(g.at, str) and g.at.startswith("coil_set"):
+            if not catheter.coil_sets:
+                raise InputError(source, f"groups.{gi}.at", "a coil-set load, but the catheter has no coil sets")
+            targets = [(f"{g.name}:{cs.name}", f"coil_set:{cs.name}", cs.s_mm) for cs in catheter.coil_sets]
+        elif g.at == "tip":
+            targets = [(g.name, "tip", catheter.length_mm)]
+        else:
+            s_new = s_ref * catheter.length_mm / ref.length_mm
+            targets = [(g.name, s_new, s_new)]
+        for name, at, s in targets:
+            f = _scale_factors(ref, s_ref, catheter, s)
+            d = np.asarray(g.direction, float)
+            used = f[d != 0]
+            if used.size and np.allclose(used, used[0], rtol=1e-12):  # one factor: scale the values, keep the direction
+                vals = {"values": [v * used[0] for v in g.values]} if g.values is not None else \
+                       {"linspace": (g.linspace[0] * used[0], g.linspace[1] * used[0], g.linspace[2])}
+                direction = tuple(d)
+            else:
+                vals = {"values": g.values} if g.values is not None else {"linspace": g.linspace}
+                direction = tuple(d * f)
+            groups.append(LoadGroupConfig(name=name, at=at, direction=direction, frame=g.frame, unit=g.unit, **vals))
+            if g.name in base.group_weights:
+                weights[name] = base.group_weights[g.name]
+    return LoadSetConfig(name=f"{base.name} (scaled to {catheter.length_mm:g} mm, {len(catheter.coil_sets)} coil set(s))",
+                         description=f"{base.description} Rescaled from {source} to this catheter's rigidity.",
+                         groups=groups, group_weights=weights)
 
 
 def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, columns_are: str,

@@ -51,8 +51,8 @@ def resolve_actuation(cfg: SimulateConfig, catheter: Catheter, source: str) -> A
     names = None
     wr = None
     if a.load_set is not None:
-        cases, _ = load_set_from_file(a.load_set, catheter)
-        inputs.append(a.load_set)
+        cases, _, files = load_set_from_file(a.load_set, catheter)
+        inputs += files
         if currents is not None and currents.shape[0] not in (1, len(cases)):
             raise InputError(source, "actuation.load_set", f"{len(cases)} load cases but {currents.shape[0]} rows of currents")
         base = [w for w in (wrench_arrays(a.wrenches, catheter, 1, source),) if w is not None]
