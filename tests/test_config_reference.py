@@ -66,6 +66,6 @@ def test_config_cli():
     r = run_cli("config", "schema", "catheter")
     assert r.returncode == 0
     schema = json.loads(r.stdout)
-    assert "tube" in schema["required"] and "TubeConfig" in schema["$defs"]
+    assert {"coil_sets", "field", "gravity"} <= set(schema["required"]) and {"TubeConfig", "SegmentConfig"} <= set(schema["$defs"])
     r = run_cli("config", "show", "nonsense")
     assert r.returncode == 2 and "unknown config kind" in r.stderr and "catheter" in r.stderr

@@ -63,8 +63,9 @@ def _rhs1(y, fd, mud, c, us, d, shear, b, out):
 
 
 @njit(cache=True)
-def rk4_kernel(Y, H, FD, MUD, c, us, d, shear, b, steps, out):
-    """Integrate each row of Y (K, 18) over length H[k] with RK4 in ``steps`` steps."""
+def rk4_kernel(Y, H, FD, MUD, C, us, d, shear, b, steps, out):
+    """Integrate each row of Y (K, 18) over length H[k] with RK4 in ``steps`` steps; C (K, 3): the
+    compliances c = EI_ref / (EI_x, EI_y, GJ) of each row's section (0: rigid)."""
     K = Y.shape[0]
     k1 = np.empty(18)
     k2 = np.empty(18)
@@ -80,6 +81,7 @@ def rk4_kernel(Y, H, FD, MUD, c, us, d, shear, b, steps, out):
         sixth = dt / 6.0
         fd = FD[k]
         mud = MUD[k]
+        c = C[k]
         for _ in range(steps):
             _rhs1(y, fd, mud, c, us, d, shear, b, k1)
             for i in range(18):

@@ -65,15 +65,11 @@ class CoilSet:
         return np.stack([c.moment_per_amp_amm2 for c in self.coils], axis=1)
 
 
-@dataclass(frozen=True)
-class Tube:
-    """Hollow circular tube."""
+class _HollowSection:
+    """Area and second moment of a hollow circular section (``outer_diameter_mm``, ``inner_diameter_mm``)."""
 
     outer_diameter_mm: float
     inner_diameter_mm: float
-    length_mm: float
-    youngs_modulus_mpa: float
-    shear_modulus_mpa: float
 
     @property
     def area_mm2(self) -> float:
@@ -83,6 +79,17 @@ class Tube:
     def second_moment_mm4(self) -> float:
         """I = π (D⁴ − d⁴) / 64."""
         return float(np.pi / 64.0 * (self.outer_diameter_mm**4 - self.inner_diameter_mm**4))
+
+
+@dataclass(frozen=True)
+class Tube(_HollowSection):
+    """Hollow circular tube."""
+
+    outer_diameter_mm: float
+    inner_diameter_mm: float
+    length_mm: float
+    youngs_modulus_mpa: float
+    shear_modulus_mpa: float
 
     @property
     def polar_moment_mm4(self) -> float:
@@ -101,6 +108,69 @@ class Tube:
 
 
 @dataclass(frozen=True)
+class Segment(_HollowSection):
+    """An axial segment of a segmented body: hollow circular section, density, and E and G
+    (both ``None``: a rigid segment, e.g. a coil former)."""
+
+    length_mm: float
+    outer_diameter_mm: float
+    inner_diameter_mm: float
+    density_kg_per_mm3: float
+    youngs_modulus_mpa: float | None = None
+    shear_modulus_mpa: float | None = None
+    name: str = ""
+
+    @property
+    def rigid(self) -> bool:
+        return self.youngs_modulus_mpa is None
+
+    @property
+    def bending_rigidity_nmm2(self) -> float:
+        """EI in N·mm² (inf when rigid)."""
+        return np.inf if self.rigid else self.youngs_modulus_mpa * self.second_moment_mm4
+
+    @property
+    def torsional_rigidity_nmm2(self) -> float:
+        """GJ in N·mm² (inf when rigid)."""
+        return np.inf if self.rigid else self.shear_modulus_mpa * 2.0 * self.second_moment_mm4
+
+
+@dataclass(frozen=True)
+class Sections:
+    """The body as K axial sections: [s0, s1) in mm, EI and GJ (N·mm², inf: rigid), net weight per mm (N/mm)."""
+
+    s0_mm: np.ndarray
+    s1_mm: np.ndarray
+    ei_nmm2: np.ndarray
+    gj_nmm2: np.ndarray
+    weight_n_per_mm: np.ndarray
+
+    @property
+    def rigid(self) -> np.ndarray:
+        return ~np.isfinite(self.ei_nmm2)
+
+    def index(self, s_mm) -> np.ndarray:
+        """Section holding arc length s (a point on a boundary belongs to the distal section; s = L to the last)."""
+        return np.clip(np.searchsorted(self.s0_mm, np.asarray(s_mm, float), side="right") - 1, 0, self.s0_mm.size - 1)
+
+    def integral(self, f_per_mm: np.ndarray, a, b) -> np.ndarray:
+        """∫_a^b f ds for a piecewise-constant f (K,) and arrays of bounds a ≤ b (broadcast)."""
+        a = np.asarray(a, float)[..., None]
+        b = np.asarray(b, float)[..., None]
+        lo = np.maximum(a, self.s0_mm)
+        hi = np.minimum(b, self.s1_mm)
+        return (np.clip(hi - lo, 0.0, None) * f_per_mm).sum(-1)
+
+    def first_moment(self, f_per_mm: np.ndarray, a, b) -> np.ndarray:
+        """∫_a^b s f ds for a piecewise-constant f (K,)."""
+        a = np.asarray(a, float)[..., None]
+        b = np.asarray(b, float)[..., None]
+        lo = np.maximum(a, self.s0_mm)
+        hi = np.maximum(np.minimum(b, self.s1_mm), lo)
+        return (0.5 * (hi**2 - lo**2) * f_per_mm).sum(-1)
+
+
+@dataclass(frozen=True)
 class Catheter:
     """Catheter + environment: tube, coil sets, field B0, gravity and buoyancy."""
 
@@ -112,6 +182,9 @@ class Catheter:
     tube_density_kg_per_mm3: float = 1.12e-6
     fluid_density_kg_per_mm3: float = 1.0e-6
     gravity_on: bool = True
+    segments: tuple[Segment, ...] = ()
+    """Empty: the uniform ``tube``. Otherwise the body, base to tip (``tube`` is then nominal: the
+    first flexible segment's section and material over the whole length)."""
     coil_names: tuple[str, ...] = field(init=False, default=())
 
     def __post_init__(self):
@@ -119,7 +192,7 @@ class Catheter:
 
     @property
     def length_mm(self) -> float:
-        return self.tube.length_mm
+        return float(sum(sg.length_mm for sg in self.segments)) if self.segments else self.tube.length_mm
 
     @property
     def n_coils(self) -> int:
@@ -130,12 +203,32 @@ class Catheter:
         return np.asarray(self.b0_t, dtype=float)
 
     @property
+    def uniform(self) -> bool:
+        """True for a uniform tube (no segments)."""
+        return not self.segments
+
+    @property
     def weight_per_length_n_per_mm(self) -> float:
-        """Net (weight − buoyancy) of the tube wall per mm, in N/mm (lumen assumed flooded)."""
+        """Net (weight − buoyancy) of the tube wall per mm, in N/mm (lumen assumed flooded); uniform tubes only."""
+        if self.segments:
+            raise ValueError("a segmented catheter has a weight per length per section: use sections()")
         if not self.gravity_on:
             return 0.0
         rho = self.tube_density_kg_per_mm3 - self.fluid_density_kg_per_mm3
         return float(rho * self.tube.area_mm2 * self.gravity_mps2)
+
+    def sections(self) -> Sections:
+        """The body as axial sections (one for a uniform tube)."""
+        if not self.segments:
+            t = self.tube
+            return Sections(np.array([0.0]), np.array([t.length_mm]), np.array([t.bending_rigidity_nmm2]),
+                            np.array([t.torsional_rigidity_nmm2]), np.array([self.weight_per_length_n_per_mm]))
+        L = np.array([sg.length_mm for sg in self.segments], float)
+        s1 = np.cumsum(L)
+        rho = np.array([sg.density_kg_per_mm3 for sg in self.segments]) - self.fluid_density_kg_per_mm3
+        w = rho * np.array([sg.area_mm2 for sg in self.segments]) * self.gravity_mps2 if self.gravity_on else np.zeros(L.size)
+        return Sections(s1 - L, s1, np.array([sg.bending_rigidity_nmm2 for sg in self.segments], float),
+                        np.array([sg.torsional_rigidity_nmm2 for sg in self.segments], float), w)
 
     def coil_set_net_weight_n(self, cs: CoilSet) -> float:
         """Net weight of a coil set: m g (1 − ρ_fluid / ρ_Cu)."""
@@ -155,8 +248,13 @@ class Catheter:
         force (s²/2EI for a uniform tube), per unit bending moment (s/EI), the twist per unit torque (s/GJ).
         """
         s = float(s_mm)
-        t = self.tube
-        return s * s / (2.0 * t.bending_rigidity_nmm2), s / t.bending_rigidity_nmm2, s / t.torsional_rigidity_nmm2
+        if not self.segments:
+            t = self.tube
+            return s * s / (2.0 * t.bending_rigidity_nmm2), s / t.bending_rigidity_nmm2, s / t.torsional_rigidity_nmm2
+        sec = self.sections()
+        cb, ct = 1.0 / sec.ei_nmm2, 1.0 / sec.gj_nmm2
+        return (float(s * sec.integral(cb, 0.0, s) - sec.first_moment(cb, 0.0, s)), float(sec.integral(cb, 0.0, s)),
+                float(sec.integral(ct, 0.0, s)))
 
     def coil_moments_body_amm2(self, currents_a: np.ndarray) -> np.ndarray:
         """Body-frame magnetic moment of each coil set: (..., n_sets, 3) from (..., n_coils) currents.
@@ -186,7 +284,7 @@ def is_paper_prototype(catheter: Catheter, rtol: float = 1e-9) -> bool:
     three coils) in a 3 T field. Reference numbers of the paper (e.g. its solve times) apply only then."""
     t = catheter.tube
     tube = (t.outer_diameter_mm, t.inner_diameter_mm, t.length_mm, t.youngs_modulus_mpa, t.shear_modulus_mpa)
-    if not np.allclose(tube, _PAPER_TUBE, rtol=rtol, atol=0.0) or len(catheter.coil_sets) != 1:
+    if catheter.segments or not np.allclose(tube, _PAPER_TUBE, rtol=rtol, atol=0.0) or len(catheter.coil_sets) != 1:
         return False
     cs = catheter.coil_sets[0]
     coils = tuple((c.turns, c.area_mm2, tuple(np.asarray(c.axis_body, float) / np.linalg.norm(c.axis_body))) for c in cs.coils)

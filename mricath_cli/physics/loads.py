@@ -123,6 +123,14 @@ def gravity_points(catheter: Catheter, link_lengths_mm: np.ndarray):
     """
     lengths = np.asarray(link_lengths_mm, dtype=float)
     z0 = np.cumsum(lengths, axis=1)[:, :-1]  # start of links 1..n
+    if not catheter.uniform:
+        # a segmented body: each link's own weight ∫ w ds, at its centre of weight
+        sec = catheter.sections()
+        z1 = z0 + lengths[:, 1:]
+        W = sec.integral(sec.weight_n_per_mm, z0, z1)
+        mom = sec.first_moment(sec.weight_n_per_mm, z0, z1)
+        s = np.where(W != 0, mom / np.where(W != 0, W, 1.0), 0.5 * (z0 + z1))
+        return s, W[..., None] * catheter.gravity_unit
     s = z0 + 0.5 * lengths[:, 1:]
     f = (catheter.weight_per_length_n_per_mm * lengths[:, 1:])[..., None] * catheter.gravity_unit
     return s, f
@@ -160,7 +168,9 @@ def pack_loads(catheter: Catheter, batch: int, currents_a=None, wrenches: Wrench
     if catheter.coil_sets:
         s, f, mu = coil_points(catheter, currents_a, batch)
         add(s, fw=f if gravity else None, mu=mu)
-    if gravity and link_lengths_mm is not None and catheter.weight_per_length_n_per_mm != 0.0:
+    heavy = (catheter.weight_per_length_n_per_mm != 0.0) if catheter.uniform else \
+        (catheter.gravity_on and bool(np.any(catheter.sections().weight_n_per_mm != 0.0)))
+    if gravity and link_lengths_mm is not None and heavy:
         s, f = gravity_points(catheter, np.broadcast_to(link_lengths_mm, (batch, np.shape(link_lengths_mm)[-1])))
         add(s, fw=f)
     if wrenches is not None and wrenches.s_mm.size:

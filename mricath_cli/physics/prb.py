@@ -15,7 +15,7 @@ import numpy as np
 
 from ._series import rodrigues_coeffs
 from ._so3 import exp_and_left_jacobian, hat
-from .catheter import Tube
+from .catheter import Catheter, Sections, Tube
 
 _I3 = np.eye(3)
 Lengths = np.ndarray  # (B, n+1) link lengths r_0..r_n in mm
@@ -97,6 +97,113 @@ class PRBModel:
         kp = np.asarray(k_pairs, dtype=float).reshape(-1, 2)
         k = np.stack([kp[:, 0], kp[:, 0], kp[:, 1]], axis=-1)
         return cls(np.asarray(lengths_mm, dtype=float), k, name=name)
+
+
+# ---- layouts of a segmented body ---------------------------------------------------------
+def rigid_spans(catheter: Catheter) -> list[tuple[float, float]]:
+    """Arc-length intervals [a, b] (mm) of the rigid sections, base to tip (adjacent ones merged)."""
+    sec = catheter.sections()
+    out: list[tuple[float, float]] = []
+    for a, b, r in zip(sec.s0_mm, sec.s1_mm, sec.rigid):
+        if r:
+            if out and abs(out[-1][1] - a) <= 1e-12 * catheter.length_mm:
+                out[-1] = (out[-1][0], float(b))
+            else:
+                out.append((float(a), float(b)))
+    return out
+
+
+def flex_to_arc(f_mm: np.ndarray, spans: list[tuple[float, float]]) -> np.ndarray:
+    """Arc length of flexible length f (the flexible material between the base and the point).
+
+    A point at the flexible length where a rigid span begins maps to its proximal end."""
+    f = np.asarray(f_mm, float)
+    s = f.copy()
+    skipped = 0.0
+    for a, b in spans:
+        s = s + np.where(f > a - skipped, b - a, 0.0)
+        skipped += b - a
+    return s
+
+
+def arc_to_flex(s_mm: np.ndarray, spans: list[tuple[float, float]]) -> np.ndarray:
+    """Flexible length between the base and arc length s (inverse of :func:`flex_to_arc` off the spans)."""
+    s = np.asarray(s_mm, float)
+    f = s.copy()
+    for a, b in spans:
+        f = f - np.clip(s - a, 0.0, b - a)
+    return f
+
+
+def _runs(sec: Sections) -> list[tuple[float, float]]:
+    """Maximal flexible arc-length intervals."""
+    out: list[tuple[float, float]] = []
+    for a, b, r in zip(sec.s0_mm, sec.s1_mm, sec.rigid):
+        if r:
+            continue
+        if out and abs(out[-1][1] - a) <= 1e-12 * max(b, 1.0):
+            out[-1] = (out[-1][0], float(b))
+        else:
+            out.append((float(a), float(b)))
+    return out
+
+
+def _apportion(n: int, weights: np.ndarray) -> np.ndarray:
+    """n joints over runs of the given lengths: at least one each (n ≥ runs), largest remainders."""
+    R = weights.size
+    base = np.ones(R, int)
+    extra = n - R
+    q = extra * weights / weights.sum()
+    k = np.floor(q).astype(int)
+    rem = extra - k.sum()
+    k[np.argsort(-(q - k), kind="stable")[:rem]] += 1
+    return base + k
+
+
+def _joints_from_pieces(sec: Sections, a: np.ndarray, b: np.ndarray, L: float, name: str) -> "PRBModel":
+    """Joints at the compliance centroids of the pieces [a_i, b_i], each carrying the piece's compliance:
+    k_b = 1 / ∫ ds/EI, k_t = 1 / ∫ ds/GJ, z_i = ∫ s/EI ds / ∫ ds/EI."""
+    cb, ct = 1.0 / sec.ei_nmm2, 1.0 / sec.gj_nmm2
+    Cb, Ct = sec.integral(cb, a, b), sec.integral(ct, a, b)
+    z = sec.first_moment(cb, a, b) / Cb
+    r = np.diff(np.concatenate([[0.0], z, [L]]))
+    k = np.stack([1.0 / Cb, 1.0 / Cb, 1.0 / Ct], axis=-1)
+    return PRBModel(r, k, name=name)
+
+
+def layout(catheter: Catheter, n: int, kind: str) -> "PRBModel":
+    """The ``uniform`` or ``centered`` nR layout of a catheter, with joints only in flexible material.
+
+    A uniform tube gives exactly :meth:`PRBModel.uniform` / :meth:`PRBModel.centered`. A segmented
+    body: ``centered`` splits every flexible run (between rigid sections) into pieces of equal
+    length, the n joints apportioned to the runs by length (at least one each), and puts each
+    joint at its piece's compliance centroid with the piece's compliance (so n → ∞ converges to
+    the piecewise rod); ``uniform`` spaces the joints evenly in flexible length (n+1 equal
+    flexible links, as the paper's nR) and gives each the compliance of the flexible length
+    around it.
+    """
+    if catheter.uniform:
+        return PRBModel.uniform(catheter.tube, n) if kind == "uniform" else PRBModel.centered(catheter.tube, n)
+    sec = catheter.sections()
+    L = catheter.length_mm
+    spans = rigid_spans(catheter)
+    if kind == "uniform":
+        Lf = float(arc_to_flex(L, spans))
+        l = Lf / (n + 1)
+        f = l * np.arange(1, n + 1)
+        a, b = flex_to_arc(f - l / 2, spans), flex_to_arc(f + l / 2, spans)
+        m = _joints_from_pieces(sec, a, b, L, f"{n}R")
+        # the joint itself sits at its even flexible spacing (the paper's layout), not at the centroid
+        z = flex_to_arc(f, spans)
+        return PRBModel(np.diff(np.concatenate([[0.0], z, [L]])), m.stiffness_nmm_per_rad, f"{n}R")
+    runs = _runs(sec)
+    if n < len(runs):
+        raise ValueError(f"a centred layout needs at least one joint per flexible run: {len(runs)} runs, n = {n}")
+    counts = _apportion(n, np.array([b - a for a, b in runs]))
+    edges = [np.linspace(a, b, k + 1) for (a, b), k in zip(runs, counts)]
+    a = np.concatenate([e[:-1] for e in edges])
+    b = np.concatenate([e[1:] for e in edges])
+    return _joints_from_pieces(sec, a, b, L, f"{n}R-centered")
 
 
 # ---- kinematics kernels ---------------------------------------------------------------

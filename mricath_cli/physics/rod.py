@@ -135,6 +135,7 @@ class _Rod:
     nodes: np.ndarray  # (M+1,) segment boundaries, dimensionless
     h: np.ndarray  # (M,) segment lengths
     steps: int
+    cseg: np.ndarray | None = None  # (M, 3) per-segment c of a segmented body (None: c everywhere)
     Ec: np.ndarray = field(init=False)  # (3, 9): hat(c ⊙ x) = (x @ Ec).reshape(3, 3)
     ush: np.ndarray | None = field(init=False)  # (9,) hat(L u*) flattened, None if zero
 
@@ -184,12 +185,19 @@ def _cowper(nu: float, ratio: float) -> float:
 
 def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params: RodParams, batch: int):
     tube = catheter.tube
-    L = tube.length_mm
+    L = catheter.length_mm
     E = tube.youngs_modulus_mpa * params.youngs_scale
     G = tube.shear_modulus_mpa * params.shear_scale
     EI = E * tube.second_moment_mm4
     GJ = G * tube.polar_moment_mm4
     c = np.array([1.0, 1.0, EI / GJ])
+    sec = None
+    if not catheter.uniform:  # nondimensionalized by the nominal (first flexible) section's EI
+        sec = catheter.sections()
+        if params.shearable:
+            raise ValueError("the shearable rod is not available for a segmented body (use the Kirchhoff rod)")
+        if np.any(params.intrinsic_curvature_per_mm) and sec.rigid.any():
+            raise ValueError("intrinsic curvature with rigid segments is not supported")
     d = None
     if params.shearable:
         nu = tube.youngs_modulus_mpa / (2 * tube.shear_modulus_mpa) - 1.0
@@ -228,6 +236,8 @@ def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params
     # --- segment grid ---------------------------------------------------------------------
     breaks = {0.0, L}
     breaks.update(min(max(s, 0.0), L) for s in pts_s)
+    if sec is not None:
+        breaks.update(float(x) for x in sec.s0_mm[1:])
     for a, b, *_ in spread:
         breaks.update((a, b))
     breaks = np.array(sorted(breaks))
@@ -241,8 +251,14 @@ def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params
     nodes[-1] = L
     nodes_mm = np.array(nodes)
     M = nodes_mm.size - 1
+    cseg, kseg = None, None
+    if sec is not None:
+        kseg = sec.index(0.5 * (nodes_mm[1:] + nodes_mm[:-1]))  # the section of each shooting segment
+        ei = sec.ei_nmm2[kseg] * params.youngs_scale
+        gj = sec.gj_nmm2[kseg] * params.shear_scale
+        cseg = np.stack([EI / ei, EI / ei, EI / gj], axis=-1)  # 0 where rigid (EI = inf)
     rod = _Rod(L, EI, L * np.asarray(params.intrinsic_curvature_per_mm, float), c, d, bt, hat(bt),
-               nodes_mm / L, np.diff(nodes_mm) / L, max(1, int(params.steps_per_segment)))
+               nodes_mm / L, np.diff(nodes_mm) / L, max(1, int(params.steps_per_segment)), cseg)
 
     # --- loads per segment (nondimensional) -------------------------------------------------
     sF, sT = L**2 / EI, L / EI
@@ -254,7 +270,11 @@ def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params
         k = int(np.argmin(np.abs(ends - s)))
         for a, v, sc in zip(arr, parts, (sF, sF, sT, sT, 1.0)):
             a[:, k] += sc * np.asarray(v, float)
-    fd = np.broadcast_to(catheter.weight_per_length_n_per_mm * catheter.gravity_unit * L**3 / EI, (batch, M, 3)).copy()
+    if sec is None:
+        fd = np.broadcast_to(catheter.weight_per_length_n_per_mm * catheter.gravity_unit * L**3 / EI, (batch, M, 3)).copy()
+    else:
+        w = sec.weight_n_per_mm[kseg][:, None] * catheter.gravity_unit * L**3 / EI
+        fd = np.broadcast_to(w, (batch, M, 3)).copy()
     mud = None
     if spread:
         mud = np.zeros((batch, M, 3))
@@ -299,16 +319,22 @@ def _rhs(y, fd, mud, rod: _Rod):
     return out
 
 
-def _rk4(y, h, fd, mud, rod: _Rod, steps: int):
+def _rk4(y, h, fd, mud, rod: _Rod, steps: int, seg=None):
     """Fixed-step RK4 over a length h (broadcast (..., 1)) in ``steps`` steps (compiled kernel).
 
-    ``fd``/``mud`` broadcast against ``y[..., :3]``. :func:`_rk4_numpy` is the vectorized reference.
+    ``fd``/``mud`` broadcast against ``y[..., :3]``; ``seg`` (broadcast against ``y[..., 0]``) is
+    the segment of each row, for the per-segment compliances of a segmented body.
+    :func:`_rk4_numpy` is the vectorized reference.
     """
     from ._rod_kernel import rk4_kernel
 
     y = np.asarray(y, float)
     sh = y.shape[:-1]
     K = int(np.prod(sh))
+    if rod.cseg is None:
+        C = np.ascontiguousarray(np.broadcast_to(np.asarray(rod.c, float), (K, 3)))
+    else:
+        C = np.ascontiguousarray(rod.cseg[np.broadcast_to(seg, sh).reshape(K)])
     Y = np.ascontiguousarray(y.reshape(K, _NX))
     H = np.ascontiguousarray(np.broadcast_to(h, sh + (1,)).reshape(K), dtype=float)
     FD = np.ascontiguousarray(np.broadcast_to(fd, sh + (3,)).reshape(K, 3), dtype=float)
@@ -316,7 +342,7 @@ def _rk4(y, h, fd, mud, rod: _Rod, steps: int):
     us = rod.us if rod.ush is not None else np.zeros(3)
     d = np.zeros(3) if rod.d is None else np.asarray(rod.d, float)
     out = np.empty((K, _NX))
-    rk4_kernel(Y, H, FD, MUD, np.asarray(rod.c, float), np.asarray(us, float), d, rod.d is not None,
+    rk4_kernel(Y, H, FD, MUD, C, np.asarray(us, float), d, rod.d is not None,
                np.asarray(rod.bt, float), int(steps), out)
     return out.reshape(sh + (_NX,))
 
@@ -340,7 +366,7 @@ def _segment_ends(Y, rod: _Rod, ld: _Loads):
     lam = ld.lam[:, None, None, None]
     fd = lam * ld.fd[:, :, None]
     mud = None if ld.mud is None else lam * ld.mud[:, :, None]
-    ye = _rk4(Y, rod.h[None, :, None, None], fd, mud, rod, rod.steps)
+    ye = _rk4(Y, rod.h[None, :, None, None], fd, mud, rod, rod.steps, np.arange(rod.M)[None, :, None])
     return _jump(ye, ld, rod)
 
 
@@ -562,7 +588,7 @@ def _unloaded(rod: _Rod, B: int):
 def _statics_guess(Y, rod: _Rod, ld: _Loads):
     """Internal wrench at the segment starts that balances the loads on the geometry of Y."""
     B, M = Y.shape[:2]
-    Ye = _rk4(Y, rod.h[None, :, None], np.zeros((1, 1, 3)), None, rod, 1)  # geometry at the segment ends
+    Ye = _rk4(Y, rod.h[None, :, None], np.zeros((1, 1, 3)), None, rod, 1, np.arange(rod.M)[None, :])  # geometry at the ends
     Y0 = Ye.copy()
     Y0[..., 12:18] = 0.0
     jumped = _jump(Y0[:, :, None], ld, rod)[:, :, 0]
@@ -681,6 +707,8 @@ def _solve_batch(rod: _Rod, ld: _Loads, p: RodParams, guess=None):
     # linear estimate of the bending angle: the straight rod's moments, and the magnitude
     # of the coil couples |μ||B| L/EI whatever their direction (μ anti-parallel to B destabilizes)
     level = np.maximum(np.abs(stat[..., 15:18]).max(axis=(1, 2)), _magnetic_level(rod, ld))
+    if rod.cseg is not None:  # the softest section bends most
+        level = level * max(1.0, float(rod.cseg[:, :2].max()))
     if guess is None:
         return _continuation(Yu, stat, rod, ld, p, level)
     Y, conv, it, res, ns = _continuation(Yu, stat, rod, ld, p, level, guess)
@@ -705,7 +733,7 @@ def _parity(Y, rod: _Rod, ld: _Loads, p: RodParams):
     _, J = _residual_and_jacobian(Y, rod, ld, p.fd_step)
     sgn = np.linalg.slogdet(J)[0]
     key = (rod.nodes.tobytes(), rod.us.tobytes(), rod.c.tobytes(), None if rod.d is None else rod.d.tobytes(),
-           rod.steps, p.fd_step)
+           rod.steps, p.fd_step, None if rod.cseg is None else rod.cseg.tobytes())
     ref = _PARITY_CACHE.get(key)
     if ref is None:
         l0 = ld.take([0]).with_lam([0.0])
@@ -723,7 +751,7 @@ def _sample(Y, rod: _Rod, ld: _Loads, s_out_mm):
     lam = ld.lam[:, None, None]
     fd = lam * ld.fd[:, k]
     mud = None if ld.mud is None else lam * ld.mud[:, k]
-    y = _rk4(Y[:, k], ds[None, :, None], fd, mud, rod, rod.steps)
+    y = _rk4(Y[:, k], ds[None, :, None], fd, mud, rod, rod.steps, k[None, :])
     U, _, Vt = np.linalg.svd(y[..., 3:12].reshape(B, s.size, 3, 3))
     return y[..., 0:3] * rod.L, U @ Vt
 

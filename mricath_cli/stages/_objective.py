@@ -46,9 +46,16 @@ class ParamSpace:
     twist_bounds: tuple[float, float]
     separate_bend_xy: bool = False
     log_scale: bool = True
+    rigid_spans: tuple[tuple[float, float], ...] = ()
+    """Rigid sections [a, b] (mm): the proportions then share the *flexible* length, and the joints
+    are mapped to arc length around the rigid sections (no joint inside one; docs/calibration.md)."""
+
+    @property
+    def flexible_length_mm(self) -> float:
+        return self.total_length_mm - sum(b - a for a, b in self.rigid_spans)
 
     def __post_init__(self):
-        if (self.n + 1) * self.min_link_mm >= self.total_length_mm:
+        if (self.n + 1) * self.min_link_mm >= self.flexible_length_mm:
             raise ValueError(f"(n+1)·min_link_mm = {(self.n + 1) * self.min_link_mm:g} mm leaves no length to distribute "
                              f"(r_total = {self.total_length_mm:g} mm)")
 
@@ -76,10 +83,16 @@ class ParamSpace:
         P = w.shape[0]
         tot = w.sum(axis=1, keepdims=True)
         prop = np.where(tot > 0, w / np.where(tot > 0, tot, 1.0), 1.0 / (self.n + 1))
-        free = self.total_length_mm - (self.n + 1) * self.min_link_mm
+        total = self.flexible_length_mm
+        free = total - (self.n + 1) * self.min_link_mm
         r = self.min_link_mm + free * prop
         i = r.argmax(axis=1)
-        r[np.arange(P), i] += self.total_length_mm - r.sum(axis=1)
+        r[np.arange(P), i] += total - r.sum(axis=1)
+        if self.rigid_spans:  # joints at flexible positions, mapped around the rigid sections
+            from ..physics.prb import flex_to_arc
+
+            z = flex_to_arc(np.cumsum(r, axis=1)[:, :-1], list(self.rigid_spans))
+            r = np.diff(np.concatenate([np.zeros((P, 1)), z, np.full((P, 1), self.total_length_mm)], axis=1), axis=1)
         return r
 
     def _k(self, t: np.ndarray, bounds) -> np.ndarray:
@@ -119,9 +132,15 @@ class ParamSpace:
         k = np.asarray(stiffness_nmm_per_rad, float).reshape(-1, 3)
         if r.size != self.n + 1 or k.shape[0] != self.n:
             raise ValueError(f"parameters of a {r.size - 1}R model do not fit a {self.n}R search space")
-        free = self.total_length_mm - (self.n + 1) * self.min_link_mm
+        inside = abs(r.sum() - self.total_length_mm) <= 1e-9 * self.total_length_mm
+        if self.rigid_spans:
+            from ..physics.prb import arc_to_flex
+
+            zf = arc_to_flex(np.cumsum(r)[:-1], list(self.rigid_spans))
+            r = np.diff(np.concatenate([[0.0], zf, [self.flexible_length_mm]]))
+        free = self.flexible_length_mm - (self.n + 1) * self.min_link_mm
         w = (r - self.min_link_mm) / free
-        inside = bool(np.all(w >= -1e-12) and abs(r.sum() - self.total_length_mm) <= 1e-9 * self.total_length_mm)
+        inside = bool(np.all(w >= -1e-12) and inside)
         w = np.clip(w, 0.0, None)
         w = w / w.max() if w.max() > 0 else np.ones_like(w)
         kb = k[:, :2].reshape(-1) if self.separate_bend_xy else np.sqrt(k[:, 0] * k[:, 1])

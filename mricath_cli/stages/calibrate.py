@@ -37,7 +37,8 @@ from ..errors import InputError
 from ..physics.catheter import Catheter
 from ..physics.equilibrium import SolverOptions
 from ..physics.loads import WrenchArrays, stack_load_sets
-from ..physics.prb import PRBModel
+from ..physics.prb import PRBModel, rigid_spans
+from ..physics.prb import layout as prb_layout
 from ._objective import Breakdown, Objective, ParamSpace, Targets
 from .common import build_catheter, build_prb, expand_load_set, resolve_at, resolve_load_set
 
@@ -284,7 +285,7 @@ def build_space(cfg: CalibrateConfig, catheter: Catheter, source: str) -> ParamS
     p = cfg.params
     try:
         return ParamSpace(p.n, catheter.length_mm, p.min_link_mm, tuple(p.bend_nmm_per_rad), tuple(p.twist_nmm_per_rad),
-                          p.separate_bend_xy, p.log_scale)
+                          p.separate_bend_xy, p.log_scale, tuple(rigid_spans(catheter)))
     except ValueError as e:
         raise InputError(source, "params.min_link_mm", str(e)) from None
 
@@ -463,7 +464,7 @@ def _tip_point(problem: Problem) -> int:
 def comparison_models(cfg: CalibrateConfig, catheter: Catheter, source: str) -> list[tuple[str, PRBModel, Path | None]]:
     out: list[tuple[str, PRBModel, Path | None]] = []
     if cfg.comparison.uniform_baseline:
-        m = PRBModel.uniform(catheter.tube, cfg.params.n)
+        m = prb_layout(catheter, cfg.params.n, "uniform")
         out.append((f"{cfg.params.n}R uniform", m, None))
     for i, c in enumerate(cfg.comparison.models):
         if c.model.type != "prb":
@@ -508,8 +509,11 @@ def run_calibrate(cfg: CalibrateConfig, source: str, reference_path: Path, confi
 
     t_opt = time.perf_counter()
     seeds = []
-    for layout in cfg.optimizer.seed_layouts:
-        m = getattr(PRBModel, layout)(problem.catheter.tube, cfg.params.n)
+    for kind in cfg.optimizer.seed_layouts:
+        try:
+            m = prb_layout(problem.catheter, cfg.params.n, kind)
+        except ValueError as e:
+            raise InputError(source, "optimizer.seed_layouts", str(e)) from None
         seeds.append(space.encode(m.lengths_mm, m.stiffness_nmm_per_rad)[0])
     sw = run_swarm(obj, space, cfg.optimizer, seeds, progress)
     po = polish(obj, sw.x, sw.cost, cfg.optimizer.polish, progress)

@@ -11,7 +11,7 @@ from ..config import (CatheterConfig, LoadGroupConfig, LoadSetConfig, ModelConfi
 from ..errors import InputError
 from ..physics.catheter import Catheter
 from ..physics.loads import LoadSet, PointWrench, WrenchArrays, stack_load_sets
-from ..physics.prb import PRBModel
+from ..physics.prb import PRBModel, layout
 
 
 def build_catheter(ref) -> tuple[Catheter, CatheterConfig, Path | None]:
@@ -44,9 +44,10 @@ def build_prb(model_cfg: ModelConfig, catheter: Catheter, source: str = "model")
         return m
     if model_cfg.n is None:
         raise InputError(source, "model.n", "number of joints required for a PRB model without params")
-    if model_cfg.layout == "uniform":
-        return PRBModel.uniform(catheter.tube, model_cfg.n)
-    return PRBModel.centered(catheter.tube, model_cfg.n)
+    try:
+        return layout(catheter, model_cfg.n, model_cfg.layout)
+    except ValueError as e:
+        raise InputError(source, "model.n", str(e))
 
 
 def resolve_at(at, catheter: Catheter, source: str, field: str) -> float:

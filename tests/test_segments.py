@@ -1,0 +1,163 @@
+"""Segmented bodies: a two-segment cantilever against closed forms (PRB centred n → ∞ and the rod),
+the rigid limit, layouts with joints only in flexible material, and the config."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from conftest import CONFIGS, run_cli
+from mricath_cli.config import CatheterConfig, parse_config
+from mricath_cli.physics.equilibrium import solve_cases
+from mricath_cli.physics.loads import LoadSet, PointWrench, stack_load_sets
+from mricath_cli.physics.prb import forward_kinematics, layout, rigid_spans
+from mricath_cli.physics.rod import RodParams, solve_rod
+
+L1, L2 = 50.0, 30.0
+SEC = {"outer_diameter_mm": 2.0, "inner_diameter_mm": 1.2, "density_kg_per_mm3": 1.12e-6}
+
+
+def catheter(segments, coil_sets=()):
+    data = {"segments": segments, "coil_sets": list(coil_sets), "field": {"b0_t": [0, 3, 0]},
+            "gravity": {"enabled": False, "direction": [0, 0, 1], "fluid_density_kg_per_mm3": 1e-6}}
+    return parse_config(CatheterConfig, data, "test").to_physics()
+
+
+def two_segments(E1=8.0, E2=2.0):
+    return catheter([dict(SEC, length_mm=L1, youngs_modulus_mpa=E1, poisson_ratio=0.45),
+                     dict(SEC, length_mm=L2, youngs_modulus_mpa=E2, poisson_ratio=0.45)])
+
+
+def tip_wrench(cath, force=(0, 0, 0), torque=(0, 0, 0)):
+    return stack_load_sets([LoadSet((PointWrench(cath.length_mm, tuple(force), tuple(torque)),))])
+
+
+def prb_tip(cath, n, ws):
+    m = layout(cath, n, "centered")
+    r = solve_cases(m, cath, None, ws)
+    assert r.converged.all()
+    return forward_kinematics(m, r.theta, [cath.length_mm])[0][0, 0]
+
+
+def rod_tip(cath, ws, segments=32):
+    sol = solve_rod(cath, None, ws, np.array([cath.length_mm]), RodParams(segments=segments, steps_per_segment=8))
+    assert sol.converged.all()
+    return sol.positions_mm[0, -1]
+
+
+def arcs_tip(cath, tau_y):
+    """Piecewise circular arcs: a tip torque τ_y bends every section with curvature τ_y / EI_k."""
+    sec = cath.sections()
+    theta = lambda s: tau_y * sec.integral(1.0 / sec.ei_nmm2, 0.0, s)  # noqa: E731
+    x = quad(lambda s: np.sin(theta(s)), 0, cath.length_mm, points=[L1], epsabs=1e-13, limit=200)[0]
+    z = quad(lambda s: np.cos(theta(s)), 0, cath.length_mm, points=[L1], epsabs=1e-13, limit=200)[0]
+    return np.array([x, 0.0, z])
+
+
+def test_two_segment_tip_moment_matches_piecewise_arcs():
+    cath = two_segments()
+    sec = cath.sections()
+    tau = 1.2 / sec.integral(1.0 / sec.ei_nmm2, 0.0, cath.length_mm)  # total bend 1.2 rad
+    ws = tip_wrench(cath, torque=(0, tau, 0))
+    exact = arcs_tip(cath, tau)
+    errs = [np.linalg.norm(prb_tip(cath, n, ws) - exact) for n in (4, 16, 64)]
+    assert errs[0] > errs[1] > errs[2] and errs[2] < 0.01 and errs[1] / errs[2] > 10  # O(1/n²)
+    assert np.linalg.norm(rod_tip(cath, ws) - exact) < 1e-6
+
+
+def test_two_segment_small_tip_force_matches_piecewise_euler_bernoulli():
+    cath = two_segments()
+    sec = cath.sections()
+    inv = 1.0 / sec.ei_nmm2
+    Lt = cath.length_mm
+    F = 1e-4 / quad(lambda x: (Lt - x) * inv[sec.index(x)], 0, Lt, points=[L1])[0]  # tip slope 1e-4 rad
+    delta = F * quad(lambda x: (Lt - x) ** 2 * inv[sec.index(x)], 0, Lt, points=[L1])[0]  # unit-load method
+    ws = tip_wrench(cath, force=(F, 0, 0))
+    errs = [abs(prb_tip(cath, n, ws)[0] - delta) / delta for n in (4, 16, 64)]
+    assert errs[0] > errs[1] > errs[2] and errs[2] < 1e-3
+    assert abs(rod_tip(cath, ws)[0] - delta) / delta < 1e-6  # geometric nonlinearity ~ slope² = 1e-8
+
+
+def _three(E_mid=None):
+    mid = dict(SEC, length_mm=10.0, rigid=True) if E_mid is None else dict(SEC, length_mm=10.0, youngs_modulus_mpa=E_mid,
+                                                                            poisson_ratio=0.45)
+    return catheter([dict(SEC, length_mm=40.0, youngs_modulus_mpa=8.0, poisson_ratio=0.45), mid,
+                     dict(SEC, length_mm=30.0, youngs_modulus_mpa=8.0, poisson_ratio=0.45)])
+
+
+def test_rigid_limit():
+    """A middle segment with E → ∞ converges to a rigid segment: the rod, and the PRB (n → ∞) to that rod."""
+    rigid = _three()
+    ws = tip_wrench(rigid, force=(2e-3, 0, 0), torque=(0, 0, 0.01))
+    ref = rod_tip(rigid, ws)
+    d_rod = [np.linalg.norm(rod_tip(_three(8.0 * f), ws) - ref) for f in (1e2, 1e4, 1e6)]
+    assert d_rod[0] > d_rod[1] > d_rod[2] and d_rod[2] < 1e-5
+    assert np.linalg.norm(ref - rod_tip(_three(8.0), ws)) > 1.0  # the rigid section matters
+    d_rigid = [np.linalg.norm(prb_tip(rigid, n, ws) - ref) for n in (4, 16, 64)]
+    d_stiff = [np.linalg.norm(prb_tip(_three(8e6), n, ws) - ref) for n in (4, 16, 64)]
+    for d in (d_rigid, d_stiff):
+        assert d[0] > d[1] > d[2] and d[2] < 0.01, d
+
+
+@pytest.mark.parametrize("kind", ["uniform", "centered"])
+def test_layouts_put_joints_in_flexible_material_only(kind):
+    cath = catheter([dict(SEC, length_mm=30.0, youngs_modulus_mpa=8.0, poisson_ratio=0.45),
+                     dict(SEC, length_mm=12.0, rigid=True),
+                     dict(SEC, length_mm=38.0, youngs_modulus_mpa=4.0, poisson_ratio=0.45)])
+    (a, b), = rigid_spans(cath)
+    for n in (2, 3, 7):
+        m = layout(cath, n, kind)
+        z = m.joint_s_mm
+        assert np.all((z <= a) | (z >= b)) and abs(m.total_length_mm - 80.0) < 1e-12
+    # compliance is conserved by the centred layout: Σ 1/k = ∫ ds/EI
+    sec = cath.sections()
+    m = layout(cath, 7, "centered")
+    assert np.sum(1.0 / m.stiffness_nmm_per_rad[:, 0]) == pytest.approx(sec.integral(1 / sec.ei_nmm2, 0, 80.0), rel=1e-12)
+    assert np.sum(1.0 / m.stiffness_nmm_per_rad[:, 2]) == pytest.approx(sec.integral(1 / sec.gj_nmm2, 0, 80.0), rel=1e-12)
+
+
+def test_uniform_tube_layouts_unchanged(catheter):
+    from mricath_cli.physics.prb import PRBModel
+
+    for n in (3, 6):
+        for kind in ("uniform", "centered"):
+            a, b = layout(catheter, n, kind), getattr(PRBModel, kind)(catheter.tube, n)
+            assert np.array_equal(a.lengths_mm, b.lengths_mm) and np.array_equal(a.stiffness_nmm_per_rad, b.stiffness_nmm_per_rad)
+
+
+def test_calibration_space_keeps_joints_out_of_rigid_sections(rng):
+    from mricath_cli.stages._objective import ParamSpace
+
+    spans = ((30.0, 42.0),)
+    sp = ParamSpace(3, 80.0, 0.1, (0.02, 50.0), (0.02, 50.0), rigid_spans=spans)
+    X = rng.uniform(size=(200, sp.dim))
+    r, k = sp.decode(X)
+    z = np.cumsum(r, axis=1)[:, :-1]
+    assert np.all((z <= 30.0 + 1e-9) | (z >= 42.0 - 1e-9)) and np.allclose(r.sum(axis=1), 80.0)
+    x, inside = sp.encode(r[0], k[0])
+    r2, _ = sp.decode(x[None])
+    assert inside and np.allclose(r2[0], r[0], atol=1e-9)
+
+
+@pytest.mark.parametrize("seg, expect", [
+    (dict(SEC, length_mm=10.0, rigid=True, youngs_modulus_mpa=5.0), "a rigid segment takes no"),
+    (dict(SEC, length_mm=10.0), "youngs_modulus_mpa (E) is required"),
+    (dict(SEC, length_mm=10.0, youngs_modulus_mpa=5.0), "poisson_ratio"),
+])
+def test_bad_segments(tmp_path, seg, expect):
+    import yaml
+
+    data = yaml.safe_load((CONFIGS / "catheter.yaml").read_text())
+    data.pop("tube")
+    data["segments"] = [dict(SEC, length_mm=90.0, youngs_modulus_mpa=5.0, shear_modulus_mpa=1.8), seg]
+    p = tmp_path / "cath.yaml"
+    p.write_text(yaml.safe_dump(data))
+    (tmp_path / "sim.yaml").write_text("catheter: cath.yaml\nmodel: {type: prb, n: 3}\n")
+    r = run_cli("simulate", tmp_path / "sim.yaml", "-o", tmp_path / "o.h5")
+    assert r.returncode == 2 and expect in r.stderr and "segments.1" in r.stderr, r.stderr
+
+
+def test_tube_or_segments():
+    with pytest.raises(Exception, match="exactly one of tube"):
+        catheter(None)
