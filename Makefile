@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test demo bench sample-data paper clean
+.PHONY: setup test demo bench sample-data paper example clean
 
 setup: $(STAMP)
 
@@ -22,6 +22,7 @@ bench: setup
 
 include pipelines/demo.mk
 include pipelines/sample_data.mk
+include pipelines/example.mk
 
 clean:
 	rm -rf build/ .pytest_cache

@@ -758,6 +758,8 @@ def resolve_paths(obj: BaseModel, base: Path) -> None:
         elif isinstance(v, BaseModel):
             resolve_paths(v, base)
         elif isinstance(v, list):
+            if v and all(isinstance(x, Path) for x in v):
+                object.__setattr__(obj, name, [x if x.is_absolute() else base / x for x in v])
             for x in v:
                 if isinstance(x, BaseModel):
                     resolve_paths(x, base)

@@ -34,13 +34,14 @@ KINDS: dict[str, type[BaseModel]] = {
 """Every kind of YAML file mricath reads, by the name ``mricath config show`` takes."""
 
 EXAMPLES = {
-    "catheter": "configs/catheter.yaml (the paper's prototype), configs/examples/catheter_two_sets.yaml",
+    "catheter": "configs/catheter.yaml (the paper's prototype, a uniform tube), configs/examples/catheter_two_segments.yaml "
+                "(two segments, two coil sets), configs/examples/catheter_two_sets.yaml",
     "loads": "configs/loads/table1.yaml",
     "prb-params": "configs/prb_3r_star_paper.yaml",
     "simulate": "configs/simulate_demo.yaml, configs/simulate_rod.yaml",
     "synth": "configs/synth.yaml",
     "reconstruct": "configs/reconstruct.yaml",
-    "calibrate": "configs/calibrate_3r.yaml",
+    "calibrate": "configs/calibrate_3r.yaml, configs/examples/calibrate_3r.yaml (Table I rescaled to another catheter)",
     "compare": "configs/compare.yaml",
     "actuate": "configs/actuate_circle.yaml",
     "report": "configs/report.yaml",

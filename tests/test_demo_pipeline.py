@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -37,3 +38,23 @@ def test_demo_pipeline_smoke(tmp_path):
     # Make re-runs only what changed: a second run rebuilds nothing but the report
     r2 = subprocess.run(cmd + ["-n"], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert "mricath reconstruct" not in r2.stdout and "mricath calibrate" not in r2.stdout
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
+def test_example_pipeline_own_catheter(tmp_path):
+    """make example: a two-segment, two-coil-set catheter through simulate, calibrate (3R*, 5R*), compare,
+    actuate and report; the calibrated models beat the uniform ones, every circle point is reached."""
+    from mricath_cli.artifacts import read_actuate
+
+    out = tmp_path / "ex"
+    cmd = ["make", "--no-print-directory", "example", f"EXOUT={out}", f"BIN={Path(sys.executable).parent}"]
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    rows = {x["model"]: x for x in read_compare_summary(out / "compare.h5")}
+    assert rows["3R* (calibrated)"]["mean_tip_error_mm"] < rows["3R"]["mean_tip_error_mm"]
+    assert rows["5R* (calibrated)"]["mean_tip_error_mm"] < rows["5R"]["mean_tip_error_mm"]
+    assert all(not np.isfinite(x["paper_solve_time_s"]) for x in rows.values())  # not the paper's prototype
+    a = read_actuate(out / "actuate.h5")
+    assert a.reached.all() and len(a.coil_names) == 6 and np.nanmax(a.replay_error_mm) < 1e-6
+    md = (out / "report.md").read_text()
+    assert "paper (s)" not in md and "5R*" in md

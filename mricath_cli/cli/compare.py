@@ -39,9 +39,14 @@ def compare(
         write_compare(out_p, res, Provenance.for_inputs("compare", text, config, res.inputs), figs)
         lines = [f"wrote {out_p}, {csv} and {len(figs)} figure(s); {res.measured.n_cases} time indices, "
                  f"{int(res.valid.sum())} valid measured frames"]
-        lines.append(f"{'model':24s} {'mean tip err':>12s} {'max tip err':>12s} {'shape RMS':>10s} {'tip angle':>10s} {'solve/case':>11s} {'paper':>8s}")
+        if cfg.figures.enabled and (cfg.figures.rig is None or cfg.figures.frames_dir is None):
+            lines.append("note: Fig. 6 overlays (models over the raw frames) skipped: they need figures.rig and figures.frames_dir")
+        paper = bool(res.paper_solve_time_s)  # only the paper's models on its prototype
+        lines.append(f"{'model':24s} {'mean tip err':>12s} {'max tip err':>12s} {'shape RMS':>10s} {'tip angle':>10s} {'solve/case':>11s}"
+                     + (f" {'paper':>8s}" if paper else ""))
         for r in res.summary_rows():
             lines.append(f"{r['model']:24s} {r['mean_tip_error_mm']:9.3f} mm {r['max_tip_error_mm']:9.3f} mm "
-                         f"{r['mean_shape_rms_mm']:7.3f} mm {r['mean_tip_angle_deg']:7.2f} deg {1e3 * r['solve_time_per_case_s']:8.2f} ms "
-                         + (f"{r['paper_solve_time_s']:7.3g} s" if r['paper_solve_time_s'] == r['paper_solve_time_s'] else f"{'–':>9s}"))
+                         f"{r['mean_shape_rms_mm']:7.3f} mm {r['mean_tip_angle_deg']:7.2f} deg {1e3 * r['solve_time_per_case_s']:8.2f} ms"
+                         + ((f" {r['paper_solve_time_s']:7.3g} s" if r['paper_solve_time_s'] == r['paper_solve_time_s'] else f" {'–':>9s}")
+                            if paper else ""))
         summary(lines)

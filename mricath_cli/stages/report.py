@@ -192,13 +192,15 @@ def _section_calibration(r: Report, path: Path) -> None:
 def _section_compare(r: Report, path: Path) -> None:
     rows = read_compare_summary(path)
     r.h2("Models against the measured shapes (paper Sec. V-C)")
+    paper = any(np.isfinite(x["paper_solve_time_s"]) for x in rows)  # only the paper's models on its prototype
     r.p("Every model is driven by the measured currents; errors are against the reconstructed shapes in the catheter frame. "
-        "Solve time is this machine's per time index; the paper's MATLAB inverse-kinematics times are shown for reference.")
+        "Solve time is this machine's per time index" + ("; the paper's MATLAB inverse-kinematics times are shown for reference."
+                                                         if paper else "."))
     r.table(["model", "mean tip error (mm)", "max tip error (mm)", "mean shape RMS (mm)", "mean tip angle (deg)",
-             "solve time / case (ms)", "paper (s)"],
+             "solve time / case (ms)"] + (["paper (s)"] if paper else []),
             [[x["model"], _f(x["mean_tip_error_mm"]), _f(x["max_tip_error_mm"]), _f(x["mean_shape_rms_mm"]),
-              _f(x["mean_tip_angle_deg"], "{:.2f}"), _f(1e3 * x["solve_time_per_case_s"], "{:.2f}"), _f(x["paper_solve_time_s"], "{:.3g}")]
-             for x in rows])
+              _f(x["mean_tip_angle_deg"], "{:.2f}"), _f(1e3 * x["solve_time_per_case_s"], "{:.2f}")]
+             + ([_f(x["paper_solve_time_s"], "{:.3g}")] if paper else []) for x in rows])
     figs = rows[0]["figures"] if rows else {}
     captions = {"fig4_tip_error": "Tip position error against time index (paper Fig. 4)",
                 "fig5_currents": "Coil currents against time index (paper Fig. 5)",
@@ -207,11 +209,11 @@ def _section_compare(r: Report, path: Path) -> None:
         r.figure(f, captions.get(k, f"Models drawn over the raw image, direct and mirror view (paper Fig. 6), {k.split('_')[-1]}"))
     r.headline.append("compare: mean tip error " + ", ".join(f"{x['model']} {x['mean_tip_error_mm']:.2f} mm" for x in rows))
     w = max(len(x["model"]) for x in rows) if rows else 5
-    lines = [f"{'model':{w}s}  mean tip error  max tip error  shape RMS  solve/case   paper"]
+    lines = [f"{'model':{w}s}  mean tip error  max tip error  shape RMS  solve/case" + ("   paper" if paper else "")]
     for x in rows:
-        paper = f"{x['paper_solve_time_s']:.3g} s" if np.isfinite(x["paper_solve_time_s"]) else "–"
+        ref = f"{x['paper_solve_time_s']:.3g} s" if np.isfinite(x["paper_solve_time_s"]) else "–"
         lines.append(f"{x['model']:{w}s}  {x['mean_tip_error_mm']:11.3f} mm {x['max_tip_error_mm']:10.3f} mm "
-                     f"{x['mean_shape_rms_mm']:7.3f} mm {1e3 * x['solve_time_per_case_s']:7.2f} ms  {paper:>7s}")
+                     f"{x['mean_shape_rms_mm']:7.3f} mm {1e3 * x['solve_time_per_case_s']:7.2f} ms" + (f"  {ref:>7s}" if paper else ""))
     r.table_text = "\n".join(lines)
 
 
