@@ -69,3 +69,14 @@ def test_config_cli():
     assert {"coil_sets", "field", "gravity"} <= set(schema["required"]) and {"TubeConfig", "SegmentConfig"} <= set(schema["$defs"])
     r = run_cli("config", "show", "nonsense")
     assert r.returncode == 2 and "unknown config kind" in r.stderr and "catheter" in r.stderr
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_show_and_schema_every_kind(kind):
+    from mricath_cli.config_reference import schema_json, show_text
+
+    text = show_text(kind)
+    rows = field_rows(KINDS[kind])
+    assert all(f"{r.key}  (" in text for r in rows)
+    schema = json.loads(schema_json(kind))
+    assert set(KINDS[kind].model_fields) == set(schema["properties"])

@@ -161,3 +161,32 @@ def test_bad_segments(tmp_path, seg, expect):
 def test_tube_or_segments():
     with pytest.raises(Exception, match="exactly one of tube"):
         catheter(None)
+
+
+def test_rigid_coil_former_changes_the_coil_rotation_by_its_share_of_compliance():
+    """The issue's estimate: a 10 mm rigid former centred on the prototype's coil set (72.9 mm) turns the
+    coil set less by 5/72.9 ≈ 6.9 % (small currents: rotation = couple × ∫₀ˢ ds/EI); rod and centred PRB."""
+    import yaml
+
+    d = yaml.safe_load((CONFIGS / "catheter.yaml").read_text())
+    t = d.pop("tube")
+    sec = {k: t[k] for k in ("outer_diameter_mm", "inner_diameter_mm", "density_kg_per_mm3")}
+    mat = {"youngs_modulus_mpa": t["youngs_modulus_mpa"], "shear_modulus_mpa": t["shear_modulus_mpa"]}
+    d["gravity"]["enabled"] = False
+    uniform = parse_config(CatheterConfig, dict(d, tube=t), "u").to_physics()
+    former = parse_config(CatheterConfig, dict(d, segments=[dict(sec, length_mm=67.9, **mat), dict(sec, length_mm=10.0, rigid=True),
+                                                            dict(sec, length_mm=101.35 - 77.9, **mat)]), "f").to_physics()
+    u = np.array([[0.0, 1e-4, 0.0]])  # side_x: a couple about the body's y... small, linear
+
+    def angle(R):
+        return np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))
+
+    rod = [angle(solve_rod(c, u, None, np.array([72.9]), RodParams(segments=32)).rotations[0, 0]) for c in (uniform, former)]
+    prb = []
+    for c in (uniform, former):
+        m = layout(c, 200, "centered")  # a point inside a piece is off by ≤ half a piece: ≤ 0.35 % here
+        r = solve_cases(m, c, u)
+        prb.append(angle(forward_kinematics(m, r.theta, [72.9])[1][0, 0]))
+    expect = 1 - 5.0 / 72.9
+    assert rod[1] / rod[0] == pytest.approx(expect, rel=1e-3)
+    assert prb[1] / prb[0] == pytest.approx(expect, rel=5e-3)

@@ -109,6 +109,9 @@ def run_compare(cfg: CompareConfig, source: str = "config", progress=None) -> Co
     if measured.currents_a.shape[1] != catheter.n_coils:
         raise InputError(cfg.measured, "currents_a", f"has {measured.currents_a.shape[1]} coil columns; the catheter has "
                          f"{catheter.n_coils} ({', '.join(catheter.coil_names)})")
+    if measured.coil_names and list(measured.coil_names) != list(catheter.coil_names):
+        raise InputError(cfg.measured, "coil_names", f"the shape set's coils ({', '.join(measured.coil_names)}) are not the "
+                         f"catheter's ({', '.join(catheter.coil_names)})")
     if abs(measured.s_mm[-1] - catheter.length_mm) > 1e-6 * catheter.length_mm:
         raise InputError(cfg.measured, "s_mm", f"ends at {measured.s_mm[-1]:.6g} mm but the catheter is {catheter.length_mm:.6g} mm long")
     opts = solver_options(cfg.solver)
