@@ -672,7 +672,9 @@ def validation_error(path, err: ValidationError) -> InputError:
     inp = e.get("input")
     if typ not in ("missing", "extra_forbidden") and not isinstance(inp, (dict, list)):
         msg += f" (got {inp!r})"
-    more = len(err.errors()) - 1
+    chosen = _clean_loc(e["loc"])
+    # the other members of a union (e.g. the 'path' reading of an inline section) are not more problems
+    more = sum(1 for x in errs if x is not e and _clean_loc(x["loc"]) != chosen[: len(_clean_loc(x["loc"]))])
     if more:
         msg += f" [and {more} more problem{'s' if more > 1 else ''}]"
     return InputError(path, loc, msg)
@@ -704,7 +706,13 @@ def load_config(model: type[T], path: str | os.PathLike, overrides: list[str] | 
     applied = [apply_override(data, o, str(path), model, base, inlined) for o in ov]
     if ov:
         text = override_header(applied, inlined) + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
-    cfg = parse_config(model, data, path)
+    try:
+        cfg = parse_config(model, data, path)
+    except InputError as e:  # a bad field inside a file an override reached into: name that file too
+        hit = [k for k in inlined if e.field and (e.field == k or e.field.startswith(k + "."))]
+        if not hit:
+            raise
+        raise InputError(f"{path} (with {inlined[hit[-1]]} and the overrides)", e.field, e.expected) from None
     for dotted, ref in inlined.items():  # paths inside an inlined file stay relative to that file
         sub = _walk(cfg, dotted.split("."))
         if isinstance(sub, BaseModel):

@@ -79,7 +79,9 @@ def test_set_into_load_set_and_env(work, monkeypatch):
 def test_bad_override_into_file(work, ov, expect):
     r = run_cli("simulate", work / "sim.yaml", "-o", work / "o.h5", "--set", ov)
     assert r.returncode == 2 and expect in r.stderr and "Traceback" not in r.stderr, r.stderr
-    assert not (work / "o.h5").exists()
+    assert len(r.stderr.strip().splitlines()) == 1 and not (work / "o.h5").exists()
+    if ov.startswith("catheter.tube.") and "=" in ov:
+        assert "catheter.yaml" in r.stderr  # the file the override reached into
 
 
 def test_override_into_missing_file(work):

@@ -190,3 +190,29 @@ def test_rigid_coil_former_changes_the_coil_rotation_by_its_share_of_compliance(
     expect = 1 - 5.0 / 72.9
     assert rod[1] / rod[0] == pytest.approx(expect, rel=1e-3)
     assert prb[1] / prb[0] == pytest.approx(expect, rel=5e-3)
+
+
+def test_coil_set_spread_over_a_rigid_former_equals_its_centre():
+    """On a rigid former a coil set's couple and weight act on one rigid body: spreading them over the
+    former's length (rod coil_spread) gives the same equilibrium as the point at its centre; on flexible
+    material it does not."""
+    import yaml
+
+    d = yaml.safe_load((CONFIGS / "catheter.yaml").read_text())
+    t = d.pop("tube")
+    sec = {k: t[k] for k in ("outer_diameter_mm", "inner_diameter_mm", "density_kg_per_mm3")}
+    mat = {"youngs_modulus_mpa": t["youngs_modulus_mpa"], "shear_modulus_mpa": t["shear_modulus_mpa"]}
+    d["coil_sets"][0]["length_mm"] = 10.0
+    rigid = parse_config(CatheterConfig, dict(d, segments=[dict(sec, length_mm=67.9, **mat), dict(sec, length_mm=10.0, rigid=True),
+                                                           dict(sec, length_mm=101.35 - 77.9, **mat)]), "f").to_physics()
+    flexible = parse_config(CatheterConfig, dict(d, tube=t), "u").to_physics()
+    u = np.array([[0.05, 0.08, -0.03]])
+    s = np.linspace(0, 101.35, 21)
+
+    def tips(c, spread):
+        sol = solve_rod(c, u, None, s, RodParams(segments=32, coil_spread=spread))
+        assert sol.converged.all()
+        return sol.positions_mm[0]
+
+    assert np.abs(tips(rigid, True) - tips(rigid, False)).max() < 1e-6
+    assert np.abs(tips(flexible, True) - tips(flexible, False)).max() > 1e-3
