@@ -368,3 +368,22 @@ def test_two_coil_sets_reach_every_reachable_point(tmp_path):
     assert b.reached.all() and np.all(b.residual_mm <= 1e-6)
     # the exported trail, replayed in order from zero currents, reproduces every achieved tip
     assert np.nanmax(b.replay_error_mm) <= 1e-6 and np.nanmax(a.replay_error_mm) <= 1e-6
+
+
+def test_reported_two_set_failure_is_fixed(tmp_path):
+    """The reported case: OD 2.0, ID 1.2, L 80 mm, E 8 MPa (G 1.87 MPa, as the old default gave), coil sets
+    at 40 and 75 mm, the 24-point circle. Before the fix 2/24 points were reached (the null-space pull was
+    not shortened by the line search); now all are, without a stall."""
+    from mricath_cli.config import ActuateConfig, load_config
+    from mricath_cli.stages.actuate import run_actuate
+
+    p = tmp_path / "act.yaml"
+    p.write_text(yaml.safe_dump({
+        "catheter": str(CONFIGS / "examples" / "catheter_two_sets.yaml"), "model": {"type": "prb", "n": 10, "layout": "centered"},
+        "path": {"circle": {"center_mm": [0.0, 25.0, 97.4], "radius_mm": 6.0, "normal": [0, 0, 1], "n_points": 24},
+                 "match": "in_plane"},
+        "solver": {"max_current_a": 0.3}, "output": {"figures": False}}))
+    cfg, _ = load_config(ActuateConfig, p, ["catheter.tube.poisson_ratio=null", "catheter.tube.shear_modulus_mpa=1.87"])
+    a = run_actuate(cfg, str(p)).result
+    assert a.reached.all() and np.all(a.residual_mm <= 1e-6) and a.status == ["reached"] * 24
+    assert np.nanmax(a.replay_error_mm) <= 1e-6
