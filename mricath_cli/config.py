@@ -14,10 +14,11 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Annotated, Any, Literal, TypeVar
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import InputError
 
@@ -26,6 +27,15 @@ T = TypeVar("T", bound=BaseModel)
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
 Vec3 = tuple[float, float, float]
+
+
+def _nonzero_vec(v):
+    if math.hypot(*v) == 0:
+        raise ValueError("must be a non-zero vector")
+    return v
+
+
+NonZeroVec3 = Annotated[Vec3, AfterValidator(_nonzero_vec)]
 
 
 class Strict(BaseModel):
@@ -37,20 +47,86 @@ class Strict(BaseModel):
 # ---------------------------------------------------------------------------------------
 # Catheter (paper Table III) and environment
 # ---------------------------------------------------------------------------------------
-class TubeConfig(Strict):
-    """Silicone tube of the catheter body."""
+POISSON_TOL = 1e-3
+"""Relative tolerance between a given G and E / (2 (1 + ν)) when both are given."""
 
-    outer_diameter_mm: PositiveFloat = Field(3.18, description="Outer diameter of the tube, mm.")
-    inner_diameter_mm: NonNegFloat = Field(1.98, description="Inner (lumen) diameter, mm; 0 for a solid rod.")
-    length_mm: PositiveFloat = Field(101.35, description="Total length from the base mount to the tip, mm.")
-    youngs_modulus_mpa: PositiveFloat = Field(5.05, description="Young's modulus E, MPa (= N/mm²).")
-    shear_modulus_mpa: PositiveFloat = Field(1.87, description="Shear modulus G, MPa (the paper prints 'Unit'; it is MPa).")
-    density_kg_per_mm3: PositiveFloat = Field(1.12e-6, description="Density of the tube material, kg/mm³.")
+
+def _check_section(c, flexible: bool) -> None:
+    """Shared checks of a tube or segment section: ID < OD; G or ν (agreeing) on a flexible one."""
+    if c.inner_diameter_mm >= c.outer_diameter_mm:
+        raise ValueError(f"inner_diameter_mm ({c.inner_diameter_mm}) must be smaller than outer_diameter_mm ({c.outer_diameter_mm})")
+    G, nu, E = c.shear_modulus_mpa, c.poisson_ratio, c.youngs_modulus_mpa
+    if not flexible:
+        return
+    if E is None:
+        raise ValueError("youngs_modulus_mpa (E) is required")
+    if G is None and nu is None:
+        raise ValueError("give shear_modulus_mpa (G) or poisson_ratio (ν): the torsional stiffness needs one of them")
+    if G is not None and nu is not None and abs(G - E / (2.0 * (1.0 + nu))) > POISSON_TOL * G:
+        raise ValueError(f"shear_modulus_mpa ({G}) and poisson_ratio ({nu}) disagree: E / (2 (1 + ν)) = "
+                         f"{E / (2.0 * (1.0 + nu)):.6g} MPa; give one of them")
+
+
+def _shear_modulus(c) -> float:
+    if c.shear_modulus_mpa is not None:
+        return float(c.shear_modulus_mpa)
+    return c.youngs_modulus_mpa / (2.0 * (1.0 + c.poisson_ratio))
+
+
+_G_DESC = "Shear modulus G, MPa; null: from poisson_ratio (the paper prints 'Unit'; it is MPa)."
+_NU_DESC = "Poisson's ratio ν (dimensionless, −1 < ν < 0.5); null: from shear_modulus_mpa. G = E / (2 (1 + ν))."
+PoissonRatio = Annotated[float, Field(gt=-1.0, lt=0.5)]
+
+
+class TubeConfig(Strict):
+    """A uniform tube: the whole catheter body of one section and material (every field physical, so required).
+
+    Give the shear modulus G (``shear_modulus_mpa``) or Poisson's ratio ν (``poisson_ratio``);
+    giving both, they must agree: |G − E / (2 (1 + ν))| ≤ 1e-3 · G.
+    """
+
+    outer_diameter_mm: PositiveFloat = Field(description="Outer diameter of the tube, mm.")
+    inner_diameter_mm: NonNegFloat = Field(description="Inner (lumen) diameter, mm; 0 for a solid rod.")
+    length_mm: PositiveFloat = Field(description="Total length from the base mount to the tip, mm.")
+    youngs_modulus_mpa: PositiveFloat = Field(description="Young's modulus E, MPa (= N/mm²).")
+    shear_modulus_mpa: PositiveFloat | None = Field(None, description=_G_DESC)
+    poisson_ratio: PoissonRatio | None = Field(None, description=_NU_DESC)
+    density_kg_per_mm3: PositiveFloat = Field(description="Density of the tube material, kg/mm³ (silicone: about 1.1e-6).")
 
     @model_validator(mode="after")
-    def _inner_lt_outer(self):
-        if self.inner_diameter_mm >= self.outer_diameter_mm:
-            raise ValueError(f"inner_diameter_mm ({self.inner_diameter_mm}) must be smaller than outer_diameter_mm ({self.outer_diameter_mm})")
+    def _section_and_moduli(self):
+        _check_section(self, True)
+        return self
+
+    @property
+    def shear_modulus(self) -> float:
+        """G in MPa: as given, or E / (2 (1 + ν))."""
+        return _shear_modulus(self)
+
+
+class SegmentConfig(Strict):
+    """One axial segment of a segmented catheter (base to tip): its own section and material, or rigid.
+
+    A flexible segment needs E and G (or ν); a rigid one (``rigid: true``, e.g. a coil former)
+    takes neither: it neither bends nor twists. Every segment needs its section and density
+    (its weight).
+    """
+
+    name: str = Field("", description="A label (e.g. 'former').")
+    length_mm: PositiveFloat = Field(description="Axial length of the segment, mm.")
+    outer_diameter_mm: PositiveFloat = Field(description="Outer diameter, mm.")
+    inner_diameter_mm: NonNegFloat = Field(description="Inner (lumen) diameter, mm; 0 for a solid section.")
+    rigid: bool = Field(False, description="true: a rigid section (no bending, no twist; E and G not given).")
+    youngs_modulus_mpa: PositiveFloat | None = Field(None, description="Young's modulus E, MPa (required unless rigid).")
+    shear_modulus_mpa: PositiveFloat | None = Field(None, description=_G_DESC + " Not for a rigid segment.")
+    poisson_ratio: PoissonRatio | None = Field(None, description=_NU_DESC + " Not for a rigid segment.")
+    density_kg_per_mm3: PositiveFloat = Field(description="Density of the segment's material (its net weight per mm), kg/mm³.")
+
+    @model_validator(mode="after")
+    def _section_and_moduli(self):
+        _check_section(self, not self.rigid)
+        if self.rigid and any(getattr(self, k) is not None for k in ("youngs_modulus_mpa", "shear_modulus_mpa", "poisson_ratio")):
+            raise ValueError("a rigid segment takes no youngs_modulus_mpa, shear_modulus_mpa or poisson_ratio")
         return self
 
 
@@ -60,24 +136,17 @@ class CoilConfig(Strict):
     name: str = Field(description="Coil name; the currents CSV has a column '<name>_a'.")
     turns: Annotated[int, Field(gt=0)] = Field(description="Number of winding turns.")
     area_mm2: PositiveFloat = Field(description="Surface area enclosed by one turn, mm².")
-    axis_body: Vec3 = Field(description="Coil axis in the body frame of its link (normalized).")
-
-    @field_validator("axis_body")
-    @classmethod
-    def _nonzero(cls, v):
-        if math.hypot(*v) == 0:
-            raise ValueError("axis_body must be a non-zero vector")
-        return v
+    axis_body: NonZeroVec3 = Field(description="Coil axis in the body frame of its link (normalized).")
 
 
 class CoilSetConfig(Strict):
     """A coil set (one axial and two side coils on the prototype)."""
 
-    name: str = Field("coil_set", description="Coil-set name.")
-    s_mm: NonNegFloat = Field(72.9, description="Arc length of the coil-set centre from the base mount, mm.")
-    length_mm: NonNegFloat = Field(0.0, description="Axial extent of the coil set, mm (0: a point).")
-    mass_kg: NonNegFloat | None = Field(None, description="Coil-set mass, kg; null estimates it from the wire (38 AWG copper, "
-                                        "turns × perimeter of a circle of the coil area).")
+    name: str = Field(description="Coil-set name (referred to as 'coil_set:<name>' in load sets and calibration points).")
+    s_mm: NonNegFloat = Field(description="Arc length of the coil-set centre from the base mount, mm.")
+    length_mm: NonNegFloat = Field(description="Axial extent of the coil set, mm (0: a point).")
+    mass_kg: NonNegFloat | None = Field(description="Coil-set mass, kg; null (explicitly) estimates it from the wire "
+                                        "(copper of wire_diameter_mm, turns × perimeter of a circle of the coil area).")
     wire_diameter_mm: PositiveFloat = Field(0.1007, description="Bare wire diameter for the mass estimate, mm (38 AWG).")
     coils: list[CoilConfig] = Field(description="The coils of the set.")
 
@@ -85,30 +154,37 @@ class CoilSetConfig(Strict):
 class FieldConfig(Strict):
     """The scanner's static field."""
 
-    b0_t: Vec3 = Field((0.0, 3.0, 0.0), description="B0 in the catheter frame, T (3 T along +y).")
+    b0_t: Vec3 = Field(description="B0 in the catheter frame, T (the paper: [0, 3, 0], 3 T along +y).")
 
 
 class GravityConfig(Strict):
     """Gravity and buoyancy."""
 
-    enabled: bool = Field(True, description="Include weight and buoyancy.")
-    direction: Vec3 = Field((0.0, 0.0, 1.0), description="Gravity direction in the catheter frame (the catheter hangs along +z).")
-    acceleration_mps2: PositiveFloat = Field(9.80665, description="Gravitational acceleration, m/s².")
-    fluid_density_kg_per_mm3: NonNegFloat = Field(1.0e-6, description="Density of the surrounding fluid (water), kg/mm³.")
+    enabled: bool = Field(description="Include weight and buoyancy.")
+    direction: NonZeroVec3 = Field(description="Gravity direction in the catheter frame (the paper: [0, 0, 1], the catheter hangs along +z).")
+    acceleration_mps2: PositiveFloat = Field(9.80665, description="Gravitational acceleration, m/s² (standard gravity).")
+    fluid_density_kg_per_mm3: NonNegFloat = Field(description="Density of the surrounding fluid, kg/mm³ (water: 1.0e-6; air: 1.2e-9).")
 
 
 class CatheterConfig(Strict):
-    """The catheter prototype and its environment (paper Table III)."""
+    """A catheter and its environment: tube, coil sets, MRI field, gravity (the paper's prototype, Table III, is configs/catheter.yaml)."""
 
-    name: str = Field("prototype", description="A label for reports.")
-    tube: TubeConfig = Field(default_factory=TubeConfig, description="The tube.")
-    coil_sets: list[CoilSetConfig] = Field(default_factory=list, description="Coil sets, base to tip.")
-    field: FieldConfig = Field(default_factory=FieldConfig, description="MRI field.")
-    gravity: GravityConfig = Field(default_factory=GravityConfig, description="Gravity and buoyancy.")
+    name: str = Field("catheter", description="A label for reports.")
+    tube: TubeConfig | None = Field(None, description="The tube, uniform over the whole length (give this or segments).")
+    segments: Annotated[list[SegmentConfig], Field(min_length=1)] | None = Field(
+        None, description="The body as segments from the base to the tip (give this or tube); the length is their sum. "
+        "At least one must be flexible.")
+    coil_sets: list[CoilSetConfig] = Field(description="Coil sets, base to tip ([] for a passive tube driven by loads only).")
+    field: FieldConfig = Field(description="MRI field.")
+    gravity: GravityConfig = Field(description="Gravity and buoyancy.")
 
     @model_validator(mode="after")
     def _coils_inside(self):
-        L = self.tube.length_mm
+        if (self.tube is None) == (self.segments is None):
+            raise ValueError("give exactly one of tube (uniform) or segments")
+        if self.segments is not None and all(sg.rigid for sg in self.segments):
+            raise ValueError("segments: at least one segment must be flexible")
+        L = self.length_mm
         names = set()
         for i, cs in enumerate(self.coil_sets):
             if not (0.0 <= cs.s_mm <= L):
@@ -121,12 +197,28 @@ class CatheterConfig(Strict):
                 names.add(c.name)
         return self
 
-    def to_physics(self):
-        """The physics-layer :class:`~mricath_cli.physics.Catheter`."""
-        from .physics.catheter import Catheter, Coil, CoilSet, Tube
+    @property
+    def length_mm(self) -> float:
+        return self.tube.length_mm if self.tube is not None else float(sum(sg.length_mm for sg in self.segments))
 
-        t = self.tube
-        tube = Tube(t.outer_diameter_mm, t.inner_diameter_mm, t.length_mm, t.youngs_modulus_mpa, t.shear_modulus_mpa)
+    def to_physics(self):
+        """The physics-layer :class:`~mricath_cli.physics.Catheter`.
+
+        A segmented body keeps a nominal ``tube`` (the first flexible segment's section and
+        material over the whole length: the radius for the vision stages) and its ``segments``.
+        """
+        from .physics.catheter import Catheter, Coil, CoilSet, Segment, Tube
+
+        segments = ()
+        if self.tube is not None:
+            t = self.tube
+            tube = Tube(t.outer_diameter_mm, t.inner_diameter_mm, t.length_mm, t.youngs_modulus_mpa, t.shear_modulus)
+        else:
+            segments = tuple(Segment(sg.length_mm, sg.outer_diameter_mm, sg.inner_diameter_mm, sg.density_kg_per_mm3,
+                                     None if sg.rigid else sg.youngs_modulus_mpa, None if sg.rigid else _shear_modulus(sg),
+                                     sg.name) for sg in self.segments)
+            t = next(sg for sg in self.segments if not sg.rigid)
+            tube = Tube(t.outer_diameter_mm, t.inner_diameter_mm, self.length_mm, t.youngs_modulus_mpa, _shear_modulus(t))
         sets = tuple(
             CoilSet(cs.name, cs.s_mm, tuple(Coil(c.name, c.turns, c.area_mm2, tuple(c.axis_body)) for c in cs.coils),
                     cs.length_mm, cs.mass_kg, cs.wire_diameter_mm)
@@ -134,7 +226,7 @@ class CatheterConfig(Strict):
         )
         g = self.gravity
         return Catheter(tube, sets, tuple(self.field.b0_t), tuple(g.direction), g.acceleration_mps2,
-                        t.density_kg_per_mm3, g.fluid_density_kg_per_mm3, g.enabled)
+                        t.density_kg_per_mm3, g.fluid_density_kg_per_mm3, g.enabled, segments)
 
 
 # ---------------------------------------------------------------------------------------
@@ -291,6 +383,22 @@ class LoadSetConfig(Strict):
     group_weights: dict[str, NonNegFloat] = Field(default_factory=dict, description="Optional weight per group in calibration.")
 
 
+class ScaledLoadSetConfig(Strict):
+    """A load set written for one catheter (e.g. the paper's Table I for its prototype), rescaled to this one.
+
+    Every group at a coil set of the reference catheter is repeated at every coil set of
+    this catheter (named ``<group>:<set>``), a tip group stays at the tip, a group at an
+    arc length moves with the length. Each wrench component is scaled so that it bends
+    (or twists) this catheter as much as it bent the reference at its own point:
+    forces by the slope compliance ∫₀ˢ (s − x)/EI, bending torques by ∫₀ˢ 1/EI, torques
+    about the axis by ∫₀ˢ 1/GJ (the ratio reference / this catheter; for uniform tubes
+    F' = F · (EI'/EI) (s/s')²). Gravity and coil masses are this catheter's own.
+    """
+
+    scaled_from: Path = Field(description="The load set (e.g. loads/table1.yaml).")
+    reference_catheter: Path | CatheterConfig = Field(description="The catheter that load set was written for (e.g. catheter.yaml).")
+
+
 # ---------------------------------------------------------------------------------------
 # simulate
 # ---------------------------------------------------------------------------------------
@@ -329,7 +437,8 @@ class ActuationConfig(Strict):
     currents_csv: Path | None = Field(None, description="CSV, one row per time index, one column '<coil>_a' per coil, in A.")
     currents_a: list[list[float]] | None = Field(None, description="Inline currents, rows of per-coil amps.")
     wrenches: list[WrenchConfig] = Field(default_factory=list, description="Wrenches applied in every case.")
-    load_set: Path | None = Field(None, description="A load-set YAML: one case per load (currents zero).")
+    load_set: Path | ScaledLoadSetConfig | None = Field(None, description="A load-set YAML: one case per load (currents "
+                                                        "zero); or {scaled_from, reference_catheter} to rescale one to this catheter.")
 
 
 class OutputConfig(Strict):
@@ -341,7 +450,7 @@ class OutputConfig(Strict):
 class SimulateConfig(Strict):
     """``mricath simulate``: shapes of a model under a currents trajectory or loads."""
 
-    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (path) or inline.")
+    catheter: Path | CatheterConfig = Field(description="Catheter YAML (path) or inline.")
     model: ModelConfig = Field(default_factory=ModelConfig, description="Model.")
     actuation: ActuationConfig = Field(default_factory=ActuationConfig, description="Currents and loads.")
     solver: SolverConfig = Field(default_factory=SolverConfig, description="Solver settings.")
@@ -372,14 +481,14 @@ class CompareFiguresConfig(Strict):
 class CompareConfig(Strict):
     """``mricath compare``: models against measured shapes under the same currents (paper Sec. V-C)."""
 
-    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (path) or inline.")
+    catheter: Path | CatheterConfig = Field(description="Catheter YAML (path) or inline.")
     measured: Path = Field(description="Measured shape set (from reconstruct, or any shape set with currents).")
     models: list[CompareModelConfig] = Field(min_length=1, description="Models to compare.")
     solver: SolverConfig = Field(default_factory=SolverConfig, description="Solver settings for the PRB models.")
     figures: CompareFiguresConfig = Field(default_factory=CompareFiguresConfig, description="Figures.")
     csv: Path | None = Field(None, description="Tidy CSV of the metrics (default: next to the artifact, .csv).")
     paper_solve_time_s: dict[str, float] = Field(default_factory=lambda: {"3R": 0.2093, "6R": 0.5761, "9R": 1.1957, "3R*": 0.2500},
-                                                 description="The paper's average inverse-kinematics times (MATLAB), shown for reference.")
+                                                 description="The paper's average inverse-kinematics times (MATLAB) by label, shown only on the paper's prototype and only for the paper's models (nR: uniform n joints; 3R*: a 3-joint params file).")
 
 
 class ReportConfig(Strict):
@@ -396,33 +505,136 @@ class ReportConfig(Strict):
 # ---------------------------------------------------------------------------------------
 # Loading with clear errors
 # ---------------------------------------------------------------------------------------
+class Yaml12Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # libyaml's parser when present (~10× faster)
+    """PyYAML's safe loader with the YAML 1.2 core schema's scalars.
+
+    YAML 1.1 (PyYAML's default) reads ``1e1`` as a string and ``yes``/``on`` as booleans;
+    YAML 1.2 reads ``1e1`` as the number 10 and only ``true``/``false`` as booleans,
+    ``0o17``/``0x1f`` as integers and ``017`` as 17.
+    """
+
+
+_CORE_TAGS = ("bool", "int", "float", "null")
+Yaml12Loader.yaml_implicit_resolvers = {
+    k: [r for r in v if r[0] not in {f"tag:yaml.org,2002:{t}" for t in _CORE_TAGS}]
+    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_YAML12 = {
+    "bool": (r"^(?:true|True|TRUE|false|False|FALSE)$", "tTfF"),
+    "null": (r"^(?:~|null|Null|NULL|)$", ["~", "n", "N", ""]),
+    "int": (r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$", "-+0123456789"),
+    "float": (r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$",
+              "-+.0123456789"),
+}
+for _tag, (_rx, _first) in _YAML12.items():
+    import re as _re
+
+    Yaml12Loader.add_implicit_resolver(f"tag:yaml.org,2002:{_tag}", _re.compile(_rx), list(_first))
+
+
+def _construct_int12(loader, node):
+    v = loader.construct_scalar(node)
+    return int(v, 0) if v[:2] in ("0o", "0x") else int(v, 10)
+
+
+def _construct_float12(loader, node):
+    v = loader.construct_scalar(node).lower()
+    return float(v.replace(".inf", "inf").replace(".nan", "nan"))
+
+
+Yaml12Loader.add_constructor("tag:yaml.org,2002:int", _construct_int12)
+Yaml12Loader.add_constructor("tag:yaml.org,2002:float", _construct_float12)
+
+
+def yaml_load(text: str) -> Any:
+    """Parse YAML text with the YAML 1.2 core schema (see :class:`Yaml12Loader`)."""
+    return yaml.load(text, Loader=Yaml12Loader)  # noqa: S506 (a SafeLoader subclass)
+
+
 def _parse_value(text: str) -> Any:
     try:
-        return yaml.safe_load(text)
+        return yaml_load(text)
     except yaml.YAMLError:
         return text
 
 
-def _apply_override(data: dict, dotted: str, source: str) -> tuple[list[str], Any]:
-    """Set ``key.sub.0.x=value`` in ``data`` (integers index lists); returns (key path, value)."""
+def _field_models(model: type[BaseModel] | None, name: str) -> tuple[list[type[BaseModel]], bool, bool]:
+    """What field ``name`` of ``model`` accepts: (config models, whether a Path, whether a list of them);
+    for a list field, the models and paths are those of its items."""
+    import types
+    import typing
+
+    info = model.model_fields.get(name) if model is not None else None
+    if info is None:
+        return [], False, False
+    ann = info.annotation
+
+    def members(t):
+        if typing.get_origin(t) is Annotated:
+            return members(typing.get_args(t)[0])
+        if typing.get_origin(t) in (typing.Union, types.UnionType):
+            return [m for a in typing.get_args(t) for m in members(a)]
+        return [t]
+
+    ms = members(ann)
+    is_list = any(typing.get_origin(m) is list for m in ms)
+    if is_list:
+        ms = [x for m in ms if typing.get_origin(m) is list for x in members(typing.get_args(m)[0])]
+    models = [m for m in ms if isinstance(m, type) and issubclass(m, BaseModel)]
+    return models, any(m is Path for m in ms), is_list
+
+
+@dataclass
+class Override:
+    """One ``key.sub=value`` override as applied: its key path, the parsed value and, when it
+    reached into a file the config references, that file (inlined for the run)."""
+
+    text: str
+    parts: list[str]
+    value: Any
+    into_file: Path | None = None
+
+
+def apply_override(data: dict, dotted: str, source: str | os.PathLike, model: type[BaseModel] | None = None,
+                   base_dir: Path | None = None, inlined: dict | None = None) -> Override:
+    """Set ``key.sub.0.x=value`` in the raw config ``data`` (integers index lists).
+
+    The value is typed as YAML 1.2 reads it (``1e1`` is a number, ``[1, 2]`` a list).
+    Given the config's ``model`` and ``base_dir``, a key that continues past a field
+    naming another config file (``catheter.tube.youngs_modulus_mpa=8`` where
+    ``catheter: catheter.yaml``) reads that file, inlines it into ``data`` and sets the
+    field inside it: the override applies to the run only, the file is not touched.
+    ``inlined`` collects {key path: file} of every file so inlined (for the provenance
+    and for resolving the paths inside it against its own directory).
+    """
     if "=" not in dotted:
         raise InputError(source, dotted, "override must look like key.sub=value")
     key, val = dotted.split("=", 1)
     parts = [p for p in key.strip().split(".") if p]
     if not parts:
         raise InputError(source, dotted, "override must look like key.sub=value")
-    d = data
+    inlined = {} if inlined is None else inlined
+    d, m = data, model
     for i, p in enumerate(parts[:-1]):
+        here = ".".join(parts[:i])
         if isinstance(d, list):
             if not p.isdigit() or int(p) >= len(d):
-                raise InputError(source, key, f"'{p}' is not an index of the {len(d)}-item list at '{'.'.join(parts[:i])}'")
+                raise InputError(source, key, f"'{p}' is not an index of the {len(d)}-item list at '{here}'")
             d = d[int(p)]
             continue
+        models, takes_path, _ = _field_models(m, p)
+        if isinstance(d.get(p), str) and takes_path and models and base_dir is not None:
+            ref = Path(d[p]) if Path(d[p]).is_absolute() else base_dir / d[p]
+            d[p], _ = read_yaml(ref)
+            inlined[".".join(parts[: i + 1])] = ref
+            base_dir = ref.parent
+        elif isinstance(d.get(p), str) and takes_path:
+            raise InputError(source, key, f"'{'.'.join(parts[: i + 1])}' names a file ({d[p]}) whose fields cannot be set from here")
         if d.get(p) is None:
             d[p] = {}
         if not isinstance(d[p], (dict, list)):
             raise InputError(source, key, f"cannot set inside '{p}', which is not a mapping or list")
         d = d[p]
+        m = models[0] if len(models) == 1 else None  # of a list field: the item model (the next part indexes it)
     last = parts[-1]
     value = _parse_value(val)
     if isinstance(d, list):
@@ -431,10 +643,8 @@ def _apply_override(data: dict, dotted: str, source: str) -> tuple[list[str], An
         d[int(last)] = value
     else:
         d[last] = value
-    return parts, value
-
-
-_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when present: the same safe subset, ~10× faster
+    into = [ref for k, ref in inlined.items() if parts[: len(k.split("."))] == k.split(".")]
+    return Override(dotted, parts, value, into[-1] if into else None)
 
 
 def read_yaml(path: str | os.PathLike) -> tuple[dict, str]:
@@ -449,7 +659,7 @@ def read_yaml(path: str | os.PathLike) -> tuple[dict, str]:
     except (OSError, UnicodeDecodeError) as e:
         raise InputError(p, None, f"cannot be read as text ({type(e).__name__})")
     try:
-        data = yaml.load(text, Loader=_YAML_LOADER)
+        data = yaml_load(text)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else None
@@ -462,14 +672,20 @@ def read_yaml(path: str | os.PathLike) -> tuple[dict, str]:
     return data, text
 
 
+def _clean_loc(loc) -> tuple:
+    """A pydantic error location without the union-member tags (``CatheterConfig``, ``lax-or-strict[…]``)."""
+    return tuple(x for x in loc if not (isinstance(x, str) and ("[" in x or (x[:1].isupper() and x.endswith("Config")))))
+
+
 def _fmt_loc(loc) -> str:
-    return ".".join(str(x) for x in loc) or "(top level)"
+    return ".".join(str(x) for x in _clean_loc(loc)) or "(top level)"
 
 
 def validation_error(path, err: ValidationError) -> InputError:
     errs = err.errors()
-    # a misspelt key also shows up as a missing field: name the unknown key first
-    e = next((x for x in errs if x["type"] == "extra_forbidden"), errs[0])
+    # a misspelt key also shows up as a missing field: name the unknown key first; of a union
+    # (a path or an inline section), name the deepest problem (the one inside the section given)
+    e = min(errs, key=lambda x: (x["type"] != "extra_forbidden", -len(_clean_loc(x["loc"]))))
     loc = _fmt_loc(e["loc"])
     msg = e["msg"]
     typ = e["type"]
@@ -480,7 +696,9 @@ def validation_error(path, err: ValidationError) -> InputError:
     inp = e.get("input")
     if typ not in ("missing", "extra_forbidden") and not isinstance(inp, (dict, list)):
         msg += f" (got {inp!r})"
-    more = len(err.errors()) - 1
+    chosen = _clean_loc(e["loc"])
+    # the other members of a union (e.g. the 'path' reading of an inline section) are not more problems
+    more = sum(1 for x in errs if x is not e and _clean_loc(x["loc"]) != chosen[: len(_clean_loc(x["loc"]))])
     if more:
         msg += f" [and {more} more problem{'s' if more > 1 else ''}]"
     return InputError(path, loc, msg)
@@ -514,26 +732,61 @@ def load_config(model: type[T], path: str | os.PathLike, overrides: list[str] | 
 
     Paths inside are resolved relative to the file's directory. For a stage's top-level
     config, pass ``overrides`` (the ``--set`` flags, possibly empty): they win over
-    ``MRICATH_SET``, which wins over the file. Nested files (``overrides=None``) take neither.
+    ``MRICATH_SET``, which wins over the file (see :func:`apply_override`, which also
+    reaches into referenced files). Nested files (``overrides=None``) take neither.
+    With overrides, the effective text is the config after them, headed by a comment
+    that lists them and the files they reached into (the artifact's provenance).
     A bad override is blamed on the override (``MRICATH_SET`` or ``--set``), not on the file.
     """
     data, text = read_yaml(path)
     ov = _override_sources(overrides)
-    keys = [(_apply_override(data, o, origin), origin) for o, origin in ov]
+    base = Path(path).parent
+    inlined: dict[str, Path] = {}
+    applied = [apply_override(data, o, f"{origin} (applied to {path})", model, base, inlined) for o, origin in ov]
     if ov:
-        text = yaml.safe_dump(data, sort_keys=False)
-    cfg = parse_config(model, data, path, [(parts, origin) for (parts, _), origin in keys])
-    resolve_paths(cfg, Path(path).parent)
-    for (parts, value), _ in keys:  # paths given on the command line stay relative to the current directory
-        _set_cli_path(cfg, parts, value)
+        text = override_header(applied, inlined) + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+    try:
+        cfg = parse_config(model, data, path, [(o.parts, origin) for o, (_, origin) in zip(applied, ov)])
+    except InputError as e:  # a bad field inside a file an override reached into: name that file too
+        hit = [k for k in inlined if e.field and (e.field == k or e.field.startswith(k + "."))]
+        if not hit:
+            raise
+        raise InputError(f"{path} (with {inlined[hit[-1]]} and the overrides)", e.field, e.expected) from None
+    for dotted, ref in inlined.items():  # paths inside an inlined file stay relative to that file
+        sub = _walk(cfg, dotted.split("."))
+        if isinstance(sub, BaseModel):
+            resolve_paths(sub, ref.parent.resolve())
+    resolve_paths(cfg, base)
+    for o in applied:  # paths given on the command line stay relative to the current directory
+        _set_cli_path(cfg, o.parts, o.value)
     return cfg, text
 
 
-def _set_cli_path(obj, parts: list[str], value) -> None:
-    for p in parts[:-1]:
+def override_header(applied: list[Override], inlined: dict[str, Path]) -> str:
+    """YAML comment lines recording the overrides of a run and the files they reached into."""
+    lines = [f"# override: {o.text}" + (f"  (into {o.into_file})" if o.into_file else "") for o in applied]
+    lines += [f"# {k}: inlined from {p} (sha256 {_sha256(p)})" for k, p in inlined.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _sha256(p: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(Path(p).read_bytes()).hexdigest()
+
+
+def _walk(obj, parts: list[str]):
+    for p in parts:
         obj = obj[int(p)] if isinstance(obj, list) else getattr(obj, p, None)
         if obj is None:
-            return
+            return None
+    return obj
+
+
+def _set_cli_path(obj, parts: list[str], value) -> None:
+    obj = _walk(obj, parts[:-1])
+    if obj is None:
+        return
     last = parts[-1]
     cur = getattr(obj, last, None) if isinstance(obj, BaseModel) else None
     if isinstance(cur, Path) and isinstance(value, str):
@@ -552,6 +805,8 @@ def resolve_paths(obj: BaseModel, base: Path) -> None:
         elif isinstance(v, BaseModel):
             resolve_paths(v, base)
         elif isinstance(v, list):
+            if v and all(isinstance(x, Path) for x in v):
+                object.__setattr__(obj, name, [x if x.is_absolute() else base / x for x in v])
             for x in v:
                 if isinstance(x, BaseModel):
                     resolve_paths(x, base)
@@ -594,10 +849,6 @@ class CalibratePointConfig(Strict):
         if self.alpha == 0 and self.beta == 0:
             raise ValueError("alpha and beta are both 0: the point would not count")
         return self
-
-
-def _default_points() -> list[CalibratePointConfig]:
-    return [CalibratePointConfig(at="coil_set"), CalibratePointConfig(at="tip")]
 
 
 class CalibrateParamsConfig(Strict):
@@ -692,11 +943,13 @@ class ComparisonConfig(Strict):
 class CalibrateConfig(Strict):
     """``mricath calibrate``: PSO of the PRB parameters against a reference (paper Sec. IV, eq. 9)."""
 
-    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (path) or inline.")
-    loads: Path | LoadSetConfig | None = Field(None, description="Load set (e.g. loads/table1.yaml); not with reference.measured.")
+    catheter: Path | CatheterConfig = Field(description="Catheter YAML (path) or inline.")
+    loads: Path | LoadSetConfig | ScaledLoadSetConfig | None = Field(
+        None, description="Load set (e.g. loads/table1.yaml), inline, or {scaled_from, reference_catheter} (the Table I "
+        "scheme for any catheter); not with reference.measured.")
     group_weights: dict[str, NonNegFloat] = Field(default_factory=dict, description="Per-group weights; override the load set's group_weights.")
-    points: list[CalibratePointConfig] = Field(default_factory=_default_points, min_length=1,
-                                               description="Reference points P of eq. (9a) (default: coil-set centre and tip).")
+    points: Annotated[list[CalibratePointConfig], Field(min_length=1)] | None = Field(
+        None, description="Reference points P of eq. (9a); null: every coil set's centre and the tip.")
     params: CalibrateParamsConfig = Field(default_factory=CalibrateParamsConfig, description="Searched parameters and bounds.")
     reference: ReferenceConfig = Field(default_factory=ReferenceConfig, description="Reference deflections.")
     optimizer: OptimizerConfig = Field(default_factory=OptimizerConfig, description="Particle swarm.")
@@ -715,17 +968,10 @@ class CirclePathConfig(Strict):
 
     center_mm: Vec3 = Field(description="Centre of the circle in the catheter frame, mm (e.g. [0, 15, 99]).")
     radius_mm: PositiveFloat = Field(description="Radius, mm.")
-    normal: Vec3 = Field((0.0, 0.0, 1.0), description="Normal of the circle's plane (default: the catheter axis z).")
+    normal: NonZeroVec3 = Field((0.0, 0.0, 1.0), description="Normal of the circle's plane (default: the catheter axis z).")
     n_points: Annotated[int, Field(ge=1, le=100000)] = Field(36, description="Number of target points.")
     start_angle_rad: float = Field(0.0, description="Angle of the first point from e1, rad.")
     turns: PositiveFloat = Field(1.0, description="Number of turns (a full turn does not repeat its first point).")
-
-    @field_validator("normal")
-    @classmethod
-    def _nonzero_normal(cls, v):
-        if math.hypot(*v) == 0:
-            raise ValueError("normal must be a non-zero vector")
-        return v
 
 
 class ActuatePathConfig(Strict):
@@ -791,7 +1037,7 @@ class ActuateOutputConfig(Strict):
 class ActuateConfig(Strict):
     """``mricath actuate``: currents that drive a model's tip along a path (paper Figs. 2–3)."""
 
-    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (path) or inline.")
+    catheter: Path | CatheterConfig = Field(description="Catheter YAML (path) or inline.")
     model: ModelConfig = Field(default_factory=ModelConfig, description="The model inverted (PRB or rod).")
     path: ActuatePathConfig = Field(description="Target tip path.")
     wrenches: list[WrenchConfig] = Field(default_factory=list, description="Wrenches applied at every point (e.g. a contact force).")
@@ -996,7 +1242,7 @@ class ReconChecksConfig(Strict):
 class ReconstructConfig(Strict):
     """``mricath reconstruct``: 3D catheter shapes from catadioptric images."""
 
-    catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (tube radius, length, coil names).")
+    catheter: Path | CatheterConfig = Field(description="Catheter YAML (tube radius, length, coil names).")
     camera: ReconCameraConfig = Field(default_factory=ReconCameraConfig, description="Camera prior.")
     rig: Path | None = Field(None, description="An existing rig artifact (rig.h5) to reuse instead of calibrating.")
     calibration: ReconCalibrationConfig | None = Field(None, description="Board images for the rig calibration (when rig is null).")

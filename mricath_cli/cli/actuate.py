@@ -46,10 +46,10 @@ def actuate(
                 csv_p = stem.with_name(stem.name + "_currents.csv")
                 write_currents_csv(csv_p, a.currents_a, a.coil_names)
                 arts["currents_csv"] = str(csv_p)
-                if a.approach_currents_a is not None and len(a.approach_currents_a):
-                    # the whole history from zero currents: approach rows first, then the path
+                if a.trail_currents_a is not None and len(a.trail_currents_a):
+                    # every accepted step from zero currents, in solve order; path_index marks each point's row
                     full_p = stem.with_name(stem.name + "_currents_from_zero.csv")
-                    write_currents_csv(full_p, np.concatenate([a.approach_currents_a, a.currents_a]), a.coil_names)
+                    write_currents_csv(full_p, a.trail_currents_a, a.coil_names, a.trail_point)
                     arts["currents_from_zero_csv"] = str(full_p)
             if cfg.output.figures:
                 with export_formats(figure_format):
@@ -57,6 +57,7 @@ def actuate(
             write_actuate(out_p, a, Provenance.for_inputs("actuate", text, config, run.inputs))
         written = list(arts.values())
         bad = np.flatnonzero(~a.reached)
+        st = list(a.status or [])
         n_eval = 0 if a.eval_converged is None else int((~a.eval_converged).sum())
         finish(StageSummary(
             "actuate",
@@ -65,10 +66,12 @@ def actuate(
              "max_residual_mm": float(np.nanmax(a.residual_mm)) if a.n_points else None,
              "max_abs_current_a": float(np.abs(a.currents_a[a.reached]).max()) if a.reached.any() else None,
              "max_current_a": a.max_current_a, "forward_solves": run.n_forward_solves, "unreachable_indices": bad,
+             "status": st, "distance_mm": a.distance_mm,
              "evaluated": [{"model": lab, "mean_tip_error_mm": float(np.nanmean(e)) if np.isfinite(e).any() else None,
                             "max_tip_error_mm": float(np.nanmax(e)) if np.isfinite(e).any() else None}
                            for lab, e in zip(a.eval_labels, a.eval_error_mm if a.eval_error_mm is not None else [])]},
             arts,
             n_flagged=int(bad.size) + n_eval,
-            warnings=[f"{bad.size} target point(s) unreachable by the {a.model} model; they are flagged in the artifact "
-                      "(reached = false, flag_reason)"] if bad.size else []), json_out, strict)
+            warnings=[f"{bad.size} target point(s) not reached by the {a.model} model ({st.count('unreachable')} unreachable, "
+                      f"{st.count('stalled')} stalled solve(s)); they are flagged in the artifact (reached = false, status, "
+                      "flag_reason)"] if bad.size else []), json_out, strict)

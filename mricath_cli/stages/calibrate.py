@@ -32,14 +32,15 @@ from typing import Callable
 import numpy as np
 
 from ..artifacts import ParamsResult, Provenance, ReferenceSet, refuse_overwrite, reusable_reference, write_reference
-from ..config import CalibrateConfig, LoadSetConfig, ModelConfig, load_load_set
+from ..config import CalibrateConfig, CalibratePointConfig, ModelConfig
 from ..errors import InputError
 from ..physics.catheter import Catheter
 from ..physics.equilibrium import SolverOptions
 from ..physics.loads import WrenchArrays, stack_load_sets
-from ..physics.prb import PRBModel
+from ..physics.prb import PRBModel, rigid_spans
+from ..physics.prb import layout as prb_layout
 from ._objective import Breakdown, Objective, ParamSpace, Targets
-from .common import build_catheter, build_prb, expand_load_set, resolve_at
+from .common import build_catheter, build_prb, expand_load_set, resolve_at, resolve_load_set
 
 Progress = Callable[[str, int, int, float], None]  # (phase, step, total, best cost); phase reference|swarm|polish
 
@@ -74,9 +75,16 @@ class Problem:
         return np.array([self.group_weights[g] for g in self.case_groups], dtype=float)
 
 
+def default_points(catheter: Catheter) -> list[CalibratePointConfig]:
+    """Eq. (9a)'s points when none are given: every coil set's centre, then the tip."""
+    sets = catheter.coil_sets
+    ats = ["coil_set"] if len(sets) == 1 else [f"coil_set:{cs.name}" for cs in sets]
+    return [CalibratePointConfig(at=a) for a in ats] + [CalibratePointConfig(at="tip")]
+
+
 def _resolve_points(cfg: CalibrateConfig, catheter: Catheter, source: str):
     names, s, a, b = [], [], [], []
-    for i, p in enumerate(cfg.points):
+    for i, p in enumerate(cfg.points if cfg.points is not None else default_points(catheter)):
         si = resolve_at(p.at, catheter, source, f"points.{i}.at")
         nm = p.name or (str(p.at) if not isinstance(p.at, (int, float)) else f"s={si:g}mm")
         if nm in names:
@@ -114,11 +122,8 @@ def resolve_problem(cfg: CalibrateConfig, source: str) -> Problem:
         inputs.append(measured)
         label = f"measured shapes {Path(measured).name} ({T} time indices)"
     else:
-        if isinstance(cfg.loads, LoadSetConfig):
-            lcfg, lsrc = cfg.loads, source
-        else:
-            lcfg, lsrc = load_load_set(cfg.loads), str(cfg.loads)
-            inputs.append(cfg.loads)
+        lcfg, lsrc, files = resolve_load_set(cfg.loads, catheter, source)
+        inputs += files
         cases = expand_load_set(lcfg, catheter, lsrc, cfg.limits)
         if not cases:
             raise InputError(lsrc, "groups", "the load set has no cases")
@@ -292,7 +297,7 @@ def build_space(cfg: CalibrateConfig, catheter: Catheter, source: str) -> ParamS
     p = cfg.params
     try:
         return ParamSpace(p.n, catheter.length_mm, p.min_link_mm, tuple(p.bend_nmm_per_rad), tuple(p.twist_nmm_per_rad),
-                          p.separate_bend_xy, p.log_scale)
+                          p.separate_bend_xy, p.log_scale, tuple(rigid_spans(catheter)))
     except ValueError as e:
         raise InputError(source, "params.min_link_mm", str(e)) from None
 
@@ -471,7 +476,7 @@ def _tip_point(problem: Problem) -> int:
 def comparison_models(cfg: CalibrateConfig, catheter: Catheter, source: str) -> list[tuple[str, PRBModel, Path | None]]:
     out: list[tuple[str, PRBModel, Path | None]] = []
     if cfg.comparison.uniform_baseline:
-        m = PRBModel.uniform(catheter.tube, cfg.params.n)
+        m = prb_layout(catheter, cfg.params.n, "uniform")
         out.append((f"{cfg.params.n}R uniform", m, None))
     for i, c in enumerate(cfg.comparison.models):
         if c.model.type != "prb":
@@ -519,8 +524,11 @@ def run_calibrate(cfg: CalibrateConfig, source: str, reference_path: Path, confi
 
     t_opt = time.perf_counter()
     seeds = []
-    for layout in cfg.optimizer.seed_layouts:
-        m = getattr(PRBModel, layout)(problem.catheter.tube, cfg.params.n)
+    for kind in cfg.optimizer.seed_layouts:
+        try:
+            m = prb_layout(problem.catheter, cfg.params.n, kind)
+        except ValueError as e:
+            raise InputError(source, "optimizer.seed_layouts", str(e)) from None
         seeds.append(space.encode(m.lengths_mm, m.stiffness_nmm_per_rad)[0])
     sw = run_swarm(obj, space, cfg.optimizer, seeds, progress)
     po = polish(obj, sw.x, sw.cost, cfg.optimizer.polish, progress)

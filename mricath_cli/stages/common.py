@@ -6,12 +6,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import (CatheterConfig, LimitsConfig, LoadSetConfig, ModelConfig, PRBParamsFile, load_catheter, load_load_set,
-                      load_params_yaml)
+from ..config import (CatheterConfig, LimitsConfig, LoadGroupConfig, LoadSetConfig, ModelConfig, PRBParamsFile,
+                      ScaledLoadSetConfig, load_catheter, load_load_set, load_params_yaml)
 from ..errors import InputError
 from ..physics.catheter import Catheter
 from ..physics.loads import LoadSet, PointWrench, WrenchArrays, stack_load_sets
-from ..physics.prb import PRBModel
+from ..physics.prb import PRBModel, layout
 
 
 def build_catheter(ref) -> tuple[Catheter, CatheterConfig, Path | None]:
@@ -43,9 +43,10 @@ def build_prb(model_cfg: ModelConfig, catheter: Catheter, source: str = "model")
         return m
     if model_cfg.n is None:
         raise InputError(source, "model.n", "number of joints required for a PRB model without params")
-    if model_cfg.layout == "uniform":
-        return PRBModel.uniform(catheter.tube, model_cfg.n)
-    return PRBModel.centered(catheter.tube, model_cfg.n)
+    try:
+        return layout(catheter, model_cfg.n, model_cfg.layout)
+    except ValueError as e:
+        raise InputError(source, "model.n", str(e))
 
 
 def resolve_at(at, catheter: Catheter, source: str, field: str) -> float:
@@ -88,18 +89,75 @@ def expand_load_set(cfg: LoadSetConfig, catheter: Catheter, source: str = "load 
     return cases
 
 
-def load_set_from_file(path: Path, catheter: Catheter, limits: LimitsConfig | None = None) -> tuple[list[LoadSet], LoadSetConfig]:
-    cfg = load_load_set(path)
-    return expand_load_set(cfg, catheter, str(path), limits), cfg
+def load_set_from_file(path, catheter: Catheter, limits: LimitsConfig | None = None
+                       ) -> tuple[list[LoadSet], LoadSetConfig, list[Path]]:
+    """The load cases of a load-set reference (file, inline or scaled); also the files read."""
+    cfg, src, files = resolve_load_set(path, catheter, "load set")
+    return expand_load_set(cfg, catheter, src, limits), cfg, files
+
+
+def resolve_load_set(ref, catheter: Catheter, source: str) -> tuple[LoadSetConfig, str, list[Path]]:
+    """A load set given as a file, inline, or scaled from another catheter's: (config, its source, files read)."""
+    if isinstance(ref, LoadSetConfig):
+        return ref, source, []
+    if isinstance(ref, ScaledLoadSetConfig):
+        base = load_load_set(ref.scaled_from)
+        refcat, _, refpath = build_catheter(ref.reference_catheter)
+        scaled = scale_load_set(base, refcat, catheter, str(ref.scaled_from))
+        return scaled, str(ref.scaled_from), [ref.scaled_from] + ([refpath] if refpath else [])
+    return load_load_set(ref), str(ref), [Path(ref)]
+
+
+def _scale_factors(ref: Catheter, s_ref: float, cath: Catheter, s: float) -> np.ndarray:
+    """Per wrench component [f_x f_y f_z τ_x τ_y τ_z]: reference compliance / this catheter's at its point."""
+    a, b = np.asarray(ref.compliance_integrals(s_ref)), np.asarray(cath.compliance_integrals(s))
+    cf, cb, ct = a / b
+    return np.array([cf, cf, cf, cb, cb, ct])
+
+
+def scale_load_set(base: LoadSetConfig, ref: Catheter, catheter: Catheter, source: str) -> LoadSetConfig:
+    """The load set ``base`` (written for ``ref``) rescaled to ``catheter`` (see :class:`ScaledLoadSetConfig`)."""
+    groups, weights = [], {}
+    for gi, g in enumerate(base.groups):
+        s_ref = resolve_at(g.at, ref, source, f"groups.{gi}.at")
+        if isinstance(g.at, str) and g.at.startswith("coil_set"):
+            if not catheter.coil_sets:
+                raise InputError(source, f"groups.{gi}.at", "a coil-set load, but the catheter has no coil sets")
+            targets = [(f"{g.name}:{cs.name}", f"coil_set:{cs.name}", cs.s_mm) for cs in catheter.coil_sets]
+        elif g.at == "tip":
+            targets = [(g.name, "tip", catheter.length_mm)]
+        else:
+            s_new = s_ref * catheter.length_mm / ref.length_mm
+            targets = [(g.name, s_new, s_new)]
+        for name, at, s in targets:
+            f = _scale_factors(ref, s_ref, catheter, s)
+            d = np.asarray(g.direction, float)
+            used = f[d != 0]
+            if used.size and np.allclose(used, used[0], rtol=1e-12):  # one factor: scale the values, keep the direction
+                vals = {"values": [v * used[0] for v in g.values]} if g.values is not None else \
+                       {"linspace": (g.linspace[0] * used[0], g.linspace[1] * used[0], g.linspace[2])}
+                direction = tuple(d)
+            else:
+                vals = {"values": g.values} if g.values is not None else {"linspace": g.linspace}
+                direction = tuple(d * f)
+            groups.append(LoadGroupConfig(name=name, at=at, direction=direction, frame=g.frame, unit=g.unit, **vals))
+            if g.name in base.group_weights:
+                weights[name] = base.group_weights[g.name]
+    return LoadSetConfig(name=f"{base.name} (scaled to {catheter.length_mm:g} mm, {len(catheter.coil_sets)} coil set(s))",
+                         description=f"{base.description} Rescaled from {source} to this catheter's rigidity.",
+                         groups=groups, group_weights=weights)
 
 
 def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, columns_are: str,
-                     max_rows: int | None = None, limit_key: str = "max_cases") -> np.ndarray:
+                     other_columns: tuple[str, ...] | None = None, max_rows: int | None = None,
+                     limit_key: str = "max_cases") -> np.ndarray:
     """A (rows, len(columns)) float table from a CSV, by column name.
 
     Rejects a missing file, an unparsable file, missing columns, an empty table, more than
     ``max_rows`` rows (read no further) and non-numeric, NaN or infinite cells, naming the
     file, the column and the (1-based) row.
+    With ``other_columns`` given, any column that is neither in ``columns`` nor in
+    ``other_columns`` is an error too (a current for a coil that does not exist).
     """
     import pandas as pd
 
@@ -113,7 +171,14 @@ def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, c
     df.columns = [str(c).strip() for c in df.columns]
     missing = [c for c in columns if c not in df.columns]
     if missing:
-        raise InputError(p, missing[0], f"column missing; expected {columns_are}: {', '.join(columns)}")
+        raise InputError(p, ", ".join(missing), f"column{'s' if len(missing) > 1 else ''} missing; expected {columns_are}: "
+                         f"{', '.join(columns)}")
+    if other_columns is not None:
+        extra = [c for c in df.columns if c not in columns and c not in other_columns]
+        if extra:
+            raise InputError(p, ", ".join(extra), f"unexpected column{'s' if len(extra) > 1 else ''}: expected exactly "
+                             f"{columns_are}: {', '.join(columns)}" + (f" (and optionally {', '.join(other_columns)})"
+                                                                        if other_columns else ""))
     if len(df) == 0:
         raise InputError(p, None, f"no rows; expected one row per {rows_are}")
     if max_rows is not None and len(df) > max_rows:
@@ -129,16 +194,30 @@ def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, c
     return out
 
 
+CURRENTS_OTHER_COLUMNS = ("time_index", "time_s", "path_index")
+"""Columns a currents CSV may have besides exactly one '<coil>_a' per coil."""
+
+
 def read_currents_csv(path: Path, coil_names: tuple[str, ...], max_rows: int | None = None) -> np.ndarray:
-    """Currents (T, n_coils) in A from a CSV with a column '<coil>_a' per coil."""
-    return read_numeric_csv(path, [f"{c}_a" for c in coil_names], "A", "time index", "one column per coil", max_rows)
+    """Currents (T, n_coils) in A from a CSV with exactly one column '<coil>_a' per coil.
+
+    A column for a coil the catheter does not have (or any column other than
+    ``time_index`` / ``time_s``) is an error, as is a catheter without coils.
+    """
+    if not coil_names:
+        raise InputError(path, None, "currents given, but the catheter has no coil sets (no coil to drive)")
+    return read_numeric_csv(path, [f"{c}_a" for c in coil_names], "A", "time index", "one column per coil",
+                            other_columns=CURRENTS_OTHER_COLUMNS, max_rows=max_rows)
 
 
-def write_currents_csv(path: Path, currents_a: np.ndarray, coil_names) -> None:
+def write_currents_csv(path: Path, currents_a: np.ndarray, coil_names, path_index: np.ndarray | None = None) -> None:
+    """Currents as a CSV readable by ``simulate`` (time_index, optionally path_index, then '<coil>_a')."""
     import pandas as pd
 
     df = pd.DataFrame(np.asarray(currents_a), columns=[f"{c}_a" for c in coil_names])
     df.insert(0, "time_index", np.arange(len(df)))
+    if path_index is not None:
+        df.insert(1, "path_index", np.asarray(path_index, int))
     from ..artifacts import atomic_path
 
     with atomic_path(path) as tmp:

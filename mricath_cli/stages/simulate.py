@@ -43,6 +43,8 @@ def resolve_actuation(cfg: SimulateConfig, catheter: Catheter, source: str) -> A
         currents = read_currents_csv(a.currents_csv, catheter.coil_names, cfg.limits.max_cases)
         inputs.append(a.currents_csv)
     elif a.currents_a is not None:
+        if nc == 0:
+            raise InputError(source, "actuation.currents_a", "currents given, but the catheter has no coil sets (no coil to drive)")
         cfg.limits.check(len(a.currents_a), "max_cases", source, "actuation.currents_a", "rows of currents")
         currents = np.asarray(a.currents_a, dtype=float)
         if currents.ndim != 2 or currents.shape[1] != nc:
@@ -50,8 +52,8 @@ def resolve_actuation(cfg: SimulateConfig, catheter: Catheter, source: str) -> A
     names = None
     wr = None
     if a.load_set is not None:
-        cases, _ = load_set_from_file(a.load_set, catheter, cfg.limits)
-        inputs.append(a.load_set)
+        cases, _, files = load_set_from_file(a.load_set, catheter, cfg.limits)
+        inputs += files
         if currents is not None and currents.shape[0] not in (1, len(cases)):
             raise InputError(source, "actuation.load_set", f"{len(cases)} load cases but {currents.shape[0]} rows of currents")
         base = [w for w in (wrench_arrays(a.wrenches, catheter, 1, source),) if w is not None]

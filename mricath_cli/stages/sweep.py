@@ -113,7 +113,7 @@ def build_design(cfg: SweepConfig, source: str) -> Design:
         from .common import read_numeric_csv
 
         rows = read_numeric_csv(d.table, names, "the parameter's unit", "point", "one column per parameter path",
-                                cfg.max_points).tolist()
+                                max_rows=cfg.max_points, limit_key="max_points").tolist()
     else:
         _check_points(d.samples, cfg, source)
         u = unit_samples(d.kind, d.samples, len(names), d.seed)
