@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import math
 import os
+import types
+import typing
 from pathlib import Path
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal, TypeVar
@@ -533,30 +535,24 @@ def _parse_value(text: str) -> Any:
         return text
 
 
-def _field_models(model: type[BaseModel] | None, name: str) -> tuple[list[type[BaseModel]], bool, bool]:
-    """What field ``name`` of ``model`` accepts: (config models, whether a Path, whether a list of them);
-    for a list field, the models and paths are those of its items."""
-    import types
-    import typing
-
+def _field_models(model: type[BaseModel] | None, name: str) -> tuple[list[type[BaseModel]], bool]:
+    """What field ``name`` of ``model`` accepts: (the config models among its types, whether a path);
+    for a list field, those of its items."""
     info = model.model_fields.get(name) if model is not None else None
     if info is None:
-        return [], False, False
-    ann = info.annotation
+        return [], False
 
     def members(t):
         if typing.get_origin(t) is Annotated:
             return members(typing.get_args(t)[0])
         if typing.get_origin(t) in (typing.Union, types.UnionType):
             return [m for a in typing.get_args(t) for m in members(a)]
+        if typing.get_origin(t) is list:
+            return members(typing.get_args(t)[0])
         return [t]
 
-    ms = members(ann)
-    is_list = any(typing.get_origin(m) is list for m in ms)
-    if is_list:
-        ms = [x for m in ms if typing.get_origin(m) is list for x in members(typing.get_args(m)[0])]
-    models = [m for m in ms if isinstance(m, type) and issubclass(m, BaseModel)]
-    return models, any(m is Path for m in ms), is_list
+    ms = members(info.annotation)
+    return [m for m in ms if isinstance(m, type) and issubclass(m, BaseModel)], any(m is Path for m in ms)
 
 
 @dataclass
@@ -597,7 +593,7 @@ def apply_override(data: dict, dotted: str, source: str | os.PathLike, model: ty
                 raise InputError(source, key, f"'{p}' is not an index of the {len(d)}-item list at '{here}'")
             d = d[int(p)]
             continue
-        models, takes_path, _ = _field_models(m, p)
+        models, takes_path = _field_models(m, p)
         if isinstance(d.get(p), str) and takes_path and models and base_dir is not None:
             ref = Path(d[p]) if Path(d[p]).is_absolute() else base_dir / d[p]
             d[p], _ = read_yaml(ref)
