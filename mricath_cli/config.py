@@ -151,6 +151,9 @@ class CoilSetConfig(Strict):
                                         "(copper of wire_diameter_mm, turns × perimeter of a circle of the coil area).")
     wire_diameter_mm: PositiveFloat = Field(0.1007, description="Bare wire diameter for the mass estimate, mm (38 AWG).")
     coils: list[CoilConfig] = Field(description="The coils of the set.")
+    spread: bool = Field(False, description="false: the set's couple and weight act at s_mm (exact on a rigid former); "
+                         "true: spread uniformly over length_mm (coils wound along flexible material; PRB: 16 equal parts, "
+                         "rod: a distributed couple).")
 
 
 class FieldConfig(Strict):
@@ -223,7 +226,7 @@ class CatheterConfig(Strict):
             tube = Tube(t.outer_diameter_mm, t.inner_diameter_mm, self.length_mm, t.youngs_modulus_mpa, _shear_modulus(t))
         sets = tuple(
             CoilSet(cs.name, cs.s_mm, tuple(Coil(c.name, c.turns, c.area_mm2, tuple(c.axis_body)) for c in cs.coils),
-                    cs.length_mm, cs.mass_kg, cs.wire_diameter_mm)
+                    cs.length_mm, cs.mass_kg, cs.wire_diameter_mm, cs.spread)
             for cs in self.coil_sets
         )
         g = self.gravity

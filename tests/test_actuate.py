@@ -43,12 +43,19 @@ def two_set_catheter(catheter):
     return dataclasses.replace(catheter, coil_sets=(cs2,) + catheter.coil_sets)
 
 
+@pytest.fixture(scope="module")
+def spread_catheter(two_set_catheter):
+    """Both coil sets wound over 12 mm and spread (16 points each, straddling joints)."""
+    return dataclasses.replace(two_set_catheter, coil_sets=tuple(dataclasses.replace(cs, length_mm=12.0, spread=True)
+                                                                 for cs in two_set_catheter.coil_sets))
+
+
 # ---------------------------------------------------------------------------------------
 # derivatives
 # ---------------------------------------------------------------------------------------
-@pytest.mark.parametrize("n", [3, 5])
-def test_residual_current_derivative_matches_finite_differences(two_set_catheter, rng, n):
-    cat = two_set_catheter
+@pytest.mark.parametrize("n, cat_name", [(3, "two_set_catheter"), (5, "two_set_catheter"), (5, "spread_catheter")])
+def test_residual_current_derivative_matches_finite_differences(request, rng, n, cat_name):
+    cat = request.getfixturevalue(cat_name)
     m = PRBModel.uniform(cat.tube, n).broadcast(2)
     theta = rng.normal(scale=0.4, size=(2, n, 3))
     u = rng.uniform(-0.2, 0.2, size=(2, cat.n_coils))
@@ -66,7 +73,7 @@ def test_residual_current_derivative_matches_finite_differences(two_set_catheter
     np.testing.assert_allclose(analytic, fd, atol=1e-9 * np.abs(analytic).max())
 
 
-@pytest.mark.parametrize("n, cat_name", [(3, "catheter"), (4, "two_set_catheter")])
+@pytest.mark.parametrize("n, cat_name", [(3, "catheter"), (4, "two_set_catheter"), (6, "spread_catheter")])
 def test_implicit_derivative_matches_finite_differences(request, n, cat_name):
     cat = request.getfixturevalue(cat_name)
     m = PRBModel.uniform(cat.tube, n)

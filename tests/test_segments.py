@@ -216,3 +216,30 @@ def test_coil_set_spread_over_a_rigid_former_equals_its_centre():
 
     assert np.abs(tips(rigid, True) - tips(rigid, False)).max() < 1e-6
     assert np.abs(tips(flexible, True) - tips(flexible, False)).max() > 1e-3
+
+
+def test_spread_coil_set_prb_converges_to_the_spread_rod():
+    """A coil set wound over 15 mm of flexible tube (spread: true): the centred PRB converges to the rod with
+    the same distributed couple, not to the point couple."""
+    import dataclasses
+
+    from mricath_cli.config import load_config
+
+    base = load_config(CatheterConfig, CONFIGS / "catheter.yaml")[0].to_physics()
+    cath = dataclasses.replace(base, coil_sets=(dataclasses.replace(base.coil_sets[0], length_mm=15.0, spread=True),),
+                               gravity_on=False)
+    point = dataclasses.replace(cath, coil_sets=(dataclasses.replace(cath.coil_sets[0], spread=False),))
+    u = np.array([[0.05, 0.1, -0.04]])
+    rod = solve_rod(cath, u, None, np.array([101.35]), RodParams(segments=32)).positions_mm[0, -1]
+    rod_point = solve_rod(point, u, None, np.array([101.35]), RodParams(segments=32)).positions_mm[0, -1]
+
+    def prb(c, n):
+        m = layout(c, n, "centered")
+        r = solve_cases(m, c, u)
+        assert r.converged.all()
+        return forward_kinematics(m, r.theta, [101.35])[0][0, 0]
+
+    errs = [np.linalg.norm(prb(cath, n) - rod) for n in (6, 24, 96)]
+    assert errs[0] > errs[2] and errs[2] < 0.02, errs
+    assert np.linalg.norm(rod - rod_point) > 10 * errs[2]  # spreading matters here
+    assert np.linalg.norm(prb(point, 96) - rod_point) < 0.02

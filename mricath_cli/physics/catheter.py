@@ -13,6 +13,8 @@ G_MPS2 = 9.80665
 """Standard gravity in m/s² (kg · m/s² = N)."""
 
 RHO_COPPER_KG_PER_MM3 = 8.96e-6
+SPREAD_POINTS = 16
+"""Points a spread coil set is split into on the PRB (midpoint rule; exact where the set lies on one link)."""
 AWG38_DIAMETER_MM = 0.1007
 """Bare diameter of 38-gauge (AWG) copper wire."""
 
@@ -48,6 +50,17 @@ class CoilSet:
     mass_kg: float | None = None
     """Given mass, or ``None`` to estimate it from the wire (see :meth:`mass_estimate_kg`)."""
     wire_diameter_mm: float = AWG38_DIAMETER_MM
+    spread: bool = False
+    """True: the couple and weight are spread uniformly over ``length_mm`` (the coils wound along it);
+    False: they act at ``s_mm``."""
+
+    def sub_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """Arc lengths (K,) and weights (K,) of the points the set's couple and weight act at: the centre
+        (K = 1), or, spread, the midpoints of K = SPREAD_POINTS equal parts of its length, 1/K each."""
+        if not self.spread or self.length_mm <= 0:
+            return np.array([float(self.s_mm)]), np.ones(1)
+        k = SPREAD_POINTS
+        return self.s_mm + self.length_mm * ((np.arange(k) + 0.5) / k - 0.5), np.full(k, 1.0 / k)
 
     def mass_estimate_kg(self) -> float:
         """Copper mass: Σ turns·perimeter × wire cross-section × ρ_Cu (38 AWG by default)."""

@@ -48,14 +48,20 @@ from .prb import PRBModel, body_jacobian, chain, forward_kinematics, link_index
 # ---------------------------------------------------------------------------------------
 # Analytic sensitivities of the PRB equilibrium
 # ---------------------------------------------------------------------------------------
-def coil_moment_columns(catheter: Catheter) -> tuple[np.ndarray, np.ndarray]:
-    """Per coil: its set's arc length (n_coils,) and its body moment per ampere (n_coils, 3) in A·mm²/A."""
-    s, m = [], []
+def coil_moment_columns(catheter: Catheter) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per coil and point its set acts at (:meth:`CoilSet.sub_points`; one, the centre, unless spread):
+    the arc length (P,), the body moment per ampere (P, 3) in A·mm²/A (the point's share) and the coil (P,)."""
+    s, m, k = [], [], []
+    j = 0
     for cs in catheter.coil_sets:
+        ps, ws = cs.sub_points()
         for c in cs.coils:
-            s.append(cs.s_mm)
-            m.append(c.moment_per_amp_amm2)
-    return np.asarray(s, float), np.asarray(m, float).reshape(-1, 3)
+            for p, w in zip(ps, ws):
+                s.append(p)
+                m.append(c.moment_per_amp_amm2 * w if ws.size > 1 else c.moment_per_amp_amm2)
+                k.append(j)
+            j += 1
+    return np.asarray(s, float), np.asarray(m, float).reshape(-1, 3), np.asarray(k, int)
 
 
 def residual_current_derivative(model: PRBModel, catheter: Catheter, theta: np.ndarray) -> np.ndarray:
@@ -68,7 +74,7 @@ def residual_current_derivative(model: PRBModel, catheter: Catheter, theta: np.n
     B, n = theta.shape[:2]
     m = model.broadcast(B)
     ch = chain(m.lengths_mm, theta)
-    s_coil, m_coil = coil_moment_columns(catheter)
+    s_coil, m_coil, which = coil_moment_columns(catheter)
     nc = s_coil.size
     if nc == 0:
         return np.zeros((B, 3 * n, 0))
@@ -79,7 +85,11 @@ def residual_current_derivative(model: PRBModel, catheter: Catheter, theta: np.n
     dQ = np.einsum("bnji,bkj->bnik", ch.W, t)  # W_iᵀ t_k: (B, n, 3, nc)
     distal = (j[:, None, :] >= np.arange(1, n + 1)[None, :, None])  # (B, n, nc)
     dQ = dQ * distal[:, :, None, :]
-    return -dQ.reshape(B, 3 * n, nc)
+    if nc != catheter.n_coils:  # spread sets: sum every coil's points
+        out = np.zeros(dQ.shape[:3] + (catheter.n_coils,))
+        np.add.at(out, (slice(None), slice(None), slice(None), which), dQ)
+        dQ = out
+    return -dQ.reshape(B, 3 * n, catheter.n_coils)
 
 
 def tip_position_jacobian(model: PRBModel, theta: np.ndarray, s_mm: float) -> tuple[np.ndarray, np.ndarray]:

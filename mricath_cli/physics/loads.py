@@ -150,6 +150,19 @@ def coil_points(catheter: Catheter, currents_a: np.ndarray | None, batch: int):
     return s, f, mu
 
 
+def coil_sub_points(catheter: Catheter, currents_a: np.ndarray | None, batch: int):
+    """:func:`coil_points` with every spread coil set split into its sub-points (:meth:`CoilSet.sub_points`),
+    each carrying its share of the set's weight and moment (the PRB's view)."""
+    s, f, mu = coil_points(catheter, currents_a, batch)
+    if not any(cs.spread and cs.length_mm > 0 for cs in catheter.coil_sets):
+        return s, f, mu
+    subs = [cs.sub_points() for cs in catheter.coil_sets]
+    idx = np.concatenate([np.full(p.size, i) for i, (p, _) in enumerate(subs)])
+    w = np.concatenate([w for _, w in subs])[None, :, None]
+    s_sub = np.broadcast_to(np.concatenate([p for p, _ in subs]), (batch, idx.size))
+    return s_sub, f[:, idx] * w, mu[:, idx] * w
+
+
 def pack_loads(catheter: Catheter, batch: int, currents_a=None, wrenches: WrenchArrays | None = None,
                link_lengths_mm: np.ndarray | None = None, gravity: bool = True) -> PackedLoads:
     """Pack coil moments, gravity (per link, if ``link_lengths_mm`` is given) and wrenches.
@@ -166,7 +179,7 @@ def pack_loads(catheter: Catheter, batch: int, currents_a=None, wrenches: Wrench
             lst.append(z if v is None else np.broadcast_to(v, shp))
 
     if catheter.coil_sets:
-        s, f, mu = coil_points(catheter, currents_a, batch)
+        s, f, mu = coil_sub_points(catheter, currents_a, batch)
         add(s, fw=f if gravity else None, mu=mu)
     heavy = (catheter.weight_per_length_n_per_mm != 0.0) if catheter.uniform else \
         (catheter.gravity_on and bool(np.any(catheter.sections().weight_n_per_mm != 0.0)))

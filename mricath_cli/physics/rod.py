@@ -215,7 +215,7 @@ def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params
     if catheter.coil_sets:
         cs_s, cs_f, cs_mu = coil_points(catheter, currents_a, batch)
         for i, cs in enumerate(catheter.coil_sets):
-            if params.coil_spread and cs.length_mm > 0:
+            if (params.coil_spread or cs.spread) and cs.length_mm > 0:
                 spread.append((cs.s_mm - cs.length_mm / 2, cs.s_mm + cs.length_mm / 2, cs_f[0, i], cs_mu[:, i]))
             else:
                 pts_s.append(float(cs.s_mm))
