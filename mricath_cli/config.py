@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import math
 import os
+import types
+import typing
 from pathlib import Path
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal, TypeVar
@@ -149,6 +151,9 @@ class CoilSetConfig(Strict):
                                         "(copper of wire_diameter_mm, turns × perimeter of a circle of the coil area).")
     wire_diameter_mm: PositiveFloat = Field(0.1007, description="Bare wire diameter for the mass estimate, mm (38 AWG).")
     coils: list[CoilConfig] = Field(description="The coils of the set.")
+    spread: bool = Field(False, description="false: the set's couple and weight act at s_mm (exact on a rigid former); "
+                         "true: spread uniformly over length_mm (coils wound along flexible material; PRB: 16 equal parts, "
+                         "rod: a distributed couple).")
 
 
 class FieldConfig(Strict):
@@ -221,7 +226,7 @@ class CatheterConfig(Strict):
             tube = Tube(t.outer_diameter_mm, t.inner_diameter_mm, self.length_mm, t.youngs_modulus_mpa, _shear_modulus(t))
         sets = tuple(
             CoilSet(cs.name, cs.s_mm, tuple(Coil(c.name, c.turns, c.area_mm2, tuple(c.axis_body)) for c in cs.coils),
-                    cs.length_mm, cs.mass_kg, cs.wire_diameter_mm)
+                    cs.length_mm, cs.mass_kg, cs.wire_diameter_mm, cs.spread)
             for cs in self.coil_sets
         )
         g = self.gravity
@@ -557,30 +562,24 @@ def _parse_value(text: str) -> Any:
         return text
 
 
-def _field_models(model: type[BaseModel] | None, name: str) -> tuple[list[type[BaseModel]], bool, bool]:
-    """What field ``name`` of ``model`` accepts: (config models, whether a Path, whether a list of them);
-    for a list field, the models and paths are those of its items."""
-    import types
-    import typing
-
+def _field_models(model: type[BaseModel] | None, name: str) -> tuple[list[type[BaseModel]], bool]:
+    """What field ``name`` of ``model`` accepts: (the config models among its types, whether a path);
+    for a list field, those of its items."""
     info = model.model_fields.get(name) if model is not None else None
     if info is None:
-        return [], False, False
-    ann = info.annotation
+        return [], False
 
     def members(t):
         if typing.get_origin(t) is Annotated:
             return members(typing.get_args(t)[0])
         if typing.get_origin(t) in (typing.Union, types.UnionType):
             return [m for a in typing.get_args(t) for m in members(a)]
+        if typing.get_origin(t) is list:
+            return members(typing.get_args(t)[0])
         return [t]
 
-    ms = members(ann)
-    is_list = any(typing.get_origin(m) is list for m in ms)
-    if is_list:
-        ms = [x for m in ms if typing.get_origin(m) is list for x in members(typing.get_args(m)[0])]
-    models = [m for m in ms if isinstance(m, type) and issubclass(m, BaseModel)]
-    return models, any(m is Path for m in ms), is_list
+    ms = members(info.annotation)
+    return [m for m in ms if isinstance(m, type) and issubclass(m, BaseModel)], any(m is Path for m in ms)
 
 
 @dataclass
@@ -621,7 +620,7 @@ def apply_override(data: dict, dotted: str, source: str | os.PathLike, model: ty
                 raise InputError(source, key, f"'{p}' is not an index of the {len(d)}-item list at '{here}'")
             d = d[int(p)]
             continue
-        models, takes_path, _ = _field_models(m, p)
+        models, takes_path = _field_models(m, p)
         if isinstance(d.get(p), str) and takes_path and models and base_dir is not None:
             ref = Path(d[p]) if Path(d[p]).is_absolute() else base_dir / d[p]
             d[p], _ = read_yaml(ref)
