@@ -72,4 +72,4 @@ def test_example_pipeline_own_catheter(tmp_path):
     a = read_actuate(out / "actuate.h5")
     assert a.reached.all() and len(a.coil_names) == 6 and np.nanmax(a.replay_error_mm) < 1e-6
     md = (out / "report.md").read_text()
-    assert "paper (s)" not in md and "5R*" in md
+    assert "paper (s)" not in md and ("5R*" in md or "5R\\*" in md)  # Markdown escapes the star
