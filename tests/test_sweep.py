@@ -185,3 +185,19 @@ def test_remote_scheduler(tmp_path):
 def test_unreachable_scheduler_is_one_line(tmp_path):
     r = run_cli("sweep", _cfg(tmp_path), "-o", tmp_path / "o", "--scheduler", "tcp://127.0.0.1:9")
     assert r.returncode == 2 and "cannot connect" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_parameters_reach_into_the_referenced_catheter(tmp_path):
+    """A sweep over catheter.tube.youngs_modulus_mpa (a field of the file the base config names):
+    a stiffer tube deflects less, and each point's artifact records its override."""
+    import h5py
+
+    p = _cfg(tmp_path, parameters=[{"path": "catheter.tube.youngs_modulus_mpa", "values": [5.05, 10.1]}],
+             collect=[{"name": "tip_y_mm", "dataset": "tip/position_mm", "index": [5, 1]}])
+    r = run_cli("sweep", p, "-o", tmp_path / "o", "--scheduler", "serial")
+    assert r.returncode == 0, r.stderr
+    y, st = _values(tmp_path / "o")
+    assert st == ["ok", "ok"] and abs(y[1, 0]) < abs(y[0, 0])
+    ids = read_sweep(tmp_path / "o" / "sweep.h5")["points/id"]
+    with h5py.File(tmp_path / "o" / "points" / ids[1] / "simulate.h5") as f:
+        assert "catheter.tube.youngs_modulus_mpa=10.1" in f.attrs["config_text"]
