@@ -78,6 +78,13 @@ def test_table_design(tmp_path):
     assert d.values.tolist() == [[3.0, 0.0], [6.0, 5.0]]
 
 
+def test_collect_names_a_dataset_of_the_stage_artifact(tmp_path):
+    p = _cfg(tmp_path, collect=[{"name": "obj", "dataset": "objective/total"}])
+    r = run_cli("sweep", p, "-o", tmp_path / "o")
+    assert r.returncode == 2 and "collect.0.dataset" in r.stderr and "'shape_set' artifact" in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
 def test_design_errors_are_one_line(tmp_path):
     p = _cfg(tmp_path, parameters=[{"path": "model.n", "normal": [3, 1]}], design={"kind": "grid"})
     r = run_cli("sweep", p, "-o", tmp_path / "o")

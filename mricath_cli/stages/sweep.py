@@ -493,11 +493,28 @@ def figures(res: SweepResult, out_dir: Path) -> dict[str, Path]:
     return figs
 
 
+STAGE_KIND = {"simulate": "shape_set", "calibrate": "params", "compare": "compare", "actuate": "actuate",
+              "reconstruct": "shape_set"}
+
+
+def check_collect(cfg: SweepConfig, source: str) -> None:
+    """Every collected dataset must be one the stage's artifact kind has (``artifacts.SCHEMAS``)."""
+    from ..artifacts import SCHEMAS, spec_for
+
+    kind = STAGE_KIND[cfg.stage]
+    for i, c in enumerate(cfg.collect):
+        if spec_for(kind, c.dataset) is None:
+            known = ", ".join(k for k in SCHEMAS[kind] if "*" not in k)
+            raise InputError(source, f"collect.{i}.dataset", f"'{c.dataset}' is not a dataset of a '{kind}' artifact "
+                             f"(written by {cfg.stage}); known: {known}")
+
+
 def run_sweep(cfg: SweepConfig, source: str, out_dir: Path, scheduler: str | None, workers: int | None,
               on_result=None, on_start=None) -> tuple[SweepResult, list[Path]]:
     """Build the design, skip completed points, run the rest; returns the result and the inputs."""
     from ..config import read_yaml
 
+    check_collect(cfg, source)
     _, base_text = read_yaml(cfg.base)
     design = build_design(cfg, source)
     specs = point_specs(cfg, design, base_text, Path(out_dir))
