@@ -300,14 +300,15 @@ class ArtifactWriter:
         for k, v in attrs.items():
             ds.attrs[k] = _attr(v)
 
-    def dimension(self, name: str, values: Any, unit: str = "", description: str = "", dims: tuple[str, ...] = ()) -> None:
+    def dimension(self, name: str, values: Any, unit: str = "", description: str = "", dims: tuple[str, ...] = (),
+                  axis: int = 0) -> None:
         """A coordinate (HDF5 dimension scale, netCDF-4 style) named after its last path part, attached to
-        axis 0 of every dataset in ``dims``: xarray/h5netcdf read those with a labelled dimension."""
+        axis ``axis`` of every dataset in ``dims``: xarray/h5netcdf read those with a labelled dimension."""
         self.dataset(name, values, unit, description)
         scale = self.h5[name]
         scale.make_scale(name.rsplit("/", 1)[-1])
         for d in dims:
-            self.h5[d].dims[0].attach_scale(scale)
+            self.h5[d].dims[axis].attach_scale(scale)
 
     def optional(self, entries: dict[str, tuple[Any, str, str]]) -> None:
         """Write each ``name: (data, unit, description)`` whose data is not None."""
@@ -550,7 +551,16 @@ _COMPARE = {
     "models/*/converged": _S(("T",), "b"),
     "models/*": _S(("T",), finite=False),
     "summary/label": _S(("M",), "s"),
+    "summary/*_ci_low_mm": _S(("M",), finite=False, ge=0),
+    "summary/*_ci_high_mm": _S(("M",), finite=False, ge=0),
     "summary/*": _S(("M",), finite=False),
+    "differences/model_a": _S(("D",), "s"),
+    "differences/model_b": _S(("D",), "s"),
+    "differences/mean_tip_error_mm": _S(("D",), finite=False),
+    "differences/ci_mm": _S(("D", 2), finite=False),
+    "differences/p_value": _S(("D",), finite=False, ge=0, le=1),
+    "differences/significant": _S(("D",), "b"),
+    "differences/n_frames": _S(("D",), "i", ge=0),
 }
 _SWEEP = {
     "points/index": _S(("N",), "i", ge=0),
@@ -1405,8 +1415,28 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
                 ("mean_tip_angle_deg", "deg"), ("solve_time_per_case_s", "s"), ("paper_solve_time_s", "s")]
         for key, unit in keys:
             w.dataset(f"summary/{key}", np.array([r[key] for r in rows], float), unit, key.replace("_", " "))
+        ci_keys = []
+        for key, ci in getattr(res, "intervals", {}).items():
+            for j, bound in enumerate(("low", "high")):
+                name = f"summary/{key.replace('_mm', f'_ci_{bound}_mm')}"
+                w.dataset(name, ci[:, j], "mm", f"(M,) {bound} end of the {100 * res.level:.0f} % bootstrap interval over frames "
+                          f"of the {key.replace('_', ' ')}")
+                ci_keys.append(name)
         w.dimension("summary/models", labels, "", "(M,) model labels: the coordinate of the summary table",
-                    ("summary/label", *(f"summary/{k}" for k, _ in keys)))
+                    ("summary/label", *(f"summary/{k}" for k, _ in keys), *ci_keys))
+        pairs = getattr(res, "pairs", [])
+        if pairs:
+            s = lambda xs: np.array(list(xs), dtype=object)  # noqa: E731
+            w.dataset("differences/model_a", s(p.a for p in pairs), "", "(D,) first model of each pair")
+            w.dataset("differences/model_b", s(p.b for p in pairs), "", "(D,) second model of each pair")
+            w.dataset("differences/mean_tip_error_mm", np.array([p.mean_diff for p in pairs]), "mm",
+                      "(D,) mean over common frames of tip error a − b")
+            w.dataset("differences/ci_mm", np.array([p.ci for p in pairs], float).reshape(len(pairs), 2), "mm",
+                      "(D, 2) bootstrap interval of that mean difference")
+            w.dataset("differences/p_value", np.array([p.p_value for p in pairs]), "", "(D,) two-sided sign-flip permutation p-value")
+            w.dataset("differences/significant", np.array([p.significant for p in pairs], bool), "",
+                      "(D,) p < 0.05 and the interval excludes 0")
+            w.dataset("differences/n_frames", np.array([p.n_frames for p in pairs], int), "", "(D,) common frames")
         # series/: the per-time-index metrics as (models, time_index) tables, netCDF-4 readable
         series = [("tip_error_mm", "mm", "tip position error (paper Fig. 4)", lambda mc: mc.tip_error_mm),
                   ("shape_rms_mm", "mm", "RMS over arc length of the position error", lambda mc: mc.shape_rms_mm),
@@ -1430,11 +1460,26 @@ def read_compare_summary(path) -> list[dict]:
         keys = ["mean_tip_error_mm", "max_tip_error_mm", "mean_shape_rms_mm", "mean_tip_angle_deg",
                 "solve_time_per_case_s", "paper_solve_time_s"]
         cols = {k: art.read(f"summary/{k}") for k in keys}
+        cis = {f"{k}_ci_mm": (art.read(f"summary/{k}_ci_low_mm", optional=True), art.read(f"summary/{k}_ci_high_mm", optional=True))
+               for k in ("mean_tip_error", "max_tip_error", "mean_shape_rms")}
         figs = art.json_attr("figures", dict, {})
-    rows = [{"model": lab, **{k: float(cols[k][i]) for k in keys}} for i, lab in enumerate(labels)]
+    rows = [{"model": lab, **{k: float(cols[k][i]) for k in keys},
+             **{k: [float(lo[i]), float(hi[i])] for k, (lo, hi) in cis.items() if lo is not None and hi is not None}}
+            for i, lab in enumerate(labels)]
     for r in rows:
         r["figures"] = figs
     return rows
+
+
+def read_compare_differences(path) -> list[dict]:
+    """The paired model differences of a compare artifact (empty when it has none)."""
+    with open_artifact(path, "compare") as art:
+        if not art.has("differences/model_a"):
+            return []
+        names = ["model_a", "model_b", "mean_tip_error_mm", "ci_mm", "p_value", "significant", "n_frames"]
+        d = {n: art.read(f"differences/{n}") for n in names}
+    return [{n: (d[n][i].tolist() if n == "ci_mm" else d[n][i].item() if hasattr(d[n][i], "item") else d[n][i])
+             for n in names} for i in range(len(d["model_a"]))]
 
 
 # --- synth / reconstruct (issue 4): kinds "rig" and "truth" ---------------------------------

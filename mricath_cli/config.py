@@ -483,6 +483,14 @@ class CompareFiguresConfig(Strict):
     enabled: bool = Field(True, description="Write figures.")
 
 
+class CompareUncertaintyConfig(Strict):
+    """Bootstrap over frames and paired sign-flip tests of the comparison metrics."""
+
+    bootstrap: Annotated[int, Field(ge=100, le=100_000)] = Field(2000, description="Bootstrap resamples of the frames.")
+    seed: Annotated[int, Field(ge=0)] = Field(0, description="Seed of the resamples and of the Monte Carlo sign flips (> 16 frames).")
+    level: Annotated[float, Field(gt=0.5, lt=1.0)] = Field(0.95, description="Confidence level of the intervals.")
+
+
 class CompareConfig(Strict):
     """``mricath compare``: models against measured shapes under the same currents (paper Sec. V-C)."""
 
@@ -492,6 +500,8 @@ class CompareConfig(Strict):
     solver: SolverConfig = Field(default_factory=SolverConfig, description="Solver settings for the PRB models.")
     figures: CompareFiguresConfig = Field(default_factory=CompareFiguresConfig, description="Figures.")
     csv: Path | None = Field(None, description="Tidy CSV of the metrics (default: next to the artifact, .csv).")
+    uncertainty: CompareUncertaintyConfig = Field(default_factory=CompareUncertaintyConfig,
+                                                  description="Intervals of the metrics and paired tests between models.")
     paper_solve_time_s: dict[str, float] = Field(default_factory=lambda: {"3R": 0.2093, "6R": 0.5761, "9R": 1.1957, "3R*": 0.2500},
                                                  description="The paper's average inverse-kinematics times (MATLAB) by label, shown only on the paper's prototype and only for the paper's models (nR: uniform n joints; 3R*: a 3-joint params file).")
 

@@ -56,11 +56,16 @@ def compare(
                          f"{r['mean_shape_rms_mm']:7.3f} mm {r['mean_tip_angle_deg']:7.2f} deg {1e3 * r['solve_time_per_case_s']:8.2f} ms"
                          + ((f" {r['paper_solve_time_s']:7.3g} s" if r['paper_solve_time_s'] == r['paper_solve_time_s'] else f" {'–':>9s}")
                             if paper else ""))
+        rank = res.ranking_lines()
+        if rank:
+            lines += ["", "is the ranking real? (paired differences over frames)"] + [f"  {x}" for x in rank]
         rows = res.summary_rows()
         n_bad = sum(int((res.valid & ~m.shapes.valid_mask()).sum()) for m in res.models)
         finish(StageSummary(
             "compare", lines,
-            {"n_time_indices": res.measured.n_cases, "n_valid_measured": int(res.valid.sum()), "models": rows},
+            {"n_time_indices": res.measured.n_cases, "n_valid_measured": int(res.valid.sum()), "models": rows,
+             "differences": [{"a": p.a, "b": p.b, "mean_tip_error_diff_mm": p.mean_diff, "ci_mm": list(p.ci),
+                              "p_value": p.p_value, "significant": p.significant, "n_frames": p.n_frames} for p in res.pairs]},
             {"compare": str(out_p), "csv": str(csv)} | {f"figure:{k}": v for k, v in figs.items()},
             n_flagged=int((~res.valid).sum()) + n_bad,
             warnings=[f"{n_bad} model solve(s) did not converge on valid measured frames (excluded from the means)"]

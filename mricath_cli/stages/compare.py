@@ -60,6 +60,42 @@ class CompareResult:
     models: list[ModelComparison]
     paper_solve_time_s: dict[str, float] = field(default_factory=dict)
     inputs: list[Path] = field(default_factory=list)
+    intervals: dict[str, np.ndarray] = field(default_factory=dict)  # metric → (M, 2) bootstrap interval
+    pairs: list = field(default_factory=list)  # PairedTest of the mean tip error, every pair of models
+    level: float = 0.95
+
+    def frame_errors(self, m: ModelComparison, metric: str = "tip_error_mm") -> np.ndarray:
+        """Per-frame errors of a model, NaN where the frame or the model's solve is not usable."""
+        return np.where(self.valid & m.shapes.valid_mask(), getattr(m, metric), np.nan)
+
+    def add_uncertainty(self, n_boot: int, seed: int, level: float) -> None:
+        """Bootstrap intervals (over frames) of each model's metrics, and paired tests between the models."""
+        from ._uncertainty import bootstrap_ci, sign_flip_test
+
+        self.level = level
+        spec = {"mean_tip_error_mm": ("tip_error_mm", "mean"), "max_tip_error_mm": ("tip_error_mm", "max"),
+                "mean_shape_rms_mm": ("shape_rms_mm", "mean")}
+        self.intervals = {k: np.array([bootstrap_ci(self.frame_errors(m, metric), stat, n_boot, seed, level)
+                                       for m in self.models]).reshape(len(self.models), 2)
+                          for k, (metric, stat) in spec.items()}
+        self.pairs = [sign_flip_test(a.label, b.label, self.frame_errors(a), self.frame_errors(b), n_boot, seed, level)
+                      for i, a in enumerate(self.models) for b in self.models[i + 1:]]
+
+    def ranking_lines(self) -> list[str]:
+        """Each model against the next one in the ranking by mean tip error: is the gap real?"""
+        rows = sorted(self.summary_rows(), key=lambda r: r["mean_tip_error_mm"])
+        by = {frozenset((p.a, p.b)): p for p in self.pairs}
+        out = []
+        for r1, r2 in zip(rows, rows[1:]):
+            p = by.get(frozenset((r1["model"], r2["model"])))
+            if p is None or not np.isfinite(p.mean_diff):
+                continue
+            sign = 1 if p.a == r1["model"] else -1
+            lo, hi = sorted((sign * p.ci[0], sign * p.ci[1]))
+            out.append(f"{r1['model']} vs {r2['model']}: mean tip error {sign * p.mean_diff:+.3f} mm "
+                       f"[{lo:+.3f}, {hi:+.3f}] ({100 * self.level:.0f} %), sign-flip p = {p.p_value:.3g} over {p.n_frames} "
+                       f"frames: {'significant' if p.significant else 'not significant'}")
+        return out
 
     @property
     def valid(self) -> np.ndarray:
@@ -70,6 +106,8 @@ class CompareResult:
         for m in self.models:
             r = m.summary(self.valid)
             r["paper_solve_time_s"] = self.paper_solve_time_s.get(m.label, float("nan"))
+            for key, ci in self.intervals.items():
+                r[key.replace("_mm", "_ci_mm")] = [float(v) for v in ci[len(rows)]]
             rows.append(r)
         return rows
 
@@ -130,7 +168,10 @@ def run_compare(cfg: CompareConfig, source: str = "config", on_cases=None) -> Co
         shapes.model = mc.label
         tip, rms, ang = shape_errors(shapes, measured)
         out.append(ModelComparison(mc.label, mc.color or PAPER_COLORS[i % len(PAPER_COLORS)], shapes, tip, rms, ang, dt))
-    return CompareResult(measured, out, paper_times(cfg, catheter), inputs)
+    res = CompareResult(measured, out, paper_times(cfg, catheter), inputs)
+    u = cfg.uncertainty
+    res.add_uncertainty(u.bootstrap, u.seed, u.level)
+    return res
 
 
 def paper_times(cfg: CompareConfig, catheter) -> dict[str, float]:
@@ -174,10 +215,30 @@ def _line_figure(path: Path, series, ylabel: str, title: str, height: float = 3.
 
 
 def figure_tip_error(res: CompareResult, path: Path) -> Path:
-    """Paper Fig. 4: tip position error of each model against time index."""
-    return _line_figure(path, [(m.label, np.where(res.valid & m.shapes.valid_mask(), m.tip_error_mm, np.nan), m.color)
-                               for m in res.models], "tip position error (mm)",
-                        "Tip position error of each model against the measured shapes (cf. paper Fig. 4)", 3.6)
+    """Paper Fig. 4: tip position error of each model against time index, and (right) each model's
+    mean tip error with its bootstrap interval over the frames as error bars."""
+    plt = pyplot()
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9.6, 3.8), gridspec_kw={"width_ratios": [2.6, 1.4]})
+    for m in res.models:
+        y = res.frame_errors(m)
+        ax.plot(np.arange(len(y)), y, "o-", color=m.color, label=m.label)
+    ax.set_xlabel("time index")
+    ax.set_ylabel("tip position error (mm)")
+    ax.set_title("Tip position error against time index")
+    rows = res.summary_rows()
+    ci = res.intervals.get("mean_tip_error_mm")
+    for k, (m, r) in enumerate(zip(res.models, rows)):
+        mean = r["mean_tip_error_mm"]
+        err = None if ci is None else np.abs(np.array([[ci[k, 0]], [ci[k, 1]]]) - mean)
+        ax2.errorbar([mean], [k], xerr=err, fmt="o", color=m.color, capsize=3)
+    ax2.set_yticks(range(len(res.models)), [m.label for m in res.models])
+    ax2.invert_yaxis()
+    ax2.yaxis.tick_right()
+    ax2.set_xlabel("mean tip error (mm)")
+    ax2.set_title(f"mean, {100 * res.level:.0f} % bootstrap interval")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=min(4, len(res.models)))
+    fig.suptitle("Tip position error of each model against the measured shapes (cf. paper Fig. 4)")
+    return save_figure(fig, path)
 
 
 def figure_currents(res: CompareResult, path: Path) -> Path:

@@ -248,11 +248,14 @@ def _section_compare(r: Report, path: Path) -> None:
     r.p("Every model is driven by the measured currents; errors are against the reconstructed shapes in the catheter frame. "
         "Solve time is this machine's per time index" + ("; the paper's MATLAB inverse-kinematics times are shown for reference."
                                                          if paper else "."))
+    ci = lambda x, k: f" [{_f(x[k][0])}, {_f(x[k][1])}]" if k in x else ""  # noqa: E731
     r.table(["model", "mean tip error (mm)", "max tip error (mm)", "mean shape RMS (mm)", "mean tip angle (deg)",
              "solve time / case (ms)"] + (["paper (s)"] if paper else []),
-            [[x["model"], _f(x["mean_tip_error_mm"]), _f(x["max_tip_error_mm"]), _f(x["mean_shape_rms_mm"]),
+            [[x["model"], _f(x["mean_tip_error_mm"]) + ci(x, "mean_tip_error_ci_mm"),
+              _f(x["max_tip_error_mm"]) + ci(x, "max_tip_error_ci_mm"), _f(x["mean_shape_rms_mm"]) + ci(x, "mean_shape_rms_ci_mm"),
               _f(x["mean_tip_angle_deg"], "{:.2f}"), _f(1e3 * x["solve_time_per_case_s"], "{:.2f}")]
              + ([_f(x["paper_solve_time_s"], "{:.3g}")] if paper else []) for x in rows])
+    _significance(r, path, rows)
     figs = rows[0]["figures"] if rows else {}
     captions = {"fig4_tip_error": "Tip position error against time index (paper Fig. 4)",
                 "fig5_currents": "Coil currents against time index (paper Fig. 5)",
@@ -268,6 +271,31 @@ def _section_compare(r: Report, path: Path) -> None:
         lines.append(f"{x['model']:{w}s}  {x['mean_tip_error_mm']:11.3f} mm {x['max_tip_error_mm']:10.3f} mm "
                      f"{x['mean_shape_rms_mm']:7.3f} mm {1e3 * x['solve_time_per_case_s']:7.2f} ms" + (f"  {ref:>7s}" if paper else ""))
     r.table_text = "\n".join(lines)
+
+
+def _significance(r: Report, path: Path, rows: list[dict]) -> None:
+    """Which rankings are real: each model against the next one by mean tip error (paired sign-flip tests)."""
+    from ..artifacts import read_compare_differences
+
+    diffs = {frozenset((d["model_a"], d["model_b"])): d for d in read_compare_differences(path)}
+    if not diffs:
+        return
+    r.p("Intervals are 95 % percentile bootstraps over the frames (the unit of the experiment). Is each model really "
+        "better than the next one in the ranking? The paired difference of tip errors over the common frames, its "
+        "bootstrap interval and a sign-flip permutation test (exact for ≤ 16 frames):")
+    ranked = sorted(rows, key=lambda x: x["mean_tip_error_mm"])
+    out = []
+    for a, b in zip(ranked, ranked[1:]):
+        d = diffs.get(frozenset((a["model"], b["model"])))
+        if d is None or not np.isfinite(d["mean_tip_error_mm"]):
+            continue
+        sgn = 1 if d["model_a"] == a["model"] else -1
+        lo, hi = sorted((sgn * d["ci_mm"][0], sgn * d["ci_mm"][1]))
+        out.append([f"{a['model']} < {b['model']}", f"{sgn * d['mean_tip_error_mm']:+.3f}", f"[{lo:+.3f}, {hi:+.3f}]",
+                    f"{d['p_value']:.3g}", "yes" if d["significant"] else "no (within the noise)"])
+    r.table(["ranking", "Δ mean tip error (mm)", "95 % interval", "p (sign flip)", "significant"], out)
+    sig = [x[0] for x in out if x[-1] == "yes"]
+    r.headline.append("compare: significant rankings: " + (", ".join(sig) if sig else "none"))
 
 
 def _section_actuate(r: Report, path: Path) -> None:
