@@ -587,6 +587,17 @@ _ROOT_ATTRS = ("format", "kind", "schema_version", "mricath_version", "stage", "
                "config_path", "inputs_json")
 
 
+# the unit a dataset's name promises (docs/conventions.md: units go in names), longest suffix first
+_UNIT_SUFFIXES = (("_nmm_per_rad", "N·mm/rad"), ("_nmm", "N·mm"), ("_mpa", "MPa"), ("_mm", "mm"), ("_rad", "rad"),
+                  ("_deg", "deg"), ("_px", "px"), ("_a", "A"), ("_n", "N"), ("_s", "s"), ("_t", "T"))
+
+
+def unit_of(name: str) -> str | None:
+    """The unit the dataset name ends in (``positions_mm`` → ``mm``), or None."""
+    base = name.rsplit("/", 1)[-1]
+    return next((u for suf, u in _UNIT_SUFFIXES if base.endswith(suf)), None)
+
+
 def spec_for(kind: str, name: str) -> Spec | None:
     """The :class:`Spec` of dataset ``name`` in an artifact of ``kind`` (exact name first, then patterns)."""
     import fnmatch
@@ -692,7 +703,9 @@ class Artifact:
             raise ArtifactError(self.path, name, f"cannot be read ({type(e).__name__}); the file is corrupt")
         arr = _as_array(data)
         spec = spec_for(self.kind, name)
-        return self._check(name, arr, spec) if spec is not None else self._check(name, arr, Spec((...,), _dtype_of(arr), False))
+        arr = self._check(name, arr, spec) if spec is not None else self._check(name, arr, Spec((...,), _dtype_of(arr), False))
+        self._check_unit(name, obj, arr)
+        return arr
 
     def array(self, name: str, ndim: int | None = None, shape_prefix: tuple | None = None) -> np.ndarray:
         """:meth:`read`, with optional extra shape requirements."""
@@ -702,6 +715,18 @@ class Artifact:
         if shape_prefix is not None and arr.shape[: len(shape_prefix)] != tuple(shape_prefix):
             raise ArtifactError(self.path, name, f"expected shape starting {tuple(shape_prefix)}, found {arr.shape}")
         return arr
+
+    def _check_unit(self, name: str, obj, arr: np.ndarray) -> None:
+        """A numeric dataset whose name carries a unit must say that unit in its ``unit`` attribute."""
+        want = unit_of(name) if arr.dtype.kind in "fiu" else None
+        if want is None:
+            return
+        try:
+            got = _decode(obj.attrs.get("unit"))
+        except Exception:  # noqa: BLE001
+            got = None
+        if got != want:
+            raise ArtifactError(self.path, name, f"unit attribute is {got!r}; expected '{want}' (the unit its name carries)")
 
     # -- the checks of one dataset -----------------------------------------------------------
     def _check(self, name: str, arr: np.ndarray, spec: Spec) -> np.ndarray:

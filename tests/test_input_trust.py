@@ -244,6 +244,7 @@ SHAPE_FAULTS = {
     "coil_names_not_json": (lambda f: f.attrs.__setitem__("coil_names", "axial"), "coil_names: expected a JSON list"),
     "currents_inf": (lambda f: f["currents_a"].__setitem__((0, 0), np.inf), "currents_a: contains NaN or infinite"),
     "group_for_dataset": (lambda f: (f.__delitem__("s_mm"), f.create_group("s_mm")), "is a group"),
+    "unit_changed": (lambda f: f["positions_mm"].attrs.__setitem__("unit", "m"), "unit attribute is 'm'; expected 'mm'"),
 }
 
 
