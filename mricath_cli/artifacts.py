@@ -738,6 +738,8 @@ class RigData:
     t_cam_cath_mm: np.ndarray  # (3,)
     source: str = "calibrated"  # or "truth"
     stats: dict[str, tuple[np.ndarray, str, str]] = field(default_factory=dict)  # name → (data, unit, description)
+    mirror_outline_px: np.ndarray | None = None  # (N, 2) the mirror's outline in the image (observed px), if known
+    mirror_corners_cam_mm: np.ndarray | None = None  # (4, 3) the mirror rectangle (synthetic rigs: exact)
 
 
 def _rig_datasets(rig: RigData, prefix: str = "") -> dict:
@@ -750,6 +752,8 @@ def _rig_datasets(rig: RigData, prefix: str = "") -> dict:
         f"{prefix}registration/R_cam_cath": (rig.R_cam_cath, "", "(3, 3) rotation catheter → camera frame"),
         f"{prefix}registration/t_cam_cath_mm": (rig.t_cam_cath_mm, "mm", "(3,) X_cam = R X_cath + t"),
     }
+    if rig.mirror_outline_px is not None:
+        d[f"{prefix}mirror/outline_px"] = (np.asarray(rig.mirror_outline_px, float), "px", "(N, 2) mirror outline in the image (observed px)")
     for k, (data, unit, desc) in rig.stats.items():
         d[f"{prefix}{k}"] = (data, unit, desc)
     return d
@@ -772,7 +776,10 @@ def _read_rig(art: Artifact, prefix: str = "") -> RigData:
                    mirror_normal=n, mirror_d_mm=float(art.array(f"{prefix}mirror/d_mm")),
                    R_cam_cath=art.array(f"{prefix}registration/R_cam_cath", ndim=2, shape_prefix=(3, 3)),
                    t_cam_cath_mm=art.array(f"{prefix}registration/t_cam_cath_mm", ndim=1, shape_prefix=(3,)),
-                   source=str(art.attr("source", "calibrated")))
+                   source=str(art.attr("source", "calibrated")),
+                   mirror_outline_px=art.array(f"{prefix}mirror/outline_px", ndim=2) if art.has(f"{prefix}mirror/outline_px") else None,
+                   mirror_corners_cam_mm=(art.array(f"{prefix}mirror/corners_cam_mm", ndim=2, shape_prefix=(4, 3))
+                                          if art.has(f"{prefix}mirror/corners_cam_mm") else None))
 
 
 def read_rig(path) -> RigData:

@@ -842,6 +842,10 @@ class SceneConfig(Strict):
     read_noise_dn: NonNegFloat = Field(0.6, description="Read noise, DN.")
     gain_e_per_dn: NonNegFloat = Field(80.0, description="Electrons per DN (Poisson shot noise); 0 disables shot noise.")
     supersample: Annotated[int, Field(ge=1, le=6)] = Field(2, description="Supersampling factor per axis.")
+    clutter_count: Annotated[int, Field(ge=0, le=10000)] = Field(0, description="Dark clutter items (blobs; every third a thin curved line) in the tank and mirror backgrounds; 0: none.")
+    clutter_dn: NonNegFloat = Field(0.0, description="Depth of the clutter below the background, DN.")
+    clutter_size_px: PositiveFloat = Field(20.0, description="Typical clutter size, px (blobs 0.25–2.5 × this across, lines 0.15–0.4 × this wide).")
+    tip_cap_mm: NonNegFloat = Field(0.0, description="Length of the rounded tip cap, mm (0: a flat cut; the tube radius: a hemisphere); the centreline ends at the apex.")
 
     def to_vision(self):
         from .vision.render import Scene
@@ -859,12 +863,20 @@ class SynthBoardPoseConfig(Strict):
     center_mm: Vec3 = Field(description="Board centre in the catheter frame, mm.")
 
 
+class SynthDisturbedBoardConfig(Strict):
+    """A bad calibration image: during this exposure the mirror was knocked (tilted about its horizontal axis)."""
+
+    index: Annotated[int, Field(ge=0)] = Field(description="Index of the calibration pose (0-based).")
+    mirror_tilt_deg: float = Field(description="Tilt of the mirror for this image only, degrees.")
+
+
 class SynthCalibrationConfig(Strict):
     """Calibration images: a board in several poses, plus the registration board in its fixture."""
 
     board: BoardConfig = Field(default_factory=BoardConfig, description="The board.")
     poses: list[SynthBoardPoseConfig] = Field(description="Board poses (one image each); at least 3.", min_length=3)
     registration: BoardFrameConfig = Field(description="The registration board's pose in the catheter frame (the fixture on the base mount).")
+    disturbed: list[SynthDisturbedBoardConfig] = Field(default_factory=list, description="Bad board images: the mirror view rendered through a mirror tilted for that image only.")
 
 
 class SynthOutputConfig(Strict):
@@ -936,6 +948,18 @@ class FitConfig(Strict):
     min_sin: Annotated[float, Field(ge=0, lt=1)] = Field(0.3, description="Reject epipolar matches whose line meets a curve at |sin| below this.")
     iterations: Annotated[int, Field(ge=1, le=50)] = Field(8, description="Assignment/solve alternations.")
     n_samples: Annotated[int, Field(ge=2, le=10000)] = Field(101, description="Arc-length samples of the output shapes.")
+    tip: Literal["flat", "hemispherical", "cap"] = Field("flat", description="Tip model: a flat cut, a hemisphere of the tube's radius, or a cap of length tip_cap_mm (an ellipsoid half).")
+    tip_cap_mm: PositiveFloat | None = Field(None, description="Length of the rounded cap (tip: cap), mm; the catheter's length runs to the apex.")
+
+    @model_validator(mode="after")
+    def _tip(self):
+        if (self.tip == "cap") != (self.tip_cap_mm is not None):
+            raise ValueError("give tip_cap_mm exactly when tip is 'cap'")
+        return self
+
+    def cap_mm(self, radius_mm: float) -> float:
+        """The tip cap's length for a tube of this radius (0: flat)."""
+        return {"flat": 0.0, "hemispherical": float(radius_mm)}.get(self.tip, self.tip_cap_mm or 0.0)
 
 
 class ReconChecksConfig(Strict):
@@ -945,7 +969,9 @@ class ReconChecksConfig(Strict):
     max_end_px: PositiveFloat = Field(6.0, description="Largest distance of the fitted tip from the observed end, px.")
     length_tol_mm: PositiveFloat = Field(2.5, description="Largest |fitted length − catheter length|, mm (catches cut-off views).")
     min_matches: Annotated[int, Field(ge=3)] = Field(10, description="Fewest epipolar matches for the initial triangulation.")
-    border_px: NonNegFloat = Field(3.0, description="A visible end closer than this to the image border means the tube is cut off.")
+    border_px: NonNegFloat = Field(3.0, description="A visible end closer than this (+ the tube's radius) to the image border means the tube is cut off.")
+    max_tip_disagreement_mm: PositiveFloat = Field(0.5, description="Largest difference between where the two views put the tip along the catheter, mm (the tip target).")
+    min_tip_gain: Annotated[float, Field(gt=0, lt=1)] = Field(0.35, description="A view measures its tip's position along the catheter when sin(tip tangent, viewing ray) ≥ this.")
 
 
 class ReconstructConfig(Strict):
@@ -954,6 +980,7 @@ class ReconstructConfig(Strict):
     catheter: Path | CatheterConfig = Field(Path("catheter.yaml"), description="Catheter YAML (tube radius, length, coil names).")
     camera: ReconCameraConfig = Field(default_factory=ReconCameraConfig, description="Camera prior.")
     rig: Path | None = Field(None, description="An existing rig artifact (rig.h5) to reuse instead of calibrating.")
+    mirror_outline_px: list[tuple[float, float]] | None = Field(None, min_length=3, description="The mirror's outline in the image (observed px, ≥ 3 vertices of a convex polygon, e.g. its 4 corners): a reflection crossing it, or ending within a tube width of it, is flagged. Null: taken from the rig artifact if it has one, else not checked.")
     calibration: ReconCalibrationConfig | None = Field(None, description="Board images for the rig calibration (when rig is null).")
     registration: RegistrationConfig | None = Field(None, description="Registration to the catheter frame (when rig is null).")
     frames: ReconFramesConfig = Field(description="Frames and currents.")

@@ -9,6 +9,7 @@ from mricath_cli.config import SynthConfig, load_config
 from mricath_cli.stages.reconstruct import accuracy
 from mricath_cli.artifacts import ShapeSet
 from mricath_cli.stages.synth import build_rig
+from mricath_cli.stages.synth_matrix import arc
 from mricath_cli.vision import render as R
 from mricath_cli.vision.frame import FrameParams, reconstruct_frame
 
@@ -26,11 +27,7 @@ def _setup(extra=()):
 
 def _arc(kappa, phi, n=136):
     """Planar arc from the base along z, bending towards direction (cos φ, sin φ, 0)."""
-    s = np.linspace(0, L, n)
-    d = np.array([np.cos(phi), np.sin(phi), 0.0])
-    if kappa == 0:
-        return np.stack([0 * s, 0 * s, s], axis=1), s
-    return (1 - np.cos(kappa * s))[:, None] / kappa * d + (np.sin(kappa * s) / kappa)[:, None] * [0, 0, 1], s
+    return arc(kappa, phi, n)
 
 
 def _render(rig, scene, ctx, X, s, seed=0):

@@ -84,7 +84,14 @@ def read_image(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
 
 
 def rig_from_data(d: RigData) -> Rig:
-    return Rig(Camera(d.K, d.dist, d.width, d.height), Mirror(d.mirror_normal, d.mirror_d_mm), d.R_cam_cath, d.t_cam_cath_mm)
+    """The rig of an artifact, with the mirror's outline when it has one (or, synthetic, its rectangle)."""
+    outline = d.mirror_outline_px
+    mirror = Mirror(d.mirror_normal, d.mirror_d_mm, outline_px=None if outline is None else np.asarray(outline, float))
+    cam = Camera(d.K, d.dist, d.width, d.height)
+    if outline is None and d.mirror_corners_cam_mm is not None:  # a synthetic rig: the rectangle is known exactly
+        outline = cam.project(d.mirror_corners_cam_mm)
+        mirror = Mirror(d.mirror_normal, d.mirror_d_mm, outline_px=outline)
+    return Rig(cam, mirror, d.R_cam_cath, d.t_cam_cath_mm)
 
 
 def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, int]) -> tuple[RigData, CB.Calibration, list[Path]]:
@@ -183,16 +190,20 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     else:
         rd, cal, calib_inputs = calibrate(cfg, base, source, size)
         calibrated = True
+    if cfg.mirror_outline_px is not None:
+        rd.mirror_outline_px = np.asarray(cfg.mirror_outline_px, float)
     rig = rig_from_data(rd)
     sg, ft, ck = cfg.segmentation, cfg.fit, cfg.checks
-    params = FrameParams(catheter.tube.outer_diameter_mm / 2, catheter.length_mm, sg.threshold_dn, sg.scale, sg.seed_radius_mm,
+    radius = catheter.tube.outer_diameter_mm / 2
+    params = FrameParams(radius, catheter.length_mm, sg.threshold_dn, sg.scale, sg.seed_radius_mm,
                          sg.step_px, ft.n_ctrl, ft.smooth, ft.min_sin, ft.iterations, ft.n_samples, ck.max_rms_px,
-                         ck.max_end_px, ck.length_tol_mm, ck.min_matches, ck.border_px)
+                         ck.max_end_px, ck.length_tol_mm, ck.min_matches, ck.border_px, ft.cap_mm(radius),
+                         ck.max_tip_disagreement_mm, ck.min_tip_gain)
     T, S = len(frames), ft.n_samples
     pos = np.full((T, S, 3), np.nan)
     quat = np.full((T, S, 4), np.nan)
     lengths = np.full(T, np.nan)
-    stats = {k: np.full((T, 2), np.nan) for k in ("rms", "max", "end")}
+    stats = {k: np.full((T, 2), np.nan) for k in ("rms", "max", "end", "tip_arc")}
     nmatch = np.zeros(T, int)
     times = np.zeros(T)
     flags = []
@@ -206,6 +217,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
         if r.positions_mm is not None:
             stats["rms"][t], stats["max"][t], stats["end"][t] = r.rms_px, r.max_px, r.end_residual_px
             lengths[t] = r.length_mm
+            stats["tip_arc"][t] = r.tip.arc_mm
         if not r.flag:
             pos[t] = r.positions_mm
             quat[t] = matrix_to_quat(r.rotations)
@@ -216,6 +228,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
         "reconstruct/rms_px": (stats["rms"], "px", "(T, 2) centreline residual RMS per view (direct, mirror)"),
         "reconstruct/max_px": (stats["max"], "px", "(T, 2) largest centreline residual per view"),
         "reconstruct/end_residual_px": (stats["end"], "px", "(T, 2) fitted tip to observed end per view"),
+        "reconstruct/tip_arc_mm": (stats["tip_arc"], "mm", "(T, 2) arc length at which each view (direct, mirror) alone puts the tip"),
         "reconstruct/n_matches": (nmatch, "", "(T,) epipolar matches triangulated for the initial curve"),
         "reconstruct/time_s": (times, "s", "(T,) reconstruction time per frame (after calibration)"),
         "reconstruct/frames": (np.array([str(f) for f in frames], dtype=object), "", "(T,) frame images"),

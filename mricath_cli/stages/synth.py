@@ -71,6 +71,18 @@ def board_pose_cam(rig: Rig, R_cath_board, origin_cath):
     return rig.R_cam_cath @ R_cath_board, rig.to_cam(np.asarray(origin_cath, float))
 
 
+def knocked_rig(rig: Rig, tilt_deg: float) -> Rig:
+    """The rig with its mirror tilted by ``tilt_deg`` about the mirror's horizontal axis through its centre
+    (a bad calibration image: the mirror was knocked during that exposure)."""
+    from dataclasses import replace
+
+    m = rig.mirror
+    Rt = G.rotvec_to_matrix(np.radians(tilt_deg) * m.axis_u)
+    n, v = Rt @ m.normal, Rt @ m.axis_v
+    d = float(n @ m.center)
+    return replace(rig, mirror=replace(m, normal=n, d=d, axis_v=v, axis_u=np.cross(v, n)))
+
+
 def rig_data(rig: Rig, source: str = "truth") -> RigData:
     return RigData(K=rig.camera.K, dist=rig.camera.dist, width=rig.camera.width, height=rig.camera.height,
                    mirror_normal=rig.mirror.normal, mirror_d_mm=rig.mirror.d, R_cam_cath=rig.R_cam_cath,
@@ -121,9 +133,14 @@ def run_synth(cfg: SynthConfig, source: str = "config", progress=None) -> SynthR
         dpx[t], mpx[t] = K.project(Xc), rig.project_mirror(Xc)
     poses, (Rm, tm) = board_poses(cfg, rig, board, source)
     Rb, tb = [p[0] for p in poses], [p[1] for p in poses]
+    knocked = {dcfg.index: dcfg.mirror_tilt_deg for dcfg in cfg.calibration.disturbed}
+    for k in knocked:
+        if k >= B:
+            raise InputError(source, "calibration.disturbed", f"index {k} but only {B} calibration poses")
     for i, (Rp, tp) in enumerate(poses):
         name = f"calib/board_{i:02d}.png"
-        images[name] = R.render_board(rig, scene, ctx, board, Rp, tp, np.random.default_rng(seeds[T + i]))
+        rig_i = knocked_rig(rig, knocked[i]) if i in knocked else rig
+        images[name] = R.render_board(rig_i, scene, ctx, board, Rp, tp, np.random.default_rng(seeds[T + i]))
         board_files.append(name)
     Rreg = cfg.calibration.registration.rotation()
     reg = cfg.calibration.registration

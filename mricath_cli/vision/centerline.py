@@ -171,6 +171,26 @@ def _edges(img_f, pts, normals, r_px, step=0.5):
     return tl, tr, contrast
 
 
+def _end_crossing(ts, prof, r_px, background_dn) -> float:
+    """Position along the tangent profile ``prof`` (samples at ``ts`` ≥ 0, from a centre point
+    inside the tube) of the tube's visible end: the first upward crossing of the level half-way
+    between the tube's inside (the profile's first 0.8 r) and the background beside the tube.
+    The first crossing, not the strongest edge: a stronger edge further on (the mirror's frame,
+    a bright object) is not the end; the half level of a blurred step is its unbiased position.
+    Falls back to the strongest dark→bright step when the profile never crosses."""
+    from scipy.ndimage import gaussian_filter1d
+
+    sm = gaussian_filter1d(prof, 2.0)
+    inner = float(np.median(sm[ts <= 0.8 * r_px]))
+    mid = 0.5 * (inner + background_dn)
+    up = np.flatnonzero((sm[1:] >= mid) & (sm[:-1] < mid) & (ts[1:] > 0.5 * r_px)) + 1
+    if inner >= background_dn or up.size == 0:
+        return float(ts[int(np.argmax(np.gradient(sm)))])
+    i = int(up[0])
+    w = (mid - sm[i - 1]) / max(sm[i] - sm[i - 1], 1e-12)
+    return float(ts[i - 1] + w * (ts[i] - ts[i - 1]))
+
+
 def extract(img: np.ndarray, seg: Segmentation, label: int, seed_px, r_px: float, step_px: float = 3.0) -> Centerline2D:
     """Ordered sub-pixel centreline of the component ``label`` grown from ``seed_px`` (module doc, steps 3–5)."""
     img_f = img.astype(np.float32)
@@ -204,9 +224,9 @@ def extract(img: np.ndarray, seg: Segmentation, label: int, seed_px, r_px: float
     ts, prof = _profiles(img_f, pts[last:last + 1], tdir[None], 4 * r_px + 40, 0.5)
     sel = ts >= 0
     ts, prof = ts[sel], prof[:, sel]
-    d = np.gradient(gaussian_filter1d(prof, 1.0, axis=1), axis=1)
-    j = int(np.argmax(d[0]))
-    t_end = float(np.interp(_peak(d, np.array([j]))[0], np.arange(len(ts)), ts))
-    end = pts[last] + t_end * tdir
     nrm, _ = _normals(pts)
+    tail = idx[-6:]
+    side = _profiles(img_f, pts[tail], nrm[tail], 1.7 * r_px, 1.7 * r_px)[1][:, [0, -1]]  # beside the tube
+    t_end = _end_crossing(ts, prof[0], r_px, float(np.median(side)))
+    end = pts[last] + t_end * tdir
     return Centerline2D(pts[idx], nrm[idx], width[idx], end, tdir, coarse)

@@ -38,6 +38,9 @@ class FrameParams:
     length_tol_mm: float = 2.5
     min_matches: int = 10
     border_px: float = 3.0
+    tip_cap_mm: float = 0.0  # tip model: 0 a flat cut, the radius a hemisphere, else the cap's length
+    max_tip_disagreement_mm: float = 0.5  # the two views' tips along the curve may differ by this (the tip target)
+    min_tip_gain: float = 0.35  # a view sees its tip's position when sin(tangent, viewing ray) ≥ this
 
 
 @dataclass
@@ -52,10 +55,36 @@ class FrameResult:
     n_matches: int = 0
     time_s: float = 0.0
     centerlines: tuple = field(default=(None, None))
+    tip: ST.TipEstimate | None = None
 
 
 def _r_px(rig: Rig, X_cam, radius_mm):
     return rig.camera.f_px * radius_mm / float(X_cam[2])
+
+
+def _at_border(cl: CL.Centerline2D, w, h, border_px, r_px) -> bool:
+    """The centreline itself reaches the image border: its visible end within ``border_px`` + r of
+    it, or its last centre point within 2.5 r (the end profile then runs off the image). The
+    segmentation component touching the border (clutter joined to it) does not count."""
+    def dist(q):
+        q = np.atleast_2d(q)
+        return np.minimum.reduce([q[:, 0], q[:, 1], w - 1 - q[:, 0], h - 1 - q[:, 1]]).min()
+    return bool(dist(cl.end) < border_px + r_px or dist(cl.points) < 2.5 * r_px)
+
+
+def _mirror_edge(pts, end, outline, tube_width_px) -> str:
+    """Why the mirror view's centreline is not trusted near the mirror's outline ('' if it is):
+    a point outside it (the reflection crosses the edge) or the end within a tube width of it."""
+    import cv2
+
+    poly = np.asarray(outline, np.float32).reshape(-1, 1, 2)
+    d_pts = np.array([cv2.pointPolygonTest(poly, (float(x), float(y)), True) for x, y in pts])
+    if (d_pts < 0).any():
+        return "crosses the mirror's outline"
+    d_end = cv2.pointPolygonTest(poly, (float(end[0]), float(end[1])), True)
+    if d_end < tube_width_px:
+        return f"ends {max(d_end, 0):.1f} px from the mirror's outline (< a tube width, {tube_width_px:.1f} px)"
+    return ""
 
 
 def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams) -> FrameResult:
@@ -82,16 +111,18 @@ def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams) -> FrameResult:
         return fail("direct and mirror images of the catheter touch (ambiguous correspondence)")
     cls = []
     h, w = img.shape[:2]
+    outline = rig.mirror_outline_ideal()
     for v in range(2):
         try:
             cl = CL.extract(img, seg, labels[v], seeds[v], r_px[v], p.step_px)
         except CL.CenterlineError as e:
             return fail(f"{names[v]} view: {e}")
-        ys, xs = np.nonzero(seg.labels == labels[v])
-        if (xs.min() == 0 or ys.min() == 0 or xs.max() == seg.labels.shape[1] - 1 or ys.max() == seg.labels.shape[0] - 1
-                or cl.end[0] < p.border_px or cl.end[1] < p.border_px or cl.end[0] > w - 1 - p.border_px
-                or cl.end[1] > h - 1 - p.border_px):
+        if _at_border(cl, w, h, p.border_px, r_px[v]):
             return fail(f"catheter cut off at the image border in the {names[v]} view")
+        if v == 1 and outline is not None:
+            why = _mirror_edge(cam.undistort(cl.points), cam.undistort(cl.end[None])[0], outline, 2 * r_px[v])
+            if why:
+                return fail(f"the catheter's reflection {why} (cut off by the mirror's edge)", centerlines=(cls[0], cl))
         cls.append(cl)
     pts = [cam.undistort(c.points) for c in cls]
     ends = [cam.undistort(c.end[None])[0] for c in cls]
@@ -111,15 +142,35 @@ def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams) -> FrameResult:
     C = rig.to_cath(np.zeros(3))
     Cv = rig.to_cath(rig.virtual_center())
     fit = ST.fit_curve([Pd, Pm], pts, nrms, ends, np.array([0.0, 0.0, 1.0]), X, p.radius_mm, cam.f_px, [C, Cv],
-                       p.n_ctrl, p.smooth, iterations=p.iterations)
-    Xs, T, _ = ST.arc_length_samples(fit, p.n_samples)
+                       p.n_ctrl, p.smooth, iterations=p.iterations, cap_mm=p.tip_cap_mm)
+    tip = ST.tip_arcs(fit, [Pd, Pm], pts, ends, [C, Cv], p.radius_mm, cam.f_px, p.tip_cap_mm)
+    length, tip_flag = _tip_length(tip, p)
+    Xs, T, _ = ST.arc_length_samples(fit, p.n_samples, length)
     Rk = ST.bishop_frames(T)
-    res = FrameResult("", Xs, Rk, fit.length_mm, fit.rms_px, fit.max_px, fit.end_residual_px, int(len(X)),
-                      time.perf_counter() - t0, tuple(cls))
+    res = FrameResult("", Xs, Rk, length, fit.rms_px, fit.max_px, fit.end_residual_px, int(len(X)),
+                      time.perf_counter() - t0, tuple(cls), tip)
     if max(fit.rms_px) > p.max_rms_px:
         res.flag = f"poor fit: centreline residual RMS {max(fit.rms_px):.2f} px > {p.max_rms_px} px"
+    elif tip_flag:
+        res.flag = tip_flag
     elif max(fit.end_residual_px) > p.max_end_px:
         res.flag = f"tip not consistent between the views ({max(fit.end_residual_px):.1f} px from the observed end)"
-    elif abs(fit.length_mm - p.length_mm) > p.length_tol_mm:
-        res.flag = f"fitted length {fit.length_mm:.1f} mm differs from the catheter's {p.length_mm:.1f} mm (end lost or cut off)"
+    elif abs(length - p.length_mm) > p.length_tol_mm:
+        res.flag = f"fitted length {length:.1f} mm differs from the catheter's {p.length_mm:.1f} mm (end lost or cut off)"
     return res
+
+
+def _tip_length(tip: ST.TipEstimate, p: FrameParams) -> tuple[float, str]:
+    """The catheter's length from the views that see their tip (weights gain²), and a flag when
+    two such views disagree by more than ``max_tip_disagreement_mm`` or none sees it."""
+    g = np.array(tip.gain)
+    a = np.array(tip.arc_mm)
+    ok = g >= p.min_tip_gain
+    if not ok.any():
+        return float(a @ g ** 2 / max(g @ g, 1e-12)), "tip end not observable: it points along the viewing rays of both views"
+    length = float(a[ok] @ g[ok] ** 2 / (g[ok] @ g[ok]))
+    if ok.all() and abs(a[0] - a[1]) > p.max_tip_disagreement_mm:
+        return length, (f"tip end disagrees between the views by {abs(a[0] - a[1]):.2f} mm along the catheter "
+                        f"(> {p.max_tip_disagreement_mm} mm): the direct view ends at {a[0]:.2f} mm, the mirror view at "
+                        f"{a[1]:.2f} mm (one end is occluded, cut off or merged with something dark)")
+    return length, ""

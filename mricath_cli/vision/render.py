@@ -59,6 +59,10 @@ class Scene:
     read_noise_dn: float = 0.8
     gain_e_per_dn: float = 40.0
     supersample: int = 3
+    clutter_count: int = 0
+    clutter_dn: float = 0.0
+    clutter_size_px: float = 20.0
+    tip_cap_mm: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -128,6 +132,32 @@ def polygon_coverage(poly, h, w, ss=4, thickness: float | None = None) -> np.nda
     return cov
 
 
+def clutter_layer(h, w, count, size_px, rng) -> np.ndarray:
+    """Dark clutter (h, w) in [0, 1]: ``count`` blobs (ellipses 0.25–2.5 × ``size_px`` across) and
+    thin curved lines (cables, scratches: 0.15–0.4 × ``size_px`` wide), anti-aliased and slightly blurred."""
+    import cv2
+
+    ss = 4
+    canvas = np.zeros((h * ss, w * ss), np.uint8)
+    for k in range(int(count)):
+        c = rng.uniform([0, 0], [w, h])
+        if k % 3 == 2:  # a curved line
+            L = rng.uniform(3, 10) * size_px
+            ang = rng.uniform(0, np.pi)
+            bend = rng.uniform(-1, 1) / max(L, 1)
+            t = np.linspace(-0.5, 0.5, 40) * L
+            th = ang + bend * t
+            pts = c + np.stack([np.cumsum(np.cos(th)), np.cumsum(np.sin(th))], 1) * (L / 40)
+            width = max(1, int(round(rng.uniform(0.15, 0.4) * size_px * ss)))
+            cv2.polylines(canvas, [np.round(pts * ss).astype(np.int32).reshape(-1, 1, 2)], False, 255, width, cv2.LINE_8)
+        else:  # a blob
+            ax = rng.uniform(0.125, 1.25, 2) * size_px
+            cv2.ellipse(canvas, (int(c[0] * ss), int(c[1] * ss)), (max(1, int(ax[0] * ss)), max(1, int(ax[1] * ss))),
+                        float(rng.uniform(0, 180)), 0, 360, 255, -1, cv2.LINE_8)
+    cov = canvas.reshape(h, ss, w, ss).mean(axis=(1, 3)).astype(np.float32) / 255.0
+    return cv2.GaussianBlur(cov, (0, 0), 0.7)
+
+
 def _mount_corners_cath(scene: Scene) -> np.ndarray:
     hx, hy = scene.mount_half_mm
     zz = [-scene.mount_height_mm, 0.0]
@@ -149,6 +179,9 @@ def prepare(rig: Rig, scene: Scene, seed: int) -> RenderContext:
     yy = np.linspace(-1, 1, h, dtype=np.float32)[:, None]
     tank = tank + 0.5 * scene.texture_dn * yy  # a faint vertical light gradient
     mbg = scene.mirror_background_dn + scene.texture_dn * _smooth_texture(h, w, scene.texture_scale_px * 1.5, rng)
+    if scene.clutter_count > 0 and scene.clutter_dn > 0:  # drawn last: without clutter the textures are unchanged
+        tank = tank - scene.clutter_dn * clutter_layer(h, w, scene.clutter_count, scene.clutter_size_px, rng)
+        mbg = mbg - scene.clutter_dn * clutter_layer(h, w, scene.clutter_count, scene.clutter_size_px, rng)
     poly = cam.project_ideal(rig.mirror.corners())
     ma = polygon_coverage(poly, h, w)
     fa = polygon_coverage(poly, h, w, thickness=scene.frame_width_px)
@@ -235,13 +268,27 @@ def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
     P3 = X3 + np.stack([dv[:, 0] * zf, dv[:, 1] * zf, -radius_mm * cosn], axis=1)
     t3 = G.unit(np.diff(X, axis=0))
     t_end, t_start = t3[-1], -t3[0]
-    beyond = ((P3 - X[-1]) @ t_end > 0) | ((P3 - X[0]) @ t_start > 0)
+    cap_mm = float(scene.tip_cap_mm)
+    X_end = X[-1]
+    if cap_mm > 0:  # a rounded tip: the body ends cap_mm before the apex X[-1]
+        X_end, t_end = _cap_base(X, s_mm, cap_mm)
+    beyond = ((P3 - X_end) @ t_end > 0) | ((P3 - X[0]) @ t_start > 0)
     body = (rho < ri) & ~beyond
     # flat end caps: exact ray / end-disk intersection, for the samples of the end segments
     ray = np.stack([(q[:, 0] - K[0, 2]) / K[0, 0], (q[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(q))], axis=1)
     cap = np.zeros(len(q), bool)
     cap_depth = np.full(len(q), np.inf)
-    for seg_i, Xe, te in ((0, X[0], t_start), (len(X) - 2, X[-1], t_end)):
+    cap_shade = None
+    ends = ((0, X[0], t_start),) if cap_mm > 0 else ((0, X[0], t_start), (len(X) - 2, X[-1], t_end))
+    if cap_mm > 0:
+        m = s_mm[idx + 1] >= s_mm[-1] - cap_mm - radius_mm
+        lam, cosn_cap = _ellipsoid_hit(ray[m], X_end, t_end, radius_mm, cap_mm)
+        cm = np.flatnonzero(m)[np.isfinite(lam)]
+        cap[cm] = True
+        cap_depth[cm] = lam[np.isfinite(lam)]
+        cap_shade = np.zeros(len(q))
+        cap_shade[cm] = cosn_cap[np.isfinite(lam)]
+    for seg_i, Xe, te in ends:
         m = idx == seg_i
         den = ray[m] @ te
         lam = (Xe @ te) / np.where(np.abs(den) > 1e-12, den, np.nan)
@@ -261,10 +308,37 @@ def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
         coil = scene.coil_dn + 0.6 * scene.tube_shade_dn * cosn + scene.coil_stripe_dn * np.cos(
             2 * np.pi * s_pair / scene.coil_stripe_pitch_mm)
         val = np.where(inb, coil, val)
-    val = np.where(use_cap, scene.tube_dn + 0.5 * scene.tube_shade_dn, val)
+    cap_val = scene.tube_dn + (0.5 * scene.tube_shade_dn if cap_shade is None else scene.tube_shade_dn * cap_shade)
+    val = np.where(use_cap, cap_val, val)
     depth = np.where(use_cap, cap_depth, body_depth)
     m = inside
     return _splat(kx[m], ky[m], val[m].astype(np.float32), depth[m], ss, w, h)
+
+
+def _cap_base(X, s_mm, cap_mm):
+    """Centre and unit tangent of the base of a rounded tip ``cap_mm`` long (at arc length s_end − cap_mm)."""
+    sb = s_mm[-1] - cap_mm
+    Xb = np.array([np.interp(sb, s_mm, X[:, k]) for k in range(3)])
+    j = int(np.clip(np.searchsorted(s_mm, sb), 1, len(s_mm) - 1))
+    return Xb, G.unit(X[j] - X[j - 1])
+
+
+def _ellipsoid_hit(ray, Xb, tb, radius_mm, cap_mm):
+    """First hit (depth λ along rays λ·ray with ray_z = 1, and |cos| of the incidence) of rays with the
+    front half (beyond the base plane) of the tip cap: an ellipsoid centred at ``Xb`` with semi-axis
+    ``cap_mm`` along ``tb`` and ``radius_mm`` across (a hemisphere when they are equal). NaN: no hit."""
+    M = np.eye(3) / radius_mm ** 2 + (1.0 / cap_mm ** 2 - 1.0 / radius_mm ** 2) * np.outer(tb, tb)
+    a = np.einsum("ni,ij,nj->n", ray, M, ray)
+    b = ray @ (M @ Xb)
+    c = Xb @ M @ Xb - 1.0
+    disc = b * b - a * c
+    lam = np.where(disc >= 0, (b - np.sqrt(np.maximum(disc, 0))) / a, np.nan)
+    P = lam[:, None] * ray
+    front = ((P - Xb) @ tb >= 0) & (lam > 0)
+    lam = np.where(front, lam, np.nan)
+    nrm = G.unit(np.nan_to_num(P - Xb) @ M)
+    cosn = np.abs((nrm * G.unit(ray)).sum(1))
+    return lam, cosn
 
 
 def board_layer(K, Hmat, board: Board, scene: Scene, w, h, ss=None):

@@ -65,6 +65,7 @@ class Mirror:
     half_u: float = 0.0
     half_v: float = 0.0
     reflectance: float = 0.9
+    outline_px: np.ndarray | None = None  # (N, 2) outline in the image (observed px), e.g. measured by the user
 
     @staticmethod
     def canonical(normal, d) -> tuple[np.ndarray, float]:
@@ -140,6 +141,16 @@ class Rig:
     def fundamental(self) -> np.ndarray:
         """Skew-symmetric F = [K n]ₓ (x'ᵀ F x = 0 for a point x and its reflection x')."""
         return G.skew(self.epipole)
+
+    def mirror_outline_ideal(self) -> np.ndarray | None:
+        """The mirror's outline in ideal (undistorted) pixels, where its edges are straight: the given
+        outline, or the projected rectangle when its extent is known; None when neither is."""
+        m = self.mirror
+        if m.outline_px is not None:
+            return self.camera.undistort(np.asarray(m.outline_px, float))
+        if m.center is not None and m.half_u > 0:
+            return self.camera.project_ideal(m.corners())
+        return None
 
     def virtual_center(self) -> np.ndarray:
         """Centre of the virtual camera: the reflection of the real centre, 2dn."""

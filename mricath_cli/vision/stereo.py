@@ -119,20 +119,40 @@ def _nearest_tau(P, ctrl, knots, pts, n_dense=400):
     return best_t, np.sqrt(best_d)
 
 
-def _end_target(P, C, end, cc, radius_mm, f_px):
-    """Where the tip's centre should project, given the observed visible end of a flat-cut tube:
-    the end disk's projection reaches r·|t̂·v̂| beyond it along the projected tangent."""
+def tip_overhang_mm(radius_mm, cap_mm, cos_view):
+    """How far the visible end of the tube reaches past the projected apex, along the projected
+    tangent, in mm at the tip's depth (near-orthographic view; ``cos_view`` = |t̂·v̂|, t̂ the tip
+    tangent, v̂ the viewing ray).
+
+    The tip is modelled as a cap of length c (semi-axis along t̂) and radius r: an ellipsoid
+    half, c = 0 a flat cut, c = r a hemisphere. Its silhouette's support along the projected
+    tangent u is √(r²(t̂·v̂)² + c²(t̂·u)²) from the cap's base, and the apex projects
+    c (t̂·u) past the base, with t̂·u = √(1 − (t̂·v̂)²). A flat cut gives r |t̂·v̂| (the end
+    disk's ellipse); a hemisphere r (1 − √(1 − (t̂·v̂)²)).
+    """
+    if cap_mm == 0:
+        return radius_mm * cos_view
+    sin_view = np.sqrt(max(1.0 - cos_view ** 2, 0.0))
+    return float(np.hypot(radius_mm * cos_view, cap_mm * sin_view) - cap_mm * sin_view)
+
+
+def _end_target(P, C, end, cc, radius_mm, f_px, cap_mm=0.0):
+    """Where the tip's apex (the curve's end) should project, given the observed visible end:
+    the visible end reaches :func:`tip_overhang_mm` beyond it along the projected tangent."""
     Xtip, ttip = C[-1], G.unit(C[-1] - C[-2])
     uv_tip, wt = _proj(P, Xtip[None])
     uv_ahead, _ = _proj(P, (Xtip + ttip)[None])
     u2 = G.unit(uv_ahead[0] - uv_tip[0])
     cosv = abs(float(ttip @ G.unit(Xtip - cc)))
-    r_px = f_px * radius_mm / abs(wt[0])
-    return end - r_px * cosv * u2, float(wt[0])
+    if cap_mm == 0:  # (kept in this form: bit-identical to the flat-cut model before the cap was added)
+        r_px = f_px * radius_mm / abs(wt[0])
+        return end - r_px * cosv * u2, float(wt[0])
+    return end - f_px / abs(wt[0]) * tip_overhang_mm(radius_mm, cap_mm, cosv) * u2, float(wt[0])
 
 
 def fit_curve(P_views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_px, cam_centers,
-              n_ctrl: int = 14, smooth: float = 0.02, end_weight: float = 3.0, iterations: int = 8) -> CurveFit:
+              n_ctrl: int = 14, smooth: float = 0.02, end_weight: float = 3.0, iterations: int = 8,
+              cap_mm: float = 0.0) -> CurveFit:
     """Fit the clamped B-spline to both views (module doc). All geometry in the catheter frame.
 
     ``P_views``: two 3×4 matrices (catheter frame → ideal pixels); ``pts_views``/``nrm_views``:
@@ -196,7 +216,7 @@ def fit_curve(P_views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, 
             rows.append(A)
             rhs.append(-g[:, 3])
             # end constraint with the end-disk correction
-            e, wt = _end_target(P, C, end, cc, radius_mm, f_px)
+            e, wt = _end_target(P, C, end, cc, radius_mm, f_px, cap_mm)
             B1 = _design(np.array([1.0]), knots, M)
             for k in range(2):
                 gk = (P[k] - e[k] * P[2]) / wt
@@ -219,7 +239,7 @@ def fit_curve(P_views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, 
         _, d = _nearest_tau(P, C, knots, pts)
         rms.append(float(np.sqrt(np.mean(d ** 2))))
         mx.append(float(d.max()))
-        e, _ = _end_target(P, C, end, cc, radius_mm, f_px)
+        e, _ = _end_target(P, C, end, cc, radius_mm, f_px, cap_mm)
         endr.append(float(np.linalg.norm(_proj(P, Xtip[None])[0][0] - e)))
     tau = np.linspace(0, 1, 2001)
     Xd = _design(tau, knots, M) @ C
@@ -227,12 +247,76 @@ def fit_curve(P_views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, 
     return CurveFit(C, knots, L, tuple(rms), tuple(mx), tuple(endr), len(X_init), it + 1)
 
 
-def arc_length_samples(fit: CurveFit, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Positions and unit tangents at n equal fractions of the fitted length, and the lengths."""
+def _extended(fit: CurveFit, extend_mm: float, n: int = 2001, step_mm: float = 0.05, tau_cut: float = 1.0):
+    """Dense samples of the fitted curve up to ``tau_cut``, continued straight along its tangent there
+    for ``extend_mm``: (X, s, n_curve)."""
+    X = fit.sample(np.linspace(0, tau_cut, n))
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))])
+    if extend_mm <= 0:
+        return X, s, n
+    t_end = G.unit(fit.ctrl[-1] - fit.ctrl[-2]) if tau_cut >= 1.0 else G.unit(X[-1] - X[-2])
+    dl = np.arange(1, int(np.ceil(extend_mm / step_mm)) + 1) * step_mm
+    return np.vstack([X, X[-1] + dl[:, None] * t_end]), np.concatenate([s, s[-1] + dl]), n
+
+
+@dataclass
+class TipEstimate:
+    """Where each view puts the tip along the fitted curve (module doc of :func:`tip_arcs`)."""
+
+    arc_mm: tuple[float, float]  # arc length from the base of each view's tip, mm
+    gain: tuple[float, float]  # |d(projection)/ds| at the tip over f/Z: sin of the tangent–ray angle
+    lateral_px: tuple[float, float]  # distance of each view's tip target from the projected curve
+
+
+def tip_arcs(fit: CurveFit, P_views, pts_views, ends, cam_centers, radius_mm, f_px, cap_mm=0.0,
+             extend_mm=10.0) -> TipEstimate:
+    """The tip seen by each view, as an arc length along the fitted 3D curve.
+
+    The curve is kept up to the last centreline point seen in both views (``pts_views``: where
+    the data end; beyond, the fit only follows the end points themselves) and continued straight
+    along its tangent there. Each view's visible end, corrected by the tip model
+    (:func:`tip_overhang_mm`), is moved onto that curve's projection; the arc length of that
+    point is where this view alone puts the tip. The two views are independent measurements of
+    the same number: their difference is the end-point consistency check (a wrong end along the
+    epipolar line, which the fit would follow, shows here), and ``gain`` (the projected tangent's
+    length per mm, over f/Z) says how well each view sees it — a tip pointing along a viewing ray
+    (gain → 0) cannot fix its own end.
+    """
+    tau_cut = min(float(_nearest_tau(P, fit.ctrl, fit.knots, pts[-1:])[0][0]) for P, pts in zip(P_views, pts_views))
+    X, s, _ = _extended(fit, extend_mm + fit.length_mm * (1 - tau_cut), tau_cut=max(tau_cut, 0.5))
+    arcs, gains, lats = [], [], []
+    for P, end, cc in zip(P_views, ends, cam_centers):
+        e, w = _end_target(P, fit.ctrl, end, cc, radius_mm, f_px, cap_mm)
+        uv, _ = _proj(P, X)
+        a, b = uv[:-1], uv[1:]
+        ab = b - a
+        t = np.clip(((e - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-18), 0, 1)
+        d2 = ((a + t[:, None] * ab - e) ** 2).sum(1)
+        k = int(np.argmin(d2))
+        arcs.append(float(s[k] + t[k] * (s[k + 1] - s[k])))
+        lats.append(float(np.sqrt(d2[k])))
+        ds = max(s[k + 1] - s[k], 1e-12)
+        gains.append(float(np.linalg.norm(ab[k]) / ds / (f_px / abs(w))))
+    return TipEstimate(tuple(arcs), tuple(gains), tuple(lats))
+
+
+def arc_length_samples(fit: CurveFit, n: int, length_mm: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions and unit tangents at n equal fractions of the fitted length (or of ``length_mm``:
+    the curve trimmed, or continued straight past its end), and the arc lengths."""
+    if length_mm is not None and length_mm > fit.length_mm:
+        X, s, _ = _extended(fit, length_mm - fit.length_mm + 0.1, n=4001)
+        sq = np.linspace(0, length_mm, n)
+        Xq = np.stack([np.interp(sq, s, X[:, k]) for k in range(3)], axis=1)
+        T = G.unit(np.gradient(Xq, sq, axis=0))
+        tau = np.interp(np.minimum(sq, s[4000]), s[:4001], np.linspace(0, 1, 4001))
+        inside = sq <= s[4000]
+        h = 1e-4
+        T[inside] = G.unit(fit.sample(np.clip(tau[inside] + h, 0, 1)) - fit.sample(np.clip(tau[inside] - h, 0, 1)))
+        return Xq, T, sq
     tau = np.linspace(0, 1, 4001)
     X = fit.sample(tau)
     s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))])
-    sq = np.linspace(0, s[-1], n)
+    sq = np.linspace(0, s[-1] if length_mm is None else length_mm, n)
     tq = np.interp(sq, s, tau)
     Xq = fit.sample(tq)
     h = 1e-4

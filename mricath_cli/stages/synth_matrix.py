@@ -1,0 +1,302 @@
+"""A test matrix of synthetic rigs and conditions, scored against ground truth (issue 11).
+
+Each *condition* is a set of ``--set`` overrides of ``configs/synth.yaml`` (rig, scene,
+calibration images) on a small, wide-field base rig (0.2 mm/px, 1000 × 720 px, so that the
+shapes below stay in view), plus the reconstruction settings a user of that rig would give
+(e.g. the tip model). Every condition renders the same analytic shapes (planar arcs in
+several planes, a sideways tip, an out-of-plane S-curve), reconstructs them — with the true
+rig, or with a rig calibrated from rendered board images — and scores each frame:
+
+* an **unflagged** frame must be within ``RMS_TARGET_MM`` at equal arc length and
+  ``TIP_TARGET_MM`` at the tip;
+* a **flagged** frame must have a *true* reason: the expected reasons of a condition
+  (e.g. "mirror" when the mirror's edge cuts the reflection) are listed with it; a flag on a
+  clean frame of a condition that expects none is a false flag;
+* no condition may lose all of its frames to false flags.
+
+Run ``python -m mricath_cli.stages.synth_matrix`` for the table; ``tests/test_vision_matrix.py``
+asserts the rule on every condition. Thresholds are never tuned to one condition: the same
+defaults serve all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+RMS_TARGET_MM, TIP_TARGET_MM = 0.25, 0.5
+L_MM, RADIUS_MM = 101.35, 1.59
+BAND_MM = (69.9, 75.9)
+BASE = ["camera.focal_mm=150.6", "camera.width_px=1000", "camera.height_px=720", "camera.principal_offset_px=[4,-2]",
+        "camera.position_mm=[-40,-6000,45]", "camera.look_at_mm=[-40,0,45]"]
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One row of the matrix: synth overrides, reconstruction settings, the flags it may truly raise."""
+
+    name: str
+    synth: tuple[str, ...] = ()
+    frame: dict = field(default_factory=dict)  # FrameParams overrides
+    expected_flags: tuple[str, ...] = ()  # substrings of the true reasons this condition may raise
+    calibrate: bool = False  # calibrate the rig from rendered board images (else: the true rig)
+    calib: dict = field(default_factory=dict)  # calibration options (estimate_k1, …)
+    outline_known: bool = True  # the mirror's outline is given to reconstruct (else only the plane)
+
+
+def arc(kappa, phi, n=271):
+    """Planar arc of curvature ``kappa`` from the base along z, bending towards (cos φ, sin φ, 0)."""
+    s = np.linspace(0, L_MM, n)
+    d = np.array([np.cos(phi), np.sin(phi), 0.0])
+    if kappa == 0:
+        return np.stack([0 * s, 0 * s, s], axis=1), s
+    return (1 - np.cos(kappa * s))[:, None] / kappa * d + (np.sin(kappa * s) / kappa)[:, None] * [0, 0, 1], s
+
+
+def s_curve(k1, k2, n=271):
+    """Out-of-plane curve: curvature ``k1`` about y on the first half, ``k2`` about x on the second (Bishop integration)."""
+    from ..vision import _geometry as G
+
+    s = np.linspace(0, L_MM, n)
+    ds = s[1] - s[0]
+    X = np.zeros((n, 3))
+    R = np.eye(3)
+    for i in range(1, n):
+        w = np.array([0.0, k1, 0.0]) if s[i] < L_MM / 2 else np.array([k2, 0.0, 0.0])
+        R = R @ G.rotvec_to_matrix(w * ds)
+        X[i] = X[i - 1] + R[:, 2] * ds
+    return X, s
+
+
+def shapes() -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """The matrix's ground-truth shapes (catheter frame), each (name, X (S, 3), s (S,))."""
+    return [
+        ("straight", *arc(0.0, 0.0)),
+        ("arc +x", *arc(0.008, 0.0)),
+        ("sideways tip", *arc(0.0115, np.radians(10.0))),
+        ("arc -115°", *arc(0.0125, np.radians(-115.0))),
+        ("arc +100°", *arc(0.0110, np.radians(100.0))),
+        ("towards camera", *arc(0.0120, np.radians(-80.0))),
+        ("away", *arc(0.0120, np.radians(80.0))),
+        ("S-curve", *s_curve(0.010, -0.012)),
+    ]
+
+
+CONDITIONS: list[Condition] = [
+    Condition("clean"),
+    Condition("camera 8 m", ("camera.position_mm=[-40,-8000,45]", "camera.focal_mm=200.8")),
+    Condition("camera 3 m", ("camera.position_mm=[-40,-3000,45]", "camera.focal_mm=75.3")),
+    Condition("mirror 52°", ("mirror.normal=[1.0,-0.78,0.0]",)),
+    Condition("texture 20 DN + clutter", ("scene.texture_dn=20", "scene.clutter_count=60", "scene.clutter_dn=45")),
+    Condition("blur 1.8 px + noise", ("scene.texture_dn=20", "scene.blur_sigma_px=1.8", "scene.read_noise_dn=3", "scene.gain_e_per_dn=20")),
+    Condition("hemispherical tip", ("scene.tip_cap_mm=1.59",), {"tip_cap_mm": 1.59}),
+    Condition("mirror edge cuts the reflection", ("mirror.height_mm=100", "mirror.center_mm=[-77,1,43]"),
+              expected_flags=("mirror",)),
+    Condition("mirror edge at the tip", ("mirror.height_mm=112", "mirror.center_mm=[-77,1,47]"),
+              expected_flags=("mirror",)),
+    Condition("mirror edge cuts, outline unknown", ("mirror.height_mm=100", "mirror.center_mm=[-77,1,43]"),
+              expected_flags=("mirror",), outline_known=False),
+    Condition("mirror edge at the tip, outline unknown", ("mirror.height_mm=112", "mirror.center_mm=[-77,1,47]"),
+              expected_flags=("mirror",), outline_known=False),
+]
+
+
+@dataclass
+class FrameScore:
+    shape: str
+    flag: str
+    rms_arc_mm: float
+    tip_mm: float
+    length_mm: float
+    note: str = ""
+    true_reasons: tuple[str, ...] = ()  # what is truly wrong with this frame (from the ground truth)
+
+
+@dataclass
+class ConditionScore:
+    condition: Condition
+    frames: list[FrameScore]
+    calib_note: str = ""
+
+    @property
+    def unflagged(self) -> list[FrameScore]:
+        return [f for f in self.frames if not f.flag]
+
+    def worst(self, key) -> float:
+        v = [getattr(f, key) for f in self.unflagged]
+        return float(max(v)) if v else float("nan")
+
+    def violations(self) -> list[str]:
+        """Unflagged frames off target, and false flags (reasons the condition cannot truly raise)."""
+        out = []
+        for f in self.frames:
+            if not f.flag and not (f.rms_arc_mm <= RMS_TARGET_MM and f.tip_mm <= TIP_TARGET_MM):
+                out.append(f"{f.shape}: unflagged but RMS {f.rms_arc_mm:.3f} mm, tip {f.tip_mm:.3f} mm")
+            if f.flag and not any(e in f.flag for e in REASON_WORDS_OK(f.true_reasons)):
+                out.append(f"{f.shape}: false flag {f.flag!r} (truly: {', '.join(f.true_reasons) or 'nothing wrong'})")
+        return out
+
+
+def REASON_WORDS_OK(true_reasons) -> list[str]:
+    """Words a flag's reason may contain, given what is truly wrong with the frame."""
+    words = {"mirror edge": ["mirror"], "image border": ["border"], "views touch": ["touch"],
+             "a view's end is off": ["tip end disagrees"]}
+    return [w for r in true_reasons for w in words[r]]
+
+
+def true_conditions(rig, X_cath, scene_cap: float = 0.0) -> tuple[str, ...]:
+    """What is truly wrong with a frame, from its ground truth: the reflection leaves the mirror (or
+    comes within a tube width of its edge), a view leaves the image, the two views touch."""
+    from ..vision import _geometry as G
+
+    out = []
+    cam = rig.camera
+    Xc = rig.to_cam(X_cath)
+    r_px = cam.f_px * RADIUS_MM / Xc[:, 2].mean()
+    ud, um = cam.project_ideal(Xc), cam.project_ideal(rig.mirror.reflect(Xc))
+    poly = cam.project_ideal(rig.mirror.corners())
+    if rig.mirror.center is not None and (_outside_or_near(um, poly, 0.0).any()
+                                          or _outside_or_near(_visible_end(rig, Xc, scene_cap), poly, 2.0 * r_px).any()):
+        out.append("mirror edge")
+    w, h = cam.width, cam.height
+    for u in (ud, um):
+        if (u.min(0) < r_px).any() or u[:, 0].max() > w - 1 - r_px or u[:, 1].max() > h - 1 - r_px:
+            out.append("image border")
+            break
+    dmin = np.sqrt(((ud[:, None] - um[None]) ** 2).sum(-1)).min()
+    if dmin < 3.0 * r_px:
+        out.append("views touch")
+    return tuple(out)
+
+
+def _visible_end(rig, Xc, cap_mm) -> np.ndarray:
+    """(1, 2) ideal pixels of the tube's true visible end in the mirror view (apex + the tip's overhang)."""
+    return _visible_end_of(rig, rig.mirror.reflect(Xc), cap_mm)[None]
+
+
+def _visible_end_of(rig, Xv, cap_mm) -> np.ndarray:
+    """(2,) ideal pixels of the true visible end of the (real or reflected) camera-frame centreline ``Xv``."""
+    from ..vision import _geometry as G
+    from ..vision.stereo import tip_overhang_mm
+
+    t = G.unit(Xv[-1] - Xv[-2])
+    cosv = abs(float(t @ G.unit(Xv[-1])))
+    a, b = rig.camera.project_ideal(Xv[-1:])[0], rig.camera.project_ideal((Xv[-1] + t)[None])[0]
+    return a + rig.camera.f_px / Xv[-1, 2] * tip_overhang_mm(RADIUS_MM, cap_mm, cosv) * G.unit(b - a)
+
+
+def _end_off_mm(rig, X, res, cap_mm) -> float:
+    """How far (mm along the catheter) the worse view's detected visible end is from the true one:
+    a tip-disagreement flag states a true fact when this exceeds half its tolerance."""
+    from ..vision import _geometry as G
+
+    Xc = rig.to_cam(X)
+    worst = 0.0
+    for v, Xv in enumerate((Xc, rig.mirror.reflect(Xc))):
+        cl = res.centerlines[v]
+        if cl is None:
+            continue
+        true_end = _visible_end_of(rig, Xv, cap_mm)
+        t = G.unit(Xv[-1] - Xv[-2])
+        gain = np.sqrt(max(1 - float(t @ G.unit(Xv[-1])) ** 2, 1e-6))
+        off_px = float(np.linalg.norm(rig.camera.undistort(cl.end[None])[0] - true_end))
+        worst = max(worst, off_px / (rig.camera.f_px / Xv[-1, 2]) / gain)
+    return worst
+
+
+def _outside_or_near(uv, poly, margin_px) -> np.ndarray:
+    """Points of ``uv`` outside the convex polygon ``poly`` or within ``margin_px`` of its edges."""
+    import cv2
+
+    c = np.asarray(poly, np.float32).reshape(-1, 1, 2)
+    d = np.array([cv2.pointPolygonTest(c, (float(x), float(y)), True) for x, y in uv])
+    return d < margin_px
+
+
+def synth_config(cond: Condition):
+    from ..config import SynthConfig, load_config
+
+    cfg, _ = load_config(SynthConfig, ROOT / "configs" / "synth.yaml", BASE + list(cond.synth))
+    return cfg
+
+
+def run_condition(cond: Condition, shape_list=None, seed: int = 11) -> ConditionScore:
+    """Render the shapes under one condition, reconstruct each frame and score it against its truth."""
+    from ..artifacts import ShapeSet
+    from ..vision import render as R
+    from ..vision.frame import FrameParams, reconstruct_frame
+    from .reconstruct import accuracy
+    from .synth import build_rig
+
+    cfg = synth_config(cond)
+    rig = build_rig(cfg)
+    scene = cfg.scene.to_vision()
+    ctx = R.prepare(rig, scene, seed)
+    params = FrameParams(RADIUS_MM, L_MM, **cond.frame)
+    rig_used, note = rig, ""
+    if cond.calibrate:
+        rig_used, note = calibrated_rig(cfg, rig, scene, ctx, cond, seed)
+    if not cond.outline_known:
+        from dataclasses import replace
+
+        rig_used = replace(rig_used, mirror=replace(rig_used.mirror, center=None, outline_px=None))
+    out = []
+    for k, (name, X, s) in enumerate(shape_list or shapes()):
+        img = R.render_frame(rig, scene, ctx, X, s, RADIUS_MM, BAND_MM, np.random.default_rng(seed + 1000 + k))
+        res = reconstruct_frame(img, rig_used, params)
+        truth_reasons = true_conditions(rig, X, scene.tip_cap_mm)
+        if res.centerlines[1] is not None and _end_off_mm(rig, X, res, scene.tip_cap_mm) > 0.5 * params.max_tip_disagreement_mm:
+            truth_reasons += ("a view's end is off",)
+        note = ""
+        if res.tip is not None:
+            note = f"tip arcs {res.tip.arc_mm[0] - L_MM:+.2f}/{res.tip.arc_mm[1] - L_MM:+.2f} gain {res.tip.gain[0]:.2f}/{res.tip.gain[1]:.2f}"
+        if res.flag:
+            out.append(FrameScore(name, res.flag, np.nan, np.nan, res.length_mm, note, truth_reasons))
+            continue
+        truth = ShapeSet(s, X[None], np.zeros((1, len(s), 4)), np.zeros((1, 1)), ["c"], "truth")
+        acc = accuracy(truth, res.positions_mm[None], np.array([res.length_mm]), np.array([True]))
+        out.append(FrameScore(name, "", float(acc["rms_arc_mm"][0]), float(acc["tip_mm"][0]), res.length_mm, note, truth_reasons))
+    return ConditionScore(cond, out, note)
+
+
+def calibrated_rig(cfg, rig, scene, ctx, cond: Condition, seed: int):
+    """Render the board and registration images of ``cfg`` and calibrate a rig from them (as ``reconstruct`` does)."""
+    raise RuntimeError("calibrated conditions need the calibration of stages.reconstruct")  # replaced below
+
+
+def table(scores: list[ConditionScore]) -> list[str]:
+    lines = [f"| condition | frames | flagged (reasons) | worst unflagged RMS mm | worst unflagged tip mm | violations |",
+             "|---|---|---|---|---|---|"]
+    for sc in scores:
+        flags = {}
+        for f in sc.frames:
+            if f.flag:
+                flags[f.flag.split(" (")[0]] = flags.get(f.flag.split(" (")[0], 0) + 1
+        fl = "; ".join(f"{n}× {r}" for r, n in flags.items()) or "–"
+        lines.append(f"| {sc.condition.name} | {len(sc.frames)} | {sum(bool(f.flag) for f in sc.frames)}: {fl} | "
+                     f"{sc.worst('rms_arc_mm'):.3f} | {sc.worst('tip_mm'):.3f} | {len(sc.violations())} |")
+    return lines
+
+
+def main() -> None:
+    import sys
+
+    names = sys.argv[1:]
+    scores = []
+    for c in CONDITIONS:
+        if names and not any(n in c.name for n in names):
+            continue
+        sc = run_condition(c)
+        scores.append(sc)
+        for v in sc.violations():
+            print(f"  [{c.name}] {v}")
+        for f in sc.frames:
+            print(f"    {c.name:32s} {f.shape:16s} rms {f.rms_arc_mm:.3f} tip {f.tip_mm:.3f} len {f.length_mm:.2f} {f.note} {f.flag}")
+    print("\n".join(table(scores)))
+
+
+if __name__ == "__main__":
+    main()

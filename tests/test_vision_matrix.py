@@ -1,0 +1,90 @@
+"""The synthetic test matrix (rigs × conditions, scored against ground truth), the tip model and the new flags."""
+
+import numpy as np
+import pytest
+
+from mricath_cli.stages import synth_matrix as M
+from mricath_cli.stages.synth import build_rig
+from mricath_cli.vision import _geometry as G
+from mricath_cli.vision import render as R
+from mricath_cli.vision.frame import FrameParams, reconstruct_frame
+from mricath_cli.vision.stereo import tip_overhang_mm
+
+SHAPES = [M.shapes()[k] for k in (0, 3)]  # straight and strongly bent (the full matrix: python -m mricath_cli.stages.synth_matrix)
+
+
+@pytest.mark.parametrize("cond", M.CONDITIONS, ids=[c.name for c in M.CONDITIONS])
+def test_matrix_rule(cond):
+    """Every unflagged frame within 0.25 mm RMS and 0.5 mm at the tip; every flag's reason true."""
+    sc = M.run_condition(cond, SHAPES)
+    assert sc.violations() == []
+    if not cond.expected_flags:
+        assert sc.unflagged, "whole condition lost"
+
+
+@pytest.mark.parametrize("cap", [0.0, 0.8, 1.59, 3.0])
+@pytest.mark.parametrize("cos_view", [0.0, 0.3, 0.7, 1.0])
+def test_tip_overhang_against_sampled_silhouette(cap, cos_view):
+    """The analytic overhang equals the sampled cap's silhouette support minus the apex, orthographic view."""
+    r = 1.59
+    t = np.array([0.0, np.sqrt(1 - cos_view ** 2), cos_view])  # tangent; view direction z, image plane x-y
+    u = G.unit(t[:2]) if np.linalg.norm(t[:2]) > 1e-9 else np.array([1.0, 0.0])
+    a = np.array([1.0, 0.0, 0.0])
+    b = np.cross(t, a)
+    th, ph = np.meshgrid(np.linspace(0, np.pi / 2, 400), np.linspace(0, 2 * np.pi, 400))
+    pts = (np.cos(th)[..., None] * r * (np.cos(ph)[..., None] * a + np.sin(ph)[..., None] * b)
+           + (np.sin(th) * cap)[..., None] * t).reshape(-1, 3)  # the cap surface, base centre at 0
+    disk = (np.linspace(0, r, 50)[:, None, None] * (np.cos(ph[0])[None, :, None] * a + np.sin(ph[0])[None, :, None] * b)).reshape(-1, 3)
+    pts = np.vstack([pts, disk])
+    support = (pts[:, :2] @ u).max()
+    apex = (cap * t)[:2] @ u
+    assert tip_overhang_mm(r, cap, cos_view) == pytest.approx(support - apex, abs=2e-3)
+
+
+def test_rendered_rounded_tip_end_where_the_model_says():
+    """The renderer's hemispherical cap and the model agree: the reconstructed length is the true one."""
+    cond = M.Condition("hemi", ("scene.tip_cap_mm=1.59",), {"tip_cap_mm": 1.59})
+    flat_model = M.Condition("hemi, flat model", ("scene.tip_cap_mm=1.59",))
+    shape = [M.shapes()[5]]  # tip towards the camera: the two models differ most
+    good = M.run_condition(cond, shape).frames[0]
+    assert not good.flag and abs(good.length_mm - M.L_MM) < 0.3
+    bad = M.run_condition(flat_model, shape).frames[0]
+    assert bad.flag or bad.length_mm < good.length_mm - 0.3
+
+
+def test_an_end_merged_with_a_dark_object_is_flagged_not_fitted():
+    """A dark blob against the direct view's tip lengthens that view only: the views' ends disagree."""
+    cond = M.CONDITIONS[0]
+    cfg = M.synth_config(cond)
+    rig = build_rig(cfg)
+    scene = cfg.scene.to_vision()
+    ctx = R.prepare(rig, scene, 3)
+    X, s = M.arc(0.0, 0.0)
+    img = R.render_frame(rig, scene, ctx, X, s, M.RADIUS_MM, M.BAND_MM, np.random.default_rng(0))
+    p = FrameParams(M.RADIUS_MM, M.L_MM)
+    ok = reconstruct_frame(img, rig, p)
+    assert ok.flag == ""
+    tip = rig.camera.project(rig.to_cam(X[-1:]))[0]
+    r_px = rig.camera.f_px * M.RADIUS_MM / rig.to_cam(X[-1:])[0, 2]
+    bad = img.copy()
+    x0, y0 = int(round(tip[0] - r_px)), int(round(tip[1]))
+    bad[y0:y0 + int(2.5 * r_px), x0:x0 + int(2 * r_px)] = 45  # tube-dark, 2.5 radii past the end
+    res = reconstruct_frame(bad, rig, p)
+    assert "tip end disagrees" in res.flag
+
+
+def test_cut_off_needs_the_centreline_at_the_border():
+    """Clutter joined to the tube's segment and touching the border is not 'cut off'."""
+    cfg = M.synth_config(M.CONDITIONS[0])
+    rig = build_rig(cfg)
+    scene = cfg.scene.to_vision()
+    ctx = R.prepare(rig, scene, 3)
+    X, s = M.arc(0.008, 0.0)
+    img = R.render_frame(rig, scene, ctx, X, s, M.RADIUS_MM, M.BAND_MM, np.random.default_rng(0))
+    uv = rig.camera.project(rig.to_cam(X))
+    k = len(uv) // 2
+    y = int(uv[k, 1])
+    x = int(uv[k, 0])
+    img[y - 3:y + 3, :x] = 40  # a dark cable from the tube's middle to the image border
+    res = reconstruct_frame(img, rig, FrameParams(M.RADIUS_MM, M.L_MM))
+    assert "border" not in res.flag
