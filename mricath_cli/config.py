@@ -906,7 +906,8 @@ class ReconCameraConfig(Strict):
     pixel_mm: PositiveFloat = Field(0.005, description="Pixel pitch, mm.")
     principal_point_px: tuple[float, float] | None = Field(None, description="Principal point, px; null: the image centre (fixed).")
     estimate_focal: bool = Field(False, description="Refine the focal length (weakly observable at 6 m; registration absorbs it).")
-    estimate_k1: bool = Field(False, description="Refine the first radial distortion coefficient.")
+    estimate_k1: bool = Field(True, description="Refine the first radial distortion coefficient k1 (its 1σ is reported); it is fixed at 0 again when the boards do not determine it (|k1| < 3σ).")
+    estimate_k2: bool | None = Field(None, description="Refine k2 too; null: when the board corners reach far enough from the image centre and the estimate is significant (|k2| ≥ 3σ); true: always.")
 
 
 class ReconCalibrationConfig(Strict):

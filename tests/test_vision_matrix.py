@@ -88,3 +88,46 @@ def test_cut_off_needs_the_centreline_at_the_border():
     img[y - 3:y + 3, :x] = 40  # a dark cable from the tube's middle to the image border
     res = reconstruct_frame(img, rig, FrameParams(M.RADIUS_MM, M.L_MM))
     assert "border" not in res.flag
+
+
+def _board_images(extra=(), seed=5):
+    from mricath_cli.stages.synth import board_poses, knocked_rig
+
+    cfg = M.synth_config(M.Condition("c", tuple(extra)))
+    rig = build_rig(cfg)
+    scene = cfg.scene.to_vision()
+    ctx = R.prepare(rig, scene, seed)
+    board = cfg.calibration.board.to_vision()
+    poses, reg = board_poses(cfg, rig, board)
+    knocked = {d.index: d.mirror_tilt_deg for d in cfg.calibration.disturbed}
+    imgs = [(f"b{i}.png", R.render_board(knocked_rig(rig, knocked[i]) if i in knocked else rig, scene, ctx, board, Rb, tb,
+                                         np.random.default_rng(i))) for i, (Rb, tb) in enumerate(poses + [reg])]
+    return cfg, rig, board, imgs
+
+
+def test_bad_board_images_rejected_by_name_or_calibration_fails_naming_them():
+    from mricath_cli.config import ReconCameraConfig
+    from mricath_cli.errors import InputError
+    from mricath_cli.stages.reconstruct import calibrate_images
+
+    cfg, rig, board, imgs = _board_images(["calibration.disturbed=[{index: 1, mirror_tilt_deg: 1.5}]"])
+    cam = ReconCameraConfig(focal_mm=150.0)
+    cal, used, rejected, _, _ = calibrate_images(imgs, board, cam, cfg.calibration.registration, "t")
+    assert [n for n, _ in rejected] == ["b1.png"] and "reprojection RMS" in rejected[0][1]
+    assert 1 not in used and max(cal.rms_direct_px, cal.rms_mirror_px) < 0.3
+    # with only two good calibration images left, the calibration fails in one line naming the bad ones
+    blank = np.full_like(imgs[0][1], 140)
+    few = [imgs[0], (imgs[1][0], imgs[1][1]), ("blank.png", blank), ("blank2.png", blank), imgs[-1]]
+    with pytest.raises(InputError) as e:
+        calibrate_images(few, board, cam, cfg.calibration.registration, "t")
+    assert "b1.png" in str(e.value) and "blank.png" in str(e.value) and "not found" in str(e.value)
+
+
+def test_k1_estimated_with_uncertainty():
+    """A 1 % barrel distortion at the corner is recovered within its reported 3σ."""
+    from mricath_cli.config import ReconCameraConfig
+    from mricath_cli.stages.reconstruct import calibrate_images
+
+    cfg, rig, board, imgs = _board_images(["camera.distortion=[-24,0,0,0,0]"])
+    cal, *_ = calibrate_images(imgs, board, ReconCameraConfig(focal_mm=150.0), cfg.calibration.registration, "t")
+    assert abs(cal.dist[0] - (-24.0)) < 3 * cal.sigma["k1"] and cal.sigma["k1"] < 6.0

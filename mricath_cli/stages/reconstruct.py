@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..artifacts import RigData, ShapeSet, read_rig, read_shape_set
-from ..config import ReconstructConfig
+from ..config import ReconCameraConfig, ReconstructConfig
 from ..errors import InputError
 from ..physics._so3 import matrix_to_quat
 from ..vision import calib as CB
@@ -39,6 +39,7 @@ class ReconResult:
     inputs: list[Path] = field(default_factory=list)
     calib_inputs: list[Path] = field(default_factory=list)
     frame_time_s: np.ndarray | None = None
+    rejected_images: list[str] = field(default_factory=list)  # "name: reason" of the board images left out
 
     @property
     def n_flagged(self) -> int:
@@ -94,35 +95,71 @@ def rig_from_data(d: RigData) -> Rig:
     return Rig(cam, mirror, d.R_cam_cath, d.t_cam_cath_mm)
 
 
-def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, int]) -> tuple[RigData, CB.Calibration, list[Path]]:
-    """Rig calibration from the board images plus the registration image (module doc)."""
-    board = cfg.calibration.board.to_vision()
-    files = resolve_images(cfg.calibration.images, base, source, "calibration.images")
-    reg_file = cfg.registration.image
-    c = cfg.camera
-    f = c.focal_mm / c.pixel_mm
-    pp = c.principal_point_px or ((size[0] - 1) / 2, (size[1] - 1) / 2)
+def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCameraConfig, board_in_catheter, source: str):
+    """Rig calibration and registration from in-memory board images (the last one: the registration image).
+
+    Images whose boards are not found, or whose reprojection RMS makes them outliers
+    (:func:`~mricath_cli.vision.calib.calibrate_robust`), are left out and reported by name
+    with their error; at least 3 good images are needed, the registration image among them,
+    else an InputError names the bad images. Returns (calibration, indices used, rejected
+    [(name, reason)], R_cam_cath, t_cam_cath).
+    """
+    h, w = images[0][1].shape[:2]
+    f = cam.focal_mm / cam.pixel_mm
+    pp = cam.principal_point_px or ((w - 1) / 2, (h - 1) / 2)
     K0 = np.array([[f, 0, pp[0]], [0, f, pp[1]], [0, 0, 1.0]])
-    pairs = []
-    for fp in files + [reg_file]:
-        img = read_image(fp, size)
+    pairs, why = [], {}
+    for i, (name, img) in enumerate(images):
         dets = CB.find_boards(img, board)
         try:
             pairs.append(CB.pair_views(img, dets, board, K0, None))
         except CB.BoardNotFound as e:
-            raise InputError(fp, None, f"calibration board ({board.nx}×{board.ny} inner corners) not found: {e}")
-    cal = CB.calibrate_rig(pairs, board, K0, None, c.estimate_focal, c.estimate_k1)
+            pairs.append(None)
+            why[i] = f"calibration board ({board.nx}×{board.ny} inner corners) not found: {e}"
+    good = [p for p in pairs if p is not None]
+    k2 = cam.estimate_k2 if cam.estimate_k2 is not None else (cam.estimate_k1 and bool(good) and CB.k2_observable(good, K0))
+    keep = len(images) - 1
+    est = {"k1": cam.estimate_k1, "k2": bool(k2)}
+    fixed: list[str] = []
+    while True:  # a distortion term is kept only where the boards determine it (|k| ≥ 3σ), k2 before k1
+        cal, used, rejected = CB.calibrate_robust(pairs, board, K0, keep, cam.estimate_focal, est["k1"], est["k2"])
+        weak = [k for k in ("k2", "k1") if cal is not None and est[k] and cam.estimate_k2 is not True
+                and abs(cal.dist[0 if k == "k1" else 1]) < 3 * cal.sigma.get(k, np.inf)]
+        if not weak:
+            break
+        k = weak[0]
+        fixed.append(f"{k} = {cal.dist[0 if k == 'k1' else 1]:.3g} ± {cal.sigma[k]:.2g} not determined by the boards (< 3σ): fixed at 0")
+        est[k] = False
+    rej = [(images[r.index][0], why.get(r.index, r.reason)) for r in rejected]
+    if cal is None:
+        bad = "; ".join(f"{n}: {r}" for n, r in rej) or "none"
+        if keep in why:
+            raise InputError(images[keep][0], None, why[keep])
+        raise InputError(source, "calibration", f"{len(used)} good board image(s) (need ≥ 3, the registration image among them); "
+                         f"bad: {bad}")
     if not cal.success or max(cal.rms_direct_px, cal.rms_mirror_px) > 2.0:
         raise InputError(source, "calibration", f"rig calibration did not converge (RMS {cal.rms_direct_px:.2f} / "
                          f"{cal.rms_mirror_px:.2f} px); check the board geometry and the images")
+    cal.notes = fixed
     try:
-        R_kb = cfg.registration.board_in_catheter.rotation()
+        R_kb = board_in_catheter.rotation()
     except ValueError as e:
         raise InputError(source, "registration.board_in_catheter", str(e))
-    o = np.asarray(cfg.registration.board_in_catheter.origin_mm, float)
+    o = np.asarray(board_in_catheter.origin_mm, float)
     R_cb, t_cb = cal.R_boards[-1], cal.t_boards[-1]
     R_cc = R_cb @ R_kb.T
-    t_cc = t_cb - R_cc @ o
+    return cal, used, rej, R_cc, t_cb - R_cc @ o
+
+
+def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, int]) -> tuple[RigData, CB.Calibration, list[Path]]:
+    """Rig calibration from the board images plus the registration image (module doc)."""
+    board = cfg.calibration.board.to_vision()
+    files = resolve_images(cfg.calibration.images, base, source, "calibration.images")
+    all_files = files + [cfg.registration.image]
+    images = [(str(fp), read_image(fp, size)) for fp in all_files]
+    c = cfg.camera
+    cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, c, cfg.registration.board_in_catheter, source)
+    files, reg_file = [all_files[i] for i in used[:-1]], all_files[-1]
     names = np.array([str(p) for p in files + [reg_file]], dtype=object)
     stats = {
         "calibration/rms_direct_px": (cal.rms_direct_px, "px", "reprojection RMS of the direct view, all images"),
@@ -134,9 +171,13 @@ def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, 
         "calibration/t_cam_board_mm": (cal.t_boards, "mm", "(B, 3) board origins, camera frame"),
         "calibration/images": (names, "", "(B,) images, in order; the last is the registration image"),
         "calibration/focal_estimated": (bool(c.estimate_focal), "", "whether f was refined"),
+        "calibration/rejected_images": (np.array([f"{n}: {r}" for n, r in rejected] or [""], dtype=object), "",
+                                        "board images left out (name: reason); empty: none"),
+        "calibration/distortion_sigma": (np.array([cal.sigma.get("k1", np.nan), cal.sigma.get("k2", np.nan)]), "",
+                                         "(2,) 1σ of the estimated k1, k2 (NaN: not estimated)"),
     }
     d = RigData(cal.K, cal.dist, size[0], size[1], cal.normal, cal.d, R_cc, t_cc, "calibrated", stats)
-    return d, cal, files + [reg_file]
+    return d, cal, all_files
 
 
 def accuracy(truth: ShapeSet, pos: np.ndarray, lengths: np.ndarray, valid: np.ndarray) -> dict:
@@ -181,6 +222,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     size = (first.shape[1], first.shape[0])
     calib_inputs: list[Path] = []
     cal = None
+    rejected: list[str] = []
     if cfg.rig is not None:
         rd = read_rig(cfg.rig)
         if (rd.width, rd.height) != size:
@@ -189,6 +231,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
         calibrated = False
     else:
         rd, cal, calib_inputs = calibrate(cfg, base, source, size)
+        rejected = list(rd.stats["calibration/rejected_images"][0])
         calibrated = True
     if cfg.mirror_outline_px is not None:
         rd.mirror_outline_px = np.asarray(cfg.mirror_outline_px, float)
@@ -251,7 +294,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     shapes = ShapeSet(s_mm=s_mm, positions_mm=pos, quaternions_wxyz=quat, currents_a=currents,
                       coil_names=list(catheter.coil_names), model="measured", valid=valid,
                       flag_reason=np.array(flags, dtype=object), extras=extras)
-    return ReconResult(shapes, rd, calibrated, cal, acc, ref, inputs, calib_inputs, times)
+    return ReconResult(shapes, rd, calibrated, cal, acc, ref, inputs, calib_inputs, times, rejected)
 
 
 def summary_lines(res: ReconResult, out_p: Path, rig_p: Path | None) -> list[str]:
@@ -264,6 +307,14 @@ def summary_lines(res: ReconResult, out_p: Path, rig_p: Path | None) -> list[str
         lines.append(f"wrote {rig_p}: reprojection RMS direct {c.rms_direct_px:.3f} px, mirror {c.rms_mirror_px:.3f} px over "
                      f"{len(c.rms_per_image_px)} images; corner IDs verified by reflection in {int(c.ids_verified.sum())}/"
                      f"{len(c.ids_verified)}")
+        if c.sigma:
+            lines.append("estimated intrinsics: " + ", ".join(
+                f"{k} = {(c.K[0, 0] if k == 'f_px' else c.dist[0 if k == 'k1' else 1]):.4g} ± {v:.2g}" for k, v in c.sigma.items()))
+        for note in c.notes:
+            lines.append(f"distortion: {note}")
+        for r in res.rejected_images:
+            if r:
+                lines.append(f"board image left out: {r}")
     rms = sh.extras["reconstruct/rms_px"][0]
     if v.any():
         lines.append(f"centreline residual RMS (median over frames): direct {np.nanmedian(rms[v, 0]):.3f} px, "

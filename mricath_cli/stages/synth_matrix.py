@@ -97,6 +97,9 @@ CONDITIONS: list[Condition] = [
               expected_flags=("mirror",)),
     Condition("mirror edge at the tip", ("mirror.height_mm=112", "mirror.center_mm=[-77,1,47]"),
               expected_flags=("mirror",)),
+    Condition("calibrated, clean boards", calibrate=True),
+    Condition("lens distortion 1 % at the corner, calibrated", ("camera.distortion=[-24,0,0,0,0]",), calibrate=True),
+    Condition("one bad board image, calibrated", ("calibration.disturbed=[{index: 2, mirror_tilt_deg: 1.5}]",), calibrate=True),
     Condition("mirror edge cuts, outline unknown", ("mirror.height_mm=100", "mirror.center_mm=[-77,1,43]"),
               expected_flags=("mirror",), outline_known=False),
     Condition("mirror edge at the tip, outline unknown", ("mirror.height_mm=112", "mirror.center_mm=[-77,1,47]"),
@@ -236,9 +239,9 @@ def run_condition(cond: Condition, shape_list=None, seed: int = 11) -> Condition
     scene = cfg.scene.to_vision()
     ctx = R.prepare(rig, scene, seed)
     params = FrameParams(RADIUS_MM, L_MM, **cond.frame)
-    rig_used, note = rig, ""
+    rig_used, calib_note = rig, ""
     if cond.calibrate:
-        rig_used, note = calibrated_rig(cfg, rig, scene, ctx, cond, seed)
+        rig_used, calib_note = calibrated_rig(cfg, rig, scene, ctx, cond, seed)
     if not cond.outline_known:
         from dataclasses import replace
 
@@ -259,12 +262,38 @@ def run_condition(cond: Condition, shape_list=None, seed: int = 11) -> Condition
         truth = ShapeSet(s, X[None], np.zeros((1, len(s), 4)), np.zeros((1, 1)), ["c"], "truth")
         acc = accuracy(truth, res.positions_mm[None], np.array([res.length_mm]), np.array([True]))
         out.append(FrameScore(name, "", float(acc["rms_arc_mm"][0]), float(acc["tip_mm"][0]), res.length_mm, note, truth_reasons))
-    return ConditionScore(cond, out, note)
+    return ConditionScore(cond, out, calib_note)
 
 
 def calibrated_rig(cfg, rig, scene, ctx, cond: Condition, seed: int):
-    """Render the board and registration images of ``cfg`` and calibrate a rig from them (as ``reconstruct`` does)."""
-    raise RuntimeError("calibrated conditions need the calibration of stages.reconstruct")  # replaced below
+    """Render the board and registration images of ``cfg`` (knocked-mirror images included) and
+    calibrate a rig from them with the calibration of ``reconstruct``; the mirror's outline is
+    given as a user would measure it (its projected corners). Returns (rig, note)."""
+    from dataclasses import replace
+
+    from ..config import ReconCameraConfig
+    from ..vision import render as R
+    from ..vision.rig import Camera, Mirror, Rig
+    from .reconstruct import calibrate_images
+    from .synth import board_poses, knocked_rig
+
+    board = cfg.calibration.board.to_vision()
+    poses, reg = board_poses(cfg, rig, board)
+    knocked = {d.index: d.mirror_tilt_deg for d in cfg.calibration.disturbed}
+    images = []
+    for i, (Rb, tb) in enumerate(poses + [reg]):
+        rig_i = knocked_rig(rig, knocked[i]) if i in knocked else rig
+        images.append((f"board_{i:02d}.png" if i < len(poses) else "registration.png",
+                       R.render_board(rig_i, scene, ctx, board, Rb, tb, np.random.default_rng(seed + 500 + i))))
+    cam_cfg = ReconCameraConfig(focal_mm=cfg.camera.focal_mm / 1.004, pixel_mm=cfg.camera.pixel_mm, **cond.calib)
+    cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, cam_cfg, cfg.calibration.registration, "matrix")
+    cam = Camera(cal.K, cal.dist, rig.camera.width, rig.camera.height)
+    outline = rig.camera.project(rig.mirror.corners())
+    out = Rig(cam, Mirror(cal.normal, cal.d, outline_px=outline), R_cc, t_cc)
+    sig = ", ".join(f"{k} ± {v:.2g}" for k, v in cal.sigma.items())
+    note = (f"calibration RMS {cal.rms_direct_px:.2f}/{cal.rms_mirror_px:.2f} px, k1 {cal.dist[0]:.3g}, k2 {cal.dist[1]:.3g} ({sig}); "
+            f"rejected: {'; '.join(f'{n} ({r})' for n, r in rejected) or 'none'}")
+    return replace(out), note
 
 
 def table(scores: list[ConditionScore]) -> list[str]:
@@ -291,6 +320,8 @@ def main() -> None:
             continue
         sc = run_condition(c)
         scores.append(sc)
+        if sc.calib_note:
+            print(f"  [{c.name}] {sc.calib_note}")
         for v in sc.violations():
             print(f"  [{c.name}] {v}")
         for f in sc.frames:

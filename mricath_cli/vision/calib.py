@@ -67,6 +67,8 @@ class Calibration:
     ids_verified: np.ndarray  # (B,)
     n_iterations: int
     success: bool
+    sigma: dict = field(default_factory=dict)  # 1σ of the estimated intrinsics ('f_px', 'k1', 'k2') from the Jacobian
+    notes: list = field(default_factory=list)  # e.g. distortion terms fixed again because the boards did not determine them
 
 
 def find_boards(img: np.ndarray, board: Board, max_boards: int = 2) -> list[np.ndarray]:
@@ -208,8 +210,11 @@ def _angles_normal(a):
 
 
 def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_focal: bool = False,
-                  estimate_k1: bool = False, max_nfev: int = 200) -> Calibration:
-    """Joint bundle refinement of board poses, mirror plane and (optionally) f and k1."""
+                  estimate_k1: bool = False, max_nfev: int = 200, estimate_k2: bool = False) -> Calibration:
+    """Joint bundle refinement of board poses, mirror plane and (optionally) f, k1 and k2.
+
+    The 1σ uncertainty of each estimated intrinsic is (JᵀJ)⁻¹ s² at the solution (s² the
+    residual variance per degree of freedom), reported in ``Calibration.sigma``."""
     from scipy.optimize import least_squares
 
     K0 = np.asarray(K0, float)
@@ -225,6 +230,7 @@ def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_
     n0, d0 = (-n0, -d0) if d0 < 0 else (n0, d0)
     x0 = [np.log(K0[0, 0])] if estimate_focal else []
     x0 += [dist0[0]] if estimate_k1 else []
+    x0 += [dist0[1]] if estimate_k2 else []
     x0 += list(_normal_angles(n0)) + [d0]
     for p in pairs:
         x0 += list(G.matrix_to_rotvec(p.R0)) + list(p.t0)
@@ -238,6 +244,8 @@ def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_
             f = np.exp(x[i]); K[0, 0] = K[1, 1] = f; i += 1
         if estimate_k1:
             dist[0] = x[i]; i += 1
+        if estimate_k2:
+            dist[1] = x[i]; i += 1
         n = _angles_normal(x[i:i + 2]); d = x[i + 2]; i += 3
         poses = x[i:].reshape(B, 6)
         return K, dist, n, d, G.rotvec_to_matrix(poses[:, :3]), poses[:, 3:]
@@ -256,6 +264,64 @@ def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_
     rms_d = float(np.sqrt((r[0] ** 2).sum(-1).mean()))
     rms_m = float(np.sqrt((r[1] ** 2).sum(-1).mean()))
     n, d = (-n, -d) if d < 0 else (n, d)
+    names = (["f_px"] if estimate_focal else []) + (["k1"] if estimate_k1 else []) + (["k2"] if estimate_k2 else [])
+    sigma = {}
+    if names:
+        J = sol.jac
+        s2 = float(np.sum(sol.fun ** 2)) / max(J.shape[0] - J.shape[1], 1)
+        try:
+            cov = np.linalg.inv(J.T @ J) * s2
+            sd = np.sqrt(np.maximum(np.diag(cov)[:len(names)], 0))
+            sigma = {k: float(v * (K[0, 0] if k == "f_px" else 1.0)) for k, v in zip(names, sd)}  # f is log-parametrised
+        except np.linalg.LinAlgError:
+            sigma = {k: float("inf") for k in names}
     return Calibration(K, dist, G.unit(n), float(d), R, t, rms_d, rms_m, per,
                        np.array([p.consistency for p in pairs]), np.array([p.ids_verified for p in pairs]),
-                       int(sol.nfev), bool(sol.success))
+                       int(sol.nfev), bool(sol.success), sigma)
+
+
+def k2_observable(pairs: list[ViewPair], K, min_radius_frac: float = 0.5) -> bool:
+    """Whether the board corners reach far enough from the principal point (≥ ``min_radius_frac``
+    of the half-diagonal, in both views together) to separate k2 from k1."""
+    pp = K[:2, 2]
+    r = np.concatenate([np.linalg.norm(np.vstack([p.direct_px, p.mirror_px]) - pp, axis=1) for p in pairs])
+    half_diag = np.linalg.norm(pp)
+    return bool(r.max() >= min_radius_frac * half_diag and r.min() <= 0.5 * r.max())
+
+
+@dataclass
+class Rejected:
+    """A board image left out of the calibration, and why."""
+
+    index: int
+    reason: str
+    rms_px: float = float("nan")
+
+
+def calibrate_robust(pairs: list[ViewPair | None], board: Board, K0, keep: int, estimate_focal=False, estimate_k1=False,
+                     estimate_k2=False, outlier_factor: float = 4.0, outlier_min_px: float = 0.5,
+                     outlier_abs_px: float = 1.0, min_images: int = 3) -> tuple[Calibration | None, list[int], list[Rejected]]:
+    """Calibrate, then drop the worst board image while its reprojection RMS (the larger of its
+    two views) exceeds both ``outlier_factor`` × the median image RMS and ``outlier_min_px``, or
+    ``outlier_abs_px`` (good detections reproject to a few tenths of a pixel; with few images one
+    bad one drags the median too).
+
+    ``pairs[i]`` is None for an image whose boards were not found (rejected outright); image
+    ``keep`` (the registration image) is never dropped silently: if it is the outlier, the result is
+    None. Also None when fewer than ``min_images`` good images remain. Returns (calibration, the
+    indices used, the rejected images)."""
+    rejected = [Rejected(i, "boards not found") for i, p in enumerate(pairs) if p is None]
+    used = [i for i, p in enumerate(pairs) if p is not None]
+    while True:
+        if keep not in used or len(used) < min_images:
+            return None, used, rejected
+        cal = calibrate_rig([pairs[i] for i in used], board, K0, None, estimate_focal, estimate_k1, estimate_k2=estimate_k2)
+        per = cal.rms_per_image_px.max(axis=1)
+        worst = int(np.argmax(per))
+        limit = min(max(outlier_factor * float(np.median(per)), outlier_min_px), outlier_abs_px)
+        if per[worst] <= limit:
+            return cal, used, rejected
+        rejected.append(Rejected(used[worst], f"reprojection RMS {per[worst]:.2f} px > {limit:.2f} px", float(per[worst])))
+        if used[worst] == keep:
+            return None, used, rejected
+        used = used[:worst] + used[worst + 1:]
