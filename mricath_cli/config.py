@@ -935,9 +935,6 @@ class ReconFramesConfig(Strict):
 class SegmentationConfig(Strict):
     """Segmentation and centreline settings."""
 
-    threshold_dn: PositiveFloat = Field(15.0, description="Black-hat threshold, DN (tube darker than its surroundings by more).")
-    scale: Annotated[int, Field(ge=1, le=8)] = Field(4, description="Downsampling factor of the segmentation.")
-    seed_radius_mm: PositiveFloat = Field(4.0, description="The tube must be found within this distance of the base's projection, mm.")
     step_px: PositiveFloat = Field(3.0, description="Spacing of the centreline profiles, px.")
 
 

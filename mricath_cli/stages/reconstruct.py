@@ -238,8 +238,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     rig = rig_from_data(rd)
     sg, ft, ck = cfg.segmentation, cfg.fit, cfg.checks
     radius = catheter.tube.outer_diameter_mm / 2
-    params = FrameParams(radius, catheter.length_mm, sg.threshold_dn, sg.scale, sg.seed_radius_mm,
-                         sg.step_px, ft.n_ctrl, ft.smooth, ft.min_sin, ft.iterations, ft.n_samples, ck.max_rms_px,
+    params = FrameParams(radius, catheter.length_mm, sg.step_px, ft.n_ctrl, ft.smooth, ft.min_sin, ft.iterations, ft.n_samples, ck.max_rms_px,
                          ck.max_end_px, ck.length_tol_mm, ck.min_matches, ck.border_px, ft.cap_mm(radius),
                          ck.max_tip_disagreement_mm, ck.min_tip_gain)
     T, S = len(frames), ft.n_samples

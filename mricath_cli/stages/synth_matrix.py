@@ -91,8 +91,11 @@ CONDITIONS: list[Condition] = [
     Condition("camera 3 m", ("camera.position_mm=[-40,-3000,45]", "camera.focal_mm=75.3")),
     Condition("mirror 52°", ("mirror.normal=[1.0,-0.78,0.0]",)),
     Condition("texture 20 DN + clutter", ("scene.texture_dn=20", "scene.clutter_count=60", "scene.clutter_dn=45")),
+    Condition("heavy clutter: 150 blobs and cables as dark as the tube", ("scene.texture_dn=25", "scene.clutter_count=150", "scene.clutter_dn=60")),
     Condition("blur 1.8 px + noise", ("scene.texture_dn=20", "scene.blur_sigma_px=1.8", "scene.read_noise_dn=3", "scene.gain_e_per_dn=20")),
     Condition("hemispherical tip", ("scene.tip_cap_mm=1.59",), {"tip_cap_mm": 1.59}),
+    Condition("blur + noise + clutter + texture 30 DN", ("scene.texture_dn=30", "scene.blur_sigma_px=1.8", "scene.read_noise_dn=3",
+                                                        "scene.gain_e_per_dn=20", "scene.clutter_count=80", "scene.clutter_dn=50")),
     Condition("mirror edge cuts the reflection", ("mirror.height_mm=100", "mirror.center_mm=[-77,1,43]"),
               expected_flags=("mirror",)),
     Condition("mirror edge at the tip", ("mirror.height_mm=112", "mirror.center_mm=[-77,1,47]"),
@@ -146,7 +149,7 @@ class ConditionScore:
 def REASON_WORDS_OK(true_reasons) -> list[str]:
     """Words a flag's reason may contain, given what is truly wrong with the frame."""
     words = {"mirror edge": ["mirror"], "image border": ["border"], "views touch": ["touch"],
-             "a view's end is off": ["tip end disagrees"]}
+             "a view's end is off": ["tip end disagrees", "end lost", "poor fit"]}
     return [w for r in true_reasons for w in words[r]]
 
 

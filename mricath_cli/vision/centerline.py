@@ -1,21 +1,18 @@
-"""Catheter segmentation and sub-pixel centrelines in one image (both views at once).
+"""Catheter centrelines in one image (both views at once), tracked from the base.
 
-1. **Segmentation of the whole image** (no fixed direct/mirror split): on a ``scale``-times
-   area-downsampled copy, a morphological black-hat (closing − image) with a kernel wider
-   than the tube picks out thin dark structures; a threshold and an opening remove noise
-   and thin lines (mirror frame); connected components are labelled.
-2. **Seeding**: the base mount's projections in the direct and in the mirror view (known
-   from the rig calibration and the registration) select the component of each view. A
-   missing component, or one component holding both seeds (the views touch), is a failure
-   reported with its reason.
-3. **Ordering**: geodesic distance from the seed inside the component (Dijkstra on the
-   pixel graph); centroids of its level sets give an ordered coarse centreline from the
-   base to the far end (no skeleton, so no spurs).
-4. **Sub-pixel refinement**: perpendicular intensity profiles at full resolution; the two
+1. **Seeding**: the base mount's projections in the direct and in the mirror view (known
+   from the rig calibration and the registration) and the projected clamp direction start
+   one tracker per view — no fixed direct/mirror split and no global threshold.
+2. **Tracking** (:func:`track`, width- and shape-aware): step along the tube; on each step the
+   profile across the predicted centre must show a dark band of the tube's known pixel width
+   (rig + catheter diameter) with the tube's own contrast, else the step coasts on the
+   prediction, so clutter touching or crossing the tube neither pulls nor stops it; the tube
+   ends after 5 radii without it.
+3. **Sub-pixel refinement**: perpendicular intensity profiles at full resolution; the two
    tube edges are the extrema of the profile derivative (parabolic peak interpolation);
    the centre is their midpoint, the width their distance. Two passes.
-5. **End point**: an intensity profile along the tangent past the last centre point locates
-   the visible end of the tube with sub-pixel precision.
+4. **End point**: an intensity profile along the tangent past the last centre point: the
+   first crossing of the level half-way between the tube and the background beside it.
 """
 
 from __future__ import annotations
@@ -23,13 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-
-@dataclass
-class Segmentation:
-    labels: np.ndarray  # low-res component labels (0 = background)
-    scale: int
-    n_labels: int
 
 
 @dataclass
@@ -48,72 +38,55 @@ class CenterlineError(Exception):
     """A view whose centreline cannot be extracted (with the reason)."""
 
 
-def segment(img: np.ndarray, tube_width_px: float, threshold_dn: float, scale: int = 4) -> Segmentation:
-    """Black-hat segmentation of dark tubes, on the whole image (see module doc, step 1)."""
-    import cv2
+def track(img_f: np.ndarray, seed_px, dir0, r_px: float, step_px: float, max_len_px: float | None = None) -> np.ndarray:
+    """Coarse ordered centreline by tracking the tube from its base (width- and shape-aware).
 
-    h, w = img.shape[:2]
-    small = cv2.resize(img, (w // scale, h // scale), interpolation=cv2.INTER_AREA).astype(np.float32)
-    k = int(2 * round(1.5 * tube_width_px / scale) + 1)
-    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-    bh = cv2.morphologyEx(small, cv2.MORPH_BLACKHAT, ker)
-    mask = (bh > threshold_dn).astype(np.uint8)
-    c = max(1, int(round(0.25 * tube_width_px / scale)))
-    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * c + 1, 2 * c + 1)))
-    o = max(1, int(round(0.35 * tube_width_px / scale)))
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * o + 1, 2 * o + 1)))
-    n, labels = cv2.connectedComponents(mask, connectivity=8)
-    return Segmentation(labels, scale, n)
-
-
-def component_at(seg: Segmentation, seed_px, radius_px: float) -> int:
-    """Label of the component nearest to a full-resolution seed within ``radius_px`` (0 if none)."""
-    s = seg.scale
-    cx, cy = (np.asarray(seed_px, float) + 0.5) / s - 0.5
-    r = radius_px / s
-    h, w = seg.labels.shape
-    x0, x1 = int(max(np.floor(cx - r), 0)), int(min(np.ceil(cx + r) + 1, w))
-    y0, y1 = int(max(np.floor(cy - r), 0)), int(min(np.ceil(cy + r) + 1, h))
-    if x1 <= x0 or y1 <= y0:
-        return 0
-    sub = seg.labels[y0:y1, x0:x1]
-    ys, xs = np.nonzero(sub)
-    if ys.size == 0:
-        return 0
-    d2 = (xs + x0 - cx) ** 2 + (ys + y0 - cy) ** 2
-    i = int(np.argmin(d2))
-    return int(sub[ys[i], xs[i]]) if d2[i] <= r * r else 0
-
-
-def _geodesic_order(seg: Segmentation, label: int, seed_px, bin_px: float):
-    """Coarse ordered centreline (full-res pixels) from geodesic level sets of one component."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra
-
-    s = seg.scale
-    ys, xs = np.nonzero(seg.labels == label)
-    n = ys.size
-    h, w = seg.labels.shape
-    index = -np.ones((h + 2, w + 2), np.int64)
-    index[ys + 1, xs + 1] = np.arange(n)
-    rows, cols, wts = [], [], []
-    for dy, dx, wt in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, np.sqrt(2)), (1, -1, np.sqrt(2))):
-        nb = index[ys + 1 + dy, xs + 1 + dx]
-        ok = nb >= 0
-        rows.append(np.arange(n)[ok]); cols.append(nb[ok]); wts.append(np.full(ok.sum(), wt))
-    r, c, wv = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
-    g = coo_matrix((np.concatenate([wv, wv]), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(n, n)).tocsr()
-    sx, sy = (np.asarray(seed_px, float) + 0.5) / s - 0.5
-    start = int(np.argmin((xs - sx) ** 2 + (ys - sy) ** 2))
-    dist = dijkstra(g, indices=start)
-    ok = np.isfinite(dist)
-    b = np.floor(dist[ok] / (bin_px / s)).astype(np.int64)
-    cnt = np.bincount(b)
-    mx = np.bincount(b, xs[ok]) / np.maximum(cnt, 1)
-    my = np.bincount(b, ys[ok]) / np.maximum(cnt, 1)
-    keep = cnt > 0
-    pts = np.stack([mx[keep], my[keep]], axis=1)
-    return (pts + 0.5) * s - 0.5
+    From ``seed_px`` along ``dir0`` (the projected clamp direction), step ``step_px`` at a time:
+    predict the next centre from the current direction, take the profile across it and accept
+    the two edges only if they bound a dark band of the tube's known width 2r (± 35 %) with
+    at least 0.35 × the median edge contrast of the steps accepted so far, re-centred by less
+    than r/2. Otherwise the step *coasts* on the prediction — a
+    clutter blob or line touching or crossing the tube does not pull the centreline — and after
+    more than 5 r of coasting the tube has ended. The direction follows the accepted centres
+    over the last 3 r. Returns the accepted centres (K, 2), the last one the last seen tube centre.
+    """
+    h, w = img_f.shape[:2]
+    max_len_px = max_len_px or 2.0 * (h + w)
+    p = np.asarray(seed_px, float)
+    d = np.asarray(dir0, float) / max(np.linalg.norm(dir0), 1e-12)
+    pts, ok = [p.copy()], [True]
+    max_miss = max(2, int(np.ceil(5.0 * r_px / step_px)))
+    back = max(2, int(np.ceil(3.0 * r_px / step_px)))
+    miss, length = 0, 0.0
+    cons: list[float] = []  # edge contrasts of the accepted steps: the tube's own contrast
+    while length < max_len_px:
+        q = p + step_px * d
+        if not (0 <= q[0] <= w - 1 and 0 <= q[1] <= h - 1):
+            break
+        n = np.array([-d[1], d[0]])
+        tl, tr, con = _edges(img_f, q[None], n[None], r_px)
+        c = 0.5 * float(tl[0] + tr[0])
+        min_con = max(2.0, 0.35 * float(np.median(cons))) if cons else 2.0
+        good = abs(float(tr[0] - tl[0]) - 2 * r_px) < 0.35 * 2 * r_px and float(con[0]) > min_con and abs(c) < 0.5 * r_px
+        if good:
+            q = q + c * n
+            miss = 0
+            cons.append(float(con[0]))
+        else:
+            miss += 1
+            if miss > max_miss:
+                break
+        pts.append(q)
+        ok.append(good)
+        length += step_px
+        acc = [i for i in range(max(0, len(pts) - 1 - back), len(pts)) if ok[i]]
+        if len(acc) >= 2 and good:
+            dn = pts[acc[-1]] - pts[acc[0]]
+            if np.linalg.norm(dn) > 1e-9:
+                d = dn / np.linalg.norm(dn)
+        p = q
+    last = max(i for i, g in enumerate(ok) if g)
+    return np.array(pts[:last + 1])
 
 
 def _resample(pts, step):
@@ -191,13 +164,12 @@ def _end_crossing(ts, prof, r_px, background_dn) -> float:
     return float(ts[i - 1] + w * (ts[i] - ts[i - 1]))
 
 
-def extract(img: np.ndarray, seg: Segmentation, label: int, seed_px, r_px: float, step_px: float = 3.0) -> Centerline2D:
-    """Ordered sub-pixel centreline of the component ``label`` grown from ``seed_px`` (module doc, steps 3–5)."""
+def extract(img: np.ndarray, seed_px, dir0, r_px: float, step_px: float = 3.0) -> Centerline2D:
+    """Ordered sub-pixel centreline of the tube tracked from ``seed_px`` along ``dir0`` (module doc, steps 3–5)."""
     img_f = img.astype(np.float32)
-    coarse = _geodesic_order(seg, label, seed_px, bin_px=max(seg.scale, 0.5 * r_px))
-    coarse = np.vstack([np.asarray(seed_px, float)[None], coarse[1:]])
+    coarse = track(img_f, seed_px, dir0, r_px, step_px)
     if len(coarse) < 4:
-        raise CenterlineError("tube too short in the image")
+        raise CenterlineError(f"catheter not found at the base (no tube {2 * r_px:.1f} px wide along the clamp direction)")
     pts = _smooth(_resample(coarse, step_px), 2.0)
     good = np.ones(len(pts), bool)
     for _ in range(2):

@@ -24,9 +24,6 @@ from .rig import Rig
 class FrameParams:
     radius_mm: float
     length_mm: float
-    threshold_dn: float = 15.0
-    scale: int = 4
-    seed_radius_mm: float = 4.0
     step_px: float = 3.0
     n_ctrl: int = 14
     smooth: float = 0.02
@@ -60,6 +57,12 @@ class FrameResult:
 
 def _r_px(rig: Rig, X_cam, radius_mm):
     return rig.camera.f_px * radius_mm / float(X_cam[2])
+
+
+def _min_distance(a, b) -> float:
+    from scipy.spatial import cKDTree
+
+    return float(cKDTree(b).query(a)[0].min())
 
 
 def _at_border(cl: CL.Centerline2D, w, h, border_px, r_px) -> bool:
@@ -98,32 +101,29 @@ def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams) -> FrameResult:
     seed_c = rig.to_cam(np.array([0.0, 0.0, p.radius_mm]))
     base_c = rig.to_cam(np.zeros(3))
     seeds = (cam.project(seed_c[None])[0], rig.project_mirror(seed_c[None])[0])
+    ahead_c = rig.to_cam(np.array([0.0, 0.0, p.radius_mm + 5.0]))  # the clamp direction, projected
+    dirs = (cam.project(ahead_c[None])[0] - seeds[0], rig.project_mirror(ahead_c[None])[0] - seeds[1])
     r_px = (_r_px(rig, base_c, p.radius_mm), _r_px(rig, rig.mirror.reflect(base_c), p.radius_mm))
-    seg = CL.segment(img, 2 * r_px[0], p.threshold_dn, p.scale)
     names = ("direct", "mirror")
-    labels = []
-    for v in range(2):
-        lab = CL.component_at(seg, seeds[v], p.seed_radius_mm * cam.f_px / base_c[2])
-        if lab == 0:
-            return fail(f"catheter not found at the base in the {names[v]} view")
-        labels.append(lab)
-    if labels[0] == labels[1]:
-        return fail("direct and mirror images of the catheter touch (ambiguous correspondence)")
     cls = []
-    h, w = img.shape[:2]
-    outline = rig.mirror_outline_ideal()
     for v in range(2):
         try:
-            cl = CL.extract(img, seg, labels[v], seeds[v], r_px[v], p.step_px)
+            cls.append(CL.extract(img, seeds[v], dirs[v], r_px[v], p.step_px))
         except CL.CenterlineError as e:
             return fail(f"{names[v]} view: {e}")
-        if _at_border(cl, w, h, p.border_px, r_px[v]):
-            return fail(f"catheter cut off at the image border in the {names[v]} view")
-        if v == 1 and outline is not None:
-            why = _mirror_edge(cam.undistort(cl.points), cam.undistort(cl.end[None])[0], outline, 2 * r_px[v])
-            if why:
-                return fail(f"the catheter's reflection {why} (cut off by the mirror's edge)", centerlines=(cls[0], cl))
-        cls.append(cl)
+    gap = _min_distance(np.vstack([cls[0].coarse, cls[0].points]), np.vstack([cls[1].coarse, cls[1].points]))
+    if gap < 1.25 * (r_px[0] + r_px[1]):
+        return fail(f"direct and mirror images of the catheter touch (centrelines {gap:.1f} px apart: ambiguous correspondence)",
+                    centerlines=tuple(cls))
+    h, w = img.shape[:2]
+    for v in range(2):
+        if _at_border(cls[v], w, h, p.border_px, r_px[v]):
+            return fail(f"catheter cut off at the image border in the {names[v]} view", centerlines=tuple(cls))
+    outline = rig.mirror_outline_ideal()
+    if outline is not None:
+        why = _mirror_edge(cam.undistort(cls[1].points), cam.undistort(cls[1].end[None])[0], outline, 2 * r_px[1])
+        if why:
+            return fail(f"the catheter's reflection {why} (cut off by the mirror's edge)", centerlines=tuple(cls))
     pts = [cam.undistort(c.points) for c in cls]
     ends = [cam.undistort(c.end[None])[0] for c in cls]
     nrms = []
