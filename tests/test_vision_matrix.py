@@ -131,3 +131,22 @@ def test_k1_estimated_with_uncertainty():
     cfg, rig, board, imgs = _board_images(["camera.distortion=[-24,0,0,0,0]"])
     cal, *_ = calibrate_images(imgs, board, ReconCameraConfig(focal_mm=150.0), cfg.calibration.registration, "t")
     assert abs(cal.dist[0] - (-24.0)) < 3 * cal.sigma["k1"] and cal.sigma["k1"] < 6.0
+
+
+def test_compiled_tracker_matches_the_numpy_reference():
+    from mricath_cli.vision import centerline as CL
+
+    cfg = M.synth_config(M.CONDITIONS[0])
+    rig = build_rig(cfg)
+    scene = cfg.scene.to_vision()
+    ctx = R.prepare(rig, scene, 3)
+    X, s = M.arc(0.0125, np.radians(-115.0))
+    img = R.render_frame(rig, scene, ctx, X, s, M.RADIUS_MM, M.BAND_MM, np.random.default_rng(0)).astype(np.float32)
+    Xc = rig.to_cam(np.array([[0, 0, M.RADIUS_MM], [0, 0, M.RADIUS_MM + 5]]))
+    for uv in (rig.camera.project(Xc), rig.project_mirror(Xc)):
+        r_px = rig.camera.f_px * M.RADIUS_MM / Xc[0, 2]
+        a = CL.track(img, uv[0], uv[1] - uv[0], r_px, 3.0)
+        b = CL.track_numpy(img, uv[0], uv[1] - uv[0], r_px, 3.0)
+        assert abs(len(a) - len(b)) <= 1 and len(a) > 100
+        n = min(len(a), len(b))
+        assert np.abs(a[:n] - b[:n]).max() < 0.1

@@ -1,4 +1,10 @@
-"""Reconstruction speed on the sample experiment, after rig calibration (issue 4 target: ≥ 5 frames/s per core).
+"""Reconstruction speed on the sample experiment: rig calibration (target ≤ 3 s) and frames (target ≥ 20 frames/s per core).
+
+Rig calibration: :func:`mricath_cli.stages.reconstruct.calibrate_images` on the sample's board
+and registration images (board detection on a downscaled image, sub-pixel re-detection on the
+full-resolution crop), against the baseline of full-resolution detection with
+``CALIB_CB_NORMALIZE_IMAGE`` (what it replaced), both timed here.
+
 
 Times :func:`mricath_cli.vision.frame.reconstruct_frame` on the in-memory sample frames
 (OpenCV limited to one thread), and, as the baseline in the same process, the naive method:
@@ -41,6 +47,57 @@ def _naive(img, rig, thr=90):
     return X
 
 
+def _baseline_find_boards(img, board):
+    """The previous detector: two full-resolution findChessboardCornersSB calls with normalisation."""
+    import cv2
+
+    work = img.copy()
+    fill = int(np.median(work))
+    out = []
+    flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+    for _ in range(2):
+        ok, c = cv2.findChessboardCornersSB(work, (board.nx, board.ny), flags=flags)
+        if not ok:
+            break
+        c = c.reshape(-1, 2)
+        out.append(c)
+        hull = cv2.convexHull(c.astype(np.float32)).reshape(-1, 2)
+        ctr = hull.mean(0)
+        cv2.fillConvexPoly(work, np.round(ctr + 1.3 * (hull - ctr)).astype(np.int32), fill)
+    return out
+
+
+def _calibration_bench(quick: bool) -> list[str]:
+    import cv2
+
+    from ..config import ReconstructConfig, load_config
+    from ..stages.reconstruct import calibrate_images
+    from ..vision import calib as CB
+
+    cfg, _ = load_config(ReconstructConfig, ROOT / "configs" / "reconstruct.yaml", [])
+    board = cfg.calibration.board.to_vision()
+    files = sorted((SAMPLE / "calib").glob("board_*.png")) + [SAMPLE / "calib" / "registration.png"]
+    imgs = [(str(f), cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)) for f in files]
+    reps = 1 if quick else 3
+    t_cal = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        cal, *_ = calibrate_images(imgs, board, cfg.camera, cfg.registration.board_in_catheter, "bench")
+        t_cal.append(time.perf_counter() - t0)
+    t_new, t_old = [], []
+    for _ in range(reps):
+        for _, im in imgs:
+            t0 = time.perf_counter(); CB.find_boards(im, board); t_new.append(time.perf_counter() - t0)
+            t0 = time.perf_counter(); _baseline_find_boards(im, board); t_old.append(time.perf_counter() - t0)
+    tc, tn, to = float(np.median(t_cal)), float(np.median(t_new)), float(np.median(t_old))
+    return [
+        f"rig calibration ({len(imgs)} board images, detection + pairing + bundle): median {tc:.2f} s (target ≤ 3 s); "
+        f"reprojection RMS {cal.rms_direct_px:.3f} / {cal.rms_mirror_px:.3f} px",
+        f"board detection per image: {1e3 * tn:.0f} ms, baseline (full resolution, normalised) {1e3 * to:.0f} ms: "
+        f"ratio baseline/ours {to / tn:.2f}×",
+    ]
+
+
 def run(quick: bool) -> list[str]:
     import cv2
 
@@ -75,10 +132,11 @@ def run(quick: bool) -> list[str]:
     tip_ours = [np.linalg.norm(r.positions_mm[-1] - truth.positions_mm[i, -1]) if not r.flag else np.inf for i, r in enumerate(res)]
     tip_naive = [np.linalg.norm(X[-1] - truth.positions_mm[i, -1]) if X is not None else np.inf for i, X in enumerate(nres)]
     h, w = imgs[0].shape
-    return [
+    cal_lines = _calibration_bench(quick)
+    return cal_lines + [
         f"sample frames: {len(imgs)} × {w}×{h} px (0.1 mm/px), exact rig from truth.h5, OpenCV 1 thread",
         f"reconstruct_frame: median {1e3 * t_ours:.1f} ms/frame = {1 / t_ours:.1f} frames/s per core "
-        f"(target ≥ 5); max tip error {max(tip_ours):.3f} mm; flagged {sum(bool(r.flag) for r in res)}",
+        f"(target ≥ 20); max tip error {max(tip_ours):.3f} mm; flagged {sum(bool(r.flag) for r in res)}",
         f"baseline (threshold, fixed split, per-row midpoints): median {1e3 * t_naive:.1f} ms/frame; "
         f"max tip error {max(tip_naive):.1f} mm",
         f"ratio baseline/ours time: {t_naive / t_ours:.2f}×; tip error ours/baseline: {max(tip_ours) / max(tip_naive):.4f}",

@@ -23,13 +23,13 @@ def reconstruct(
         from ..stages.reconstruct import run_reconstruct, summary_lines
 
         cfg, text = load_config(ReconstructConfig, config, set_)
-        res = run_reconstruct(cfg, str(config), progress=lambda it, n, label: progress(it, n, label))
         out_p = out or Path("shapes_measured.h5")
         rig_p = rig_out or out_p.with_name("rig.h5")
+        res = run_reconstruct(cfg, str(config), progress=lambda it, n, label: progress(it, n, label), rig_cache=rig_p)
         if res.calibrated:
             write_rig(rig_p, res.rig, Provenance.for_inputs("reconstruct", text, config, res.calib_inputs))
         write_shape_set(out_p, res.shapes, Provenance.for_inputs("reconstruct", text, config, res.inputs),
-                        {"rig": str(rig_p) if res.calibrated else str(cfg.rig)})
-        summary(summary_lines(res, out_p, rig_p if res.calibrated else None))
+                        {"rig": str(rig_p) if (res.calibrated or res.reused) else str(cfg.rig)})
+        summary(summary_lines(res, out_p, rig_p if (res.calibrated or res.reused) else None))
         if res.n_flagged:
             typer.echo(f"warning: {res.n_flagged} frame(s) flagged invalid (first: {res.first_flag})", err=True)

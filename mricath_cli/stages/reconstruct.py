@@ -40,6 +40,7 @@ class ReconResult:
     calib_inputs: list[Path] = field(default_factory=list)
     frame_time_s: np.ndarray | None = None
     rejected_images: list[str] = field(default_factory=list)  # "name: reason" of the board images left out
+    reused: bool = False  # the rig cache matched the board images' hashes: not recalibrated
 
     @property
     def n_flagged(self) -> int:
@@ -208,7 +209,40 @@ def accuracy(truth: ShapeSet, pos: np.ndarray, lengths: np.ndarray, valid: np.nd
     return out
 
 
-def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=None) -> ReconResult:
+def calibration_key(cfg: ReconstructConfig, base: Path, source: str) -> str:
+    """sha256 over the calibration and registration images (contents, in order) and the settings that
+    shape the rig (camera prior, board, registration fixture, mirror outline): equal keys, equal rig."""
+    import hashlib
+    import json
+
+    from ..artifacts import sha256_file
+
+    files = resolve_images(cfg.calibration.images, base, source, "calibration.images") + [cfg.registration.image]
+    for fp in files:
+        if not Path(fp).is_file():
+            raise InputError(fp, None, "image file not found")
+    doc = {"images": [sha256_file(f) for f in files], "camera": cfg.camera.model_dump(mode="json"),
+           "board": cfg.calibration.board.model_dump(mode="json"),
+           "registration": cfg.registration.board_in_catheter.model_dump(mode="json"), "outline": cfg.mirror_outline_px}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+
+
+def cached_rig_matches(path: Path, key: str) -> bool:
+    """Whether ``path`` is a rig artifact calibrated from exactly these images and settings."""
+    from ..artifacts import ArtifactError, open_artifact
+
+    if not Path(path).is_file():
+        return False
+    try:
+        with open_artifact(path, ("rig",)) as art:
+            return art.has("calibration/key") and str(art.array("calibration/key")) == key
+    except (ArtifactError, OSError, ValueError):
+        return False
+
+
+def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=None, rig_cache: Path | None = None) -> ReconResult:
+    """Calibrate (or reuse ``cfg.rig``, or ``rig_cache`` when it was calibrated from the same board
+    images and settings) and reconstruct every frame."""
     base = Path(source).parent
     catheter, _, cath_path = build_catheter(cfg.catheter)
     frames = resolve_images(cfg.frames.images, base, source, "frames.images")
@@ -223,6 +257,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     calib_inputs: list[Path] = []
     cal = None
     rejected: list[str] = []
+    reused = False
     if cfg.rig is not None:
         rd = read_rig(cfg.rig)
         if (rd.width, rd.height) != size:
@@ -230,9 +265,14 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
                              f"{rd.width}×{rd.height} px")
         calibrated = False
     else:
-        rd, cal, calib_inputs = calibrate(cfg, base, source, size)
-        rejected = list(rd.stats["calibration/rejected_images"][0])
-        calibrated = True
+        key = calibration_key(cfg, base, source)
+        if rig_cache is not None and cached_rig_matches(rig_cache, key):
+            rd, calibrated, reused = read_rig(rig_cache), False, True
+        else:
+            rd, cal, calib_inputs = calibrate(cfg, base, source, size)
+            rd.stats["calibration/key"] = (key, "", "sha256 of the board images and the calibration settings (rig reuse)")
+            rejected = list(rd.stats["calibration/rejected_images"][0])
+            calibrated = True
     if cfg.mirror_outline_px is not None:
         rd.mirror_outline_px = np.asarray(cfg.mirror_outline_px, float)
     rig = rig_from_data(rd)
@@ -293,7 +333,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     shapes = ShapeSet(s_mm=s_mm, positions_mm=pos, quaternions_wxyz=quat, currents_a=currents,
                       coil_names=list(catheter.coil_names), model="measured", valid=valid,
                       flag_reason=np.array(flags, dtype=object), extras=extras)
-    return ReconResult(shapes, rd, calibrated, cal, acc, ref, inputs, calib_inputs, times, rejected)
+    return ReconResult(shapes, rd, calibrated, cal, acc, ref, inputs, calib_inputs, times, rejected, reused)
 
 
 def summary_lines(res: ReconResult, out_p: Path, rig_p: Path | None) -> list[str]:
@@ -301,6 +341,8 @@ def summary_lines(res: ReconResult, out_p: Path, rig_p: Path | None) -> list[str
     v = sh.valid.astype(bool)
     lines = [f"wrote {out_p}: {sh.n_cases} frame(s), {int(v.sum())} reconstructed, {res.n_flagged} flagged; "
              f"median {1e3 * float(np.median(res.frame_time_s)):.0f} ms per frame"]
+    if res.reused:
+        lines.append(f"reused {rig_p}: calibrated from the same board images and settings (sha256 match)")
     if rig_p is not None and res.calib is not None:
         c = res.calib
         lines.append(f"wrote {rig_p}: reprojection RMS direct {c.rms_direct_px:.3f} px, mirror {c.rms_mirror_px:.3f} px over "

@@ -71,19 +71,23 @@ class Calibration:
     notes: list = field(default_factory=list)  # e.g. distortion terms fixed again because the boards did not determine them
 
 
-def find_boards(img: np.ndarray, board: Board, max_boards: int = 2) -> list[np.ndarray]:
-    """Up to ``max_boards`` checkerboards (corners (N, 2), detector order): the direct and the mirrored one."""
+def find_boards(img: np.ndarray, board: Board, max_boards: int = 2, work_px: int = 500) -> list[np.ndarray]:
+    """Up to ``max_boards`` checkerboards (corners (N, 2), detector order): the direct and the mirrored one.
+
+    Each board is detected on the image area-downscaled to about ``work_px`` on its long side,
+    then re-detected on the full-resolution crop around it (falling back to the full image); a
+    ``cornerSubPix`` refinement is kept where it makes the corners fit a plane better. No ``CALIB_CB_NORMALIZE_IMAGE``: its histogram equalisation loses boards
+    on unevenly lit photos. The first board found is masked out before looking for the second.
+    """
     import cv2
 
     work = np.array(img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), copy=True)
     fill = int(np.median(work))
     found = []
-    flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
     for _ in range(max_boards):
-        ok, c = cv2.findChessboardCornersSB(work, (board.nx, board.ny), flags=flags)
-        if not ok:
+        c = _detect_board(work, board, max(1, int(max(work.shape) // work_px)))
+        if c is None:
             break
-        c = c.reshape(-1, 2).astype(float)
         found.append(c)
         g = c.reshape(board.ny, board.nx, 2)
         di, dj = g[0, -1] - g[0, 0], g[-1, 0] - g[0, 0]
@@ -91,6 +95,62 @@ def find_boards(img: np.ndarray, board: Board, max_boards: int = 2) -> list[np.n
                g[-1, -1] + (di / (board.nx - 1) + dj / (board.ny - 1)) * 2.5, g[-1, 0] - (di / (board.nx - 1) - dj / (board.ny - 1)) * 2.5]
         cv2.fillConvexPoly(work, np.round(np.array(ext)).astype(np.int32), fill)
     return found
+
+
+
+def _sb(img, board: Board, exhaustive: bool = True):
+    import cv2
+
+    flags = cv2.CALIB_CB_ACCURACY | (cv2.CALIB_CB_EXHAUSTIVE if exhaustive else 0)
+    ok, c = cv2.findChessboardCornersSB(img, (board.nx, board.ny), flags=flags)
+    return c.reshape(-1, 2).astype(float) if ok else None
+
+
+def _detect_board(work: np.ndarray, board: Board, scale: int) -> np.ndarray | None:
+    """One board: coarse detection at 1/``scale``, detection on the full-resolution crop around it,
+    then ``cornerSubPix`` (half-window 0.3 square) on the full image."""
+    import cv2
+
+    h, w = work.shape
+    c = None
+    if scale > 1:
+        small = cv2.resize(work, (w // scale, h // scale), interpolation=cv2.INTER_AREA)
+        c = _sb(small, board)
+        if c is not None:
+            c = (c + 0.5) * scale - 0.5
+            sq = _square_px(c, board)
+            x0, y0 = np.maximum(np.floor(c.min(0) - 1.5 * sq).astype(int), 0)
+            x1, y1 = np.minimum(np.ceil(c.max(0) + 1.5 * sq).astype(int) + 1, [w, h])
+            crop = np.ascontiguousarray(work[y0:y1, x0:x1])
+            fine = _sb(crop, board, exhaustive=False)
+            fine = fine if fine is not None else _sb(crop, board)
+            c = fine + [x0, y0] if fine is not None else c
+    if c is None:
+        c = _sb(work, board)
+    if c is None:
+        return None
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
+    win = max(2, int(round(0.3 * _square_px(c, board))))
+    sub = cv2.cornerSubPix(work, c.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), crit).reshape(-1, 2).astype(float)
+    return sub if _planarity_px(sub, board) < _planarity_px(c, board) else c
+
+
+def _planarity_px(c, board: Board) -> float:
+    """RMS distance of the corners from the best homography of the flat board: the self-check that
+    picks the better of two corner estimates (no ground truth needed)."""
+    import cv2
+
+    obj = board.object_points()[:, :2]
+    H, _ = cv2.findHomography(obj, c, 0)
+    if H is None:
+        return float("inf")
+    p = cv2.perspectiveTransform(obj.reshape(-1, 1, 2), H).reshape(-1, 2)
+    return float(np.sqrt(((p - c) ** 2).sum(1).mean()))
+
+
+def _square_px(c, board: Board) -> float:
+    g = c.reshape(board.ny, board.nx, 2)
+    return float(np.median(np.linalg.norm(np.diff(g, axis=1), axis=-1)))
 
 
 def _variants(c, board: Board) -> list[np.ndarray]:

@@ -38,7 +38,22 @@ class CenterlineError(Exception):
     """A view whose centreline cannot be extracted (with the reason)."""
 
 
+def _track_limits(img_f, r_px, step_px, max_len_px):
+    h, w = img_f.shape[:2]
+    return (max_len_px or 2.0 * (h + w), max(2, int(np.ceil(5.0 * r_px / step_px))), max(2, int(np.ceil(3.0 * r_px / step_px))))
+
+
 def track(img_f: np.ndarray, seed_px, dir0, r_px: float, step_px: float, max_len_px: float | None = None) -> np.ndarray:
+    """Coarse ordered centreline tracked from the base (:func:`track_numpy`, compiled: ``_track_kernel``)."""
+    from ._track_kernel import track_kernel
+
+    max_len_px, max_miss, back = _track_limits(img_f, r_px, step_px, max_len_px)
+    d = np.asarray(dir0, float) / max(np.linalg.norm(dir0), 1e-12)
+    return track_kernel(np.ascontiguousarray(img_f, dtype=np.float32), float(seed_px[0]), float(seed_px[1]), float(d[0]),
+                        float(d[1]), float(r_px), float(step_px), float(max_len_px), max_miss, back)
+
+
+def track_numpy(img_f: np.ndarray, seed_px, dir0, r_px: float, step_px: float, max_len_px: float | None = None) -> np.ndarray:
     """Coarse ordered centreline by tracking the tube from its base (width- and shape-aware).
 
     From ``seed_px`` along ``dir0`` (the projected clamp direction), step ``step_px`` at a time:
@@ -51,12 +66,10 @@ def track(img_f: np.ndarray, seed_px, dir0, r_px: float, step_px: float, max_len
     over the last 3 r. Returns the accepted centres (K, 2), the last one the last seen tube centre.
     """
     h, w = img_f.shape[:2]
-    max_len_px = max_len_px or 2.0 * (h + w)
+    max_len_px, max_miss, back = _track_limits(img_f, r_px, step_px, max_len_px)
     p = np.asarray(seed_px, float)
     d = np.asarray(dir0, float) / max(np.linalg.norm(dir0), 1e-12)
     pts, ok = [p.copy()], [True]
-    max_miss = max(2, int(np.ceil(5.0 * r_px / step_px)))
-    back = max(2, int(np.ceil(3.0 * r_px / step_px)))
     miss, length = 0, 0.0
     cons: list[float] = []  # edge contrasts of the accepted steps: the tube's own contrast
     while length < max_len_px:
