@@ -910,11 +910,20 @@ class ReconCameraConfig(Strict):
     estimate_k2: bool | None = Field(None, description="Refine k2 too; null: when the board corners reach far enough from the image centre and the estimate is significant (|k2| ≥ 3σ); true: always.")
 
 
+class IntrinsicsConfig(Strict):
+    """Lens calibration from direct (mirror-free) photos of a board, e.g. taken once in the lab."""
+
+    images: list[Path] | str = Field(description="Photos of the board seen directly (one board each): a list, or a glob pattern.")
+    board: BoardConfig = Field(description="The board of these photos (often larger than the rig's).")
+    estimate_k2: bool = Field(False, description="Refine k2 as well as k1.")
+
+
 class ReconCalibrationConfig(Strict):
     """Rig calibration from board images (seen directly and in the mirror)."""
 
     images: list[Path] | str = Field(description="Board images: a list, or a glob pattern relative to the config file.")
     board: BoardConfig = Field(default_factory=BoardConfig, description="The board.")
+    intrinsics: IntrinsicsConfig | None = Field(None, description="Lens intrinsics (f, k1[, k2]) from direct photos, then held fixed in the rig calibration; null: estimated with the rig (camera.estimate_*).")
 
 
 class RegistrationConfig(Strict):

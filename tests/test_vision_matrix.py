@@ -150,3 +150,54 @@ def test_compiled_tracker_matches_the_numpy_reference():
         assert abs(len(a) - len(b)) <= 1 and len(a) > 100
         n = min(len(a), len(b))
         assert np.abs(a[:n] - b[:n]).max() < 0.1
+
+
+@pytest.fixture(scope="module")
+def photos():
+    from mricath_cli.vision.render import Board
+
+    cfg = M.synth_config(M.Condition("photos", ("camera.distortion=[-24,0,0,0,0]", "scene.blur_sigma_px=1.2",
+                                                 "scene.read_noise_dn=2", "scene.texture_dn=20")))
+    rig = build_rig(cfg)
+    scene = cfg.scene.to_vision()
+    ctx = R.prepare(rig, scene, 9)
+    board = Board(9, 6, 6.0, 4.0)
+    imgs, poses = M.handheld_photos(rig, scene, ctx, board, 25, seed=4)
+    return rig, board, imgs
+
+
+def test_detector_finds_every_board_on_handheld_photos(photos):
+    """25 photos of a hand-held board: perspective up to 45°, light ±50 % across, vignetting, blur, noise."""
+    from mricath_cli.vision import calib as CB
+
+    rig, board, imgs = photos
+    found = [CB.find_boards(im, board, max_boards=1) for im in imgs]
+    assert all(len(f) == 1 for f in found)
+
+
+def test_intrinsics_only_calibration_from_direct_photos(photos):
+    """k1 (and f) from mirror-free photos: the distortion field within 0.5 px of the truth; an outlier photo is dropped."""
+    from mricath_cli.vision import calib as CB
+
+    rig, board, imgs = photos
+    corners = [CB.find_boards(im, board, max_boards=1)[0] for im in imgs]
+    corners[3] = corners[3] + np.random.default_rng(0).normal(0, 3.0, corners[3].shape)  # a blurred-by-motion shot
+    K0 = rig.camera.K.copy()
+    K0[0, 0] = K0[1, 1] = rig.camera.f_px / 1.004  # the nominal lens
+    intr = CB.calibrate_intrinsics(corners, board, (rig.camera.width, rig.camera.height), K0)
+    assert [r.index for r in intr.rejected] == [3]
+    # (f itself is weakly determined from 6 m — 2–3 % here, far beyond OpenCV's formal σ; only
+    # depth depends on it, which the registration absorbs — so the test is on the distortion)
+    assert intr.sigma["k1"] < 3.0 and abs(intr.K[0, 0] - rig.camera.f_px) < 0.05 * rig.camera.f_px
+    # the distortion field across the image (corners included) within 0.5 px of the truth
+    W, H = rig.camera.width, rig.camera.height
+    uv = np.stack(np.meshgrid(np.linspace(0, W - 1, 9), np.linspace(0, H - 1, 7)), -1).reshape(-1, 2)
+
+    def displacement(K, dist):
+        X = np.linalg.solve(K, G.to_h(uv).T).T  # rays of the ideal pixels
+        return G.project(K, dist, X) - uv
+
+    err = displacement(intr.K, intr.dist) - displacement(rig.camera.K, rig.camera.dist)
+    assert np.abs(displacement(rig.camera.K, rig.camera.dist)).max() > 3.0  # a real distortion
+    assert np.linalg.norm(err, axis=1).max() < 0.5
+    assert intr.rms_px < 0.3

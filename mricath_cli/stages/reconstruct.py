@@ -96,7 +96,28 @@ def rig_from_data(d: RigData) -> Rig:
     return Rig(cam, mirror, d.R_cam_cath, d.t_cam_cath_mm)
 
 
-def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCameraConfig, board_in_catheter, source: str):
+def calibrate_lens(cfg: ReconstructConfig, base: Path, source: str, size) -> tuple[CB.Intrinsics, list[Path]]:
+    """Intrinsics from the direct photos of ``calibration.intrinsics`` (outliers dropped and named)."""
+    ic = cfg.calibration.intrinsics
+    board = ic.board.to_vision()
+    files = resolve_images(ic.images, base, source, "calibration.intrinsics.images")
+    corners = []
+    for fp in files:
+        dets = CB.find_boards(read_image(fp, size), board, max_boards=1)
+        corners.append(dets[0] if dets else None)
+    f = cfg.camera.focal_mm / cfg.camera.pixel_mm
+    pp = cfg.camera.principal_point_px or ((size[0] - 1) / 2, (size[1] - 1) / 2)
+    K0 = np.array([[f, 0, pp[0]], [0, f, pp[1]], [0, 0, 1.0]])
+    intr = CB.calibrate_intrinsics(corners, board, size, K0, ic.estimate_k2)
+    if intr is None:
+        bad = [f"{files[i]}: {'board not found' if corners[i] is None else 'outlier'}" for i in range(len(files))]
+        raise InputError(source, "calibration.intrinsics", f"fewer than 3 good photos; {'; '.join(bad)}")
+    intr.rejected = [(str(files[r.index]), r.reason) for r in intr.rejected]
+    return intr, files
+
+
+def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCameraConfig, board_in_catheter, source: str,
+                     intrinsics: CB.Intrinsics | None = None):
     """Rig calibration and registration from in-memory board images (the last one: the registration image).
 
     Images whose boards are not found, or whose reprojection RMS makes them outliers
@@ -109,11 +130,15 @@ def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCame
     f = cam.focal_mm / cam.pixel_mm
     pp = cam.principal_point_px or ((w - 1) / 2, (h - 1) / 2)
     K0 = np.array([[f, 0, pp[0]], [0, f, pp[1]], [0, 0, 1.0]])
+    dist0 = None
+    if intrinsics is not None:  # the lens is known: hold it fixed
+        K0, dist0 = intrinsics.K, intrinsics.dist
+        cam = cam.model_copy(update={"estimate_focal": False, "estimate_k1": False, "estimate_k2": False})
     pairs, why = [], {}
     for i, (name, img) in enumerate(images):
         dets = CB.find_boards(img, board)
         try:
-            pairs.append(CB.pair_views(img, dets, board, K0, None))
+            pairs.append(CB.pair_views(img, dets, board, K0, dist0))
         except CB.BoardNotFound as e:
             pairs.append(None)
             why[i] = f"calibration board ({board.nx}×{board.ny} inner corners) not found: {e}"
@@ -123,13 +148,13 @@ def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCame
     est = {"k1": cam.estimate_k1, "k2": bool(k2)}
     fixed: list[str] = []
     while True:  # a distortion term is kept only where the boards determine it (|k| ≥ 3σ), k2 before k1
-        cal, used, rejected = CB.calibrate_robust(pairs, board, K0, keep, cam.estimate_focal, est["k1"], est["k2"])
+        cal, used, rejected = CB.calibrate_robust(pairs, board, K0, keep, cam.estimate_focal, est["k1"], est["k2"], dist0=dist0)
         weak = [k for k in ("k2", "k1") if cal is not None and est[k] and cam.estimate_k2 is not True
                 and abs(cal.dist[0 if k == "k1" else 1]) < 3 * cal.sigma.get(k, np.inf)]
         if not weak:
             break
         k = weak[0]
-        fixed.append(f"{k} = {cal.dist[0 if k == 'k1' else 1]:.3g} ± {cal.sigma[k]:.2g} not determined by the boards (< 3σ): fixed at 0")
+        fixed.append(f"distortion {k} = {cal.dist[0 if k == 'k1' else 1]:.3g} ± {cal.sigma[k]:.2g} not determined by the boards (< 3σ): fixed at 0")
         est[k] = False
     rej = [(images[r.index][0], why.get(r.index, r.reason)) for r in rejected]
     if cal is None:
@@ -159,7 +184,12 @@ def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, 
     all_files = files + [cfg.registration.image]
     images = [(str(fp), read_image(fp, size)) for fp in all_files]
     c = cfg.camera
-    cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, c, cfg.registration.board_in_catheter, source)
+    intr, lens_files = (calibrate_lens(cfg, base, source, size) if cfg.calibration.intrinsics is not None else (None, []))
+    cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, c, cfg.registration.board_in_catheter, source, intr)
+    if intr is not None:
+        cal.sigma = dict(intr.sigma)
+        cal.notes.append(f"lens from {len(intr.used)} direct photos: RMS {intr.rms_px:.3f} px, f {intr.K[0, 0]:.1f} px, "
+                         f"k1 {intr.dist[0]:.4g}" + "".join(f"; photo left out: {n} ({r})" for n, r in intr.rejected))
     files, reg_file = [all_files[i] for i in used[:-1]], all_files[-1]
     names = np.array([str(p) for p in files + [reg_file]], dtype=object)
     stats = {
@@ -178,7 +208,7 @@ def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, 
                                          "(2,) 1σ of the estimated k1, k2 (NaN: not estimated)"),
     }
     d = RigData(cal.K, cal.dist, size[0], size[1], cal.normal, cal.d, R_cc, t_cc, "calibrated", stats)
-    return d, cal, all_files
+    return d, cal, all_files + lens_files
 
 
 def accuracy(truth: ShapeSet, pos: np.ndarray, lengths: np.ndarray, valid: np.ndarray) -> dict:
@@ -221,7 +251,10 @@ def calibration_key(cfg: ReconstructConfig, base: Path, source: str) -> str:
     for fp in files:
         if not Path(fp).is_file():
             raise InputError(fp, None, "image file not found")
+    if cfg.calibration.intrinsics is not None:
+        files = files + resolve_images(cfg.calibration.intrinsics.images, base, source, "calibration.intrinsics.images")
     doc = {"images": [sha256_file(f) for f in files], "camera": cfg.camera.model_dump(mode="json"),
+           "intrinsics": cfg.calibration.intrinsics.model_dump(mode="json") if cfg.calibration.intrinsics else None,
            "board": cfg.calibration.board.model_dump(mode="json"),
            "registration": cfg.registration.board_in_catheter.model_dump(mode="json"), "outline": cfg.mirror_outline_px}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
@@ -352,7 +385,7 @@ def summary_lines(res: ReconResult, out_p: Path, rig_p: Path | None) -> list[str
             lines.append("estimated intrinsics: " + ", ".join(
                 f"{k} = {(c.K[0, 0] if k == 'f_px' else c.dist[0 if k == 'k1' else 1]):.4g} ± {v:.2g}" for k, v in c.sigma.items()))
         for note in c.notes:
-            lines.append(f"distortion: {note}")
+            lines.append(f"calibration: {note}")
         for r in res.rejected_images:
             if r:
                 lines.append(f"board image left out: {r}")

@@ -45,6 +45,7 @@ class Condition:
     calibrate: bool = False  # calibrate the rig from rendered board images (else: the true rig)
     calib: dict = field(default_factory=dict)  # calibration options (estimate_k1, …)
     outline_known: bool = True  # the mirror's outline is given to reconstruct (else only the plane)
+    lens_photos: int = 0  # calibrate the lens first from this many direct photos of a hand-held board
 
 
 def arc(kappa, phi, n=271):
@@ -102,6 +103,8 @@ CONDITIONS: list[Condition] = [
               expected_flags=("mirror",)),
     Condition("calibrated, clean boards", calibrate=True),
     Condition("lens distortion 1 % at the corner, calibrated", ("camera.distortion=[-24,0,0,0,0]",), calibrate=True),
+    Condition("lens distortion, lens from 12 direct hand-held photos", ("camera.distortion=[-24,0,0,0,0]",), calibrate=True,
+              lens_photos=12),
     Condition("one bad board image, calibrated", ("calibration.disturbed=[{index: 2, mirror_tilt_deg: 1.5}]",), calibrate=True),
     Condition("mirror edge cuts, outline unknown", ("mirror.height_mm=100", "mirror.center_mm=[-77,1,43]"),
               expected_flags=("mirror",), outline_known=False),
@@ -289,7 +292,19 @@ def calibrated_rig(cfg, rig, scene, ctx, cond: Condition, seed: int):
         images.append((f"board_{i:02d}.png" if i < len(poses) else "registration.png",
                        R.render_board(rig_i, scene, ctx, board, Rb, tb, np.random.default_rng(seed + 500 + i))))
     cam_cfg = ReconCameraConfig(focal_mm=cfg.camera.focal_mm / 1.004, pixel_mm=cfg.camera.pixel_mm, **cond.calib)
-    cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, cam_cfg, cfg.calibration.registration, "matrix")
+    intr = None
+    if cond.lens_photos:
+        from ..vision import calib as CB
+        from ..vision.render import Board
+
+        big = Board(9, 6, 6.0, 4.0)
+        photos, _ = handheld_photos(rig, scene, ctx, big, cond.lens_photos, seed + 77)
+        K0 = rig.camera.K.copy()
+        K0[0, 0] = K0[1, 1] = cam_cfg.focal_mm / cam_cfg.pixel_mm
+        K0[:2, 2] = [(rig.camera.width - 1) / 2, (rig.camera.height - 1) / 2]
+        intr = CB.calibrate_intrinsics([CB.find_boards(p, big, max_boards=1)[0] for p in photos], big,
+                                       (rig.camera.width, rig.camera.height), K0)
+    cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, cam_cfg, cfg.calibration.registration, "matrix", intr)
     cam = Camera(cal.K, cal.dist, rig.camera.width, rig.camera.height)
     outline = rig.camera.project(rig.mirror.corners())
     out = Rig(cam, Mirror(cal.normal, cal.d, outline_px=outline), R_cc, t_cc)
@@ -297,6 +312,39 @@ def calibrated_rig(cfg, rig, scene, ctx, cond: Condition, seed: int):
     note = (f"calibration RMS {cal.rms_direct_px:.2f}/{cal.rms_mirror_px:.2f} px, k1 {cal.dist[0]:.3g}, k2 {cal.dist[1]:.3g} ({sig}); "
             f"rejected: {'; '.join(f'{n} ({r})' for n, r in rejected) or 'none'}")
     return replace(out), note
+
+
+def handheld_photos(rig, scene, ctx, board, n: int, seed: int, gradient=0.5, vignetting=0.35, max_tilt_deg=45.0):
+    """``n`` photos of a hand-held board (direct view only) at random places across the field, tilted
+    up to ``max_tilt_deg`` about a random in-plane axis and turned about its normal, under uneven
+    light. Returns (images, [(R, t)] true poses, camera frame)."""
+    from ..vision import _geometry as G
+    from ..vision import render as R
+
+    rng = np.random.default_rng(seed)
+    cam = rig.camera
+    imgs, poses = [], []
+    Z = float(rig.to_cam(np.zeros((1, 3)))[0, 2])
+    center = np.array([(board.nx - 1) * board.square_mm / 2, (board.ny - 1) * board.square_mm / 2, 0.0])
+    for _ in range(100 * n):
+        if len(imgs) == n:
+            break
+        uv = rng.uniform([0.2 * cam.width, 0.2 * cam.height], [0.8 * cam.width, 0.8 * cam.height])
+        c = Z * np.linalg.solve(cam.K, np.array([uv[0], uv[1], 1.0]))
+        ax = rng.standard_normal(2)
+        tilt = np.radians(rng.uniform(10, max_tilt_deg)) * np.array([ax[0], ax[1], 0.0]) / np.linalg.norm(ax)
+        Rb = G.rotvec_to_matrix(tilt) @ G.rotvec_to_matrix(np.array([0, 0, rng.uniform(-np.pi, np.pi)]))
+        tb = c - Rb @ center
+        Hd, _ = R.board_homographies(rig, board, Rb, tb)
+        ph = G.to_h(board.plate_corners()[:, :2]) @ Hd.T
+        pp = ph[:, :2] / ph[:, 2:3]
+        if pp.min() < 2 or pp[:, 0].max() > cam.width - 3 or pp[:, 1].max() > cam.height - 3 or not R.board_faces(rig, Rb, tb)[0]:
+            continue
+        imgs.append(R.render_photo(rig, scene, ctx, board, Rb, tb, rng, gradient, vignetting))
+        poses.append((Rb, tb))
+    if len(imgs) < n:
+        raise RuntimeError(f"only {len(imgs)} of {n} hand-held poses fit the image")
+    return imgs, poses
 
 
 def table(scores: list[ConditionScore]) -> list[str]:

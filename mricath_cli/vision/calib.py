@@ -360,7 +360,7 @@ class Rejected:
 
 def calibrate_robust(pairs: list[ViewPair | None], board: Board, K0, keep: int, estimate_focal=False, estimate_k1=False,
                      estimate_k2=False, outlier_factor: float = 4.0, outlier_min_px: float = 0.5,
-                     outlier_abs_px: float = 1.0, min_images: int = 3) -> tuple[Calibration | None, list[int], list[Rejected]]:
+                     outlier_abs_px: float = 1.0, min_images: int = 3, dist0=None) -> tuple[Calibration | None, list[int], list[Rejected]]:
     """Calibrate, then drop the worst board image while its reprojection RMS (the larger of its
     two views) exceeds both ``outlier_factor`` × the median image RMS and ``outlier_min_px``, or
     ``outlier_abs_px`` (good detections reproject to a few tenths of a pixel; with few images one
@@ -375,13 +375,61 @@ def calibrate_robust(pairs: list[ViewPair | None], board: Board, K0, keep: int, 
     while True:
         if keep not in used or len(used) < min_images:
             return None, used, rejected
-        cal = calibrate_rig([pairs[i] for i in used], board, K0, None, estimate_focal, estimate_k1, estimate_k2=estimate_k2)
+        cal = calibrate_rig([pairs[i] for i in used], board, K0, dist0, estimate_focal, estimate_k1, estimate_k2=estimate_k2)
         per = cal.rms_per_image_px.max(axis=1)
         worst = int(np.argmax(per))
-        limit = min(max(outlier_factor * float(np.median(per)), outlier_min_px), outlier_abs_px)
+        limit = outlier_limit(per, outlier_factor, outlier_min_px, outlier_abs_px)
         if per[worst] <= limit:
             return cal, used, rejected
         rejected.append(Rejected(used[worst], f"reprojection RMS {per[worst]:.2f} px > {limit:.2f} px", float(per[worst])))
         if used[worst] == keep:
             return None, used, rejected
         used = used[:worst] + used[worst + 1:]
+
+
+def outlier_limit(per_image_px, outlier_factor: float = 4.0, outlier_min_px: float = 0.5, outlier_abs_px: float = 1.0) -> float:
+    """The reprojection RMS above which a board image is an outlier (see :func:`calibrate_robust`)."""
+    return min(max(outlier_factor * float(np.median(per_image_px)), outlier_min_px), outlier_abs_px)
+
+
+@dataclass
+class Intrinsics:
+    """Result of :func:`calibrate_intrinsics` (direct, mirror-free board images)."""
+
+    K: np.ndarray
+    dist: np.ndarray
+    rms_px: float
+    rms_per_image_px: np.ndarray
+    used: list
+    rejected: list  # [Rejected]
+    sigma: dict
+
+
+def calibrate_intrinsics(corners: list[np.ndarray | None], board: Board, size: tuple[int, int], K0,
+                         estimate_k2: bool = False, min_images: int = 3) -> Intrinsics | None:
+    """Lens calibration from direct views of a board (no mirror): f, k1 (and k2 on request) by
+    ``cv2.calibrateCameraExtended`` from the nominal-lens guess, with what a long lens cannot
+    observe fixed (principal point, aspect ratio, tangential terms, k3). Images whose corners
+    were not found (None) or whose reprojection RMS is an outlier (:func:`outlier_limit`) are
+    dropped, worst first. None when fewer than ``min_images`` remain."""
+    import cv2
+
+    flags = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_ASPECT_RATIO
+             | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3 | (0 if estimate_k2 else cv2.CALIB_FIX_K2))
+    obj = board.object_points().astype(np.float32)
+    rejected = [Rejected(i, "board not found") for i, c in enumerate(corners) if c is None]
+    used = [i for i, c in enumerate(corners) if c is not None]
+    while len(used) >= min_images:
+        rms, K, dist, _, _, sd_int, _, per = cv2.calibrateCameraExtended(
+            [obj] * len(used), [corners[i].astype(np.float32).reshape(-1, 1, 2) for i in used], tuple(size),
+            np.asarray(K0, float).copy(), np.zeros(5), flags=flags)
+        per = np.asarray(per).ravel()
+        worst = int(np.argmax(per))
+        limit = outlier_limit(per)
+        if per[worst] <= limit:
+            sd = np.asarray(sd_int).ravel()
+            sigma = {"f_px": float(max(sd[0], sd[1])), "k1": float(sd[4])} | ({"k2": float(sd[5])} if estimate_k2 else {})
+            return Intrinsics(K, np.asarray(dist, float).ravel()[:5], float(rms), per, used, rejected, sigma)
+        rejected.append(Rejected(used[worst], f"reprojection RMS {per[worst]:.2f} px > {limit:.2f} px", float(per[worst])))
+        used = used[:worst] + used[worst + 1:]
+    return None

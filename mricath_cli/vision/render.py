@@ -452,3 +452,24 @@ def board_faces(rig: Rig, R_board, t_board) -> tuple[bool, bool]:
     to_cam = -t_board
     to_virt = rig.virtual_center() - t_board
     return bool(nz @ to_cam < 0), bool(nz @ to_virt < 0)
+
+
+def illumination(h, w, gradient: float, vignetting: float, angle_rad: float) -> np.ndarray:
+    """A smooth lighting field (h, w): a linear ramp of ±``gradient`` across the image along
+    ``angle_rad`` times a radial fall-off 1 − ``vignetting``·(r / r_corner)² (uneven light of a photo)."""
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    u = ((xx - (w - 1) / 2) * np.cos(angle_rad) + (yy - (h - 1) / 2) * np.sin(angle_rad)) / (0.5 * np.hypot(w, h))
+    r2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / (0.25 * (w * w + h * h))
+    return ((1 + gradient * u) * (1 - vignetting * r2)).astype(np.float32)
+
+
+def render_photo(rig: Rig, scene: Scene, ctx: RenderContext, board: Board, R_board, t_board, rng,
+                 gradient: float = 0.0, vignetting: float = 0.0) -> np.ndarray:
+    """A photo of a hand-held board seen directly only (no mirror: intrinsics calibration), under
+    uneven light (:func:`illumination`, at a random angle), then blur, distortion and noise."""
+    cam = rig.camera
+    Hd, _ = board_homographies(rig, board, R_board, t_board)
+    img = ctx.tank.copy()
+    _composite(img, board_layer(cam.K, Hd, board, scene, cam.width, cam.height))
+    img = img * illumination(cam.height, cam.width, gradient, vignetting, float(rng.uniform(0, 2 * np.pi)))
+    return finish(rig, scene, ctx, img, rng)
