@@ -935,10 +935,23 @@ class RegistrationConfig(Strict):
 
 
 class ReconFramesConfig(Strict):
-    """The experiment's frames and currents."""
+    """The experiment's frames (images, or a video) and currents."""
 
-    images: list[Path] | str = Field(description="Frames in time order: a list, or a glob pattern relative to the config file.")
+    images: list[Path] | str | None = Field(None, description="Frames in time order: a list, or a glob pattern relative to the config file.")
+    video: Path | None = Field(None, description="Instead of images: a video (.mp4, .avi; read with OpenCV), mapped to the time indices by frame_map_csv or fps.")
+    frame_map_csv: Path | None = Field(None, description="Video frame number (column 'frame', 0-based) of each time index, one row per row of currents_csv.")
+    fps: PositiveFloat | None = Field(None, description="Video frame rate, frames/s (with interval_s): time index k is the frame at start_s + k·interval_s.")
+    interval_s: PositiveFloat | None = Field(None, description="Time between consecutive time indices, s (with fps).")
+    start_s: NonNegFloat = Field(0.0, description="Video time of time index 0, s (with fps).")
     currents_csv: Path = Field(description="Currents of each frame (columns <coil>_a), one row per frame.")
+
+    @model_validator(mode="after")
+    def _source(self):
+        if (self.images is None) == (self.video is None):
+            raise ValueError("give exactly one of images and video")
+        if self.video is not None and (self.frame_map_csv is None) == (self.fps is None or self.interval_s is None):
+            raise ValueError("a video needs either frame_map_csv or both fps and interval_s")
+        return self
 
 
 class SegmentationConfig(Strict):

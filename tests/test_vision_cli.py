@@ -126,3 +126,33 @@ def test_synth_rejects_a_board_pose_that_hides_from_the_mirror(tmp_path):
     assert r.returncode == 2, r.stderr
     assert "calibration.poses.1" in r.stderr and "face" in r.stderr
     assert not (tmp_path / "out" / "truth.h5").exists()
+
+
+def test_video_input_with_frame_map_and_fixed_rate_and_rig_reuse(experiment, tmp_path):
+    """The frames as a lossless video (with extra frames between the time indices): mapped by a CSV
+    or a fixed frame rate, reconstructed as from the images; the second run reuses rig.h5."""
+    import cv2
+
+    d, cfg = experiment
+    imgs = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in sorted((d / "frames").glob("frame_*.png"))]
+    vid = tmp_path / "run.avi"
+    h, w = imgs[0].shape
+    wr = cv2.VideoWriter(str(vid), cv2.VideoWriter_fourcc(*"FFV1"), 10.0, (w, h), False)
+    for im in imgs:  # time index k at video frame 2k + 1 (10 frames/s, 0.2 s apart, from 0.1 s)
+        wr.write(np.full_like(im, 128))
+        wr.write(im)
+    wr.release()
+    fmap = tmp_path / "frames.csv"
+    fmap.write_text("time_index,frame\n0,1\n1,3\n2,5\n")
+    out = tmp_path / "measured.h5"
+    for i, frames in enumerate(({"video": str(vid), "frame_map_csv": str(fmap)},
+                                {"video": str(vid), "fps": 10.0, "interval_s": 0.2, "start_s": 0.1})):
+        c = dict(cfg, frames=dict(frames, currents_csv=cfg["frames"]["currents_csv"]))
+        r = run_cli("reconstruct", _write(tmp_path, c), "-o", out)
+        assert r.returncode == 0, r.stderr
+        assert "met on 3/3 frames" in r.stdout
+        assert ("reused" in r.stdout) == (i == 1)
+    # a time index past the video's end is named
+    c = dict(cfg, frames={"video": str(vid), "fps": 10.0, "interval_s": 2.0, "currents_csv": cfg["frames"]["currents_csv"]})
+    r = run_cli("reconstruct", _write(tmp_path, c), "-o", out)
+    assert r.returncode == 2 and "run.avi" in r.stderr and "frame 20" in r.stderr

@@ -85,6 +85,52 @@ def read_image(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
     return img
 
 
+def video_frame_numbers(fc, n_times: int) -> np.ndarray:
+    """The video frame (0-based) of each of the ``n_times`` time indices: from ``frame_map_csv``
+    (column 'frame'), or round((start_s + k·interval_s)·fps)."""
+    if fc.frame_map_csv is not None:
+        from .common import read_numeric_csv
+
+        fr = read_numeric_csv(fc.frame_map_csv, ["frame"], "", "time index", "the video frame of each time index")[:, 0]
+        if np.any(fr < 0) or np.any(fr != np.round(fr)):
+            raise InputError(fc.frame_map_csv, "frame", "frame numbers must be non-negative integers")
+        return fr.astype(np.int64)
+    return np.round((fc.start_s + np.arange(n_times) * fc.interval_s) * fc.fps).astype(np.int64)
+
+
+def read_video_frames(fc, n_times: int) -> tuple[list[str], list[np.ndarray], list[Path]]:
+    """The frames of a video at the time indices (8-bit grayscale), read once in order with OpenCV;
+    names 'video.mp4#frame'. A missing or unreadable video, or a frame past its end, is an InputError."""
+    import cv2
+
+    p = Path(fc.video)
+    if not p.is_file():
+        raise InputError(p, None, "video file not found")
+    want = video_frame_numbers(fc, n_times)
+    cap = cv2.VideoCapture(str(p))
+    if not cap.isOpened():
+        raise InputError(p, None, "cannot be opened as a video (corrupt or unsupported codec)")
+    got: dict[int, np.ndarray] = {}
+    k, need = 0, set(int(x) for x in want)
+    last = max(need) if need else -1
+    try:
+        while k <= last:
+            ok, img = cap.read()
+            if not ok:
+                break
+            if k in need:
+                got[k] = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            k += 1
+    finally:
+        cap.release()
+    missing = sorted(need - set(got))
+    if missing:
+        raise InputError(p, None, f"has {k} readable frames but frame {missing[0]} is needed (time index "
+                         f"{int(np.flatnonzero(want == missing[0])[0])})")
+    inputs = [p] + ([Path(fc.frame_map_csv)] if fc.frame_map_csv is not None else [])
+    return [f"{p}#{int(f)}" for f in want], [got[int(f)] for f in want], inputs
+
+
 def rig_from_data(d: RigData) -> Rig:
     """The rig of an artifact, with the mirror's outline when it has one (or, synthetic, its rectangle)."""
     outline = d.mirror_outline_px
@@ -278,14 +324,18 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     images and settings) and reconstruct every frame."""
     base = Path(source).parent
     catheter, _, cath_path = build_catheter(cfg.catheter)
-    frames = resolve_images(cfg.frames.images, base, source, "frames.images")
-    for fp in frames:
-        if not Path(fp).is_file():
-            raise InputError(fp, None, "image file not found")
     currents = read_currents_csv(cfg.frames.currents_csv, catheter.coil_names)
+    if cfg.frames.video is not None:
+        frames, video_imgs, frame_inputs = read_video_frames(cfg.frames, currents.shape[0])
+    else:
+        frames = resolve_images(cfg.frames.images, base, source, "frames.images")
+        video_imgs, frame_inputs = None, list(frames)
+        for fp in frames:
+            if not Path(fp).is_file():
+                raise InputError(fp, None, "image file not found")
     if currents.shape[0] != len(frames):
         raise InputError(cfg.frames.currents_csv, None, f"{currents.shape[0]} rows of currents but {len(frames)} frames")
-    first = read_image(frames[0])
+    first = video_imgs[0] if video_imgs is not None else read_image(frames[0])
     size = (first.shape[1], first.shape[0])
     calib_inputs: list[Path] = []
     cal = None
@@ -324,7 +374,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     flags = []
     it = range(T) if progress is None else progress(range(T), T, "reconstructing frames")
     for t in it:
-        img = first if t == 0 else read_image(frames[t], size)
+        img = first if t == 0 else (video_imgs[t] if video_imgs is not None else read_image(frames[t], size))
         r = reconstruct_frame(img, rig, params)
         times[t] = r.time_s
         flags.append(r.flag)
@@ -349,7 +399,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
         "reconstruct/frames": (np.array([str(f) for f in frames], dtype=object), "", "(T,) frame images"),
     }
     acc = None
-    inputs = ([cath_path] if cath_path else []) + frames + [cfg.frames.currents_csv] + calib_inputs + ([cfg.rig] if cfg.rig else [])
+    inputs = ([cath_path] if cath_path else []) + frame_inputs + [cfg.frames.currents_csv] + calib_inputs + ([cfg.rig] if cfg.rig else [])
     if cfg.truth is not None:
         truth = read_shape_set(cfg.truth, ("truth", "shape_set"))
         if truth.n_cases != T:
