@@ -958,6 +958,7 @@ class SegmentationConfig(Strict):
     """Segmentation and centreline settings."""
 
     step_px: PositiveFloat = Field(3.0, description="Spacing of the centreline profiles, px.")
+    background_image: Path | None = Field(None, description="A catheter-free image of the scene (same rig, same light), subtracted from every frame first; null: none.")
 
 
 class FitConfig(Strict):

@@ -364,6 +364,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     params = FrameParams(radius, catheter.length_mm, sg.step_px, ft.n_ctrl, ft.smooth, ft.min_sin, ft.iterations, ft.n_samples, ck.max_rms_px,
                          ck.max_end_px, ck.length_tol_mm, ck.min_matches, ck.border_px, ft.cap_mm(radius),
                          ck.max_tip_disagreement_mm, ck.min_tip_gain)
+    background = read_image(sg.background_image, size) if sg.background_image is not None else None
     T, S = len(frames), ft.n_samples
     pos = np.full((T, S, 3), np.nan)
     quat = np.full((T, S, 4), np.nan)
@@ -375,7 +376,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     it = range(T) if progress is None else progress(range(T), T, "reconstructing frames")
     for t in it:
         img = first if t == 0 else (video_imgs[t] if video_imgs is not None else read_image(frames[t], size))
-        r = reconstruct_frame(img, rig, params)
+        r = reconstruct_frame(img, rig, params, background)
         times[t] = r.time_s
         flags.append(r.flag)
         nmatch[t] = r.n_matches
@@ -400,6 +401,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     }
     acc = None
     inputs = ([cath_path] if cath_path else []) + frame_inputs + [cfg.frames.currents_csv] + calib_inputs + ([cfg.rig] if cfg.rig else [])
+    inputs += [sg.background_image] if sg.background_image is not None else []
     if cfg.truth is not None:
         truth = read_shape_set(cfg.truth, ("truth", "shape_set"))
         if truth.n_cases != T:

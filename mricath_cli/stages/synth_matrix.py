@@ -46,6 +46,7 @@ class Condition:
     calib: dict = field(default_factory=dict)  # calibration options (estimate_k1, …)
     outline_known: bool = True  # the mirror's outline is given to reconstruct (else only the plane)
     lens_photos: int = 0  # calibrate the lens first from this many direct photos of a hand-held board
+    background: bool = False  # give reconstruct a catheter-free image of the scene (background subtraction)
 
 
 def arc(kappa, phi, n=271):
@@ -93,6 +94,8 @@ CONDITIONS: list[Condition] = [
     Condition("mirror 52°", ("mirror.normal=[1.0,-0.78,0.0]",)),
     Condition("texture 20 DN + clutter", ("scene.texture_dn=20", "scene.clutter_count=60", "scene.clutter_dn=45")),
     Condition("heavy clutter: 150 blobs and cables as dark as the tube", ("scene.texture_dn=25", "scene.clutter_count=150", "scene.clutter_dn=60")),
+    Condition("heavy clutter, catheter-free background image subtracted", ("scene.texture_dn=25", "scene.clutter_count=150",
+                                                                          "scene.clutter_dn=60"), background=True),
     Condition("blur 1.8 px + noise", ("scene.texture_dn=20", "scene.blur_sigma_px=1.8", "scene.read_noise_dn=3", "scene.gain_e_per_dn=20")),
     Condition("hemispherical tip", ("scene.tip_cap_mm=1.59",), {"tip_cap_mm": 1.59}),
     Condition("blur + noise + clutter + texture 30 DN", ("scene.texture_dn=30", "scene.blur_sigma_px=1.8", "scene.read_noise_dn=3",
@@ -253,9 +256,10 @@ def run_condition(cond: Condition, shape_list=None, seed: int = 11) -> Condition
 
         rig_used = replace(rig_used, mirror=replace(rig_used.mirror, center=None, outline_px=None))
     out = []
+    bg = R.finish(rig, scene, ctx, R.compose(rig, scene, ctx, [], []), np.random.default_rng(seed + 999)) if cond.background else None
     for k, (name, X, s) in enumerate(shape_list or shapes()):
         img = R.render_frame(rig, scene, ctx, X, s, RADIUS_MM, BAND_MM, np.random.default_rng(seed + 1000 + k))
-        res = reconstruct_frame(img, rig_used, params)
+        res = reconstruct_frame(img, rig_used, params, bg)
         truth_reasons = true_conditions(rig, X, scene.tip_cap_mm)
         if res.centerlines[1] is not None and _end_off_mm(rig, X, res, scene.tip_cap_mm) > 0.5 * params.max_tip_disagreement_mm:
             truth_reasons += ("a view's end is off",)

@@ -90,10 +90,15 @@ def _mirror_edge(pts, end, outline, tube_width_px) -> str:
     return ""
 
 
-def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams) -> FrameResult:
-    """Reconstruct one frame (see module doc). ``img``: 8-bit grayscale of the rig's size."""
+def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams, background: np.ndarray | None = None) -> FrameResult:
+    """Reconstruct one frame (see module doc). ``img``: 8-bit grayscale of the rig's size;
+    ``background``: optionally a catheter-free image of the same scene, subtracted first (the
+    tube stays dark on a flat background; static clutter cancels)."""
     t0 = time.perf_counter()
     cam = rig.camera
+    if background is not None:
+        bg = np.asarray(background, np.float32)
+        img = np.clip(img.astype(np.float32) - bg + float(np.median(bg)), 0, 255)
 
     def fail(msg, **kw):
         return FrameResult(msg, time_s=time.perf_counter() - t0, **kw)
