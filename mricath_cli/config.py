@@ -887,6 +887,16 @@ class SynthOutputConfig(Strict):
     write_currents_csv: bool = Field(True, description="Write currents.csv (the trajectory) into the output directory.")
 
 
+class TankWallConfig(Strict):
+    """A flat tank wall between the camera (in air) and the water, rendered with exact refraction."""
+
+    distance_mm: PositiveFloat = Field(description="Distance from the camera centre to the wall's outer face, along its normal, mm.")
+    thickness_mm: NonNegFloat = Field(description="Glass (or acrylic) thickness, mm.")
+    n_glass: Annotated[float, Field(ge=1.0, le=3.0)] = Field(description="Refractive index of the wall (glass ≈ 1.52, acrylic ≈ 1.49).")
+    n_water: Annotated[float, Field(ge=1.0, le=3.0)] = Field(description="Refractive index of the tank's liquid (water ≈ 1.333).")
+    tilt_deg: tuple[float, float] = Field((0.0, 0.0), description="Tilt of the wall's normal from the optical axis about the camera's x and y axes, degrees.")
+
+
 class SynthConfig(Strict):
     """``mricath synth``: a synthetic catadioptric experiment with exact ground truth."""
 
@@ -896,6 +906,7 @@ class SynthConfig(Strict):
     mirror: SynthMirrorConfig = Field(default_factory=SynthMirrorConfig, description="True mirror.")
     scene: SceneConfig = Field(default_factory=SceneConfig, description="Appearance and sensor.")
     calibration: SynthCalibrationConfig = Field(description="Calibration and registration images.")
+    tank_wall: TankWallConfig | None = Field(None, description="Render through a flat tank wall into water (refraction); null: none.")
     output: SynthOutputConfig = Field(default_factory=SynthOutputConfig, description="Output.")
 
 

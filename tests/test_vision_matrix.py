@@ -201,3 +201,17 @@ def test_intrinsics_only_calibration_from_direct_photos(photos):
     assert np.abs(displacement(rig.camera.K, rig.camera.dist)).max() > 3.0  # a real distortion
     assert np.linalg.norm(err, axis=1).max() < 0.5
     assert intr.rms_px < 0.3
+
+
+def test_flat_wall_refraction_apparent_points_lie_on_the_traced_rays():
+    """The forward map (bisection on the angle) and the backward ray trace (Snell, vector form) agree;
+    without a change of index the wall is invisible."""
+    wall = R.FlatWall(G.unit(np.array([0.03, -0.05, 1.0])), 5500.0, 12.0, 1.52, 1.333)
+    X = np.random.default_rng(1).uniform([-300, -200, 5600], [300, 200, 6300], (50, 3))
+    A = wall.apparent(X)
+    o, v = wall.trace(A)
+    lam = ((X - o) * v).sum(1)
+    assert np.linalg.norm(o + lam[:, None] * v - X, axis=1).max() < 1e-6
+    assert np.allclose(A[:, 2], X[:, 2])
+    same = R.FlatWall(wall.normal, 5500.0, 12.0, 1.0, 1.0)
+    assert np.abs(same.apparent(X) - X).max() < 1e-6

@@ -71,6 +71,16 @@ def board_pose_cam(rig: Rig, R_cath_board, origin_cath):
     return rig.R_cam_cath @ R_cath_board, rig.to_cam(np.asarray(origin_cath, float))
 
 
+def build_wall(cfg: SynthConfig):
+    """The configured tank wall (camera frame), or None."""
+    tw = cfg.tank_wall
+    if tw is None:
+        return None
+    ax, ay = np.radians(tw.tilt_deg)
+    w = G.rotvec_to_matrix(np.array([ax, 0.0, 0.0])) @ G.rotvec_to_matrix(np.array([0.0, ay, 0.0])) @ np.array([0.0, 0.0, 1.0])
+    return R.FlatWall(w, tw.distance_mm, tw.thickness_mm, tw.n_glass, tw.n_water)
+
+
 def knocked_rig(rig: Rig, tilt_deg: float) -> Rig:
     """The rig with its mirror tilted by ``tilt_deg`` about the mirror's horizontal axis through its centre
     (a bad calibration image: the mirror was knocked during that exposure)."""
@@ -114,7 +124,7 @@ def run_synth(cfg: SynthConfig, source: str = "config", progress=None) -> SynthR
     if catheter.coil_sets and cfg.scene.coil_band_mm > 0:
         sc = catheter.coil_sets[0].s_mm
         band = (sc - cfg.scene.coil_band_mm / 2, sc + cfg.scene.coil_band_mm / 2)
-    ctx = R.prepare(rig, scene, cfg.seed)
+    ctx = R.prepare(rig, scene, cfg.seed, build_wall(cfg))
     T = shapes.n_cases
     B = len(cfg.calibration.poses)
     seeds = np.random.SeedSequence(cfg.seed).spawn(T + B + 1)

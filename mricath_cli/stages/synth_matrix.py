@@ -108,6 +108,9 @@ CONDITIONS: list[Condition] = [
     Condition("lens distortion 1 % at the corner, calibrated", ("camera.distortion=[-24,0,0,0,0]",), calibrate=True),
     Condition("lens distortion, lens from 12 direct hand-held photos", ("camera.distortion=[-24,0,0,0,0]",), calibrate=True,
               lens_photos=12),
+    Condition("refraction: 12 mm glass wall 0.5 m before the catheter, water; calibrated in situ",
+              ("tank_wall={distance_mm: 5500, thickness_mm: 12, n_glass: 1.52, n_water: 1.333, tilt_deg: [2, 3]}",),
+              calibrate=True),
     Condition("one bad board image, calibrated", ("calibration.disturbed=[{index: 2, mirror_tilt_deg: 1.5}]",), calibrate=True),
     Condition("mirror edge cuts, outline unknown", ("mirror.height_mm=100", "mirror.center_mm=[-77,1,43]"),
               expected_flags=("mirror",), outline_known=False),
@@ -159,7 +162,7 @@ def REASON_WORDS_OK(true_reasons) -> list[str]:
     return [w for r in true_reasons for w in words[r]]
 
 
-def true_conditions(rig, X_cath, scene_cap: float = 0.0) -> tuple[str, ...]:
+def true_conditions(rig, X_cath, scene_cap: float = 0.0, wall=None) -> tuple[str, ...]:
     """What is truly wrong with a frame, from its ground truth: the reflection leaves the mirror (or
     comes within a tube width of its edge), a view leaves the image, the two views touch."""
     from ..vision import _geometry as G
@@ -168,10 +171,11 @@ def true_conditions(rig, X_cath, scene_cap: float = 0.0) -> tuple[str, ...]:
     cam = rig.camera
     Xc = rig.to_cam(X_cath)
     r_px = cam.f_px * RADIUS_MM / Xc[:, 2].mean()
-    ud, um = cam.project_ideal(Xc), cam.project_ideal(rig.mirror.reflect(Xc))
-    poly = cam.project_ideal(rig.mirror.corners())
+    app = (lambda Y: Y) if wall is None else wall.apparent
+    ud, um = cam.project_ideal(app(Xc)), cam.project_ideal(app(rig.mirror.reflect(Xc)))
+    poly = cam.project_ideal(app(rig.mirror.corners()))
     if rig.mirror.center is not None and (_outside_or_near(um, poly, 0.0).any()
-                                          or _outside_or_near(_visible_end(rig, Xc, scene_cap), poly, 2.0 * r_px).any()):
+                                          or _outside_or_near(_visible_end(rig, Xc, scene_cap, wall), poly, 2.0 * r_px).any()):
         out.append("mirror edge")
     w, h = cam.width, cam.height
     for u in (ud, um):
@@ -184,23 +188,25 @@ def true_conditions(rig, X_cath, scene_cap: float = 0.0) -> tuple[str, ...]:
     return tuple(out)
 
 
-def _visible_end(rig, Xc, cap_mm) -> np.ndarray:
+def _visible_end(rig, Xc, cap_mm, wall=None) -> np.ndarray:
     """(1, 2) ideal pixels of the tube's true visible end in the mirror view (apex + the tip's overhang)."""
-    return _visible_end_of(rig, rig.mirror.reflect(Xc), cap_mm)[None]
+    return _visible_end_of(rig, rig.mirror.reflect(Xc), cap_mm, wall)[None]
 
 
-def _visible_end_of(rig, Xv, cap_mm) -> np.ndarray:
-    """(2,) ideal pixels of the true visible end of the (real or reflected) camera-frame centreline ``Xv``."""
+def _visible_end_of(rig, Xv, cap_mm, wall=None) -> np.ndarray:
+    """(2,) ideal pixels of the true visible end of the (real or reflected) camera-frame centreline ``Xv``
+    (behind a ``wall``: of its apparent, refracted image)."""
     from ..vision import _geometry as G
     from ..vision.stereo import tip_overhang_mm
 
+    Xv = Xv if wall is None else wall.apparent(Xv)
     t = G.unit(Xv[-1] - Xv[-2])
     cosv = abs(float(t @ G.unit(Xv[-1])))
     a, b = rig.camera.project_ideal(Xv[-1:])[0], rig.camera.project_ideal((Xv[-1] + t)[None])[0]
     return a + rig.camera.f_px / Xv[-1, 2] * tip_overhang_mm(RADIUS_MM, cap_mm, cosv) * G.unit(b - a)
 
 
-def _end_off_mm(rig, X, res, cap_mm) -> float:
+def _end_off_mm(rig, X, res, cap_mm, wall=None) -> float:
     """How far (mm along the catheter) the worse view's detected visible end is from the true one:
     a tip-disagreement flag states a true fact when this exceeds half its tolerance."""
     from ..vision import _geometry as G
@@ -211,7 +217,7 @@ def _end_off_mm(rig, X, res, cap_mm) -> float:
         cl = res.centerlines[v]
         if cl is None:
             continue
-        true_end = _visible_end_of(rig, Xv, cap_mm)
+        true_end = _visible_end_of(rig, Xv, cap_mm, wall)
         t = G.unit(Xv[-1] - Xv[-2])
         gain = np.sqrt(max(1 - float(t @ G.unit(Xv[-1])) ** 2, 1e-6))
         off_px = float(np.linalg.norm(rig.camera.undistort(cl.end[None])[0] - true_end))
@@ -246,7 +252,9 @@ def run_condition(cond: Condition, shape_list=None, seed: int = 11) -> Condition
     cfg = synth_config(cond)
     rig = build_rig(cfg)
     scene = cfg.scene.to_vision()
-    ctx = R.prepare(rig, scene, seed)
+    from .synth import build_wall
+
+    ctx = R.prepare(rig, scene, seed, build_wall(cfg))
     params = FrameParams(RADIUS_MM, L_MM, **cond.frame)
     rig_used, calib_note = rig, ""
     if cond.calibrate:
@@ -260,8 +268,8 @@ def run_condition(cond: Condition, shape_list=None, seed: int = 11) -> Condition
     for k, (name, X, s) in enumerate(shape_list or shapes()):
         img = R.render_frame(rig, scene, ctx, X, s, RADIUS_MM, BAND_MM, np.random.default_rng(seed + 1000 + k))
         res = reconstruct_frame(img, rig_used, params, bg)
-        truth_reasons = true_conditions(rig, X, scene.tip_cap_mm)
-        if res.centerlines[1] is not None and _end_off_mm(rig, X, res, scene.tip_cap_mm) > 0.5 * params.max_tip_disagreement_mm:
+        truth_reasons = true_conditions(rig, X, scene.tip_cap_mm, ctx.wall)
+        if res.centerlines[1] is not None and _end_off_mm(rig, X, res, scene.tip_cap_mm, ctx.wall) > 0.5 * params.max_tip_disagreement_mm:
             truth_reasons += ("a view's end is off",)
         note = ""
         if res.tip is not None:
@@ -310,7 +318,7 @@ def calibrated_rig(cfg, rig, scene, ctx, cond: Condition, seed: int):
                                        (rig.camera.width, rig.camera.height), K0)
     cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, cam_cfg, cfg.calibration.registration, "matrix", intr)
     cam = Camera(cal.K, cal.dist, rig.camera.width, rig.camera.height)
-    outline = rig.camera.project(rig.mirror.corners())
+    outline = rig.camera.project(rig.mirror.corners() if ctx.wall is None else ctx.wall.apparent(rig.mirror.corners()))
     out = Rig(cam, Mirror(cal.normal, cal.d, outline_px=outline), R_cc, t_cc)
     sig = ", ".join(f"{k} ± {v:.2g}" for k, v in cal.sigma.items())
     note = (f"calibration RMS {cal.rms_direct_px:.2f}/{cal.rms_mirror_px:.2f} px, k1 {cal.dist[0]:.3g}, k2 {cal.dist[1]:.3g} ({sig}); "

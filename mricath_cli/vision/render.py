@@ -97,6 +97,7 @@ class RenderContext:
     mirror_alpha: np.ndarray
     frame_alpha: np.ndarray
     maps: tuple[np.ndarray, np.ndarray] | None
+    wall: "FlatWall | None" = None  # refraction through a flat tank wall (None: the camera is in the medium)
 
 
 def _smooth_texture(h, w, scale_px, rng) -> np.ndarray:
@@ -170,7 +171,7 @@ def _hull(pts) -> np.ndarray:
     return cv2.convexHull(np.asarray(pts, np.float32).reshape(-1, 1, 2)).reshape(-1, 2).astype(float)
 
 
-def prepare(rig: Rig, scene: Scene, seed: int) -> RenderContext:
+def prepare(rig: Rig, scene: Scene, seed: int, wall: "FlatWall | None" = None) -> RenderContext:
     """Textures, mirror polygon and distortion maps shared by all images of one rig."""
     cam = rig.camera
     h, w = cam.height, cam.width
@@ -182,7 +183,7 @@ def prepare(rig: Rig, scene: Scene, seed: int) -> RenderContext:
     if scene.clutter_count > 0 and scene.clutter_dn > 0:  # drawn last: without clutter the textures are unchanged
         tank = tank - scene.clutter_dn * clutter_layer(h, w, scene.clutter_count, scene.clutter_size_px, rng)
         mbg = mbg - scene.clutter_dn * clutter_layer(h, w, scene.clutter_count, scene.clutter_size_px, rng)
-    poly = cam.project_ideal(rig.mirror.corners())
+    poly = cam.project_ideal(rig.mirror.corners() if wall is None else wall.apparent(rig.mirror.corners()))
     ma = polygon_coverage(poly, h, w)
     fa = polygon_coverage(poly, h, w, thickness=scene.frame_width_px)
     maps = None
@@ -190,7 +191,7 @@ def prepare(rig: Rig, scene: Scene, seed: int) -> RenderContext:
         ys, xs = np.mgrid[0:h, 0:w].astype(np.float64)
         ideal = cam.undistort(np.stack([xs.ravel(), ys.ravel()], axis=1))
         maps = (ideal[:, 0].reshape(h, w).astype(np.float32), ideal[:, 1].reshape(h, w).astype(np.float32))
-    return RenderContext(tank.astype(np.float32), mbg.astype(np.float32), ma, fa, maps)
+    return RenderContext(tank.astype(np.float32), mbg.astype(np.float32), ma, fa, maps, wall)
 
 
 def _grid_pairs(lo, hi, ss, w, h):
@@ -341,19 +342,31 @@ def _ellipsoid_hit(ray, Xb, tb, radius_mm, cap_mm):
     return lam, cosn
 
 
-def board_layer(K, Hmat, board: Board, scene: Scene, w, h, ss=None):
-    """Rasterise a checkerboard plate through the homography ``Hmat`` (board mm → ideal pixels)."""
+def board_layer(K, Hmat, board: Board, scene: Scene, w, h, wall: "FlatWall | None" = None, pose=None, ss=None):
+    """Rasterise a checkerboard plate through the homography ``Hmat`` (board mm → ideal pixels), or,
+    behind a ``wall``, by tracing each sample's refracted ray onto the board plane ``pose`` (R, t)."""
     ss = ss or scene.supersample
     pc = board.plate_corners()[:, :2]
-    ph = G.to_h(pc) @ Hmat.T
-    pp = ph[:, :2] / ph[:, 2:3]
+    if wall is None:
+        ph = G.to_h(pc) @ Hmat.T
+        pp = ph[:, :2] / ph[:, 2:3]
+    else:
+        Rb, tb = pose
+        pp = G.project(K, None, wall.apparent(board.plate_corners() @ Rb.T + tb))
     lo, hi = pp.min(0)[None] - 1, pp.max(0)[None] + 1
     _, kx, ky = _grid_pairs(lo, hi, ss, w, h)
     if kx.size == 0:
         return None
     q = np.stack([(kx + 0.5) / ss - 0.5, (ky + 0.5) / ss - 0.5, np.ones(kx.size)], axis=1)
-    bq = q @ np.linalg.inv(Hmat).T
-    bu, bv = bq[:, 0] / bq[:, 2], bq[:, 1] / bq[:, 2]
+    if wall is None:
+        bq = q @ np.linalg.inv(Hmat).T
+        bu, bv = bq[:, 0] / bq[:, 2], bq[:, 1] / bq[:, 2]
+    else:
+        o, v = wall.trace(q @ np.linalg.inv(K).T)
+        nb = Rb[:, 2]
+        lam = ((tb - o) @ nb) / (v @ nb)
+        Xb = (o + lam[:, None] * v - tb) @ Rb
+        bu, bv = Xb[:, 0], Xb[:, 1]
     sq, mg = board.square_mm, board.margin_mm
     on_plate = (bu >= -sq - mg) & (bu <= board.nx * sq + mg) & (bv >= -sq - mg) & (bv <= board.ny * sq + mg)
     in_sq = (bu >= -sq) & (bu <= board.nx * sq) & (bv >= -sq) & (bv <= board.ny * sq)
@@ -363,6 +376,63 @@ def board_layer(K, Hmat, board: Board, scene: Scene, w, h, ss=None):
     val = np.where(black, scene.board_black_dn, np.where(in_sq, scene.board_white_dn, scene.board_plate_dn)).astype(np.float32)
     m = on_plate
     return _splat(kx[m], ky[m], val[m], np.zeros(int(m.sum())), ss, w, h)
+
+
+def _app(ctx: RenderContext, X):
+    """Camera-frame points as a pinhole sees them behind the context's wall (unchanged without one)."""
+    return X if ctx.wall is None else ctx.wall.apparent(X)
+
+
+@dataclass(frozen=True)
+class FlatWall:
+    """A flat tank wall between the camera (in air, n = 1) and the water: its outer face is the plane
+    wᵀX = distance_mm (camera frame, w unit, pointing into the tank), ``thickness_mm`` of glass.
+
+    ``trace`` follows rays from the camera through both faces (Snell's law in vector form);
+    ``apparent`` maps a point in the water to the point at the same depth on the air-side ray that
+    reaches it (found by bisection on the in-plane angle: the radial offset D tanθ₀ + T tanθ₁ +
+    (h − D − T) tanθ₂ is monotone in sin θ₀), so a pinhole render of the apparent scene is the
+    refracted image.
+    """
+
+    normal: np.ndarray
+    distance_mm: float
+    thickness_mm: float
+    n_glass: float
+    n_water: float
+
+    @staticmethod
+    def _refract(v, w, eta):
+        c = (v * w).sum(-1, keepdims=True)
+        k = 1.0 - eta ** 2 * (1.0 - c ** 2)
+        return G.unit(eta * v + (np.sqrt(np.maximum(k, 0.0)) - eta * c) * w)
+
+    def trace(self, dirs) -> tuple[np.ndarray, np.ndarray]:
+        """Rays from the camera centre along ``dirs`` (N, 3): (points on the inner face, directions in water)."""
+        w = G.unit(np.asarray(self.normal, float))
+        v0 = G.unit(np.asarray(dirs, float))
+        p1 = v0 * (self.distance_mm / (v0 @ w))[:, None]
+        v1 = self._refract(v0, w, 1.0 / self.n_glass)
+        p2 = p1 + v1 * (self.thickness_mm / (v1 @ w))[:, None]
+        return p2, self._refract(v1, w, self.n_glass / self.n_water)
+
+    def apparent(self, X) -> np.ndarray:
+        X = np.asarray(X, float)
+        w = G.unit(np.asarray(self.normal, float))
+        h = X @ w
+        radial = X - h[:, None] * w
+        rho = np.linalg.norm(radial, axis=1)
+        u = radial / np.maximum(rho, 1e-300)[:, None]
+        D, T = self.distance_mm, self.thickness_mm
+        lo, hi = np.zeros_like(rho), np.full_like(rho, 0.999)
+        for _ in range(60):
+            s0 = 0.5 * (lo + hi)
+            s1, s2 = s0 / self.n_glass, s0 / self.n_water
+            r = D * s0 / np.sqrt(1 - s0 ** 2) + T * s1 / np.sqrt(1 - s1 ** 2) + (h - D - T) * s2 / np.sqrt(1 - s2 ** 2)
+            lo, hi = np.where(r < rho, s0, lo), np.where(r < rho, hi, s0)
+        s0 = 0.5 * (lo + hi)
+        v0 = np.sqrt(1 - s0 ** 2)[:, None] * w + s0[:, None] * u
+        return v0 * (X[:, 2] / v0[:, 2])[:, None]
 
 
 def _composite(img, layer, gain=1.0, clip_alpha=None):
@@ -402,14 +472,14 @@ def compose(rig: Rig, scene: Scene, ctx: RenderContext, direct_layers, mirror_la
     K = cam.K
     if mount:
         mc = rig.to_cam(_mount_corners_cath(scene))
-        _composite(mimg, _poly_layer(_hull(G.project(K, None, rig.mirror.reflect(mc))), scene.mount_dn, w, h))
+        _composite(mimg, _poly_layer(_hull(G.project(K, None, _app(ctx, rig.mirror.reflect(mc)))), scene.mount_dn, w, h))
     for lay in mirror_layers:
         _composite(mimg, lay)
     a = ctx.mirror_alpha
     img = img * (1 - a) + rig.mirror.reflectance * mimg * a
     img = img * (1 - ctx.frame_alpha) + scene.frame_dn * ctx.frame_alpha
     if mount:
-        _composite(img, _poly_layer(_hull(G.project(K, None, mc)), scene.mount_dn, w, h))
+        _composite(img, _poly_layer(_hull(G.project(K, None, _app(ctx, mc))), scene.mount_dn, w, h))
     for lay in direct_layers:
         _composite(img, lay)
     return img
@@ -432,8 +502,8 @@ def render_frame(rig: Rig, scene: Scene, ctx: RenderContext, X_cath, s_mm, radiu
     """One 8-bit catadioptric frame of the catheter whose centreline (catheter frame) is ``X_cath`` (S, 3)."""
     cam = rig.camera
     Xc = rig.to_cam(X_cath)
-    direct = tube_layer(cam.K, Xc, s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
-    mirror = tube_layer(cam.K, rig.mirror.reflect(Xc), s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
+    direct = tube_layer(cam.K, _app(ctx, Xc), s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
+    mirror = tube_layer(cam.K, _app(ctx, rig.mirror.reflect(Xc)), s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
     return finish(rig, scene, ctx, compose(rig, scene, ctx, [direct], [mirror]), rng)
 
 
@@ -441,8 +511,14 @@ def render_board(rig: Rig, scene: Scene, ctx: RenderContext, board: Board, R_boa
     """One 8-bit image of a checkerboard at pose (R, t) in the camera frame, seen directly and in the mirror."""
     cam = rig.camera
     Hd, Hm = board_homographies(rig, board, R_board, t_board)
-    d = board_layer(cam.K, Hd, board, scene, cam.width, cam.height)
-    m = board_layer(cam.K, Hm, board, scene, cam.width, cam.height)
+    if ctx.wall is None:
+        d = board_layer(cam.K, Hd, board, scene, cam.width, cam.height)
+        m = board_layer(cam.K, Hm, board, scene, cam.width, cam.height)
+    else:  # exact backward ray tracing through the wall onto the (real or virtual) board plane
+        M = rig.mirror.matrix
+        d = board_layer(cam.K, Hd, board, scene, cam.width, cam.height, ctx.wall, (R_board, t_board))
+        m = board_layer(cam.K, Hm, board, scene, cam.width, cam.height, ctx.wall,
+                        (M[:3, :3] @ R_board, M[:3, :3] @ t_board + M[:3, 3]))
     return finish(rig, scene, ctx, compose(rig, scene, ctx, [d], [m]), rng)
 
 
