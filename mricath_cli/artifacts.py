@@ -434,6 +434,7 @@ _SHAPE_SET = {
     "convergence/iterations": _S(("T",), "i", ge=0),
     "convergence/residual": _S(("T",), finite=False, ge=0),
     "convergence/solve_time_s": _S(("T",), finite=False, ge=0),
+    "convergence/stable": _S(("T",), "b"),
     "convergence/*": _S(("T",), finite=False),
     "joint_angles_rad": _S(("T", "n", 3), finite="valid"),
     "model/lengths_mm": _S(("n+1",), gt=0),
@@ -456,6 +457,12 @@ _RIG = {
     "calibration/R_cam_board": _S(("B", 3, 3), check="rotation"),
     "calibration/t_cam_board_mm": _S(("B", 3)),
     "calibration/rms_per_image_px": _S(("B", 2), finite=False, ge=0),
+    "calibration/focal_estimated": _S((), "b"),
+    "calibration/rejected_images": _S((...,), "s"),
+    "calibration/key": _S((), "s"),
+    "calibration/distortion_sigma": _S((2,), finite=False, ge=0),
+    "mirror/outline_px": _S(("V", 2)),
+    "mirror/corners_cam_mm": _S((4, 3)),
     "calibration/*": _S((...,), finite=False),
 }
 _TRUTH = {**_SHAPE_SET, **{f"rig/{k}": v for k, v in _RIG.items()},
@@ -551,6 +558,11 @@ _COMPARE = {
     "models/*/converged": _S(("T",), "b"),
     "models/*": _S(("T",), finite=False),
     "summary/label": _S(("M",), "s"),
+    "summary/models": _S(("M",), "s"),
+    "series/models": _S(("M",), "s"),
+    "series/time_index": _S(("T",), "i", ge=0),
+    "series/measured_valid": _S(("T",), "i", ge=0, le=1),
+    "series/*": _S(("M", "T"), finite=False),
     "summary/*_ci_low_mm": _S(("M",), finite=False, ge=0),
     "summary/*_ci_high_mm": _S(("M",), finite=False, ge=0),
     "summary/*": _S(("M",), finite=False),
@@ -1526,6 +1538,8 @@ class RigData:
     t_cam_cath_mm: np.ndarray  # (3,)
     source: str = "calibrated"  # or "truth"
     stats: dict[str, tuple[np.ndarray, str, str]] = field(default_factory=dict)  # name → (data, unit, description)
+    mirror_outline_px: np.ndarray | None = None  # (N, 2) the mirror's outline in the image (observed px), if known
+    mirror_corners_cam_mm: np.ndarray | None = None  # (4, 3) the mirror rectangle (synthetic rigs: exact)
 
 
 def _rig_datasets(rig: RigData, prefix: str = "") -> dict:
@@ -1538,6 +1552,8 @@ def _rig_datasets(rig: RigData, prefix: str = "") -> dict:
         f"{prefix}registration/R_cam_cath": (rig.R_cam_cath, "", "(3, 3) rotation catheter → camera frame"),
         f"{prefix}registration/t_cam_cath_mm": (rig.t_cam_cath_mm, "mm", "(3,) X_cam = R X_cath + t"),
     }
+    if rig.mirror_outline_px is not None:
+        d[f"{prefix}mirror/outline_px"] = (np.asarray(rig.mirror_outline_px, float), "px", "(N, 2) mirror outline in the image (observed px)")
     for k, (data, unit, desc) in rig.stats.items():
         d[f"{prefix}{k}"] = (data, unit, desc)
     return d
@@ -1552,6 +1568,7 @@ def write_rig(path, rig: RigData, provenance: Provenance, attrs: dict | None = N
 
 def _read_rig(art: Artifact, prefix: str = "") -> RigData:
     r = lambda n: art.read(prefix + n)  # noqa: E731
+    opt = lambda n: art.read(prefix + n, optional=True)  # noqa: E731
     K = r("camera/K")
     if not (K[0, 0] > 0 and K[1, 1] > 0 and K[2, 2] == 1 and K[1, 0] == K[2, 0] == K[2, 1] == 0):
         raise ArtifactError(art.path, f"{prefix}camera/K", "expected camera intrinsics [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
@@ -1559,7 +1576,8 @@ def _read_rig(art: Artifact, prefix: str = "") -> RigData:
     return RigData(K=K, dist=r("camera/dist"), width=int(size[0]), height=int(size[1]),
                    mirror_normal=r("mirror/normal"), mirror_d_mm=float(r("mirror/d_mm")),
                    R_cam_cath=r("registration/R_cam_cath"), t_cam_cath_mm=r("registration/t_cam_cath_mm"),
-                   source=str(art.attr("source", "calibrated")))
+                   source=str(art.attr("source", "calibrated")),
+                   mirror_outline_px=opt("mirror/outline_px"), mirror_corners_cam_mm=opt("mirror/corners_cam_mm"))
 
 
 def read_rig(path) -> RigData:

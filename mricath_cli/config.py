@@ -1141,6 +1141,10 @@ class SceneConfig(Strict):
     read_noise_dn: NonNegFloat = Field(0.6, description="Read noise, DN.")
     gain_e_per_dn: NonNegFloat = Field(80.0, description="Electrons per DN (Poisson shot noise); 0 disables shot noise.")
     supersample: Annotated[int, Field(ge=1, le=6)] = Field(2, description="Supersampling factor per axis.")
+    clutter_count: Annotated[int, Field(ge=0, le=10000)] = Field(0, description="Dark clutter items (blobs; every third a thin curved line) in the tank and mirror backgrounds; 0: none.")
+    clutter_dn: NonNegFloat = Field(0.0, description="Depth of the clutter below the background, DN.")
+    clutter_size_px: PositiveFloat = Field(20.0, description="Typical clutter size, px (blobs 0.25–2.5 × this across, lines 0.15–0.4 × this wide).")
+    tip_cap_mm: NonNegFloat = Field(0.0, description="Length of the rounded tip cap, mm (0: a flat cut; the tube radius: a hemisphere); the centreline ends at the apex.")
 
     def to_vision(self):
         from .vision.render import Scene
@@ -1158,12 +1162,20 @@ class SynthBoardPoseConfig(Strict):
     center_mm: Vec3 = Field(description="Board centre in the catheter frame, mm.")
 
 
+class SynthDisturbedBoardConfig(Strict):
+    """A bad calibration image: during this exposure the mirror was knocked (tilted about its horizontal axis)."""
+
+    index: Annotated[int, Field(ge=0)] = Field(description="Index of the calibration pose (0-based).")
+    mirror_tilt_deg: float = Field(description="Tilt of the mirror for this image only, degrees.")
+
+
 class SynthCalibrationConfig(Strict):
     """Calibration images: a board in several poses, plus the registration board in its fixture."""
 
     board: BoardConfig = Field(default_factory=BoardConfig, description="The board.")
     poses: list[SynthBoardPoseConfig] = Field(description="Board poses (one image each); at least 3.", min_length=3)
     registration: BoardFrameConfig = Field(description="The registration board's pose in the catheter frame (the fixture on the base mount).")
+    disturbed: list[SynthDisturbedBoardConfig] = Field(default_factory=list, description="Bad board images: the mirror view rendered through a mirror tilted for that image only.")
 
 
 class SynthOutputConfig(Strict):
@@ -1172,6 +1184,16 @@ class SynthOutputConfig(Strict):
     dir: Path = Field(Path("sample_data"), description="Output directory (relative to the config file).")
     render_step_mm: PositiveFloat = Field(0.75, description="Centreline resampling step for rendering, mm.")
     write_currents_csv: bool = Field(True, description="Write currents.csv (the trajectory) into the output directory.")
+
+
+class TankWallConfig(Strict):
+    """A flat tank wall between the camera (in air) and the water, rendered with exact refraction."""
+
+    distance_mm: PositiveFloat = Field(description="Distance from the camera centre to the wall's outer face, along its normal, mm.")
+    thickness_mm: NonNegFloat = Field(description="Glass (or acrylic) thickness, mm.")
+    n_glass: Annotated[float, Field(ge=1.0, le=3.0)] = Field(description="Refractive index of the wall (glass ≈ 1.52, acrylic ≈ 1.49).")
+    n_water: Annotated[float, Field(ge=1.0, le=3.0)] = Field(description="Refractive index of the tank's liquid (water ≈ 1.333).")
+    tilt_deg: tuple[float, float] = Field((0.0, 0.0), description="Tilt of the wall's normal from the optical axis about the camera's x and y axes, degrees.")
 
 
 class SynthConfig(Strict):
@@ -1183,6 +1205,7 @@ class SynthConfig(Strict):
     mirror: SynthMirrorConfig = Field(default_factory=SynthMirrorConfig, description="True mirror.")
     scene: SceneConfig = Field(default_factory=SceneConfig, description="Appearance and sensor.")
     calibration: SynthCalibrationConfig = Field(description="Calibration and registration images.")
+    tank_wall: TankWallConfig | None = Field(None, description="Render through a flat tank wall into water (refraction); null: none.")
     output: SynthOutputConfig = Field(default_factory=SynthOutputConfig, description="Output.")
     limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
 
@@ -1194,7 +1217,16 @@ class ReconCameraConfig(Strict):
     pixel_mm: PositiveFloat = Field(0.005, description="Pixel pitch, mm.")
     principal_point_px: tuple[float, float] | None = Field(None, description="Principal point, px; null: the image centre (fixed).")
     estimate_focal: bool = Field(False, description="Refine the focal length (weakly observable at 6 m; registration absorbs it).")
-    estimate_k1: bool = Field(False, description="Refine the first radial distortion coefficient.")
+    estimate_k1: bool = Field(True, description="Refine the first radial distortion coefficient k1 (its 1σ is reported); it is fixed at 0 again when the boards do not determine it (|k1| < 3σ).")
+    estimate_k2: bool | None = Field(None, description="Refine k2 too; null: when the board corners reach far enough from the image centre and the estimate is significant (|k2| ≥ 3σ); true: always.")
+
+
+class IntrinsicsConfig(Strict):
+    """Lens calibration from direct (mirror-free) photos of a board, e.g. taken once in the lab."""
+
+    images: list[Path] | str = Field(description="Photos of the board seen directly (one board each): a list, or a glob pattern.")
+    board: BoardConfig = Field(description="The board of these photos (often larger than the rig's).")
+    estimate_k2: bool = Field(False, description="Refine k2 as well as k1.")
 
 
 class ReconCalibrationConfig(Strict):
@@ -1202,6 +1234,7 @@ class ReconCalibrationConfig(Strict):
 
     images: list[Path] | str = Field(description="Board images: a list, or a glob pattern relative to the config file.")
     board: BoardConfig = Field(default_factory=BoardConfig, description="The board.")
+    intrinsics: IntrinsicsConfig | None = Field(None, description="Lens intrinsics (f, k1[, k2]) from direct photos, then held fixed in the rig calibration; null: estimated with the rig (camera.estimate_*).")
 
 
 class RegistrationConfig(Strict):
@@ -1213,19 +1246,30 @@ class RegistrationConfig(Strict):
 
 
 class ReconFramesConfig(Strict):
-    """The experiment's frames and currents."""
+    """The experiment's frames (images, or a video) and currents."""
 
-    images: list[Path] | str = Field(description="Frames in time order: a list, or a glob pattern relative to the config file.")
+    images: list[Path] | str | None = Field(None, description="Frames in time order: a list, or a glob pattern relative to the config file.")
+    video: Path | None = Field(None, description="Instead of images: a video (.mp4, .avi; read with OpenCV), mapped to the time indices by frame_map_csv or fps.")
+    frame_map_csv: Path | None = Field(None, description="Video frame number (column 'frame', 0-based) of each time index, one row per row of currents_csv.")
+    fps: PositiveFloat | None = Field(None, description="Video frame rate, frames/s (with interval_s): time index k is the frame at start_s + k·interval_s.")
+    interval_s: PositiveFloat | None = Field(None, description="Time between consecutive time indices, s (with fps).")
+    start_s: NonNegFloat = Field(0.0, description="Video time of time index 0, s (with fps).")
     currents_csv: Path = Field(description="Currents of each frame (columns <coil>_a), one row per frame.")
+
+    @model_validator(mode="after")
+    def _source(self):
+        if (self.images is None) == (self.video is None):
+            raise ValueError("give exactly one of images and video")
+        if self.video is not None and (self.frame_map_csv is None) == (self.fps is None or self.interval_s is None):
+            raise ValueError("a video needs either frame_map_csv or both fps and interval_s")
+        return self
 
 
 class SegmentationConfig(Strict):
     """Segmentation and centreline settings."""
 
-    threshold_dn: PositiveFloat = Field(15.0, description="Black-hat threshold, DN (tube darker than its surroundings by more).")
-    scale: Annotated[int, Field(ge=1, le=8)] = Field(4, description="Downsampling factor of the segmentation.")
-    seed_radius_mm: PositiveFloat = Field(4.0, description="The tube must be found within this distance of the base's projection, mm.")
     step_px: PositiveFloat = Field(3.0, description="Spacing of the centreline profiles, px.")
+    background_image: Path | None = Field(None, description="A catheter-free image of the scene (same rig, same light), subtracted from every frame first; null: none.")
 
 
 class FitConfig(Strict):
@@ -1236,6 +1280,18 @@ class FitConfig(Strict):
     min_sin: Annotated[float, Field(ge=0, lt=1)] = Field(0.3, description="Reject epipolar matches whose line meets a curve at |sin| below this.")
     iterations: Annotated[int, Field(ge=1, le=50)] = Field(8, description="Assignment/solve alternations.")
     n_samples: Annotated[int, Field(ge=2, le=10000)] = Field(101, description="Arc-length samples of the output shapes.")
+    tip: Literal["flat", "hemispherical", "cap"] = Field("flat", description="Tip model: a flat cut, a hemisphere of the tube's radius, or a cap of length tip_cap_mm (an ellipsoid half).")
+    tip_cap_mm: PositiveFloat | None = Field(None, description="Length of the rounded cap (tip: cap), mm; the catheter's length runs to the apex.")
+
+    @model_validator(mode="after")
+    def _tip(self):
+        if (self.tip == "cap") != (self.tip_cap_mm is not None):
+            raise ValueError("give tip_cap_mm exactly when tip is 'cap'")
+        return self
+
+    def cap_mm(self, radius_mm: float) -> float:
+        """The tip cap's length for a tube of this radius (0: flat)."""
+        return {"flat": 0.0, "hemispherical": float(radius_mm)}.get(self.tip, self.tip_cap_mm or 0.0)
 
 
 class ReconChecksConfig(Strict):
@@ -1245,7 +1301,9 @@ class ReconChecksConfig(Strict):
     max_end_px: PositiveFloat = Field(6.0, description="Largest distance of the fitted tip from the observed end, px.")
     length_tol_mm: PositiveFloat = Field(2.5, description="Largest |fitted length − catheter length|, mm (catches cut-off views).")
     min_matches: Annotated[int, Field(ge=3)] = Field(10, description="Fewest epipolar matches for the initial triangulation.")
-    border_px: NonNegFloat = Field(3.0, description="A visible end closer than this to the image border means the tube is cut off.")
+    border_px: NonNegFloat = Field(3.0, description="A visible end closer than this (+ the tube's radius) to the image border means the tube is cut off.")
+    max_tip_disagreement_mm: PositiveFloat = Field(0.5, description="Largest difference between where the two views put the tip along the catheter, mm (the tip target).")
+    min_tip_gain: Annotated[float, Field(gt=0, lt=1)] = Field(0.35, description="A view measures its tip's position along the catheter when sin(tip tangent, viewing ray) ≥ this.")
 
 
 class ReconstructConfig(Strict):
@@ -1254,6 +1312,7 @@ class ReconstructConfig(Strict):
     catheter: Path | CatheterConfig = Field(description="Catheter YAML (tube radius, length, coil names).")
     camera: ReconCameraConfig = Field(default_factory=ReconCameraConfig, description="Camera prior.")
     rig: Path | None = Field(None, description="An existing rig artifact (rig.h5) to reuse instead of calibrating.")
+    mirror_outline_px: list[tuple[float, float]] | None = Field(None, min_length=3, description="The mirror's outline in the image (observed px, ≥ 3 vertices of a convex polygon, e.g. its 4 corners): a reflection crossing it, or ending within a tube width of it, is flagged. Null: taken from the rig artifact if it has one, else not checked.")
     calibration: ReconCalibrationConfig | None = Field(None, description="Board images for the rig calibration (when rig is null).")
     registration: RegistrationConfig | None = Field(None, description="Registration to the catheter frame (when rig is null).")
     frames: ReconFramesConfig = Field(description="Frames and currents.")

@@ -31,6 +31,10 @@ def test_demo_pipeline_smoke(tmp_path):
     for f in ("shapes_measured.h5", "rig.h5", "params_3r.h5", "params_3r.yaml", "compare.h5", "compare.csv",
               "actuate.h5", "report.md", "report.html", "compare_fig4_tip_error.png", "compare_fig6_overlay_t05.png"):
         assert (out / f).exists(), f
+    from mricath_cli.artifacts import check_artifact
+
+    for f in sorted(out.glob("*.h5")):  # every artifact the pipeline writes passes its own schema check
+        check_artifact(f)
     # every figure as PNG and SVG, with its title, axis and panel labels and legend entries
     assert_figures(out, {
         "compare_fig4_tip_error": ["cf. paper Fig. 4", "time index", "tip position error (mm)", "3R* (calibrated)", "rod"],

@@ -27,13 +27,13 @@ def reconstruct(
         cfg, text = load_config(ReconstructConfig, config, set_)
         out_p = output_file(out or Path("shapes_measured.h5"), "shape_set")
         rig_p = output_file(rig_out or out_p.with_name("rig.h5"), "rig", "--rig-out") if cfg.rig is None else None
-        res = run_reconstruct(cfg, str(config), progress=stage_progress("frames"))
+        res = run_reconstruct(cfg, str(config), progress=stage_progress("frames"), rig_cache=rig_p)
         with outputs():  # the rig and the shapes appear together
             if res.calibrated:
                 write_rig(rig_p, res.rig, Provenance.for_inputs("reconstruct", text, config, res.calib_inputs))
             write_shape_set(out_p, res.shapes, Provenance.for_inputs("reconstruct", text, config, res.inputs),
-                            {"rig": str(rig_p) if res.calibrated else str(cfg.rig)})
-        finish(_summary(res, out_p, rig_p if res.calibrated else None, summary_lines), json_out, strict)
+                            {"rig": str(rig_p) if (res.calibrated or res.reused) else str(cfg.rig)})
+        finish(_summary(res, out_p, rig_p if (res.calibrated or res.reused) else None, summary_lines), json_out, strict)
 
 
 def _summary(res, out_p: Path, rig_p: Path | None, summary_lines) -> StageSummary:

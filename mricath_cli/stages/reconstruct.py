@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..artifacts import RigData, ShapeSet, read_rig, read_shape_set
-from ..config import ReconstructConfig
+from ..config import ReconCameraConfig, ReconstructConfig
 from ..errors import InputError
 from ..physics._so3 import matrix_to_quat
 from ..vision import calib as CB
@@ -42,6 +42,8 @@ class ReconResult:
     inputs: list[Path] = field(default_factory=list)
     calib_inputs: list[Path] = field(default_factory=list)
     frame_time_s: np.ndarray | None = None
+    rejected_images: list[str] = field(default_factory=list)  # "name: reason" of the board images left out
+    reused: bool = False  # the rig cache matched the board images' hashes: not recalibrated
 
     @property
     def n_flagged(self) -> int:
@@ -127,39 +129,158 @@ def read_image(path: Path, size: tuple[int, int] | None = None, max_pixels: int 
     return img
 
 
+def video_frame_numbers(fc, n_times: int) -> np.ndarray:
+    """The video frame (0-based) of each of the ``n_times`` time indices: from ``frame_map_csv``
+    (column 'frame'), or round((start_s + k·interval_s)·fps)."""
+    if fc.frame_map_csv is not None:
+        from .common import read_numeric_csv
+
+        fr = read_numeric_csv(fc.frame_map_csv, ["frame"], "", "time index", "the video frame of each time index")[:, 0]
+        if np.any(fr < 0) or np.any(fr != np.round(fr)):
+            raise InputError(fc.frame_map_csv, "frame", "frame numbers must be non-negative integers")
+        return fr.astype(np.int64)
+    return np.round((fc.start_s + np.arange(n_times) * fc.interval_s) * fc.fps).astype(np.int64)
+
+
+def read_video_frames(fc, n_times: int) -> tuple[list[str], list[np.ndarray], list[Path]]:
+    """The frames of a video at the time indices (8-bit grayscale), read once in order with OpenCV;
+    names 'video.mp4#frame'. A missing or unreadable video, or a frame past its end, is an InputError."""
+    import cv2
+
+    p = Path(fc.video)
+    if not p.is_file():
+        raise InputError(p, None, "video file not found")
+    want = video_frame_numbers(fc, n_times)
+    cap = cv2.VideoCapture(str(p))
+    if not cap.isOpened():
+        raise InputError(p, None, "cannot be opened as a video (corrupt or unsupported codec)")
+    got: dict[int, np.ndarray] = {}
+    k, need = 0, set(int(x) for x in want)
+    last = max(need) if need else -1
+    try:
+        while k <= last:
+            ok, img = cap.read()
+            if not ok:
+                break
+            if k in need:
+                got[k] = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            k += 1
+    finally:
+        cap.release()
+    missing = sorted(need - set(got))
+    if missing:
+        raise InputError(p, None, f"has {k} readable frames but frame {missing[0]} is needed (time index "
+                         f"{int(np.flatnonzero(want == missing[0])[0])})")
+    inputs = [p] + ([Path(fc.frame_map_csv)] if fc.frame_map_csv is not None else [])
+    return [f"{p}#{int(f)}" for f in want], [got[int(f)] for f in want], inputs
+
+
 def rig_from_data(d: RigData) -> Rig:
-    return Rig(Camera(d.K, d.dist, d.width, d.height), Mirror(d.mirror_normal, d.mirror_d_mm), d.R_cam_cath, d.t_cam_cath_mm)
+    """The rig of an artifact, with the mirror's outline when it has one (or, synthetic, its rectangle)."""
+    outline = d.mirror_outline_px
+    mirror = Mirror(d.mirror_normal, d.mirror_d_mm, outline_px=None if outline is None else np.asarray(outline, float))
+    cam = Camera(d.K, d.dist, d.width, d.height)
+    if outline is None and d.mirror_corners_cam_mm is not None:  # a synthetic rig: the rectangle is known exactly
+        outline = cam.project(d.mirror_corners_cam_mm)
+        mirror = Mirror(d.mirror_normal, d.mirror_d_mm, outline_px=outline)
+    return Rig(cam, mirror, d.R_cam_cath, d.t_cam_cath_mm)
+
+
+def calibrate_lens(cfg: ReconstructConfig, base: Path, source: str, size) -> tuple[CB.Intrinsics, list[Path]]:
+    """Intrinsics from the direct photos of ``calibration.intrinsics`` (outliers dropped and named)."""
+    ic = cfg.calibration.intrinsics
+    board = ic.board.to_vision()
+    files = resolve_images(ic.images, base, source, "calibration.intrinsics.images")
+    corners = []
+    for fp in files:
+        dets = CB.find_boards(read_image(fp, size), board, max_boards=1)
+        corners.append(dets[0] if dets else None)
+    f = cfg.camera.focal_mm / cfg.camera.pixel_mm
+    pp = cfg.camera.principal_point_px or ((size[0] - 1) / 2, (size[1] - 1) / 2)
+    K0 = np.array([[f, 0, pp[0]], [0, f, pp[1]], [0, 0, 1.0]])
+    intr = CB.calibrate_intrinsics(corners, board, size, K0, ic.estimate_k2)
+    if intr is None:
+        bad = [f"{files[i]}: {'board not found' if corners[i] is None else 'outlier'}" for i in range(len(files))]
+        raise InputError(source, "calibration.intrinsics", f"fewer than 3 good photos; {'; '.join(bad)}")
+    intr.rejected = [(str(files[r.index]), r.reason) for r in intr.rejected]
+    return intr, files
+
+
+def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCameraConfig, board_in_catheter, source: str,
+                     intrinsics: CB.Intrinsics | None = None):
+    """Rig calibration and registration from in-memory board images (the last one: the registration image).
+
+    Images whose boards are not found, or whose reprojection RMS makes them outliers
+    (:func:`~mricath_cli.vision.calib.calibrate_robust`), are left out and reported by name
+    with their error; at least 3 good images are needed, the registration image among them,
+    else an InputError names the bad images. Returns (calibration, indices used, rejected
+    [(name, reason)], R_cam_cath, t_cam_cath).
+    """
+    h, w = images[0][1].shape[:2]
+    f = cam.focal_mm / cam.pixel_mm
+    pp = cam.principal_point_px or ((w - 1) / 2, (h - 1) / 2)
+    K0 = np.array([[f, 0, pp[0]], [0, f, pp[1]], [0, 0, 1.0]])
+    dist0 = None
+    if intrinsics is not None:  # the lens is known: hold it fixed
+        K0, dist0 = intrinsics.K, intrinsics.dist
+        cam = cam.model_copy(update={"estimate_focal": False, "estimate_k1": False, "estimate_k2": False})
+    pairs, why = [], {}
+    for i, (name, img) in enumerate(images):
+        dets = CB.find_boards(img, board)
+        try:
+            pairs.append(CB.pair_views(img, dets, board, K0, dist0))
+        except CB.BoardNotFound as e:
+            pairs.append(None)
+            why[i] = f"calibration board ({board.nx}×{board.ny} inner corners) not found: {e}"
+    good = [p for p in pairs if p is not None]
+    k2 = cam.estimate_k2 if cam.estimate_k2 is not None else (cam.estimate_k1 and bool(good) and CB.k2_observable(good, K0))
+    keep = len(images) - 1
+    est = {"k1": cam.estimate_k1, "k2": bool(k2)}
+    fixed: list[str] = []
+    while True:  # a distortion term is kept only where the boards determine it (|k| ≥ 3σ), k2 before k1
+        cal, used, rejected = CB.calibrate_robust(pairs, board, K0, keep, cam.estimate_focal, est["k1"], est["k2"], dist0=dist0)
+        weak = [k for k in ("k2", "k1") if cal is not None and est[k] and cam.estimate_k2 is not True
+                and abs(cal.dist[0 if k == "k1" else 1]) < 3 * cal.sigma.get(k, np.inf)]
+        if not weak:
+            break
+        k = weak[0]
+        fixed.append(f"distortion {k} = {cal.dist[0 if k == 'k1' else 1]:.3g} ± {cal.sigma[k]:.2g} not determined by the boards (< 3σ): fixed at 0")
+        est[k] = False
+    rej = [(images[r.index][0], why.get(r.index, r.reason)) for r in rejected]
+    if cal is None:
+        bad = "; ".join(f"{n}: {r}" for n, r in rej) or "none"
+        if keep in why:
+            raise InputError(images[keep][0], None, why[keep])
+        raise InputError(source, "calibration", f"{len(used)} good board image(s) (need ≥ 3, the registration image among them); "
+                         f"bad: {bad}")
+    if not cal.success or max(cal.rms_direct_px, cal.rms_mirror_px) > 2.0:
+        raise InputError(source, "calibration", f"rig calibration did not converge (RMS {cal.rms_direct_px:.2f} / "
+                         f"{cal.rms_mirror_px:.2f} px); check the board geometry and the images")
+    cal.notes = fixed
+    try:
+        R_kb = board_in_catheter.rotation()
+    except ValueError as e:
+        raise InputError(source, "registration.board_in_catheter", str(e))
+    o = np.asarray(board_in_catheter.origin_mm, float)
+    R_cb, t_cb = cal.R_boards[-1], cal.t_boards[-1]
+    R_cc = R_cb @ R_kb.T
+    return cal, used, rej, R_cc, t_cb - R_cc @ o
 
 
 def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, int]) -> tuple[RigData, CB.Calibration, list[Path]]:
     """Rig calibration from the board images plus the registration image (module doc)."""
     board = cfg.calibration.board.to_vision()
     files = resolve_images(cfg.calibration.images, base, source, "calibration.images")
-    reg_file = cfg.registration.image
+    all_files = files + [cfg.registration.image]
+    images = [(str(fp), read_image(fp, size)) for fp in all_files]
     c = cfg.camera
-    f = c.focal_mm / c.pixel_mm
-    pp = c.principal_point_px or ((size[0] - 1) / 2, (size[1] - 1) / 2)
-    K0 = np.array([[f, 0, pp[0]], [0, f, pp[1]], [0, 0, 1.0]])
-    pairs = []
-    for fp in files + [reg_file]:
-        img = read_image(fp, size)
-        dets = CB.find_boards(img, board)
-        try:
-            pairs.append(CB.pair_views(img, dets, board, K0, None))
-        except CB.BoardNotFound as e:
-            raise InputError(fp, None, f"calibration board ({board.nx}×{board.ny} inner corners) not found: {e}")
-    cal = CB.calibrate_rig(pairs, board, K0, None, c.estimate_focal, c.estimate_k1)
-    if not cal.success or max(cal.rms_direct_px, cal.rms_mirror_px) > 2.0:
-        raise InputError(source, "calibration", f"rig calibration did not converge (RMS {cal.rms_direct_px:.2f} / "
-                         f"{cal.rms_mirror_px:.2f} px); check the board geometry and the images")
-    try:
-        R_kb = cfg.registration.board_in_catheter.rotation()
-    except ValueError as e:
-        raise InputError(source, "registration.board_in_catheter", str(e))
-    o = np.asarray(cfg.registration.board_in_catheter.origin_mm, float)
-    R_cb, t_cb = cal.R_boards[-1], cal.t_boards[-1]
-    R_cc = R_cb @ R_kb.T
-    t_cc = t_cb - R_cc @ o
+    intr, lens_files = (calibrate_lens(cfg, base, source, size) if cfg.calibration.intrinsics is not None else (None, []))
+    cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, c, cfg.registration.board_in_catheter, source, intr)
+    if intr is not None:
+        cal.sigma = dict(intr.sigma)
+        cal.notes.append(f"lens from {len(intr.used)} direct photos: RMS {intr.rms_px:.3f} px, f {intr.K[0, 0]:.1f} px, "
+                         f"k1 {intr.dist[0]:.4g}" + "".join(f"; photo left out: {n} ({r})" for n, r in intr.rejected))
+    files, reg_file = [all_files[i] for i in used[:-1]], all_files[-1]
     names = np.array([str(p) for p in files + [reg_file]], dtype=object)
     stats = {
         "calibration/rms_direct_px": (cal.rms_direct_px, "px", "reprojection RMS of the direct view, all images"),
@@ -171,9 +292,13 @@ def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, 
         "calibration/t_cam_board_mm": (cal.t_boards, "mm", "(B, 3) board origins, camera frame"),
         "calibration/images": (names, "", "(B,) images, in order; the last is the registration image"),
         "calibration/focal_estimated": (bool(c.estimate_focal), "", "whether f was refined"),
+        "calibration/rejected_images": (np.array([f"{n}: {r}" for n, r in rejected] or [""], dtype=object), "",
+                                        "board images left out (name: reason); empty: none"),
+        "calibration/distortion_sigma": (np.array([cal.sigma.get("k1", np.nan), cal.sigma.get("k2", np.nan)]), "",
+                                         "(2,) 1σ of the estimated k1, k2 (NaN: not estimated)"),
     }
     d = RigData(cal.K, cal.dist, size[0], size[1], cal.normal, cal.d, R_cc, t_cc, "calibrated", stats)
-    return d, cal, files + [reg_file]
+    return d, cal, all_files + lens_files
 
 
 def accuracy(truth: ShapeSet, pos: np.ndarray, lengths: np.ndarray, valid: np.ndarray) -> dict:
@@ -204,21 +329,63 @@ def accuracy(truth: ShapeSet, pos: np.ndarray, lengths: np.ndarray, valid: np.nd
     return out
 
 
-def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=None) -> ReconResult:
-    base = Path(source).parent
-    catheter, _, cath_path = build_catheter(cfg.catheter)
-    frames = resolve_images(cfg.frames.images, base, source, "frames.images")
-    cfg.limits.check(len(frames), "max_images", source, "frames.images", "frames")
-    for fp in frames:
+def calibration_key(cfg: ReconstructConfig, base: Path, source: str) -> str:
+    """sha256 over the calibration and registration images (contents, in order) and the settings that
+    shape the rig (camera prior, board, registration fixture, mirror outline): equal keys, equal rig."""
+    import hashlib
+    import json
+
+    from ..artifacts import sha256_file
+
+    files = resolve_images(cfg.calibration.images, base, source, "calibration.images") + [cfg.registration.image]
+    for fp in files:
         if not Path(fp).is_file():
             raise InputError(fp, None, "image file not found")
+    if cfg.calibration.intrinsics is not None:
+        files = files + resolve_images(cfg.calibration.intrinsics.images, base, source, "calibration.intrinsics.images")
+    doc = {"images": [sha256_file(f) for f in files], "camera": cfg.camera.model_dump(mode="json"),
+           "intrinsics": cfg.calibration.intrinsics.model_dump(mode="json") if cfg.calibration.intrinsics else None,
+           "board": cfg.calibration.board.model_dump(mode="json"),
+           "registration": cfg.registration.board_in_catheter.model_dump(mode="json"), "outline": cfg.mirror_outline_px}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+
+
+def cached_rig_matches(path: Path, key: str) -> bool:
+    """Whether ``path`` is a rig artifact calibrated from exactly these images and settings."""
+    from ..artifacts import ArtifactError, open_artifact
+
+    if not Path(path).is_file():
+        return False
+    try:
+        with open_artifact(path, ("rig",)) as art:
+            return art.has("calibration/key") and str(art.array("calibration/key")) == key
+    except (ArtifactError, OSError, ValueError):
+        return False
+
+
+def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=None, rig_cache: Path | None = None) -> ReconResult:
+    """Calibrate (or reuse ``cfg.rig``, or ``rig_cache`` when it was calibrated from the same board
+    images and settings) and reconstruct every frame."""
+    base = Path(source).parent
+    catheter, _, cath_path = build_catheter(cfg.catheter)
     currents = read_currents_csv(cfg.frames.currents_csv, catheter.coil_names, cfg.limits.max_images)
+    if cfg.frames.video is not None:
+        frames, video_imgs, frame_inputs = read_video_frames(cfg.frames, currents.shape[0])
+    else:
+        frames = resolve_images(cfg.frames.images, base, source, "frames.images")
+        video_imgs, frame_inputs = None, list(frames)
+        for fp in frames:
+            if not Path(fp).is_file():
+                raise InputError(fp, None, "image file not found")
+    cfg.limits.check(len(frames), "max_images", source, "frames", "frames")
     if currents.shape[0] != len(frames):
         raise InputError(cfg.frames.currents_csv, None, f"{currents.shape[0]} rows of currents but {len(frames)} frames")
-    first = read_image(frames[0], max_pixels=cfg.limits.max_image_pixels)
+    first = video_imgs[0] if video_imgs is not None else read_image(frames[0], max_pixels=cfg.limits.max_image_pixels)
     size = (first.shape[1], first.shape[0])
     calib_inputs: list[Path] = []
     cal = None
+    rejected: list[str] = []
+    reused = False
     if cfg.rig is not None:
         rd = read_rig(cfg.rig)
         if (rd.width, rd.height) != size:
@@ -226,31 +393,42 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
                              f"{rd.width}×{rd.height} px")
         calibrated = False
     else:
-        rd, cal, calib_inputs = calibrate(cfg, base, source, size)
-        calibrated = True
+        key = calibration_key(cfg, base, source)
+        if rig_cache is not None and cached_rig_matches(rig_cache, key):
+            rd, calibrated, reused = read_rig(rig_cache), False, True
+        else:
+            rd, cal, calib_inputs = calibrate(cfg, base, source, size)
+            rd.stats["calibration/key"] = (key, "", "sha256 of the board images and the calibration settings (rig reuse)")
+            rejected = list(rd.stats["calibration/rejected_images"][0])
+            calibrated = True
+    if cfg.mirror_outline_px is not None:
+        rd.mirror_outline_px = np.asarray(cfg.mirror_outline_px, float)
     rig = rig_from_data(rd)
     sg, ft, ck = cfg.segmentation, cfg.fit, cfg.checks
-    params = FrameParams(catheter.tube.outer_diameter_mm / 2, catheter.length_mm, sg.threshold_dn, sg.scale, sg.seed_radius_mm,
-                         sg.step_px, ft.n_ctrl, ft.smooth, ft.min_sin, ft.iterations, ft.n_samples, ck.max_rms_px,
-                         ck.max_end_px, ck.length_tol_mm, ck.min_matches, ck.border_px)
+    radius = catheter.tube.outer_diameter_mm / 2
+    params = FrameParams(radius, catheter.length_mm, sg.step_px, ft.n_ctrl, ft.smooth, ft.min_sin, ft.iterations, ft.n_samples, ck.max_rms_px,
+                         ck.max_end_px, ck.length_tol_mm, ck.min_matches, ck.border_px, ft.cap_mm(radius),
+                         ck.max_tip_disagreement_mm, ck.min_tip_gain)
+    background = read_image(sg.background_image, size) if sg.background_image is not None else None
     T, S = len(frames), ft.n_samples
     pos = np.full((T, S, 3), np.nan)
     quat = np.full((T, S, 4), np.nan)
     lengths = np.full(T, np.nan)
-    stats = {k: np.full((T, 2), np.nan) for k in ("rms", "max", "end")}
+    stats = {k: np.full((T, 2), np.nan) for k in ("rms", "max", "end", "tip_arc")}
     nmatch = np.zeros(T, int)
     times = np.zeros(T)
     flags = []
     it = range(T) if progress is None else progress(range(T), T, "reconstructing frames")
     for t in it:
-        img = first if t == 0 else read_image(frames[t], size)
-        r = reconstruct_frame(img, rig, params)
+        img = first if t == 0 else (video_imgs[t] if video_imgs is not None else read_image(frames[t], size))
+        r = reconstruct_frame(img, rig, params, background)
         times[t] = r.time_s
         flags.append(r.flag)
         nmatch[t] = r.n_matches
         if r.positions_mm is not None:
             stats["rms"][t], stats["max"][t], stats["end"][t] = r.rms_px, r.max_px, r.end_residual_px
             lengths[t] = r.length_mm
+            stats["tip_arc"][t] = r.tip.arc_mm
         if not r.flag:
             pos[t] = r.positions_mm
             quat[t] = matrix_to_quat(r.rotations)
@@ -261,12 +439,14 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
         "reconstruct/rms_px": (stats["rms"], "px", "(T, 2) centreline residual RMS per view (direct, mirror)"),
         "reconstruct/max_px": (stats["max"], "px", "(T, 2) largest centreline residual per view"),
         "reconstruct/end_residual_px": (stats["end"], "px", "(T, 2) fitted tip to observed end per view"),
+        "reconstruct/tip_arc_mm": (stats["tip_arc"], "mm", "(T, 2) arc length at which each view (direct, mirror) alone puts the tip"),
         "reconstruct/n_matches": (nmatch, "", "(T,) epipolar matches triangulated for the initial curve"),
         "reconstruct/time_s": (times, "s", "(T,) reconstruction time per frame (after calibration)"),
         "reconstruct/frames": (np.array([str(f) for f in frames], dtype=object), "", "(T,) frame images"),
     }
     acc = None
-    inputs = ([cath_path] if cath_path else []) + frames + [cfg.frames.currents_csv] + calib_inputs + ([cfg.rig] if cfg.rig else [])
+    inputs = ([cath_path] if cath_path else []) + frame_inputs + [cfg.frames.currents_csv] + calib_inputs + ([cfg.rig] if cfg.rig else [])
+    inputs += [sg.background_image] if sg.background_image is not None else []
     if cfg.truth is not None:
         truth = read_shape_set(cfg.truth, ("truth", "shape_set"))
         if truth.n_cases != T:
@@ -283,7 +463,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     shapes = ShapeSet(s_mm=s_mm, positions_mm=pos, quaternions_wxyz=quat, currents_a=currents,
                       coil_names=list(catheter.coil_names), model="measured", valid=valid,
                       flag_reason=np.array(flags, dtype=object), extras=extras)
-    return ReconResult(shapes, rd, calibrated, cal, acc, ref, inputs, calib_inputs, times)
+    return ReconResult(shapes, rd, calibrated, cal, acc, ref, inputs, calib_inputs, times, rejected, reused)
 
 
 def summary_lines(res: ReconResult, out_p: Path, rig_p: Path | None) -> list[str]:
@@ -291,11 +471,21 @@ def summary_lines(res: ReconResult, out_p: Path, rig_p: Path | None) -> list[str
     v = sh.valid.astype(bool)
     lines = [f"wrote {out_p}: {sh.n_cases} frame(s), {int(v.sum())} reconstructed, {res.n_flagged} flagged; "
              f"median {1e3 * float(np.median(res.frame_time_s)):.0f} ms per frame"]
+    if res.reused:
+        lines.append(f"reused {rig_p}: calibrated from the same board images and settings (sha256 match)")
     if rig_p is not None and res.calib is not None:
         c = res.calib
         lines.append(f"wrote {rig_p}: reprojection RMS direct {c.rms_direct_px:.3f} px, mirror {c.rms_mirror_px:.3f} px over "
                      f"{len(c.rms_per_image_px)} images; corner IDs verified by reflection in {int(c.ids_verified.sum())}/"
                      f"{len(c.ids_verified)}")
+        if c.sigma:
+            lines.append("estimated intrinsics: " + ", ".join(
+                f"{k} = {(c.K[0, 0] if k == 'f_px' else c.dist[0 if k == 'k1' else 1]):.4g} ± {v:.2g}" for k, v in c.sigma.items()))
+        for note in c.notes:
+            lines.append(f"calibration: {note}")
+        for r in res.rejected_images:
+            if r:
+                lines.append(f"board image left out: {r}")
     rms = sh.extras["reconstruct/rms_px"][0]
     if v.any():
         lines.append(f"centreline residual RMS (median over frames): direct {np.nanmedian(rms[v, 0]):.3f} px, "

@@ -71,6 +71,28 @@ def board_pose_cam(rig: Rig, R_cath_board, origin_cath):
     return rig.R_cam_cath @ R_cath_board, rig.to_cam(np.asarray(origin_cath, float))
 
 
+def build_wall(cfg: SynthConfig):
+    """The configured tank wall (camera frame), or None."""
+    tw = cfg.tank_wall
+    if tw is None:
+        return None
+    ax, ay = np.radians(tw.tilt_deg)
+    w = G.rotvec_to_matrix(np.array([ax, 0.0, 0.0])) @ G.rotvec_to_matrix(np.array([0.0, ay, 0.0])) @ np.array([0.0, 0.0, 1.0])
+    return R.FlatWall(w, tw.distance_mm, tw.thickness_mm, tw.n_glass, tw.n_water)
+
+
+def knocked_rig(rig: Rig, tilt_deg: float) -> Rig:
+    """The rig with its mirror tilted by ``tilt_deg`` about the mirror's horizontal axis through its centre
+    (a bad calibration image: the mirror was knocked during that exposure)."""
+    from dataclasses import replace
+
+    m = rig.mirror
+    Rt = G.rotvec_to_matrix(np.radians(tilt_deg) * m.axis_u)
+    n, v = Rt @ m.normal, Rt @ m.axis_v
+    d = float(n @ m.center)
+    return replace(rig, mirror=replace(m, normal=n, d=d, axis_v=v, axis_u=np.cross(v, n)))
+
+
 def rig_data(rig: Rig, source: str = "truth") -> RigData:
     return RigData(K=rig.camera.K, dist=rig.camera.dist, width=rig.camera.width, height=rig.camera.height,
                    mirror_normal=rig.mirror.normal, mirror_d_mm=rig.mirror.d, R_cam_cath=rig.R_cam_cath,
@@ -106,7 +128,7 @@ def run_synth(cfg: SynthConfig, source: str = "config", progress=None) -> SynthR
     if catheter.coil_sets and cfg.scene.coil_band_mm > 0:
         sc = catheter.coil_sets[0].s_mm
         band = (sc - cfg.scene.coil_band_mm / 2, sc + cfg.scene.coil_band_mm / 2)
-    ctx = R.prepare(rig, scene, cfg.seed)
+    ctx = R.prepare(rig, scene, cfg.seed, build_wall(cfg))
     T = shapes.n_cases
     B = len(cfg.calibration.poses)
     seeds = np.random.SeedSequence(cfg.seed).spawn(T + B + 1)
@@ -125,9 +147,14 @@ def run_synth(cfg: SynthConfig, source: str = "config", progress=None) -> SynthR
         dpx[t], mpx[t] = K.project(Xc), rig.project_mirror(Xc)
     poses, (Rm, tm) = board_poses(cfg, rig, board, source)
     Rb, tb = [p[0] for p in poses], [p[1] for p in poses]
+    knocked = {dcfg.index: dcfg.mirror_tilt_deg for dcfg in cfg.calibration.disturbed}
+    for k in knocked:
+        if k >= B:
+            raise InputError(source, "calibration.disturbed", f"index {k} but only {B} calibration poses")
     for i, (Rp, tp) in enumerate(poses):
         name = f"calib/board_{i:02d}.png"
-        images[name] = R.render_board(rig, scene, ctx, board, Rp, tp, np.random.default_rng(seeds[T + i]))
+        rig_i = knocked_rig(rig, knocked[i]) if i in knocked else rig
+        images[name] = R.render_board(rig_i, scene, ctx, board, Rp, tp, np.random.default_rng(seeds[T + i]))
         board_files.append(name)
     Rreg = cfg.calibration.registration.rotation()
     reg = cfg.calibration.registration

@@ -67,21 +67,27 @@ class Calibration:
     ids_verified: np.ndarray  # (B,)
     n_iterations: int
     success: bool
+    sigma: dict = field(default_factory=dict)  # 1σ of the estimated intrinsics ('f_px', 'k1', 'k2') from the Jacobian
+    notes: list = field(default_factory=list)  # e.g. distortion terms fixed again because the boards did not determine them
 
 
-def find_boards(img: np.ndarray, board: Board, max_boards: int = 2) -> list[np.ndarray]:
-    """Up to ``max_boards`` checkerboards (corners (N, 2), detector order): the direct and the mirrored one."""
+def find_boards(img: np.ndarray, board: Board, max_boards: int = 2, work_px: int = 500) -> list[np.ndarray]:
+    """Up to ``max_boards`` checkerboards (corners (N, 2), detector order): the direct and the mirrored one.
+
+    Each board is detected on the image area-downscaled to about ``work_px`` on its long side,
+    then re-detected on the full-resolution crop around it (falling back to the full image); a
+    ``cornerSubPix`` refinement is kept where it makes the corners fit a plane better. No ``CALIB_CB_NORMALIZE_IMAGE``: its histogram equalisation loses boards
+    on unevenly lit photos. The first board found is masked out before looking for the second.
+    """
     import cv2
 
     work = np.array(img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), copy=True)
     fill = int(np.median(work))
     found = []
-    flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
     for _ in range(max_boards):
-        ok, c = cv2.findChessboardCornersSB(work, (board.nx, board.ny), flags=flags)
-        if not ok:
+        c = _detect_board(work, board, max(1, int(max(work.shape) // work_px)))
+        if c is None:
             break
-        c = c.reshape(-1, 2).astype(float)
         found.append(c)
         g = c.reshape(board.ny, board.nx, 2)
         di, dj = g[0, -1] - g[0, 0], g[-1, 0] - g[0, 0]
@@ -89,6 +95,62 @@ def find_boards(img: np.ndarray, board: Board, max_boards: int = 2) -> list[np.n
                g[-1, -1] + (di / (board.nx - 1) + dj / (board.ny - 1)) * 2.5, g[-1, 0] - (di / (board.nx - 1) - dj / (board.ny - 1)) * 2.5]
         cv2.fillConvexPoly(work, np.round(np.array(ext)).astype(np.int32), fill)
     return found
+
+
+
+def _sb(img, board: Board, exhaustive: bool = True):
+    import cv2
+
+    flags = cv2.CALIB_CB_ACCURACY | (cv2.CALIB_CB_EXHAUSTIVE if exhaustive else 0)
+    ok, c = cv2.findChessboardCornersSB(img, (board.nx, board.ny), flags=flags)
+    return c.reshape(-1, 2).astype(float) if ok else None
+
+
+def _detect_board(work: np.ndarray, board: Board, scale: int) -> np.ndarray | None:
+    """One board: coarse detection at 1/``scale``, detection on the full-resolution crop around it,
+    then ``cornerSubPix`` (half-window 0.3 square) on the full image."""
+    import cv2
+
+    h, w = work.shape
+    c = None
+    if scale > 1:
+        small = cv2.resize(work, (w // scale, h // scale), interpolation=cv2.INTER_AREA)
+        c = _sb(small, board)
+        if c is not None:
+            c = (c + 0.5) * scale - 0.5
+            sq = _square_px(c, board)
+            x0, y0 = np.maximum(np.floor(c.min(0) - 1.5 * sq).astype(int), 0)
+            x1, y1 = np.minimum(np.ceil(c.max(0) + 1.5 * sq).astype(int) + 1, [w, h])
+            crop = np.ascontiguousarray(work[y0:y1, x0:x1])
+            fine = _sb(crop, board, exhaustive=False)
+            fine = fine if fine is not None else _sb(crop, board)
+            c = fine + [x0, y0] if fine is not None else c
+    if c is None:
+        c = _sb(work, board)
+    if c is None:
+        return None
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
+    win = max(2, int(round(0.3 * _square_px(c, board))))
+    sub = cv2.cornerSubPix(work, c.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), crit).reshape(-1, 2).astype(float)
+    return sub if _planarity_px(sub, board) < _planarity_px(c, board) else c
+
+
+def _planarity_px(c, board: Board) -> float:
+    """RMS distance of the corners from the best homography of the flat board: the self-check that
+    picks the better of two corner estimates (no ground truth needed)."""
+    import cv2
+
+    obj = board.object_points()[:, :2]
+    H, _ = cv2.findHomography(obj, c, 0)
+    if H is None:
+        return float("inf")
+    p = cv2.perspectiveTransform(obj.reshape(-1, 1, 2), H).reshape(-1, 2)
+    return float(np.sqrt(((p - c) ** 2).sum(1).mean()))
+
+
+def _square_px(c, board: Board) -> float:
+    g = c.reshape(board.ny, board.nx, 2)
+    return float(np.median(np.linalg.norm(np.diff(g, axis=1), axis=-1)))
 
 
 def _variants(c, board: Board) -> list[np.ndarray]:
@@ -208,8 +270,11 @@ def _angles_normal(a):
 
 
 def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_focal: bool = False,
-                  estimate_k1: bool = False, max_nfev: int = 200) -> Calibration:
-    """Joint bundle refinement of board poses, mirror plane and (optionally) f and k1."""
+                  estimate_k1: bool = False, max_nfev: int = 200, estimate_k2: bool = False) -> Calibration:
+    """Joint bundle refinement of board poses, mirror plane and (optionally) f, k1 and k2.
+
+    The 1σ uncertainty of each estimated intrinsic is (JᵀJ)⁻¹ s² at the solution (s² the
+    residual variance per degree of freedom), reported in ``Calibration.sigma``."""
     from scipy.optimize import least_squares
 
     K0 = np.asarray(K0, float)
@@ -225,6 +290,7 @@ def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_
     n0, d0 = (-n0, -d0) if d0 < 0 else (n0, d0)
     x0 = [np.log(K0[0, 0])] if estimate_focal else []
     x0 += [dist0[0]] if estimate_k1 else []
+    x0 += [dist0[1]] if estimate_k2 else []
     x0 += list(_normal_angles(n0)) + [d0]
     for p in pairs:
         x0 += list(G.matrix_to_rotvec(p.R0)) + list(p.t0)
@@ -238,6 +304,8 @@ def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_
             f = np.exp(x[i]); K[0, 0] = K[1, 1] = f; i += 1
         if estimate_k1:
             dist[0] = x[i]; i += 1
+        if estimate_k2:
+            dist[1] = x[i]; i += 1
         n = _angles_normal(x[i:i + 2]); d = x[i + 2]; i += 3
         poses = x[i:].reshape(B, 6)
         return K, dist, n, d, G.rotvec_to_matrix(poses[:, :3]), poses[:, 3:]
@@ -256,6 +324,112 @@ def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_
     rms_d = float(np.sqrt((r[0] ** 2).sum(-1).mean()))
     rms_m = float(np.sqrt((r[1] ** 2).sum(-1).mean()))
     n, d = (-n, -d) if d < 0 else (n, d)
+    names = (["f_px"] if estimate_focal else []) + (["k1"] if estimate_k1 else []) + (["k2"] if estimate_k2 else [])
+    sigma = {}
+    if names:
+        J = sol.jac
+        s2 = float(np.sum(sol.fun ** 2)) / max(J.shape[0] - J.shape[1], 1)
+        try:
+            cov = np.linalg.inv(J.T @ J) * s2
+            sd = np.sqrt(np.maximum(np.diag(cov)[:len(names)], 0))
+            sigma = {k: float(v * (K[0, 0] if k == "f_px" else 1.0)) for k, v in zip(names, sd)}  # f is log-parametrised
+        except np.linalg.LinAlgError:
+            sigma = {k: float("inf") for k in names}
     return Calibration(K, dist, G.unit(n), float(d), R, t, rms_d, rms_m, per,
                        np.array([p.consistency for p in pairs]), np.array([p.ids_verified for p in pairs]),
-                       int(sol.nfev), bool(sol.success))
+                       int(sol.nfev), bool(sol.success), sigma)
+
+
+def k2_observable(pairs: list[ViewPair], K, min_radius_frac: float = 0.5) -> bool:
+    """Whether the board corners reach far enough from the principal point (≥ ``min_radius_frac``
+    of the half-diagonal, in both views together) to separate k2 from k1."""
+    pp = K[:2, 2]
+    r = np.concatenate([np.linalg.norm(np.vstack([p.direct_px, p.mirror_px]) - pp, axis=1) for p in pairs])
+    half_diag = np.linalg.norm(pp)
+    return bool(r.max() >= min_radius_frac * half_diag and r.min() <= 0.5 * r.max())
+
+
+@dataclass
+class Rejected:
+    """A board image left out of the calibration, and why."""
+
+    index: int
+    reason: str
+    rms_px: float = float("nan")
+
+
+def calibrate_robust(pairs: list[ViewPair | None], board: Board, K0, keep: int, estimate_focal=False, estimate_k1=False,
+                     estimate_k2=False, outlier_factor: float = 4.0, outlier_min_px: float = 0.5,
+                     outlier_abs_px: float = 1.0, min_images: int = 3, dist0=None) -> tuple[Calibration | None, list[int], list[Rejected]]:
+    """Calibrate, then drop the worst board image while its reprojection RMS (the larger of its
+    two views) exceeds both ``outlier_factor`` × the median image RMS and ``outlier_min_px``, or
+    ``outlier_abs_px`` (good detections reproject to a few tenths of a pixel; with few images one
+    bad one drags the median too).
+
+    ``pairs[i]`` is None for an image whose boards were not found (rejected outright); image
+    ``keep`` (the registration image) is never dropped silently: if it is the outlier, the result is
+    None. Also None when fewer than ``min_images`` good images remain. Returns (calibration, the
+    indices used, the rejected images)."""
+    rejected = [Rejected(i, "boards not found") for i, p in enumerate(pairs) if p is None]
+    used = [i for i, p in enumerate(pairs) if p is not None]
+    while True:
+        if keep not in used or len(used) < min_images:
+            return None, used, rejected
+        cal = calibrate_rig([pairs[i] for i in used], board, K0, dist0, estimate_focal, estimate_k1, estimate_k2=estimate_k2)
+        per = cal.rms_per_image_px.max(axis=1)
+        worst = int(np.argmax(per))
+        limit = outlier_limit(per, outlier_factor, outlier_min_px, outlier_abs_px)
+        if per[worst] <= limit:
+            return cal, used, rejected
+        rejected.append(Rejected(used[worst], f"reprojection RMS {per[worst]:.2f} px > {limit:.2f} px", float(per[worst])))
+        if used[worst] == keep:
+            return None, used, rejected
+        used = used[:worst] + used[worst + 1:]
+
+
+def outlier_limit(per_image_px, outlier_factor: float = 4.0, outlier_min_px: float = 0.5, outlier_abs_px: float = 1.0) -> float:
+    """The reprojection RMS above which a board image is an outlier (see :func:`calibrate_robust`)."""
+    return min(max(outlier_factor * float(np.median(per_image_px)), outlier_min_px), outlier_abs_px)
+
+
+@dataclass
+class Intrinsics:
+    """Result of :func:`calibrate_intrinsics` (direct, mirror-free board images)."""
+
+    K: np.ndarray
+    dist: np.ndarray
+    rms_px: float
+    rms_per_image_px: np.ndarray
+    used: list
+    rejected: list  # [Rejected]
+    sigma: dict
+
+
+def calibrate_intrinsics(corners: list[np.ndarray | None], board: Board, size: tuple[int, int], K0,
+                         estimate_k2: bool = False, min_images: int = 3) -> Intrinsics | None:
+    """Lens calibration from direct views of a board (no mirror): f, k1 (and k2 on request) by
+    ``cv2.calibrateCameraExtended`` from the nominal-lens guess, with what a long lens cannot
+    observe fixed (principal point, aspect ratio, tangential terms, k3). Images whose corners
+    were not found (None) or whose reprojection RMS is an outlier (:func:`outlier_limit`) are
+    dropped, worst first. None when fewer than ``min_images`` remain."""
+    import cv2
+
+    flags = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_ASPECT_RATIO
+             | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3 | (0 if estimate_k2 else cv2.CALIB_FIX_K2))
+    obj = board.object_points().astype(np.float32)
+    rejected = [Rejected(i, "board not found") for i, c in enumerate(corners) if c is None]
+    used = [i for i, c in enumerate(corners) if c is not None]
+    while len(used) >= min_images:
+        rms, K, dist, _, _, sd_int, _, per = cv2.calibrateCameraExtended(
+            [obj] * len(used), [corners[i].astype(np.float32).reshape(-1, 1, 2) for i in used], tuple(size),
+            np.asarray(K0, float).copy(), np.zeros(5), flags=flags)
+        per = np.asarray(per).ravel()
+        worst = int(np.argmax(per))
+        limit = outlier_limit(per)
+        if per[worst] <= limit:
+            sd = np.asarray(sd_int).ravel()
+            sigma = {"f_px": float(max(sd[0], sd[1])), "k1": float(sd[4])} | ({"k2": float(sd[5])} if estimate_k2 else {})
+            return Intrinsics(K, np.asarray(dist, float).ravel()[:5], float(rms), per, used, rejected, sigma)
+        rejected.append(Rejected(used[worst], f"reprojection RMS {per[worst]:.2f} px > {limit:.2f} px", float(per[worst])))
+        used = used[:worst] + used[worst + 1:]
+    return None

@@ -59,6 +59,10 @@ class Scene:
     read_noise_dn: float = 0.8
     gain_e_per_dn: float = 40.0
     supersample: int = 3
+    clutter_count: int = 0
+    clutter_dn: float = 0.0
+    clutter_size_px: float = 20.0
+    tip_cap_mm: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -93,6 +97,7 @@ class RenderContext:
     mirror_alpha: np.ndarray
     frame_alpha: np.ndarray
     maps: tuple[np.ndarray, np.ndarray] | None
+    wall: "FlatWall | None" = None  # refraction through a flat tank wall (None: the camera is in the medium)
 
 
 def _smooth_texture(h, w, scale_px, rng) -> np.ndarray:
@@ -128,6 +133,32 @@ def polygon_coverage(poly, h, w, ss=4, thickness: float | None = None) -> np.nda
     return cov
 
 
+def clutter_layer(h, w, count, size_px, rng) -> np.ndarray:
+    """Dark clutter (h, w) in [0, 1]: ``count`` blobs (ellipses 0.25–2.5 × ``size_px`` across) and
+    thin curved lines (cables, scratches: 0.15–0.4 × ``size_px`` wide), anti-aliased and slightly blurred."""
+    import cv2
+
+    ss = 4
+    canvas = np.zeros((h * ss, w * ss), np.uint8)
+    for k in range(int(count)):
+        c = rng.uniform([0, 0], [w, h])
+        if k % 3 == 2:  # a curved line
+            L = rng.uniform(3, 10) * size_px
+            ang = rng.uniform(0, np.pi)
+            bend = rng.uniform(-1, 1) / max(L, 1)
+            t = np.linspace(-0.5, 0.5, 40) * L
+            th = ang + bend * t
+            pts = c + np.stack([np.cumsum(np.cos(th)), np.cumsum(np.sin(th))], 1) * (L / 40)
+            width = max(1, int(round(rng.uniform(0.15, 0.4) * size_px * ss)))
+            cv2.polylines(canvas, [np.round(pts * ss).astype(np.int32).reshape(-1, 1, 2)], False, 255, width, cv2.LINE_8)
+        else:  # a blob
+            ax = rng.uniform(0.125, 1.25, 2) * size_px
+            cv2.ellipse(canvas, (int(c[0] * ss), int(c[1] * ss)), (max(1, int(ax[0] * ss)), max(1, int(ax[1] * ss))),
+                        float(rng.uniform(0, 180)), 0, 360, 255, -1, cv2.LINE_8)
+    cov = canvas.reshape(h, ss, w, ss).mean(axis=(1, 3)).astype(np.float32) / 255.0
+    return cv2.GaussianBlur(cov, (0, 0), 0.7)
+
+
 def _mount_corners_cath(scene: Scene) -> np.ndarray:
     hx, hy = scene.mount_half_mm
     zz = [-scene.mount_height_mm, 0.0]
@@ -140,7 +171,7 @@ def _hull(pts) -> np.ndarray:
     return cv2.convexHull(np.asarray(pts, np.float32).reshape(-1, 1, 2)).reshape(-1, 2).astype(float)
 
 
-def prepare(rig: Rig, scene: Scene, seed: int) -> RenderContext:
+def prepare(rig: Rig, scene: Scene, seed: int, wall: "FlatWall | None" = None) -> RenderContext:
     """Textures, mirror polygon and distortion maps shared by all images of one rig."""
     cam = rig.camera
     h, w = cam.height, cam.width
@@ -149,7 +180,10 @@ def prepare(rig: Rig, scene: Scene, seed: int) -> RenderContext:
     yy = np.linspace(-1, 1, h, dtype=np.float32)[:, None]
     tank = tank + 0.5 * scene.texture_dn * yy  # a faint vertical light gradient
     mbg = scene.mirror_background_dn + scene.texture_dn * _smooth_texture(h, w, scene.texture_scale_px * 1.5, rng)
-    poly = cam.project_ideal(rig.mirror.corners())
+    if scene.clutter_count > 0 and scene.clutter_dn > 0:  # drawn last: without clutter the textures are unchanged
+        tank = tank - scene.clutter_dn * clutter_layer(h, w, scene.clutter_count, scene.clutter_size_px, rng)
+        mbg = mbg - scene.clutter_dn * clutter_layer(h, w, scene.clutter_count, scene.clutter_size_px, rng)
+    poly = cam.project_ideal(rig.mirror.corners() if wall is None else wall.apparent(rig.mirror.corners()))
     ma = polygon_coverage(poly, h, w)
     fa = polygon_coverage(poly, h, w, thickness=scene.frame_width_px)
     maps = None
@@ -157,7 +191,7 @@ def prepare(rig: Rig, scene: Scene, seed: int) -> RenderContext:
         ys, xs = np.mgrid[0:h, 0:w].astype(np.float64)
         ideal = cam.undistort(np.stack([xs.ravel(), ys.ravel()], axis=1))
         maps = (ideal[:, 0].reshape(h, w).astype(np.float32), ideal[:, 1].reshape(h, w).astype(np.float32))
-    return RenderContext(tank.astype(np.float32), mbg.astype(np.float32), ma, fa, maps)
+    return RenderContext(tank.astype(np.float32), mbg.astype(np.float32), ma, fa, maps, wall)
 
 
 def _grid_pairs(lo, hi, ss, w, h):
@@ -235,13 +269,27 @@ def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
     P3 = X3 + np.stack([dv[:, 0] * zf, dv[:, 1] * zf, -radius_mm * cosn], axis=1)
     t3 = G.unit(np.diff(X, axis=0))
     t_end, t_start = t3[-1], -t3[0]
-    beyond = ((P3 - X[-1]) @ t_end > 0) | ((P3 - X[0]) @ t_start > 0)
+    cap_mm = float(scene.tip_cap_mm)
+    X_end = X[-1]
+    if cap_mm > 0:  # a rounded tip: the body ends cap_mm before the apex X[-1]
+        X_end, t_end = _cap_base(X, s_mm, cap_mm)
+    beyond = ((P3 - X_end) @ t_end > 0) | ((P3 - X[0]) @ t_start > 0)
     body = (rho < ri) & ~beyond
     # flat end caps: exact ray / end-disk intersection, for the samples of the end segments
     ray = np.stack([(q[:, 0] - K[0, 2]) / K[0, 0], (q[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(q))], axis=1)
     cap = np.zeros(len(q), bool)
     cap_depth = np.full(len(q), np.inf)
-    for seg_i, Xe, te in ((0, X[0], t_start), (len(X) - 2, X[-1], t_end)):
+    cap_shade = None
+    ends = ((0, X[0], t_start),) if cap_mm > 0 else ((0, X[0], t_start), (len(X) - 2, X[-1], t_end))
+    if cap_mm > 0:
+        m = s_mm[idx + 1] >= s_mm[-1] - cap_mm - radius_mm
+        lam, cosn_cap = _ellipsoid_hit(ray[m], X_end, t_end, radius_mm, cap_mm)
+        cm = np.flatnonzero(m)[np.isfinite(lam)]
+        cap[cm] = True
+        cap_depth[cm] = lam[np.isfinite(lam)]
+        cap_shade = np.zeros(len(q))
+        cap_shade[cm] = cosn_cap[np.isfinite(lam)]
+    for seg_i, Xe, te in ends:
         m = idx == seg_i
         den = ray[m] @ te
         lam = (Xe @ te) / np.where(np.abs(den) > 1e-12, den, np.nan)
@@ -261,25 +309,64 @@ def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
         coil = scene.coil_dn + 0.6 * scene.tube_shade_dn * cosn + scene.coil_stripe_dn * np.cos(
             2 * np.pi * s_pair / scene.coil_stripe_pitch_mm)
         val = np.where(inb, coil, val)
-    val = np.where(use_cap, scene.tube_dn + 0.5 * scene.tube_shade_dn, val)
+    cap_val = scene.tube_dn + (0.5 * scene.tube_shade_dn if cap_shade is None else scene.tube_shade_dn * cap_shade)
+    val = np.where(use_cap, cap_val, val)
     depth = np.where(use_cap, cap_depth, body_depth)
     m = inside
     return _splat(kx[m], ky[m], val[m].astype(np.float32), depth[m], ss, w, h)
 
 
-def board_layer(K, Hmat, board: Board, scene: Scene, w, h, ss=None):
-    """Rasterise a checkerboard plate through the homography ``Hmat`` (board mm → ideal pixels)."""
+def _cap_base(X, s_mm, cap_mm):
+    """Centre and unit tangent of the base of a rounded tip ``cap_mm`` long (at arc length s_end − cap_mm)."""
+    sb = s_mm[-1] - cap_mm
+    Xb = np.array([np.interp(sb, s_mm, X[:, k]) for k in range(3)])
+    j = int(np.clip(np.searchsorted(s_mm, sb), 1, len(s_mm) - 1))
+    return Xb, G.unit(X[j] - X[j - 1])
+
+
+def _ellipsoid_hit(ray, Xb, tb, radius_mm, cap_mm):
+    """First hit (depth λ along rays λ·ray with ray_z = 1, and |cos| of the incidence) of rays with the
+    front half (beyond the base plane) of the tip cap: an ellipsoid centred at ``Xb`` with semi-axis
+    ``cap_mm`` along ``tb`` and ``radius_mm`` across (a hemisphere when they are equal). NaN: no hit."""
+    M = np.eye(3) / radius_mm ** 2 + (1.0 / cap_mm ** 2 - 1.0 / radius_mm ** 2) * np.outer(tb, tb)
+    a = np.einsum("ni,ij,nj->n", ray, M, ray)
+    b = ray @ (M @ Xb)
+    c = Xb @ M @ Xb - 1.0
+    disc = b * b - a * c
+    lam = np.where(disc >= 0, (b - np.sqrt(np.maximum(disc, 0))) / a, np.nan)
+    P = lam[:, None] * ray
+    front = ((P - Xb) @ tb >= 0) & (lam > 0)
+    lam = np.where(front, lam, np.nan)
+    nrm = G.unit(np.nan_to_num(P - Xb) @ M)
+    cosn = np.abs((nrm * G.unit(ray)).sum(1))
+    return lam, cosn
+
+
+def board_layer(K, Hmat, board: Board, scene: Scene, w, h, wall: "FlatWall | None" = None, pose=None, ss=None):
+    """Rasterise a checkerboard plate through the homography ``Hmat`` (board mm → ideal pixels), or,
+    behind a ``wall``, by tracing each sample's refracted ray onto the board plane ``pose`` (R, t)."""
     ss = ss or scene.supersample
     pc = board.plate_corners()[:, :2]
-    ph = G.to_h(pc) @ Hmat.T
-    pp = ph[:, :2] / ph[:, 2:3]
+    if wall is None:
+        ph = G.to_h(pc) @ Hmat.T
+        pp = ph[:, :2] / ph[:, 2:3]
+    else:
+        Rb, tb = pose
+        pp = G.project(K, None, wall.apparent(board.plate_corners() @ Rb.T + tb))
     lo, hi = pp.min(0)[None] - 1, pp.max(0)[None] + 1
     _, kx, ky = _grid_pairs(lo, hi, ss, w, h)
     if kx.size == 0:
         return None
     q = np.stack([(kx + 0.5) / ss - 0.5, (ky + 0.5) / ss - 0.5, np.ones(kx.size)], axis=1)
-    bq = q @ np.linalg.inv(Hmat).T
-    bu, bv = bq[:, 0] / bq[:, 2], bq[:, 1] / bq[:, 2]
+    if wall is None:
+        bq = q @ np.linalg.inv(Hmat).T
+        bu, bv = bq[:, 0] / bq[:, 2], bq[:, 1] / bq[:, 2]
+    else:
+        o, v = wall.trace(q @ np.linalg.inv(K).T)
+        nb = Rb[:, 2]
+        lam = ((tb - o) @ nb) / (v @ nb)
+        Xb = (o + lam[:, None] * v - tb) @ Rb
+        bu, bv = Xb[:, 0], Xb[:, 1]
     sq, mg = board.square_mm, board.margin_mm
     on_plate = (bu >= -sq - mg) & (bu <= board.nx * sq + mg) & (bv >= -sq - mg) & (bv <= board.ny * sq + mg)
     in_sq = (bu >= -sq) & (bu <= board.nx * sq) & (bv >= -sq) & (bv <= board.ny * sq)
@@ -289,6 +376,63 @@ def board_layer(K, Hmat, board: Board, scene: Scene, w, h, ss=None):
     val = np.where(black, scene.board_black_dn, np.where(in_sq, scene.board_white_dn, scene.board_plate_dn)).astype(np.float32)
     m = on_plate
     return _splat(kx[m], ky[m], val[m], np.zeros(int(m.sum())), ss, w, h)
+
+
+def _app(ctx: RenderContext, X):
+    """Camera-frame points as a pinhole sees them behind the context's wall (unchanged without one)."""
+    return X if ctx.wall is None else ctx.wall.apparent(X)
+
+
+@dataclass(frozen=True)
+class FlatWall:
+    """A flat tank wall between the camera (in air, n = 1) and the water: its outer face is the plane
+    wᵀX = distance_mm (camera frame, w unit, pointing into the tank), ``thickness_mm`` of glass.
+
+    ``trace`` follows rays from the camera through both faces (Snell's law in vector form);
+    ``apparent`` maps a point in the water to the point at the same depth on the air-side ray that
+    reaches it (found by bisection on the in-plane angle: the radial offset D tanθ₀ + T tanθ₁ +
+    (h − D − T) tanθ₂ is monotone in sin θ₀), so a pinhole render of the apparent scene is the
+    refracted image.
+    """
+
+    normal: np.ndarray
+    distance_mm: float
+    thickness_mm: float
+    n_glass: float
+    n_water: float
+
+    @staticmethod
+    def _refract(v, w, eta):
+        c = (v * w).sum(-1, keepdims=True)
+        k = 1.0 - eta ** 2 * (1.0 - c ** 2)
+        return G.unit(eta * v + (np.sqrt(np.maximum(k, 0.0)) - eta * c) * w)
+
+    def trace(self, dirs) -> tuple[np.ndarray, np.ndarray]:
+        """Rays from the camera centre along ``dirs`` (N, 3): (points on the inner face, directions in water)."""
+        w = G.unit(np.asarray(self.normal, float))
+        v0 = G.unit(np.asarray(dirs, float))
+        p1 = v0 * (self.distance_mm / (v0 @ w))[:, None]
+        v1 = self._refract(v0, w, 1.0 / self.n_glass)
+        p2 = p1 + v1 * (self.thickness_mm / (v1 @ w))[:, None]
+        return p2, self._refract(v1, w, self.n_glass / self.n_water)
+
+    def apparent(self, X) -> np.ndarray:
+        X = np.asarray(X, float)
+        w = G.unit(np.asarray(self.normal, float))
+        h = X @ w
+        radial = X - h[:, None] * w
+        rho = np.linalg.norm(radial, axis=1)
+        u = radial / np.maximum(rho, 1e-300)[:, None]
+        D, T = self.distance_mm, self.thickness_mm
+        lo, hi = np.zeros_like(rho), np.full_like(rho, 0.999)
+        for _ in range(60):
+            s0 = 0.5 * (lo + hi)
+            s1, s2 = s0 / self.n_glass, s0 / self.n_water
+            r = D * s0 / np.sqrt(1 - s0 ** 2) + T * s1 / np.sqrt(1 - s1 ** 2) + (h - D - T) * s2 / np.sqrt(1 - s2 ** 2)
+            lo, hi = np.where(r < rho, s0, lo), np.where(r < rho, hi, s0)
+        s0 = 0.5 * (lo + hi)
+        v0 = np.sqrt(1 - s0 ** 2)[:, None] * w + s0[:, None] * u
+        return v0 * (X[:, 2] / v0[:, 2])[:, None]
 
 
 def _composite(img, layer, gain=1.0, clip_alpha=None):
@@ -328,14 +472,14 @@ def compose(rig: Rig, scene: Scene, ctx: RenderContext, direct_layers, mirror_la
     K = cam.K
     if mount:
         mc = rig.to_cam(_mount_corners_cath(scene))
-        _composite(mimg, _poly_layer(_hull(G.project(K, None, rig.mirror.reflect(mc))), scene.mount_dn, w, h))
+        _composite(mimg, _poly_layer(_hull(G.project(K, None, _app(ctx, rig.mirror.reflect(mc)))), scene.mount_dn, w, h))
     for lay in mirror_layers:
         _composite(mimg, lay)
     a = ctx.mirror_alpha
     img = img * (1 - a) + rig.mirror.reflectance * mimg * a
     img = img * (1 - ctx.frame_alpha) + scene.frame_dn * ctx.frame_alpha
     if mount:
-        _composite(img, _poly_layer(_hull(G.project(K, None, mc)), scene.mount_dn, w, h))
+        _composite(img, _poly_layer(_hull(G.project(K, None, _app(ctx, mc))), scene.mount_dn, w, h))
     for lay in direct_layers:
         _composite(img, lay)
     return img
@@ -358,8 +502,8 @@ def render_frame(rig: Rig, scene: Scene, ctx: RenderContext, X_cath, s_mm, radiu
     """One 8-bit catadioptric frame of the catheter whose centreline (catheter frame) is ``X_cath`` (S, 3)."""
     cam = rig.camera
     Xc = rig.to_cam(X_cath)
-    direct = tube_layer(cam.K, Xc, s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
-    mirror = tube_layer(cam.K, rig.mirror.reflect(Xc), s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
+    direct = tube_layer(cam.K, _app(ctx, Xc), s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
+    mirror = tube_layer(cam.K, _app(ctx, rig.mirror.reflect(Xc)), s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
     return finish(rig, scene, ctx, compose(rig, scene, ctx, [direct], [mirror]), rng)
 
 
@@ -367,8 +511,14 @@ def render_board(rig: Rig, scene: Scene, ctx: RenderContext, board: Board, R_boa
     """One 8-bit image of a checkerboard at pose (R, t) in the camera frame, seen directly and in the mirror."""
     cam = rig.camera
     Hd, Hm = board_homographies(rig, board, R_board, t_board)
-    d = board_layer(cam.K, Hd, board, scene, cam.width, cam.height)
-    m = board_layer(cam.K, Hm, board, scene, cam.width, cam.height)
+    if ctx.wall is None:
+        d = board_layer(cam.K, Hd, board, scene, cam.width, cam.height)
+        m = board_layer(cam.K, Hm, board, scene, cam.width, cam.height)
+    else:  # exact backward ray tracing through the wall onto the (real or virtual) board plane
+        M = rig.mirror.matrix
+        d = board_layer(cam.K, Hd, board, scene, cam.width, cam.height, ctx.wall, (R_board, t_board))
+        m = board_layer(cam.K, Hm, board, scene, cam.width, cam.height, ctx.wall,
+                        (M[:3, :3] @ R_board, M[:3, :3] @ t_board + M[:3, 3]))
     return finish(rig, scene, ctx, compose(rig, scene, ctx, [d], [m]), rng)
 
 
@@ -378,3 +528,24 @@ def board_faces(rig: Rig, R_board, t_board) -> tuple[bool, bool]:
     to_cam = -t_board
     to_virt = rig.virtual_center() - t_board
     return bool(nz @ to_cam < 0), bool(nz @ to_virt < 0)
+
+
+def illumination(h, w, gradient: float, vignetting: float, angle_rad: float) -> np.ndarray:
+    """A smooth lighting field (h, w): a linear ramp of ±``gradient`` across the image along
+    ``angle_rad`` times a radial fall-off 1 − ``vignetting``·(r / r_corner)² (uneven light of a photo)."""
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    u = ((xx - (w - 1) / 2) * np.cos(angle_rad) + (yy - (h - 1) / 2) * np.sin(angle_rad)) / (0.5 * np.hypot(w, h))
+    r2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / (0.25 * (w * w + h * h))
+    return ((1 + gradient * u) * (1 - vignetting * r2)).astype(np.float32)
+
+
+def render_photo(rig: Rig, scene: Scene, ctx: RenderContext, board: Board, R_board, t_board, rng,
+                 gradient: float = 0.0, vignetting: float = 0.0) -> np.ndarray:
+    """A photo of a hand-held board seen directly only (no mirror: intrinsics calibration), under
+    uneven light (:func:`illumination`, at a random angle), then blur, distortion and noise."""
+    cam = rig.camera
+    Hd, _ = board_homographies(rig, board, R_board, t_board)
+    img = ctx.tank.copy()
+    _composite(img, board_layer(cam.K, Hd, board, scene, cam.width, cam.height))
+    img = img * illumination(cam.height, cam.width, gradient, vignetting, float(rng.uniform(0, 2 * np.pi)))
+    return finish(rig, scene, ctx, img, rng)
