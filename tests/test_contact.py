@@ -1,0 +1,163 @@
+"""Tip contact (physics/contact.py) against the exact elastica, small-deflection beam theory and KKT identities."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+from scipy.optimize import brentq
+
+from mricath_cli.physics.catheter import Catheter, Tube
+from mricath_cli.physics.contact import Surface, kkt_residual, solve_contact, solve_rod_contact
+from mricath_cli.physics.loads import LoadSet, PointWrench, pack_loads, stack_load_sets
+from mricath_cli.physics.prb import PRBModel
+from mricath_cli.physics.rod import RodParams, solve_rod
+
+TUBE = Tube(3.18, 1.98, 101.35, 5.05, 1.87)
+L = TUBE.length_mm
+EI = TUBE.bending_rigidity_nmm2
+BARE = Catheter(TUBE, (), gravity_on=False)
+S = np.linspace(0.0, L, 41)
+
+
+def elastica_tip_force(delta_mm: float) -> float:
+    """Exact dead lateral tip force P giving the lateral tip deflection δ of a clamped elastica.
+
+    First integral of EI φ'' = −P cos φ with φ'(L) = 0: φ'² = 2P/EI (sin φ_L − sin φ), so
+    L = √(EI/2P) ∫ dφ/√(sin φ_L − sin φ) and δ = √(EI/2P) ∫ sin φ dφ/√(sin φ_L − sin φ)
+    (φ = φ_L − t² removes the end singularity); φ_L is found by bisection.
+    """
+    def integrals(phi_l):
+        # sin φ_L − sin(φ_L − t²) = 2 cos(φ_L − t²/2) sin(t²/2), without cancellation
+        f = lambda t, w: 2 * t * w(phi_l - t * t) / np.sqrt(2 * np.cos(phi_l - t * t / 2) * np.sin(t * t / 2))  # noqa: E731
+        i0 = quad(f, 0, np.sqrt(phi_l), args=(lambda p: 1.0,), epsabs=0, epsrel=1e-13, limit=200)[0]
+        i1 = quad(f, 0, np.sqrt(phi_l), args=(np.sin,), epsabs=0, epsrel=1e-13, limit=200)[0]
+        return i0, i1
+
+    phi = brentq(lambda p: (lambda i: i[1] / i[0])(integrals(p)) - delta_mm / L, 1e-9, 1.5, xtol=1e-15, rtol=1e-15)
+    i0 = integrals(phi)[0]
+    return EI * i0**2 / (2 * L**2)
+
+
+def test_elastica_reference_matches_classic_table():
+    """The reference itself: α = PL²/EI = 1 gives the tabulated lateral deflection 0.30172 L."""
+    assert elastica_tip_force(0.30172 * L) * L**2 / EI == pytest.approx(1.0, abs=2e-4)
+
+
+def wall_case(delta_mm, push_n, stiffness=None):
+    w = stack_load_sets([LoadSet((PointWrench(L, force_n=(push_n, 0, 0)),))])
+    return w, Surface("plane", (delta_mm, 0.0, 0.0), (-1.0, 0.0, 0.0), stiffness_n_per_mm=stiffness)
+
+
+def prb_contact(n, w, surf, kind="centered"):
+    m = PRBModel.centered(TUBE, n) if kind == "centered" else PRBModel.uniform(TUBE, n)
+    return solve_contact(m, pack_loads(BARE, w.batch, None, w, link_lengths_mm=m.lengths_mm[None]), surf), m
+
+
+@pytest.mark.parametrize("delta_frac", [0.1, 0.3])
+def test_rod_wall_contact_is_the_elastica(delta_frac):
+    """Frictionless wall parallel to the axis: the net lateral tip force is the elastica's P(δ);
+    the rod's tip sits on the wall and its shape is the elastica's to 1e-4 L."""
+    delta = delta_frac * L
+    P = elastica_tip_force(delta)
+    push = 2.0 * P
+    w, surf = wall_case(delta, push)
+    r = solve_rod_contact(BARE, None, w, S, surf, RodParams(segments=32, steps_per_segment=8))
+    assert r.converged.all() and r.contact.active.all() and not r.contact.body_contact.any()
+    assert abs(r.contact.gap_mm[0]) <= 1e-9 * L
+    assert push - r.contact.normal_force_n[0] == pytest.approx(P, rel=1e-6)
+    # the same rod under the dead net force P alone: the same shape (the reaction is a dead lateral force)
+    free = solve_rod(BARE, None, stack_load_sets([LoadSet((PointWrench(L, force_n=(P, 0, 0)),))]), S,
+                     RodParams(segments=32, steps_per_segment=8))
+    assert np.abs(free.positions_mm[0, -1, 0] - delta) <= 1e-4 * L
+    assert np.abs(r.rod.positions_mm - free.positions_mm).max() <= 1e-4 * L
+
+
+def test_prb_converges_to_the_rod_as_n_grows():
+    delta = 0.3 * L
+    P = elastica_tip_force(delta)
+    w, surf = wall_case(delta, 2.0 * P)
+    errs = []
+    for n in (3, 10, 40):
+        r, _ = prb_contact(n, w, surf)
+        assert r.equilibrium.converged.all() and r.contact.active.all()
+        errs.append(abs(2.0 * P - r.contact.normal_force_n[0] - P) / P)
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[2] < 1e-3
+
+
+def test_small_deflection_force_is_3EI_delta_over_L3():
+    delta = 1e-3 * L
+    P = 3 * EI * delta / L**3
+    w, surf = wall_case(delta, 3.0 * P)
+    rod = solve_rod_contact(BARE, None, w, S, surf)
+    assert 3.0 * P - rod.contact.normal_force_n[0] == pytest.approx(P, rel=1e-5)
+    prb, _ = prb_contact(60, w, surf)
+    assert 3.0 * P - prb.contact.normal_force_n[0] == pytest.approx(P, rel=1e-3)
+
+
+def test_no_contact_when_the_free_tip_stays_clear():
+    w, surf = wall_case(0.3 * L, 0.5 * elastica_tip_force(0.3 * L))
+    r, _ = prb_contact(10, w, surf)
+    assert not r.contact.active.any() and r.contact.normal_force_n[0] == 0.0 and r.contact.gap_mm[0] > 0
+    rod = solve_rod_contact(BARE, None, w, S, surf)
+    assert not rod.contact.active.any() and rod.contact.normal_force_n[0] == 0.0
+
+
+@pytest.mark.parametrize("model", ["prb", "rod"])
+def test_compliant_surface_force_is_stiffness_times_penetration_and_tends_to_rigid(model):
+    delta = 0.2 * L
+    P = elastica_tip_force(delta)
+    forces = []
+    for k in (1e-4, 1e-2, 1.0, None):
+        w, surf = wall_case(delta, 2.0 * P, k)
+        r = prb_contact(20, w, surf)[0] if model == "prb" else solve_rod_contact(BARE, None, w, S, surf)
+        c = r.contact
+        assert c.active.all()
+        if k is not None:
+            assert c.gap_mm[0] < 0
+            assert c.normal_force_n[0] == pytest.approx(-k * c.gap_mm[0], rel=1e-8)
+        forces.append(c.normal_force_n[0])
+    gaps = np.abs(np.diff(forces))
+    assert gaps[0] > gaps[1] > gaps[2]  # monotone approach to the rigid force
+    assert abs(forces[2] - forces[3]) / forces[3] < 1e-2
+
+
+@pytest.mark.parametrize("surf", [
+    Surface("plane", (20.0, 0.0, 0.0), (-1.0, 0.0, -0.3)),
+    Surface("sphere", (0.0, 0.0, 40.0), radius_mm=62.0, inside=True),
+    Surface("sphere", (50.0, 0.0, 95.0), radius_mm=30.0),
+])
+def test_kkt_conditions_hold_and_the_solution_is_a_stable_constrained_minimum(surf):
+    w = stack_load_sets([LoadSet((PointWrench(L, force_n=(0.004, 0.001, 0)),))])
+    m = PRBModel.centered(TUBE, 8)
+    ld = pack_loads(BARE, 1, None, w, link_lengths_mm=m.lengths_mm[None])
+    r = solve_contact(m, ld, surf)
+    c = r.contact
+    assert r.equilibrium.converged.all() and c.active.all() and not c.body_contact.any()
+    F, *_ = kkt_residual(m.broadcast(1), ld, surf, r.equilibrium.theta, c.normal_force_n)
+    assert np.abs(F[0, :-1]).max() <= 1e-9  # stationarity of the Lagrangian
+    assert abs(F[0, -1]) <= 1e-9 * L and c.complementarity[0] <= 1e-12  # complementarity
+    assert c.normal_force_n[0] > 0 and c.gap_mm[0] >= -1e-9 * L  # sign
+    assert r.reduced_min_eig[0] > 0
+    # a constrained minimum: feasible perturbations (gap ≥ 0) do not lower the energy
+    rng = np.random.default_rng(0)
+    U0 = r.equilibrium.energy[0]
+    for _ in range(50):
+        th = r.equilibrium.theta + 1e-3 * rng.normal(size=r.equilibrium.theta.shape)
+        _, _, x, *_, U = kkt_residual(m.broadcast(1), ld, surf, th, np.zeros(1), need_jacobian=False)
+        if surf.gap(x)[0] >= 0:
+            assert U[0] >= U0 - 1e-12
+
+
+def test_body_contact_is_detected_and_reported():
+    """A plane crossing the catheter's middle while the tip stays clear: reported, never silent."""
+    # an S-shape: the middle bulges about 5 mm towards +x, the tip swings about 12 mm to −x
+    w = stack_load_sets([LoadSet((PointWrench(L / 2, force_n=(0.0226, 0, 0)),
+                                  PointWrench(L, force_n=(-0.0079, 0, 0))))])
+    surf = Surface("plane", (2.0, 0.0, 0.0), (-1.0, 0.0, 0.0))
+    r, _ = prb_contact(10, w, surf)
+    assert r.contact.body_contact[0] and 0 < r.contact.body_contact_s_mm[0] < L
+    assert r.contact.body_penetration_mm[0] > 0
+    rod = solve_rod_contact(BARE, None, w, S, surf)
+    assert rod.contact.body_contact[0] and rod.contact.body_penetration_mm[0] > 0
