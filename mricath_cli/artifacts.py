@@ -441,6 +441,15 @@ _SHAPE_SET = {
     "reconstruct/n_matches": _S(("T",), "i", ge=0),
     "reconstruct/*": _S(("T", ...), finite=False),
     "accuracy/*": _S(("T",), finite=False, ge=0),
+    "contact/active": _S(("T",), "b"),
+    "contact/normal_force_n": _S(("T",), finite="valid", ge=0),
+    "contact/tangential_force_n": _S(("T", 3), finite="valid"),
+    "contact/normal": _S(("T", 3), finite="valid", check="unit_vector"),
+    "contact/point_mm": _S(("T", 3), finite="valid"),
+    "contact/gap_mm": _S(("T",), finite="valid"),
+    "contact/body_contact": _S(("T",), "b"),
+    "contact/body_contact_s_mm": _S(("T",), finite=False, ge=0),
+    "contact/body_penetration_mm": _S(("T",), finite="valid", ge=0),
 }
 _RIG = {
     "camera/K": _S((3, 3)),

@@ -452,6 +452,38 @@ class OutputConfig(Strict):
     n_samples: Annotated[int, Field(ge=2, le=100000)] = Field(101, description="Number of equally spaced arc lengths sampled.")
 
 
+class SurfaceConfig(Strict):
+    """A contact surface in the catheter frame (issue 12): a plane or a sphere, rigid or compliant."""
+
+    type: Literal["plane", "sphere"] = Field(description="plane (point + normal) or sphere (centre + radius).")
+    point_mm: Vec3 = Field(description="plane: a point on it; sphere: its centre, mm (catheter frame).")
+    normal: NonZeroVec3 | None = Field(None, description="plane only: normal pointing into the free side (normalized).")
+    radius_mm: PositiveFloat | None = Field(None, description="sphere only: radius, mm.")
+    inside: bool | None = Field(None, description="sphere only: true when the catheter is inside (a chamber wall), false outside.")
+    stiffness_n_per_mm: PositiveFloat | Literal["rigid"] = Field(
+        description="Linear normal stiffness of the tissue, N/mm (force = stiffness × penetration), or 'rigid'.")
+
+    @model_validator(mode="after")
+    def _shape_fields(self):
+        if self.type == "plane":
+            if self.normal is None:
+                raise ValueError("a plane needs normal (pointing into the free side)")
+            if self.radius_mm is not None or self.inside is not None:
+                raise ValueError("radius_mm and inside are for a sphere, not a plane")
+        else:
+            if self.radius_mm is None or self.inside is None:
+                raise ValueError("a sphere needs radius_mm and inside (true: the catheter is inside it)")
+            if self.normal is not None:
+                raise ValueError("normal is for a plane, not a sphere")
+        return self
+
+
+class ContactConfig(Strict):
+    """Tip contact with a surface (frictionless, unilateral); body contact elsewhere is reported."""
+
+    surface: SurfaceConfig = Field(description="The contact surface.")
+
+
 class SimulateConfig(Strict):
     """``mricath simulate``: shapes of a model under a currents trajectory or loads."""
 
@@ -461,6 +493,7 @@ class SimulateConfig(Strict):
     solver: SolverConfig = Field(default_factory=SolverConfig, description="Solver settings.")
     output: OutputConfig = Field(default_factory=OutputConfig, description="Sampling.")
     limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
+    contact: ContactConfig | None = Field(None, description="Tip contact with a surface (null: no surface).")
 
 
 # ---------------------------------------------------------------------------------------

@@ -321,7 +321,8 @@ def solve_contact(model: PRBModel, loads: PackedLoads, surface: Surface, options
                                           1e-9 * float(L.max()))
     c = surface.compliance_mm_per_n
     g = surface.gap(x)
-    state = ContactState(act & ~tensile, np.where(act, lam, 0.0), np.zeros((B, 3)), nu, x, g, flag, s_hit, depth,
+    lam_out = np.where(tensile, np.nan, np.where(act, lam, 0.0))  # a pulling "contact" has no force to report
+    state = ContactState(act & ~tensile, lam_out, np.zeros((B, 3)), nu, x, g, flag, s_hit, depth,
                          np.abs(lam * (g + c * lam)), tensile)
     res = np.abs(F[:, :3 * n]).max(axis=1)
     eq = EquilibriumResult(theta, conv, iters, res, red, energy, free.restarts, red > 0, free.solve_time_s)
@@ -358,7 +359,9 @@ _ROD_FIELDS = ("positions_mm", "rotations", "converged", "iterations", "residual
 
 def sub_idx(v, idx):
     """Cases ``idx`` of currents (B, n) or wrenches (:class:`WrenchArrays`); None stays None."""
-    return None if v is None else (v.take(idx) if hasattr(v, "take") else np.asarray(v)[idx])
+    from .loads import WrenchArrays
+
+    return None if v is None else (v.take(idx) if isinstance(v, WrenchArrays) else np.asarray(v)[idx])
 
 
 def solve_rod_contact(catheter, currents_a, wrenches, s_out_mm: np.ndarray, surface: Surface, params=None,
@@ -443,6 +446,6 @@ def solve_rod_contact(catheter, currents_a, wrenches, s_out_mm: np.ndarray, surf
                                           1e-9 * L)
     tensile = act & (lam < 0)
     ok &= ~tensile
-    state = ContactState(act & ~tensile, lam, np.zeros((B, 3)), nu, x, g, flag, s_hit, depth,
-                         np.abs(lam * (g + c * lam)), tensile)
+    state = ContactState(act & ~tensile, np.where(tensile, np.nan, lam), np.zeros((B, 3)), nu, x, g, flag, s_hit,
+                         depth, np.abs(lam * (g + c * lam)), tensile)
     return RodContactResult(sol, state, ok, iters)

@@ -74,9 +74,18 @@ def resolve_actuation(cfg: SimulateConfig, catheter: Catheter, source: str) -> A
 
 
 def shapes_from_prb(model: PRBModel, catheter: Catheter, currents_a, wrenches, s_mm, options: SolverOptions,
-                    warm_start: bool, case_names=None) -> ShapeSet:
-    """Solve eq. (8) for every case and sample frames at ``s_mm``."""
+                    warm_start: bool, case_names=None, surface=None) -> ShapeSet:
+    """Solve eq. (8) for every case (with tip contact on ``surface`` if given) and sample frames at ``s_mm``."""
+    if surface is not None:
+        from .contact import flag_contact, prb_with_contact
+
+        res, state = prb_with_contact(model, catheter, currents_a, wrenches, surface, options)
+        return flag_contact(_prb_shape_set(model, catheter, res, currents_a, s_mm, case_names), state)
     res = solve_cases(model, catheter, currents_a, wrenches, options, warm_start=warm_start)
+    return _prb_shape_set(model, catheter, res, currents_a, s_mm, case_names)
+
+
+def _prb_shape_set(model: PRBModel, catheter: Catheter, res, currents_a, s_mm, case_names) -> ShapeSet:
     T = res.theta.shape[0]
     x, R = forward_kinematics(model.broadcast(T), res.theta, s_mm)
     per_case = res.per_case_time_s()
@@ -94,12 +103,24 @@ def shapes_from_prb(model: PRBModel, catheter: Catheter, currents_a, wrenches, s
 
 
 def shapes_for_model(model_cfg, catheter: Catheter, currents_a, wrenches, s_mm, opts: SolverOptions, warm_start: bool,
-                     case_names=None, source: str = "config", on_cases=None) -> tuple[ShapeSet, list[Path]]:
+                     case_names=None, source: str = "config", on_cases=None, surface=None) -> tuple[ShapeSet, list[Path]]:
     """Shapes of any configured model (PRB layout, PRB params file, or rod) for the given cases.
+
+    ``surface`` (a :class:`~mricath_cli.physics.contact.Surface`): tip contact, the cases solved
+    independently, the contact state in ``contact/`` (see :mod:`.contact`).
 
     ``on_cases(done, total)`` (optional) reports progress in cases solved (per case for the
     rod; once at the end for the PRB models, which solve a batch in milliseconds).
     """
+    if model_cfg.type == "rod" and surface is not None:
+        from .contact import flag_contact, rod_with_contact
+        from .rod_shapes import shape_set_from_solution
+
+        sol, state = rod_with_contact(catheter, model_cfg.rod, currents_a, wrenches, s_mm, surface, opts)
+        shapes = flag_contact(shape_set_from_solution(sol, catheter, currents_a, case_names), state)
+        if on_cases is not None:
+            on_cases(shapes.n_cases, shapes.n_cases)
+        return shapes, []
     if model_cfg.type == "rod":
         from .rod_shapes import shapes_from_rod
 
@@ -107,7 +128,7 @@ def shapes_for_model(model_cfg, catheter: Catheter, currents_a, wrenches, s_mm, 
                                on_cases), []
     model = build_prb(model_cfg, catheter, source)
     inputs = [model_cfg.params] if model_cfg.params is not None else []
-    shapes = shapes_from_prb(model, catheter, currents_a, wrenches, s_mm, opts, warm_start, case_names)
+    shapes = shapes_from_prb(model, catheter, currents_a, wrenches, s_mm, opts, warm_start, case_names, surface)
     if on_cases is not None:
         on_cases(shapes.n_cases, shapes.n_cases)
     return shapes, inputs
@@ -120,6 +141,11 @@ def run_simulate(cfg: SimulateConfig, source: str = "config", on_cases=None) -> 
     s = sample_arc_lengths(catheter, cfg.output.n_samples)
     # a load set is a batch of independent cases; a currents trajectory may warm-start (branch following)
     warm = cfg.solver.warm_start and act.case_names is None
+    surface = None
+    if cfg.contact is not None:
+        from .contact import build_surface
+
+        surface = build_surface(cfg.contact, source)
     shapes, more = shapes_for_model(cfg.model, catheter, act.currents_a, act.wrenches, s, solver_options(cfg.solver),
-                                    warm, act.case_names, source, on_cases)
+                                    warm, act.case_names, source, on_cases, surface)
     return shapes, ([cath_path] if cath_path else []) + act.inputs + more

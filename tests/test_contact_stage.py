@@ -1,0 +1,85 @@
+"""``simulate`` with ``contact:`` (issue 12): the contact state in the shape set, checked reads, bad input."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from conftest import CONFIGS, run_cli
+from mricath_cli.artifacts import open_artifact
+from mricath_cli.config import SimulateConfig, load_config
+from mricath_cli.stages.simulate import run_simulate
+
+WALL = "contact:\n  surface: {type: plane, point_mm: [0, 30, 0], normal: [0, -1, 0], stiffness_n_per_mm: rigid}\n"
+CURRENTS = "actuation: {currents_a: [[0.05, 0.0, 0.0], [0.1, 0.0, 0.0], [0.2, 0.05, 0.0]]}\n"
+
+
+@pytest.fixture
+def work(tmp_path):
+    shutil.copy(CONFIGS / "catheter.yaml", tmp_path / "catheter.yaml")
+    return tmp_path
+
+
+def _simulate(work, model: str, contact: str = WALL):
+    p = work / "sim.yaml"
+    p.write_text(f"catheter: catheter.yaml\nmodel: {model}\n{CURRENTS}{contact}")
+    cfg, _ = load_config(SimulateConfig, p, [])
+    return run_simulate(cfg, str(p))[0]
+
+
+def test_contact_state_in_the_shape_set(work):
+    rod = _simulate(work, "{type: rod}")
+    prb = _simulate(work, "{type: prb, n: 40, layout: centered}")
+    for s in (rod, prb):
+        assert s.valid_mask().all()
+        lam = s.extras["contact/normal_force_n"][0]
+        act = s.extras["contact/active"][0]
+        gap = s.extras["contact/gap_mm"][0]
+        pt = s.extras["contact/point_mm"][0]
+        assert act[1:].all() and np.all(lam[1:] > 0)
+        assert np.abs(gap[act]).max() <= 1e-9 * 101.35 and np.allclose(pt[act, 1], 30.0, atol=1e-8)
+        assert np.allclose(pt, s.tip_position_mm)
+        assert np.allclose(s.extras["contact/normal"][0][act], [0, -1, 0])
+        assert np.all(lam[~act] == 0) and np.all(gap[~act] > 0)
+        # the tip slides freely along the wall (frictionless): side current moves it in x
+        assert abs(pt[2, 0]) > 1.0 and not np.any(s.extras["contact/tangential_force_n"][0])
+    both = rod.extras["contact/active"][0] & prb.extras["contact/active"][0]
+    fr, fp = rod.extras["contact/normal_force_n"][0][both], prb.extras["contact/normal_force_n"][0][both]
+    assert np.abs(fp - fr).max() / fr.max() < 5e-3  # a fine PRB is within 0.5 % of the rod
+
+
+def test_simulate_cli_writes_checked_contact_datasets_and_flags_body_contact(work):
+    # a sphere that the catheter's middle would cross: body contact, flagged invalid with the reason
+    (work / "sim.yaml").write_text(
+        f"catheter: catheter.yaml\nmodel: {{type: prb, n: 3}}\n{CURRENTS}"
+        "contact:\n  surface: {type: sphere, point_mm: [0, 25, 45], radius_mm: 10, inside: false, stiffness_n_per_mm: 0.05}\n")
+    out = work / "o.h5"
+    r = run_cli("simulate", work / "sim.yaml", "-o", out)
+    assert r.returncode == 0, r.stderr
+    with open_artifact(out, ("shape_set",)) as art:
+        body = art.read("contact/body_contact")
+        reason = art.read("flag_reason")
+        valid = art.read("valid")
+        for name in ("active", "normal_force_n", "tangential_force_n", "normal", "point_mm", "gap_mm",
+                     "body_contact_s_mm", "body_penetration_mm"):
+            art.read(f"contact/{name}")
+    assert body.any()
+    for t in np.flatnonzero(body):
+        assert not valid[t] and "body contact at s =" in str(reason[t])
+
+
+@pytest.mark.parametrize("surface, expect", [
+    ("{type: plane, point_mm: [0, 30, 0], stiffness_n_per_mm: rigid}", "a plane needs normal"),
+    ("{type: sphere, point_mm: [0, 0, 0], radius_mm: 5, stiffness_n_per_mm: rigid}", "needs radius_mm and inside"),
+    ("{type: plane, point_mm: [0, 30, 0], normal: [0, 1, 0], stiffness_n_per_mm: rigid}", "base mount (0, 0, 0) must be on the free side"),
+    ("{type: plane, point_mm: [0, 30, 0], normal: [0, -1, 0], stiffness_n_per_mm: -1}", "stiffness_n_per_mm"),
+    ("{type: plane, point_mm: [0, 30, 0], normal: [0, -1, 0]}", "stiffness_n_per_mm"),
+])
+def test_bad_contact_config_exits_2_naming_the_field(work, surface, expect):
+    (work / "sim.yaml").write_text(f"catheter: catheter.yaml\nmodel: {{type: prb, n: 3}}\n{CURRENTS}"
+                                   f"contact:\n  surface: {surface}\n")
+    r = run_cli("simulate", work / "sim.yaml", "-o", work / "o.h5")
+    assert r.returncode == 2 and expect in r.stderr and "contact" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr and not (work / "o.h5").exists()
