@@ -1,0 +1,63 @@
+"""Currents for a target contact force (physics/contact_inverse.py): round trips through the forward contact solve."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import CONFIGS
+from mricath_cli.config import CatheterConfig, load_config
+from mricath_cli.physics.contact import Surface, solve_contact
+from mricath_cli.physics.contact_inverse import currents_for_contact_force
+from mricath_cli.physics.loads import pack_loads
+from mricath_cli.physics.prb import PRBModel
+from mricath_cli.stages.common import build_catheter
+
+WALL = Surface("plane", (0.0, 30.0, 0.0), (0.0, -1.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def cath():
+    return build_catheter(load_config(CatheterConfig, CONFIGS / "catheter.yaml", [])[0])[0]
+
+
+def forward(m, cath, U, surf=WALL):
+    B = U.shape[0]
+    ld = pack_loads(cath, B, U, None, link_lengths_mm=np.broadcast_to(m.lengths_mm, (B, m.n_joints + 1)))
+    return solve_contact(m, ld, surf).contact
+
+
+@pytest.mark.parametrize("surf", [WALL, Surface("plane", (0.0, 30.0, 0.0), (0.0, -1.0, 0.0), stiffness_n_per_mm=0.01)])
+def test_currents_for_a_reachable_force_and_point_replay_to_it(cath, surf):
+    """Targets made by the forward model from known currents: the inverse (from zero currents, off the
+    surface) finds currents whose forward replay presses with F at p within 1 % (here far better)."""
+    m = PRBModel.uniform(cath.tube, 3)
+    U = np.array([[0.12, 0.0, 0.0], [0.12, 0.02, 0.0], [0.15, 0.04, 0.01]])
+    c = forward(m, cath, U, surf)
+    assert c.active.all()
+    r = currents_for_contact_force(m, cath, surf, c.contact_point_mm, c.normal_force_n, 0.3)
+    assert r.converged.all(), r.reason
+    replay = forward(m, cath, r.currents_a, surf)
+    assert replay.active.all()
+    assert np.allclose(replay.normal_force_n, c.normal_force_n, rtol=1e-2)
+    assert np.abs(replay.normal_force_n - c.normal_force_n).max() <= 1e-6 * c.normal_force_n.max()
+    assert np.abs(replay.contact_point_mm - c.contact_point_mm).max() <= 1e-6
+
+
+def test_a_line_of_lesions_at_constant_force(cath):
+    """Constant F along a line on the wall (position along z left free): every point presses with F."""
+    m = PRBModel.centered(cath.tube, 6)
+    F = 0.004
+    pts = np.stack([np.linspace(0.0, -6.0, 4), np.full(4, 30.0), np.full(4, 94.0)], 1)
+    r = currents_for_contact_force(m, cath, WALL, pts, F, 0.3, free_tangent=(0.0, 0.0, 1.0))
+    assert r.converged.all(), r.reason
+    replay = forward(m, cath, r.currents_a)
+    assert np.allclose(replay.normal_force_n, F, rtol=1e-2) and replay.active.all()
+    assert np.allclose(replay.contact_point_mm[:, 0], pts[:, 0], atol=1e-6)
+
+
+def test_an_unreachable_target_is_reported(cath):
+    """Torque ⟂ B0: a force and a full point are one condition too many in general; said so, not hidden."""
+    m = PRBModel.uniform(cath.tube, 3)
+    r = currents_for_contact_force(m, cath, WALL, [[0.0, 30.0, 80.0]], 0.005, 0.3, max_iter=30)
+    assert not r.converged[0] and "not reachable" in r.reason[0]
