@@ -549,6 +549,10 @@ _ACTUATE = {
     "trail/currents_a": _S(("H", "K")),
     "trail/path_index": _S(("H",), "i", ge=-1),
     "evaluation/flag_reason": _S(("M", "T"), "s"),
+    "contact/target_force_n": _S(("T",), gt=0),
+    "contact/force_n": _S(("T",), finite=False),
+    "contact/replay_force_n": _S(("T",), finite=False),
+    "evaluation/contact_force_n": _S(("M", "T"), finite=False),
 }
 _COMPARE = {
     "measured/s_mm": _S(("S",), check="arc"),
@@ -1293,6 +1297,10 @@ class ActuateSet:
     trail_currents_a: np.ndarray | None = None  # (H, n_coils) every accepted currents vector from zero, in solve order
     trail_point: np.ndarray | None = None  # (H,) path index of the row holding that point's currents, −1 otherwise
     eval_flag_reason: list[list[str]] | None = None  # (M, T) why an evaluated model's case failed ("" if solved)
+    target_force_n: np.ndarray | None = None  # (T,) contact_force target: normal force
+    contact_force_n: np.ndarray | None = None  # (T,) achieved normal force of the inverted model
+    replay_force_n: np.ndarray | None = None  # (T,) normal force of the inverted model re-simulated under the currents
+    eval_contact_force_n: np.ndarray | None = None  # (M, T) normal force of each evaluated model under the currents
 
     @property
     def n_points(self) -> int:
@@ -1335,6 +1343,10 @@ def write_actuate(path, a: ActuateSet, provenance: Provenance) -> None:
                                  "(replayed in order with warm starts it reproduces the achieved equilibria)"),
             "trail/path_index": (a.trail_point, "", "(H,) path index of the row that is that point's currents, −1 otherwise"),
             "replay/error_mm": (a.replay_error_mm, "mm", "(T,) distance replay − achieved (non-zero: the sequence reaches another equilibrium branch)"),
+            "contact/target_force_n": (a.target_force_n, "N", "(T,) target normal force of the tip on the surface"),
+            "contact/force_n": (a.contact_force_n, "N", "(T,) normal force achieved by the inverted model"),
+            "contact/replay_force_n": (a.replay_force_n, "N", "(T,) normal force of the inverted model re-simulated (simulate) under the currents"),
+            "evaluation/contact_force_n": (a.eval_contact_force_n, "N", "(M, T) normal force of each evaluated model under the currents (0: no contact)"),
         }
         w.optional(opt)
         if a.eval_labels:
@@ -1374,6 +1386,8 @@ def read_actuate(path) -> ActuateSet:
             status=None if g("status") is None else [str(x) for x in g("status")], restarts=g("restarts"),
             trail_currents_a=g("trail/currents_a"), trail_point=g("trail/path_index"),
             eval_flag_reason=None if g("evaluation/flag_reason") is None else [[str(x) for x in r] for r in g("evaluation/flag_reason")],
+            target_force_n=g("contact/target_force_n"), contact_force_n=g("contact/force_n"),
+            replay_force_n=g("contact/replay_force_n"), eval_contact_force_n=g("evaluation/contact_force_n"),
         )
 
 

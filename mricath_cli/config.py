@@ -1066,6 +1066,17 @@ class ActuateOutputConfig(Strict):
                          "and report points that settle on another equilibrium branch.")
 
 
+class ContactForceTargetConfig(Strict):
+    """``actuate`` target of issue 12: press the tip on a surface with a normal force at each path point."""
+
+    surface: SurfaceConfig = Field(description="The contact surface; every path point must lie on it.")
+    force_n: PositiveFloat = Field(description="Target normal force of the tip on the surface at every point, N.")
+    free_tangent: NonZeroVec3 | None = Field(
+        None, description="A tangent direction along which the tip position is left free (a line of lesions at constant "
+                          "force); null: match the whole point (often not reachable: the coil torque is ⟂ B0).")
+    tol_force_rel: PositiveFloat = Field(1e-9, description="Converged when |λ − F| ≤ tol_force_rel · F (and the point within solver.reach_tol_mm).")
+
+
 class ActuateConfig(Strict):
     """``mricath actuate``: currents that drive a model's tip along a path (paper Figs. 2–3)."""
 
@@ -1078,6 +1089,9 @@ class ActuateConfig(Strict):
     evaluate_models: list[ModelConfig] = Field(default_factory=list, description="Models simulated under the computed currents and compared with the inverted model's tip (Figs. 2–3).")
     output: ActuateOutputConfig = Field(default_factory=ActuateOutputConfig, description="Side outputs.")
     limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
+    contact_force: ContactForceTargetConfig | None = Field(
+        None, description="Currents for a target tip contact force at the path points (PRB model inverted); the "
+                          "evaluated models are simulated against the same surface.")
 
 
 # --- synth / reconstruct (issue 4) ---------------------------------------------------------

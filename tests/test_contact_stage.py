@@ -83,3 +83,59 @@ def test_bad_contact_config_exits_2_naming_the_field(work, surface, expect):
     r = run_cli("simulate", work / "sim.yaml", "-o", work / "o.h5")
     assert r.returncode == 2 and expect in r.stderr and "contact" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr and not (work / "o.h5").exists()
+
+
+ACT = """catheter: catheter.yaml
+model: {type: prb, n: 3}
+path: {csv: line.csv}
+contact_force:
+  surface: {type: plane, point_mm: [0, 30, 0], normal: [0, -1, 0], stiffness_n_per_mm: rigid}
+  force_n: 0.004
+  free_tangent: [0, 0, 1]
+evaluate_models:
+  - {type: prb, params: prb.yaml}
+"""
+
+
+def test_actuate_contact_force_replayed_through_simulate_gives_the_force(work):
+    """Currents from `actuate` (contact_force target) replayed by `simulate` press with F within 1 %."""
+    shutil.copy(CONFIGS / "prb_3r_star_paper.yaml", work / "prb.yaml")
+    (work / "line.csv").write_text("x_mm,y_mm,z_mm\n0,30,94\n-2,30,94\n-4,30,94\n")
+    (work / "act.yaml").write_text(ACT)
+    r = run_cli("actuate", work / "act.yaml", "-o", work / "act.h5")
+    assert r.returncode == 0, r.stderr
+    assert "reached 3/3" in r.stdout and "contact force: target 0.004 N" in r.stdout
+    assert (work / "act_contact_force.png").exists()
+    from mricath_cli.artifacts import read_actuate
+
+    a = read_actuate(work / "act.h5")
+    assert np.allclose(a.contact_force_n, 0.004, rtol=1e-6) and np.allclose(a.replay_force_n, 0.004, rtol=1e-6)
+    assert a.eval_contact_force_n.shape == (1, 3) and np.all(a.eval_contact_force_n > 0)
+    (work / "sim.yaml").write_text("catheter: catheter.yaml\nmodel: {type: prb, n: 3}\n"
+                                   "actuation: {currents_csv: act_currents.csv}\nsolver: {warm_start: false}\n" + WALL)
+    r = run_cli("simulate", work / "sim.yaml", "-o", work / "sim.h5")
+    assert r.returncode == 0, r.stderr
+    with open_artifact(work / "sim.h5", ("shape_set",)) as art:
+        f = art.read("contact/normal_force_n")
+        x = art.read("contact/point_mm")
+    assert np.all(np.abs(f - 0.004) <= 0.01 * 0.004)
+    assert np.allclose(x[:, 0], [0.0, -2.0, -4.0], atol=1e-6)
+
+
+@pytest.mark.parametrize("edit, expect", [
+    (("0,30,94", "0,29,94"), "off the contact surface"),
+    (("model: {type: prb, n: 3}", "model: {type: rod}"), "contact_force inverts a PRB model"),
+])
+def test_actuate_contact_force_bad_input(work, edit, expect):
+    shutil.copy(CONFIGS / "prb_3r_star_paper.yaml", work / "prb.yaml")
+    csv = "x_mm,y_mm,z_mm\n0,30,94\n-2,30,94\n"
+    text = ACT
+    if edit[0] in csv:
+        csv = csv.replace(*edit)
+    else:
+        text = text.replace(*edit)
+    (work / "line.csv").write_text(csv)
+    (work / "act.yaml").write_text(text)
+    r = run_cli("actuate", work / "act.yaml", "-o", work / "act.h5")
+    assert r.returncode == 2 and expect in r.stderr, r.stderr
+    assert not (work / "act.h5").exists()

@@ -173,6 +173,12 @@ def run_actuate(cfg: ActuateConfig, source: str = "config", on_point: Callable[[
     inputs: list[Path] = ([cath_path] if cath_path else [])
     X, P, normal, kind, path_inputs = build_path(cfg.path, cfg.limits, source)
     inputs += path_inputs
+    if cfg.contact_force is not None:
+        from .contact import run_contact_actuate
+
+        inputs += [m.params for m in [cfg.model] + list(cfg.evaluate_models) if m.type == "prb" and m.params is not None]
+        res = run_contact_actuate(cfg, catheter, X, kind, source, on_point)
+        return ActuateRun(res, inputs, int(np.sum(res.iterations)) + res.n_points)
     T = X.shape[0]
     u0 = None
     if cfg.solver.initial_currents_a is not None:
@@ -258,6 +264,8 @@ def summary_lines(a: ActuateSet) -> list[str]:
     if reached_res.size:
         lines.append(f"  reached points: max residual {reached_res.max():.3g} mm; max |current| "
                      f"{np.abs(a.currents_a[a.reached]).max():.4g} A (limit {a.max_current_a:g} A)")
+    if a.contact_force_n is not None:
+        lines += contact_force_lines(a)
     if a.match == "in_plane":
         d = a.distance_mm[a.reached]
         if d.size:
@@ -274,7 +282,7 @@ def summary_lines(a: ActuateSet) -> list[str]:
     if bad.size:
         lines.append("  distance to the target (matched residual) of every point not reached: "
                      + ", ".join(f"{i}: {a.residual_mm[i]:.3g} mm" for i in bad[:24]) + (" …" if bad.size > 24 else ""))
-    if a.replay_error_mm is not None:
+    if a.replay_error_mm is not None and a.match != "contact_force":
         r = a.replay_error_mm
         failed = np.flatnonzero(~np.isfinite(r) & np.isfinite(a.residual_mm))
         if failed.size:
@@ -301,6 +309,23 @@ def summary_lines(a: ActuateSet) -> list[str]:
             first = max(set(reasons), key=reasons.count)
             lines.append(f"  {lab}: {len(reasons)}/{T} case(s) failed; most common reason: {first}")
     return lines
+
+
+def contact_force_lines(a: ActuateSet) -> list[str]:
+    """Target vs achieved normal force: the inverted model, its replay and each evaluated model."""
+    F = a.target_force_n
+    out = [f"  contact force: target {F.max():.4g} N; {a.model} achieves max |error| "
+           f"{np.nanmax(np.abs(a.contact_force_n - F) / F) * 100:.3g} %"]
+    if a.replay_force_n is not None:
+        e = np.abs(a.replay_force_n - F) / F
+        out.append(f"  replayed through simulate ({a.model}): max force error {np.nanmax(e) * 100:.3g} %"
+                   if np.isfinite(e).any() else "  replay: no case solved")
+    for lab, f in zip(a.eval_labels, [] if a.eval_contact_force_n is None else a.eval_contact_force_n):
+        e = np.abs(f - F) / F
+        out.append(f"  {lab}: normal force {np.nanmin(f):.4g}–{np.nanmax(f):.4g} N under these currents, error vs target "
+                   f"mean {np.nanmean(e) * 100:.3g} %, max {np.nanmax(e) * 100:.3g} %" if np.isfinite(e).any()
+                   else f"  {lab}: no case solved against the surface")
+    return out
 
 
 def _ranges(idx: np.ndarray) -> str:
@@ -382,7 +407,26 @@ def make_figures(a: ActuateSet, stem: Path) -> list[Path]:
         ax.set_title(f"Tip position error against the {a.model} model (cf. paper Fig. 3)")
         ax.legend()
         out.append(save_figure(fig, stem.with_name(stem.name + "_fig3.png")))
+    if a.contact_force_n is not None:
+        out.append(figure_contact_force(a, stem.with_name(stem.name + "_contact_force.png")))
     return out
+
+
+def figure_contact_force(a: ActuateSet, path: Path) -> Path:
+    """Normal force of the tip on the surface along the path: target, inverted model and every evaluated model."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    idx = np.arange(a.n_points)
+    ax.plot(idx, a.target_force_n, "k--", lw=1.2, label="target")
+    ax.plot(idx, a.contact_force_n, "-o", color="tab:blue", lw=2.0, label=f"{a.model} (inverted)")
+    for i, lab in enumerate(a.eval_labels):
+        ax.plot(idx, a.eval_contact_force_n[i], "-o", color=_COLORS[i % len(_COLORS)], label=lab)
+    ax.set_xlabel("path index")
+    ax.set_ylabel("normal contact force (N)")
+    ax.set_ylim(bottom=0)
+    ax.set_title(f"Tip contact force under the currents computed with the {a.model} model")
+    ax.legend()
+    return save_figure(fig, path)
 
 
 _COLORS = ["tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown"]

@@ -83,3 +83,75 @@ def rod_with_contact(catheter: Catheter, rod_cfg: RodOptions | None, currents_a,
                           lam_guess_n)
     r.rod.converged = r.converged
     return r.rod, r.contact
+
+
+# ---------------------------------------------------------------------------------------
+# actuate: currents for a target contact force
+# ---------------------------------------------------------------------------------------
+def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, source: str, on_point=None):
+    """``actuate`` with ``contact_force:``: currents pressing the PRB tip with F at each point of the path.
+
+    Every path point must lie on the surface (within 1e-6 mm). The evaluated models (e.g. 3R*,
+    the rod) and the inverted model itself are simulated against the same surface under the
+    computed currents (the replay), so each reports its own normal force. Returns an ActuateSet.
+    """
+    from ..artifacts import ActuateSet
+    from ..physics.contact_inverse import currents_for_contact_force
+    from .actuate import model_label
+    from .common import build_prb
+    from .simulate import shapes_for_model, solver_options
+
+    c = cfg.contact_force
+    if cfg.model.type != "prb":
+        raise InputError(source, "model.type", "contact_force inverts a PRB model (analytic tangent); "
+                                               "add the rod to evaluate_models to check its force")
+    if cfg.wrenches:
+        raise InputError(source, "wrenches", "contact_force does not take extra wrenches (the surface gives the tip force)")
+    surf = build_surface(c, source)
+    off = np.abs(surf.gap(X))
+    if off.max() > 1e-6:
+        i = int(off.argmax())
+        raise InputError(source, "path", f"point {i} lies {off[i]:.4g} mm off the contact surface (every point must be on it)")
+    model = build_prb(cfg.model, catheter, source)
+    eq = solver_options(cfg.equilibrium)
+    s = cfg.solver
+    u0 = None if s.initial_currents_a is None else np.asarray(s.initial_currents_a, float)
+    inv = currents_for_contact_force(model, catheter, surf, X, c.force_n, s.max_current_a, u0, tol_mm=s.tol_mm,
+                                     tol_force=c.tol_force_rel, max_iter=s.max_iter, max_step_a=s.max_step_a,
+                                     free_tangent=c.free_tangent, options=eq)
+    if on_point is not None:
+        for t in range(X.shape[0]):
+            on_point(t)
+    T = X.shape[0]
+    reached = inv.converged & (inv.tip_error_mm <= s.reach_tol_mm)
+    res = ActuateSet(
+        target_mm=X, currents_a=inv.currents_a, coil_names=list(catheter.coil_names), tip_mm=inv.tip_mm,
+        residual_mm=inv.tip_error_mm, distance_mm=np.linalg.norm(inv.tip_mm - X, axis=1), converged=inv.converged,
+        reached=reached, flag_reason=list(inv.reason), iterations=inv.iterations, model=model.name,
+        match="contact_force", plane_normal=None, reach_tol_mm=s.reach_tol_mm, max_current_a=s.max_current_a,
+        path_kind=kind, status=["reached" if r else "unreachable" if "not reachable" in w else "stalled"
+                                for r, w in zip(reached, inv.reason)],
+    )
+    res.target_force_n = np.full(T, c.force_n)
+    res.contact_force_n = inv.normal_force_n
+    s_tip = np.array([0.0, catheter.length_mm])
+
+    def force_of(model_cfg, where):
+        sh, _ = shapes_for_model(model_cfg, catheter, inv.currents_a, None, s_tip, eq, False, None, where, None, surf)
+        ok = sh.valid_mask()
+        return (np.where(ok[:, None], sh.tip_position_mm, np.nan), np.where(ok, sh.extras["contact/normal_force_n"][0], np.nan),
+                ok, [str(r) for r in sh.flag_reason])
+
+    if cfg.output.replay:
+        x, f, _, _ = force_of(cfg.model, source)
+        res.replay_tip_mm, res.replay_force_n = x, f
+        res.replay_error_mm = np.linalg.norm(x - inv.tip_mm, axis=1)
+    if cfg.evaluate_models:
+        ev = [force_of(m, f"{source}: evaluate_models.{i}") for i, m in enumerate(cfg.evaluate_models)]
+        res.eval_labels = [model_label(m, catheter, source) for m in cfg.evaluate_models]
+        res.eval_tip_mm = np.stack([e[0] for e in ev])
+        res.eval_error_mm = np.linalg.norm(res.eval_tip_mm - inv.tip_mm, axis=-1)
+        res.eval_contact_force_n = np.stack([e[1] for e in ev])
+        res.eval_converged = np.stack([e[2] for e in ev])
+        res.eval_flag_reason = [e[3] for e in ev]
+    return res
