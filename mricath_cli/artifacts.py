@@ -1422,10 +1422,15 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
             w.dataset(f"{g}/tip_angle_deg", mc.tip_angle_deg, "deg", "(T,) angle between tip tangents")
             w.dataset(f"{g}/converged", mc.shapes.valid_mask(), "", "(T,) model solve converged")
             w.dataset(f"{g}/solve_time_s", mc.shapes.solve_time_s if mc.shapes.solve_time_s is not None else np.full(m.n_cases, np.nan), "s", "(T,) solve time per case")
+            if mc.contact_force_n is not None:
+                w.dataset(f"{g}/contact_force_n", mc.contact_force_n, "N", "(T,) tip normal force against the contact surface")
+                w.dataset(f"{g}/contact_force_error_n", mc.contact_force_error_n, "N",
+                          "(T,) |force − measured set's contact/normal_force_n| (NaN: no reference force)")
         labels = np.array([r["model"] for r in rows], dtype=object)
         w.dataset("summary/label", labels, "", "model labels")
         keys = [("mean_tip_error_mm", "mm"), ("max_tip_error_mm", "mm"), ("mean_shape_rms_mm", "mm"),
                 ("mean_tip_angle_deg", "deg"), ("solve_time_per_case_s", "s"), ("paper_solve_time_s", "s")]
+        keys += [(k, "N") for k in ("mean_contact_force_error_n", "max_contact_force_error_n") if rows and k in rows[0]]
         for key, unit in keys:
             w.dataset(f"summary/{key}", np.array([r[key] for r in rows], float), unit, key.replace("_", " "))
         w.dimension("summary/models", labels, "", "(M,) model labels: the coordinate of the summary table",

@@ -525,6 +525,9 @@ class CompareConfig(Strict):
     solver: SolverConfig = Field(default_factory=SolverConfig, description="Solver settings for the PRB models.")
     figures: CompareFiguresConfig = Field(default_factory=CompareFiguresConfig, description="Figures.")
     csv: Path | None = Field(None, description="Tidy CSV of the metrics (default: next to the artifact, .csv).")
+    contact: ContactConfig | None = Field(None, description="Tip contact: every model is simulated against this surface; "
+                                          "with contact/normal_force_n in the measured set (e.g. a rod simulated with "
+                                          "the same contact) each model's contact-force error is reported.")
     paper_solve_time_s: dict[str, float] = Field(default_factory=lambda: {"3R": 0.2093, "6R": 0.5761, "9R": 1.1957, "3R*": 0.2500},
                                                  description="The paper's average inverse-kinematics times (MATLAB) by label, shown only on the paper's prototype and only for the paper's models (nR: uniform n joints; 3R*: a 3-joint params file).")
 

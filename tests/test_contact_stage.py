@@ -139,3 +139,25 @@ def test_actuate_contact_force_bad_input(work, edit, expect):
     r = run_cli("actuate", work / "act.yaml", "-o", work / "act.h5")
     assert r.returncode == 2 and expect in r.stderr, r.stderr
     assert not (work / "act.h5").exists()
+
+
+def test_compare_reports_contact_force_error_against_the_rod(work):
+    """`compare` with contact: every model against a rod simulated with the same wall; forces and errors."""
+    shutil.copy(CONFIGS / "prb_3r_star_paper.yaml", work / "prb.yaml")
+    (work / "rod.yaml").write_text(f"catheter: catheter.yaml\nmodel: {{type: rod}}\n{CURRENTS}{WALL}")
+    assert run_cli("simulate", work / "rod.yaml", "-o", work / "rod.h5").returncode == 0
+    (work / "cmp.yaml").write_text(
+        "catheter: catheter.yaml\nmeasured: rod.h5\nfigures: {enabled: false}\n" + WALL +
+        "models:\n  - {label: 3R, model: {type: prb, n: 3}}\n  - {label: 3R*, model: {type: prb, params: prb.yaml}}\n"
+        "  - {label: 40R, model: {type: prb, n: 40, layout: centered}}\n")
+    r = run_cli("compare", work / "cmp.yaml", "-o", work / "cmp.h5", "--json")
+    assert r.returncode == 0, r.stderr
+    import json
+
+    rows = {m["model"]: m for m in json.loads(r.stdout)["summary"]["models"]}
+    err = {k: rows[k]["max_contact_force_error_n"] for k in rows}
+    assert err["40R"] < 0.01 * 0.00823 and err["40R"] < err["3R"] and err["40R"] < err["3R*"]
+    with open_artifact(work / "cmp.h5", ("compare",)) as art:
+        f = art.read("models/2/contact_force_n")
+        e = art.read("summary/max_contact_force_error_n")
+    assert f.shape == (3,) and np.all(f[1:] > 0) and e[2] == pytest.approx(err["40R"])

@@ -25,6 +25,7 @@ def compare(
         from ..config import CompareConfig, load_config
         from ..stages._figures import export_formats, extra_formats
         from ..stages.compare import figure_currents, figure_shapes_3d, figure_tip_error, overlay_figures, run_compare
+        import numpy as np
 
         extra_formats(figure_format)  # a bad --figure-format fails before any work
         cfg, text = load_config(CompareConfig, config, set_)
@@ -56,6 +57,12 @@ def compare(
                          f"{r['mean_shape_rms_mm']:7.3f} mm {r['mean_tip_angle_deg']:7.2f} deg {1e3 * r['solve_time_per_case_s']:8.2f} ms"
                          + ((f" {r['paper_solve_time_s']:7.3g} s" if r['paper_solve_time_s'] == r['paper_solve_time_s'] else f" {'–':>9s}")
                             if paper else ""))
+        for m in res.models:
+            if m.contact_force_n is not None:
+                f, e = m.contact_force_n, m.contact_force_error_n
+                lines.append(f"{m.label:24s} contact force {np.nanmin(f):.4g}–{np.nanmax(f):.4g} N" + (
+                    f"; error vs the measured set's force mean {np.nanmean(e):.3g} N, max {np.nanmax(e):.3g} N"
+                    if np.isfinite(e).any() else "; the measured set holds no contact force to compare with"))
         rows = res.summary_rows()
         n_bad = sum(int((res.valid & ~m.shapes.valid_mask()).sum()) for m in res.models)
         finish(StageSummary(

@@ -40,10 +40,18 @@ class ModelComparison:
     shape_rms_mm: np.ndarray  # (T,)
     tip_angle_deg: np.ndarray  # (T,)
     solve_time_s: float  # total wall time of the model's trajectory
+    contact_force_n: np.ndarray | None = None  # (T,) tip normal force against the surface (contact:)
+    contact_force_error_n: np.ndarray | None = None  # (T,) |λ − λ_measured| where the measured set holds forces
 
     def summary(self, valid: np.ndarray) -> dict:
         ok = valid & self.shapes.valid_mask()
-        return {
+        extra = {}
+        if self.contact_force_error_n is not None:
+            e = self.contact_force_error_n[ok]
+            e = e[np.isfinite(e)]
+            extra = {"mean_contact_force_error_n": float(np.mean(e)) if e.size else float("nan"),
+                     "max_contact_force_error_n": float(np.max(e)) if e.size else float("nan")}
+        return extra | {
             "model": self.label,
             "mean_tip_error_mm": float(np.mean(self.tip_error_mm[ok])) if ok.any() else float("nan"),
             "max_tip_error_mm": float(np.max(self.tip_error_mm[ok])) if ok.any() else float("nan"),
@@ -84,6 +92,8 @@ class CompareResult:
                 "shape_rms_mm": m.shape_rms_mm, "tip_angle_deg": m.tip_angle_deg,
                 "converged": m.shapes.valid_mask(), "measured_valid": self.valid,
                 "solve_time_s": m.shapes.solve_time_s if m.shapes.solve_time_s is not None else np.nan,
+                **({} if m.contact_force_n is None else {"contact_force_n": m.contact_force_n,
+                                                         "contact_force_error_n": m.contact_force_error_n}),
             }))
         return pd.concat(frames, ignore_index=True)
 
@@ -116,6 +126,7 @@ def run_compare(cfg: CompareConfig, source: str = "config", on_cases=None) -> Co
     if abs(measured.s_mm[-1] - catheter.length_mm) > 1e-6 * catheter.length_mm:
         raise InputError(cfg.measured, "s_mm", f"ends at {measured.s_mm[-1]:.6g} mm but the catheter is {catheter.length_mm:.6g} mm long")
     opts = solver_options(cfg.solver)
+    surface, ref_force = contact_reference(cfg, source)
     warmup()  # kernel load/compile stays out of the solve times
     inputs = [p for p in (cath_path, cfg.measured) if p]
     out = []
@@ -124,13 +135,33 @@ def run_compare(cfg: CompareConfig, source: str = "config", on_cases=None) -> Co
         t0 = time.perf_counter()
         tick = None if on_cases is None else (lambda d, n, i=i: on_cases(i * T + d, N * T))
         shapes, more = shapes_for_model(mc.model, catheter, measured.currents_a, None, measured.s_mm, opts, True,
-                                        None, f"{source}: models.{i}", tick)
+                                        None, f"{source}: models.{i}", tick, surface)
         dt = time.perf_counter() - t0
         inputs += more
         shapes.model = mc.label
         tip, rms, ang = shape_errors(shapes, measured)
-        out.append(ModelComparison(mc.label, mc.color or PAPER_COLORS[i % len(PAPER_COLORS)], shapes, tip, rms, ang, dt))
+        mcmp = ModelComparison(mc.label, mc.color or PAPER_COLORS[i % len(PAPER_COLORS)], shapes, tip, rms, ang, dt)
+        if surface is not None:
+            mcmp.contact_force_n = np.where(shapes.valid_mask(), shapes.extras["contact/normal_force_n"][0], np.nan)
+            mcmp.contact_force_error_n = (np.abs(mcmp.contact_force_n - ref_force) if ref_force is not None
+                                          else np.full(measured.n_cases, np.nan))
+        out.append(mcmp)
     return CompareResult(measured, out, paper_times(cfg, catheter), inputs)
+
+
+def contact_reference(cfg: CompareConfig, source: str):
+    """The contact surface (or None) and the measured set's normal forces (T,) (or None when it holds none)."""
+    if cfg.contact is None:
+        return None, None
+    from ..artifacts import open_artifact
+    from .contact import build_surface
+
+    with open_artifact(cfg.measured, ("shape_set", "truth")) as art:
+        f = art.read("contact/normal_force_n", optional=True)
+        valid = art.read("valid", optional=True)
+    if f is not None and valid is not None:
+        f = np.where(valid, f, np.nan)
+    return build_surface(cfg.contact, source), f
 
 
 def paper_times(cfg: CompareConfig, catheter) -> dict[str, float]:
