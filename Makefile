@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test demo bench sample-data paper example clean
+.PHONY: setup test demo bench sample-data paper example contact clean
 
 setup: $(STAMP)
 
@@ -24,6 +24,7 @@ include pipelines/demo.mk
 include pipelines/sample_data.mk
 include pipelines/sweep.mk
 include pipelines/example.mk
+include pipelines/contact.mk
 
 clean:
 	rm -rf build/ .pytest_cache

@@ -1457,6 +1457,8 @@ def read_compare_summary(path) -> list[dict]:
         labels = list(art.read("summary/label"))
         keys = ["mean_tip_error_mm", "max_tip_error_mm", "mean_shape_rms_mm", "mean_tip_angle_deg",
                 "solve_time_per_case_s", "paper_solve_time_s"]
+        keys += [k for k in ("mean_contact_force_error_n", "max_contact_force_error_n")
+                 if art.read(f"summary/{k}", optional=True) is not None]
         cols = {k: art.read(f"summary/{k}") for k in keys}
         figs = art.json_attr("figures", dict, {})
     rows = [{"model": lab, **{k: float(cols[k][i]) for k in keys}} for i, lab in enumerate(labels)]

@@ -24,7 +24,8 @@ def compare(
         from ..artifacts import Provenance, atomic_path, write_compare
         from ..config import CompareConfig, load_config
         from ..stages._figures import export_formats, extra_formats
-        from ..stages.compare import figure_currents, figure_shapes_3d, figure_tip_error, overlay_figures, run_compare
+        from ..stages.compare import (contact_figure, figure_currents, figure_shapes_3d, figure_tip_error, overlay_figures,
+                                      run_compare)
         import numpy as np
 
         extra_formats(figure_format)  # a bad --figure-format fails before any work
@@ -42,6 +43,8 @@ def compare(
                     figs["fig5_currents"] = str(figure_currents(res, Path(f"{stem}_fig5_currents.png")))
                     figs["shapes_3d"] = str(figure_shapes_3d(res, cfg.figures.time_indices, Path(f"{stem}_shapes_3d.png")))
                     figs.update(overlay_figures(res, cfg, stem))
+                    if cfg.contact is not None:
+                        figs["contact_shapes"] = str(contact_figure(res, cfg, Path(f"{stem}_contact_shapes.png")))
             with atomic_path(csv) as tmp:
                 res.tidy().to_csv(tmp, index=False, float_format="%.6g")
             write_compare(out_p, res, Provenance.for_inputs("compare", text, config, res.inputs), figs)

@@ -164,6 +164,17 @@ def contact_reference(cfg: CompareConfig, source: str):
     return build_surface(cfg.contact, source), f
 
 
+def contact_figure(res: CompareResult, cfg: CompareConfig, path: Path) -> Path:
+    """The measured set and every model pressing on the surface, at the case of the largest measured force."""
+    from .contact import build_surface, figure_contact_shapes
+
+    f = np.array([np.nanmax(m.contact_force_n) if np.isfinite(m.contact_force_n).any() else 0.0 for m in res.models])
+    k = int(np.nanargmax(res.models[int(f.argmax())].contact_force_n)) if f.max() > 0 else 0
+    curves = [("measured", res.measured.positions_mm[k], MEASURED_STYLE)]
+    curves += [(m.label, m.shapes.positions_mm[k], dict(color=m.color, lw=1.4)) for m in res.models]
+    return figure_contact_shapes(curves, build_surface(cfg.contact, "config"), k, path)
+
+
 def paper_times(cfg: CompareConfig, catheter) -> dict[str, float]:
     """The paper's solve time of each model it applies to, by label: only on the paper's prototype, and
     only for a model that is the paper's (label 'nR' a uniform n-joint PRB, '3R*' a 3-joint PRB from a

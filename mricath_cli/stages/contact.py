@@ -155,3 +155,54 @@ def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, sourc
         res.eval_converged = np.stack([e[2] for e in ev])
         res.eval_flag_reason = [e[3] for e in ev]
     return res
+
+
+# ---------------------------------------------------------------------------------------
+# figure: the catheter bending against the surface
+# ---------------------------------------------------------------------------------------
+def figure_contact_shapes(curves, surface: Surface, index: int, path):
+    """(a) 3-D shapes and (b) the view in the plane of the surface normal and z, with the surface drawn.
+
+    ``curves``: (label, positions (S, 3), style dict) of one case (``index``), e.g. the rod and each PRB.
+    """
+    from ._figures import pyplot, save_figure
+
+    plt = pyplot()
+    fig = plt.figure(figsize=(11, 5))
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    ax2 = fig.add_subplot(1, 2, 2)
+    allp = np.concatenate([p for _, p, _ in curves])
+    tip = curves[0][1][-1]
+    nu = surface.normal_at(tip)
+    e1 = -nu  # towards the surface
+    ez = np.array([0.0, 0.0, 1.0]) - nu[2] * nu
+    ez = ez / np.linalg.norm(ez) if np.linalg.norm(ez) > 1e-9 else np.cross(nu, [1.0, 0, 0])
+    for lab, p, st in curves:
+        ax3.plot(p[:, 0], p[:, 1], p[:, 2], label=lab, **st)
+        ax2.plot(p @ e1, p @ ez, label=lab, **st)
+        ax2.plot([p[-1] @ e1], [p[-1] @ ez], "o", color=st.get("color"), ms=4)
+    c3, h3 = allp.mean(0), 0.55 * np.ptp(allp, axis=0).max()
+    for setlim, k in ((ax3.set_xlim, 0), (ax3.set_ylim, 1), (ax3.set_zlim, 2)):
+        setlim(c3[k] - h3, c3[k] + h3)
+    ax3.set_box_aspect((1, 1, 1), zoom=0.85)
+    if surface.kind == "plane":
+        a = float(np.asarray(surface.point_mm) @ e1)
+        ax2.axvline(a, color="0.4", lw=3, alpha=0.5, label="surface")
+    else:
+        t = np.linspace(0, 2 * np.pi, 400)
+        c = np.asarray(surface.point_mm, float)
+        ax2.plot(c @ e1 + surface.radius_mm * np.cos(t), c @ ez + surface.radius_mm * np.sin(t), color="0.4", lw=3,
+                 alpha=0.5, label="surface (section)")
+    ax2.invert_yaxis()
+    ax2.set_aspect("equal", adjustable="datalim")
+    ax2.set_xlabel("towards the surface (mm)")
+    ax2.set_ylabel("z (mm), down")
+    ax2.set_title("(b) in the plane of the surface normal and z")
+    ax2.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    ax3.set_xlabel("x (mm)")
+    ax3.set_ylabel("y (mm), along B0")
+    ax3.set_zlabel("z (mm), down")
+    ax3.invert_zaxis()
+    ax3.set_title("(a) catheter frame")
+    fig.suptitle(f"Catheter pressing on the surface, case {index}")
+    return save_figure(fig, path)

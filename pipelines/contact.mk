@@ -1,0 +1,14 @@
+# make contact: the catheter held against a wall at a target force (issue 12), into build/contact/:
+#   actuate (3R inverted for 4 mN along a line on the wall; 3R* and the rod evaluated)
+#   → simulate the rod under those currents against the wall → compare 3R, 3R*, 10R with it
+#   (tip and contact-force errors). About 15 s.
+CX := configs/contact
+CXOUT ?= build/contact
+
+.PHONY: contact
+
+contact: setup
+	@mkdir -p $(CXOUT)
+	$(MRICATH) actuate $(CX)/actuate_line.yaml -o $(CXOUT)/actuate.h5
+	$(MRICATH) simulate $(CX)/simulate_rod.yaml -o $(CXOUT)/rod.h5 --set actuation.currents_csv=$(CXOUT)/actuate_currents.csv
+	$(MRICATH) compare $(CX)/compare.yaml -o $(CXOUT)/compare.h5 --set measured=$(CXOUT)/rod.h5
