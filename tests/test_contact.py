@@ -161,3 +161,60 @@ def test_body_contact_is_detected_and_reported():
     assert r.contact.body_penetration_mm[0] > 0
     rod = solve_rod_contact(BARE, None, w, S, surf)
     assert rod.contact.body_contact[0] and rod.contact.body_penetration_mm[0] > 0
+
+
+def _wall_anchor(n=10, frac=0.2):
+    """The frictionless wall contact under a lateral push 2P(δ): model, surface, λ₀, anchor, θ₀, P."""
+    m = PRBModel.centered(TUBE, n)
+    P = elastica_tip_force(frac * L)
+    w, surf = wall_case(frac * L, 2.0 * P)
+    r = solve_contact(m, pack_loads(BARE, 1, None, w, link_lengths_mm=m.lengths_mm[None]), surf)
+    return m, surf, r.contact.normal_force_n[0], r.contact.contact_point_mm[0], r.equilibrium.theta[0], P
+
+
+def _axial(m, P, fz):
+    w = stack_load_sets([LoadSet((PointWrench(L, force_n=(2.0 * P, 0.0, fz)),))])
+    return pack_loads(BARE, 1, None, w, link_lengths_mm=m.lengths_mm[None])
+
+
+@pytest.mark.parametrize("ratio", [0.3, 0.99, 1.01, 2.0])
+def test_friction_stick_slip_threshold_is_the_analytic_ratio(ratio):
+    """Tip stuck on the wall, an axial load F_z added: a stuck tip keeps its shape (the net tip force
+    fixes it), so the reaction is exactly (λ₀ ν, −F_z): stick while F_z/λ₀ ≤ μ, slip beyond with |f_t| = μλ."""
+    from mricath_cli.physics.friction import solve_friction
+
+    mu = 0.3
+    m, surf, lam0, x0, th0, P = _wall_anchor()
+    r = solve_friction(m, _axial(m, P, ratio * mu * lam0), surf, mu, x0, th0)
+    assert r.converged
+    if ratio < 1:
+        assert r.state == "stick"
+        assert r.normal_force_n == pytest.approx(lam0, rel=1e-9)
+        assert r.ratio == pytest.approx(ratio * mu, rel=1e-9)
+        assert np.allclose(r.tangential_force_n, [0, 0, -ratio * mu * lam0], atol=1e-12)
+        assert np.allclose(r.contact_point_mm, x0, atol=1e-9)
+    else:
+        assert r.state == "slip" and r.normal_force_n > 0
+        assert r.ratio == pytest.approx(mu, rel=1e-9)  # on the friction cone
+        slip = r.contact_point_mm - x0
+        assert slip[2] > 0 and r.tangential_force_n[2] < 0  # friction opposes the slip
+        assert abs(surf.gap(r.contact_point_mm)) <= 1e-9 * L
+        # an equilibrium of eq. (8) under the applied load plus the contact force
+        from mricath_cli.physics.contact import _with_tip_force
+        from mricath_cli.physics.equilibrium import evaluate
+
+        f = r.normal_force_n * surf.normal_at(r.contact_point_mm) + r.tangential_force_n
+        ld = _with_tip_force(_axial(m, P, ratio * mu * lam0), np.array([L]), f[None])
+        ev = evaluate(m.lengths_mm[None], m.stiffness_nmm_per_rad[None], r.theta[None], ld, False)
+        assert np.abs(ev.residual).max() <= 1e-9
+
+
+def test_zero_friction_slips_to_the_frictionless_solution():
+    from mricath_cli.physics.friction import solve_friction
+
+    m, surf, lam0, x0, th0, P = _wall_anchor()
+    ld = _axial(m, P, 0.5 * lam0)
+    r = solve_friction(m, ld, surf, 0.0, x0, th0)
+    free = solve_contact(m, ld, surf)
+    assert r.state == "slip" and r.normal_force_n == pytest.approx(free.contact.normal_force_n[0], rel=1e-8)
+    assert np.allclose(r.contact_point_mm, free.contact.contact_point_mm[0], atol=1e-8)
