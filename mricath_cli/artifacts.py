@@ -450,6 +450,7 @@ _SHAPE_SET = {
     "contact/body_contact": _S(("T",), "b"),
     "contact/body_contact_s_mm": _S(("T",), finite=False, ge=0),
     "contact/body_penetration_mm": _S(("T",), finite="valid", ge=0),
+    "contact/mode": _S(("T",), "s"),
 }
 _RIG = {
     "camera/K": _S((3, 3)),

@@ -184,3 +184,42 @@ def test_make_contact_holds_the_catheter_against_the_wall_at_the_target_force(tm
     rows = {x["model"]: x for x in read_compare_summary(out / "compare.h5")}
     assert rows["10R"]["max_contact_force_error_n"] < rows["3R"]["max_contact_force_error_n"]
     assert (out / "compare_contact_shapes.png").exists() and (out / "actuate_contact_force.png").exists()
+
+
+def test_simulate_with_friction_sticks_then_slips_along_the_trajectory(work):
+    """A trajectory pressing on the wall and then sliding along it: with μ the tip sticks at the first contact
+    point while the tangential demand is inside the cone, then slips on the cone; μ = 0 slides freely."""
+    rows = "[[0.12, 0.0, 0.0], [0.12, 0.002, 0.0], [0.12, 0.004, 0.0], [0.12, 0.03, 0.0], [0.12, 0.06, 0.0]]"
+    surf = "{type: plane, point_mm: [0, 30, 0], normal: [0, -1, 0], stiffness_n_per_mm: rigid}"
+    out = {}
+    for mu in (0.0, 0.3):
+        p = work / "sim.yaml"
+        p.write_text(f"catheter: catheter.yaml\nmodel: {{type: prb, n: 6}}\nactuation: {{currents_a: {rows}}}\n"
+                     f"contact: {{surface: {surf}, friction_coefficient: {mu}}}\n")
+        cfg, _ = load_config(SimulateConfig, p, [])
+        out[mu] = run_simulate(cfg, str(p))[0]
+    fr = out[0.3].extras
+    modes = list(fr["contact/mode"][0])
+    assert modes[0] == "slip" and "stick" in modes[1:3] and modes[-1] == "slip", modes
+    ft = fr["contact/tangential_force_n"][0]
+    lam = fr["contact/normal_force_n"][0]
+    ratio = np.linalg.norm(ft, axis=1) / lam
+    assert np.all(ratio <= 0.3 * (1 + 1e-9)) and ratio[-1] == pytest.approx(0.3, rel=1e-9)
+    stick = [i for i, m in enumerate(modes) if m == "stick"]
+    assert np.allclose(fr["contact/point_mm"][0][stick], fr["contact/point_mm"][0][stick[0] - 1], atol=1e-9)
+    # friction holds the tip back: it slides less far along x than without friction
+    x0, x3 = out[0.0].tip_position_mm[-1, 0], out[0.3].tip_position_mm[-1, 0]
+    assert abs(x3) < abs(x0)
+    assert not np.any(out[0.0].extras["contact/tangential_force_n"][0])
+
+
+@pytest.mark.parametrize("model, stiff, expect", [
+    ("{type: rod}", "rigid", "friction is modelled for the PRB models only"),
+    ("{type: prb, n: 3}", "0.05", "friction is modelled on a rigid surface only"),
+])
+def test_friction_where_it_is_not_modelled_is_refused(work, model, stiff, expect):
+    (work / "sim.yaml").write_text(
+        f"catheter: catheter.yaml\nmodel: {model}\n{CURRENTS}contact:\n  surface: {{type: plane, point_mm: [0, 30, 0], "
+        f"normal: [0, -1, 0], stiffness_n_per_mm: {stiff}}}\n  friction_coefficient: 0.3\n")
+    r = run_cli("simulate", work / "sim.yaml", "-o", work / "o.h5")
+    assert r.returncode == 2 and expect in r.stderr and "Traceback" not in r.stderr, r.stderr

@@ -13,16 +13,19 @@ from ..artifacts import ShapeSet
 from ..config import ContactConfig, RodOptions
 from ..errors import InputError
 from ..physics.catheter import Catheter
-from ..physics.contact import ContactState, Surface, solve_contact, solve_rod_contact
+from ..physics.contact import (ContactState, Surface, body_penetration, prb_body_samples, solve_contact,
+                               solve_rod_contact)
 from ..physics.equilibrium import SolverOptions
 from ..physics.loads import pack_loads
-from ..physics.prb import PRBModel
+from ..physics.prb import PRBModel, forward_kinematics
 
 
 def build_surface(cfg: ContactConfig, source: str) -> Surface:
     """The physics :class:`Surface` of the config; the base mount must lie strictly on the free side."""
     c = cfg.surface
     k = None if c.stiffness_n_per_mm == "rigid" else float(c.stiffness_n_per_mm)
+    if getattr(cfg, "friction_coefficient", 0.0) > 0 and c.stiffness_n_per_mm != "rigid":
+        raise InputError(source, "contact.friction_coefficient", "friction is modelled on a rigid surface only")
     if c.type == "plane":
         surf = Surface("plane", tuple(c.point_mm), tuple(c.normal), stiffness_n_per_mm=k)
     else:
@@ -49,7 +52,12 @@ def contact_extras(state: ContactState) -> dict:
     }
 
 
-def flag_contact(shapes: ShapeSet, state: ContactState) -> ShapeSet:
+def _modes_extra(modes) -> dict:
+    return {} if modes is None else {
+        "contact/mode": (np.array(modes, dtype=object), "", "(T,) stick, slip or open (Coulomb friction)")}
+
+
+def flag_contact(shapes: ShapeSet, state: ContactState, modes=None) -> ShapeSet:
     """Flag cases with body contact or a tensile KKT point (invalid, with the reason) and add the datasets."""
     valid = shapes.valid_mask().copy()
     reason = np.array(list(shapes.flag_reason) if shapes.flag_reason is not None else [""] * valid.size, dtype=object)
@@ -61,17 +69,49 @@ def flag_contact(shapes: ShapeSet, state: ContactState) -> ShapeSet:
         valid[t] = False
         reason[t] = "tip contact would need a pulling (negative) normal force"
     shapes.valid, shapes.flag_reason = valid, reason
-    shapes.extras.update(contact_extras(state))
+    shapes.extras.update(contact_extras(state) | _modes_extra(modes))
     return shapes
 
 
-def prb_with_contact(model: PRBModel, catheter: Catheter, currents_a, wrenches, surface: Surface, options: SolverOptions):
-    """Eq. (8) with tip contact for T cases: (EquilibriumResult, ContactState)."""
+def prb_with_contact(model: PRBModel, catheter: Catheter, currents_a, wrenches, surface: Surface, options: SolverOptions,
+                     mu: float = 0.0):
+    """Eq. (8) with tip contact for T cases: (EquilibriumResult, ContactState, stick/slip/open or None)."""
     T = np.shape(currents_a)[0]
     m = model.broadcast(T)
     loads = pack_loads(catheter, T, currents_a, wrenches, link_lengths_mm=m.lengths_mm)
     r = solve_contact(m, loads, surface, options)
-    return r.equilibrium, r.contact
+    if mu == 0.0:
+        return r.equilibrium, r.contact, None
+    return _with_friction(m, loads, surface, options, mu, r)
+
+
+def _with_friction(m: PRBModel, loads, surface: Surface, options: SolverOptions, mu: float, r):
+    """Replace the frictionless cases by stick/slip along the trajectory: a case whose previous case pressed
+    on the surface starts anchored at that contact point (:func:`~mricath_cli.physics.friction.solve_friction`);
+    the first touch is frictionless (it happens at zero normal force)."""
+    from ..physics.friction import solve_friction
+
+    eq, c = r.equilibrium, r.contact
+    T = eq.theta.shape[0]
+    modes = ["open" if not a else "slip" for a in c.active]
+    for t in range(1, T):
+        if not (c.active[t - 1] and eq.converged[t - 1]):
+            continue
+        sub = PRBModel(m.lengths_mm[t:t + 1], m.stiffness_nmm_per_rad[t:t + 1], m.name)
+        f = solve_friction(sub, loads.take(slice(t, t + 1)), surface, mu, c.contact_point_mm[t - 1], eq.theta[t - 1],
+                           options)
+        modes[t] = f.state
+        eq.theta[t], eq.converged[t] = f.theta, f.converged
+        c.active[t] = f.state != "open"
+        c.normal_force_n[t], c.tangential_force_n[t], c.contact_point_mm[t] = f.normal_force_n, f.tangential_force_n, f.contact_point_mm
+        if c.active[t]:
+            c.normal[t], c.gap_mm[t] = surface.normal_at(f.contact_point_mm), surface.gap(f.contact_point_mm)
+    # the body check, on the final shapes
+    s_body = prb_body_samples(m)
+    xb = forward_kinematics(m, eq.theta, np.broadcast_to(s_body, (T, s_body.size)))[0]
+    c.body_contact, c.body_contact_s_mm, c.body_penetration_mm = body_penetration(surface, s_body, xb, True,
+                                                                                   1e-9 * float(m.total_length_mm.max()))
+    return eq, c, modes
 
 
 def rod_with_contact(catheter: Catheter, rod_cfg: RodOptions | None, currents_a, wrenches, s_mm, surface: Surface,

@@ -74,13 +74,13 @@ def resolve_actuation(cfg: SimulateConfig, catheter: Catheter, source: str) -> A
 
 
 def shapes_from_prb(model: PRBModel, catheter: Catheter, currents_a, wrenches, s_mm, options: SolverOptions,
-                    warm_start: bool, case_names=None, surface=None) -> ShapeSet:
+                    warm_start: bool, case_names=None, surface=None, friction: float = 0.0) -> ShapeSet:
     """Solve eq. (8) for every case (with tip contact on ``surface`` if given) and sample frames at ``s_mm``."""
     if surface is not None:
         from .contact import flag_contact, prb_with_contact
 
-        res, state = prb_with_contact(model, catheter, currents_a, wrenches, surface, options)
-        return flag_contact(_prb_shape_set(model, catheter, res, currents_a, s_mm, case_names), state)
+        res, state, modes = prb_with_contact(model, catheter, currents_a, wrenches, surface, options, friction)
+        return flag_contact(_prb_shape_set(model, catheter, res, currents_a, s_mm, case_names), state, modes)
     res = solve_cases(model, catheter, currents_a, wrenches, options, warm_start=warm_start)
     return _prb_shape_set(model, catheter, res, currents_a, s_mm, case_names)
 
@@ -103,7 +103,8 @@ def _prb_shape_set(model: PRBModel, catheter: Catheter, res, currents_a, s_mm, c
 
 
 def shapes_for_model(model_cfg, catheter: Catheter, currents_a, wrenches, s_mm, opts: SolverOptions, warm_start: bool,
-                     case_names=None, source: str = "config", on_cases=None, surface=None) -> tuple[ShapeSet, list[Path]]:
+                     case_names=None, source: str = "config", on_cases=None, surface=None,
+                     friction: float = 0.0) -> tuple[ShapeSet, list[Path]]:
     """Shapes of any configured model (PRB layout, PRB params file, or rod) for the given cases.
 
     ``surface`` (a :class:`~mricath_cli.physics.contact.Surface`): tip contact, the cases solved
@@ -112,6 +113,8 @@ def shapes_for_model(model_cfg, catheter: Catheter, currents_a, wrenches, s_mm, 
     ``on_cases(done, total)`` (optional) reports progress in cases solved (per case for the
     rod; once at the end for the PRB models, which solve a batch in milliseconds).
     """
+    if model_cfg.type == "rod" and friction > 0:
+        raise InputError(source, "contact.friction_coefficient", "friction is modelled for the PRB models only (not the rod)")
     if model_cfg.type == "rod" and surface is not None:
         from .contact import flag_contact, rod_with_contact
         from .rod_shapes import shape_set_from_solution
@@ -128,7 +131,7 @@ def shapes_for_model(model_cfg, catheter: Catheter, currents_a, wrenches, s_mm, 
                                on_cases), []
     model = build_prb(model_cfg, catheter, source)
     inputs = [model_cfg.params] if model_cfg.params is not None else []
-    shapes = shapes_from_prb(model, catheter, currents_a, wrenches, s_mm, opts, warm_start, case_names, surface)
+    shapes = shapes_from_prb(model, catheter, currents_a, wrenches, s_mm, opts, warm_start, case_names, surface, friction)
     if on_cases is not None:
         on_cases(shapes.n_cases, shapes.n_cases)
     return shapes, inputs
@@ -147,5 +150,6 @@ def run_simulate(cfg: SimulateConfig, source: str = "config", on_cases=None) -> 
 
         surface = build_surface(cfg.contact, source)
     shapes, more = shapes_for_model(cfg.model, catheter, act.currents_a, act.wrenches, s, solver_options(cfg.solver),
-                                    warm, act.case_names, source, on_cases, surface)
+                                    warm, act.case_names, source, on_cases, surface,
+                                    0.0 if cfg.contact is None else cfg.contact.friction_coefficient)
     return shapes, ([cath_path] if cath_path else []) + act.inputs + more
