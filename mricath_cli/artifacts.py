@@ -443,6 +443,16 @@ _SHAPE_SET = {
     "reconstruct/n_matches": _S(("T",), "i", ge=0),
     "reconstruct/*": _S(("T", ...), finite=False),
     "accuracy/*": _S(("T",), finite=False, ge=0),
+    "contact/active": _S(("T",), "b"),
+    "contact/normal_force_n": _S(("T",), finite="valid", ge=0),
+    "contact/tangential_force_n": _S(("T", 3), finite="valid"),
+    "contact/normal": _S(("T", 3), finite="valid", check="unit_vector"),
+    "contact/point_mm": _S(("T", 3), finite="valid"),
+    "contact/gap_mm": _S(("T",), finite="valid"),
+    "contact/body_contact": _S(("T",), "b"),
+    "contact/body_contact_s_mm": _S(("T",), finite=False, ge=0),
+    "contact/body_penetration_mm": _S(("T",), finite="valid", ge=0),
+    "contact/mode": _S(("T",), "s"),
 }
 _RIG = {
     "camera/K": _S((3, 3)),
@@ -548,6 +558,10 @@ _ACTUATE = {
     "trail/currents_a": _S(("H", "K")),
     "trail/path_index": _S(("H",), "i", ge=-1),
     "evaluation/flag_reason": _S(("M", "T"), "s"),
+    "contact/target_force_n": _S(("T",), gt=0),
+    "contact/force_n": _S(("T",), finite=False),
+    "contact/replay_force_n": _S(("T",), finite=False),
+    "evaluation/contact_force_n": _S(("M", "T"), finite=False),
 }
 _COMPARE = {
     "measured/s_mm": _S(("S",), check="arc"),
@@ -1331,6 +1345,10 @@ class ActuateSet:
     trail_currents_a: np.ndarray | None = None  # (H, n_coils) every accepted currents vector from zero, in solve order
     trail_point: np.ndarray | None = None  # (H,) path index of the row holding that point's currents, −1 otherwise
     eval_flag_reason: list[list[str]] | None = None  # (M, T) why an evaluated model's case failed ("" if solved)
+    target_force_n: np.ndarray | None = None  # (T,) contact_force target: normal force
+    contact_force_n: np.ndarray | None = None  # (T,) achieved normal force of the inverted model
+    replay_force_n: np.ndarray | None = None  # (T,) normal force of the inverted model re-simulated under the currents
+    eval_contact_force_n: np.ndarray | None = None  # (M, T) normal force of each evaluated model under the currents
 
     @property
     def n_points(self) -> int:
@@ -1373,6 +1391,10 @@ def write_actuate(path, a: ActuateSet, provenance: Provenance) -> None:
                                  "(replayed in order with warm starts it reproduces the achieved equilibria)"),
             "trail/path_index": (a.trail_point, "", "(H,) path index of the row that is that point's currents, −1 otherwise"),
             "replay/error_mm": (a.replay_error_mm, "mm", "(T,) distance replay − achieved (non-zero: the sequence reaches another equilibrium branch)"),
+            "contact/target_force_n": (a.target_force_n, "N", "(T,) target normal force of the tip on the surface"),
+            "contact/force_n": (a.contact_force_n, "N", "(T,) normal force achieved by the inverted model"),
+            "contact/replay_force_n": (a.replay_force_n, "N", "(T,) normal force of the inverted model re-simulated (simulate) under the currents"),
+            "evaluation/contact_force_n": (a.eval_contact_force_n, "N", "(M, T) normal force of each evaluated model under the currents (0: no contact)"),
         }
         w.optional(opt)
         if a.eval_labels:
@@ -1412,6 +1434,8 @@ def read_actuate(path) -> ActuateSet:
             status=None if g("status") is None else [str(x) for x in g("status")], restarts=g("restarts"),
             trail_currents_a=g("trail/currents_a"), trail_point=g("trail/path_index"),
             eval_flag_reason=None if g("evaluation/flag_reason") is None else [[str(x) for x in r] for r in g("evaluation/flag_reason")],
+            target_force_n=g("contact/target_force_n"), contact_force_n=g("contact/force_n"),
+            replay_force_n=g("contact/replay_force_n"), eval_contact_force_n=g("evaluation/contact_force_n"),
         )
 
 
@@ -1446,10 +1470,15 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
             w.dataset(f"{g}/tip_angle_deg", mc.tip_angle_deg, "deg", "(T,) angle between tip tangents")
             w.dataset(f"{g}/converged", mc.shapes.valid_mask(), "", "(T,) model solve converged")
             w.dataset(f"{g}/solve_time_s", mc.shapes.solve_time_s if mc.shapes.solve_time_s is not None else np.full(m.n_cases, np.nan), "s", "(T,) solve time per case")
+            if mc.contact_force_n is not None:
+                w.dataset(f"{g}/contact_force_n", mc.contact_force_n, "N", "(T,) tip normal force against the contact surface")
+                w.dataset(f"{g}/contact_force_error_n", mc.contact_force_error_n, "N",
+                          "(T,) |force − measured set's contact/normal_force_n| (NaN: no reference force)")
         labels = np.array([r["model"] for r in rows], dtype=object)
         w.dataset("summary/label", labels, "", "model labels")
         keys = [("mean_tip_error_mm", "mm"), ("max_tip_error_mm", "mm"), ("mean_shape_rms_mm", "mm"),
                 ("mean_tip_angle_deg", "deg"), ("solve_time_per_case_s", "s"), ("paper_solve_time_s", "s")]
+        keys += [(k, "N") for k in ("mean_contact_force_error_n", "max_contact_force_error_n") if rows and k in rows[0]]
         for key, unit in keys:
             w.dataset(f"summary/{key}", np.array([r[key] for r in rows], float), unit, key.replace("_", " "))
         ci_keys = []
@@ -1496,6 +1525,8 @@ def read_compare_summary(path) -> list[dict]:
         labels = list(art.read("summary/label"))
         keys = ["mean_tip_error_mm", "max_tip_error_mm", "mean_shape_rms_mm", "mean_tip_angle_deg",
                 "solve_time_per_case_s", "paper_solve_time_s"]
+        keys += [k for k in ("mean_contact_force_error_n", "max_contact_force_error_n")
+                 if art.read(f"summary/{k}", optional=True) is not None]
         cols = {k: art.read(f"summary/{k}") for k in keys}
         cis = {f"{k}_ci_mm": (art.read(f"summary/{k}_ci_low_mm", optional=True), art.read(f"summary/{k}_ci_high_mm", optional=True))
                for k in ("mean_tip_error", "max_tip_error", "mean_shape_rms")}

@@ -452,6 +452,41 @@ class OutputConfig(Strict):
     n_samples: Annotated[int, Field(ge=2, le=100000)] = Field(101, description="Number of equally spaced arc lengths sampled.")
 
 
+class SurfaceConfig(Strict):
+    """A contact surface in the catheter frame (issue 12): a plane or a sphere, rigid or compliant."""
+
+    type: Literal["plane", "sphere"] = Field(description="plane (point + normal) or sphere (centre + radius).")
+    point_mm: Vec3 = Field(description="plane: a point on it; sphere: its centre, mm (catheter frame).")
+    normal: NonZeroVec3 | None = Field(None, description="plane only: normal pointing into the free side (normalized).")
+    radius_mm: PositiveFloat | None = Field(None, description="sphere only: radius, mm.")
+    inside: bool | None = Field(None, description="sphere only: true when the catheter is inside (a chamber wall), false outside.")
+    stiffness_n_per_mm: PositiveFloat | Literal["rigid"] = Field(
+        description="Linear normal stiffness of the tissue, N/mm (force = stiffness × penetration), or 'rigid'.")
+
+    @model_validator(mode="after")
+    def _shape_fields(self):
+        if self.type == "plane":
+            if self.normal is None:
+                raise ValueError("a plane needs normal (pointing into the free side)")
+            if self.radius_mm is not None or self.inside is not None:
+                raise ValueError("radius_mm and inside are for a sphere, not a plane")
+        else:
+            if self.radius_mm is None or self.inside is None:
+                raise ValueError("a sphere needs radius_mm and inside (true: the catheter is inside it)")
+            if self.normal is not None:
+                raise ValueError("normal is for a plane, not a sphere")
+        return self
+
+
+class ContactConfig(Strict):
+    """Tip contact with a surface (frictionless, unilateral); body contact elsewhere is reported."""
+
+    surface: SurfaceConfig = Field(description="The contact surface.")
+    friction_coefficient: NonNegFloat = Field(
+        0.0, description="Coulomb μ at the tip (0: frictionless, the default). μ > 0: PRB models only; the cases are a "
+                         "trajectory — a tip in contact sticks at the previous case's contact point or slips on the friction cone.")
+
+
 class SimulateConfig(Strict):
     """``mricath simulate``: shapes of a model under a currents trajectory or loads."""
 
@@ -461,6 +496,7 @@ class SimulateConfig(Strict):
     solver: SolverConfig = Field(default_factory=SolverConfig, description="Solver settings.")
     output: OutputConfig = Field(default_factory=OutputConfig, description="Sampling.")
     limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
+    contact: ContactConfig | None = Field(None, description="Tip contact with a surface (null: no surface).")
 
 
 # ---------------------------------------------------------------------------------------
@@ -502,6 +538,9 @@ class CompareConfig(Strict):
     csv: Path | None = Field(None, description="Tidy CSV of the metrics (default: next to the artifact, .csv).")
     uncertainty: CompareUncertaintyConfig = Field(default_factory=CompareUncertaintyConfig,
                                                   description="Intervals of the metrics and paired tests between models.")
+    contact: ContactConfig | None = Field(None, description="Tip contact: every model is simulated against this surface; "
+                                          "with contact/normal_force_n in the measured set (e.g. a rod simulated with "
+                                          "the same contact) each model's contact-force error is reported.")
     paper_solve_time_s: dict[str, float] = Field(default_factory=lambda: {"3R": 0.2093, "6R": 0.5761, "9R": 1.1957, "3R*": 0.2500},
                                                  description="The paper's average inverse-kinematics times (MATLAB) by label, shown only on the paper's prototype and only for the paper's models (nR: uniform n joints; 3R*: a 3-joint params file).")
 
@@ -1043,6 +1082,17 @@ class ActuateOutputConfig(Strict):
                          "and report points that settle on another equilibrium branch.")
 
 
+class ContactForceTargetConfig(Strict):
+    """``actuate`` target of issue 12: press the tip on a surface with a normal force at each path point."""
+
+    surface: SurfaceConfig = Field(description="The contact surface; every path point must lie on it.")
+    force_n: PositiveFloat = Field(description="Target normal force of the tip on the surface at every point, N.")
+    free_tangent: NonZeroVec3 | None = Field(
+        None, description="A tangent direction along which the tip position is left free (a line of lesions at constant "
+                          "force); null: match the whole point (often not reachable: the coil torque is ⟂ B0).")
+    tol_force_rel: PositiveFloat = Field(1e-9, description="Converged when |λ − F| ≤ tol_force_rel · F (and the point within solver.reach_tol_mm).")
+
+
 class ActuateConfig(Strict):
     """``mricath actuate``: currents that drive a model's tip along a path (paper Figs. 2–3)."""
 
@@ -1055,6 +1105,9 @@ class ActuateConfig(Strict):
     evaluate_models: list[ModelConfig] = Field(default_factory=list, description="Models simulated under the computed currents and compared with the inverted model's tip (Figs. 2–3).")
     output: ActuateOutputConfig = Field(default_factory=ActuateOutputConfig, description="Side outputs.")
     limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
+    contact_force: ContactForceTargetConfig | None = Field(
+        None, description="Currents for a target tip contact force at the path points (PRB model inverted); the "
+                          "evaluated models are simulated against the same surface.")
 
 
 # --- synth / reconstruct (issue 4) ---------------------------------------------------------

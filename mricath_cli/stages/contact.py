@@ -1,0 +1,248 @@
+"""Tip contact in ``simulate`` (``contact:`` in the config): the PRB or rod model pressing on a surface.
+
+Composes :mod:`mricath_cli.physics.contact` with the config: builds the :class:`Surface`,
+checks that the base mount is on its free side, solves every case and writes the contact
+state into the shape set's ``contact/`` group (docs/artifacts.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..artifacts import ShapeSet
+from ..config import ContactConfig, RodOptions
+from ..errors import InputError
+from ..physics.catheter import Catheter
+from ..physics.contact import (ContactState, Surface, body_penetration, prb_body_samples, solve_contact,
+                               solve_rod_contact)
+from ..physics.equilibrium import SolverOptions
+from ..physics.loads import pack_loads
+from ..physics.prb import PRBModel, forward_kinematics
+
+
+def build_surface(cfg: ContactConfig, source: str) -> Surface:
+    """The physics :class:`Surface` of the config; the base mount must lie strictly on the free side."""
+    c = cfg.surface
+    k = None if c.stiffness_n_per_mm == "rigid" else float(c.stiffness_n_per_mm)
+    if getattr(cfg, "friction_coefficient", 0.0) > 0 and c.stiffness_n_per_mm != "rigid":
+        raise InputError(source, "contact.friction_coefficient", "friction is modelled on a rigid surface only")
+    if c.type == "plane":
+        surf = Surface("plane", tuple(c.point_mm), tuple(c.normal), stiffness_n_per_mm=k)
+    else:
+        surf = Surface("sphere", tuple(c.point_mm), radius_mm=float(c.radius_mm), inside=bool(c.inside), stiffness_n_per_mm=k)
+    g0 = float(surf.gap(np.zeros(3)))
+    if not g0 > 0:
+        raise InputError(source, "contact.surface", f"the base mount (0, 0, 0) must be on the free side of the surface "
+                                                    f"(gap {g0:.6g} mm ≤ 0)")
+    return surf
+
+
+def contact_extras(state: ContactState) -> dict:
+    """The ``contact/`` datasets of a shape set (name → (data, unit, description))."""
+    return {
+        "contact/active": (state.active, "", "(T,) the tip presses on the surface"),
+        "contact/normal_force_n": (state.normal_force_n, "N", "(T,) normal force λ ≥ 0 of the surface on the tip (0 when open)"),
+        "contact/tangential_force_n": (state.tangential_force_n, "N", "(T, 3) tangential (friction) force, catheter frame (0: frictionless)"),
+        "contact/normal": (state.normal, "", "(T, 3) unit surface normal at the tip, into the free side"),
+        "contact/point_mm": (state.contact_point_mm, "mm", "(T, 3) contact point (the tip), catheter frame"),
+        "contact/gap_mm": (state.gap_mm, "mm", "(T,) signed tip gap (negative: indentation of a compliant surface)"),
+        "contact/body_contact": (state.body_contact, "", "(T,) another part of the body penetrates the surface"),
+        "contact/body_contact_s_mm": (state.body_contact_s_mm, "mm", "(T,) arc length of the deepest body penetration (NaN: none)"),
+        "contact/body_penetration_mm": (state.body_penetration_mm, "mm", "(T,) depth of the deepest body penetration (0: none)"),
+    }
+
+
+def _modes_extra(modes) -> dict:
+    return {} if modes is None else {
+        "contact/mode": (np.array(modes, dtype=object), "", "(T,) stick, slip or open (Coulomb friction)")}
+
+
+def flag_contact(shapes: ShapeSet, state: ContactState, modes=None) -> ShapeSet:
+    """Flag cases with body contact or a tensile KKT point (invalid, with the reason) and add the datasets."""
+    valid = shapes.valid_mask().copy()
+    reason = np.array(list(shapes.flag_reason) if shapes.flag_reason is not None else [""] * valid.size, dtype=object)
+    for t in np.flatnonzero(state.body_contact):
+        valid[t] = False
+        reason[t] = (f"body contact at s = {state.body_contact_s_mm[t]:.3f} mm (penetration "
+                     f"{state.body_penetration_mm[t]:.3g} mm): only tip contact is modelled")
+    for t in np.flatnonzero(state.tensile):
+        valid[t] = False
+        reason[t] = "tip contact would need a pulling (negative) normal force"
+    shapes.valid, shapes.flag_reason = valid, reason
+    shapes.extras.update(contact_extras(state) | _modes_extra(modes))
+    return shapes
+
+
+def prb_with_contact(model: PRBModel, catheter: Catheter, currents_a, wrenches, surface: Surface, options: SolverOptions,
+                     mu: float = 0.0):
+    """Eq. (8) with tip contact for T cases: (EquilibriumResult, ContactState, stick/slip/open or None)."""
+    T = np.shape(currents_a)[0]
+    m = model.broadcast(T)
+    loads = pack_loads(catheter, T, currents_a, wrenches, link_lengths_mm=m.lengths_mm)
+    r = solve_contact(m, loads, surface, options)
+    if mu == 0.0:
+        return r.equilibrium, r.contact, None
+    return _with_friction(m, loads, surface, options, mu, r)
+
+
+def _with_friction(m: PRBModel, loads, surface: Surface, options: SolverOptions, mu: float, r):
+    """Replace the frictionless cases by stick/slip along the trajectory: a case whose previous case pressed
+    on the surface starts anchored at that contact point (:func:`~mricath_cli.physics.friction.solve_friction`);
+    the first touch is frictionless (it happens at zero normal force)."""
+    from ..physics.friction import solve_friction
+
+    eq, c = r.equilibrium, r.contact
+    T = eq.theta.shape[0]
+    modes = ["open" if not a else "slip" for a in c.active]
+    for t in range(1, T):
+        if not (c.active[t - 1] and eq.converged[t - 1]):
+            continue
+        sub = PRBModel(m.lengths_mm[t:t + 1], m.stiffness_nmm_per_rad[t:t + 1], m.name)
+        f = solve_friction(sub, loads.take(slice(t, t + 1)), surface, mu, c.contact_point_mm[t - 1], eq.theta[t - 1],
+                           options)
+        modes[t] = f.state
+        eq.theta[t], eq.converged[t] = f.theta, f.converged
+        c.active[t] = f.state != "open"
+        c.normal_force_n[t], c.tangential_force_n[t], c.contact_point_mm[t] = f.normal_force_n, f.tangential_force_n, f.contact_point_mm
+        if c.active[t]:
+            c.normal[t], c.gap_mm[t] = surface.normal_at(f.contact_point_mm), surface.gap(f.contact_point_mm)
+    # the body check, on the final shapes
+    s_body = prb_body_samples(m)
+    xb = forward_kinematics(m, eq.theta, np.broadcast_to(s_body, (T, s_body.size)))[0]
+    c.body_contact, c.body_contact_s_mm, c.body_penetration_mm = body_penetration(surface, s_body, xb, True,
+                                                                                   1e-9 * float(m.total_length_mm.max()))
+    return eq, c, modes
+
+
+def rod_with_contact(catheter: Catheter, rod_cfg: RodOptions | None, currents_a, wrenches, s_mm, surface: Surface,
+                     opts: SolverOptions | None, lam_guess_n=None):
+    """The rod with tip contact for T cases: (RodSolution, ContactState, converged)."""
+    from .rod_shapes import rod_params
+
+    r = solve_rod_contact(catheter, currents_a, wrenches, np.asarray(s_mm, float), surface, rod_params(rod_cfg, opts),
+                          lam_guess_n)
+    r.rod.converged = r.converged
+    return r.rod, r.contact
+
+
+# ---------------------------------------------------------------------------------------
+# actuate: currents for a target contact force
+# ---------------------------------------------------------------------------------------
+def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, source: str, on_point=None):
+    """``actuate`` with ``contact_force:``: currents pressing the PRB tip with F at each point of the path.
+
+    Every path point must lie on the surface (within 1e-6 mm). The evaluated models (e.g. 3R*,
+    the rod) and the inverted model itself are simulated against the same surface under the
+    computed currents (the replay), so each reports its own normal force. Returns an ActuateSet.
+    """
+    from ..artifacts import ActuateSet
+    from ..physics.contact_inverse import currents_for_contact_force
+    from .actuate import model_label
+    from .common import build_prb
+    from .simulate import shapes_for_model, solver_options
+
+    c = cfg.contact_force
+    if cfg.model.type != "prb":
+        raise InputError(source, "model.type", "contact_force inverts a PRB model (analytic tangent); "
+                                               "add the rod to evaluate_models to check its force")
+    if cfg.wrenches:
+        raise InputError(source, "wrenches", "contact_force does not take extra wrenches (the surface gives the tip force)")
+    surf = build_surface(c, source)
+    off = np.abs(surf.gap(X))
+    if off.max() > 1e-6:
+        i = int(off.argmax())
+        raise InputError(source, "path", f"point {i} lies {off[i]:.4g} mm off the contact surface (every point must be on it)")
+    model = build_prb(cfg.model, catheter, source)
+    eq = solver_options(cfg.equilibrium)
+    s = cfg.solver
+    u0 = None if s.initial_currents_a is None else np.asarray(s.initial_currents_a, float)
+    inv = currents_for_contact_force(model, catheter, surf, X, c.force_n, s.max_current_a, u0, tol_mm=s.tol_mm,
+                                     tol_force=c.tol_force_rel, max_iter=s.max_iter, max_step_a=s.max_step_a,
+                                     free_tangent=c.free_tangent, options=eq)
+    if on_point is not None:
+        for t in range(X.shape[0]):
+            on_point(t)
+    T = X.shape[0]
+    reached = inv.converged & (inv.tip_error_mm <= s.reach_tol_mm)
+    res = ActuateSet(
+        target_mm=X, currents_a=inv.currents_a, coil_names=list(catheter.coil_names), tip_mm=inv.tip_mm,
+        residual_mm=inv.tip_error_mm, distance_mm=np.linalg.norm(inv.tip_mm - X, axis=1), converged=inv.converged,
+        reached=reached, flag_reason=list(inv.reason), iterations=inv.iterations, model=model.name,
+        match="contact_force", plane_normal=None, reach_tol_mm=s.reach_tol_mm, max_current_a=s.max_current_a,
+        path_kind=kind, status=["reached" if r else "unreachable" if "not reachable" in w else "stalled"
+                                for r, w in zip(reached, inv.reason)],
+    )
+    res.target_force_n = np.full(T, c.force_n)
+    res.contact_force_n = inv.normal_force_n
+    s_tip = np.array([0.0, catheter.length_mm])
+
+    def force_of(model_cfg, where):
+        sh, _ = shapes_for_model(model_cfg, catheter, inv.currents_a, None, s_tip, eq, False, None, where, None, surf)
+        ok = sh.valid_mask()
+        return (np.where(ok[:, None], sh.tip_position_mm, np.nan), np.where(ok, sh.extras["contact/normal_force_n"][0], np.nan),
+                ok, [str(r) for r in sh.flag_reason])
+
+    if cfg.output.replay:
+        x, f, _, _ = force_of(cfg.model, source)
+        res.replay_tip_mm, res.replay_force_n = x, f
+        res.replay_error_mm = np.linalg.norm(x - inv.tip_mm, axis=1)
+    if cfg.evaluate_models:
+        ev = [force_of(m, f"{source}: evaluate_models.{i}") for i, m in enumerate(cfg.evaluate_models)]
+        res.eval_labels = [model_label(m, catheter, source) for m in cfg.evaluate_models]
+        res.eval_tip_mm = np.stack([e[0] for e in ev])
+        res.eval_error_mm = np.linalg.norm(res.eval_tip_mm - inv.tip_mm, axis=-1)
+        res.eval_contact_force_n = np.stack([e[1] for e in ev])
+        res.eval_converged = np.stack([e[2] for e in ev])
+        res.eval_flag_reason = [e[3] for e in ev]
+    return res
+
+
+# ---------------------------------------------------------------------------------------
+# figure: the catheter bending against the surface
+# ---------------------------------------------------------------------------------------
+def figure_contact_shapes(curves, surface: Surface, index: int, path):
+    """(a) 3-D shapes and (b) the view in the plane of the surface normal and z, with the surface drawn.
+
+    ``curves``: (label, positions (S, 3), style dict) of one case (``index``), e.g. the rod and each PRB.
+    """
+    from ._figures import pyplot, save_figure
+
+    plt = pyplot()
+    fig = plt.figure(figsize=(11, 5))
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    ax2 = fig.add_subplot(1, 2, 2)
+    allp = np.concatenate([p for _, p, _ in curves])
+    tip = curves[0][1][-1]
+    nu = surface.normal_at(tip)
+    e1 = -nu  # towards the surface
+    ez = np.array([0.0, 0.0, 1.0]) - nu[2] * nu
+    ez = ez / np.linalg.norm(ez) if np.linalg.norm(ez) > 1e-9 else np.cross(nu, [1.0, 0, 0])
+    for lab, p, st in curves:
+        ax3.plot(p[:, 0], p[:, 1], p[:, 2], label=lab, **st)
+        ax2.plot(p @ e1, p @ ez, label=lab, **st)
+        ax2.plot([p[-1] @ e1], [p[-1] @ ez], "o", color=st.get("color"), ms=4)
+    c3, h3 = allp.mean(0), 0.55 * np.ptp(allp, axis=0).max()
+    for setlim, k in ((ax3.set_xlim, 0), (ax3.set_ylim, 1), (ax3.set_zlim, 2)):
+        setlim(c3[k] - h3, c3[k] + h3)
+    ax3.set_box_aspect((1, 1, 1), zoom=0.85)
+    if surface.kind == "plane":
+        a = float(np.asarray(surface.point_mm) @ e1)
+        ax2.axvline(a, color="0.4", lw=3, alpha=0.5, label="surface")
+    else:
+        t = np.linspace(0, 2 * np.pi, 400)
+        c = np.asarray(surface.point_mm, float)
+        ax2.plot(c @ e1 + surface.radius_mm * np.cos(t), c @ ez + surface.radius_mm * np.sin(t), color="0.4", lw=3,
+                 alpha=0.5, label="surface (section)")
+    ax2.invert_yaxis()
+    ax2.set_aspect("equal", adjustable="datalim")
+    ax2.set_xlabel("towards the surface (mm)")
+    ax2.set_ylabel("z (mm), down")
+    ax2.set_title("(b) in the plane of the surface normal and z")
+    ax2.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    ax3.set_xlabel("x (mm)")
+    ax3.set_ylabel("y (mm), along B0")
+    ax3.set_zlabel("z (mm), down")
+    ax3.invert_zaxis()
+    ax3.set_title("(a) catheter frame")
+    fig.suptitle(f"Catheter pressing on the surface, case {index}")
+    return save_figure(fig, path)
