@@ -190,7 +190,7 @@ def test_remote_scheduler(tmp_path):
 
 
 def test_unreachable_scheduler_is_one_line(tmp_path):
-    r = run_cli("sweep", _cfg(tmp_path), "-o", tmp_path / "o", "--scheduler", "tcp://127.0.0.1:9")
+    r = run_cli("sweep", _cfg(tmp_path), "-o", tmp_path / "o", "--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "2")
     assert r.returncode == 2 and "cannot connect" in r.stderr and "Traceback" not in r.stderr
 
 

@@ -16,6 +16,7 @@ def sweep(
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (tcp://host:8786) of a running "
                                             "cluster; 'serial' runs in this process; default: a local cluster on this machine's cores."),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Worker processes of the local cluster (default: one per core)."),
+    timeout_s: float = typer.Option(20.0, "--connect-timeout", min=0.1, help="Seconds to wait for the --scheduler to answer."),
     set_: List[str] = typer.Option([], "--set", help="Override a field of the sweep config, e.g. --set design.samples=50."),
     json_out: bool = JSON_OPTION,
     strict: bool = STRICT_OPTION,
@@ -43,7 +44,8 @@ def sweep(
                 bar.update(done, info=f"{counts['failed']} failed, {running} running")
 
             res, inputs = run_sweep(cfg, str(config), od, scheduler, workers, on_result,
-                                    on_start=lambda w: (where.append(w), typer.echo(f"sweep: running on {w}", err=True)))
+                                    on_start=lambda w: (where.append(w), typer.echo(f"sweep: running on {w}", err=True)),
+                                    timeout_s=timeout_s)
             bar.update(total=res.design.n_points)
         with outputs():
             with atomic_path(csv_p) as tmp:

@@ -308,7 +308,7 @@ def completed(spec: PointSpec) -> PointResult | None:
 # execution: serial, a local Dask cluster or a remote scheduler (one API)
 # ---------------------------------------------------------------------------------------
 @contextlib.contextmanager
-def dask_client(scheduler: str | None, workers: int | None) -> Iterator[tuple[object, str]]:
+def dask_client(scheduler: str | None, workers: int | None, timeout_s: float = 20.0) -> Iterator[tuple[object, str]]:
     """A ``distributed.Client``: on a new local cluster (one single-threaded worker process per
     core, closed on exit) when ``scheduler`` is None, else connected to that address.
     Yields (client, where) where ``where`` names the cluster and its dashboard."""
@@ -319,7 +319,7 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[tuple[ob
     logging.getLogger("distributed").setLevel(logging.ERROR)
     if scheduler:
         try:
-            client = Client(scheduler, timeout="20s")
+            client = Client(scheduler, timeout=f"{timeout_s}s")
         except (OSError, TimeoutError) as e:
             raise InputError("--scheduler", None, f"cannot connect to {scheduler} ({type(e).__name__}: {e})") from None
         with client:
@@ -333,7 +333,7 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[tuple[ob
 
 def run_points(specs: list[PointSpec], scheduler: str | None, workers: int | None,
                on_result: Callable[[PointResult, int], None] | None = None,
-               on_start: Callable[[str], None] | None = None) -> list[PointResult]:
+               on_start: Callable[[str], None] | None = None, timeout_s: float = 20.0) -> list[PointResult]:
     """Run ``specs`` (``scheduler``: ``"serial"``, None for a local cluster, or an address); results by index."""
     out: list[PointResult] = []
 
@@ -348,7 +348,7 @@ def run_points(specs: list[PointSpec], scheduler: str | None, workers: int | Non
         for i, s in enumerate(specs):
             done(run_point(s), 0)
         return sorted(out, key=lambda r: r.index)
-    with dask_client(scheduler, workers) as (client, where):
+    with dask_client(scheduler, workers, timeout_s) as (client, where):
         if on_start:
             on_start(where)
         run_on_client(client, specs, done)
@@ -510,7 +510,7 @@ def check_collect(cfg: SweepConfig, source: str) -> None:
 
 
 def run_sweep(cfg: SweepConfig, source: str, out_dir: Path, scheduler: str | None, workers: int | None,
-              on_result=None, on_start=None) -> tuple[SweepResult, list[Path]]:
+              on_result=None, on_start=None, timeout_s: float = 20.0) -> tuple[SweepResult, list[Path]]:
     """Build the design, skip completed points, run the rest; returns the result and the inputs."""
     from ..config import read_yaml
 
@@ -524,7 +524,7 @@ def run_sweep(cfg: SweepConfig, source: str, out_dir: Path, scheduler: str | Non
         for r in done.values():
             on_result(r, 0)
     t0 = time.perf_counter()
-    ran = run_points(todo, scheduler, workers, on_result, on_start) if todo else []
+    ran = run_points(todo, scheduler, workers, on_result, on_start, timeout_s) if todo else []
     res = assemble(design, sorted([*done.values(), *ran], key=lambda r: r.index), [o.name for o in cfg.collect])
     res.elapsed_s = time.perf_counter() - t0
     inputs = [cfg.base] + ([cfg.design.table] if cfg.design.table is not None else [])
