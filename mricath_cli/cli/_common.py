@@ -201,9 +201,10 @@ def counter(bar: Bar):
     return lambda done, total: bar.update(done, total=total)
 
 
-def stage_progress(unit: str):
-    """The ``progress(iterable, total, label)`` callback the stages take, counting ``unit``."""
-    return lambda it, n=None, label="": progress(it, n, label, unit)
+def stage_progress(unit: str, units: dict[str, str] | None = None):
+    """The ``progress(iterable, total, label)`` callback the stages take, counting ``unit``
+    (or ``units[label]`` for the bars whose label it names)."""
+    return lambda it, n=None, label="": progress(it, n, label, (units or {}).get(label, unit))
 
 
 # ---- summaries --------------------------------------------------------------------------

@@ -27,7 +27,7 @@ def reconstruct(
         cfg, text = load_config(ReconstructConfig, config, set_)
         out_p = output_file(out or Path("shapes_measured.h5"), "shape_set")
         rig_p = output_file(rig_out or out_p.with_name("rig.h5"), "rig", "--rig-out") if cfg.rig is None else None
-        res = run_reconstruct(cfg, str(config), progress=stage_progress("frames"), rig_cache=rig_p)
+        res = run_reconstruct(cfg, str(config), progress=stage_progress("frames", {"detecting boards": "board images"}), rig_cache=rig_p)
         with outputs():  # the rig and the shapes appear together
             if res.calibrated:
                 write_rig(rig_p, res.rig, Provenance.for_inputs("reconstruct", text, config, res.calib_inputs))

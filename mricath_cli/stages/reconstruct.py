@@ -207,7 +207,7 @@ def calibrate_lens(cfg: ReconstructConfig, base: Path, source: str, size) -> tup
 
 
 def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCameraConfig, board_in_catheter, source: str,
-                     intrinsics: CB.Intrinsics | None = None):
+                     intrinsics: CB.Intrinsics | None = None, progress=None):
     """Rig calibration and registration from in-memory board images (the last one: the registration image).
 
     Images whose boards are not found, or whose reprojection RMS makes them outliers
@@ -225,7 +225,7 @@ def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCame
         K0, dist0 = intrinsics.K, intrinsics.dist
         cam = cam.model_copy(update={"estimate_focal": False, "estimate_k1": False, "estimate_k2": False})
     pairs, why = [], {}
-    for i, (name, img) in enumerate(images):
+    for i, (name, img) in enumerate(images if progress is None else progress(images, len(images), "detecting boards")):
         dets = CB.find_boards(img, board)
         try:
             pairs.append(CB.pair_views(img, dets, board, K0, dist0))
@@ -267,7 +267,8 @@ def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCame
     return cal, used, rej, R_cc, t_cb - R_cc @ o
 
 
-def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, int]) -> tuple[RigData, CB.Calibration, list[Path]]:
+def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, int],
+              progress=None) -> tuple[RigData, CB.Calibration, list[Path]]:
     """Rig calibration from the board images plus the registration image (module doc)."""
     board = cfg.calibration.board.to_vision()
     files = resolve_images(cfg.calibration.images, base, source, "calibration.images")
@@ -275,7 +276,8 @@ def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, 
     images = [(str(fp), read_image(fp, size)) for fp in all_files]
     c = cfg.camera
     intr, lens_files = (calibrate_lens(cfg, base, source, size) if cfg.calibration.intrinsics is not None else (None, []))
-    cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, c, cfg.registration.board_in_catheter, source, intr)
+    cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, c, cfg.registration.board_in_catheter, source, intr,
+                                                       progress)
     if intr is not None:
         cal.sigma = dict(intr.sigma)
         cal.notes.append(f"lens from {len(intr.used)} direct photos: RMS {intr.rms_px:.3f} px, f {intr.K[0, 0]:.1f} px, "
@@ -397,7 +399,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
         if rig_cache is not None and cached_rig_matches(rig_cache, key):
             rd, calibrated, reused = read_rig(rig_cache), False, True
         else:
-            rd, cal, calib_inputs = calibrate(cfg, base, source, size)
+            rd, cal, calib_inputs = calibrate(cfg, base, source, size, progress)
             rd.stats["calibration/key"] = (key, "", "sha256 of the board images and the calibration settings (rig reuse)")
             rejected = list(rd.stats["calibration/rejected_images"][0])
             calibrated = True
