@@ -5,7 +5,13 @@ Heavy imports happen inside the commands so ``mricath --help`` is instant.
 
 from __future__ import annotations
 
+import os as _os
 from typing import Optional
+
+# The command's own process: single-threaded BLAS from the start (small matrices; see
+# physics/_threads.py), set before numpy loads. A user's own setting wins.
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    _os.environ.setdefault(_v, "1")
 
 import typer
 

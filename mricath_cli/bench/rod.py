@@ -112,4 +112,25 @@ def run(quick: bool) -> list[str]:
                  f"speed-up ×{bmed / rmed:.1f}")
     if berr:
         lines.append(f"agreement with the baseline where it converged: max tip difference {max(berr):.2e} L")
+    lines.append(_thread_limit_line(cat, jobs[:3], s, p))
     return lines
+
+
+def _thread_limit_line(cat, jobs, s, p) -> str:
+    """The scoped BLAS limit (physics/_threads.py) against the same solves with BLAS's own thread count."""
+    from threadpoolctl import threadpool_info
+
+    from ..physics.rod import solve_rod
+
+    raw = solve_rod.__wrapped__  # the solver without its thread limit
+    n = max((i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"), default=1)
+    t_lim = statistics.median([_time(lambda: [solve_rod(cat, c, w, s, p) for c, w, _ in jobs]) for _ in range(3)])
+    t_raw = statistics.median([_time(lambda: [raw(cat, c, w, s, p) for c, w, _ in jobs]) for _ in range(3)])
+    return (f"BLAS thread limit scoped around the solver (numpy imported first, BLAS default {n} thread(s)): {len(jobs)} rod "
+            f"solves {1e3 * t_lim:.1f} ms, without the limit {1e3 * t_raw:.1f} ms (×{t_raw / t_lim:.2f})")
+
+
+def _time(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0

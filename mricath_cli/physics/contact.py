@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._threads import single_threaded
 from .equilibrium import EquilibriumResult, SolverOptions, evaluate, solve_equilibrium
 from .loads import PackedLoads
 from .prb import PRBModel, body_jacobian, forward_kinematics
@@ -274,6 +275,7 @@ def reduced_min_eig(J: np.ndarray, surface: Surface) -> np.ndarray:
     return out
 
 
+@single_threaded
 def solve_contact(model: PRBModel, loads: PackedLoads, surface: Surface, options: SolverOptions | None = None,
                   theta0: np.ndarray | None = None, body_per_link: int = 16) -> ContactResult:
     """Eq. (8) with unilateral frictionless tip contact, for a batch of B cases.

@@ -28,6 +28,7 @@ import numpy as np
 
 from ._so3 import cross, hat, left_jacobian_dT
 from .loads import PackedLoads
+from ._threads import single_threaded
 from .prb import PRBModel, chain, link_index
 
 
@@ -391,6 +392,7 @@ def solve_equilibrium(model: PRBModel, loads: PackedLoads, theta0: np.ndarray | 
                              time.perf_counter() - t0)
 
 
+@single_threaded
 def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, options: SolverOptions | None = None,
                 warm_start: bool = False, theta0=None, batch: int | None = None) -> EquilibriumResult:
     """Solve eq. (8) for B cases of currents (B, n_coils) and/or wrenches (:class:`WrenchArrays`).

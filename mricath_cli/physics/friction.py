@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._threads import single_threaded
 from .contact import Surface, _solve, _tip_kinematics, _with_tip_force, solve_contact
 from .equilibrium import SolverOptions, evaluate
 from .loads import PackedLoads
@@ -105,6 +106,7 @@ def _newton(resid, z, n_theta, opts: SolverOptions, L: float):
     return z, False
 
 
+@single_threaded
 def solve_friction(model: PRBModel, loads: PackedLoads, surface: Surface, mu: float, anchor_mm,
                    theta_anchor: np.ndarray | None = None, options: SolverOptions | None = None) -> FrictionResult:
     """Eq. (8) with a tip that touched ``surface`` at ``anchor_mm`` and Coulomb friction ``mu``, one case.

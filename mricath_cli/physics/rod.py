@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._threads import single_threaded
 from ._so3 import exp_so3, hat, left_jacobian
 from .catheter import Catheter
 from .loads import WrenchArrays, coil_points
@@ -759,6 +760,7 @@ def _sample(Y, rod: _Rod, ld: _Loads, s_out_mm):
     return y[..., 0:3] * rod.L, U @ Vt
 
 
+@single_threaded
 def solve_rod(catheter: Catheter, currents_a: np.ndarray | None, wrenches: WrenchArrays | None,
               s_out_mm: np.ndarray, params: RodParams | None = None, warm_start: bool = False,
               on_cases=None) -> RodSolution:
