@@ -45,8 +45,7 @@ def sweep(
 
             res, inputs = run_sweep(cfg, str(config), od, scheduler, workers, on_result,
                                     on_start=lambda w: (where.append(w), typer.echo(f"sweep: running on {w}", err=True)),
-                                    timeout_s=timeout_s)
-            bar.update(total=res.design.n_points)
+                                    timeout_s=timeout_s, on_design=lambda n: bar.update(0, total=n))
         with outputs():
             with atomic_path(csv_p) as tmp:
                 res.table().to_csv(tmp, index=False, float_format="%.9g")

@@ -345,8 +345,8 @@ def run_points(specs: list[PointSpec], scheduler: str | None, workers: int | Non
     if scheduler == "serial":
         if on_start:
             on_start("serial, in this process")
-        for i, s in enumerate(specs):
-            done(run_point(s), 0)
+        for k, s in enumerate(specs):
+            done(run_point(s), int(k + 1 < len(specs)))  # the next point starts at once
         return sorted(out, key=lambda r: r.index)
     with dask_client(scheduler, workers, timeout_s) as (client, where):
         if on_start:
@@ -510,13 +510,16 @@ def check_collect(cfg: SweepConfig, source: str) -> None:
 
 
 def run_sweep(cfg: SweepConfig, source: str, out_dir: Path, scheduler: str | None, workers: int | None,
-              on_result=None, on_start=None, timeout_s: float = 20.0) -> tuple[SweepResult, list[Path]]:
-    """Build the design, skip completed points, run the rest; returns the result and the inputs."""
+              on_result=None, on_start=None, timeout_s: float = 20.0, on_design=None) -> tuple[SweepResult, list[Path]]:
+    """Build the design, skip completed points, run the rest; returns the result and the inputs.
+    ``on_design(n_points)`` is told the number of points as soon as the design is built."""
     from ..config import read_yaml
 
     check_collect(cfg, source)
     _, base_text = read_yaml(cfg.base)
     design = build_design(cfg, source)
+    if on_design:
+        on_design(design.n_points)
     specs = point_specs(cfg, design, base_text, Path(out_dir))
     done = {s.index: r for s in specs if (r := completed(s)) is not None}
     todo = [s for s in specs if s.index not in done]
