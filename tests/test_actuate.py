@@ -159,6 +159,31 @@ def test_rod_target_is_reached_by_finite_differences_from_a_surrogate(catheter):
     assert np.linalg.norm(x2 - x) <= 1e-6
 
 
+def test_rod_forward_warm_started_columns_match_cold_ones(catheter):
+    """RodForward's columns start from the base point's rod state (no continuation, no parity check);
+    they give the cold finite-difference Jacobian and the same tips, in fewer Newton iterations."""
+    from mricath_cli.physics.inverse import RodForward
+    from mricath_cli.physics.rod import RodParams, solve_rod
+    from mricath_cli.stages.actuate import rod_tips
+
+    u = np.array([0.04, -0.03, 0.02])
+    warm = RodForward(catheter, RodParams(), None, 1e-6, catheter.coil_names)
+    cold = FiniteDifferenceForward(rod_tips(catheter, RodParams(), None), 3, "rod", 1e-6, catheter.coil_names)
+    pw, pc = warm.solve(u, None, True), cold.solve(u, None, True)
+    assert pw.ok and pc.ok
+    np.testing.assert_allclose(pw.tip_mm, pc.tip_mm, atol=1e-7)
+    np.testing.assert_allclose(pw.jac, pc.jac, atol=1e-3 * np.abs(pc.jac).max())
+    # the state is a valid warm start: same equilibrium, far fewer iterations than a cold solve
+    L = np.array([catheter.length_mm])
+    U = (u + np.eye(3) * 1e-6)
+    c = solve_rod(catheter, U, None, L, RodParams())
+    w = solve_rod(catheter, U, None, L, RodParams(), initial=pw.state)
+    np.testing.assert_allclose(w.positions_mm, c.positions_mm, atol=1e-7)
+    assert w.iterations.sum() < c.iterations.sum() and w.continuation.max() == 1
+    with pytest.raises(ValueError, match="do not fit this discretization"):
+        solve_rod(catheter, U, None, L, RodParams(segments=4), initial=pw.state)
+
+
 def test_finite_difference_forward_matches_the_analytic_derivative(catheter):
     m = PRBModel.uniform(catheter.tube, 3)
     u = np.array([0.03, -0.05, 0.02])

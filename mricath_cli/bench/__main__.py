@@ -16,14 +16,22 @@ def main(argv: list[str]) -> int:
     names = sorted(m.name for m in pkgutil.iter_modules(pkg.__path__) if not m.name.startswith("_"))
     if wanted:
         names = [n for n in names if n in wanted]
+    from . import TABLE_HEADER
+
     print(f"mricath benchmarks ({'quick' if quick else 'full'}); medians of repeated runs; ratios measured in this process")
+    rows = []
     for name in names:
         mod = importlib.import_module(f"mricath_cli.bench.{name}")
         t0 = time.perf_counter()
         print(f"\n== {name} ==")
         for line in mod.run(quick):
             print(line, flush=True)
+            if line.startswith("| "):
+                rows.append(line)
         print(f"({name}: {time.perf_counter() - t0:.1f} s)")
+    if rows:
+        print("\n== targets ==\n" + TABLE_HEADER)
+        print("\n".join(rows))
     return 0
 
 

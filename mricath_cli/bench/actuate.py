@@ -66,4 +66,40 @@ def run(quick: bool) -> list[str]:
                  f"({a.reached.sum()}/{N} reached, max residual {np.nanmax(a.residual_mm):.2g} mm, "
                  f"{a.n_forward_solves} solves); forward-FD baseline {tf:.3g} s ({f.reached.sum()}/{N} reached, "
                  f"{f.n_forward_solves} solves) (×{tf / ta:.1f})")
-    return lines
+    return lines + _rod_circle_lines(root, quick)
+
+
+def _rod_circle_lines(root, quick: bool) -> list[str]:
+    """``configs/actuate_circle.yaml`` (the rod inverted, then 3R/3R* evaluated), in process without
+    figures, against the same inverse with cold finite-difference columns (the previous method)."""
+    from ..config import ActuateConfig, load_config
+    from ..physics.inverse import FiniteDifferenceForward, solve_tip_path
+    from ..stages.actuate import build_path, inverse_options, make_forward, rod_tips, run_actuate
+    from ..stages.common import build_catheter
+    from ..stages.rod_shapes import rod_params
+    from ..stages.simulate import solver_options
+    from . import row
+
+    cfg, src = load_config(ActuateConfig, root / "configs" / "actuate_circle.yaml")
+    held = {}
+
+    def stage():
+        held["run"] = run_actuate(cfg, str(src))
+
+    t_stage = median_time(stage, repeat=1 if quick else 3, warmup=1)
+    res, n_solves = held["run"].result, held["run"].n_forward_solves
+    cat = build_catheter(cfg.catheter)[0]
+    X, P, *_ = build_path(cfg.path, cfg.limits, str(src))
+    cold = FiniteDifferenceForward(rod_tips(cat, rod_params(cfg.model.rod, solver_options(cfg.equilibrium)), None), cat.n_coils, "rod",
+                                   cfg.solver.fd_step_a, cat.coil_names)
+    n = 4 if quick else 8
+    t_cold = median_time(lambda: solve_tip_path(cold, X[:n], P, options=inverse_options(cfg), u_guess=res.currents_a[:n]),
+                         repeat=1, warmup=0)
+    warm = make_forward(cfg.model, cat, None, solver_options(cfg.equilibrium), cfg.solver.fd_step_a, str(src))
+    t_warm = median_time(lambda: solve_tip_path(warm, X[:n], P, options=inverse_options(cfg), u_guess=res.currents_a[:n]),
+                         repeat=1 if quick else 3, warmup=0)
+    return [f"actuate_circle.yaml with the rod (whole stage, no figures): {t_stage:.2f} s, {int(res.reached.sum())}/"
+            f"{res.reached.size} reached, {n_solves} forward solves; inverse on the first {n} points from the "
+            f"found currents: warm-started columns {t_warm:.3f} s, cold columns {t_cold:.3f} s (×{t_cold / t_warm:.1f})",
+            row("`actuate_circle.yaml` with the rod model", f"{t_stage:.2f} s", "≤ 2 s",
+                f"inverse ×{t_cold / t_warm:.1f} faster than cold FD columns", t_stage <= 2.0)]

@@ -1,8 +1,9 @@
 """Rod solver speed: one solve per case on the paper's Table I loads and at 0.1 A coil currents.
 
-Baseline (same process): textbook single shooting, scipy ``solve_ivp`` (RK45, rtol 1e-8)
-piecewise between the load points + ``scipy.optimize.root`` (hybr) on the base wrench,
-no continuation. Target: median ≤ 20 ms per single solve (issue 3).
+Comparators (same process): the RK4-only floor (the solve's segment maps, each timed alone in
+the compiled RK4), cold solves for the warm-started trajectory, and textbook single shooting with
+scipy ``solve_ivp`` (RK45, rtol 1e-8) piecewise between the load points + ``scipy.optimize.root``
+(hybr) on the base wrench, no continuation. Targets: issue 13's table.
 """
 
 from __future__ import annotations
@@ -57,27 +58,49 @@ def _baseline_solve(catheter, currents, wr, s_c):
     return shoot(sol.x)[0:3], bool(sol.success)
 
 
-def run(quick: bool) -> list[str]:
+def _jobs(quick: bool):
     from ..config import CatheterConfig, load_config
     from ..physics.loads import stack_load_sets
-    from ..physics.rod import RodParams, solve_rod
     from ..stages.common import load_set_from_file
 
     root_dir = Path(__file__).resolve().parents[2] / "configs"
-    cfg, _ = load_config(CatheterConfig, root_dir / "catheter.yaml")
-    cat = cfg.to_physics()
+    cat = load_config(CatheterConfig, root_dir / "catheter.yaml")[0].to_physics()
     cases, *_ = load_set_from_file(root_dir / "loads" / "table1.yaml", cat)
-    L = cat.length_mm
-    s = np.linspace(0, L, 101)
     nc = cat.n_coils
     curr = [0.1 * np.eye(nc)[k][None] for k in range(nc)] + [np.full((1, nc), 0.1), np.array([[0.1, -0.1, 0.05]])]
     jobs = [(np.zeros((1, nc)), stack_load_sets([c]), c.name) for c in cases] + \
            [(c, None, f"currents={c[0].tolist()}") for c in curr]
-    if quick:
-        jobs = jobs[::3]
+    return cat, (jobs[::3] if quick else jobs), root_dir
+
+
+def _rk4_map_time(cat, p) -> float:
+    """Seconds per segment map: the compiled RK4 alone over one segment (the algorithm's floor)."""
+    from ..physics import rod as R
+    from ..physics._rod_kernel import rk4_kernel
+    from . import median_time
+
+    rod, _ = R._setup(cat, np.zeros((1, cat.n_coils)), None, p, 1)
+    K = 2000
+    Y = np.tile(R._unloaded(rod, 1)[0], (K // rod.M + 1, 1))[:K]
+    Y[:, 15:18] = 0.5
+    H = np.resize(rod.h, K)
+    z = np.zeros((K, 3))
+    C = np.ascontiguousarray(np.broadcast_to(rod.c, (K, 3)))
+    out = np.empty_like(Y)
+    return median_time(lambda: rk4_kernel(Y, H, z, z, C, np.zeros(3), np.zeros(3), False, rod.bt, rod.steps, out),
+                       repeat=9) / K
+
+
+def run(quick: bool) -> list[str]:
+    from ..physics.rod import RodParams, solve_rod
+    from . import row
+
+    cat, jobs, root_dir = _jobs(quick)
+    L = cat.length_mm
+    s = np.linspace(0, L, 101)
     p = RodParams()
     repeat = 3 if quick else 5
-    times, tips, conv = [], {}, []
+    times, tips, conv, work = [], {}, [], []
     for cur, w, name in jobs:
         solve_rod(cat, cur, w, s, p)  # warm-up
         ts = []
@@ -86,14 +109,78 @@ def run(quick: bool) -> list[str]:
             sol = solve_rod(cat, cur, w, s, p)
             ts.append(time.perf_counter() - t0)
         times.append(statistics.median(ts))
-        tips[name] = sol.positions_mm[0, -1]
+        tips[name] = sol.positions_mm[0]
         conv.append(bool(sol.converged[0]))
-    med = statistics.median(times)
-    worst = max(times)
-    lines = [f"rod (multiple shooting, RK4 {p.segments}x{p.steps_per_segment}): {len(jobs)} single solves "
-             f"(Table I + 0.1 A currents), median {1e3 * med:.2f} ms, max {1e3 * worst:.1f} ms, "
-             f"converged {sum(conv)}/{len(conv)}  [target ≤ 20 ms median: {'met' if med <= 0.02 else 'NOT met'}]"]
-    # baseline on a subset (it is slow and fails at the large loads)
+        work.append(int(sol.segment_maps[0]))
+    t_map = _rk4_map_time(cat, p)
+    floors = [n * t_map for n in work]
+    med, worst, fmed = statistics.median(times), max(times), statistics.median(floors)
+    lines = [f"rod (multiple shooting, RK4 {p.segments}x{p.steps_per_segment}, compiled Newton, condensed block solve): "
+             f"{len(jobs)} cold single solves (Table I + 0.1 A currents), median {1e3 * med:.2f} ms, max {1e3 * worst:.1f} ms, "
+             f"converged {sum(conv)}/{len(conv)}; RK4-only floor (segment maps × {1e6 * t_map:.2f} µs each) median "
+             f"{1e3 * fmed:.2f} ms",
+             row("Rod cold single solve, median over Table I and 0.1 A currents", f"{1e3 * med:.2f} ms", "≤ 3 ms",
+                 f"×{med / fmed:.2f} the RK4-only floor ({1e3 * fmed:.2f} ms)", med <= 3e-3)]
+    lines += _accuracy_lines(cat, jobs, s, tips, L)
+    lines += _trajectory_lines(cat, root_dir, s, p, quick)
+    lines += _segment_lines(cat, jobs[-1], quick)
+    lines += _baseline_lines(cat, jobs, tips, times, quick)
+    lines.append(_thread_limit_line(cat, jobs[:3], s, p))
+    return lines
+
+
+def _accuracy_lines(cat, jobs, s, tips, L) -> list[str]:
+    """The default tolerance against a 1e-14 solve of the same discretization: asserted ≤ 1e-9 L."""
+    from ..physics.rod import RodParams, solve_rod
+
+    tight = RodParams(tol=1e-14)
+    dev = max(np.abs(solve_rod(cat, c, w, s, tight).positions_mm[0] - tips[n]).max() for c, w, n in jobs) / L
+    assert dev <= 1e-9, f"rod shapes moved by {dev:.2e} L against a 1e-14-tolerance solve"
+    return [f"accuracy: max shape difference against a 1e-14-tolerance solve {dev:.1e} L (asserted ≤ 1e-9 L)"]
+
+
+def _trajectory_lines(cat, root_dir, s, p, quick) -> list[str]:
+    """Warm-started along the demo currents trajectory (configs/simulate_rod.yaml), per case."""
+    from ..physics.rod import solve_rod
+    from ..stages.common import read_currents_csv
+    from . import median_time, row
+
+    U = read_currents_csv(root_dir / "currents_demo.csv", cat.coil_names)
+    r = 2 if quick else 5
+    tw = median_time(lambda: solve_rod(cat, U, None, s, p, warm_start=True), repeat=r) / len(U)
+    tc = median_time(lambda: solve_rod(cat, U, None, s, p), repeat=r) / len(U)
+    return [f"rod along the demo trajectory ({len(U)} cases, warm-started): {1e3 * tw:.2f} ms per case; cold "
+            f"{1e3 * tc:.2f} ms per case",
+            row("Rod along the demo trajectory", f"{1e3 * tw:.2f} ms/case", "≤ 2 ms/case",
+                f"×{tc / tw:.1f} faster than cold solves ({1e3 * tc:.2f} ms)", tw <= 2e-3)]
+
+
+def _segment_lines(cat, job, quick) -> list[str]:
+    """Cost against the number of shooting segments: linear when the block solve is linear."""
+    from ..physics.rod import RodParams, solve_rod
+    from . import median_time, row
+
+    cur, w, name = job
+    s = np.array([cat.length_mm])
+    out = []
+    for m in (8, 16, 32, 64):
+        p = RodParams(segments=m)
+        sol = solve_rod(cat, cur, w, s, p)
+        t = median_time(lambda p=p: solve_rod(cat, cur, w, s, p), repeat=3 if quick else 7)
+        out.append((m, t, int(sol.segment_maps[0])))
+    per = [t / n for _, t, n in out]
+    growth = out[-1][1] / out[0][1]
+    txt = ", ".join(f"{m}: {1e3 * t:.2f} ms" for m, t, _ in out)
+    return [f"rod cost against segments ({name}): {txt}; time per segment map {1e6 * per[0]:.2f} → {1e6 * per[-1]:.2f} µs",
+            row("Rod cost in the number of segments, 8 → 64", f"×{growth:.1f} for ×8 segments", "linear (≈ ×8)",
+                f"per segment map ×{per[-1] / per[0]:.2f}", per[-1] <= 1.5 * per[0])]
+
+
+def _baseline_lines(cat, jobs, tips, times, quick) -> list[str]:
+    """Textbook single shooting with scipy on a subset (slow, and it fails at the large loads)."""
+    from ..physics.loads import stack_load_sets
+
+    L = cat.length_mm
     step = 4 if not quick else 3
     sub = jobs[::step]
     bt, bconv, berr = [], 0, []
@@ -104,15 +191,13 @@ def run(quick: bool) -> list[str]:
         bt.append(time.perf_counter() - t0)
         bconv += ok
         if ok:
-            berr.append(np.linalg.norm(tip - tips[name]) / L)
+            berr.append(np.linalg.norm(tip - tips[name][-1]) / L)
     bmed = statistics.median(bt)
     rmed = statistics.median(times[::step])
-    lines.append(f"baseline (scipy solve_ivp RK45 + root single shooting): {len(sub)} solves, median {1e3 * bmed:.1f} ms, "
-                 f"converged {bconv}/{len(sub)}; rod median on the same cases {1e3 * rmed:.2f} ms; "
-                 f"speed-up ×{bmed / rmed:.1f}")
+    lines = [f"baseline (scipy solve_ivp RK45 + root single shooting): {len(sub)} solves, median {1e3 * bmed:.1f} ms, "
+             f"converged {bconv}/{len(sub)}; rod median on the same cases {1e3 * rmed:.2f} ms; speed-up ×{bmed / rmed:.1f}"]
     if berr:
         lines.append(f"agreement with the baseline where it converged: max tip difference {max(berr):.2e} L")
-    lines.append(_thread_limit_line(cat, jobs[:3], s, p))
     return lines
 
 

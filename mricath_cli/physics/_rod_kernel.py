@@ -10,6 +10,28 @@ State y = [p (3), R row-major (9), n (3), m (3)], dimensionless (docs/rod.md):
 Same arithmetic as the vectorized numpy ``rod._rhs``/``rod._rk4``, which remain the
 reference the kernel is tested against; numba removes numpy's per-call overhead on the
 many small (…, 18) arrays of multiple shooting.
+
+Multiple shooting (all in compiled code, one case at a time)
+-----------------------------------------------------------
+The segment maps (the RK4 above and
+the point-load jumps), the joint mismatches, the forward-difference Jacobian blocks, the
+block-bidiagonal solve and the damped Newton loop. The numpy functions ``rod._residual`` and
+``rod._residual_and_jacobian`` are the reference these kernels are tested against.
+
+Unknowns and residuals (docs/rod.md): the base wrench w = (n, m)(0⁺) and the full state Y_k
+at each interior segment start (12 tangent coordinates: δp, δθ body, δn, δm); residuals r_k
+are the mismatches Φ_k(Y_k) ⊖ Y_{k+1} and, last, the free-tip wrench. With the segment
+Jacobians A_k = ∂Φ_k/∂Y_k the Newton system is
+
+    A_k δY_k − δY_{k+1} = −r_k   (k < M−1),        A_{M−1}[wrench rows] δY_{M−1} = −r_{M−1},
+
+with δY_0 = (0, 0, δw). It is solved by condensing (Bock's direct multiple shooting):
+δY_k = P_k δw + q_k with P_0 = [0; I], q_0 = 0, P_{k+1} = A_k P_k, q_{k+1} = A_k q_k + r_k,
+then the 6 × 6 system S δw = −t, S = A_{M−1}[6:] P_{M−1}, t = A_{M−1}[6:] q_{M−1} + r_{M−1}.
+That is O(M · 12² · 6) work, linear in the number of segments, instead of a dense
+(12M)³ inverse. The full shooting determinant is det J = ± det S with a sign fixed by M
+alone (the eliminated blocks are −I), so sign det S relative to the unloaded rod's gives
+the Morse-index parity of the equilibrium (``rod._parity``).
 """
 
 from __future__ import annotations
@@ -18,7 +40,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rhs1(y, fd, mud, c, us, d, shear, b, out):
     # R (row-major) and Rᵀm
     r00, r01, r02 = y[3], y[4], y[5]
@@ -63,6 +85,29 @@ def _rhs1(y, fd, mud, c, us, d, shear, b, out):
 
 
 @njit(cache=True)
+def _rk4_row(y0, h, steps, fd, mud, c, us, d, shear, b, y, k1, k2, k3, k4, yt):
+    """Integrate one state y0 (18,) over length h with RK4 in ``steps`` steps, into y."""
+    for i in range(18):
+        y[i] = y0[i]
+    dt = h / steps
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    for _ in range(steps):
+        _rhs1(y, fd, mud, c, us, d, shear, b, k1)
+        for i in range(18):
+            yt[i] = y[i] + half * k1[i]
+        _rhs1(yt, fd, mud, c, us, d, shear, b, k2)
+        for i in range(18):
+            yt[i] = y[i] + half * k2[i]
+        _rhs1(yt, fd, mud, c, us, d, shear, b, k3)
+        for i in range(18):
+            yt[i] = y[i] + dt * k3[i]
+        _rhs1(yt, fd, mud, c, us, d, shear, b, k4)
+        for i in range(18):
+            y[i] = y[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+
+
+@njit(cache=True)
 def rk4_kernel(Y, H, FD, MUD, C, us, d, shear, b, steps, out):
     """Integrate each row of Y (K, 18) over length H[k] with RK4 in ``steps`` steps; C (K, 3): the
     compliances c = EI_ref / (EI_x, EI_y, GJ) of each row's section (0: rigid)."""
@@ -74,26 +119,402 @@ def rk4_kernel(Y, H, FD, MUD, C, us, d, shear, b, steps, out):
     yt = np.empty(18)
     y = np.empty(18)
     for k in range(K):
-        for i in range(18):
-            y[i] = Y[k, i]
-        dt = H[k] / steps
-        half = 0.5 * dt
-        sixth = dt / 6.0
-        fd = FD[k]
-        mud = MUD[k]
-        c = C[k]
-        for _ in range(steps):
-            _rhs1(y, fd, mud, c, us, d, shear, b, k1)
-            for i in range(18):
-                yt[i] = y[i] + half * k1[i]
-            _rhs1(yt, fd, mud, c, us, d, shear, b, k2)
-            for i in range(18):
-                yt[i] = y[i] + half * k2[i]
-            _rhs1(yt, fd, mud, c, us, d, shear, b, k3)
-            for i in range(18):
-                yt[i] = y[i] + dt * k3[i]
-            _rhs1(yt, fd, mud, c, us, d, shear, b, k4)
-            for i in range(18):
-                y[i] = y[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+        _rk4_row(Y[k], H[k], steps, FD[k], MUD[k], C[k], us, d, shear, b, y, k1, k2, k3, k4, yt)
         for i in range(18):
             out[k, i] = y[i]
+
+
+# ---------------------------------------------------------------------------------------
+# multiple shooting
+# ---------------------------------------------------------------------------------------
+
+_NX = 18
+_NT = 12
+_SMALL2 = 0.25**2  # as physics/_series.py: Taylor series below φ = 0.25
+
+
+@njit(cache=True)
+def _seg_end(y0, lam, h, steps, c, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, W, out):
+    """Φ_k: integrate one segment from y0 and apply the point-load jump at its end, into out.
+
+    Loads are scaled by the continuation factor λ; W (≥ 7, 18) is scratch.
+    """
+    for i in range(3):
+        W[6, i] = lam * fd[i]
+        W[6, 3 + i] = lam * mud[i]
+    _rk4_row(y0, h, steps, W[6, 0:3], W[6, 3:6], c, us, d, shear, b, out, W[0], W[1], W[2], W[3], W[4])
+    R = out[3:12]
+    for i in range(3):
+        rf = R[3 * i] * Fb[0] + R[3 * i + 1] * Fb[1] + R[3 * i + 2] * Fb[2]
+        rt = R[3 * i] * Tb[0] + R[3 * i + 1] * Tb[1] + R[3 * i + 2] * Tb[2]
+        W[5, i] = Fw[i] + rf
+        W[5, 3 + i] = Tw[i] + rt
+        W[5, 6 + i] = R[3 * i] * mu[0] + R[3 * i + 1] * mu[1] + R[3 * i + 2] * mu[2]
+    v0, v1, v2 = W[5, 6], W[5, 7], W[5, 8]  # (R μ) × b adds to the point couple
+    W[5, 3] += v1 * b[2] - v2 * b[1]
+    W[5, 4] += v2 * b[0] - v0 * b[2]
+    W[5, 5] += v0 * b[1] - v1 * b[0]
+    for i in range(6):
+        out[12 + i] -= lam * W[5, i]
+
+
+@njit(cache=True, inline="always")
+def _dot_cols(yn, ye, i, j):
+    """(R_nᵀ R_e)_ij for row-major rotations stored at y[3:12]."""
+    return yn[3 + i] * ye[3 + j] + yn[6 + i] * ye[6 + j] + yn[9 + i] * ye[9 + j]
+
+
+@njit(cache=True)
+def _mismatch(ye, yn, last, out):
+    """Residual block (12,): Φ_k(Y_k) ⊖ Y_{k+1}; the last segment's tip wrench goes in out[6:12]."""
+    if last:
+        for i in range(6):
+            out[i] = 0.0
+            out[6 + i] = ye[12 + i]
+        return
+    for i in range(3):
+        out[i] = ye[i] - yn[i]
+    out[3] = 0.5 * (_dot_cols(yn, ye, 2, 1) - _dot_cols(yn, ye, 1, 2))  # vee(skew(R_nᵀ R_e))
+    out[4] = 0.5 * (_dot_cols(yn, ye, 0, 2) - _dot_cols(yn, ye, 2, 0))
+    out[5] = 0.5 * (_dot_cols(yn, ye, 1, 0) - _dot_cols(yn, ye, 0, 1))
+    for i in range(6):
+        out[6 + i] = ye[12 + i] - yn[12 + i]
+
+
+@njit(cache=True)
+def _residual(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, W, r):
+    """Flat shooting residual r (12 (M − 1) + 6,) of one case at segment starts Y (M, 18)."""
+    M = Y.shape[0]
+    ye = np.empty(_NX)
+    blk = np.empty(_NT)
+    for k in range(M):
+        _seg_end(Y[k], lam, h[k], steps, C[k], fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b,
+                 W, ye)
+        if k < M - 1:
+            _mismatch(ye, Y[k + 1], False, blk)
+            for i in range(_NT):
+                r[_NT * k + i] = blk[i]
+        else:
+            for i in range(6):
+                r[_NT * k + i] = ye[12 + i]
+
+
+@njit(cache=True)
+def _jacobian(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, W, A, r):
+    """Residual r and the segment Jacobian blocks A (M, 12, 12) by forward differences.
+
+    p does not enter the right-hand side, so ∂Φ/∂p = [I; 0]; the 3 rotation columns perturb
+    R by R ê_a ε, the 6 wrench columns by ε max(1, ‖(n, m)_k‖∞) (as ``rod._residual_and_jacobian``).
+    """
+    M = Y.shape[0]
+    ye = np.empty(_NX)
+    yp = np.empty(_NX)
+    b0 = np.empty(_NT)
+    b1 = np.empty(_NT)
+    for k in range(M):
+        last = k == M - 1
+        yn = Y[k + 1] if not last else Y[k]
+        args_k = (lam, h[k], steps, C[k], fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k])
+        _seg_end(Y[k], *args_k, us, d, shear, b, W, ye)
+        _mismatch(ye, yn, last, b0)
+        for i in range(_NT):
+            if not last:
+                r[_NT * k + i] = b0[i]
+            elif i >= 6:
+                r[_NT * k + i - 6] = b0[i]
+            for j in range(_NT):
+                A[k, i, j] = 0.0
+        if not last:
+            for i in range(3):
+                A[k, i, i] = 1.0
+        sc = 1.0
+        for i in range(12, 18):
+            sc = max(sc, abs(Y[k, i]))
+        for col in range(9):
+            for i in range(_NX):
+                yp[i] = Y[k, i]
+            if col < 3:
+                eps = fd_step
+                # R ê_a e_j = R (e_a × e_j): column a+1 gains R's column a+2, column a+2 loses column a+1
+                a1, a2 = (col + 1) % 3, (col + 2) % 3
+                for i in range(3):
+                    yp[3 + 3 * i + a1] += eps * Y[k, 3 + 3 * i + a2]
+                    yp[3 + 3 * i + a2] -= eps * Y[k, 3 + 3 * i + a1]
+            else:
+                eps = fd_step * sc
+                yp[12 + col - 3] += eps
+            _seg_end(yp, *args_k, us, d, shear, b, W, ye)
+            _mismatch(ye, yn, last, b1)
+            for i in range(_NT):
+                A[k, i, 3 + col] = (b1[i] - b0[i]) / eps
+
+
+@njit(cache=True)
+def _condensed_solve(A, r, delta):
+    """Solve the block-bidiagonal Newton system J δ = −r by condensing (module docstring).
+
+    Returns (ok, sign det S); ok is False when S is singular or not finite.
+    """
+    M = A.shape[0]
+    P = np.zeros((M, _NT, 6))
+    q = np.zeros((M, _NT))
+    for i in range(6):
+        P[0, 6 + i, i] = 1.0
+    for k in range(M - 1):
+        for i in range(_NT):
+            acc = r[_NT * k + i]
+            for l in range(_NT):
+                acc += A[k, i, l] * q[k, l]
+            q[k + 1, i] = acc
+            for j in range(6):
+                s = 0.0
+                for l in range(_NT):
+                    s += A[k, i, l] * P[k, l, j]
+                P[k + 1, i, j] = s
+    S = np.empty((6, 6))
+    t = np.empty(6)
+    kl = M - 1
+    for i in range(6):
+        acc = r[_NT * kl + i]
+        for l in range(_NT):
+            acc += A[kl, 6 + i, l] * q[kl, l]
+        t[i] = -acc
+        for j in range(6):
+            s = 0.0
+            for l in range(_NT):
+                s += A[kl, 6 + i, l] * P[kl, l, j]
+            S[i, j] = s
+    ok, sign = _lu_solve6(S, t)
+    if not ok:
+        return False, 0.0
+    for i in range(6):
+        delta[i] = t[i]
+    for k in range(1, M):
+        o = 6 + _NT * (k - 1)
+        for i in range(_NT):
+            acc = q[k, i]
+            for j in range(6):
+                acc += P[k, i, j] * t[j]
+            delta[o + i] = acc
+    return True, sign
+
+
+@njit(cache=True)
+def _lu_solve6(S, t):
+    """In place: t ← S⁻¹ t by Gaussian elimination with partial pivoting; (ok, sign det S)."""
+    n = S.shape[0]
+    sign = 1.0
+    big = 0.0
+    for i in range(n):
+        for j in range(n):
+            big = max(big, abs(S[i, j]))
+    if not np.isfinite(big) or big == 0.0:
+        return False, 0.0
+    for c in range(n):
+        p = c
+        for i in range(c + 1, n):
+            if abs(S[i, c]) > abs(S[p, c]):
+                p = i
+        if abs(S[p, c]) <= 1e-14 * big:
+            return False, 0.0
+        if p != c:
+            sign = -sign
+            for j in range(n):
+                S[c, j], S[p, j] = S[p, j], S[c, j]
+            t[c], t[p] = t[p], t[c]
+        if S[c, c] < 0.0:
+            sign = -sign
+        for i in range(c + 1, n):
+            f = S[i, c] / S[c, c]
+            for j in range(c, n):
+                S[i, j] -= f * S[c, j]
+            t[i] -= f * t[c]
+    for c in range(n - 1, -1, -1):
+        acc = t[c]
+        for j in range(c + 1, n):
+            acc -= S[c, j] * t[j]
+        t[c] = acc / S[c, c]
+    return True, sign
+
+
+@njit(cache=True)
+def _exp_times(R, th, out):
+    """out = R exp(θ̂) (row-major 3 × 3 in flat slices), Rodrigues with Taylor series below φ = 0.25."""
+    phi2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2]
+    if phi2 < _SMALL2:
+        a, bb, term_a, term_b = 0.0, 0.0, 1.0, 0.5
+        for k in range(6):
+            a += term_a
+            bb += term_b
+            term_a *= -phi2 / ((2 * k + 2) * (2 * k + 3))
+            term_b *= -phi2 / ((2 * k + 3) * (2 * k + 4))
+    else:
+        p = np.sqrt(phi2)
+        a = np.sin(p) / p
+        bb = (1.0 - np.cos(p)) / phi2
+    x, y, z = th[0], th[1], th[2]
+    E = np.empty((3, 3))  # I + a θ̂ + b θ̂²
+    E[0, 0] = 1.0 - bb * (y * y + z * z)
+    E[1, 1] = 1.0 - bb * (x * x + z * z)
+    E[2, 2] = 1.0 - bb * (x * x + y * y)
+    E[0, 1] = -a * z + bb * x * y
+    E[1, 0] = a * z + bb * x * y
+    E[0, 2] = a * y + bb * x * z
+    E[2, 0] = -a * y + bb * x * z
+    E[1, 2] = -a * x + bb * y * z
+    E[2, 1] = a * x + bb * y * z
+    for i in range(3):
+        for j in range(3):
+            out[3 * i + j] = R[3 * i] * E[0, j] + R[3 * i + 1] * E[1, j] + R[3 * i + 2] * E[2, j]
+
+
+@njit(cache=True)
+def _retract(Y, delta, alpha, out):
+    """out = Y ⊕ α δ: p + δp, R exp(δθ̂), n + δn, m + δm (segment 0: only δn, δm)."""
+    M = Y.shape[0]
+    th = np.empty(3)
+    for k in range(M):
+        for i in range(_NX):
+            out[k, i] = Y[k, i]
+        if k == 0:
+            for i in range(6):
+                out[0, 12 + i] += alpha * delta[i]
+            continue
+        o = 6 + _NT * (k - 1)
+        for i in range(3):
+            out[k, i] += alpha * delta[o + i]
+            th[i] = alpha * delta[o + 3 + i]
+            out[k, 12 + i] += alpha * delta[o + 6 + i]
+            out[k, 15 + i] += alpha * delta[o + 9 + i]
+        _exp_times(Y[k, 3:12], th, out[k, 3:12])
+
+
+@njit(cache=True)
+def _max_rotation(delta, M):
+    rot = 0.0
+    for k in range(1, M):
+        o = 6 + _NT * (k - 1) + 3
+        rot = max(rot, np.sqrt(delta[o] ** 2 + delta[o + 1] ** 2 + delta[o + 2] ** 2))
+    return rot
+
+
+@njit(cache=True)
+def _scale(Y):
+    s = 1.0
+    for k in range(Y.shape[0]):
+        for i in range(12, 18):
+            s = max(s, abs(Y[k, i]))
+    return s
+
+
+@njit(cache=True)
+def _norms(r):
+    s, m = 0.0, 0.0
+    for v in r:
+        s += v * v
+        m = max(m, abs(v))
+    return np.sqrt(s), m
+
+
+@njit(cache=True)
+def _line_search(Y, delta, r, args, W, Yt, rt):
+    """Backtracking on ‖r‖₂ (Armijo, 10 halvings), the first step capped at 1 rad of rotation.
+
+    On success Yt, rt hold the accepted iterate; returns (accepted, ‖rt‖₂, residuals evaluated).
+    """
+    M = Y.shape[0]
+    alpha = min(1.0, 1.0 / max(_max_rotation(delta, M), 1e-300))
+    norm0 = _norms(r)[0]
+    for t in range(10):
+        _retract(Y, delta, alpha, Yt)
+        _residual(Yt, *args, W, rt)
+        nt = _norms(rt)[0]
+        if np.isfinite(nt) and nt <= (1.0 - 1e-4 * alpha) * norm0:
+            return True, nt, t + 1
+        alpha *= 0.5
+    return False, norm0, 10
+
+
+@njit(cache=True)
+def _workspace(M):
+    """Scratch of one case: W (segment maps), A (Jacobian blocks), r and δ (flat, 12 (M − 1) + 6)."""
+    N = _NT * (M - 1) + 6
+    return np.empty((8, _NX)), np.empty((M, _NT, _NT)), np.zeros(N), np.empty(N)
+
+
+@njit(cache=True)
+def _newton_case(Y, args, tol, max_iter, fd_step):
+    """Damped Newton with a fresh Jacobian every iteration, in place on Y (M, 18).
+
+    Stops when max |r| ≤ tol · max(1, ‖(n, m)‖∞) (converged), when the line search fails,
+    when ‖r‖₂ has not halved over 6 iterations (stagnation) or after ``max_iter``.
+    Returns (converged, iterations, max |r|, segment maps integrated).
+    """
+    M = Y.shape[0]
+    W, A, r, delta = _workspace(M)
+    rt = np.empty(r.size)
+    Yt = np.empty_like(Y)
+    hist = np.empty(max_iter + 1)
+    _residual(Y, *args, W, r)
+    work = M
+    nrm, res = _norms(r)
+    if not np.isfinite(res):
+        return False, 0, res, work
+    if res <= tol * _scale(Y):
+        return True, 0, res, work
+    hist[0] = nrm
+    nt = nrm
+    it = 0
+    while it < max_iter:
+        _jacobian(Y, *args, fd_step, W, A, r)
+        work += 10 * M
+        ok, _ = _condensed_solve(A, r, delta)
+        if ok:
+            ok, nt, tries = _line_search(Y, delta, r, args, W, Yt, rt)
+            work += tries * M
+        it += 1
+        if not ok:
+            return False, it, res, work
+        Y[:, :] = Yt
+        r[:] = rt
+        res = _norms(r)[1]
+        if res <= tol * _scale(Y):
+            return True, it, res, work
+        hist[it] = nt
+        if it >= 6 and nt > 0.5 * hist[it - 6]:
+            return False, it, res, work
+    return False, it, res, work
+
+
+@njit(cache=True)
+def newton_batch(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
+                 conv, iters, res, work):
+    """:func:`_newton_case` for every case b of Y (B, M, 18), in place; tol (B,) per case."""
+    for k in range(Y.shape[0]):
+        args = (lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b)
+        c, it, rs, w = _newton_case(Y[k], args, tol[k], max_iter, fd_step)
+        conv[k], iters[k], res[k], work[k] = c, it, rs, w
+
+
+@njit(cache=True)
+def jacobian_sign_batch(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out):
+    """sign det S of the condensed shooting system per case (0 where singular)."""
+    W, A, r, delta = _workspace(Y.shape[1])
+    for k in range(Y.shape[0]):
+        _jacobian(Y[k], lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b,
+                  fd_step, W, A, r)
+        ok, sign = _condensed_solve(A, r, delta)
+        out[k] = sign if ok else 0.0
+
+
+@njit(cache=True)
+def jacobian_blocks(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, A, r):
+    """The residual (N,) and Jacobian blocks (M, 12, 12) of one case (for the tests)."""
+    W = np.empty((8, _NX))
+    _jacobian(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, W, A, r)
+
+
+@njit(cache=True)
+def condensed_step(A, r, delta):
+    """The Newton step δ solving J δ = −r from the blocks (for the tests); returns (ok, sign det S)."""
+    return _condensed_solve(A, r, delta)

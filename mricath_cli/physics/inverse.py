@@ -241,6 +241,56 @@ class FiniteDifferenceForward:
         return ((x - point.tip_mm) / self.step_a).T
 
 
+class RodForward(FiniteDifferenceForward):
+    """The Cosserat rod's tip map, dx/du by forward differences of step ``step_a``.
+
+    Each point starts from the last accepted point's rod state (``ForwardPoint.state``), and
+    the ``n_coils`` difference columns start from the base point's own solution: one short
+    compiled Newton each instead of a cold solve with continuation. The columns skip the
+    stability check (they are perturbations of a checked point). A start that fails falls
+    back to continuation from the unloaded rod inside :func:`~.rod.solve_rod`.
+    """
+
+    def __init__(self, catheter, params, wrenches=None, step_a: float = 1e-5, coil_names=None, name: str = "rod"):
+        from dataclasses import replace
+
+        super().__init__(self._tips, catheter.n_coils, name, step_a, coil_names)
+        self.catheter = catheter
+        self.params = params
+        self.column_params = replace(params, check_stability=False)
+        self.wrenches = wrenches
+        self._s = np.array([catheter.length_mm])
+
+    def _rod(self, U, initial, params):
+        from .rod import solve_rod
+
+        return solve_rod(self.catheter, U, self.wrenches, self._s, params, initial=initial)  # one load set, broadcast
+
+    def _tips(self, U):
+        sol = self._rod(np.atleast_2d(U), None, self.params)
+        return sol.positions_mm[:, -1], sol.converged
+
+    def solve(self, currents_a, state, need_jac: bool) -> ForwardPoint:
+        u = np.asarray(currents_a, float)
+        base = self._rod(u[None], state, self.params)
+        self.n_solves += 1
+        if not base.converged[0]:
+            return ForwardPoint(np.full(3, np.nan), False, state, None, "rod solve did not converge")
+        point = ForwardPoint(base.positions_mm[0, -1], True, base.state[:1], None)
+        if need_jac:
+            point.jac = self.jacobian(u, point)
+        return point
+
+    def jacobian(self, currents_a, point: ForwardPoint) -> np.ndarray:
+        """dx/du (3, n_coils): columns warm-started from the point's own rod state."""
+        u = np.asarray(currents_a, float)
+        cols = self._rod(u + np.eye(self.n_coils) * self.step_a, point.state, self.column_params)
+        self.n_solves += self.n_coils
+        if not np.all(cols.converged):
+            return np.full((3, self.n_coils), np.nan)
+        return ((cols.positions_mm[:, -1] - point.tip_mm) / self.step_a).T
+
+
 # ---------------------------------------------------------------------------------------
 # Damped Newton on the currents along a path
 # ---------------------------------------------------------------------------------------

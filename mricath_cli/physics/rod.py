@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._threads import single_threaded
-from ._so3 import exp_so3, hat, left_jacobian
+from ._so3 import cross, exp_so3, hat, left_jacobian
 from .catheter import Catheter
 from .loads import WrenchArrays, coil_points
 
@@ -117,6 +117,8 @@ class RodSolution:
     solve_time_s: np.ndarray  # (B,)
     continuation: np.ndarray = field(default=None)  # (B,) continuation steps used (1: direct)
     stable: np.ndarray = field(default=None)  # (B,) even Morse-index parity (see docs/rod.md); True when unchecked
+    state: np.ndarray = field(default=None)  # (B, M, 18) segment-start states: ``initial`` of a later solve
+    segment_maps: np.ndarray = field(default=None)  # (B,) segment integrations performed (the solve's RK4 work)
 
 
 # ---------------------------------------------------------------------------------------
@@ -478,99 +480,39 @@ def _residual_and_jacobian(Y, rod: _Rod, ld: _Loads, fd_step: float):
     return r, J
 
 
-def _scale(Y):
-    return np.maximum(1.0, np.abs(Y[..., 12:18]).max(axis=(1, 2)))
+def _kernel_args(rod: _Rod, ld: _Loads):
+    """The per-case and shared arrays of the compiled shooting kernels (``_rod_kernel``)."""
+    B, M = ld.Fw.shape[:2]
+    f = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+    C = rod.cseg if rod.cseg is not None else np.broadcast_to(rod.c, (M, 3))
+    mud = np.zeros((B, M, 3)) if ld.mud is None else ld.mud
+    us = rod.us if rod.ush is not None else np.zeros(3)
+    d = np.zeros(3) if rod.d is None else rod.d
+    return (f(ld.lam), f(rod.h), int(rod.steps), f(C), f(ld.fd), f(mud), f(ld.Fw), f(ld.Fb), f(ld.Tw), f(ld.Tb),
+            f(ld.mu), f(us), f(d), rod.d is not None, f(rod.bt))
 
 
-def _inverse(J):
-    """Batched inverse; singular systems fall back to the pseudo-inverse."""
-    try:
-        H = np.linalg.inv(J)
-        if np.all(np.isfinite(H)):
-            return H
-    except np.linalg.LinAlgError:
-        pass
-    return np.linalg.pinv(J)
+def _newton(Y, rod: _Rod, ld: _Loads, p: RodParams, tol):
+    """Damped Newton on the multiple-shooting system, per case in compiled code.
 
-
-def _newton(Y, rod: _Rod, ld: _Loads, p: RodParams, tol: float):
-    """Damped quasi-Newton on the multiple-shooting system for a batch.
-
-    A fresh finite-difference Jacobian is taken whenever the last step was not a full,
-    strongly contracting one; otherwise the inverse is updated by Broyden's rank-one
-    formula. A backtracking line search on ‖r‖₂ globalizes; cases that stagnate
-    (no halving of ‖r‖ over 6 iterations) or exhaust ``max_iter`` are returned unconverged.
-    Returns Y, converged, iterations, residual (max-abs).
+    Every iteration takes a fresh forward-difference Jacobian and solves the block-bidiagonal
+    system by condensing (``_rod_kernel``: linear in the number of segments); a
+    backtracking line search on ‖r‖₂ globalizes. Cases that stagnate (no halving of ‖r‖ over
+    6 iterations), whose line search fails or that exhaust ``max_iter`` are returned
+    unconverged. ``tol`` is a scalar or one value per case.
+    Returns Y, converged, iterations, residual (max-abs), segment maps integrated.
     """
-    B, M = Y.shape[:2]
-    N = 12 * (M - 1) + 6
-    Y = Y.copy()
-    iters = np.zeros(B, int)
-    r = _residual(Y, rod, ld)
-    res = np.abs(r).max(axis=1)
-    conv = res <= tol * _scale(Y)
-    H = np.zeros((B, N, N))
-    broyden = np.zeros(B, bool)
-    hist = [np.linalg.norm(r, axis=1)]
-    active = np.flatnonzero(~conv & np.isfinite(res))
-    while active.size:
-        fresh = active[~broyden[active]]
-        if fresh.size:
-            rf, J = _residual_and_jacobian(Y[fresh], rod, ld.take(fresh), p.fd_step)
-            r[fresh] = rf
-            H[fresh] = _inverse(J)
-        la = ld.take(active)
-        Ya, ra, Ha = Y[active], r[active], H[active]
-        delta = -(Ha @ ra[..., None])[..., 0]
-        d = _unflat(delta, M)
-        rot = np.linalg.norm(d[..., 3:6], axis=-1).max(axis=1)
-        alpha = np.minimum(1.0, 1.0 / np.maximum(rot, 1e-300))
-        norm0 = np.linalg.norm(ra, axis=1)
-        Ynew, rnew = Ya.copy(), ra.copy()
-        ok = np.zeros(active.size, bool)
-        for _ in range(10):
-            todo = np.flatnonzero(~ok)
-            if not todo.size:
-                break
-            Yt = _retract(Ya[todo], alpha[todo, None, None] * d[todo])
-            rt = _residual(Yt, rod, la.take(todo))
-            nt = np.linalg.norm(rt, axis=1)
-            acc = np.isfinite(nt) & (nt <= (1.0 - 1e-4 * alpha[todo]) * norm0[todo])
-            Ynew[todo[acc]], rnew[todo[acc]] = Yt[acc], rt[acc]
-            ok[todo[acc]] = True
-            alpha[todo[~acc]] *= 0.5
-        iters[active] += 1
-        # a failed Broyden step is retried with a fresh Jacobian; a failed Newton step ends the case
-        retry = ~ok & broyden[active]
-        dead = ~ok & ~broyden[active]
-        nnew = np.linalg.norm(rnew, axis=1)
-        good = ok & (alpha == 1.0) & (nnew < 0.5 * norm0)
-        if np.any(good):
-            g = np.flatnonzero(good)
-            sv = delta[g]
-            yv = rnew[g] - ra[g]
-            Hg = Ha[g]
-            Hy = (Hg @ yv[..., None])[..., 0]
-            den = (sv * Hy).sum(axis=1)
-            okd = np.abs(den) > 1e-300
-            sH = (sv[:, None, :] @ Hg)[:, 0]
-            upd = (sv - Hy)[:, :, None] * sH[:, None, :] / np.where(okd, den, 1.0)[:, None, None]
-            H[active[g]] = Hg + upd * okd[:, None, None]
-            good[g[~okd]] = False
-        broyden[active] = good
-        Y[active[ok]] = Ynew[ok]
-        r[active[ok]] = rnew[ok]
-        res[active[ok]] = np.abs(rnew[ok]).max(axis=1)
-        c = ok & (res[active] <= tol * _scale(Ynew))
-        conv[active[c]] = True
-        nrm = np.linalg.norm(r, axis=1)
-        hist.append(nrm)
-        stall = np.zeros(active.size, bool)
-        if len(hist) > 6:
-            stall = nrm[active] > 0.5 * hist[-7][active]
-        keep = ~c & ~dead & (iters[active] < p.max_iter) & (~stall | retry)
-        active = active[keep]
-    return Y, conv, iters, res
+    from ._rod_kernel import newton_batch
+
+    B = Y.shape[0]
+    Y = np.array(Y, dtype=float, order="C")
+    conv = np.zeros(B, np.bool_)
+    iters = np.zeros(B, np.int64)
+    res = np.zeros(B)
+    work = np.zeros(B, np.int64)
+    tol = np.ascontiguousarray(np.broadcast_to(np.asarray(tol, float), (B,)))
+    newton_batch(Y, *_kernel_args(rod, ld), tol, int(p.max_iter), float(p.fd_step), conv, iters, res, work)
+    return Y, conv, iters, res, work
 
 
 # ---------------------------------------------------------------------------------------
@@ -604,10 +546,10 @@ def _statics_guess(Y, rod: _Rod, ld: _Loads):
         R = Y[..., 3:12].reshape(B, M, 3, 3)
         Tseg = -(R @ (lam * ld.mud)[..., None])[..., 0] @ rod.Bh.T * rod.h[None, :, None]
     Ft = F + fseg
-    Mt = np.cross(x, F) + T + np.cross(xm, fseg) + Tseg  # about the origin
+    Mt = cross(x, F) + T + cross(xm, fseg) + Tseg  # about the origin
     rc = lambda a: np.flip(np.cumsum(np.flip(a, 1), 1), 1)  # noqa: E731  Σ_{j ≥ k}
     n = rc(Ft)
-    m = rc(Mt) - np.cross(Y[..., 0:3], n)
+    m = rc(Mt) - cross(Y[..., 0:3], n)
     out = Y.copy()
     out[..., 12:15] = n
     out[..., 15:18] = m
@@ -642,6 +584,7 @@ def _continuation(Yu, Ystat, rod: _Rod, ld: _Loads, p: RodParams, level, guess=N
     Y = Yu.copy()
     iters = np.zeros(B, int)
     nsteps = np.zeros(B, int)
+    work = np.zeros(B, int)
     halv = np.zeros(B, int)
     res = np.full(B, np.inf)
     failed = np.zeros(B, bool)
@@ -659,17 +602,13 @@ def _continuation(Yu, Ystat, rod: _Rod, ld: _Loads, p: RodParams, level, guess=N
             st = act[start]
             if guess is not None and halv[st].max(initial=0) == 0:
                 Yg[start] = guess[st]
-            else:
-                Yg[start] = _statics_guess(Yu[st], rod, lt.take(np.flatnonzero(start)))
+            else:  # the statics guess on the unloaded shape is linear in the load factor
+                Yg[start] = Ystat[st]
+                Yg[start, :, 12:18] *= target[start, None, None]
         tol = np.where(target >= 1.0, p.tol, p.continuation_tol)
-        Yn = Yg.copy()
-        c = np.zeros(act.size, bool)
-        it = np.zeros(act.size, int)
-        r = np.zeros(act.size)
-        for tv in np.unique(tol):
-            sel = np.flatnonzero(tol == tv)
-            Yn[sel], c[sel], it[sel], r[sel] = _newton(Yg[sel], rod, lt.take(sel), p, float(tv))
+        Yn, c, it, r, w = _newton(Yg, rod, lt, p, tol)
         iters[act] += it
+        work[act] += w
         # branch following: a continuation step may not turn any cross-section by more
         # than max_step_rotation_rad (else it may have jumped to another equilibrium)
         cont = c & ((guess is None) | ~start)
@@ -689,7 +628,7 @@ def _continuation(Yu, Ystat, rod: _Rod, ld: _Loads, p: RodParams, level, guess=N
         growth[bad] = np.sqrt(growth[bad])
         failed[bad[halv[bad] > p.max_halvings]] = True
     # a case that failed along the way keeps its last iterate (flagged)
-    return Y, lam >= 1.0, iters, res, nsteps
+    return Y, lam >= 1.0, iters, res, nsteps, work
 
 
 # ---------------------------------------------------------------------------------------
@@ -715,13 +654,14 @@ def _solve_batch(rod: _Rod, ld: _Loads, p: RodParams, guess=None, on_done=None):
         level = level * max(1.0, float(rod.cseg[:, :2].max()))
     if guess is None:
         return _continuation(Yu, stat, rod, ld, p, level, on_done=on_done)
-    Y, conv, it, res, ns = _continuation(Yu, stat, rod, ld, p, level, guess)
+    Y, conv, it, res, ns, work = _continuation(Yu, stat, rod, ld, p, level, guess)
     if not conv.all():  # the previous solution was a poor start: begin again from the unloaded shape
         bad = np.flatnonzero(~conv)
-        Y2, c2, it2, r2, ns2 = _continuation(Yu[bad], stat[bad], rod, ld.take(bad), p, level[bad])
+        Y2, c2, it2, r2, ns2, w2 = _continuation(Yu[bad], stat[bad], rod, ld.take(bad), p, level[bad])
         Y[bad], conv[bad], res[bad], ns[bad] = Y2, c2, r2, ns2
         it[bad] += it2
-    return Y, conv, it, res, ns
+        work[bad] += w2
+    return Y, conv, it, res, ns, work
 
 
 _PARITY_CACHE: dict = {}  # sign det J of the unloaded rod per discretization (pure function of the key)
@@ -734,15 +674,18 @@ def _parity(Y, rod: _Rod, ld: _Loads, p: RodParams):
     −1 flags an equilibrium of odd Morse index (unstable) reached along the path from the
     stable unloaded rod.
     """
-    _, J = _residual_and_jacobian(Y, rod, ld, p.fd_step)
-    sgn = np.linalg.slogdet(J)[0]
+    from ._rod_kernel import jacobian_sign_batch
+
+    sgn = np.zeros(Y.shape[0])
+    jacobian_sign_batch(np.ascontiguousarray(Y), *_kernel_args(rod, ld), float(p.fd_step), sgn)
     key = (rod.nodes.tobytes(), rod.us.tobytes(), rod.c.tobytes(), None if rod.d is None else rod.d.tobytes(),
            rod.steps, p.fd_step, None if rod.cseg is None else rod.cseg.tobytes())
     ref = _PARITY_CACHE.get(key)
     if ref is None:
         l0 = ld.take([0]).with_lam([0.0])
-        _, J0 = _residual_and_jacobian(_unloaded(rod, 1), rod, l0, p.fd_step)
-        ref = _PARITY_CACHE.setdefault(key, float(np.linalg.slogdet(J0)[0][0]))
+        s0 = np.zeros(1)
+        jacobian_sign_batch(_unloaded(rod, 1), *_kernel_args(rod, l0), float(p.fd_step), s0)
+        ref = _PARITY_CACHE.setdefault(key, float(s0[0]))
     return sgn * ref
 
 
@@ -760,18 +703,32 @@ def _sample(Y, rod: _Rod, ld: _Loads, s_out_mm):
     return y[..., 0:3] * rod.L, U @ Vt
 
 
+def _initial_states(initial, rod: _Rod, B: int):
+    """Validate and broadcast warm-start states (B or 1, M, 18) of an earlier solve."""
+    Y0 = np.asarray(initial, float)
+    if Y0.ndim != 3 or Y0.shape[1:] != (rod.M, _NX) or Y0.shape[0] not in (1, B):
+        raise ValueError(f"initial states of shape {Y0.shape} do not fit this discretization ({B} or 1, {rod.M}, {_NX}): "
+                         "they must come from a solve of the same catheter and rod parameters")
+    if not np.all(np.isfinite(Y0)):
+        raise ValueError("initial states are not finite")
+    return np.ascontiguousarray(np.broadcast_to(Y0, (B, rod.M, _NX)))
+
+
 @single_threaded
 def solve_rod(catheter: Catheter, currents_a: np.ndarray | None, wrenches: WrenchArrays | None,
               s_out_mm: np.ndarray, params: RodParams | None = None, warm_start: bool = False,
-              on_cases=None) -> RodSolution:
+              on_cases=None, initial: np.ndarray | None = None) -> RodSolution:
     """Static equilibrium of the Cosserat rod for B load cases, sampled at ``s_out_mm`` (S,).
 
     ``currents_a`` (B, n_coils) drive the coil couples μ(R(s_c)) × B0; ``wrenches`` are
     point wrenches (world-fixed or body-following); gravity with buoyancy acts along the
     tube and at the coil sets. ``warm_start=True`` treats the cases as a trajectory:
     each starts from the previous solution (falling back to continuation from the
-    unloaded shape). Non-converged cases are flagged (``converged == False``).
-    ``on_cases(done, B)`` (optional, e.g. a progress bar) is told how many cases are finished.
+    unloaded shape). ``initial`` (B or 1, M, 18), the ``state`` of an earlier solution of
+    the same catheter and parameters, starts every case (or, with ``warm_start``, the
+    first) from it, with the same fallback. Non-converged cases are flagged
+    (``converged == False``). ``on_cases(done, B)`` (optional, e.g. a progress bar) is told
+    how many cases are finished.
     """
     p = params or RodParams()
     if currents_a is not None:
@@ -781,33 +738,44 @@ def solve_rod(catheter: Catheter, currents_a: np.ndarray | None, wrenches: Wrenc
     else:
         B = 1
     rod, ld = _setup(catheter, currents_a, wrenches, p, B)
+    Y0 = None if initial is None else _initial_states(initial, rod, B)
     t0 = time.perf_counter()
     if not warm_start or B == 1:
-        Y, conv, iters, res, ncont = _solve_batch(rod, ld, p, on_done=None if on_cases is None else lambda n: on_cases(n, B))
+        Y, conv, iters, res, ncont, work = _solve_batch(rod, ld, p, guess=Y0,
+                                                  on_done=None if on_cases is None else lambda n: on_cases(n, B))
         times = np.full(B, (time.perf_counter() - t0) / B)
     else:
-        Y = np.zeros((B, rod.M, _NX))
-        conv = np.zeros(B, bool)
-        iters = np.zeros(B, int)
-        res = np.zeros(B)
-        ncont = np.zeros(B, int)
-        times = np.zeros(B)
-        prev = None
-        for b in range(B):
-            tb = time.perf_counter()
-            out = _solve_batch(rod, ld.take(slice(b, b + 1)), p, prev)
-            Y[b], conv[b], iters[b], res[b], ncont[b] = (o[0] for o in out)
-            if conv[b]:
-                prev = out[0]
-            times[b] = time.perf_counter() - tb
-            if on_cases is not None:
-                on_cases(b + 1, B)
+        Y, conv, iters, res, ncont, work, times = _solve_trajectory(rod, ld, p, None if Y0 is None else Y0[:1], on_cases)
     stable = np.ones(B, bool)
     if p.check_stability and np.any(conv):
         tc = time.perf_counter()
         ci = np.flatnonzero(conv)
         stable[ci] = _parity(Y[ci], rod, ld.take(ci), p) > 0
         times += (time.perf_counter() - tc) / B
+        work[ci] += 10 * rod.M
     x, R = _sample(Y, rod, ld, s_out_mm)
+    work += np.size(s_out_mm)
     base = np.concatenate([Y[:, 0, 12:15] * rod.EI / rod.L**2, Y[:, 0, 15:18] * rod.EI / rod.L], axis=1)
-    return RodSolution(np.asarray(s_out_mm, float).copy(), x, R, conv, iters, res, base, times, ncont, stable)
+    return RodSolution(np.asarray(s_out_mm, float).copy(), x, R, conv, iters, res, base, times, ncont, stable, Y, work)
+
+
+def _solve_trajectory(rod: _Rod, ld: _Loads, p: RodParams, prev, on_cases):
+    """Cases one after the other, each warm-started from the last converged one (branch following)."""
+    B = ld.lam.size
+    Y = np.zeros((B, rod.M, _NX))
+    conv = np.zeros(B, bool)
+    iters = np.zeros(B, int)
+    res = np.zeros(B)
+    ncont = np.zeros(B, int)
+    work = np.zeros(B, int)
+    times = np.zeros(B)
+    for b in range(B):
+        tb = time.perf_counter()
+        out = _solve_batch(rod, ld.take(slice(b, b + 1)), p, prev)
+        Y[b], conv[b], iters[b], res[b], ncont[b], work[b] = (o[0] for o in out)
+        if conv[b]:
+            prev = out[0]
+        times[b] = time.perf_counter() - tb
+        if on_cases is not None:
+            on_cases(b + 1, B)
+    return Y, conv, iters, res, ncont, work, times

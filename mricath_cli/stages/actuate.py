@@ -19,7 +19,7 @@ from ..config import ActuateConfig, ActuatePathConfig, LimitsConfig, ModelConfig
 from ..errors import InputError
 from ..physics.catheter import Catheter
 from ..physics.equilibrium import SolverOptions
-from ..physics.inverse import (FiniteDifferenceForward, InverseOptions, PRBForward, circle_path, plane_basis,
+from ..physics.inverse import (FiniteDifferenceForward, InverseOptions, PRBForward, RodForward, circle_path, plane_basis,
                                solve_tip_path)
 from ..physics.loads import WrenchArrays
 from ._figures import pyplot, save_figure
@@ -118,8 +118,7 @@ def make_forward(model_cfg: ModelConfig, catheter: Catheter, wrenches: WrenchArr
         from .rod_shapes import rod_params
 
         params = rod_params(model_cfg.rod, eq)
-        return FiniteDifferenceForward(rod_tips(catheter, params, wrenches), catheter.n_coils, "rod", fd_step_a,
-                                       catheter.coil_names)
+        return RodForward(catheter, params, wrenches, fd_step_a, catheter.coil_names)
     model = build_prb(model_cfg, catheter, source)
     return PRBForward(model, catheter, wrenches, eq)
 
