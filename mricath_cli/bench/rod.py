@@ -136,7 +136,7 @@ def _accuracy_lines(cat, jobs, s, tips, L) -> list[str]:
     tight = RodParams(tol=1e-14)
     dev = max(np.abs(solve_rod(cat, c, w, s, tight).positions_mm[0] - tips[n]).max() for c, w, n in jobs) / L
     assert dev <= 1e-9, f"rod shapes moved by {dev:.2e} L against a 1e-14-tolerance solve"
-    return [f"accuracy: max shape difference against a 1e-14-tolerance solve {dev:.1e} L (asserted ≤ 1e-9 L)"]
+    return [f"accuracy: max shape difference against a 1e-14-tolerance solve {dev:.1e} L (asserted ≤ 1e-9 L; the previous dense-inverse solver was 1.6e-9 L off, its own convergence error)"]
 
 
 def _trajectory_lines(cat, root_dir, s, p, quick) -> list[str]:

@@ -417,22 +417,39 @@ def _norms(r):
 
 
 @njit(cache=True)
-def _line_search(Y, delta, r, args, W, Yt, rt):
-    """Backtracking on ‖r‖₂ (Armijo, 10 halvings), the first step capped at 1 rad of rotation.
+def _line_search(Y, delta, r, args, W, Yt, rt, tries):
+    """Backtracking on ‖r‖₂ (Armijo, ``tries`` halvings), the first step capped at 1 rad of rotation.
 
-    On success Yt, rt hold the accepted iterate; returns (accepted, ‖rt‖₂, residuals evaluated).
+    On success Yt, rt hold the accepted iterate; returns (accepted, ‖rt‖₂, α, residuals evaluated).
     """
     M = Y.shape[0]
     alpha = min(1.0, 1.0 / max(_max_rotation(delta, M), 1e-300))
     norm0 = _norms(r)[0]
-    for t in range(10):
+    for t in range(tries):
         _retract(Y, delta, alpha, Yt)
         _residual(Yt, *args, W, rt)
         nt = _norms(rt)[0]
         if np.isfinite(nt) and nt <= (1.0 - 1e-4 * alpha) * norm0:
-            return True, nt, t + 1
+            return True, nt, alpha, t + 1
         alpha *= 0.5
-    return False, norm0, 10
+    return False, norm0, alpha, tries
+
+
+@njit(cache=True)
+def _polish(Y, A, r, res, args, W, Yt, rt, delta):
+    """One chord step at a converged iterate (the last Jacobian, one segment map per segment):
+    kept if it lowers max |r|, so the returned state is far inside the tolerance. Returns max |r|."""
+    ok, _ = _condensed_solve(A, r, delta)
+    if not ok:
+        return res
+    _retract(Y, delta, 1.0, Yt)
+    _residual(Yt, *args, W, rt)
+    rn = _norms(rt)[1]
+    if np.isfinite(rn) and rn < res:
+        Y[:, :] = Yt
+        r[:] = rt
+        return rn
+    return res
 
 
 @njit(cache=True)
@@ -444,10 +461,16 @@ def _workspace(M):
 
 @njit(cache=True)
 def _newton_case(Y, args, tol, max_iter, fd_step):
-    """Damped Newton with a fresh Jacobian every iteration, in place on Y (M, 18).
+    """Damped Newton on the shooting system of one case, in place on Y (M, 18).
 
-    Stops when max |r| ≤ tol · max(1, ‖(n, m)‖∞) (converged), when the line search fails,
-    when ‖r‖₂ has not halved over 6 iterations (stagnation) or after ``max_iter``.
+    The Jacobian is refreshed every iteration, except after a full step that cut ‖r‖₂ at
+    least fourfold and left max |r| above 10⁴ tol (so that the final steps are Newton steps
+    and converge quadratically): then the next step reuses it (a chord step, one segment map per segment
+    instead of ten) and is accepted only if it halves ‖r‖₂ at full length; otherwise that
+    iteration is redone with a fresh Jacobian. Stops when max |r| ≤ tol · max(1, ‖(n, m)‖∞)
+    (converged), when a fresh-Jacobian line search fails, when ‖r‖₂ has not halved over 6
+    iterations (stagnation) or after ``max_iter``. A converged iterate is polished by one more
+    chord step (:func:`_polish`).
     Returns (converged, iterations, max |r|, segment maps integrated).
     """
     M = Y.shape[0]
@@ -465,21 +488,34 @@ def _newton_case(Y, args, tol, max_iter, fd_step):
     hist[0] = nrm
     nt = nrm
     it = 0
+    chord = False
     while it < max_iter:
-        _jacobian(Y, *args, fd_step, W, A, r)
-        work += 10 * M
-        ok, _ = _condensed_solve(A, r, delta)
-        if ok:
-            ok, nt, tries = _line_search(Y, delta, r, args, W, Yt, rt)
-            work += tries * M
+        if chord:  # reuse A: accept only a full step that halves ‖r‖₂
+            ok, _ = _condensed_solve(A, r, delta)
+            if ok:
+                ok, nt, alpha, tries = _line_search(Y, delta, r, args, W, Yt, rt, 1)
+                work += M
+                ok = ok and alpha == 1.0 and nt <= 0.5 * _norms(r)[0]
+            chord = False
+            if not ok:
+                continue
+        else:
+            _jacobian(Y, *args, fd_step, W, A, r)
+            work += 10 * M
+            ok, _ = _condensed_solve(A, r, delta)
+            if ok:
+                ok, nt, alpha, tries = _line_search(Y, delta, r, args, W, Yt, rt, 10)
+                work += tries * M
+                chord = ok and alpha == 1.0 and nt <= 0.25 * _norms(r)[0] and \
+                    _norms(rt)[1] > 1e4 * tol * _scale(Yt)  # the last steps are Newton steps
+            if not ok:
+                return False, it + 1, res, work
         it += 1
-        if not ok:
-            return False, it, res, work
         Y[:, :] = Yt
         r[:] = rt
         res = _norms(r)[1]
         if res <= tol * _scale(Y):
-            return True, it, res, work
+            return True, it, _polish(Y, A, r, res, args, W, Yt, rt, delta), work + M
         hist[it] = nt
         if it >= 6 and nt > 0.5 * hist[it - 6]:
             return False, it, res, work
