@@ -115,3 +115,19 @@ def test_singular_system_is_reported_not_solved():
     delta = np.zeros(12 * 2 + 6)
     ok, _ = condensed_step(A, np.ones(delta.size), delta)
     assert not ok
+
+
+def test_compiled_sampling_matches_numpy_rk4_and_svd_projection(catheter):
+    """Shapes at arbitrary arc lengths: the compiled sampler against numpy RK4 + the SVD polar factor."""
+    rod, ld, Y, p = _problem(catheter, 5, segments=5, curved=True)
+    ld.mud = np.random.default_rng(1).normal(size=ld.fd.shape)  # a spread coil couple too
+    s_mm = np.concatenate([[0.0], np.sort(np.random.default_rng(0).uniform(0, rod.L, 17)), [rod.L]])
+    x, Rm = R._sample(Y, rod, ld, s_mm)
+    s = s_mm / rod.L
+    k = np.clip(np.searchsorted(rod.nodes, s, side="right") - 1, 0, rod.M - 1)
+    lam = ld.lam[:, None, None]
+    y = R._rk4_numpy(Y[:, k], (s - rod.nodes[k])[None, :, None], lam * ld.fd[:, k], lam * ld.mud[:, k], rod, rod.steps)
+    U, _, Vt = np.linalg.svd(y[..., 3:12].reshape(1, s.size, 3, 3))
+    assert np.allclose(x, y[..., 0:3] * rod.L, rtol=0, atol=1e-12 * rod.L)
+    assert np.allclose(Rm, U @ Vt, rtol=0, atol=1e-12)
+    assert np.allclose(Rm @ np.swapaxes(Rm, -1, -2), np.eye(3), atol=1e-14)

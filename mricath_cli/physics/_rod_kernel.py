@@ -554,3 +554,40 @@ def jacobian_blocks(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, she
 def condensed_step(A, r, delta):
     """The Newton step δ solving J δ = −r from the blocks (for the tests); returns (ok, sign det S)."""
     return _condensed_solve(A, r, delta)
+
+
+@njit(cache=True)
+def _polar(X, out):
+    """The rotation closest to X (3 × 3, row-major flat): Newton's polar iteration X ← (X + X⁻ᵀ)/2,
+    quadratically convergent; X is an RK4-integrated rotation, off by ≲ 1e-9, so two steps reach
+    the rounding level (the same factor as U Vᵀ of the SVD)."""
+    for i in range(9):
+        out[i] = X[i]
+    for _ in range(2):
+        a, b_, c, d, e, f, g, h, k = out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8]
+        c00, c01, c02 = e * k - f * h, f * g - d * k, d * h - e * g  # cofactors: X⁻ᵀ = cof(X) / det X
+        c10, c11, c12 = c * h - b_ * k, a * k - c * g, b_ * g - a * h
+        c20, c21, c22 = b_ * f - c * e, c * d - a * f, a * e - b_ * d
+        det = a * c00 + b_ * c01 + c * c02
+        out[0], out[1], out[2] = 0.5 * (a + c00 / det), 0.5 * (b_ + c01 / det), 0.5 * (c + c02 / det)
+        out[3], out[4], out[5] = 0.5 * (d + c10 / det), 0.5 * (e + c11 / det), 0.5 * (f + c12 / det)
+        out[6], out[7], out[8] = 0.5 * (g + c20 / det), 0.5 * (h + c21 / det), 0.5 * (k + c22 / det)
+
+
+@njit(cache=True)
+def sample_kernel(Y, seg, ds, lam, steps, C, fd, mud, us, d, shear, b, pos, rot):
+    """Shapes at S arc lengths: integrate from the start of each point's segment ``seg`` (S,) over
+    ``ds`` (S,), loads scaled by λ; positions (B, S, 3) dimensionless, rotations (B, S, 9) polar-projected."""
+    W = np.empty((8, _NX))
+    y = np.empty(_NX)
+    for bi in range(Y.shape[0]):
+        for j in range(seg.size):
+            k = seg[j]
+            for i in range(3):
+                W[6, i] = lam[bi] * fd[bi, k, i]
+                W[6, 3 + i] = lam[bi] * mud[bi, k, i]
+            _rk4_row(Y[bi, k], ds[j], steps, W[6, 0:3], W[6, 3:6], C[k], us, d, shear, b, y, W[0], W[1], W[2], W[3],
+                     W[4])
+            for i in range(3):
+                pos[bi, j, i] = y[i]
+            _polar(y[3:12], rot[bi, j])

@@ -690,17 +690,19 @@ def _parity(Y, rod: _Rod, ld: _Loads, p: RodParams):
 
 
 def _sample(Y, rod: _Rod, ld: _Loads, s_out_mm):
-    """Positions and rotations at arc lengths s_out: integrate from the start of the holding segment."""
+    """Positions and rotations at arc lengths s_out: integrate from the start of the holding segment
+    (compiled ``sample_kernel``; rotations projected onto SO(3) by the polar factor)."""
+    from ._rod_kernel import sample_kernel
+
     B = Y.shape[0]
-    s = np.asarray(s_out_mm, float) / rod.L
+    s = np.atleast_1d(np.asarray(s_out_mm, float)) / rod.L
     k = np.clip(np.searchsorted(rod.nodes, s, side="right") - 1, 0, rod.M - 1)
     ds = s - rod.nodes[k]
-    lam = ld.lam[:, None, None]
-    fd = lam * ld.fd[:, k]
-    mud = None if ld.mud is None else lam * ld.mud[:, k]
-    y = _rk4(Y[:, k], ds[None, :, None], fd, mud, rod, rod.steps, k[None, :])
-    U, _, Vt = np.linalg.svd(y[..., 3:12].reshape(B, s.size, 3, 3))
-    return y[..., 0:3] * rod.L, U @ Vt
+    lam, h, steps, C, fd, mud, *_, us, d, shear, b = _kernel_args(rod, ld)
+    pos = np.empty((B, s.size, 3))
+    rot = np.empty((B, s.size, 9))
+    sample_kernel(np.ascontiguousarray(Y), k.astype(np.int64), ds, lam, steps, C, fd, mud, us, d, shear, b, pos, rot)
+    return pos * rod.L, rot.reshape(B, s.size, 3, 3)
 
 
 def _initial_states(initial, rod: _Rod, B: int):
