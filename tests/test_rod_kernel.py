@@ -131,3 +131,25 @@ def test_compiled_sampling_matches_numpy_rk4_and_svd_projection(catheter):
     assert np.allclose(x, y[..., 0:3] * rod.L, rtol=0, atol=1e-12 * rod.L)
     assert np.allclose(Rm, U @ Vt, rtol=0, atol=1e-12)
     assert np.allclose(Rm @ np.swapaxes(Rm, -1, -2), np.eye(3), atol=1e-14)
+
+
+def test_batched_rod_solves_do_not_depend_on_the_thread_count(catheter):
+    """Cases run in parallel (numba prange); each is solved by the same serial steps, so the result
+    is bit-identical with one thread or all of them."""
+    import numba
+
+    from mricath_cli.physics.rod import solve_rod
+
+    U = np.random.default_rng(4).uniform(-0.1, 0.1, size=(6, catheter.n_coils))
+    s = np.linspace(0, catheter.length_mm, 11)
+    n0 = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = solve_rod(catheter, U, None, s)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = solve_rod(catheter, U, None, s)
+    finally:
+        numba.set_num_threads(n0)
+    assert one.converged.all()
+    for a in ("positions_mm", "rotations", "state", "iterations", "stable", "residual"):
+        assert np.array_equal(getattr(one, a), getattr(many, a)), a

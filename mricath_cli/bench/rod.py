@@ -124,6 +124,7 @@ def run(quick: bool) -> list[str]:
     lines += _accuracy_lines(cat, jobs, s, tips, L)
     lines += _trajectory_lines(cat, root_dir, s, p, quick)
     lines += _segment_lines(cat, jobs[-1], quick)
+    lines += _batch_lines(cat, s, quick)
     lines += _baseline_lines(cat, jobs, tips, times, quick)
     lines.append(_thread_limit_line(cat, jobs[:3], s, p))
     return lines
@@ -174,6 +175,27 @@ def _segment_lines(cat, job, quick) -> list[str]:
     return [f"rod cost against segments ({name}): {txt}; time per segment map {1e6 * per[0]:.2f} → {1e6 * per[-1]:.2f} µs",
             row("Rod cost in the number of segments, 8 → 64", f"×{growth:.1f} for ×8 segments", "linear (≈ ×8)",
                 f"per segment map ×{per[-1] / per[0]:.2f}", per[-1] <= 1.5 * per[0])]
+
+
+def _batch_lines(cat, s, quick) -> list[str]:
+    """A batch of cold solves with random currents ±0.1 A: one thread against all of numba's."""
+    import numba
+
+    from ..physics.rod import solve_rod
+    from . import median_time
+
+    U = np.random.default_rng(0).uniform(-0.1, 0.1, size=(8 if quick else 32, cat.n_coils))
+    n0, nmax = numba.get_num_threads(), numba.config.NUMBA_NUM_THREADS
+    out = {}
+    try:
+        for n in sorted({1, nmax}):
+            numba.set_num_threads(n)
+            out[n] = median_time(lambda: solve_rod(cat, U, None, s), repeat=2 if quick else 3) / len(U)
+    finally:
+        numba.set_num_threads(n0)
+    return [f"rod batch of {len(U)} cold solves (random currents ±0.1 A): {1e3 * out[1]:.2f} ms/case on 1 thread, "
+            f"{1e3 * out[nmax]:.2f} ms/case on {nmax} (×{out[1] / out[nmax]:.2f}); results identical for any thread count "
+            f"(tests/test_rod_kernel.py)"]
 
 
 def _baseline_lines(cat, jobs, tips, times, quick) -> list[str]:

@@ -37,7 +37,7 @@ the Morse-index parity of the equilibrium (``rod._parity``).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 
 @njit(cache=True, inline="always")
@@ -522,21 +522,25 @@ def _newton_case(Y, args, tol, max_iter, fd_step):
     return False, it, res, work
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def newton_batch(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
                  conv, iters, res, work):
-    """:func:`_newton_case` for every case b of Y (B, M, 18), in place; tol (B,) per case."""
-    for k in range(Y.shape[0]):
+    """:func:`_newton_case` for every case b of Y (B, M, 18), in place; tol (B,) per case.
+
+    Cases run in parallel over numba's threads; each is independent and solved by the same
+    serial steps, so the results do not depend on the thread count.
+    """
+    for k in prange(Y.shape[0]):
         args = (lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b)
         c, it, rs, w = _newton_case(Y[k], args, tol[k], max_iter, fd_step)
         conv[k], iters[k], res[k], work[k] = c, it, rs, w
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def jacobian_sign_batch(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out):
-    """sign det S of the condensed shooting system per case (0 where singular)."""
-    W, A, r, delta = _workspace(Y.shape[1])
-    for k in range(Y.shape[0]):
+    """sign det S of the condensed shooting system per case (0 where singular), cases in parallel."""
+    for k in prange(Y.shape[0]):
+        W, A, r, delta = _workspace(Y.shape[1])
         _jacobian(Y[k], lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b,
                   fd_step, W, A, r)
         ok, sign = _condensed_solve(A, r, delta)
