@@ -1106,8 +1106,8 @@ class ActuateConfig(Strict):
     output: ActuateOutputConfig = Field(default_factory=ActuateOutputConfig, description="Side outputs.")
     limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
     contact_force: ContactForceTargetConfig | None = Field(
-        None, description="Currents for a target tip contact force at the path points (PRB model inverted); the "
-                          "evaluated models are simulated against the same surface.")
+        None, description="Currents for a target tip contact force at the path points (the PRB model, or the rod from "
+                          "the solver.surrogate PRB's currents); the evaluated models are simulated against the same surface.")
 
 
 # --- synth / reconstruct (issue 4) ---------------------------------------------------------

@@ -61,3 +61,43 @@ def test_an_unreachable_target_is_reported(cath):
     m = PRBModel.uniform(cath.tube, 3)
     r = currents_for_contact_force(m, cath, WALL, [[0.0, 30.0, 80.0]], 0.005, 0.3, max_iter=30)
     assert not r.converged[0] and "not reachable" in r.reason[0]
+
+
+TILTED = Surface("plane", (0.0, 30.0, 0.0), (0.0, -0.94, -0.34))
+
+
+@pytest.mark.parametrize("surf", [WALL, Surface("plane", (0.0, 30.0, 0.0), (0.0, -1.0, 0.0), stiffness_n_per_mm=0.01),
+                                  TILTED])
+def test_rod_currents_for_a_force_and_point_replay_through_the_rod_contact_solve(cath, surf):
+    """Targets made by the rod's own contact solve from known currents: the rod inverse, started from a 10R
+    PRB inverse, finds currents whose replay (the rod contact solve, no force guess) presses with F at p:
+    within 1 % as the issue asks, here to 1e-7 relative and 1e-6 mm."""
+    from mricath_cli.physics.contact import solve_rod_contact
+    from mricath_cli.physics.contact_inverse import rod_currents_for_contact_force
+
+    U = np.array([[0.12, 0.0, 0.0], [0.15, 0.04, 0.01]])
+    s = np.linspace(0.0, cath.length_mm, 41)
+    c = solve_rod_contact(cath, U, None, s, surf).contact
+    assert c.active.all()
+    prb = currents_for_contact_force(PRBModel.centered(cath.tube, 10), cath, surf, c.contact_point_mm,
+                                     c.normal_force_n, 0.3)
+    r = rod_currents_for_contact_force(cath, surf, c.contact_point_mm, c.normal_force_n, 0.3, u_guess=prb.currents_a)
+    assert r.converged.all(), r.reason
+    assert np.abs(r.currents_a - prb.currents_a).max() > 1e-4  # the PRB's currents were only a start
+    replay = solve_rod_contact(cath, r.currents_a, None, s, surf)
+    assert replay.converged.all() and replay.contact.active.all()
+    assert np.allclose(replay.contact.normal_force_n, c.normal_force_n, rtol=1e-7, atol=0)
+    assert np.abs(replay.contact.contact_point_mm - c.contact_point_mm).max() <= 1e-6
+
+
+def test_rod_inverse_from_zero_currents_and_an_unreachable_point_is_reported(cath):
+    """Without a guess the rod inverse still finds a line of lesions at constant F; a full point and a force
+    (one condition too many, torque ⟂ B0) ends unconverged with the reason."""
+    from mricath_cli.physics.contact_inverse import rod_currents_for_contact_force
+
+    pts = np.array([[0.0, 30.0, 94.0], [-3.0, 30.0, 94.0]])
+    r = rod_currents_for_contact_force(cath, WALL, pts, 0.004, 0.3, free_tangent=(0.0, 0.0, 1.0))
+    assert r.converged.all(), r.reason
+    assert np.allclose(r.normal_force_n, 0.004, rtol=1e-8) and np.allclose(r.tip_mm[:, :2], pts[:, :2], atol=1e-8)
+    bad = rod_currents_for_contact_force(cath, WALL, [[0.0, 30.0, 80.0]], 0.005, 0.3, max_iter=15)
+    assert not bad.converged[0] and "not reachable" in bad.reason[0]

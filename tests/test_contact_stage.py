@@ -97,6 +97,16 @@ evaluate_models:
 """
 
 
+def _replay(work, model: str):
+    """`simulate` ``model`` against the wall under actuate's currents: (normal forces, contact points)."""
+    (work / "sim.yaml").write_text(f"catheter: catheter.yaml\nmodel: {model}\n"
+                                   "actuation: {currents_csv: act_currents.csv}\nsolver: {warm_start: false}\n" + WALL)
+    r = run_cli("simulate", work / "sim.yaml", "-o", work / "sim.h5")
+    assert r.returncode == 0, r.stderr
+    with open_artifact(work / "sim.h5", ("shape_set",)) as art:
+        return art.read("contact/normal_force_n"), art.read("contact/point_mm")
+
+
 def test_actuate_contact_force_replayed_through_simulate_gives_the_force(work):
     """Currents from `actuate` (contact_force target) replayed by `simulate` press with F within 1 %."""
     shutil.copy(CONFIGS / "prb_3r_star_paper.yaml", work / "prb.yaml")
@@ -111,20 +121,38 @@ def test_actuate_contact_force_replayed_through_simulate_gives_the_force(work):
     a = read_actuate(work / "act.h5")
     assert np.allclose(a.contact_force_n, 0.004, rtol=1e-6) and np.allclose(a.replay_force_n, 0.004, rtol=1e-6)
     assert a.eval_contact_force_n.shape == (1, 3) and np.all(a.eval_contact_force_n > 0)
-    (work / "sim.yaml").write_text("catheter: catheter.yaml\nmodel: {type: prb, n: 3}\n"
-                                   "actuation: {currents_csv: act_currents.csv}\nsolver: {warm_start: false}\n" + WALL)
-    r = run_cli("simulate", work / "sim.yaml", "-o", work / "sim.h5")
-    assert r.returncode == 0, r.stderr
-    with open_artifact(work / "sim.h5", ("shape_set",)) as art:
-        f = art.read("contact/normal_force_n")
-        x = art.read("contact/point_mm")
+    f, x = _replay(work, "{type: prb, n: 3}")
     assert np.all(np.abs(f - 0.004) <= 0.01 * 0.004)
     assert np.allclose(x[:, 0], [0.0, -2.0, -4.0], atol=1e-6)
 
 
+def test_actuate_contact_force_with_the_rod_replayed_through_simulate_gives_the_force(work):
+    """The rod inverted for 4 mN along a line on the wall (from a 10R surrogate): the currents, replayed by
+    `simulate` with the rod against the wall (its own contact solve, from no force guess), press with F
+    within 1 % (here to 1e-8) at the path's points; the evaluated 3R misses F by several %."""
+    (work / "line.csv").write_text("x_mm,y_mm,z_mm\n0,30,94\n-3,30,94\n")
+    (work / "act.yaml").write_text(ACT.replace("model: {type: prb, n: 3}", "model: {type: rod}")
+                                   .replace("{type: prb, params: prb.yaml}", "{type: prb, n: 3}"))
+    r = run_cli("actuate", work / "act.yaml", "-o", work / "act.h5")
+    assert r.returncode == 0, r.stderr
+    assert "reached 2/2" in r.stdout and "contact force: target 0.004 N; rod" in r.stdout
+    from mricath_cli.artifacts import read_actuate
+
+    a = read_actuate(work / "act.h5")
+    assert a.model == "rod" and a.surrogate == "10R-centered" and a.surrogate_currents_a.shape == (2, 3)
+    assert np.abs(a.currents_a - a.surrogate_currents_a).max() > 1e-4  # the rod corrected the PRB's currents
+    assert np.allclose(a.contact_force_n, 0.004, rtol=1e-8) and np.allclose(a.replay_force_n, 0.004, rtol=1e-8)
+    assert np.all(np.abs(a.eval_contact_force_n[0] - 0.004) > 0.01 * 0.004)
+    f, x = _replay(work, "{type: rod}")
+    assert np.all(np.abs(f - 0.004) <= 1e-8 * 0.004)
+    assert np.allclose(x[:, :2], [[0.0, 30.0], [-3.0, 30.0]], atol=1e-7)
+
+
 @pytest.mark.parametrize("edit, expect", [
     (("0,30,94", "0,29,94"), "off the contact surface"),
-    (("model: {type: prb, n: 3}", "model: {type: rod}"), "contact_force inverts a PRB model"),
+    (("model: {type: prb, n: 3}", "model: {type: rod}\nsolver: {surrogate: {type: rod}}"), "the surrogate must be a PRB"),
+    (("model: {type: prb, n: 3}", "model: {type: prb, n: 3}\nsolver: {initial_currents_a: [0.1, 0]}"),
+     "solver.initial_currents_a"),
 ])
 def test_actuate_contact_force_bad_input(work, edit, expect):
     shutil.copy(CONFIGS / "prb_3r_star_paper.yaml", work / "prb.yaml")
@@ -184,6 +212,11 @@ def test_make_contact_holds_the_catheter_against_the_wall_at_the_target_force(tm
     rows = {x["model"]: x for x in read_compare_summary(out / "compare.h5")}
     assert rows["10R"]["max_contact_force_error_n"] < rows["3R"]["max_contact_force_error_n"]
     assert (out / "compare_contact_shapes.png").exists() and (out / "actuate_contact_force.png").exists()
+    rod = read_actuate(out / "actuate_rod.h5")  # the rod inverted; the PRB models under its currents
+    assert rod.model == "rod" and rod.reached.all() and np.allclose(rod.replay_force_n, 0.004, rtol=1e-8)
+    err = np.nanmax(np.abs(rod.eval_contact_force_n - 0.004), axis=1)
+    assert rod.eval_labels[-1] == "10R-centered" and err[-1] < err[0] and err[-1] < 0.02 * 0.004
+    assert (out / "actuate_rod_contact_force.png").exists() and (out / "actuate_rod_fig3_currents.png").exists()
 
 
 def test_simulate_with_friction_sticks_then_slips_along_the_trajectory(work):

@@ -56,6 +56,33 @@ def tangent_basis(normal: np.ndarray) -> np.ndarray:
     return np.stack([t1, np.cross(n, t1)])
 
 
+def matched_tangents(nu_p: np.ndarray, free_tangent=None) -> np.ndarray:
+    """Rows (2 or 1, 3) of the tangential tip error matched at a point of normal ``nu_p``: the whole
+    tangent plane, or only the direction across ``free_tangent`` (projected on the plane)."""
+    if free_tangent is None:
+        return tangent_basis(nu_p)
+    f = np.asarray(free_tangent, float) - (np.asarray(free_tangent, float) @ nu_p) * nu_p
+    return np.cross(nu_p, f / np.linalg.norm(f))[None]
+
+
+def tip_error_mm(surface: Surface, T: np.ndarray, x: np.ndarray, p: np.ndarray, lam: float) -> float:
+    """Distance of the tip ``x`` from the target ``p`` across the matched tangents ``T``, plus its violation
+    of the contact condition g(x) + cλ = 0 (a compliant surface is indented by λ/k; rigid: the gap)."""
+    return float(np.linalg.norm(T @ (x - p)) + abs(float(surface.gap(x)) + surface.compliance_mm_per_n * lam))
+
+
+def gauss_newton_step(A: np.ndarray, e: np.ndarray, u: np.ndarray, max_step_a: float, max_current_a: float,
+                      rcond: float | None = None):
+    """One Gauss–Newton step on the currents for the residual ``e`` with Jacobian ``A`` = de/du: the
+    minimal-norm least-squares step (singular values below ``rcond`` × the largest dropped), capped at
+    ``max_step_a`` per current, clipped to ±``max_current_a``. Returns (new currents, stalled: the clipped
+    step is nil)."""
+    du = -np.linalg.lstsq(A, e, rcond=rcond)[0]
+    du *= min(1.0, max_step_a / max(np.abs(du).max(), 1e-300))
+    u_new = np.clip(u + du, -max_current_a, max_current_a)
+    return u_new, bool(np.abs(u_new - u).max() <= 1e-13)
+
+
 def _state(model, catheter, surface, u, theta0, opts):
     loads = pack_loads(catheter, 1, u[None], None, link_lengths_mm=model.lengths_mm)
     r = solve_contact(model, loads, surface, opts, theta0)
@@ -107,10 +134,7 @@ def currents_for_contact_force(model: PRBModel, catheter: Catheter, surface: Sur
     for i in range(P):
         p = pts[i]
         nu_p = surface.normal_at(p)
-        T = tangent_basis(nu_p)
-        if free_tangent is not None:
-            f = np.asarray(free_tangent, float) - (np.asarray(free_tangent, float) @ nu_p) * nu_p
-            T = np.cross(nu_p, f / np.linalg.norm(f))[None]
+        T = matched_tangents(nu_p, free_tangent)
         reason = "did not converge"
         stalled = False
         for it in range(max_iter + 1):
@@ -122,7 +146,7 @@ def currents_for_contact_force(model: PRBModel, catheter: Catheter, surface: Sur
             x = c.contact_point_mm[0]
             e = np.concatenate([T @ (x - p), [(lam - F[i]) * L / F[i]]])
             ok = r.equilibrium.converged[0] and not c.body_contact[0]
-            pos_err = np.linalg.norm(T @ (x - p)) + abs(nu_p @ (x - p))
+            pos_err = tip_error_mm(surface, T, x, p, lam if active else 0.0)
             if active and ok and pos_err <= tol_mm and abs(lam - F[i]) <= tol_force * F[i]:
                 reason = ""
                 break
@@ -135,13 +159,112 @@ def currents_for_contact_force(model: PRBModel, catheter: Catheter, surface: Sur
                 break
             x0, dx, dl = _sensitivity(m, catheter, surface, u, theta, np.array([lam if active else 0.0]), active, k_lat)
             A = np.concatenate([T @ dx, (dl * L / F[i])[None]], 0)
-            du = -np.linalg.lstsq(A, e, rcond=None)[0]
-            du *= min(1.0, max_step_a / max(np.abs(du).max(), 1e-300))
-            u_new = np.clip(u + du, -max_current_a, max_current_a)
-            stalled = np.abs(u_new - u).max() <= 1e-13
-            u = u_new
+            u, stalled = gauss_newton_step(A, e, u, max_step_a, max_current_a)
         if c.body_contact[0]:
             reason = f"body contact at s = {c.body_contact_s_mm[0]:.3f} mm (only tip contact is modelled)"
         out_u[i], conv[i], lam_out[i], tips[i], errs[i], its[i] = u, reason == "", lam, x, pos_err, it
         why.append(reason)
     return ContactForceResult(out_u, conv, lam_out, tips, errs, its, why)
+
+
+# ---------------------------------------------------------------------------------------
+# the rod: the target force as a known tip load of the shooting problem
+# ---------------------------------------------------------------------------------------
+def _rod_tips(catheter: Catheter, U: np.ndarray, tip_force_n: np.ndarray, params):
+    """Tip positions (B, 3) and convergence (B,) of the rod under currents U (B, K) and a world tip force (3,)."""
+    from .contact import _tip_slot
+    from .rod import solve_rod
+
+    B = U.shape[0]
+    L = catheter.length_mm
+    sol = solve_rod(catheter, U, _tip_slot(None, B, L, np.repeat(tip_force_n[None], B, 0)), np.array([0.0, L]), params)
+    return sol.positions_mm[:, -1], sol.converged
+
+
+_FD_RCOND = 1e-4
+"""Relative singular-value cut of the rod's difference Jacobian. The coil torque is ⟂ B0, so with the
+tip force fixed the tip moves in a 2-D family: de/du has rank 2, and its third singular value is the
+difference step's second-order term (≈ 2e-6 of the largest at 1e-6 A on the prototype), not a direction."""
+
+
+def rod_currents_for_contact_force(catheter: Catheter, surface: Surface, points_mm, force_n, max_current_a: float,
+                                   params=None, u_guess=None, tol_mm: float = 1e-8, tol_force: float = 1e-9,
+                                   max_iter: int = 30, max_step_a: float = 0.05, fd_step_a: float = 1e-6,
+                                   free_tangent=None, n_body_samples: int = 41) -> ContactForceResult:
+    """Currents that press the Cosserat rod's tip on ``surface`` at ``points_mm`` (P, 3) with ``force_n`` (P,).
+
+    At the target the contact force is known, λ ν = F ν(x_L), so the contact problem needs no
+    multiplier: the rod (:func:`.rod.solve_rod`, a black box) is loaded by the dead tip force
+    F ν and the currents u are sought for which its tip lies on the surface at p,
+
+        e(u) = [T (x_L(u) − p),  g(x_L(u)) + c F] = 0,
+
+    (T the tangent rows of :func:`matched_tangents`; c = 1/k the compliance, so a compliant
+    surface is indented by F/k). Gauss–Newton on u with de/du by forward differences of the rod
+    (the K + 1 solves in one batch), ν re-evaluated at the tip each step (a sphere). At the
+    end the currents are replayed through the rod's contact solver
+    (:func:`.contact.solve_rod_contact`), which must find the contact active with λ = F
+    (within ``tol_force`` · F) and no body contact; λ, the tip and the reasons come from
+    that replay. ``tol_mm`` should stay above the rod's own resolution of the tip (≈ 1e-9 mm
+    at its default tolerance). ``u_guess`` (P, K): starting currents per point (e.g. a PRB inverse); the
+    points are followed in order, each from the previous point's currents shifted by the
+    guess's increment (a predictor).
+    """
+    from .contact import solve_rod_contact
+
+    pts = np.atleast_2d(np.asarray(points_mm, float))
+    P = pts.shape[0]
+    F = np.broadcast_to(np.asarray(force_n, float), (P,))
+    K = catheter.n_coils
+    L = catheter.length_mm
+    c = surface.compliance_mm_per_n
+    guess = np.zeros((P, K)) if u_guess is None else np.asarray(u_guess, float).reshape(P, K)
+    s_body = np.linspace(0.0, L, n_body_samples)
+    out = ContactForceResult(np.zeros((P, K)), np.zeros(P, bool), np.zeros(P), np.zeros((P, 3)), np.zeros(P),
+                             np.zeros(P, int), [])
+    u = np.clip(guess[0], -max_current_a, max_current_a)
+    for i in range(P):
+        if i:
+            u = np.clip(u + guess[i] - guess[i - 1], -max_current_a, max_current_a)
+        p = pts[i]
+        T = matched_tangents(surface.normal_at(p), free_tangent)
+        nu = surface.normal_at(p)
+        reason = "did not converge"
+        U = None
+        for it in range(max_iter + 1):
+            U = np.concatenate([u[None], u[None] + fd_step_a * np.eye(K)])
+            x, conv = _rod_tips(catheter, U, F[i] * nu, params)
+            if not conv[0]:
+                reason = "the rod did not converge"
+                break
+            e = np.concatenate([(x - p) @ T.T, (surface.gap(x) + c * F[i])[:, None]], axis=1)  # (K+1, m)
+            nu_new = surface.normal_at(x[0])
+            if np.abs(e[0]).max() <= tol_mm and np.linalg.norm(nu_new - nu) <= 1e-12:
+                reason = ""
+                break
+            nu = nu_new
+            if it == max_iter:
+                reason = f"not reachable: the nearest rod tip is {np.linalg.norm(e[0]):.4g} mm from the target"
+                break
+            u, stalled = gauss_newton_step(((e[1:] - e[0]) / fd_step_a).T, e[0], u, max_step_a, max_current_a,
+                                           _FD_RCOND)
+            if stalled:
+                reason = (f"not reachable within ±{max_current_a:g} A (no further progress): the nearest rod tip is "
+                          f"{np.linalg.norm(e[0]):.4g} mm from the target")
+                break
+        r = solve_rod_contact(catheter, u[None], None, s_body, surface, params, lam_guess_n=F[i:i + 1])
+        st = r.contact
+        lam = float(np.nan_to_num(st.normal_force_n[0]))
+        x = st.contact_point_mm[0]
+        if reason == "":
+            if not (r.converged[0] and st.active[0]):
+                reason = "the rod's contact solve at these currents did not find the tip pressing on the surface"
+            elif st.body_contact[0]:
+                reason = f"body contact at s = {st.body_contact_s_mm[0]:.3f} mm (only tip contact is modelled)"
+            elif abs(lam - F[i]) > tol_force * F[i]:
+                reason = f"the rod's contact solve presses with {lam:.6g} N, not {F[i]:.6g} N"
+        out.currents_a[i], out.converged[i], out.normal_force_n[i], out.tip_mm[i] = u, reason == "", lam, x
+        out.tip_error_mm[i] = tip_error_mm(surface, T, x, p, lam)
+        out.iterations[i] = it
+        out.reason.append(reason)
+    return out

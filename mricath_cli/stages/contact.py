@@ -129,22 +129,25 @@ def rod_with_contact(catheter: Catheter, rod_cfg: RodOptions | None, currents_a,
 # actuate: currents for a target contact force
 # ---------------------------------------------------------------------------------------
 def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, source: str, on_point=None):
-    """``actuate`` with ``contact_force:``: currents pressing the PRB tip with F at each point of the path.
+    """``actuate`` with ``contact_force:``: currents pressing the tip with F at each point of the path.
+
+    A PRB model is inverted with its analytic KKT sensitivity; the rod from the currents of a PRB
+    surrogate (``solver.surrogate``, default centred 10R), by Gauss–Newton on finite differences
+    of the rod (:func:`~mricath_cli.physics.contact_inverse.rod_currents_for_contact_force`).
 
     Every path point must lie on the surface (within 1e-6 mm). The evaluated models (e.g. 3R*,
     the rod) and the inverted model itself are simulated against the same surface under the
     computed currents (the replay), so each reports its own normal force. Returns an ActuateSet.
     """
     from ..artifacts import ActuateSet
-    from ..physics.contact_inverse import currents_for_contact_force
+    from ..config import ModelConfig
+    from ..physics.contact_inverse import currents_for_contact_force, rod_currents_for_contact_force
     from .actuate import model_label
     from .common import build_prb
+    from .rod_shapes import rod_params
     from .simulate import shapes_for_model, solver_options
 
     c = cfg.contact_force
-    if cfg.model.type != "prb":
-        raise InputError(source, "model.type", "contact_force inverts a PRB model (analytic tangent); "
-                                               "add the rod to evaluate_models to check its force")
     if cfg.wrenches:
         raise InputError(source, "wrenches", "contact_force does not take extra wrenches (the surface gives the tip force)")
     surf = build_surface(c, source)
@@ -152,13 +155,27 @@ def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, sourc
     if off.max() > 1e-6:
         i = int(off.argmax())
         raise InputError(source, "path", f"point {i} lies {off[i]:.4g} mm off the contact surface (every point must be on it)")
-    model = build_prb(cfg.model, catheter, source)
     eq = solver_options(cfg.equilibrium)
     s = cfg.solver
     u0 = None if s.initial_currents_a is None else np.asarray(s.initial_currents_a, float)
-    inv = currents_for_contact_force(model, catheter, surf, X, c.force_n, s.max_current_a, u0, tol_mm=s.tol_mm,
+    if u0 is not None and (u0.size != catheter.n_coils or np.abs(u0).max() > s.max_current_a):
+        raise InputError(source, "solver.initial_currents_a", f"expected {catheter.n_coils} values within "
+                                                              f"±max_current_a = {s.max_current_a} A")
+    prb_cfg = cfg.model if cfg.model.type == "prb" else (s.surrogate or ModelConfig(type="prb", n=10, layout="centered"))
+    if prb_cfg.type != "prb":
+        raise InputError(source, "solver.surrogate.type", "the surrogate must be a PRB model (analytic derivative)")
+    prb = build_prb(prb_cfg, catheter, source if prb_cfg is cfg.model else f"{source}: solver.surrogate")
+    inv = currents_for_contact_force(prb, catheter, surf, X, c.force_n, s.max_current_a, u0, tol_mm=s.tol_mm,
                                      tol_force=c.tol_force_rel, max_iter=s.max_iter, max_step_a=s.max_step_a,
                                      free_tangent=c.free_tangent, options=eq)
+    name, surrogate = prb.name, None
+    if cfg.model.type == "rod":
+        # the PRB surrogate predicts the currents of every point; the rod is then inverted from them
+        surrogate, name = inv, "rod"
+        inv = rod_currents_for_contact_force(catheter, surf, X, c.force_n, s.max_current_a, rod_params(cfg.model.rod, eq),
+                                             inv.currents_a, tol_mm=s.tol_mm, tol_force=c.tol_force_rel,
+                                             max_iter=s.max_iter, max_step_a=s.max_step_a, fd_step_a=s.fd_step_a,
+                                             free_tangent=c.free_tangent)
     if on_point is not None:
         for t in range(X.shape[0]):
             on_point(t)
@@ -167,11 +184,13 @@ def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, sourc
     res = ActuateSet(
         target_mm=X, currents_a=inv.currents_a, coil_names=list(catheter.coil_names), tip_mm=inv.tip_mm,
         residual_mm=inv.tip_error_mm, distance_mm=np.linalg.norm(inv.tip_mm - X, axis=1), converged=inv.converged,
-        reached=reached, flag_reason=list(inv.reason), iterations=inv.iterations, model=model.name,
+        reached=reached, flag_reason=list(inv.reason), iterations=inv.iterations, model=name,
         match="contact_force", plane_normal=None, reach_tol_mm=s.reach_tol_mm, max_current_a=s.max_current_a,
         path_kind=kind, status=["reached" if r else "unreachable" if "not reachable" in w else "stalled"
                                 for r, w in zip(reached, inv.reason)],
     )
+    if surrogate is not None:
+        res.surrogate, res.surrogate_currents_a = prb.name, surrogate.currents_a
     res.target_force_n = np.full(T, c.force_n)
     res.contact_force_n = inv.normal_force_n
     s_tip = np.array([0.0, catheter.length_mm])
