@@ -483,7 +483,7 @@ class ContactConfig(Strict):
 
     surface: SurfaceConfig = Field(description="The contact surface.")
     friction_coefficient: NonNegFloat = Field(
-        0.0, description="Coulomb μ at the tip (0: frictionless, the default). μ > 0: PRB models only; the cases are a "
+        0.0, description="Coulomb μ at the tip (0: frictionless, the default). μ > 0: rigid surfaces; the cases are a "
                          "trajectory — a tip in contact sticks at the previous case's contact point or slips on the friction cone.")
 
 

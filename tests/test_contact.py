@@ -218,3 +218,83 @@ def test_zero_friction_slips_to_the_frictionless_solution():
     free = solve_contact(m, ld, surf)
     assert r.state == "slip" and r.normal_force_n == pytest.approx(free.contact.normal_force_n[0], rel=1e-8)
     assert np.allclose(r.contact_point_mm, free.contact.contact_point_mm[0], atol=1e-8)
+
+
+@pytest.fixture(scope="module")
+def rod_anchor():
+    """The rod's frictionless wall contact under the lateral push 2P(δ), δ = 0.2 L: surface, λ₀, anchor, P."""
+    P = elastica_tip_force(0.2 * L)
+    w, surf = wall_case(0.2 * L, 2.0 * P)
+    r = solve_rod_contact(BARE, None, w, S, surf)
+    assert r.converged[0] and r.contact.active[0]
+    return surf, r.contact.normal_force_n[0], r.contact.contact_point_mm[0], P
+
+
+def _rod_axial(P, fz):
+    return stack_load_sets([LoadSet((PointWrench(L, force_n=(2.0 * P, 0.0, fz)),))])
+
+
+@pytest.mark.parametrize("ratio", [0.3, 0.99, 1.01, 2.0])
+def test_rod_friction_stick_slip_threshold_is_the_analytic_ratio(rod_anchor, ratio):
+    """The PRB test above with the rod: the stuck tip keeps its shape, so the reaction is exactly (λ₀ν, −F_z)
+    while F_z/λ₀ ≤ μ; beyond, the tip slips on the cone (|f_t| = μλ) against the slip, and the slipped shape
+    is a rod equilibrium under the applied load plus that contact force."""
+    from mricath_cli.physics.friction import solve_rod_friction
+
+    mu = 0.3
+    surf, lam0, x0, P = rod_anchor
+    w = _rod_axial(P, ratio * mu * lam0)
+    r = solve_rod_friction(BARE, None, w, surf, mu, x0, S)
+    assert r.converged
+    if ratio < 1:
+        assert r.state == "stick"
+        assert r.normal_force_n == pytest.approx(lam0, rel=1e-7)
+        assert r.ratio == pytest.approx(ratio * mu, rel=1e-6)
+        assert np.allclose(r.tangential_force_n, [0, 0, -ratio * mu * lam0], atol=1e-7 * lam0)
+        assert np.allclose(r.contact_point_mm, x0, atol=1e-9 * L) and np.allclose(r.rod.positions_mm[0, -1], x0, atol=1e-7)
+    else:
+        assert r.state == "slip" and r.normal_force_n > 0
+        assert r.ratio == pytest.approx(mu, rel=1e-9)
+        slip = r.contact_point_mm - x0
+        assert slip[2] > 0 and r.tangential_force_n[2] < 0
+        assert abs(surf.gap(r.contact_point_mm)) <= 1e-9 * L
+        f = r.normal_force_n * surf.normal_at(r.contact_point_mm) + r.tangential_force_n
+        w2 = stack_load_sets([LoadSet((PointWrench(L, force_n=(2.0 * P + f[0], f[1], ratio * mu * lam0 + f[2])),))])
+        again = solve_rod(BARE, None, w2, S)
+        assert np.abs(again.positions_mm[0] - r.rod.positions_mm[0]).max() <= 1e-7 * L
+
+
+@pytest.mark.parametrize("ratio", [0.5, 2.0])
+def test_prb_friction_converges_to_the_rod_friction_as_n_grows(rod_anchor, ratio):
+    """Stick (0.5) and slip (2.0), each model from its own frictionless anchor: the centred PRB's normal force,
+    friction force and contact point approach the rod's like 1/n² (3R → 10R → 40R)."""
+    from mricath_cli.physics.friction import solve_friction, solve_rod_friction
+
+    mu = 0.3
+    surf, lam0, x0, P = rod_anchor
+    w = _rod_axial(P, ratio * mu * lam0)
+    rod = solve_rod_friction(BARE, None, w, surf, mu, x0, S)
+    errs = []
+    for n in (3, 10, 40):
+        (r, m) = prb_contact(n, wall_case(0.2 * L, 2.0 * P)[0], surf)
+        f = solve_friction(m, pack_loads(BARE, 1, None, w, link_lengths_mm=m.lengths_mm[None]), surf, mu,
+                           r.contact.contact_point_mm[0], r.equilibrium.theta[0])
+        assert f.state == rod.state == ("stick" if ratio < 1 else "slip")
+        errs.append([abs(f.normal_force_n / rod.normal_force_n - 1),
+                     np.linalg.norm(f.tangential_force_n - rod.tangential_force_n) / rod.normal_force_n,
+                     np.linalg.norm(f.contact_point_mm - rod.contact_point_mm) / L])
+    e = np.array(errs)
+    # (a stuck tip's friction force is −F_z in every model: there the error is the rod's tolerance)
+    assert np.all((e[2] < e[1]) | (e[1] < 1e-6)) and np.all((e[1] < e[0]) | (e[0] < 1e-6))
+    assert e[1, 0] / e[2, 0] > 10 and e[2].max() < 3e-4
+
+
+def test_rod_zero_friction_slips_to_the_frictionless_solution(rod_anchor):
+    from mricath_cli.physics.friction import solve_rod_friction
+
+    surf, lam0, x0, P = rod_anchor
+    w = _rod_axial(P, 0.5 * lam0)
+    r = solve_rod_friction(BARE, None, w, surf, 0.0, x0, S)
+    free = solve_rod_contact(BARE, None, w, S, surf)
+    assert r.state == "slip" and r.normal_force_n == pytest.approx(free.contact.normal_force_n[0], rel=1e-8)
+    assert np.allclose(r.contact_point_mm, free.contact.contact_point_mm[0], atol=1e-7)

@@ -246,8 +246,33 @@ def test_simulate_with_friction_sticks_then_slips_along_the_trajectory(work):
     assert not np.any(out[0.0].extras["contact/tangential_force_n"][0])
 
 
+def test_rod_simulate_with_friction_sticks_then_slips_like_the_prb(work):
+    """The trajectory above with the rod: the same stick/slip sequence as a 10R PRB, the tip stuck at its first
+    contact point, the ratio on the cone when slipping, and the rod's forces near the 10R's (a few %)."""
+    rows = "[[0.12, 0.0, 0.0], [0.12, 0.002, 0.0], [0.12, 0.004, 0.0], [0.12, 0.03, 0.0], [0.12, 0.06, 0.0]]"
+    surf = "{type: plane, point_mm: [0, 30, 0], normal: [0, -1, 0], stiffness_n_per_mm: rigid}"
+    out = {}
+    for model in ("{type: rod}", "{type: prb, n: 10, layout: centered}"):
+        p = work / "sim.yaml"
+        p.write_text(f"catheter: catheter.yaml\nmodel: {model}\nactuation: {{currents_a: {rows}}}\n"
+                     f"contact: {{surface: {surf}, friction_coefficient: 0.3}}\n")
+        cfg, _ = load_config(SimulateConfig, p, [])
+        out[model[7:10]] = run_simulate(cfg, str(p))[0]
+    rod, prb = out["rod"].extras, out["prb"].extras
+    assert out["rod"].valid_mask().all()
+    modes = list(rod["contact/mode"][0])
+    assert modes == list(prb["contact/mode"][0]) and "stick" in modes and modes[-1] == "slip", modes
+    lam, ft = rod["contact/normal_force_n"][0], rod["contact/tangential_force_n"][0]
+    ratio = np.linalg.norm(ft, axis=1) / lam
+    assert np.all(ratio <= 0.3 * (1 + 1e-9)) and ratio[-1] == pytest.approx(0.3, rel=1e-9)
+    stick = [i for i, m in enumerate(modes) if m == "stick"]
+    assert np.allclose(rod["contact/point_mm"][0][stick], rod["contact/point_mm"][0][stick[0] - 1], atol=1e-7)
+    assert np.allclose(out["rod"].tip_position_mm[stick], rod["contact/point_mm"][0][stick], atol=1e-7)
+    assert np.allclose(lam, prb["contact/normal_force_n"][0], rtol=0.05)
+
+
 @pytest.mark.parametrize("model, stiff, expect", [
-    ("{type: rod}", "rigid", "friction is modelled for the PRB models only"),
+    ("{type: rod}", "0.05", "friction is modelled on a rigid surface only"),
     ("{type: prb, n: 3}", "0.05", "friction is modelled on a rigid surface only"),
 ])
 def test_friction_where_it_is_not_modelled_is_refused(work, model, stiff, expect):

@@ -29,6 +29,7 @@ import numpy as np
 
 from ._threads import single_threaded
 from .contact import Surface, _solve, _tip_kinematics, _with_tip_force, solve_contact
+from .contact_inverse import tangent_basis
 from .equilibrium import SolverOptions, evaluate
 from .loads import PackedLoads
 from .prb import PRBModel
@@ -157,3 +158,165 @@ def solve_friction(model: PRBModel, loads: PackedLoads, surface: Surface, mu: fl
     x = free.contact.contact_point_mm[0]
     return FrictionResult("open", free.equilibrium.theta[0], bool(free.equilibrium.converged[0]) and not
                           free.contact.active[0], 0.0, np.zeros(3), x, float("nan"))
+
+
+# ---------------------------------------------------------------------------------------
+# the rod: the same stick / slip / open logic with the tip reaction f the unknown
+# ---------------------------------------------------------------------------------------
+@dataclass
+class RodFrictionResult:
+    """One rod case of tip contact with Coulomb friction (the fields of :class:`FrictionResult`, the rod's shape)."""
+
+    state: str  # "stick", "slip" or "open"
+    rod: object  # physics.rod.RodSolution of the one case
+    converged: bool
+    normal_force_n: float
+    tangential_force_n: np.ndarray  # (3,)
+    contact_point_mm: np.ndarray  # (3,)
+    ratio: float
+    reaction_n: np.ndarray  # (3,) the full tip reaction f = λν + f_t
+
+
+def _rod_tips(catheter, currents_a, wrenches, s_out, params):
+    """f (B, 3) world tip reactions → (RodSolution, tips (B, 3)) for the one case repeated B times."""
+    from .contact import _tip_slot, sub_idx
+    from .rod import solve_rod
+
+    L = catheter.length_mm
+
+    def tips(f):
+        idx = np.zeros(f.shape[0], int)
+        sol = solve_rod(catheter, sub_idx(currents_a, idx), _tip_slot(sub_idx(wrenches, idx), f.shape[0], L, f),
+                        s_out, params)
+        return sol, sol.positions_mm[:, -1]
+    return tips
+
+
+def _rod_newton(tips, z0, force_of, resid, steps, tol, max_iter, max_step=None):
+    """Newton's method on the unknowns z of the tip reaction f = ``force_of(z)`` (3,) for
+    ``resid(x_tip, z)`` = 0 (rows in mm), the Jacobian by forward differences of the rod (``steps``
+    per unknown; the 1 + dim z solves in one batch). ``max_step`` (per unknown) caps the step.
+    Returns (z, RodSolution at z or None, converged)."""
+    z = np.asarray(z0, float).copy()
+    m = z.size
+    for _ in range(max_iter):
+        zb = z[None] + np.concatenate([np.zeros((1, m)), np.diag(steps)])
+        sol, x = tips(np.stack([force_of(v) for v in zb]))
+        if not sol.converged[0]:
+            return z, None, False
+        r = np.stack([resid(x[k], zb[k]) for k in range(m + 1)])
+        if np.abs(r[0]).max() <= tol:
+            return z, _first(sol), True
+        J = ((r[1:] - r[0]) / np.asarray(steps)[:, None]).T
+        d = -_solve(J[None], r[0][None])[0]
+        if max_step is not None:
+            d *= min(1.0, float(np.min(np.asarray(max_step) / np.maximum(np.abs(d), 1e-300))))
+        z = z + d
+    return z, None, False
+
+
+def _first(sol):
+    """Case 0 of a RodSolution (fields with a batch axis sliced)."""
+    from dataclasses import fields, replace
+
+    return replace(sol, **{fl.name: getattr(sol, fl.name)[:1] for fl in fields(sol)
+                           if fl.name != "s_mm" and getattr(sol, fl.name) is not None})
+
+
+@single_threaded
+def solve_rod_friction(catheter, currents_a, wrenches, surface: Surface, mu: float, anchor_mm, s_out_mm,
+                       params=None, reaction_guess_n=None, tol_mm: float | None = None, max_iter: int = 30
+                       ) -> RodFrictionResult:
+    """The Cosserat rod with a tip that touched ``surface`` at ``anchor_mm`` and Coulomb friction ``mu``, one case.
+
+    The logic of :func:`solve_friction` with the rod (:func:`.rod.solve_rod`, a black box) and
+    the tip reaction f (3-D, a dead world tip load) as the unknown of Newton's method (its
+    Jacobian by differences of the rod):
+
+    - stick: x_L(f) = x₀, accepted when λ = f·ν ≥ 0 and |f_t| ≤ μλ;
+    - slip (the stick reaction left the cone): g(x_L) = 0 and f_t = −μλ ŝ, ŝ the unit slip
+      P_t(x_L − x₀) (the force rows scaled to mm by the cantilever's compliance L³/3EI),
+      started from λ₀(ν − μ ŝ₀) with λ₀ the frictionless force and ŝ₀ opposite the stick's f_t;
+    - open: neither holds with λ ≥ 0 and the frictionless tip is off the surface.
+
+    ``currents_a`` (1, K), ``wrenches`` (batch 1) or None; ``reaction_guess_n`` (3,) starts the
+    stick solve (e.g. the previous case's reaction; default the frictionless λ₀ν). Rigid surfaces only.
+    """
+    from .contact import solve_rod_contact
+
+    if surface.stiffness_n_per_mm is not None:
+        raise ValueError("friction is modelled on a rigid surface only")
+    s_out = np.asarray(s_out_mm, float)
+    L = catheter.length_mm
+    tol = 1e-9 * L if tol_mm is None else tol_mm
+    x0 = np.asarray(anchor_mm, float)
+    if abs(float(surface.gap(x0))) > 1e-9 * L:
+        raise ValueError(f"the anchor must lie on the surface (gap {float(surface.gap(x0)):.3g} mm)")
+    ei = catheter.tube.bending_rigidity_nmm2 if catheter.uniform else float(np.min(catheter.sections().ei_nmm2))
+    comp = L**3 / (3 * ei)
+    free = solve_rod_contact(catheter, currents_a, wrenches, s_out, surface, params)
+    lam0 = float(np.nan_to_num(free.contact.normal_force_n[0]))
+    nu0 = surface.normal_at(x0)
+    scale = max(lam0, 1e-3 * float(np.linalg.norm(free.rod.base_wrench[0, :3])), 1e-12)
+    tips = _rod_tips(catheter, currents_a, wrenches, s_out, params)
+
+    def result(state, sol, ok, f, x):
+        nu = surface.normal_at(x)
+        lam = float(f @ nu)
+        ft = f - lam * nu
+        return RodFrictionResult(state, sol, ok, lam, ft, x, float(np.linalg.norm(ft) / lam) if lam > 0 else np.nan, f)
+
+    # --- stick ----------------------------------------------------------------------
+    f0 = lam0 * nu0 if reaction_guess_n is None else np.asarray(reaction_guess_n, float)
+    h = np.full(3, 1e-6 * max(np.linalg.norm(f0), scale))
+    f, sol, ok = _rod_newton(tips, f0, lambda f: f, lambda x, f: x - x0, h, tol, max_iter,
+                             np.full(3, 2.0 * max(np.linalg.norm(f0), scale)))
+    s_hint = np.zeros(3)
+    if ok:
+        lam = float(f @ nu0)
+        ft = f - lam * nu0
+        if lam >= 0 and np.linalg.norm(ft) <= mu * lam * (1 + 1e-12):
+            return result("stick", sol, True, f, x0.copy())
+        s_hint = -ft / max(np.linalg.norm(ft), 1e-300)
+
+    # --- slip -----------------------------------------------------------------------
+    # unknowns (λ, φ): f = λ(ν − μ ŝ(φ)), ŝ = cos φ t₁ + sin φ t₂ in the tangent plane at the tip (ν of the
+    # previous iterate's tip: exact on a plane); equations g(x_L) = 0 and ŝ(φ)⊥ · d_t = 0 (the slip is along ŝ)
+    frame = {"nu": nu0, "T": tangent_basis(nu0)}
+
+    def s_of(phi):
+        return np.cos(phi) * frame["T"][0] + np.sin(phi) * frame["T"][1]
+
+    def slip_force(z):
+        return z[0] * (frame["nu"] - mu * s_of(z[1]))
+
+    def slip_resid(x, z):
+        t1, t2 = frame["T"]
+        d = x - x0
+        return np.array([surface.gap(x), (np.cos(z[1]) * t2 - np.sin(z[1]) * t1) @ d])
+
+    if free.contact.active[0]:
+        T0 = frame["T"]
+        phi0 = float(np.arctan2(s_hint @ T0[1], s_hint @ T0[0]))
+        z, sol, ok = np.array([lam0, phi0]), None, False
+        for _ in range(8):  # ν re-evaluated at the tip (a sphere) until it stops moving
+            z, sol, ok = _rod_newton(tips, z, slip_force, slip_resid, np.array([1e-6 * scale, 1e-6]), tol, max_iter,
+                                     np.array([np.inf, 0.5]))
+            if not ok:
+                break
+            nu = surface.normal_at(sol.positions_mm[0, -1])
+            if np.linalg.norm(nu - frame["nu"]) <= 1e-12:
+                break
+            frame["nu"], frame["T"] = nu, tangent_basis(nu)
+            ok = False
+        if ok:
+            x = sol.positions_mm[0, -1]
+            if z[0] >= 0 and s_of(z[1]) @ (x - x0) > 0:
+                return result("slip", sol, True, slip_force(z), x)
+        else:
+            nan = np.full(3, np.nan)
+            return RodFrictionResult("slip", _first(free.rod), False, np.nan, nan, nan, np.nan, nan)
+    # --- open -----------------------------------------------------------------------
+    ok = bool(free.converged[0]) and not free.contact.active[0]
+    return RodFrictionResult("open", _first(free.rod), ok, 0.0, np.zeros(3), free.contact.contact_point_mm[0], np.nan,
+                             np.zeros(3))

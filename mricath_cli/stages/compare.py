@@ -173,7 +173,8 @@ def run_compare(cfg: CompareConfig, source: str = "config", on_cases=None) -> Co
         t0 = time.perf_counter()
         tick = None if on_cases is None else (lambda d, n, i=i: on_cases(i * T + d, N * T))
         shapes, more = shapes_for_model(mc.model, catheter, measured.currents_a, None, measured.s_mm, opts, True,
-                                        None, f"{source}: models.{i}", tick, surface)
+                                        None, f"{source}: models.{i}", tick, surface,
+                                        0.0 if cfg.contact is None else cfg.contact.friction_coefficient)
         dt = time.perf_counter() - t0
         inputs += more
         shapes.model = mc.label

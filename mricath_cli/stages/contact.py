@@ -85,27 +85,39 @@ def prb_with_contact(model: PRBModel, catheter: Catheter, currents_a, wrenches, 
     return _with_friction(m, loads, surface, options, mu, r)
 
 
-def _with_friction(m: PRBModel, loads, surface: Surface, options: SolverOptions, mu: float, r):
-    """Replace the frictionless cases by stick/slip along the trajectory: a case whose previous case pressed
-    on the surface starts anchored at that contact point (:func:`~mricath_cli.physics.friction.solve_friction`);
-    the first touch is frictionless (it happens at zero normal force)."""
-    from ..physics.friction import solve_friction
-
-    eq, c = r.equilibrium, r.contact
-    T = eq.theta.shape[0]
+def _friction_trajectory(c: ContactState, converged: np.ndarray, surface: Surface, solve_case) -> list[str]:
+    """Stick/slip along a trajectory, in place: a case whose previous case pressed on the surface starts anchored
+    at that contact point; ``solve_case(t, anchor)`` solves it (a PRB or rod friction result, which it also
+    stores in the model's solution). The first touch is frictionless (it happens at zero normal force)."""
     modes = ["open" if not a else "slip" for a in c.active]
-    for t in range(1, T):
-        if not (c.active[t - 1] and eq.converged[t - 1]):
+    for t in range(1, converged.size):
+        if not (c.active[t - 1] and converged[t - 1]):
             continue
-        sub = PRBModel(m.lengths_mm[t:t + 1], m.stiffness_nmm_per_rad[t:t + 1], m.name)
-        f = solve_friction(sub, loads.take(slice(t, t + 1)), surface, mu, c.contact_point_mm[t - 1], eq.theta[t - 1],
-                           options)
+        f = solve_case(t, c.contact_point_mm[t - 1])
         modes[t] = f.state
-        eq.theta[t], eq.converged[t] = f.theta, f.converged
+        converged[t] = f.converged
         c.active[t] = f.state != "open"
         c.normal_force_n[t], c.tangential_force_n[t], c.contact_point_mm[t] = f.normal_force_n, f.tangential_force_n, f.contact_point_mm
         if c.active[t]:
             c.normal[t], c.gap_mm[t] = surface.normal_at(f.contact_point_mm), surface.gap(f.contact_point_mm)
+    return modes
+
+
+def _with_friction(m: PRBModel, loads, surface: Surface, options: SolverOptions, mu: float, r):
+    """The PRB cases as a trajectory with friction (:func:`_friction_trajectory`,
+    :func:`~mricath_cli.physics.friction.solve_friction`), from the frictionless solution ``r``."""
+    from ..physics.friction import solve_friction
+
+    eq, c = r.equilibrium, r.contact
+    T = eq.theta.shape[0]
+
+    def solve_case(t, anchor):
+        sub = PRBModel(m.lengths_mm[t:t + 1], m.stiffness_nmm_per_rad[t:t + 1], m.name)
+        f = solve_friction(sub, loads.take(slice(t, t + 1)), surface, mu, anchor, eq.theta[t - 1], options)
+        eq.theta[t] = f.theta
+        return f
+
+    modes = _friction_trajectory(c, eq.converged, surface, solve_case)
     # the body check, on the final shapes
     s_body = prb_body_samples(m)
     xb = forward_kinematics(m, eq.theta, np.broadcast_to(s_body, (T, s_body.size)))[0]
@@ -115,14 +127,39 @@ def _with_friction(m: PRBModel, loads, surface: Surface, options: SolverOptions,
 
 
 def rod_with_contact(catheter: Catheter, rod_cfg: RodOptions | None, currents_a, wrenches, s_mm, surface: Surface,
-                     opts: SolverOptions | None, lam_guess_n=None):
-    """The rod with tip contact for T cases: (RodSolution, ContactState, converged)."""
+                     opts: SolverOptions | None, lam_guess_n=None, mu: float = 0.0):
+    """The rod with tip contact for T cases: (RodSolution, ContactState, stick/slip/open or None).
+
+    ``mu`` > 0: the cases are a trajectory with Coulomb friction, as for the PRB (:func:`_friction_trajectory`,
+    :func:`~mricath_cli.physics.friction.solve_rod_friction`), each stick solve started from the previous reaction.
+    """
+    from ..physics.contact import _ROD_FIELDS, sub_idx
+    from ..physics.friction import solve_rod_friction
     from .rod_shapes import rod_params
 
-    r = solve_rod_contact(catheter, currents_a, wrenches, np.asarray(s_mm, float), surface, rod_params(rod_cfg, opts),
-                          lam_guess_n)
-    r.rod.converged = r.converged
-    return r.rod, r.contact
+    s = np.asarray(s_mm, float)
+    params = rod_params(rod_cfg, opts)
+    r = solve_rod_contact(catheter, currents_a, wrenches, s, surface, params, lam_guess_n)
+    sol, c = r.rod, r.contact
+    sol.converged = r.converged
+    if mu == 0.0:
+        return sol, c, None
+    reaction = c.normal_force_n[:, None] * c.normal
+
+    def solve_case(t, anchor):
+        f = solve_rod_friction(catheter, sub_idx(currents_a, [t]), sub_idx(wrenches, [t]), surface, mu, anchor, s,
+                               params, reaction[t - 1])
+        if f.converged:
+            for fld in _ROD_FIELDS:
+                if fld != "converged":
+                    getattr(sol, fld)[t] = getattr(f.rod, fld)[0]
+            reaction[t] = f.reaction_n
+        return f
+
+    modes = _friction_trajectory(c, sol.converged, surface, solve_case)
+    c.body_contact, c.body_contact_s_mm, c.body_penetration_mm = body_penetration(surface, s, sol.positions_mm, True,
+                                                                                   1e-9 * catheter.length_mm)
+    return sol, c, modes
 
 
 # ---------------------------------------------------------------------------------------

@@ -113,14 +113,13 @@ def shapes_for_model(model_cfg, catheter: Catheter, currents_a, wrenches, s_mm, 
     ``on_cases(done, total)`` (optional) reports progress in cases solved (per case for the
     rod; once at the end for the PRB models, which solve a batch in milliseconds).
     """
-    if model_cfg.type == "rod" and friction > 0:
-        raise InputError(source, "contact.friction_coefficient", "friction is modelled for the PRB models only (not the rod)")
     if model_cfg.type == "rod" and surface is not None:
         from .contact import flag_contact, rod_with_contact
         from .rod_shapes import shape_set_from_solution
 
-        sol, state = rod_with_contact(catheter, model_cfg.rod, currents_a, wrenches, s_mm, surface, opts)
-        shapes = flag_contact(shape_set_from_solution(sol, catheter, currents_a, case_names), state)
+        sol, state, modes = rod_with_contact(catheter, model_cfg.rod, currents_a, wrenches, s_mm, surface, opts,
+                                             mu=friction)
+        shapes = flag_contact(shape_set_from_solution(sol, catheter, currents_a, case_names), state, modes)
         if on_cases is not None:
             on_cases(shapes.n_cases, shapes.n_cases)
         return shapes, []
