@@ -73,6 +73,32 @@ def test_rod_wall_contact_is_the_elastica(delta_frac):
     assert np.abs(r.rod.positions_mm - free.positions_mm).max() <= 1e-4 * L
 
 
+@pytest.mark.parametrize("model", ["rod", "prb"])
+def test_the_tube_not_its_axis_touches_a_plane_pushed_on_it(model):
+    """A straight catheter of outer radius r pushed laterally onto a wall at δ from its axis stops with its
+    centreline at r from the wall (gap 0, distance r), the net tip force the elastica's P(δ − r), and the
+    contact point on the wall; r = 0 is the centreline model (stopping at δ)."""
+    from dataclasses import replace
+
+    delta = 0.2 * L
+    r_mm = TUBE.outer_diameter_mm / 2
+    P = elastica_tip_force(delta - r_mm)
+    w, surf0 = wall_case(delta, 3.0 * P)
+    surf = replace(surf0, tube_radius_mm=r_mm)
+    for sf, expect in ((surf, P), (surf0, elastica_tip_force(delta))):
+        if model == "rod":
+            res = solve_rod_contact(BARE, None, w, S, sf)
+            c, tip, tol = res.contact, res.rod.positions_mm[0, -1], 1e-6
+        else:
+            res, m = prb_contact(40, w, sf)
+            c, tip, tol = res.contact, res.contact.contact_point_mm[0], 1e-3
+        assert c.active[0] and abs(c.gap_mm[0]) <= 1e-9 * L and not c.body_contact[0]
+        assert sf.distance(tip) == pytest.approx(sf.tube_radius_mm, abs=1e-9 * L)
+        assert tip[0] == pytest.approx(delta - sf.tube_radius_mm, abs=1e-9 * L)
+        assert abs(float(sf.distance(sf.touch_point(c.contact_point_mm[0])))) <= 1e-9 * L  # on the wall
+        assert 3.0 * P - c.normal_force_n[0] == pytest.approx(expect, rel=tol)
+
+
 def test_prb_converges_to_the_rod_as_n_grows():
     delta = 0.3 * L
     P = elastica_tip_force(delta)

@@ -40,7 +40,9 @@ def test_contact_state_in_the_shape_set(work):
         pt = s.extras["contact/point_mm"][0]
         assert act[1:].all() and np.all(lam[1:] > 0)
         assert np.abs(gap[act]).max() <= 1e-9 * 101.35 and np.allclose(pt[act, 1], 30.0, atol=1e-8)
-        assert np.allclose(pt, s.tip_position_mm)
+        # the tube (radius 1.59 mm), not its axis, touches: the centreline tip stops 1.59 mm short of the wall
+        assert np.allclose(pt, s.tip_position_mm + [0.0, 1.59, 0.0], atol=1e-9)
+        assert np.allclose(s.tip_position_mm[act, 1], 30.0 - 1.59, atol=1e-8)
         assert np.allclose(s.extras["contact/normal"][0][act], [0, -1, 0])
         assert np.all(lam[~act] == 0) and np.all(gap[~act] > 0)
         # the tip slides freely along the wall (frictionless): side current moves it in x
@@ -267,7 +269,7 @@ def test_rod_simulate_with_friction_sticks_then_slips_like_the_prb(work):
     assert np.all(ratio <= 0.3 * (1 + 1e-9)) and ratio[-1] == pytest.approx(0.3, rel=1e-9)
     stick = [i for i, m in enumerate(modes) if m == "stick"]
     assert np.allclose(rod["contact/point_mm"][0][stick], rod["contact/point_mm"][0][stick[0] - 1], atol=1e-7)
-    assert np.allclose(out["rod"].tip_position_mm[stick], rod["contact/point_mm"][0][stick], atol=1e-7)
+    assert np.allclose(out["rod"].tip_position_mm[stick] + [0.0, 1.59, 0.0], rod["contact/point_mm"][0][stick], atol=1e-7)
     assert np.allclose(lam, prb["contact/normal_force_n"][0], rtol=0.05)
 
 

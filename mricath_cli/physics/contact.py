@@ -48,6 +48,12 @@ class Surface:
     ``kind`` 'plane': ``point_mm`` on it and unit ``normal`` pointing into the free side.
     ``kind`` 'sphere': ``point_mm`` is the centre, ``radius_mm``; ``inside`` True when the
     catheter is inside the sphere (a chamber wall). ``stiffness_n_per_mm`` None: rigid.
+
+    ``tube_radius_mm`` r: the tube's outer radius (docs/conventions.md, "Contact"). The models
+    are centrelines, so the gap of a centreline point is its distance from the surface minus r,
+    g = d − r: the tube's surface, not its axis, touches the tissue (a tip rounded with the
+    tube's radius). The offset surface d = r is parallel to this one, so ν and ∇²g are those
+    of d. r = 0: the centreline itself touches.
     """
 
     kind: str
@@ -56,20 +62,34 @@ class Surface:
     radius_mm: float = 0.0
     inside: bool = False
     stiffness_n_per_mm: float | None = None
+    tube_radius_mm: float = 0.0
 
     @property
     def compliance_mm_per_n(self) -> float:
         """c = 1/k (0 for a rigid surface)."""
         return 0.0 if self.stiffness_n_per_mm is None else 1.0 / self.stiffness_n_per_mm
 
-    def gap(self, x: np.ndarray) -> np.ndarray:
-        """Signed gap g(x) in mm, (...,3) → (...), positive on the free side."""
+    def distance(self, x: np.ndarray) -> np.ndarray:
+        """Signed distance d(x) of a point from the surface itself, mm, (...,3) → (...), positive on the free side."""
         x = np.asarray(x, float)
         c = np.asarray(self.point_mm, float)
         if self.kind == "plane":
             return (x - c) @ _unit(self.normal)
         d = np.linalg.norm(x - c, axis=-1)
         return self.radius_mm - d if self.inside else d - self.radius_mm
+
+    def gap(self, x: np.ndarray) -> np.ndarray:
+        """Signed gap g(x) = d(x) − r of a centreline point x, mm, (...,3) → (...): the tube's clearance."""
+        return self.distance(x) - self.tube_radius_mm
+
+    def touch_point(self, x: np.ndarray) -> np.ndarray:
+        """The point of the tube (centreline point x) nearest the surface, x − r ν(x), (...,3): on the
+        surface when the gap is 0 (the contact point on the tissue)."""
+        return np.asarray(x, float) - self.tube_radius_mm * self.normal_at(x)
+
+    def centre_point(self, p: np.ndarray) -> np.ndarray:
+        """The centreline point whose tube touches the surface at ``p`` (on it), p + r ν(p), (...,3)."""
+        return np.asarray(p, float) + self.tube_radius_mm * self.normal_at(p)
 
     def normal_at(self, x: np.ndarray) -> np.ndarray:
         """∇g(x): the unit normal pointing into the free side, (...,3)."""
@@ -112,7 +132,7 @@ class ContactState:
     normal_force_n: np.ndarray  # (B,)
     tangential_force_n: np.ndarray  # (B, 3)
     normal: np.ndarray  # (B, 3)
-    contact_point_mm: np.ndarray  # (B, 3) the tip
+    contact_point_mm: np.ndarray  # (B, 3) the tip (centreline); on the tissue: Surface.touch_point
     gap_mm: np.ndarray  # (B,)
     body_contact: np.ndarray  # (B,) bool
     body_contact_s_mm: np.ndarray  # (B,) nan when none

@@ -111,6 +111,9 @@ def currents_for_contact_force(model: PRBModel, catheter: Catheter, surface: Sur
                                options: SolverOptions | None = None) -> ContactForceResult:
     """Currents that press the PRB tip on ``surface`` at each of ``points_mm`` (P, 3) with ``force_n`` (P,).
 
+    The points are targets for the tip's centreline (with a tube radius, a point p on the surface
+    itself is ``surface.centre_point(p)``).
+
     The points are followed in order, each from the previous currents and shape (branch
     following). Converged when |x_L − p| ≤ ``tol_mm`` and |λ − F| ≤ ``tol_force``·F with the
     contact active and no body contact; otherwise the point is reported with the reason.

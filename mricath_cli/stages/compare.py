@@ -71,6 +71,7 @@ class CompareResult:
     intervals: dict[str, np.ndarray] = field(default_factory=dict)  # metric → (M, 2) bootstrap interval
     pairs: list = field(default_factory=list)  # PairedTest of the mean tip error, every pair of models
     level: float = 0.95
+    surface: object = None  # the contact surface (physics.contact.Surface) of ``contact:``, or None
 
     def frame_errors(self, m: ModelComparison, metric: str = "tip_error_mm") -> np.ndarray:
         """Per-frame errors of a model, NaN where the frame or the model's solve is not usable."""
@@ -164,7 +165,7 @@ def run_compare(cfg: CompareConfig, source: str = "config", on_cases=None) -> Co
     if abs(measured.s_mm[-1] - catheter.length_mm) > 1e-6 * catheter.length_mm:
         raise InputError(cfg.measured, "s_mm", f"ends at {measured.s_mm[-1]:.6g} mm but the catheter is {catheter.length_mm:.6g} mm long")
     opts = solver_options(cfg.solver)
-    surface, ref_force = contact_reference(cfg, source)
+    surface, ref_force = contact_reference(cfg, source, catheter)
     warmup()  # kernel load/compile stays out of the solve times
     inputs = [p for p in (cath_path, cfg.measured) if p]
     out = []
@@ -186,12 +187,13 @@ def run_compare(cfg: CompareConfig, source: str = "config", on_cases=None) -> Co
                                           else np.full(measured.n_cases, np.nan))
         out.append(mcmp)
     res = CompareResult(measured, out, paper_times(cfg, catheter), inputs)
+    res.surface = surface
     u = cfg.uncertainty
     res.add_uncertainty(u.bootstrap, u.seed, u.level)
     return res
 
 
-def contact_reference(cfg: CompareConfig, source: str):
+def contact_reference(cfg: CompareConfig, source: str, catheter):
     """The contact surface (or None) and the measured set's normal forces (T,) (or None when it holds none)."""
     if cfg.contact is None:
         return None, None
@@ -203,18 +205,18 @@ def contact_reference(cfg: CompareConfig, source: str):
         valid = art.read("valid", optional=True)
     if f is not None and valid is not None:
         f = np.where(valid, f, np.nan)
-    return build_surface(cfg.contact, source), f
+    return build_surface(cfg.contact, source, catheter), f
 
 
 def contact_figure(res: CompareResult, cfg: CompareConfig, path: Path) -> Path:
     """The measured set and every model pressing on the surface, at the case of the largest measured force."""
-    from .contact import build_surface, figure_contact_shapes
+    from .contact import figure_contact_shapes
 
     f = np.array([np.nanmax(m.contact_force_n) if np.isfinite(m.contact_force_n).any() else 0.0 for m in res.models])
     k = int(np.nanargmax(res.models[int(f.argmax())].contact_force_n)) if f.max() > 0 else 0
     curves = [("measured", res.measured.positions_mm[k], MEASURED_STYLE)]
     curves += [(m.label, m.shapes.positions_mm[k], dict(color=m.color, lw=1.4)) for m in res.models]
-    return figure_contact_shapes(curves, build_surface(cfg.contact, "config"), k, path)
+    return figure_contact_shapes(curves, res.surface, k, path)
 
 
 def paper_times(cfg: CompareConfig, catheter) -> dict[str, float]:

@@ -20,32 +20,44 @@ from ..physics.loads import pack_loads
 from ..physics.prb import PRBModel, forward_kinematics
 
 
-def build_surface(cfg: ContactConfig, source: str) -> Surface:
-    """The physics :class:`Surface` of the config; the base mount must lie strictly on the free side."""
+def tube_radius_mm(catheter: Catheter) -> float:
+    """The outer radius of the tube at the tip (the last segment's for a segmented body), mm."""
+    return 0.5 * float(catheter.segments[-1].outer_diameter_mm if catheter.segments else catheter.tube.outer_diameter_mm)
+
+
+def build_surface(cfg: ContactConfig, source: str, catheter: Catheter) -> Surface:
+    """The physics :class:`Surface` of the config, offset by the catheter's tube radius at the tip (the one
+    place where the offset is set, for every model: docs/conventions.md, "Contact"); the base mount must lie
+    on the free side with the tube clear of the surface."""
     c = cfg.surface
     k = None if c.stiffness_n_per_mm == "rigid" else float(c.stiffness_n_per_mm)
     if getattr(cfg, "friction_coefficient", 0.0) > 0 and c.stiffness_n_per_mm != "rigid":
         raise InputError(source, "contact.friction_coefficient", "friction is modelled on a rigid surface only")
+    r = tube_radius_mm(catheter)
     if c.type == "plane":
-        surf = Surface("plane", tuple(c.point_mm), tuple(c.normal), stiffness_n_per_mm=k)
+        surf = Surface("plane", tuple(c.point_mm), tuple(c.normal), stiffness_n_per_mm=k, tube_radius_mm=r)
     else:
-        surf = Surface("sphere", tuple(c.point_mm), radius_mm=float(c.radius_mm), inside=bool(c.inside), stiffness_n_per_mm=k)
+        surf = Surface("sphere", tuple(c.point_mm), radius_mm=float(c.radius_mm), inside=bool(c.inside), stiffness_n_per_mm=k,
+                       tube_radius_mm=r)
     g0 = float(surf.gap(np.zeros(3)))
     if not g0 > 0:
-        raise InputError(source, "contact.surface", f"the base mount (0, 0, 0) must be on the free side of the surface "
-                                                    f"(gap {g0:.6g} mm ≤ 0)")
+        raise InputError(source, "contact.surface", f"the base mount (0, 0, 0) must be on the free side of the surface, "
+                                                    f"the tube (radius {r:g} mm) clear of it (gap {g0:.6g} mm ≤ 0)")
     return surf
 
 
-def contact_extras(state: ContactState) -> dict:
-    """The ``contact/`` datasets of a shape set (name → (data, unit, description))."""
+def contact_extras(state: ContactState, surface: Surface) -> dict:
+    """The ``contact/`` datasets of a shape set (name → (data, unit, description)); the contact point is
+    where the tube touches the surface (the tip's centreline point less the tube radius along ν)."""
     return {
         "contact/active": (state.active, "", "(T,) the tip presses on the surface"),
         "contact/normal_force_n": (state.normal_force_n, "N", "(T,) normal force λ ≥ 0 of the surface on the tip (0 when open)"),
         "contact/tangential_force_n": (state.tangential_force_n, "N", "(T, 3) tangential (friction) force, catheter frame (0: frictionless)"),
         "contact/normal": (state.normal, "", "(T, 3) unit surface normal at the tip, into the free side"),
-        "contact/point_mm": (state.contact_point_mm, "mm", "(T, 3) contact point (the tip), catheter frame"),
-        "contact/gap_mm": (state.gap_mm, "mm", "(T,) signed tip gap (negative: indentation of a compliant surface)"),
+        "contact/point_mm": (surface.touch_point(state.contact_point_mm), "mm",
+                             "(T, 3) contact point: where the tube's surface touches the surface (tip centreline − r ν), catheter frame"),
+        "contact/gap_mm": (state.gap_mm, "mm", "(T,) signed gap of the tube's surface at the tip (centreline distance − tube radius; "
+                                               "negative: indentation of a compliant surface)"),
         "contact/body_contact": (state.body_contact, "", "(T,) another part of the body penetrates the surface"),
         "contact/body_contact_s_mm": (state.body_contact_s_mm, "mm", "(T,) arc length of the deepest body penetration (NaN: none)"),
         "contact/body_penetration_mm": (state.body_penetration_mm, "mm", "(T,) depth of the deepest body penetration (0: none)"),
@@ -57,7 +69,7 @@ def _modes_extra(modes) -> dict:
         "contact/mode": (np.array(modes, dtype=object), "", "(T,) stick, slip or open (Coulomb friction)")}
 
 
-def flag_contact(shapes: ShapeSet, state: ContactState, modes=None) -> ShapeSet:
+def flag_contact(shapes: ShapeSet, state: ContactState, surface: Surface, modes=None) -> ShapeSet:
     """Flag cases with body contact or a tensile KKT point (invalid, with the reason) and add the datasets."""
     valid = shapes.valid_mask().copy()
     reason = np.array(list(shapes.flag_reason) if shapes.flag_reason is not None else [""] * valid.size, dtype=object)
@@ -69,7 +81,7 @@ def flag_contact(shapes: ShapeSet, state: ContactState, modes=None) -> ShapeSet:
         valid[t] = False
         reason[t] = "tip contact would need a pulling (negative) normal force"
     shapes.valid, shapes.flag_reason = valid, reason
-    shapes.extras.update(contact_extras(state) | _modes_extra(modes))
+    shapes.extras.update(contact_extras(state, surface) | _modes_extra(modes))
     return shapes
 
 
@@ -187,11 +199,12 @@ def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, sourc
     c = cfg.contact_force
     if cfg.wrenches:
         raise InputError(source, "wrenches", "contact_force does not take extra wrenches (the surface gives the tip force)")
-    surf = build_surface(c, source)
-    off = np.abs(surf.gap(X))
+    surf = build_surface(c, source, catheter)
+    off = np.abs(surf.distance(X))
     if off.max() > 1e-6:
         i = int(off.argmax())
         raise InputError(source, "path", f"point {i} lies {off[i]:.4g} mm off the contact surface (every point must be on it)")
+    Xc = surf.centre_point(X)  # the tip's centreline targets: the tube touches the surface at X
     eq = solver_options(cfg.equilibrium)
     s = cfg.solver
     u0 = None if s.initial_currents_a is None else np.asarray(s.initial_currents_a, float)
@@ -202,14 +215,14 @@ def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, sourc
     if prb_cfg.type != "prb":
         raise InputError(source, "solver.surrogate.type", "the surrogate must be a PRB model (analytic derivative)")
     prb = build_prb(prb_cfg, catheter, source if prb_cfg is cfg.model else f"{source}: solver.surrogate")
-    inv = currents_for_contact_force(prb, catheter, surf, X, c.force_n, s.max_current_a, u0, tol_mm=s.tol_mm,
+    inv = currents_for_contact_force(prb, catheter, surf, Xc, c.force_n, s.max_current_a, u0, tol_mm=s.tol_mm,
                                      tol_force=c.tol_force_rel, max_iter=s.max_iter, max_step_a=s.max_step_a,
                                      free_tangent=c.free_tangent, options=eq)
     name, surrogate = prb.name, None
     if cfg.model.type == "rod":
         # the PRB surrogate predicts the currents of every point; the rod is then inverted from them
         surrogate, name = inv, "rod"
-        inv = rod_currents_for_contact_force(catheter, surf, X, c.force_n, s.max_current_a, rod_params(cfg.model.rod, eq),
+        inv = rod_currents_for_contact_force(catheter, surf, Xc, c.force_n, s.max_current_a, rod_params(cfg.model.rod, eq),
                                              inv.currents_a, tol_mm=s.tol_mm, tol_force=c.tol_force_rel,
                                              max_iter=s.max_iter, max_step_a=s.max_step_a, fd_step_a=s.fd_step_a,
                                              free_tangent=c.free_tangent)
@@ -218,9 +231,10 @@ def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, sourc
             on_point(t)
     T = X.shape[0]
     reached = inv.converged & (inv.tip_error_mm <= s.reach_tol_mm)
+    touch = surf.touch_point(inv.tip_mm)  # the "tips" of a contact_force set are the contact points (on the surface)
     res = ActuateSet(
-        target_mm=X, currents_a=inv.currents_a, coil_names=list(catheter.coil_names), tip_mm=inv.tip_mm,
-        residual_mm=inv.tip_error_mm, distance_mm=np.linalg.norm(inv.tip_mm - X, axis=1), converged=inv.converged,
+        target_mm=X, currents_a=inv.currents_a, coil_names=list(catheter.coil_names), tip_mm=touch,
+        residual_mm=inv.tip_error_mm, distance_mm=np.linalg.norm(touch - X, axis=1), converged=inv.converged,
         reached=reached, flag_reason=list(inv.reason), iterations=inv.iterations, model=name,
         match="contact_force", plane_normal=None, reach_tol_mm=s.reach_tol_mm, max_current_a=s.max_current_a,
         path_kind=kind, status=["reached" if r else "unreachable" if "not reachable" in w else "stalled"
@@ -230,23 +244,23 @@ def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, sourc
         res.surrogate, res.surrogate_currents_a = prb.name, surrogate.currents_a
     res.target_force_n = np.full(T, c.force_n)
     res.contact_force_n = inv.normal_force_n
-    s_tip = np.array([0.0, catheter.length_mm])
+    s_body = np.linspace(0.0, catheter.length_mm, 41)  # the rod's body-contact check samples
 
     def force_of(model_cfg, where):
-        sh, _ = shapes_for_model(model_cfg, catheter, inv.currents_a, None, s_tip, eq, False, None, where, None, surf)
+        sh, _ = shapes_for_model(model_cfg, catheter, inv.currents_a, None, s_body, eq, False, None, where, None, surf)
         ok = sh.valid_mask()
-        return (np.where(ok[:, None], sh.tip_position_mm, np.nan), np.where(ok, sh.extras["contact/normal_force_n"][0], np.nan),
-                ok, [str(r) for r in sh.flag_reason])
+        return (np.where(ok[:, None], sh.extras["contact/point_mm"][0], np.nan),
+                np.where(ok, sh.extras["contact/normal_force_n"][0], np.nan), ok, [str(r) for r in sh.flag_reason])
 
     if cfg.output.replay:
         x, f, _, _ = force_of(cfg.model, source)
         res.replay_tip_mm, res.replay_force_n = x, f
-        res.replay_error_mm = np.linalg.norm(x - inv.tip_mm, axis=1)
+        res.replay_error_mm = np.linalg.norm(x - touch, axis=1)
     if cfg.evaluate_models:
         ev = [force_of(m, f"{source}: evaluate_models.{i}") for i, m in enumerate(cfg.evaluate_models)]
         res.eval_labels = [model_label(m, catheter, source) for m in cfg.evaluate_models]
         res.eval_tip_mm = np.stack([e[0] for e in ev])
-        res.eval_error_mm = np.linalg.norm(res.eval_tip_mm - inv.tip_mm, axis=-1)
+        res.eval_error_mm = np.linalg.norm(res.eval_tip_mm - touch, axis=-1)
         res.eval_contact_force_n = np.stack([e[1] for e in ev])
         res.eval_converged = np.stack([e[2] for e in ev])
         res.eval_flag_reason = [e[3] for e in ev]
@@ -284,11 +298,17 @@ def figure_contact_shapes(curves, surface: Surface, index: int, path):
     if surface.kind == "plane":
         a = float(np.asarray(surface.point_mm) @ e1)
         ax2.axvline(a, color="0.4", lw=3, alpha=0.5, label="surface")
+        if surface.tube_radius_mm > 0:
+            ax2.axvline(a - surface.tube_radius_mm, color="0.4", lw=1, ls="--", label="centreline stop (tube radius)")
     else:
         t = np.linspace(0, 2 * np.pi, 400)
         c = np.asarray(surface.point_mm, float)
         ax2.plot(c @ e1 + surface.radius_mm * np.cos(t), c @ ez + surface.radius_mm * np.sin(t), color="0.4", lw=3,
                  alpha=0.5, label="surface (section)")
+        if surface.tube_radius_mm > 0:
+            rho = surface.radius_mm + (-1 if surface.inside else 1) * surface.tube_radius_mm
+            ax2.plot(c @ e1 + rho * np.cos(t), c @ ez + rho * np.sin(t), color="0.4", lw=1, ls="--",
+                     label="centreline stop (tube radius)")
     ax2.invert_yaxis()
     ax2.set_aspect("equal", adjustable="datalim")
     ax2.set_xlabel("towards the surface (mm)")

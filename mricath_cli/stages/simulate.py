@@ -80,7 +80,7 @@ def shapes_from_prb(model: PRBModel, catheter: Catheter, currents_a, wrenches, s
         from .contact import flag_contact, prb_with_contact
 
         res, state, modes = prb_with_contact(model, catheter, currents_a, wrenches, surface, options, friction)
-        return flag_contact(_prb_shape_set(model, catheter, res, currents_a, s_mm, case_names), state, modes)
+        return flag_contact(_prb_shape_set(model, catheter, res, currents_a, s_mm, case_names), state, surface, modes)
     res = solve_cases(model, catheter, currents_a, wrenches, options, warm_start=warm_start)
     return _prb_shape_set(model, catheter, res, currents_a, s_mm, case_names)
 
@@ -119,7 +119,7 @@ def shapes_for_model(model_cfg, catheter: Catheter, currents_a, wrenches, s_mm, 
 
         sol, state, modes = rod_with_contact(catheter, model_cfg.rod, currents_a, wrenches, s_mm, surface, opts,
                                              mu=friction)
-        shapes = flag_contact(shape_set_from_solution(sol, catheter, currents_a, case_names), state, modes)
+        shapes = flag_contact(shape_set_from_solution(sol, catheter, currents_a, case_names), state, surface, modes)
         if on_cases is not None:
             on_cases(shapes.n_cases, shapes.n_cases)
         return shapes, []
@@ -147,7 +147,7 @@ def run_simulate(cfg: SimulateConfig, source: str = "config", on_cases=None) -> 
     if cfg.contact is not None:
         from .contact import build_surface
 
-        surface = build_surface(cfg.contact, source)
+        surface = build_surface(cfg.contact, source, catheter)
     shapes, more = shapes_for_model(cfg.model, catheter, act.currents_a, act.wrenches, s, solver_options(cfg.solver),
                                     warm, act.case_names, source, on_cases, surface,
                                     0.0 if cfg.contact is None else cfg.contact.friction_coefficient)
