@@ -1,4 +1,4 @@
-# make contact: 3R, 3R* and a fine PRB against the rod pressing on the wall: shape and contact-force errors.
+# make contact: 3R, 3R*, 6R and 10R against the rod pressing on the wall: shape and contact-force errors.
 catheter: ../catheter.yaml
 measured: rod.h5  # set by the Makefile
 figures: {enabled: true}
@@ -7,4 +7,5 @@ contact:
 models:
   - {label: 3R, model: {type: prb, n: 3}}
   - {label: 3R*, model: {type: prb, params: ../prb_3r_star_paper.yaml}}
+  - {label: 6R, model: {type: prb, n: 6, layout: centered}}
   - {label: 10R, model: {type: prb, n: 10, layout: centered}}
