@@ -64,10 +64,11 @@ def test_an_unreachable_target_is_reported(cath):
 
 
 TILTED = Surface("plane", (0.0, 30.0, 0.0), (0.0, -0.94, -0.34))
+CHAMBER = Surface("sphere", (0.0, 0.0, 50.0), radius_mm=58.0, inside=True)
 
 
 @pytest.mark.parametrize("surf", [WALL, Surface("plane", (0.0, 30.0, 0.0), (0.0, -1.0, 0.0), stiffness_n_per_mm=0.01),
-                                  TILTED])
+                                  TILTED, CHAMBER])
 def test_rod_currents_for_a_force_and_point_replay_through_the_rod_contact_solve(cath, surf):
     """Targets made by the rod's own contact solve from known currents: the rod inverse, started from a 10R
     PRB inverse, finds currents whose replay (the rod contact solve, no force guess) presses with F at p:
@@ -101,3 +102,24 @@ def test_rod_inverse_from_zero_currents_and_an_unreachable_point_is_reported(cat
     assert np.allclose(r.normal_force_n, 0.004, rtol=1e-8) and np.allclose(r.tip_mm[:, :2], pts[:, :2], atol=1e-8)
     bad = rod_currents_for_contact_force(cath, WALL, [[0.0, 30.0, 80.0]], 0.005, 0.3, max_iter=15)
     assert not bad.converged[0] and "not reachable" in bad.reason[0]
+
+
+def test_rod_contact_on_a_chamber_wall_is_a_rod_equilibrium_and_the_prb_limit(cath):
+    """Inside a sphere the normal turns with the tip (the secant's bracket does not hold; the vector Newton
+    fallback solves it): the tip lies on the wall, the same rod under the dead tip force λν(x_L) has the same
+    shape, and a fine centred PRB (160R) presses with the same force to 0.5 % (it converges unevenly: the coils
+    fall at different places of the links as n changes; 10R +6 %, 40R −2 %, 160R +0.2 %)."""
+    from mricath_cli.physics.contact import _tip_slot, solve_rod_contact
+    from mricath_cli.physics.rod import solve_rod
+
+    U = np.array([[0.12, 0.0, 0.0], [0.15, 0.04, 0.01]])
+    s = np.linspace(0.0, cath.length_mm, 41)
+    r = solve_rod_contact(cath, U, None, s, CHAMBER)
+    assert r.converged.all() and r.contact.active.all() and not r.contact.body_contact.any()
+    x = r.contact.contact_point_mm
+    assert np.abs(CHAMBER.gap(x)).max() <= 1e-9
+    f = r.contact.normal_force_n[:, None] * CHAMBER.normal_at(x)
+    again = solve_rod(cath, U, _tip_slot(None, 2, cath.length_mm, f), s)
+    assert np.abs(again.positions_mm - r.rod.positions_mm).max() <= 1e-7
+    prb = forward(PRBModel.centered(cath.tube, 160), cath, U, CHAMBER)
+    assert np.allclose(prb.normal_force_n, r.contact.normal_force_n, rtol=5e-3)

@@ -386,6 +386,72 @@ def sub_idx(v, idx):
     return None if v is None else (v.take(idx) if isinstance(v, WrenchArrays) else np.asarray(v)[idx])
 
 
+def _rod_tips(catheter, currents_a, wrenches, s_out, params):
+    """f (B, 3) world tip reactions → (RodSolution, tips (B, 3)) for the one case repeated B times."""
+    from .rod import solve_rod
+
+    L = catheter.length_mm
+
+    def tips(f):
+        idx = np.zeros(f.shape[0], int)
+        sol = solve_rod(catheter, sub_idx(currents_a, idx), _tip_slot(sub_idx(wrenches, idx), f.shape[0], L, f),
+                        s_out, params)
+        return sol, sol.positions_mm[:, -1]
+    return tips
+
+
+def _rod_newton(tips, z0, force_of, resid, steps, tol, max_iter, max_step=None):
+    """Newton's method on the unknowns z of the tip reaction f = ``force_of(z)`` (3,) for
+    ``resid(x_tip, z)`` = 0 (rows in mm), the Jacobian by forward differences of the rod (``steps``
+    per unknown; the 1 + dim z solves in one batch). ``max_step`` (per unknown) caps the step.
+    Returns (z, RodSolution at z or None, converged)."""
+    z = np.asarray(z0, float).copy()
+    m = z.size
+    for _ in range(max_iter):
+        zb = z[None] + np.concatenate([np.zeros((1, m)), np.diag(steps)])
+        sol, x = tips(np.stack([force_of(v) for v in zb]))
+        if not sol.converged[0]:
+            return z, None, False
+        r = np.stack([resid(x[k], zb[k]) for k in range(m + 1)])
+        if np.abs(r[0]).max() <= tol:
+            return z, _first(sol), True
+        J = ((r[1:] - r[0]) / np.asarray(steps)[:, None]).T
+        d = -_solve(J[None], r[0][None])[0]
+        if max_step is not None:
+            d *= min(1.0, float(np.min(np.asarray(max_step) / np.maximum(np.abs(d), 1e-300))))
+        z = z + d
+    return z, None, False
+
+
+def _first(sol):
+    """Case 0 of a RodSolution (fields with a batch axis sliced)."""
+    from dataclasses import fields, replace
+
+    return replace(sol, **{fl.name: getattr(sol, fl.name)[:1] for fl in fields(sol)
+                           if fl.name != "s_mm" and getattr(sol, fl.name) is not None})
+
+
+def _curved_contact_newton(catheter, currents_a, wrenches, s_out, surface: Surface, params, b: int, f0, tol_gap: float):
+    """Case ``b`` of the rod's tip contact on a curved surface, the fallback of the secant on λ (whose
+    bracket is for one normal, while ν moves with the tip): Newton's method on the tip force vector f with
+    g(x_L) + c f·ν(x_L) = 0 and f ∥ ν(x_L) (its tangential components zero, scaled to mm by the cantilever's
+    compliance). Returns (f, RodSolution of the case or None, converged)."""
+    from .contact_inverse import tangent_basis
+
+    L = catheter.length_mm
+    ei = catheter.tube.bending_rigidity_nmm2 if catheter.uniform else float(np.min(catheter.sections().ei_nmm2))
+    comp = L**3 / (3 * ei)
+    c = surface.compliance_mm_per_n
+
+    def resid(x, f):
+        nu = surface.normal_at(x)
+        return np.concatenate([[surface.gap(x) + c * (f @ nu)], comp * (tangent_basis(nu) @ f)])
+
+    tips = _rod_tips(catheter, sub_idx(currents_a, [b]), sub_idx(wrenches, [b]), s_out, params)
+    scale = max(float(np.linalg.norm(f0)), 1e-9)
+    return _rod_newton(tips, f0, lambda f: f, resid, np.full(3, 1e-6 * scale), tol_gap * L, 40, np.full(3, 2.0 * scale))
+
+
 def solve_rod_contact(catheter, currents_a, wrenches, s_out_mm: np.ndarray, surface: Surface, params=None,
                       lam_guess_n: np.ndarray | None = None, tol_gap: float = 1e-12, max_iter: int = 30
                       ) -> RodContactResult:
@@ -416,6 +482,7 @@ def solve_rod_contact(catheter, currents_a, wrenches, s_out_mm: np.ndarray, surf
         return sol, x, surface.gap(x) + c * lam
 
     sol, x, h0 = solve(np.zeros(B), surface.normal_at(np.zeros((B, 3)) + [0, 0, L]))
+    x_free = x.copy()
     act = h0 < 0
     lam = np.zeros(B)
     iters = np.zeros(B, int)
@@ -462,6 +529,16 @@ def solve_rod_contact(catheter, currents_a, wrenches, s_out_mm: np.ndarray, surf
             getattr(sol, fld)[a] = getattr(best, fld)
         lam[a], x[a] = lam_a, best.positions_mm[:, -1]
         ok[a] = done & best.converged
+        if surface.kind != "plane":
+            for b in a[~ok[a]]:
+                f, sb, okb = _curved_contact_newton(catheter, currents_a, wrenches, s_out, surface, params, int(b),
+                                                    -h0[b] / comp * surface.normal_at(x_free[b]), tol_gap)
+                if okb:
+                    for fld in _ROD_FIELDS:
+                        getattr(sol, fld)[b] = getattr(sb, fld)[0]
+                    x[b] = sb.positions_mm[0, -1]
+                    lam[b] = float(f @ surface.normal_at(x[b]))
+                    ok[b] = True
     nu = surface.normal_at(x)
     g = surface.gap(x)
     flag, s_hit, depth = body_penetration(surface, s_out, sol.positions_mm, surface.stiffness_n_per_mm is None,

@@ -204,7 +204,9 @@ def rod_currents_for_contact_force(catheter: Catheter, surface: Surface, points_
 
     (T the tangent rows of :func:`matched_tangents`; c = 1/k the compliance, so a compliant
     surface is indented by F/k). Gauss–Newton on u with de/du by forward differences of the rod
-    (the K + 1 solves in one batch), ν re-evaluated at the tip each step (a sphere). At the
+    (the K + 1 solves in one batch), with ν fixed at ν(p) (exact when the whole point is matched);
+    on a curved surface with ``free_tangent`` the tip ends off p, so once converged ν is
+    re-evaluated at the tip and the solve repeated until it stops moving. At the
     end the currents are replayed through the rod's contact solver
     (:func:`.contact.solve_rod_contact`), which must find the contact active with λ = F
     (within ``tol_force`` · F) and no body contact; λ, the tip and the reasons come from
@@ -223,6 +225,8 @@ def rod_currents_for_contact_force(catheter: Catheter, surface: Surface, points_
     c = surface.compliance_mm_per_n
     guess = np.zeros((P, K)) if u_guess is None else np.asarray(u_guess, float).reshape(P, K)
     s_body = np.linspace(0.0, L, n_body_samples)
+    ei = catheter.tube.bending_rigidity_nmm2 if catheter.uniform else float(np.min(catheter.sections().ei_nmm2))
+    comp = L**3 / (3 * ei)
     out = ContactForceResult(np.zeros((P, K)), np.zeros(P, bool), np.zeros(P), np.zeros((P, 3)), np.zeros(P),
                              np.zeros(P, int), [])
     u = np.clip(guess[0], -max_current_a, max_current_a)
@@ -241,11 +245,17 @@ def rod_currents_for_contact_force(catheter: Catheter, surface: Surface, points_
                 reason = "the rod did not converge"
                 break
             e = np.concatenate([(x - p) @ T.T, (surface.gap(x) + c * F[i])[:, None]], axis=1)  # (K+1, m)
-            nu_new = surface.normal_at(x[0])
-            if np.abs(e[0]).max() <= tol_mm and np.linalg.norm(nu_new - nu) <= 1e-12:
-                reason = ""
-                break
-            nu = nu_new
+            if np.abs(e[0]).max() <= tol_mm:
+                nu_new = surface.normal_at(x[0])
+                # done when the normal's change would move the tip by less than tol_mm (the cantilever's compliance)
+                if comp * F[i] * np.linalg.norm(nu_new - nu) <= tol_mm:
+                    reason = ""
+                    break
+                if it == max_iter:
+                    reason = "the tip's normal did not settle (a curved surface along the free tangent)"
+                    break
+                nu = nu_new  # a curved surface, the tip off p along the free tangent: solve again with its normal
+                continue
             if it == max_iter:
                 reason = f"not reachable: the nearest rod tip is {np.linalg.norm(e[0]):.4g} mm from the target"
                 break

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._threads import single_threaded
-from .contact import Surface, _solve, _tip_kinematics, _with_tip_force, solve_contact
+from .contact import Surface, _first, _rod_newton, _rod_tips, _solve, _tip_kinematics, _with_tip_force, solve_contact
 from .contact_inverse import tangent_basis
 from .equilibrium import SolverOptions, evaluate
 from .loads import PackedLoads
@@ -175,52 +175,6 @@ class RodFrictionResult:
     contact_point_mm: np.ndarray  # (3,)
     ratio: float
     reaction_n: np.ndarray  # (3,) the full tip reaction f = λν + f_t
-
-
-def _rod_tips(catheter, currents_a, wrenches, s_out, params):
-    """f (B, 3) world tip reactions → (RodSolution, tips (B, 3)) for the one case repeated B times."""
-    from .contact import _tip_slot, sub_idx
-    from .rod import solve_rod
-
-    L = catheter.length_mm
-
-    def tips(f):
-        idx = np.zeros(f.shape[0], int)
-        sol = solve_rod(catheter, sub_idx(currents_a, idx), _tip_slot(sub_idx(wrenches, idx), f.shape[0], L, f),
-                        s_out, params)
-        return sol, sol.positions_mm[:, -1]
-    return tips
-
-
-def _rod_newton(tips, z0, force_of, resid, steps, tol, max_iter, max_step=None):
-    """Newton's method on the unknowns z of the tip reaction f = ``force_of(z)`` (3,) for
-    ``resid(x_tip, z)`` = 0 (rows in mm), the Jacobian by forward differences of the rod (``steps``
-    per unknown; the 1 + dim z solves in one batch). ``max_step`` (per unknown) caps the step.
-    Returns (z, RodSolution at z or None, converged)."""
-    z = np.asarray(z0, float).copy()
-    m = z.size
-    for _ in range(max_iter):
-        zb = z[None] + np.concatenate([np.zeros((1, m)), np.diag(steps)])
-        sol, x = tips(np.stack([force_of(v) for v in zb]))
-        if not sol.converged[0]:
-            return z, None, False
-        r = np.stack([resid(x[k], zb[k]) for k in range(m + 1)])
-        if np.abs(r[0]).max() <= tol:
-            return z, _first(sol), True
-        J = ((r[1:] - r[0]) / np.asarray(steps)[:, None]).T
-        d = -_solve(J[None], r[0][None])[0]
-        if max_step is not None:
-            d *= min(1.0, float(np.min(np.asarray(max_step) / np.maximum(np.abs(d), 1e-300))))
-        z = z + d
-    return z, None, False
-
-
-def _first(sol):
-    """Case 0 of a RodSolution (fields with a batch axis sliced)."""
-    from dataclasses import fields, replace
-
-    return replace(sol, **{fl.name: getattr(sol, fl.name)[:1] for fl in fields(sol)
-                           if fl.name != "s_mm" and getattr(sol, fl.name) is not None})
 
 
 @single_threaded
