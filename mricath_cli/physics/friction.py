@@ -112,6 +112,9 @@ def solve_friction(model: PRBModel, loads: PackedLoads, surface: Surface, mu: fl
                    theta_anchor: np.ndarray | None = None, options: SolverOptions | None = None) -> FrictionResult:
     """Eq. (8) with a tip that touched ``surface`` at ``anchor_mm`` and Coulomb friction ``mu``, one case.
 
+    ``anchor_mm``: the previous tip (centreline) in contact, gap 0 (with a tube radius it lies r off the
+    surface itself; the contact point on the surface is ``surface.touch_point``).
+
     ``theta_anchor`` (n, 3): the configuration in which the tip touched at the anchor (the previous
     state; it starts the stick solve, which then follows that branch; default: the frictionless
     solution). Stick is tried first; if its reaction leaves the cone
