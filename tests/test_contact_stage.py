@@ -40,7 +40,9 @@ def test_contact_state_in_the_shape_set(work):
         pt = s.extras["contact/point_mm"][0]
         assert act[1:].all() and np.all(lam[1:] > 0)
         assert np.abs(gap[act]).max() <= 1e-9 * 101.35 and np.allclose(pt[act, 1], 30.0, atol=1e-8)
-        assert np.allclose(pt, s.tip_position_mm)
+        # the tube (radius 1.59 mm), not its axis, touches: the centreline tip stops 1.59 mm short of the wall
+        assert np.allclose(pt, s.tip_position_mm + [0.0, 1.59, 0.0], atol=1e-9)
+        assert np.allclose(s.tip_position_mm[act, 1], 30.0 - 1.59, atol=1e-8)
         assert np.allclose(s.extras["contact/normal"][0][act], [0, -1, 0])
         assert np.all(lam[~act] == 0) and np.all(gap[~act] > 0)
         # the tip slides freely along the wall (frictionless): side current moves it in x
@@ -97,6 +99,16 @@ evaluate_models:
 """
 
 
+def _replay(work, model: str):
+    """`simulate` ``model`` against the wall under actuate's currents: (normal forces, contact points)."""
+    (work / "sim.yaml").write_text(f"catheter: catheter.yaml\nmodel: {model}\n"
+                                   "actuation: {currents_csv: act_currents.csv}\nsolver: {warm_start: false}\n" + WALL)
+    r = run_cli("simulate", work / "sim.yaml", "-o", work / "sim.h5")
+    assert r.returncode == 0, r.stderr
+    with open_artifact(work / "sim.h5", ("shape_set",)) as art:
+        return art.read("contact/normal_force_n"), art.read("contact/point_mm")
+
+
 def test_actuate_contact_force_replayed_through_simulate_gives_the_force(work):
     """Currents from `actuate` (contact_force target) replayed by `simulate` press with F within 1 %."""
     shutil.copy(CONFIGS / "prb_3r_star_paper.yaml", work / "prb.yaml")
@@ -111,20 +123,38 @@ def test_actuate_contact_force_replayed_through_simulate_gives_the_force(work):
     a = read_actuate(work / "act.h5")
     assert np.allclose(a.contact_force_n, 0.004, rtol=1e-6) and np.allclose(a.replay_force_n, 0.004, rtol=1e-6)
     assert a.eval_contact_force_n.shape == (1, 3) and np.all(a.eval_contact_force_n > 0)
-    (work / "sim.yaml").write_text("catheter: catheter.yaml\nmodel: {type: prb, n: 3}\n"
-                                   "actuation: {currents_csv: act_currents.csv}\nsolver: {warm_start: false}\n" + WALL)
-    r = run_cli("simulate", work / "sim.yaml", "-o", work / "sim.h5")
-    assert r.returncode == 0, r.stderr
-    with open_artifact(work / "sim.h5", ("shape_set",)) as art:
-        f = art.read("contact/normal_force_n")
-        x = art.read("contact/point_mm")
+    f, x = _replay(work, "{type: prb, n: 3}")
     assert np.all(np.abs(f - 0.004) <= 0.01 * 0.004)
     assert np.allclose(x[:, 0], [0.0, -2.0, -4.0], atol=1e-6)
 
 
+def test_actuate_contact_force_with_the_rod_replayed_through_simulate_gives_the_force(work):
+    """The rod inverted for 4 mN along a line on the wall (from a 10R surrogate): the currents, replayed by
+    `simulate` with the rod against the wall (its own contact solve, from no force guess), press with F
+    within 1 % (here to 1e-8) at the path's points; the evaluated 3R misses F by several %."""
+    (work / "line.csv").write_text("x_mm,y_mm,z_mm\n0,30,94\n-3,30,94\n")
+    (work / "act.yaml").write_text(ACT.replace("model: {type: prb, n: 3}", "model: {type: rod}")
+                                   .replace("{type: prb, params: prb.yaml}", "{type: prb, n: 3}"))
+    r = run_cli("actuate", work / "act.yaml", "-o", work / "act.h5")
+    assert r.returncode == 0, r.stderr
+    assert "reached 2/2" in r.stdout and "contact force: target 0.004 N; rod" in r.stdout
+    from mricath_cli.artifacts import read_actuate
+
+    a = read_actuate(work / "act.h5")
+    assert a.model == "rod" and a.surrogate == "10R-centered" and a.surrogate_currents_a.shape == (2, 3)
+    assert np.abs(a.currents_a - a.surrogate_currents_a).max() > 1e-4  # the rod corrected the PRB's currents
+    assert np.allclose(a.contact_force_n, 0.004, rtol=1e-8) and np.allclose(a.replay_force_n, 0.004, rtol=1e-8)
+    assert np.all(np.abs(a.eval_contact_force_n[0] - 0.004) > 0.01 * 0.004)
+    f, x = _replay(work, "{type: rod}")
+    assert np.all(np.abs(f - 0.004) <= 1e-8 * 0.004)
+    assert np.allclose(x[:, :2], [[0.0, 30.0], [-3.0, 30.0]], atol=1e-7)
+
+
 @pytest.mark.parametrize("edit, expect", [
     (("0,30,94", "0,29,94"), "off the contact surface"),
-    (("model: {type: prb, n: 3}", "model: {type: rod}"), "contact_force inverts a PRB model"),
+    (("model: {type: prb, n: 3}", "model: {type: rod}\nsolver: {surrogate: {type: rod}}"), "the surrogate must be a PRB"),
+    (("model: {type: prb, n: 3}", "model: {type: prb, n: 3}\nsolver: {initial_currents_a: [0.1, 0]}"),
+     "solver.initial_currents_a"),
 ])
 def test_actuate_contact_force_bad_input(work, edit, expect):
     shutil.copy(CONFIGS / "prb_3r_star_paper.yaml", work / "prb.yaml")
@@ -184,6 +214,11 @@ def test_make_contact_holds_the_catheter_against_the_wall_at_the_target_force(tm
     rows = {x["model"]: x for x in read_compare_summary(out / "compare.h5")}
     assert rows["10R"]["max_contact_force_error_n"] < rows["3R"]["max_contact_force_error_n"]
     assert (out / "compare_contact_shapes.png").exists() and (out / "actuate_contact_force.png").exists()
+    rod = read_actuate(out / "actuate_rod.h5")  # the rod inverted; the PRB models under its currents
+    assert rod.model == "rod" and rod.reached.all() and np.allclose(rod.replay_force_n, 0.004, rtol=1e-8)
+    err = np.nanmax(np.abs(rod.eval_contact_force_n - 0.004), axis=1)
+    assert rod.eval_labels[-1] == "10R-centered" and err[-1] < err[0] and err[-1] < 0.02 * 0.004
+    assert (out / "actuate_rod_contact_force.png").exists() and (out / "actuate_rod_fig3_currents.png").exists()
 
 
 def test_simulate_with_friction_sticks_then_slips_along_the_trajectory(work):
@@ -213,8 +248,33 @@ def test_simulate_with_friction_sticks_then_slips_along_the_trajectory(work):
     assert not np.any(out[0.0].extras["contact/tangential_force_n"][0])
 
 
+def test_rod_simulate_with_friction_sticks_then_slips_like_the_prb(work):
+    """The trajectory above with the rod: the same stick/slip sequence as a 10R PRB, the tip stuck at its first
+    contact point, the ratio on the cone when slipping, and the rod's forces near the 10R's (a few %)."""
+    rows = "[[0.12, 0.0, 0.0], [0.12, 0.002, 0.0], [0.12, 0.004, 0.0], [0.12, 0.03, 0.0], [0.12, 0.06, 0.0]]"
+    surf = "{type: plane, point_mm: [0, 30, 0], normal: [0, -1, 0], stiffness_n_per_mm: rigid}"
+    out = {}
+    for model in ("{type: rod}", "{type: prb, n: 10, layout: centered}"):
+        p = work / "sim.yaml"
+        p.write_text(f"catheter: catheter.yaml\nmodel: {model}\nactuation: {{currents_a: {rows}}}\n"
+                     f"contact: {{surface: {surf}, friction_coefficient: 0.3}}\n")
+        cfg, _ = load_config(SimulateConfig, p, [])
+        out[model[7:10]] = run_simulate(cfg, str(p))[0]
+    rod, prb = out["rod"].extras, out["prb"].extras
+    assert out["rod"].valid_mask().all()
+    modes = list(rod["contact/mode"][0])
+    assert modes == list(prb["contact/mode"][0]) and "stick" in modes and modes[-1] == "slip", modes
+    lam, ft = rod["contact/normal_force_n"][0], rod["contact/tangential_force_n"][0]
+    ratio = np.linalg.norm(ft, axis=1) / lam
+    assert np.all(ratio <= 0.3 * (1 + 1e-9)) and ratio[-1] == pytest.approx(0.3, rel=1e-9)
+    stick = [i for i, m in enumerate(modes) if m == "stick"]
+    assert np.allclose(rod["contact/point_mm"][0][stick], rod["contact/point_mm"][0][stick[0] - 1], atol=1e-7)
+    assert np.allclose(out["rod"].tip_position_mm[stick] + [0.0, 1.59, 0.0], rod["contact/point_mm"][0][stick], atol=1e-7)
+    assert np.allclose(lam, prb["contact/normal_force_n"][0], rtol=0.05)
+
+
 @pytest.mark.parametrize("model, stiff, expect", [
-    ("{type: rod}", "rigid", "friction is modelled for the PRB models only"),
+    ("{type: rod}", "0.05", "friction is modelled on a rigid surface only"),
     ("{type: prb, n: 3}", "0.05", "friction is modelled on a rigid surface only"),
 ])
 def test_friction_where_it_is_not_modelled_is_refused(work, model, stiff, expect):

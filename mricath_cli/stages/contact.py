@@ -20,32 +20,44 @@ from ..physics.loads import pack_loads
 from ..physics.prb import PRBModel, forward_kinematics
 
 
-def build_surface(cfg: ContactConfig, source: str) -> Surface:
-    """The physics :class:`Surface` of the config; the base mount must lie strictly on the free side."""
+def tube_radius_mm(catheter: Catheter) -> float:
+    """The outer radius of the tube at the tip (the last segment's for a segmented body), mm."""
+    return 0.5 * float(catheter.segments[-1].outer_diameter_mm if catheter.segments else catheter.tube.outer_diameter_mm)
+
+
+def build_surface(cfg: ContactConfig, source: str, catheter: Catheter) -> Surface:
+    """The physics :class:`Surface` of the config, offset by the catheter's tube radius at the tip (the one
+    place where the offset is set, for every model: docs/conventions.md, "Contact"); the base mount must lie
+    on the free side with the tube clear of the surface."""
     c = cfg.surface
     k = None if c.stiffness_n_per_mm == "rigid" else float(c.stiffness_n_per_mm)
     if getattr(cfg, "friction_coefficient", 0.0) > 0 and c.stiffness_n_per_mm != "rigid":
         raise InputError(source, "contact.friction_coefficient", "friction is modelled on a rigid surface only")
+    r = tube_radius_mm(catheter)
     if c.type == "plane":
-        surf = Surface("plane", tuple(c.point_mm), tuple(c.normal), stiffness_n_per_mm=k)
+        surf = Surface("plane", tuple(c.point_mm), tuple(c.normal), stiffness_n_per_mm=k, tube_radius_mm=r)
     else:
-        surf = Surface("sphere", tuple(c.point_mm), radius_mm=float(c.radius_mm), inside=bool(c.inside), stiffness_n_per_mm=k)
+        surf = Surface("sphere", tuple(c.point_mm), radius_mm=float(c.radius_mm), inside=bool(c.inside), stiffness_n_per_mm=k,
+                       tube_radius_mm=r)
     g0 = float(surf.gap(np.zeros(3)))
     if not g0 > 0:
-        raise InputError(source, "contact.surface", f"the base mount (0, 0, 0) must be on the free side of the surface "
-                                                    f"(gap {g0:.6g} mm ≤ 0)")
+        raise InputError(source, "contact.surface", f"the base mount (0, 0, 0) must be on the free side of the surface, "
+                                                    f"the tube (radius {r:g} mm) clear of it (gap {g0:.6g} mm ≤ 0)")
     return surf
 
 
-def contact_extras(state: ContactState) -> dict:
-    """The ``contact/`` datasets of a shape set (name → (data, unit, description))."""
+def contact_extras(state: ContactState, surface: Surface) -> dict:
+    """The ``contact/`` datasets of a shape set (name → (data, unit, description)); the contact point is
+    where the tube touches the surface (the tip's centreline point less the tube radius along ν)."""
     return {
         "contact/active": (state.active, "", "(T,) the tip presses on the surface"),
         "contact/normal_force_n": (state.normal_force_n, "N", "(T,) normal force λ ≥ 0 of the surface on the tip (0 when open)"),
         "contact/tangential_force_n": (state.tangential_force_n, "N", "(T, 3) tangential (friction) force, catheter frame (0: frictionless)"),
         "contact/normal": (state.normal, "", "(T, 3) unit surface normal at the tip, into the free side"),
-        "contact/point_mm": (state.contact_point_mm, "mm", "(T, 3) contact point (the tip), catheter frame"),
-        "contact/gap_mm": (state.gap_mm, "mm", "(T,) signed tip gap (negative: indentation of a compliant surface)"),
+        "contact/point_mm": (surface.touch_point(state.contact_point_mm), "mm",
+                             "(T, 3) contact point: where the tube's surface touches the surface (tip centreline − r ν), catheter frame"),
+        "contact/gap_mm": (state.gap_mm, "mm", "(T,) signed gap of the tube's surface at the tip (centreline distance − tube radius; "
+                                               "negative: indentation of a compliant surface)"),
         "contact/body_contact": (state.body_contact, "", "(T,) another part of the body penetrates the surface"),
         "contact/body_contact_s_mm": (state.body_contact_s_mm, "mm", "(T,) arc length of the deepest body penetration (NaN: none)"),
         "contact/body_penetration_mm": (state.body_penetration_mm, "mm", "(T,) depth of the deepest body penetration (0: none)"),
@@ -57,7 +69,7 @@ def _modes_extra(modes) -> dict:
         "contact/mode": (np.array(modes, dtype=object), "", "(T,) stick, slip or open (Coulomb friction)")}
 
 
-def flag_contact(shapes: ShapeSet, state: ContactState, modes=None) -> ShapeSet:
+def flag_contact(shapes: ShapeSet, state: ContactState, surface: Surface, modes=None) -> ShapeSet:
     """Flag cases with body contact or a tensile KKT point (invalid, with the reason) and add the datasets."""
     valid = shapes.valid_mask().copy()
     reason = np.array(list(shapes.flag_reason) if shapes.flag_reason is not None else [""] * valid.size, dtype=object)
@@ -69,7 +81,7 @@ def flag_contact(shapes: ShapeSet, state: ContactState, modes=None) -> ShapeSet:
         valid[t] = False
         reason[t] = "tip contact would need a pulling (negative) normal force"
     shapes.valid, shapes.flag_reason = valid, reason
-    shapes.extras.update(contact_extras(state) | _modes_extra(modes))
+    shapes.extras.update(contact_extras(state, surface) | _modes_extra(modes))
     return shapes
 
 
@@ -85,27 +97,39 @@ def prb_with_contact(model: PRBModel, catheter: Catheter, currents_a, wrenches, 
     return _with_friction(m, loads, surface, options, mu, r)
 
 
-def _with_friction(m: PRBModel, loads, surface: Surface, options: SolverOptions, mu: float, r):
-    """Replace the frictionless cases by stick/slip along the trajectory: a case whose previous case pressed
-    on the surface starts anchored at that contact point (:func:`~mricath_cli.physics.friction.solve_friction`);
-    the first touch is frictionless (it happens at zero normal force)."""
-    from ..physics.friction import solve_friction
-
-    eq, c = r.equilibrium, r.contact
-    T = eq.theta.shape[0]
+def _friction_trajectory(c: ContactState, converged: np.ndarray, surface: Surface, solve_case) -> list[str]:
+    """Stick/slip along a trajectory, in place: a case whose previous case pressed on the surface starts anchored
+    at that contact point; ``solve_case(t, anchor)`` solves it (a PRB or rod friction result, which it also
+    stores in the model's solution). The first touch is frictionless (it happens at zero normal force)."""
     modes = ["open" if not a else "slip" for a in c.active]
-    for t in range(1, T):
-        if not (c.active[t - 1] and eq.converged[t - 1]):
+    for t in range(1, converged.size):
+        if not (c.active[t - 1] and converged[t - 1]):
             continue
-        sub = PRBModel(m.lengths_mm[t:t + 1], m.stiffness_nmm_per_rad[t:t + 1], m.name)
-        f = solve_friction(sub, loads.take(slice(t, t + 1)), surface, mu, c.contact_point_mm[t - 1], eq.theta[t - 1],
-                           options)
+        f = solve_case(t, c.contact_point_mm[t - 1])
         modes[t] = f.state
-        eq.theta[t], eq.converged[t] = f.theta, f.converged
+        converged[t] = f.converged
         c.active[t] = f.state != "open"
         c.normal_force_n[t], c.tangential_force_n[t], c.contact_point_mm[t] = f.normal_force_n, f.tangential_force_n, f.contact_point_mm
         if c.active[t]:
             c.normal[t], c.gap_mm[t] = surface.normal_at(f.contact_point_mm), surface.gap(f.contact_point_mm)
+    return modes
+
+
+def _with_friction(m: PRBModel, loads, surface: Surface, options: SolverOptions, mu: float, r):
+    """The PRB cases as a trajectory with friction (:func:`_friction_trajectory`,
+    :func:`~mricath_cli.physics.friction.solve_friction`), from the frictionless solution ``r``."""
+    from ..physics.friction import solve_friction
+
+    eq, c = r.equilibrium, r.contact
+    T = eq.theta.shape[0]
+
+    def solve_case(t, anchor):
+        sub = PRBModel(m.lengths_mm[t:t + 1], m.stiffness_nmm_per_rad[t:t + 1], m.name)
+        f = solve_friction(sub, loads.take(slice(t, t + 1)), surface, mu, anchor, eq.theta[t - 1], options)
+        eq.theta[t] = f.theta
+        return f
+
+    modes = _friction_trajectory(c, eq.converged, surface, solve_case)
     # the body check, on the final shapes
     s_body = prb_body_samples(m)
     xb = forward_kinematics(m, eq.theta, np.broadcast_to(s_body, (T, s_body.size)))[0]
@@ -115,82 +139,128 @@ def _with_friction(m: PRBModel, loads, surface: Surface, options: SolverOptions,
 
 
 def rod_with_contact(catheter: Catheter, rod_cfg: RodOptions | None, currents_a, wrenches, s_mm, surface: Surface,
-                     opts: SolverOptions | None, lam_guess_n=None):
-    """The rod with tip contact for T cases: (RodSolution, ContactState, converged)."""
+                     opts: SolverOptions | None, lam_guess_n=None, mu: float = 0.0):
+    """The rod with tip contact for T cases: (RodSolution, ContactState, stick/slip/open or None).
+
+    ``mu`` > 0: the cases are a trajectory with Coulomb friction, as for the PRB (:func:`_friction_trajectory`,
+    :func:`~mricath_cli.physics.friction.solve_rod_friction`), each stick solve started from the previous reaction.
+    """
+    from ..physics.contact import _ROD_FIELDS, sub_idx
+    from ..physics.friction import solve_rod_friction
     from .rod_shapes import rod_params
 
-    r = solve_rod_contact(catheter, currents_a, wrenches, np.asarray(s_mm, float), surface, rod_params(rod_cfg, opts),
-                          lam_guess_n)
-    r.rod.converged = r.converged
-    return r.rod, r.contact
+    s = np.asarray(s_mm, float)
+    params = rod_params(rod_cfg, opts)
+    r = solve_rod_contact(catheter, currents_a, wrenches, s, surface, params, lam_guess_n)
+    sol, c = r.rod, r.contact
+    sol.converged = r.converged
+    if mu == 0.0:
+        return sol, c, None
+    reaction = c.normal_force_n[:, None] * c.normal
+
+    def solve_case(t, anchor):
+        f = solve_rod_friction(catheter, sub_idx(currents_a, [t]), sub_idx(wrenches, [t]), surface, mu, anchor, s,
+                               params, reaction[t - 1])
+        if f.converged:
+            for fld in _ROD_FIELDS:
+                if fld != "converged":
+                    getattr(sol, fld)[t] = getattr(f.rod, fld)[0]
+            reaction[t] = f.reaction_n
+        return f
+
+    modes = _friction_trajectory(c, sol.converged, surface, solve_case)
+    c.body_contact, c.body_contact_s_mm, c.body_penetration_mm = body_penetration(surface, s, sol.positions_mm, True,
+                                                                                   1e-9 * catheter.length_mm)
+    return sol, c, modes
 
 
 # ---------------------------------------------------------------------------------------
 # actuate: currents for a target contact force
 # ---------------------------------------------------------------------------------------
 def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, source: str, on_point=None):
-    """``actuate`` with ``contact_force:``: currents pressing the PRB tip with F at each point of the path.
+    """``actuate`` with ``contact_force:``: currents pressing the tip with F at each point of the path.
+
+    A PRB model is inverted with its analytic KKT sensitivity; the rod from the currents of a PRB
+    surrogate (``solver.surrogate``, default centred 10R), by Gauss–Newton on finite differences
+    of the rod (:func:`~mricath_cli.physics.contact_inverse.rod_currents_for_contact_force`).
 
     Every path point must lie on the surface (within 1e-6 mm). The evaluated models (e.g. 3R*,
     the rod) and the inverted model itself are simulated against the same surface under the
     computed currents (the replay), so each reports its own normal force. Returns an ActuateSet.
     """
     from ..artifacts import ActuateSet
-    from ..physics.contact_inverse import currents_for_contact_force
+    from ..config import ModelConfig
+    from ..physics.contact_inverse import currents_for_contact_force, rod_currents_for_contact_force
     from .actuate import model_label
     from .common import build_prb
+    from .rod_shapes import rod_params
     from .simulate import shapes_for_model, solver_options
 
     c = cfg.contact_force
-    if cfg.model.type != "prb":
-        raise InputError(source, "model.type", "contact_force inverts a PRB model (analytic tangent); "
-                                               "add the rod to evaluate_models to check its force")
     if cfg.wrenches:
         raise InputError(source, "wrenches", "contact_force does not take extra wrenches (the surface gives the tip force)")
-    surf = build_surface(c, source)
-    off = np.abs(surf.gap(X))
+    surf = build_surface(c, source, catheter)
+    off = np.abs(surf.distance(X))
     if off.max() > 1e-6:
         i = int(off.argmax())
         raise InputError(source, "path", f"point {i} lies {off[i]:.4g} mm off the contact surface (every point must be on it)")
-    model = build_prb(cfg.model, catheter, source)
+    Xc = surf.centre_point(X)  # the tip's centreline targets: the tube touches the surface at X
     eq = solver_options(cfg.equilibrium)
     s = cfg.solver
     u0 = None if s.initial_currents_a is None else np.asarray(s.initial_currents_a, float)
-    inv = currents_for_contact_force(model, catheter, surf, X, c.force_n, s.max_current_a, u0, tol_mm=s.tol_mm,
+    if u0 is not None and (u0.size != catheter.n_coils or np.abs(u0).max() > s.max_current_a):
+        raise InputError(source, "solver.initial_currents_a", f"expected {catheter.n_coils} values within "
+                                                              f"±max_current_a = {s.max_current_a} A")
+    prb_cfg = cfg.model if cfg.model.type == "prb" else (s.surrogate or ModelConfig(type="prb", n=10, layout="centered"))
+    if prb_cfg.type != "prb":
+        raise InputError(source, "solver.surrogate.type", "the surrogate must be a PRB model (analytic derivative)")
+    prb = build_prb(prb_cfg, catheter, source if prb_cfg is cfg.model else f"{source}: solver.surrogate")
+    inv = currents_for_contact_force(prb, catheter, surf, Xc, c.force_n, s.max_current_a, u0, tol_mm=s.tol_mm,
                                      tol_force=c.tol_force_rel, max_iter=s.max_iter, max_step_a=s.max_step_a,
                                      free_tangent=c.free_tangent, options=eq)
+    name, surrogate = prb.name, None
+    if cfg.model.type == "rod":
+        # the PRB surrogate predicts the currents of every point; the rod is then inverted from them
+        surrogate, name = inv, "rod"
+        inv = rod_currents_for_contact_force(catheter, surf, Xc, c.force_n, s.max_current_a, rod_params(cfg.model.rod, eq),
+                                             inv.currents_a, tol_mm=s.tol_mm, tol_force=c.tol_force_rel,
+                                             max_iter=s.max_iter, max_step_a=s.max_step_a, fd_step_a=s.fd_step_a,
+                                             free_tangent=c.free_tangent)
     if on_point is not None:
         for t in range(X.shape[0]):
             on_point(t)
     T = X.shape[0]
     reached = inv.converged & (inv.tip_error_mm <= s.reach_tol_mm)
+    touch = surf.touch_point(inv.tip_mm)  # the "tips" of a contact_force set are the contact points (on the surface)
     res = ActuateSet(
-        target_mm=X, currents_a=inv.currents_a, coil_names=list(catheter.coil_names), tip_mm=inv.tip_mm,
-        residual_mm=inv.tip_error_mm, distance_mm=np.linalg.norm(inv.tip_mm - X, axis=1), converged=inv.converged,
-        reached=reached, flag_reason=list(inv.reason), iterations=inv.iterations, model=model.name,
+        target_mm=X, currents_a=inv.currents_a, coil_names=list(catheter.coil_names), tip_mm=touch,
+        residual_mm=inv.tip_error_mm, distance_mm=np.linalg.norm(touch - X, axis=1), converged=inv.converged,
+        reached=reached, flag_reason=list(inv.reason), iterations=inv.iterations, model=name,
         match="contact_force", plane_normal=None, reach_tol_mm=s.reach_tol_mm, max_current_a=s.max_current_a,
         path_kind=kind, status=["reached" if r else "unreachable" if "not reachable" in w else "stalled"
                                 for r, w in zip(reached, inv.reason)],
     )
+    if surrogate is not None:
+        res.surrogate, res.surrogate_currents_a = prb.name, surrogate.currents_a
     res.target_force_n = np.full(T, c.force_n)
     res.contact_force_n = inv.normal_force_n
-    s_tip = np.array([0.0, catheter.length_mm])
+    s_body = np.linspace(0.0, catheter.length_mm, 41)  # the rod's body-contact check samples
 
     def force_of(model_cfg, where):
-        sh, _ = shapes_for_model(model_cfg, catheter, inv.currents_a, None, s_tip, eq, False, None, where, None, surf)
+        sh, _ = shapes_for_model(model_cfg, catheter, inv.currents_a, None, s_body, eq, False, None, where, None, surf)
         ok = sh.valid_mask()
-        return (np.where(ok[:, None], sh.tip_position_mm, np.nan), np.where(ok, sh.extras["contact/normal_force_n"][0], np.nan),
-                ok, [str(r) for r in sh.flag_reason])
+        return (np.where(ok[:, None], sh.extras["contact/point_mm"][0], np.nan),
+                np.where(ok, sh.extras["contact/normal_force_n"][0], np.nan), ok, [str(r) for r in sh.flag_reason])
 
     if cfg.output.replay:
         x, f, _, _ = force_of(cfg.model, source)
         res.replay_tip_mm, res.replay_force_n = x, f
-        res.replay_error_mm = np.linalg.norm(x - inv.tip_mm, axis=1)
+        res.replay_error_mm = np.linalg.norm(x - touch, axis=1)
     if cfg.evaluate_models:
         ev = [force_of(m, f"{source}: evaluate_models.{i}") for i, m in enumerate(cfg.evaluate_models)]
         res.eval_labels = [model_label(m, catheter, source) for m in cfg.evaluate_models]
         res.eval_tip_mm = np.stack([e[0] for e in ev])
-        res.eval_error_mm = np.linalg.norm(res.eval_tip_mm - inv.tip_mm, axis=-1)
+        res.eval_error_mm = np.linalg.norm(res.eval_tip_mm - touch, axis=-1)
         res.eval_contact_force_n = np.stack([e[1] for e in ev])
         res.eval_converged = np.stack([e[2] for e in ev])
         res.eval_flag_reason = [e[3] for e in ev]
@@ -228,11 +298,17 @@ def figure_contact_shapes(curves, surface: Surface, index: int, path):
     if surface.kind == "plane":
         a = float(np.asarray(surface.point_mm) @ e1)
         ax2.axvline(a, color="0.4", lw=3, alpha=0.5, label="surface")
+        if surface.tube_radius_mm > 0:
+            ax2.axvline(a - surface.tube_radius_mm, color="0.4", lw=1, ls="--", label="centreline stop (tube radius)")
     else:
         t = np.linspace(0, 2 * np.pi, 400)
         c = np.asarray(surface.point_mm, float)
         ax2.plot(c @ e1 + surface.radius_mm * np.cos(t), c @ ez + surface.radius_mm * np.sin(t), color="0.4", lw=3,
                  alpha=0.5, label="surface (section)")
+        if surface.tube_radius_mm > 0:
+            rho = surface.radius_mm + (-1 if surface.inside else 1) * surface.tube_radius_mm
+            ax2.plot(c @ e1 + rho * np.cos(t), c @ ez + rho * np.sin(t), color="0.4", lw=1, ls="--",
+                     label="centreline stop (tube radius)")
     ax2.invert_yaxis()
     ax2.set_aspect("equal", adjustable="datalim")
     ax2.set_xlabel("towards the surface (mm)")
