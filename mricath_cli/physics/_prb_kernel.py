@@ -67,10 +67,8 @@ def _add_pair(M, a, b, w):
 
 
 @njit(cache=True)
-def evaluate_kernel(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bfield, need_jac, energy, resid, jac):
-    """Fill energy (B,), resid (B, 3n), jac (B, 3n, 3n) — see equilibrium.evaluate_numpy."""
-    B, n = theta.shape[0], theta.shape[1]
-    L = s.shape[1]
+def workspace(n):
+    """Scratch arrays of :func:`eval_case` for an nR chain (reused across cases; every entry is written before read)."""
     Rcum = np.empty((n + 1, 3, 3))
     P = np.empty((n + 1, 3))
     z = np.empty(n + 1)
@@ -103,160 +101,214 @@ def evaluate_kernel(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bfield, need_
     Hm = np.empty((3, 3))
     Ph = np.empty((3, 3))
     Sh = np.empty((3, 3))
-    for b in range(B):
-        bf = bfield[b]
-        # ---- chain: product of exponentials (eq. 2) ----
+    return (Rcum, P, z, W, co, T, T2, R, Jl, Sf, SM, Smu, Nfx, Gfol, Sff, Stf, x, f, ffol, tfol, mu, tmp, tmp2, m, Nc, Fc, A3, B3, Hm, Ph, Sh)
+
+
+@njit(cache=True)
+def eval_case(lengths_b, stiff_b, theta_b, s_b, fw_b, fb_b, tw_b, tb_b, mub_b, bf, need_jac, resid_b, jac_b, ws):
+    """One case of :func:`evaluate_kernel`: fill resid_b (3n,), jac_b (3n, 3n) if need_jac; return the energy."""
+    (Rcum, P, z, W, co, T, T2, R, Jl, Sf, SM, Smu, Nfx, Gfol, Sff, Stf, x, f, ffol, tfol, mu, tmp, tmp2, m, Nc, Fc, A3, B3, Hm, Ph, Sh) = ws
+    n = theta_b.shape[0]
+    L = s_b.shape[0]
+    # ---- chain: product of exponentials (eq. 2) ----
+    for r in range(3):
+        for c in range(3):
+            Rcum[0, r, c] = 1.0 if r == c else 0.0
+        P[0, r] = 0.0
+    z[0] = 0.0
+    for i in range(n):
+        th = theta_b[i]
+        phi2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2]
+        _coeffs(phi2, co[i])
+        _hat(th, T)
         for r in range(3):
             for c in range(3):
-                Rcum[0, r, c] = 1.0 if r == c else 0.0
-            P[0, r] = 0.0
-        z[0] = 0.0
-        for i in range(n):
-            th = theta[b, i]
-            phi2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2]
-            _coeffs(phi2, co[i])
-            _hat(th, T)
-            for r in range(3):
-                for c in range(3):
-                    T2[r, c] = T[r, 0] * T[0, c] + T[r, 1] * T[1, c] + T[r, 2] * T[2, c]
-            for r in range(3):
-                for c in range(3):
-                    e = 1.0 if r == c else 0.0
-                    R[r, c] = e + co[i, 0] * T[r, c] + co[i, 1] * T2[r, c]
-                    Jl[r, c] = e + co[i, 1] * T[r, c] + co[i, 2] * T2[r, c]
-            li = lengths[b, i]
-            for r in range(3):
-                P[i + 1, r] = P[i, r] + Rcum[i, r, 2] * li
-                for c in range(3):
-                    acc = 0.0
-                    acc2 = 0.0
-                    for q in range(3):
-                        acc += Rcum[i, r, q] * R[q, c]
-                        acc2 += Rcum[i, r, q] * Jl[q, c]
-                    Rcum[i + 1, r, c] = acc
-                    W[i, r, c] = acc2
-            z[i + 1] = z[i] + li
-        # ---- load points, accumulated per link ----
-        Sf[:] = 0.0
-        SM[:] = 0.0
-        Smu[:] = 0.0
-        Nfx[:] = 0.0
-        Gfol[:] = 0.0
-        Sff[:] = 0.0
-        Stf[:] = 0.0
-        en = 0.0
-        for l in range(L):
-            sl = s[b, l]
-            j = 0
-            for i in range(1, n + 1):
-                if z[i] <= sl:
-                    j = i
-            ds = sl - z[j]
-            for r in range(3):
-                x[r] = P[j, r] + Rcum[j, r, 2] * ds
-                a1 = 0.0
-                a2 = 0.0
-                a3 = 0.0
-                a4 = 0.0
+                T2[r, c] = T[r, 0] * T[0, c] + T[r, 1] * T[1, c] + T[r, 2] * T[2, c]
+        for r in range(3):
+            for c in range(3):
+                e = 1.0 if r == c else 0.0
+                R[r, c] = e + co[i, 0] * T[r, c] + co[i, 1] * T2[r, c]
+                Jl[r, c] = e + co[i, 1] * T[r, c] + co[i, 2] * T2[r, c]
+        li = lengths_b[i]
+        for r in range(3):
+            P[i + 1, r] = P[i, r] + Rcum[i, r, 2] * li
+            for c in range(3):
+                acc = 0.0
+                acc2 = 0.0
                 for q in range(3):
-                    a1 += Rcum[j, r, q] * fb[b, l, q]
-                    a2 += Rcum[j, r, q] * tb[b, l, q]
-                    a3 += Rcum[j, r, q] * mub[b, l, q]
-                ffol[r] = a1
-                tfol[r] = a2
-                mu[r] = a3
-                f[r] = fw[b, l, r] + a1
-            _cross(mu, bf, tmp)
-            _cross(x, f, tmp2)
+                    acc += Rcum[i, r, q] * R[q, c]
+                    acc2 += Rcum[i, r, q] * Jl[q, c]
+                Rcum[i + 1, r, c] = acc
+                W[i, r, c] = acc2
+        z[i + 1] = z[i] + li
+    # ---- load points, accumulated per link ----
+    Sf[:] = 0.0
+    SM[:] = 0.0
+    Smu[:] = 0.0
+    Nfx[:] = 0.0
+    Gfol[:] = 0.0
+    Sff[:] = 0.0
+    Stf[:] = 0.0
+    en = 0.0
+    for l in range(L):
+        sl = s_b[l]
+        j = 0
+        for i in range(1, n + 1):
+            if z[i] <= sl:
+                j = i
+        ds = sl - z[j]
+        for r in range(3):
+            x[r] = P[j, r] + Rcum[j, r, 2] * ds
+            a1 = 0.0
+            a2 = 0.0
+            a3 = 0.0
+            a4 = 0.0
+            for q in range(3):
+                a1 += Rcum[j, r, q] * fb_b[l, q]
+                a2 += Rcum[j, r, q] * tb_b[l, q]
+                a3 += Rcum[j, r, q] * mub_b[l, q]
+            ffol[r] = a1
+            tfol[r] = a2
+            mu[r] = a3
+            f[r] = fw_b[l, r] + a1
+        _cross(mu, bf, tmp)
+        _cross(x, f, tmp2)
+        for r in range(3):
+            SM[j, r] += tmp2[r] + tw_b[l, r] + tfol[r] + tmp[r]
+            Sf[j, r] += f[r]
+            Smu[j, r] += mu[r]
+            Sff[j, r] += ffol[r]
+            Stf[j, r] += tfol[r]
+            en -= fw_b[l, r] * x[r] + mu[r] * bf[r]
+        if need_jac:
+            _add_pair(Nfx[j], f, x, 1.0)
+            _add_pair(Gfol[j], x, ffol, 1.0)
+    # suffix sums: link accumulators → "distal of joint i" (joint i ↔ link index i+1..n)
+    for j in range(n - 1, 0, -1):
+        for r in range(3):
+            Sf[j, r] += Sf[j + 1, r]
+            SM[j, r] += SM[j + 1, r]
+            Smu[j, r] += Smu[j + 1, r]
+            Sff[j, r] += Sff[j + 1, r]
+            Stf[j, r] += Stf[j + 1, r]
+            for c in range(3):
+                Nfx[j, r, c] += Nfx[j + 1, r, c]
+                Gfol[j, r, c] += Gfol[j + 1, r, c]
+    # ---- generalized forces Q_i = W_iᵀ m_i, residual r = Kθ − Q ----
+    for i in range(n):
+        Pi = P[i + 1]
+        _cross(Pi, Sf[i + 1], tmp)
+        for r in range(3):
+            m[i, r] = SM[i + 1, r] - tmp[r]
+        for a in range(3):
+            q = W[i, 0, a] * m[i, 0] + W[i, 1, a] * m[i, 1] + W[i, 2, a] * m[i, 2]
+            kt = stiff_b[i, a] * theta_b[i, a]
+            resid_b[3 * i + a] = kt - q
+            en += 0.5 * kt * theta_b[i, a]
+    if not need_jac:
+        return en
+    # ---- tangent stiffness ----
+    for c_ in range(n):
+        jl = c_ + 1
+        _hat(Sf[jl], Sh)
+        _hat(P[jl], Ph)
+        dmu = Smu[jl, 0] * bf[0] + Smu[jl, 1] * bf[1] + Smu[jl, 2] * bf[2]
+        for r in range(3):
+            for c in range(3):
+                acc = Sh[r, 0] * Ph[0, c] + Sh[r, 1] * Ph[1, c] + Sh[r, 2] * Ph[2, c]
+                Nc[c_, r, c] = Nfx[jl, r, c] - acc + Smu[jl, r] * bf[c]
+            Nc[c_, r, r] -= dmu
+        _hat(Stf[jl], Sh)
+        for r in range(3):
+            for c in range(3):
+                Fc[c_, r, c] = Gfol[jl, r, c] + Sh[r, c]
+    for i in range(n):
+        _hat(P[i + 1], Ph)
+        _hat(m[i], Hm)
+        for k in range(n):
+            c_ = i if i > k else k
+            # inner = Nc − Fc + P̂_i Ŝff_c   (follower terms vanish when there are none)
+            _hat(Sff[c_ + 1], Sh)
             for r in range(3):
-                SM[j, r] += tmp2[r] + tw[b, l, r] + tfol[r] + tmp[r]
-                Sf[j, r] += f[r]
-                Smu[j, r] += mu[r]
-                Sff[j, r] += ffol[r]
-                Stf[j, r] += tfol[r]
-                en -= fw[b, l, r] * x[r] + mu[r] * bf[r]
-            if need_jac:
-                _add_pair(Nfx[j], f, x, 1.0)
-                _add_pair(Gfol[j], x, ffol, 1.0)
-        # suffix sums: link accumulators → "distal of joint i" (joint i ↔ link index i+1..n)
-        for j in range(n - 1, 0, -1):
-            for r in range(3):
-                Sf[j, r] += Sf[j + 1, r]
-                SM[j, r] += SM[j + 1, r]
-                Smu[j, r] += Smu[j + 1, r]
-                Sff[j, r] += Sff[j + 1, r]
-                Stf[j, r] += Stf[j + 1, r]
                 for c in range(3):
-                    Nfx[j, r, c] += Nfx[j + 1, r, c]
-                    Gfol[j, r, c] += Gfol[j + 1, r, c]
-        # ---- generalized forces Q_i = W_iᵀ m_i, residual r = Kθ − Q ----
-        for i in range(n):
-            Pi = P[i + 1]
-            _cross(Pi, Sf[i + 1], tmp)
-            for r in range(3):
-                m[i, r] = SM[i + 1, r] - tmp[r]
-            for a in range(3):
-                q = W[i, 0, a] * m[i, 0] + W[i, 1, a] * m[i, 1] + W[i, 2, a] * m[i, 2]
-                kt = stiff[b, i, a] * theta[b, i, a]
-                resid[b, 3 * i + a] = kt - q
-                en += 0.5 * kt * theta[b, i, a]
-        energy[b] = en
-        if not need_jac:
-            continue
-        # ---- tangent stiffness ----
-        for c_ in range(n):
-            jl = c_ + 1
-            _hat(Sf[jl], Sh)
-            _hat(P[jl], Ph)
-            dmu = Smu[jl, 0] * bf[0] + Smu[jl, 1] * bf[1] + Smu[jl, 2] * bf[2]
+                    A3[r, c] = Nc[c_, r, c] - Fc[c_, r, c] + Ph[r, 0] * Sh[0, c] + Ph[r, 1] * Sh[1, c] + Ph[r, 2] * Sh[2, c]
+                    if k < i:
+                        A3[r, c] += Hm[r, c]
+            # B3 = A3 @ W_k
             for r in range(3):
                 for c in range(3):
-                    acc = Sh[r, 0] * Ph[0, c] + Sh[r, 1] * Ph[1, c] + Sh[r, 2] * Ph[2, c]
-                    Nc[c_, r, c] = Nfx[jl, r, c] - acc + Smu[jl, r] * bf[c]
-                Nc[c_, r, r] -= dmu
-            _hat(Stf[jl], Sh)
+                    B3[r, c] = A3[r, 0] * W[k, 0, c] + A3[r, 1] * W[k, 1, c] + A3[r, 2] * W[k, 2, c]
+            # block = W_iᵀ B3
             for r in range(3):
                 for c in range(3):
-                    Fc[c_, r, c] = Gfol[jl, r, c] + Sh[r, c]
-        for i in range(n):
-            _hat(P[i + 1], Ph)
-            _hat(m[i], Hm)
-            for k in range(n):
-                c_ = i if i > k else k
-                # inner = Nc − Fc + P̂_i Ŝff_c   (follower terms vanish when there are none)
-                _hat(Sff[c_ + 1], Sh)
-                for r in range(3):
-                    for c in range(3):
-                        A3[r, c] = Nc[c_, r, c] - Fc[c_, r, c] + Ph[r, 0] * Sh[0, c] + Ph[r, 1] * Sh[1, c] + Ph[r, 2] * Sh[2, c]
-                        if k < i:
-                            A3[r, c] += Hm[r, c]
-                # B3 = A3 @ W_k
-                for r in range(3):
-                    for c in range(3):
-                        B3[r, c] = A3[r, 0] * W[k, 0, c] + A3[r, 1] * W[k, 1, c] + A3[r, 2] * W[k, 2, c]
-                # block = W_iᵀ B3
-                for r in range(3):
-                    for c in range(3):
-                        val = W[i, 0, r] * B3[0, c] + W[i, 1, r] * B3[1, c] + W[i, 2, r] * B3[2, c]
-                        jac[b, 3 * i + r, 3 * k + c] = -val
-            # diagonal: D_i[:, a] = (∂J_l/∂θ_a)ᵀ m_local,  m_local = R_cum[i]ᵀ m_i
-            th = theta[b, i]
-            for r in range(3):
-                tmp[r] = Rcum[i, 0, r] * m[i, 0] + Rcum[i, 1, r] * m[i, 1] + Rcum[i, 2, r] * m[i, 2]
-            _cross(th, tmp, tmp2)  # θ × m
-            _cross(th, tmp2, x)  # θ × (θ × m)
-            bb, cc, db, dc = co[i, 1], co[i, 2], co[i, 3], co[i, 4]
-            _hat(th, T)
-            _hat(tmp, Hm)
-            _hat(tmp2, Sh)
-            for r in range(3):
-                u = -db * tmp2[r] + dc * x[r]
-                for c in range(3):
-                    tm = T[r, 0] * Hm[0, c] + T[r, 1] * Hm[1, c] + T[r, 2] * Hm[2, c]
-                    d = u * th[c] + bb * Hm[r, c] - cc * (Sh[r, c] + tm)
-                    jac[b, 3 * i + r, 3 * i + c] -= d
-            for a in range(3):
-                jac[b, 3 * i + a, 3 * i + a] += stiff[b, i, a]
+                    val = W[i, 0, r] * B3[0, c] + W[i, 1, r] * B3[1, c] + W[i, 2, r] * B3[2, c]
+                    jac_b[3 * i + r, 3 * k + c] = -val
+        # diagonal: D_i[:, a] = (∂J_l/∂θ_a)ᵀ m_local,  m_local = R_cum[i]ᵀ m_i
+        th = theta_b[i]
+        for r in range(3):
+            tmp[r] = Rcum[i, 0, r] * m[i, 0] + Rcum[i, 1, r] * m[i, 1] + Rcum[i, 2, r] * m[i, 2]
+        _cross(th, tmp, tmp2)  # θ × m
+        _cross(th, tmp2, x)  # θ × (θ × m)
+        bb, cc, db, dc = co[i, 1], co[i, 2], co[i, 3], co[i, 4]
+        _hat(th, T)
+        _hat(tmp, Hm)
+        _hat(tmp2, Sh)
+        for r in range(3):
+            u = -db * tmp2[r] + dc * x[r]
+            for c in range(3):
+                tm = T[r, 0] * Hm[0, c] + T[r, 1] * Hm[1, c] + T[r, 2] * Hm[2, c]
+                d = u * th[c] + bb * Hm[r, c] - cc * (Sh[r, c] + tm)
+                jac_b[3 * i + r, 3 * i + c] -= d
+        for a in range(3):
+            jac_b[3 * i + a, 3 * i + a] += stiff_b[i, a]
+    return en
+
+
+@njit(cache=True)
+def evaluate_kernel(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bfield, need_jac, energy, resid, jac):
+    """Fill energy (B,), resid (B, 3n), jac (B, 3n, 3n) — see equilibrium.evaluate_numpy."""
+    B, n = theta.shape[0], theta.shape[1]
+    ws = workspace(n)
+    dummy = np.empty((1, 1))
+    for b in range(B):
+        jb = jac[b] if need_jac else dummy
+        energy[b] = eval_case(lengths[b], stiff[b], theta[b], s[b], fw[b], fb[b], tw[b], tb[b], mub[b], bfield[b], need_jac,
+                              resid[b], jb, ws)
+
+
+@njit(cache=True)
+def cholesky_factor(H, Lm):
+    """Cholesky factor Lm (lower) of the symmetric H (N, N), read from its lower triangle; False if not positive definite."""
+    N = H.shape[0]
+    for c in range(N):
+        acc = H[c, c]
+        for q in range(c):
+            acc -= Lm[c, q] * Lm[c, q]
+        if not acc > 0.0:
+            return False
+        Lm[c, c] = math.sqrt(acc)
+        for r in range(c + 1, N):
+            acc2 = H[r, c]
+            for q in range(c):
+                acc2 -= Lm[r, q] * Lm[c, q]
+            Lm[r, c] = acc2 / Lm[c, c]
+    return True
+
+
+@njit(cache=True)
+def cholesky_newton(Lm, g, y, d):
+    """d = −H⁻¹ g from the Cholesky factor Lm of H (forward, then back substitution; y is scratch)."""
+    N = g.shape[0]
+    for r in range(N):
+        acc = -g[r]
+        for q in range(r):
+            acc -= Lm[r, q] * y[q]
+        y[r] = acc / Lm[r, r]
+    for r in range(N - 1, -1, -1):
+        acc = y[r]
+        for q in range(r + 1, N):
+            acc -= Lm[q, r] * d[q]
+        d[r] = acc / Lm[r, r]
 
 
 @njit(cache=True)
@@ -266,30 +318,6 @@ def cholesky_solve(H, g, d, ok):
     Lm = np.empty((N, N))
     y = np.empty(N)
     for b in range(B):
-        good = True
-        for c in range(N):
-            acc = H[b, c, c]
-            for q in range(c):
-                acc -= Lm[c, q] * Lm[c, q]
-            if not acc > 0.0:
-                good = False
-                break
-            Lm[c, c] = math.sqrt(acc)
-            for r in range(c + 1, N):
-                acc2 = H[b, r, c]
-                for q in range(c):
-                    acc2 -= Lm[r, q] * Lm[c, q]
-                Lm[r, c] = acc2 / Lm[c, c]
-        ok[b] = good
-        if not good:
-            continue
-        for r in range(N):
-            acc = -g[b, r]
-            for q in range(r):
-                acc -= Lm[r, q] * y[q]
-            y[r] = acc / Lm[r, r]
-        for r in range(N - 1, -1, -1):
-            acc = y[r]
-            for q in range(r + 1, N):
-                acc -= Lm[q, r] * d[b, q]
-            d[b, r] = acc / Lm[r, r]
+        ok[b] = cholesky_factor(H[b], Lm)
+        if ok[b]:
+            cholesky_newton(Lm, g[b], y, d[b])

@@ -174,11 +174,19 @@ class SolverOptions:
     """Retries for unconverged cases: load continuation, then perturbed starts."""
     saddle_escapes: int = 4
     seed: int = 0
+    backend: str = "auto"
+    """``"compiled"``: each case's whole Newton solve in numba (:mod:`._prb_newton`), batches over all cores;
+    ``"numpy"``: the vectorized batched Newton; ``"auto"``: compiled below :data:`COMPILED_MAX_BATCH` cases."""
 
 
 @dataclass
 class EquilibriumResult:
-    """Batched solution of eq. (8)."""
+    """Batched solution of eq. (8).
+
+    ``min_eig`` of a case whose final tangent stiffness passed the Cholesky test (``stable``) is
+    computed when first read (one kernel evaluation and ``eigvalsh`` at the solution, the same
+    numbers as computing it during the solve).
+    """
 
     theta: np.ndarray  # (B, n, 3) rad
     converged: np.ndarray  # (B,) bool
@@ -191,10 +199,90 @@ class EquilibriumResult:
     solve_time_s: float = 0.0  # wall time of the whole call
     case_time_s: np.ndarray | None = None  # (B,) per case (warm-started trajectories); None for one batched call
 
+    def defer_min_eig(self, fill) -> "EquilibriumResult":
+        """Let ``fill()`` supply ``min_eig`` (B,) when it is first read."""
+        self.__dict__["_min_eig_fill"] = fill
+        return self
+
     def per_case_time_s(self) -> np.ndarray:
         """(B,) wall time per case: measured along a trajectory, the batch average otherwise."""
         B = self.theta.shape[0]
         return self.case_time_s if self.case_time_s is not None else np.full(B, self.solve_time_s / max(B, 1))
+
+
+def _get_min_eig(self) -> np.ndarray:
+    fill = self.__dict__.pop("_min_eig_fill", None)
+    if fill is not None:
+        self.__dict__["_min_eig"] = fill()
+    return self.__dict__["_min_eig"]
+
+
+def _set_min_eig(self, value) -> None:
+    self.__dict__.pop("_min_eig_fill", None)
+    self.__dict__["_min_eig"] = value
+
+
+EquilibriumResult.min_eig = property(_get_min_eig, _set_min_eig)  # a dataclass field, read lazily
+
+COMPILED_MAX_BATCH: int | None = None
+"""``backend="auto"`` solves batches of fewer cases than this on the compiled path (None: every batch).
+Measured by ``make bench`` (bench/prb.py): the compiled path wins at every batch size."""
+SERIAL_MAX_BATCH = 8
+"""Compiled batches up to this size run on the calling thread (a parallel launch costs more)."""
+CHUNK = 16
+"""Cases per parallel work item (fixed, so that results never depend on the thread count)."""
+
+
+def _compiled(B: int, opts: SolverOptions) -> bool:
+    if opts.backend not in ("auto", "compiled", "numpy"):
+        raise ValueError(f"SolverOptions.backend must be 'auto', 'compiled' or 'numpy', not {opts.backend!r}")
+    if opts.backend == "auto":
+        return COMPILED_MAX_BATCH is None or B < COMPILED_MAX_BATCH
+    return opts.backend == "compiled"
+
+
+def _f64(a: np.ndarray) -> np.ndarray:
+    return a if a.dtype == np.float64 and a.flags.c_contiguous else np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _newton_compiled(lengths, k, theta, loads: PackedLoads, opts: SolverOptions):
+    """:func:`_newton_numpy`, per case in numba (:mod:`._prb_newton`); each case's own conservative flag."""
+    from ._prb_newton import solve_chunks, solve_range
+
+    B, n = theta.shape[:2]
+    f64 = _f64
+    out = (np.empty((B, n, 3)), np.empty(B, np.bool_), np.empty(B, np.int64), np.empty(B), np.empty(B),
+           np.empty(B), np.empty(B, np.bool_), np.empty(B, np.bool_))
+    args = (f64(lengths), f64(k), f64(theta), f64(loads.s_mm), f64(loads.f_world), f64(loads.f_body),
+            f64(loads.tau_world), f64(loads.tau_body), f64(loads.mu_body), f64(loads.b_field),
+            float(opts.tol_residual_nmm), int(opts.max_iter), float(opts.max_step_rad), int(opts.saddle_escapes)) + out
+    if B <= SERIAL_MAX_BATCH:
+        solve_range(0, B, *args)
+    else:
+        solve_chunks(CHUNK, *args)
+    return out
+
+
+def _newton(lengths, k, theta, loads: PackedLoads, opts: SolverOptions):
+    """Globalized Newton for a batch, compiled or numpy (:func:`_compiled`), each case by its own conservative flag.
+
+    Returns θ, converged, iterations, residual, min_eig, energy, stable, pending (min_eig not computed).
+    """
+    B = theta.shape[0]
+    if _compiled(B, opts):
+        return _newton_compiled(lengths, k, theta, loads, opts)
+    cons = loads.conservative_cases
+    if cons.all() or not cons.any():
+        return _newton_numpy(lengths, k, theta, loads, opts, bool(cons.all()))
+    n = theta.shape[1]
+    out = (np.empty((B, n, 3)), np.empty(B, bool), np.empty(B, int), np.empty(B), np.empty(B), np.empty(B),
+           np.empty(B, bool), np.empty(B, bool))
+    for mask, c in ((cons, True), (~cons, False)):
+        idx = np.flatnonzero(mask)
+        part = _newton_numpy(lengths[idx], k[idx], theta[idx], loads.take(idx), opts, c)
+        for o, p in zip(out, part):
+            o[idx] = p
+    return out
 
 
 def _direction(g, J, cons: bool):
@@ -245,8 +333,11 @@ class _Sub:
         return evaluate(self.lengths[rows], self.k[rows], theta, self.loads.take(rows))
 
 
-def _newton(lengths, k, theta, loads: PackedLoads, opts: SolverOptions):
-    """Globalized Newton for a batch. Returns θ, converged, iterations, residual, min_eig, energy."""
+def _newton_numpy(lengths, k, theta, loads: PackedLoads, opts: SolverOptions, cons: bool):
+    """Globalized Newton for a batch, vectorized (``cons``: the loads of every case are conservative).
+
+    Returns θ, converged, iterations, residual, min_eig, energy, stable, pending (all False here).
+    """
     B, n = theta.shape[:2]
     N = 3 * n
     theta = theta.copy()
@@ -256,7 +347,6 @@ def _newton(lengths, k, theta, loads: PackedLoads, opts: SolverOptions):
     mineig = np.full(B, np.nan)
     energy = np.full(B, np.nan)
     escapes = np.zeros(B, int)
-    cons = loads.conservative
     sub = _Sub(lengths, k, loads, np.arange(B))
     th = theta
     ev = sub.eval(th)
@@ -343,7 +433,13 @@ def _newton(lengths, k, theta, loads: PackedLoads, opts: SolverOptions):
             evt = sub.eval(trial, rows)
         th, ev = new_th, new_ev
         iters[sub.idx] += 1
-    return theta, conv, iters, res, mineig, energy
+    return theta, conv, iters, res, mineig, energy, mineig > 0, np.zeros(B, bool)
+
+
+def _min_eig_at(lengths, k, loads: PackedLoads, theta) -> np.ndarray:
+    """Smallest eigenvalue of the symmetric tangent stiffness at θ (B, n, 3), as the solver's convergence test takes it."""
+    J = evaluate(lengths, k, theta, loads).jacobian
+    return np.linalg.eigvalsh(0.5 * (J + np.swapaxes(J, -1, -2)))[:, 0]
 
 
 def solve_equilibrium(model: PRBModel, loads: PackedLoads, theta0: np.ndarray | None = None,
@@ -357,16 +453,32 @@ def solve_equilibrium(model: PRBModel, loads: PackedLoads, theta0: np.ndarray | 
     For conservative loads a converged saddle is left along its negative-curvature
     direction, so returned equilibria are stable minima (``min_eig > 0``).
     """
-    opts = options or SolverOptions()
     t0 = time.perf_counter()
-    B = loads.s_mm.shape[0]
-    m = model.broadcast(B)
-    n = m.n_joints
-    lengths, k = m.lengths_mm, m.stiffness_nmm_per_rad
+    m = model.broadcast(loads.s_mm.shape[0])
+    return _solve(m.lengths_mm, m.stiffness_nmm_per_rad, loads, theta0, options or SolverOptions(), t0)
+
+
+def _params(model: PRBModel, batch: int):
+    """The model's (lengths (B, n+1), stiffness (B, n, 3)) for ``batch`` cases, as :meth:`PRBModel.broadcast`."""
+    n = model.n_joints
+    L, K = model.lengths_mm, model.stiffness_nmm_per_rad
+    if L.shape == (batch, n + 1) and K.shape == (batch, n, 3):
+        return L, K
+    if batch == 1 and L.size == n + 1:
+        return L.reshape(1, n + 1), K.reshape(1, n, 3)
+    if L.size // (n + 1) not in (1, batch):
+        return model.broadcast(batch)  # raises the error
+    return (np.ascontiguousarray(np.broadcast_to(L.reshape(-1, n + 1), (batch, n + 1))),
+            np.ascontiguousarray(np.broadcast_to(K.reshape(-1, n, 3), (batch, n, 3))))
+
+
+def _solve(lengths, k, loads: PackedLoads, theta0, opts: SolverOptions, t0: float) -> EquilibriumResult:
+    """:func:`solve_equilibrium` on parameter arrays lengths (B, n+1), stiffness (B, n, 3)."""
+    B, n = k.shape[:2]
     theta0 = np.zeros((B, n, 3)) if theta0 is None else np.broadcast_to(np.asarray(theta0, float), (B, n, 3)).copy()
-    theta, conv, iters, res, mineig, energy = _newton(lengths, k, theta0, loads, opts)
+    theta, conv, iters, res, mineig, energy, stable, pending = _newton(lengths, k, theta0, loads, opts)
     restarts = np.zeros(B, int)
-    for attempt in range(opts.restarts):
+    for attempt in range(opts.restarts if not conv.all() else 0):
         bad = np.flatnonzero(~conv)
         if not bad.size:
             break
@@ -383,13 +495,23 @@ def solve_equilibrium(model: PRBModel, loads: PackedLoads, theta0: np.ndarray | 
             # which other cases of the batch failed
             rng = np.random.default_rng((opts.seed, attempt))
             th = theta0[bad] + rng.normal(scale=0.1 * attempt, size=(B, n, 3))[bad]
-        th, c_, it_, r_, e_, en_ = _newton(lengths[bad], k[bad], th, lb, opts)
+        th, c_, it_, r_, e_, en_, st_, pe_ = _newton(lengths[bad], k[bad], th, lb, opts)
         iters[bad] += it_
         better = c_ | (r_ < res[bad])
         sel = bad[better]
         theta[sel], conv[sel], res[sel], mineig[sel], energy[sel] = th[better], c_[better], r_[better], e_[better], en_[better]
-    return EquilibriumResult(theta, conv, iters, res, mineig, energy, restarts, mineig > 0,
-                             time.perf_counter() - t0)
+        stable[sel], pending[sel] = st_[better], pe_[better]
+    out = EquilibriumResult(theta, conv, iters, res, mineig, energy, restarts, stable, time.perf_counter() - t0)
+    if pending.any():
+        th_p = theta.copy()
+
+        def fill():
+            pi = np.flatnonzero(pending)
+            mineig[pi] = _min_eig_at(lengths[pi], k[pi], loads.take(pi), th_p[pi])
+            return mineig
+
+        out.defer_min_eig(fill)
+    return out
 
 
 @single_threaded
@@ -400,16 +522,25 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
     ``warm_start=False``: all cases in one vectorized call from ``theta0`` (default straight).
     ``warm_start=True``: the cases are a trajectory; each starts from the previous
     solution, so the solver follows the branch connected to the previous state.
+    BLAS is limited to one thread (:func:`._threads.single_threaded`).
     """
-    from .loads import pack_loads
-
+    t0 = time.perf_counter()
+    opts = options or SolverOptions()
     if batch is None:
         batch = (np.shape(currents_a)[0] if currents_a is not None else wrenches.batch if wrenches is not None
                  else max(1, int(np.prod(model.batch_shape))))
+    if not warm_start and _compiled(batch, opts):
+        from .loads import pack_loads
+
+        lengths, k = _params(model, batch)
+        loads = pack_loads(catheter, batch, currents_a, wrenches, link_lengths_mm=lengths)
+        return _solve(lengths, k, loads, theta0, opts, t0)
+    from .loads import pack_loads
+
     m = model.broadcast(batch)
     loads = pack_loads(catheter, batch, currents_a, wrenches, link_lengths_mm=m.lengths_mm)
     if not warm_start:
-        return solve_equilibrium(m, loads, theta0, options)
+        return solve_equilibrium(m, loads, theta0, opts)
     n = m.n_joints
     th = np.zeros((1, n, 3)) if theta0 is None else np.asarray(theta0, float).reshape(-1, n, 3)[:1]
     parts = []
@@ -421,9 +552,10 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
         if r.converged[0]:
             th = r.theta
     cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
-    return EquilibriumResult(cat("theta"), cat("converged"), cat("iterations"), cat("residual"), cat("min_eig"),
-                             cat("energy"), cat("restarts"), cat("stable"), time.perf_counter() - t0,
-                             np.array([p.solve_time_s for p in parts]))
+    out = EquilibriumResult(cat("theta"), cat("converged"), cat("iterations"), cat("residual"), np.full(batch, np.nan),
+                            cat("energy"), cat("restarts"), cat("stable"), time.perf_counter() - t0,
+                            np.array([p.solve_time_s for p in parts]))
+    return out.defer_min_eig(lambda: cat("min_eig"))
 
 
 def warmup() -> None:

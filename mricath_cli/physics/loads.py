@@ -89,6 +89,7 @@ class PackedLoads:
     ``follower`` is True when any body-following force/torque is non-zero and
     ``conservative`` when the loads derive from a potential (no world-fixed or
     body-following torques, no follower forces): then eq. (8) is a minimization.
+    :attr:`conservative_cases` is that flag per case (the solvers use it).
     """
 
     s_mm: np.ndarray
@@ -104,6 +105,21 @@ class PackedLoads:
     def __post_init__(self):
         self.follower = bool(np.any(self.f_body) or np.any(self.tau_body))
         self.conservative = not (self.follower or np.any(self.tau_world))
+
+    @classmethod
+    def _dead(cls, s_mm, f_world, f_body, tau_world, tau_body, mu_body, b_field) -> "PackedLoads":
+        """Construct loads known to have no follower or world torque (skips the checks of ``__post_init__``)."""
+        out = object.__new__(cls)
+        out.s_mm, out.f_world, out.f_body, out.tau_world, out.tau_body = s_mm, f_world, f_body, tau_world, tau_body
+        out.mu_body, out.b_field, out.follower, out.conservative = mu_body, b_field, False, True
+        return out
+
+    @property
+    def conservative_cases(self) -> np.ndarray:
+        """(B,) True for the cases whose own loads are conservative (see the class docstring)."""
+        B = self.s_mm.shape[0]
+        nz = lambda a: np.any(a.reshape(B, -1) != 0, axis=1)  # noqa: E731
+        return ~(nz(self.f_body) | nz(self.tau_body) | nz(self.tau_world))
 
     def take(self, idx) -> "PackedLoads":
         return PackedLoads(self.s_mm[idx], self.f_world[idx], self.f_body[idx], self.tau_world[idx],
@@ -154,13 +170,53 @@ def coil_sub_points(catheter: Catheter, currents_a: np.ndarray | None, batch: in
     """:func:`coil_points` with every spread coil set split into its sub-points (:meth:`CoilSet.sub_points`),
     each carrying its share of the set's weight and moment (the PRB's view)."""
     s, f, mu = coil_points(catheter, currents_a, batch)
-    if not any(cs.spread and cs.length_mm > 0 for cs in catheter.coil_sets):
+    layout = _sub_layout(catheter)
+    if layout is None:
         return s, f, mu
+    idx, w, s_sub = layout
+    return np.broadcast_to(s_sub, (batch, idx.size)), f[:, idx] * w, mu[:, idx] * w
+
+
+def _sub_layout(catheter: Catheter):
+    """(set index (K,), share (1, K, 1), arc length (K,)) of every sub-point, or None when no set is spread."""
+    if not any(cs.spread and cs.length_mm > 0 for cs in catheter.coil_sets):
+        return None
     subs = [cs.sub_points() for cs in catheter.coil_sets]
     idx = np.concatenate([np.full(p.size, i) for i, (p, _) in enumerate(subs)])
     w = np.concatenate([w for _, w in subs])[None, :, None]
-    s_sub = np.broadcast_to(np.concatenate([p for p, _ in subs]), (batch, idx.size))
-    return s_sub, f[:, idx] * w, mu[:, idx] * w
+    return idx, w, np.concatenate([p for p, _ in subs])
+
+
+_PACK_CACHE_SIZE = 8
+
+
+def _pack_currents(catheter: Catheter, batch: int, currents_a, link_lengths_mm, gravity: bool) -> PackedLoads:
+    """:func:`pack_loads` for currents only, the same arrays: the load points that do not depend on the
+    currents (arc lengths, weights) are packed once per (batch, link lengths) and kept on the catheter
+    (immutable), so that a call only computes the coil moments."""
+    lengths = None if link_lengths_mm is None else np.asarray(link_lengths_mm, dtype=float)
+    key = (batch, gravity) if lengths is None else (batch, gravity, lengths.shape, lengths.tobytes())
+    cache = catheter.__dict__.setdefault("_pack_cache", {})
+    hit = cache.get(key)
+    if hit is None:
+        if len(cache) >= _PACK_CACHE_SIZE:
+            cache.pop(next(iter(cache)))
+        sets, k = [], 0
+        for cs in catheter.coil_sets:  # Catheter.coil_moments_body_amm2, with the moment matrices kept
+            sets.append((k, k + len(cs.coils), cs.moment_matrix_amm2_per_a.T))
+            k += len(cs.coils)
+        hit = cache[key] = (_pack(catheter, batch, None, None, lengths, gravity), _sub_layout(catheter), sets)
+    tpl, layout, sets = hit
+    cur = np.asarray(currents_a, dtype=float)
+    if cur.shape != (batch, catheter.n_coils):
+        cur = np.broadcast_to(cur, (batch, catheter.n_coils))
+    mu = np.stack([cur[..., a:b] @ mt for a, b, mt in sets], axis=-2)
+    if layout is not None:
+        mu = mu[:, layout[0]] * layout[1]
+    mu_body = np.zeros_like(tpl.mu_body)
+    mu_body[:, : mu.shape[1]] = mu
+    return PackedLoads._dead(tpl.s_mm.copy(), tpl.f_world.copy(), np.zeros_like(mu_body), np.zeros_like(mu_body),
+                             np.zeros_like(mu_body), mu_body, tpl.b_field.copy())
 
 
 def pack_loads(catheter: Catheter, batch: int, currents_a=None, wrenches: WrenchArrays | None = None,
@@ -168,7 +224,16 @@ def pack_loads(catheter: Catheter, batch: int, currents_a=None, wrenches: Wrench
     """Pack coil moments, gravity (per link, if ``link_lengths_mm`` is given) and wrenches.
 
     The rod model passes ``link_lengths_mm=None`` and handles distributed weight itself.
+    Currents without wrenches take a fast path (:func:`_pack_currents`, the same result).
     """
+    if wrenches is None and currents_a is not None and catheter.coil_sets:
+        return _pack_currents(catheter, batch, currents_a, link_lengths_mm, gravity)
+    return _pack(catheter, batch, currents_a, wrenches, link_lengths_mm, gravity)
+
+
+def _pack(catheter: Catheter, batch: int, currents_a, wrenches: WrenchArrays | None, link_lengths_mm,
+          gravity: bool) -> PackedLoads:
+    """The general packing of :func:`pack_loads`."""
     parts_s, parts_fw, parts_fb, parts_tw, parts_tb, parts_mu = [], [], [], [], [], []
 
     def add(s, fw=None, fb=None, tw=None, tb=None, mu=None):

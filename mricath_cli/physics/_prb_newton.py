@@ -1,0 +1,350 @@
+"""Compiled (numba) globalized Newton for eq. (8): the whole solve of one case in machine code.
+
+The same algorithm, step for step, as the batched numpy path
+(:func:`mricath_cli.physics.equilibrium._newton_numpy`), on the same kernel
+(:func:`._prb_kernel.eval_case`): the convergence test ‖Kθ − Q‖∞ ≤ tol·max(1, ‖Q‖∞); the
+Newton direction by Cholesky of the symmetric Hessian of U (conservative cases), modified by
+eigenvalues where it is indefinite, or by LU (non-conservative cases: world-fixed or
+following torques, follower forces), Levenberg–Marquardt if that is singular; a step capped
+at ``max_step_rad`` and backtracked (Armijo on U, or on ½‖r‖² for non-conservative cases);
+a converged saddle left along its direction of negative curvature. Each case decides
+conservative or not by its own loads.
+
+Sums are taken in numpy's pairwise order (:func:`_np_sum`) so that the line-search
+decisions match the numpy path's; the linear algebra of rare branches (eigen-decomposition,
+LU) may differ from LAPACK's in the last bits.
+
+The final stability test is the Cholesky factorization of the symmetric tangent stiffness:
+where it succeeds the equilibrium is a strict minimum (``stable``) and the smallest
+eigenvalue is left to be computed on demand (``pending``); only where it fails is the
+eigen-decomposition taken here.
+
+Batches run over ``prange`` in fixed chunks; cases are independent and each is solved by the
+same sequence of operations, so the result does not depend on the number of threads.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ._prb_kernel import cholesky_factor, cholesky_newton, eval_case, workspace
+
+
+@njit(cache=True)
+def _np_sum(a):
+    """Σ a in numpy's pairwise order (``ndarray.sum`` of a contiguous 1-D array), bit for bit."""
+    n = a.shape[0]
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3, r4, r5, r6, r7 = a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]
+        i = 8
+        stop = n - n % 8
+        while i < stop:
+            r0 += a[i]
+            r1 += a[i + 1]
+            r2 += a[i + 2]
+            r3 += a[i + 3]
+            r4 += a[i + 4]
+            r5 += a[i + 5]
+            r6 += a[i + 6]
+            r7 += a[i + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[i]
+            i += 1
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _np_sum(a[:n2]) + _np_sum(a[n2:])
+
+
+@njit(cache=True)
+def _absmax(a):
+    """max |a| as numpy takes it (NaN if any entry is NaN)."""
+    m = 0.0
+    for v in a.ravel():
+        av = abs(v)
+        if av != av:
+            return av
+        if av > m:
+            m = av
+    return m
+
+
+@njit(cache=True)
+def _maximum(a, b):
+    """np.maximum of two floats (NaN propagates)."""
+    if a != a or b != b:
+        return np.nan
+    return a if a >= b else b
+
+
+@njit(cache=True)
+def _finite(A):
+    for v in A.ravel():
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _conservative(fb, tw, tb):
+    """The case's loads derive from a potential: no world-fixed or body torque, no follower force."""
+    for a in (fb, tw, tb):
+        for v in a.ravel():
+            if v != 0.0:
+                return False
+    return True
+
+
+@njit(cache=True)
+def _symmetrize(J, out):
+    N = J.shape[0]
+    for r in range(N):
+        for c in range(N):
+            out[r, c] = 0.5 * (J[r, c] + J[c, r])
+
+
+@njit(cache=True)
+def _lu_solve(A, b, LU, x):
+    """x = −A⁻¹ b by LU with partial pivoting; False if A is singular (a zero pivot)."""
+    N = b.shape[0]
+    LU[:, :] = A
+    for r in range(N):
+        x[r] = -b[r]
+    for k in range(N):
+        p = k
+        big = abs(LU[k, k])
+        for i in range(k + 1, N):
+            if abs(LU[i, k]) > big:
+                big, p = abs(LU[i, k]), i
+        if big == 0.0 or big != big:
+            return False
+        if p != k:
+            for c in range(N):
+                LU[k, c], LU[p, c] = LU[p, c], LU[k, c]
+            x[k], x[p] = x[p], x[k]
+        for i in range(k + 1, N):
+            f = LU[i, k] / LU[k, k]
+            LU[i, k] = f
+            for c in range(k + 1, N):
+                LU[i, c] -= f * LU[k, c]
+            x[i] -= f * x[k]
+    for r in range(N - 1, -1, -1):
+        acc = x[r]
+        for c in range(r + 1, N):
+            acc -= LU[r, c] * x[c]
+        x[r] = acc / LU[r, r]
+    return True
+
+
+@njit(cache=True)
+def _direction(g, J, cons, Lm, y, LU, M, v, d):
+    """Newton direction d (N,): Cholesky / eigenvalue-modified (conservative), LU / LM otherwise."""
+    N = g.shape[0]
+    if cons:
+        if cholesky_factor(J, Lm):
+            cholesky_newton(Lm, g, y, d)
+            return
+        if not (_finite(J) and _finite(g)):
+            d[:] = np.nan  # the case cannot converge from here; it is reported unconverged
+            return
+        w, V = np.linalg.eigh(J)
+        floor = 1e-6 * _maximum(1.0, _absmax(w))
+        for i in range(N):
+            acc = 0.0
+            for r in range(N):
+                acc += V[r, i] * g[r]
+            v[i] = acc / max(abs(w[i]), floor)
+        for r in range(N):
+            acc = 0.0
+            for i in range(N):
+                acc += V[r, i] * v[i]
+            d[r] = -acc
+        return
+    if _lu_solve(J, g, LU, d):
+        fin = True
+        for r in range(N):
+            if not math.isfinite(d[r]):
+                fin = False
+        if fin:
+            return
+    # Levenberg–Marquardt: (JᵀJ + λI) d = −Jᵀ g
+    lam = 1e-6 * _maximum(1.0, _absmax(J))
+    for r in range(N):
+        acc = 0.0
+        for q in range(N):
+            acc += J[q, r] * g[q]
+        v[r] = acc
+        for c in range(N):
+            acc = 0.0
+            for q in range(N):
+                acc += J[q, r] * J[q, c]
+            M[r, c] = acc
+        M[r, r] += lam
+    _lu_solve(M, v, LU, d)
+
+
+@njit(cache=True)
+def newton_workspace(n):
+    N = 3 * n
+    return (np.empty((n, 3)), np.empty(N), np.empty((N, N)),  # current θ, r, ∂r/∂θ
+            np.empty((n, 3)), np.empty(N), np.empty((N, N)),  # trial
+            np.empty((n, 3)), np.empty(N), np.empty((N, N)),  # first trial of the line search (fallback)
+            np.empty((N, N)), np.empty((N, N)), np.empty((N, N)), np.empty((N, N)), np.empty(N), np.empty(N),
+            np.empty(N), np.empty(N))
+
+
+@njit(cache=True)
+def newton_case(lengths, k, th0, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_step, n_escapes, ws, nws, th_out):
+    """Solve one case from θ0 (n, 3); θ written to ``th_out``.
+
+    Returns (converged, iterations, residual, min_eig, energy, stable, pending): ``pending`` marks a
+    converged case whose tangent stiffness passed the Cholesky test (stable; min_eig not computed).
+    """
+    n = th0.shape[0]
+    N = 3 * n
+    th, g, Jr, tt, gt, Jt, tf, gf, Jf, Js, Lm, LU, M, y, d, v, prod = nws
+    cons = _conservative(fb, tw, tb)
+    th[:, :] = th0
+    th_out[:, :] = th0
+    nan = np.nan
+    e = eval_case(lengths, k, th, s, fw, fb, tw, tb, mub, bf, True, g, Jr, ws)
+    escapes = 0
+    iters = 0
+    for _ in range(max_iter + n_escapes + 1):
+        if cons:
+            _symmetrize(Jr, Js)
+        rn = _absmax(g)
+        for i in range(n):
+            for a in range(3):
+                prod[3 * i + a] = k[i, a] * th[i, a] - g[3 * i + a]
+        qn = _absmax(prod)
+        done = rn <= tol * _maximum(1.0, qn)
+        moved = False
+        if done:
+            if not cons:
+                _symmetrize(Jr, Js)
+            if cholesky_factor(Js, Lm):
+                th_out[:, :] = th
+                return True, iters, rn, nan, e, True, True
+            if not _finite(Js):
+                th_out[:, :] = th
+                return True, iters, rn, nan, e, False, False
+            w, V = np.linalg.eigh(Js)
+            lam = w[0]
+            if not (cons and lam < -1e-9 * _maximum(1.0, _absmax(w)) and escapes < n_escapes):
+                th_out[:, :] = th
+                return True, iters, rn, lam, e, lam > 0, False
+            # a saddle: leave it along the direction of negative curvature, to the side of lower U
+            vm = 0.0
+            for r in range(N):
+                vm = max(vm, abs(V[r, 0]))
+            for i in range(n):
+                for a in range(3):
+                    st = 0.1 * V[3 * i + a, 0] / vm
+                    tt[i, a] = th[i, a] + st
+                    tf[i, a] = th[i, a] - st
+            up = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, False, gt, Jt, ws)
+            um = eval_case(lengths, k, tf, s, fw, fb, tw, tb, mub, bf, False, gf, Jf, ws)
+            th[:, :] = tt if up <= um else tf
+            escapes += 1
+            moved = True
+        if iters >= max_iter:
+            if not done:
+                th_out[:, :] = th
+                return False, iters, rn, nan, e, False, False
+            return False, iters, np.inf, nan, nan, False, False
+        if moved:
+            e = eval_case(lengths, k, th, s, fw, fb, tw, tb, mub, bf, True, g, Jr, ws)
+            continue
+        # ---- Newton direction and backtracking line search ----
+        _direction(g, Js if cons else Jr, cons, Lm, y, LU, M, v, d)
+        if cons:
+            merit0 = e
+            for r in range(N):
+                prod[r] = g[r] * d[r]
+            slope = _np_sum(prod)
+        else:
+            for r in range(N):
+                prod[r] = g[r] * g[r]
+            merit0 = 0.5 * _np_sum(prod)
+            slope = -2.0 * merit0
+        dmax = _absmax(d)
+        alpha = max_step / _maximum(dmax, 1e-300)
+        alpha = 1.0 if 1.0 <= alpha else alpha  # np.minimum(1, ·), NaN kept
+        rn0 = rn
+        for i in range(n):
+            for a in range(3):
+                tt[i, a] = th[i, a] + alpha * d[3 * i + a]
+        et = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, True, gt, Jt, ws)
+        accepted = False
+        ef = et
+        for ls in range(40):
+            if cons:
+                m1 = et
+            else:
+                for r in range(N):
+                    prod[r] = gt[r] * gt[r]
+                m1 = 0.5 * _np_sum(prod)
+            armijo = m1 <= merit0 + 1e-4 * alpha * slope
+            tiny = (dmax * alpha < 1e-5) and (_absmax(gt) < rn0)
+            if (armijo or tiny) and math.isfinite(m1):
+                accepted = True
+                break
+            if ls == 0:  # keep the full step as the fallback (what the batched path keeps)
+                tt, tf = tf, tt
+                gt, gf = gf, gt
+                Jt, Jf = Jf, Jt
+                ef = et
+            alpha *= 0.5
+            if alpha < 1e-12:
+                break
+            for i in range(n):
+                for a in range(3):
+                    tt[i, a] = th[i, a] + alpha * d[3 * i + a]
+            et = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, True, gt, Jt, ws)
+        if accepted:
+            th, tt = tt, th
+            g, gt = gt, g
+            Jr, Jt = Jt, Jr
+            e = et
+        else:
+            th, tf = tf, th
+            g, gf = gf, g
+            Jr, Jf = Jf, Jr
+            e = ef
+        iters += 1
+    return False, iters, np.inf, nan, nan, False, False
+
+
+@njit(cache=True)
+def solve_range(lo, hi, lengths, k, th0, s, fw, fb, tw, tb, mub, bfield, tol, max_iter, max_step, n_escapes,
+                th_out, conv, iters, res, mineig, energy, stable, pending):
+    """Cases lo..hi−1 of a batch, one after the other (outputs indexed by case)."""
+    n = th0.shape[1]
+    ws = workspace(n)
+    nws = newton_workspace(n)
+    for b in range(lo, hi):
+        c, it, r, lam, en, st, pe = newton_case(lengths[b], k[b], th0[b], s[b], fw[b], fb[b], tw[b], tb[b], mub[b],
+                                                bfield[b], tol, max_iter, max_step, n_escapes, ws, nws, th_out[b])
+        conv[b], iters[b], res[b], mineig[b], energy[b], stable[b], pending[b] = c, it, r, lam, en, st, pe
+
+
+@njit(cache=True, parallel=True)
+def solve_chunks(chunk, lengths, k, th0, s, fw, fb, tw, tb, mub, bfield, tol, max_iter, max_step, n_escapes,
+                 th_out, conv, iters, res, mineig, energy, stable, pending):
+    """:func:`solve_range` over fixed chunks of the batch, in parallel (independent of the thread count)."""
+    B = th0.shape[0]
+    nch = (B + chunk - 1) // chunk
+    for c in prange(nch):
+        solve_range(c * chunk, min(B, (c + 1) * chunk), lengths, k, th0, s, fw, fb, tw, tb, mub, bfield, tol,
+                    max_iter, max_step, n_escapes, th_out, conv, iters, res, mineig, energy, stable, pending)
