@@ -107,13 +107,16 @@ def test_unconverged_cases_are_reported(catheter):
         solve_equilibrium(m, L, options=SolverOptions(backend="fast"))
 
 
-@pytest.mark.parametrize("spread", [False, True])
+@pytest.mark.parametrize("spread", [False, True, "two sets"])
 @pytest.mark.parametrize("gravity", [True, False])
 def test_currents_only_packing_is_the_general_packing(catheter, rng, spread, gravity):
     import dataclasses
 
     cath = catheter
-    if spread:
+    if spread == "two sets":
+        cs = catheter.coil_sets[0]
+        cath = dataclasses.replace(catheter, coil_sets=(cs, dataclasses.replace(cs, name="second", s_mm=cs.s_mm - 20.0)))
+    elif spread:
         cs = [dataclasses.replace(c, spread=True, length_mm=max(c.length_mm, 5.0)) for c in catheter.coil_sets]
         cath = dataclasses.replace(catheter, coil_sets=tuple(cs))
     lengths = rng.uniform(10, 30, (5, 4))

@@ -22,3 +22,8 @@ def median_time(fn: Callable[[], object], repeat: int = 7, number: int = 1, warm
             fn()
         ts.append((time.perf_counter() - t0) / number)
     return statistics.median(ts)
+
+
+def row(name: str, measured: str, target: str, ratio: str, met: bool | None) -> str:
+    """One line of the issue-13 table: ``name | measured | target | ratio | met?``."""
+    return f"{name} | {measured} | {target} | {ratio} | {'-' if met is None else 'met' if met else 'NOT met'}"

@@ -1,17 +1,84 @@
-"""PRB equilibrium (eq. 8) benchmarks: single-solve latency, batched throughput, naive baseline.
+"""PRB equilibrium (eq. 8) benchmarks (issue 13): single-solve latency, batched throughput, the crossover.
 
-Baseline (same process, same cases): ``scipy.optimize.minimize(method="BFGS")`` with
-finite-difference gradients on the same potential U(θ) of eq. (8), evaluated by the
-vectorized numpy reference (``evaluate_numpy``) — the naive way to solve eq. (8).
+Comparators, measured in this process on the same cases:
+
+* the **compiled yardstick**: a plain Newton written here in numba on the same kernel
+  (:func:`..physics._prb_kernel.eval_case`): Cholesky step, the same step cap and Armijo
+  backtracking on U, no saddle escape, no stability test, no restarts, no Python between
+  iterations — the floor for this algorithm;
+* the **naive baseline**: ``scipy.optimize.minimize(method="BFGS")`` with finite-difference
+  gradients on the same potential U(θ), evaluated by the vectorized numpy reference
+  (``evaluate_numpy``).
+
+The solver's results are asserted to agree with the numpy batched path (the solver before
+issue 13) to 1e-9 rad, with the same iterations.
 """
 
 from __future__ import annotations
 
+import statistics
 import time
 
 import numpy as np
+from numba import njit
 
-from . import median_time
+from . import median_time, row
+from ..physics._prb_kernel import cholesky_factor, cholesky_newton, eval_case, workspace
+
+TOL_AGREE_RAD = 1e-9
+
+
+@njit(cache=True)
+def _yardstick(lengths, k, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_step, th):
+    """Plain compiled Newton on U (conservative loads), θ (n, 3) in place; returns the iterations (−1: failed).
+
+    Cholesky step (eigenvalue-modified where the Hessian is indefinite), the solver's step cap and Armijo
+    backtracking on U; no saddle escape, no stability test, no restarts."""
+    n = th.shape[0]
+    N = 3 * n
+    ws = workspace(n)
+    g, gt = np.empty(N), np.empty(N)
+    J, Jt, H, Lm = np.empty((N, N)), np.empty((N, N)), np.empty((N, N)), np.empty((N, N))
+    y, d = np.empty(N), np.empty(N)
+    tt = np.empty((n, 3))
+    e = eval_case(lengths, k, th, s, fw, fb, tw, tb, mub, bf, True, g, J, ws)
+    for it in range(max_iter + 1):
+        rn, qn = 0.0, 0.0
+        for i in range(n):
+            for a in range(3):
+                rn = max(rn, abs(g[3 * i + a]))
+                qn = max(qn, abs(k[i, a] * th[i, a] - g[3 * i + a]))
+        if rn <= tol * max(1.0, qn):
+            return it
+        if it == max_iter:
+            return -1
+        for r in range(N):
+            for c in range(N):
+                H[r, c] = 0.5 * (J[r, c] + J[c, r])
+        if cholesky_factor(H, Lm):
+            cholesky_newton(Lm, g, y, d)
+        else:  # indefinite: the eigenvalue-modified Newton step
+            w, V = np.linalg.eigh(H)
+            floor = 1e-6 * max(1.0, np.abs(w).max())
+            d[:] = -(V @ ((V.T @ g) / np.maximum(np.abs(w), floor)))
+        slope, dmax = 0.0, 0.0
+        for r in range(N):
+            slope += g[r] * d[r]
+            dmax = max(dmax, abs(d[r]))
+        alpha = min(1.0, max_step / max(dmax, 1e-300))
+        for _ in range(40):
+            for i in range(n):
+                for a in range(3):
+                    tt[i, a] = th[i, a] + alpha * d[3 * i + a]
+            et = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, True, gt, Jt, ws)
+            if et <= e + 1e-4 * alpha * slope or (dmax * alpha < 1e-5):
+                break
+            alpha *= 0.5
+        th[:, :] = tt
+        g[:] = gt
+        J[:, :] = Jt
+        e = et
+    return -1
 
 
 def _setup():
@@ -22,55 +89,139 @@ def _setup():
     return cfg.to_physics()
 
 
-def run(quick: bool) -> list[str]:
+def _per_case_median(fn, cases, repeat: int) -> float:
+    """Median over cases of each case's median time (s)."""
+    return statistics.median(median_time(lambda c=c: fn(c), repeat=repeat, warmup=1) for c in cases)
+
+
+def _single_rows(cath, n: int, currents, quick: bool, naive: bool) -> list[str]:
     from scipy.optimize import minimize
 
-    from ..physics.equilibrium import evaluate_numpy, solve_equilibrium
+    from ..physics.equilibrium import SolverOptions, evaluate_numpy, solve_cases, solve_equilibrium
     from ..physics.loads import pack_loads
     from ..physics.prb import PRBModel
 
-    cath = _setup()
-    rng = np.random.default_rng(0)
-    ncase = 10 if quick else 30
-    currents = rng.uniform(-0.1, 0.1, size=(ncase, 3))
-    lines = []
-    for n in (3, 9):
-        model = PRBModel.uniform(cath.tube, n)
-        m1 = model.broadcast(1)
-        loads = [pack_loads(cath, 1, currents[i:i + 1], None, link_lengths_mm=m1.lengths_mm) for i in range(ncase)]
-        solve_equilibrium(m1, loads[0])  # compile / warm up
-        times, conv = [], 0
-        for L in loads:
-            t = median_time(lambda: solve_equilibrium(m1, L), repeat=5, warmup=0)
-            times.append(t)
-        sols = [solve_equilibrium(m1, L) for L in loads]
-        conv = sum(int(s.converged[0]) for s in sols)
-        ours = float(np.median(times))
+    model = PRBModel.uniform(cath.tube, n)
+    m1 = model.broadcast(1)
+    opts = SolverOptions()
+    cases = [currents[i:i + 1] for i in range(currents.shape[0])]
+    loads = [pack_loads(cath, 1, u, None, link_lengths_mm=m1.lengths_mm) for u in cases]
+    sols = [solve_cases(model, cath, u) for u in cases]
+    # agreement with the numpy batched path (the solver before issue 13), case by case
+    ref = [solve_equilibrium(m1, L, options=SolverOptions(backend="numpy")) for L in loads]
+    dth = max(np.abs(s.theta - r.theta).max() for s, r in zip(sols, ref))
+    same_it = all(s.iterations[0] == r.iterations[0] for s, r in zip(sols, ref))
+    assert dth <= TOL_AGREE_RAD and same_it, f"{n}R: compiled and numpy paths disagree (|Δθ| {dth:.1e}, same iterations {same_it})"
+    conv = sum(int(s.converged[0]) for s in sols)
+    rep = 5 if quick else 21
 
+    args = [(m1.lengths_mm[0], m1.stiffness_nmm_per_rad[0], L.s_mm[0], L.f_world[0], L.f_body[0], L.tau_world[0],
+             L.tau_body[0], L.mu_body[0], L.b_field[0]) for L in loads]
+    yth, yit = [], []
+    for a in args:
+        th = np.zeros((n, 3))
+        yit.append(_yardstick(*a, opts.tol_residual_nmm, opts.max_iter, opts.max_step_rad, th))
+        yth.append(th)
+    ok = [i for i, it in enumerate(yit) if it >= 0]
+    ydth = max(np.abs(yth[i] - sols[i].theta[0]).max() for i in ok)
+    assert ydth <= TOL_AGREE_RAD, f"{n}R: the yardstick's equilibria differ from the solver's by {ydth:.1e} rad"
+    yard = _per_case_median(lambda a: _yardstick(*a, opts.tol_residual_nmm, opts.max_iter, opts.max_step_rad,
+                                                 np.zeros((n, 3))), [args[i] for i in ok], rep)
+    ours = _per_case_median(lambda u: solve_cases(model, cath, u), [cases[i] for i in ok], rep)  # the same cases
+    lines = [row(f"{n}R single solve, public API (solve_cases), currents only", f"{1e6 * ours:.1f} µs",
+                 "≤ 2× yardstick", f"{ours / yard:.2f}× yardstick ({1e6 * yard:.1f} µs)", ours <= 2 * yard)]
+    lines.append(f"    {len(cases)} random current cases ±0.1 A, converged {conv}/{len(cases)}; agrees with the numpy path "
+                 f"(max |Δθ| {dth:.1e} rad, same iterations); yardstick converged {len(ok)}/{len(cases)}, max |Δθ| {ydth:.1e} rad")
+    if naive:
         def energy(x, L):
             return float(evaluate_numpy(m1.lengths_mm, m1.stiffness_nmm_per_rad, x.reshape(1, n, 3), L, False).energy[0])
 
         base_t, base_err = [], []
-        for L, s in zip(loads[: max(3, ncase // 3)], sols):
+        for L, s in list(zip(loads, sols))[: 3 if quick else 8]:
             t0 = time.perf_counter()
             res = minimize(energy, np.zeros(3 * n), args=(L,), method="BFGS", options={"gtol": 1e-8})
             base_t.append(time.perf_counter() - t0)
             base_err.append(np.abs(res.x - s.theta.ravel()).max())
         base = float(np.median(base_t))
-        target = {3: 1.0, 9: 3.0}[n]
-        lines.append(f"{n}R single solve from straight: median {1e3 * ours:.3f} ms over {ncase} current cases "
-                     f"(target ≤ {target:g} ms; paper MATLAB {209 if n == 3 else 1196} ms), converged {conv}/{ncase}")
-        lines.append(f"    baseline scipy BFGS + FD gradient on numpy U(θ): median {1e3 * base:.1f} ms  → speed-up ×{base / ours:.0f} "
-                     f"(max |Δθ| vs ours {max(base_err):.1e} rad)")
-    # batched throughput, one core
-    B = 4000 if quick else 20000
+        lines.append(row(f"{n}R single solve vs naive baseline (scipy BFGS + FD gradient on numpy U)",
+                         f"{1e6 * ours:.1f} µs", "≥ 300× faster", f"{base / ours:.0f}× ({1e3 * base:.1f} ms)", base / ours >= 300))
+        lines.append(f"    baseline max |Δθ| vs ours {max(base_err):.1e} rad")
+    return lines
+
+
+def _throughput(cath, B: int, rng, quick: bool) -> list[str]:
+    import numba
+
+    from ..physics.equilibrium import SolverOptions, solve_cases
+    from ..physics.prb import PRBModel
+
     model = PRBModel.uniform(cath.tube, 3)
-    cur = rng.uniform(-0.1, 0.1, size=(B, 3))
-    mb = model.broadcast(B)
-    L = pack_loads(cath, B, cur, None, link_lengths_mm=mb.lengths_mm)
-    t = median_time(lambda: solve_equilibrium(mb, L), repeat=3, warmup=0)
-    r = solve_equilibrium(mb, L)
-    lines.append(f"3R batched: {B} solves in {t:.3f} s → {B / t:,.0f} solves/s (target ≥ 20,000/s), converged "
-                 f"{int(r.converged.sum())}/{B}, median iterations {int(np.median(r.iterations))}; "
-                 f"×{(B / t) * ours:.1f} the single-solve rate")
+    cur = rng.uniform(-0.1, 0.1, size=(B, cath.n_coils))
+    rep = 3 if quick else 5
+    threads = numba.get_num_threads()
+    t_all = median_time(lambda: solve_cases(model, cath, cur), repeat=rep)
+    r = solve_cases(model, cath, cur)
+    numba.set_num_threads(1)
+    try:
+        t_one = median_time(lambda: solve_cases(model, cath, cur), repeat=rep)
+        r1 = solve_cases(model, cath, cur)
+    finally:
+        numba.set_num_threads(threads)
+    assert np.array_equal(r.theta, r1.theta), "batched results depend on the thread count"
+    sub = slice(0, min(B, 2000))
+    ref = solve_cases(model, cath, cur[sub], options=SolverOptions(backend="numpy"))
+    dth = np.abs(ref.theta - r.theta[sub]).max()
+    assert dth <= TOL_AGREE_RAD and np.array_equal(ref.iterations, r.iterations[sub]), f"batched: |Δθ| {dth:.1e}"
+    rate, rate1 = B / t_all, B / t_one
+    return [row(f"3R batched, all cores ({threads} threads), random currents ±0.1 A", f"{rate:,.0f} solves/s",
+                "≥ 60,000/s", f"{rate / 60000:.2f}× target", rate >= 60000),
+            f"    B = {B}: one thread {rate1:,.0f} solves/s, scaling ×{rate / rate1:.2f} on {threads} threads; converged "
+            f"{int(r.converged.sum())}/{B}, median iterations {int(np.median(r.iterations))}; bit-identical with 1 and "
+            f"{threads} threads; first {ref.theta.shape[0]} agree with the numpy path (max |Δθ| {dth:.1e} rad, same iterations)"]
+
+
+def _crossover(cath, rng, quick: bool) -> list[str]:
+    """Compiled (one thread) against the numpy batched path, per batch size."""
+    import numba
+
+    from ..physics.equilibrium import COMPILED_MAX_BATCH, SolverOptions, solve_cases
+    from ..physics.prb import PRBModel
+
+    out = []
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        for n in (3, 9):
+            model = PRBModel.uniform(cath.tube, n)
+            parts, lost = [], []
+            for B in ((1, 64, 1024) if quick else (1, 16, 256, 4096)):
+                cur = rng.uniform(-0.1, 0.1, size=(B, cath.n_coils))
+                rep = 3 if B > 1000 else 7
+                tc = median_time(lambda: solve_cases(model, cath, cur, options=SolverOptions(backend="compiled")), repeat=rep)
+                tn = median_time(lambda: solve_cases(model, cath, cur, options=SolverOptions(backend="numpy")), repeat=rep)
+                parts.append(f"B={B}: ×{tn / tc:.1f}")
+                if tn < tc:
+                    lost.append(B)
+            out.append(f"    crossover {n}R, compiled (1 thread) / numpy batched speed: " + ", ".join(parts)
+                       + ("; compiled faster at every size" if not lost else f"; numpy faster at B = {lost}"))
+    finally:
+        numba.set_num_threads(threads)
+    out.append(f"    auto backend: compiled below {COMPILED_MAX_BATCH} cases" if COMPILED_MAX_BATCH else
+               "    auto backend: compiled at every batch size (equilibrium.COMPILED_MAX_BATCH = None)")
+    return out
+
+
+def run(quick: bool) -> list[str]:
+    from ..physics.equilibrium import warmup
+
+    warmup()
+    cath = _setup()
+    rng = np.random.default_rng(0)
+    ncase = 10 if quick else 30
+    currents = rng.uniform(-0.1, 0.1, size=(ncase, cath.n_coils))
+    lines = ["name | measured | target | ratio | met?"]
+    lines += _single_rows(cath, 3, currents, quick, naive=True)
+    lines += _single_rows(cath, 9, currents, quick, naive=False)
+    lines += _throughput(cath, 4000 if quick else 40000, rng, quick)
+    lines += _crossover(cath, rng, quick)
     return lines

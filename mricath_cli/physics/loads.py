@@ -210,13 +210,18 @@ def _pack_currents(catheter: Catheter, batch: int, currents_a, link_lengths_mm, 
     cur = np.asarray(currents_a, dtype=float)
     if cur.shape != (batch, catheter.n_coils):
         cur = np.broadcast_to(cur, (batch, catheter.n_coils))
-    mu = np.stack([cur[..., a:b] @ mt for a, b, mt in sets], axis=-2)
-    if layout is not None:
-        mu = mu[:, layout[0]] * layout[1]
-    mu_body = np.zeros_like(tpl.mu_body)
-    mu_body[:, : mu.shape[1]] = mu
-    return PackedLoads._dead(tpl.s_mm.copy(), tpl.f_world.copy(), np.zeros_like(mu_body), np.zeros_like(mu_body),
-                             np.zeros_like(mu_body), mu_body, tpl.b_field.copy())
+    shape = tpl.mu_body.shape
+    mu_body = np.zeros(shape)
+    if len(sets) == 1 and layout is None:  # one set at one point: the stack of one product
+        a, b, mt = sets[0]
+        mu_body[:, 0] = cur[..., a:b] @ mt
+    else:
+        mu = np.stack([cur[..., a:b] @ mt for a, b, mt in sets], axis=-2)
+        if layout is not None:
+            mu = mu[:, layout[0]] * layout[1]
+        mu_body[:, : mu.shape[1]] = mu
+    return PackedLoads._dead(tpl.s_mm.copy(), tpl.f_world.copy(), np.zeros(shape), np.zeros(shape), np.zeros(shape),
+                             mu_body, tpl.b_field.copy())
 
 
 def pack_loads(catheter: Catheter, batch: int, currents_a=None, wrenches: WrenchArrays | None = None,
