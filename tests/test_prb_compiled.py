@@ -74,7 +74,7 @@ def test_conservative_cases_flags(catheter):
 
 def test_batches_do_not_depend_on_the_thread_count(catheter, rng):
     numba = pytest.importorskip("numba")
-    m, L = _currents_batch(catheter, 3, 300, rng, amp=0.1)
+    m, L = _currents_batch(catheter, 3, 300, rng, amp=0.1)  # > SERIAL_MAX_BATCH: chunks in parallel
     Lm = _mixed_batch(catheter, 100, rng)
     before = numba.get_num_threads()
     try:
