@@ -138,3 +138,16 @@ def test_public_api_single_solve_equals_batched(catheter, rng):
     for b in range(6):
         one = solve_cases(model, catheter, cur[b:b + 1])
         assert np.array_equal(one.theta[0], batch.theta[b]) and one.iterations[0] == batch.iterations[b]
+
+
+def test_compiled_frame_quaternions_match_forward_kinematics(catheter, rng):
+    from mricath_cli.physics._so3 import matrix_to_quat
+    from mricath_cli.physics.prb import forward_kinematics, frame_quaternions
+
+    for n in (1, 3, 9):
+        model = PRBModel(rng.uniform(5, 20, (50, n + 1)), rng.uniform(0.1, 5, (50, n, 3)))
+        th = rng.normal(size=(50, n, 3)) * rng.choice([1e-3, 0.3, 2.0], size=(50, 1, 1))  # series and closed form
+        s = np.array([0.0, 7.5, 30.0, model.lengths_mm.sum(1).max()])
+        x, R = forward_kinematics(model, th, s)
+        x2, q2 = frame_quaternions(model, th, s)
+        assert np.abs(x2 - x).max() <= 1e-12 and np.abs(q2 - matrix_to_quat(R)).max() <= 1e-12

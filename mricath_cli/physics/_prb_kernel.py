@@ -105,12 +105,19 @@ def workspace(n):
 
 
 @njit(cache=True)
-def eval_case(lengths_b, stiff_b, theta_b, s_b, fw_b, fb_b, tw_b, tb_b, mub_b, bf, need_jac, resid_b, jac_b, ws):
-    """One case of :func:`evaluate_kernel`: fill resid_b (3n,), jac_b (3n, 3n) if need_jac; return the energy."""
-    (Rcum, P, z, W, co, T, T2, R, Jl, Sf, SM, Smu, Nfx, Gfol, Sff, Stf, x, f, ffol, tfol, mu, tmp, tmp2, m, Nc, Fc, A3, B3, Hm, Ph, Sh) = ws
+def _link_of(z, s):
+    """Link holding arc length s: the last j with z_j ≤ s (z (n+1,) link starts; a point at a joint is distal)."""
+    j = 0
+    for i in range(1, z.shape[0]):
+        if z[i] <= s:
+            j = i
+    return j
+
+
+@njit(cache=True)
+def _chain(lengths_b, theta_b, co, T, T2, R, Jl, Rcum, P, z, W):
+    """Product of exponentials (eq. 2) of one case: R_cum, joint points P, arc lengths z, W_i = R_cum[i] J_l(θ_i)."""
     n = theta_b.shape[0]
-    L = s_b.shape[0]
-    # ---- chain: product of exponentials (eq. 2) ----
     for r in range(3):
         for c in range(3):
             Rcum[0, r, c] = 1.0 if r == c else 0.0
@@ -141,6 +148,15 @@ def eval_case(lengths_b, stiff_b, theta_b, s_b, fw_b, fb_b, tw_b, tb_b, mub_b, b
                 Rcum[i + 1, r, c] = acc
                 W[i, r, c] = acc2
         z[i + 1] = z[i] + li
+
+
+@njit(cache=True)
+def eval_case(lengths_b, stiff_b, theta_b, s_b, fw_b, fb_b, tw_b, tb_b, mub_b, bf, need_jac, resid_b, jac_b, ws):
+    """One case of :func:`evaluate_kernel`: fill resid_b (3n,), jac_b (3n, 3n) if need_jac; return the energy."""
+    (Rcum, P, z, W, co, T, T2, R, Jl, Sf, SM, Smu, Nfx, Gfol, Sff, Stf, x, f, ffol, tfol, mu, tmp, tmp2, m, Nc, Fc, A3, B3, Hm, Ph, Sh) = ws
+    n = theta_b.shape[0]
+    L = s_b.shape[0]
+    _chain(lengths_b, theta_b, co, T, T2, R, Jl, Rcum, P, z, W)  # chain: product of exponentials (eq. 2)
     # ---- load points, accumulated per link ----
     Sf[:] = 0.0
     SM[:] = 0.0
@@ -152,10 +168,7 @@ def eval_case(lengths_b, stiff_b, theta_b, s_b, fw_b, fb_b, tw_b, tb_b, mub_b, b
     en = 0.0
     for l in range(L):
         sl = s_b[l]
-        j = 0
-        for i in range(1, n + 1):
-            if z[i] <= sl:
-                j = i
+        j = _link_of(z, sl)
         ds = sl - z[j]
         for r in range(3):
             x[r] = P[j, r] + Rcum[j, r, 2] * ds
@@ -321,3 +334,61 @@ def cholesky_solve(H, g, d, ok):
         ok[b] = cholesky_factor(H[b], Lm)
         if ok[b]:
             cholesky_newton(Lm, g[b], y, d[b])
+
+
+@njit(cache=True)
+def frames_kernel(lengths, theta, s, x, q):
+    """Positions x (B, S, 3) and unit quaternions q (B, S, 4) (w ≥ 0) of the frames at arc lengths s (B, S).
+
+    The compiled :func:`..prb.forward_kinematics` (eqs. 1–2) followed by :func:`.._so3.matrix_to_quat`
+    (Shepperd's method, the same pivot choice), for the calibration objective.
+    """
+    B, n = theta.shape[0], theta.shape[1]
+    S = s.shape[1]
+    Rcum = np.empty((n + 1, 3, 3))
+    P = np.empty((n + 1, 3))
+    z = np.empty(n + 1)
+    co = np.empty((n, 5))
+    W = np.empty((n, 3, 3))
+    T = np.empty((3, 3))
+    T2 = np.empty((3, 3))
+    R = np.empty((3, 3))
+    Jl = np.empty((3, 3))
+    qq = np.empty(4)
+    for b in range(B):
+        _chain(lengths[b], theta[b], co, T, T2, R, Jl, Rcum, P, z, W)
+        for p in range(S):
+            sp = s[b, p]
+            j = _link_of(z, sp)
+            ds = sp - z[j]
+            for r in range(3):
+                x[b, p, r] = P[j, r] + Rcum[j, r, 2] * ds
+            _quat(Rcum[j], qq)
+            for a in range(4):
+                q[b, p, a] = qq[a]
+
+
+@njit(cache=True)
+def _quat(R, q):
+    """:func:`.._so3.matrix_to_quat` of one rotation matrix (Shepperd's method), into q (4,)."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    k, big = 0, tr
+    for a in range(3):
+        if R[a, a] > big:
+            k, big = a + 1, R[a, a]
+    if k == 0:
+        w = math.sqrt(max(1.0 + tr, 1e-300)) / 2.0
+        q[0], q[1], q[2], q[3] = w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)
+    elif k == 1:
+        v = math.sqrt(max(1.0 + R[0, 0] - R[1, 1] - R[2, 2], 1e-300)) / 2.0
+        q[0], q[1], q[2], q[3] = (R[2, 1] - R[1, 2]) / (4 * v), v, (R[0, 1] + R[1, 0]) / (4 * v), (R[0, 2] + R[2, 0]) / (4 * v)
+    elif k == 2:
+        v = math.sqrt(max(1.0 - R[0, 0] + R[1, 1] - R[2, 2], 1e-300)) / 2.0
+        q[0], q[1], q[2], q[3] = (R[0, 2] - R[2, 0]) / (4 * v), (R[0, 1] + R[1, 0]) / (4 * v), v, (R[1, 2] + R[2, 1]) / (4 * v)
+    else:
+        v = math.sqrt(max(1.0 - R[0, 0] - R[1, 1] + R[2, 2], 1e-300)) / 2.0
+        q[0], q[1], q[2], q[3] = (R[1, 0] - R[0, 1]) / (4 * v), (R[0, 2] + R[2, 0]) / (4 * v), (R[1, 2] + R[2, 1]) / (4 * v), v
+    nrm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sg = -1.0 if q[0] / nrm < 0 else 1.0
+    for a in range(4):
+        q[a] = sg * (q[a] / nrm)

@@ -282,6 +282,24 @@ def forward_kinematics(model: PRBModel, theta: Theta, s_mm) -> tuple[np.ndarray,
     return x, R
 
 
+def frame_quaternions(model: PRBModel, theta: Theta, s_mm) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`forward_kinematics` with the rotations as unit quaternions (w, x, y, z), w ≥ 0, compiled.
+
+    Positions (B, S, 3) in mm and quaternions (B, S, 4), equal to ``forward_kinematics`` followed by
+    ``matrix_to_quat`` to round-off (one compiled pass; the calibration objective's hot path).
+    """
+    from ._prb_kernel import frames_kernel
+
+    theta = np.asarray(theta, dtype=float)
+    theta = theta[None] if theta.ndim == 2 else theta
+    B = theta.shape[0]
+    m = model.broadcast(B)
+    s = np.broadcast_to(np.atleast_2d(np.asarray(s_mm, dtype=float)), (B, np.shape(s_mm)[-1] if np.ndim(s_mm) else 1))
+    x, q = np.empty(s.shape + (3,)), np.empty(s.shape + (4,))
+    frames_kernel(np.ascontiguousarray(m.lengths_mm), np.ascontiguousarray(theta), np.ascontiguousarray(s), x, q)
+    return x, q
+
+
 def body_jacobian(model: PRBModel, theta: Theta, s_mm) -> np.ndarray:
     """Body Jacobian J^b (B, S, 6, 3n) of the frames at ``s_mm`` (paper eqs. 3–6).
 

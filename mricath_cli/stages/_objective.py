@@ -20,11 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..physics._so3 import matrix_to_quat, quat_angle
+from ..physics._so3 import quat_angle
 from ..physics.catheter import Catheter
 from ..physics.equilibrium import SolverOptions, solve_equilibrium
 from ..physics.loads import WrenchArrays, pack_loads
-from ..physics.prb import PRBModel, forward_kinematics
+from ..physics.prb import PRBModel, frame_quaternions
 
 
 @dataclass(frozen=True)
@@ -247,8 +247,7 @@ class Objective:
         res = solve_equilibrium(model, loads, None, self.options)
         self.n_calls += 1
         self.n_solves += B
-        x, R = forward_kinematics(model, res.theta, self.targets.s_mm)
-        q = matrix_to_quat(R)
+        x, q = frame_quaternions(model, res.theta, self.targets.s_mm)
         P = self.targets.s_mm.size
         x = x.reshape(M, C, P, 3)
         q = q.reshape(M, C, P, 4)
