@@ -97,6 +97,10 @@ def test_stability_from_cholesky_and_min_eig_on_demand(catheter, rng):
     J = evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, r.theta, L).jacobian
     w = np.linalg.eigvalsh(0.5 * (J + np.swapaxes(J, 1, 2)))[:, 0]
     assert np.array_equal(r.min_eig, w) and np.array_equal(r.stable, w > 0)
+    import pickle
+
+    r2 = solve_equilibrium(m, L, options=COMPILED)
+    assert np.array_equal(pickle.loads(pickle.dumps(r2)).min_eig, w)  # resolved before pickling
 
 
 def test_unconverged_cases_are_reported(catheter):

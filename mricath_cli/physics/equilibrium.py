@@ -199,6 +199,10 @@ class EquilibriumResult:
     solve_time_s: float = 0.0  # wall time of the whole call
     case_time_s: np.ndarray | None = None  # (B,) per case (warm-started trajectories); None for one batched call
 
+    def __getstate__(self):  # pickling / deepcopy: resolve min_eig first (the closure does not pickle)
+        _get_min_eig(self)
+        return dict(self.__dict__)
+
     def defer_min_eig(self, fill) -> "EquilibriumResult":
         """Let ``fill()`` supply ``min_eig`` (B,) when it is first read."""
         self.__dict__["_min_eig_fill"] = fill
@@ -566,3 +570,6 @@ def warmup() -> None:
     m = PRBModel(np.array([[1.0, 1.0]]), np.ones((1, 1, 3)))
     cath = Catheter(Tube(1.0, 0.0, 2.0, 1.0, 1.0), gravity_dir=(1.0, 0.0, 0.0), tube_density_kg_per_mm3=1.0)
     solve_equilibrium(m, pack_loads(cath, 1, None, None, link_lengths_mm=m.lengths_mm))  # takes Newton steps
+    B = SERIAL_MAX_BATCH + 1  # and the parallel driver
+    mb = m.broadcast(B)
+    solve_equilibrium(mb, pack_loads(cath, B, None, None, link_lengths_mm=mb.lengths_mm))
