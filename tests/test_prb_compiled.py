@@ -74,8 +74,11 @@ def test_conservative_cases_flags(catheter):
 
 def test_batches_do_not_depend_on_the_thread_count(catheter, rng):
     numba = pytest.importorskip("numba")
+    from mricath_cli.physics.equilibrium import SERIAL_MAX_BATCH
+
+    assert min(300, 150) > SERIAL_MAX_BATCH  # both batches take the parallel driver
     m, L = _currents_batch(catheter, 3, 300, rng, amp=0.1)  # > SERIAL_MAX_BATCH: chunks in parallel
-    Lm = _mixed_batch(catheter, 100, rng)
+    Lm = _mixed_batch(catheter, 150, rng)
     before = numba.get_num_threads()
     try:
         out = []

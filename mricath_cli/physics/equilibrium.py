@@ -231,8 +231,9 @@ EquilibriumResult.min_eig = property(_get_min_eig, _set_min_eig)  # a dataclass 
 COMPILED_MAX_BATCH: int | None = None
 """``backend="auto"`` solves batches of fewer cases than this on the compiled path (None: every batch).
 Measured by ``make bench`` (bench/prb.py): the compiled path wins at every batch size."""
-SERIAL_MAX_BATCH = 32
-"""Compiled batches up to this size run on the calling thread (a parallel launch costs more)."""
+SERIAL_MAX_BATCH = 128
+"""Compiled batches up to this size run on the calling thread: waking the other threads costs more than
+it saves below a few ms of work, and on a loaded machine a woken thread can wait a whole time slice."""
 CHUNK = 16
 """Cases per parallel work item (fixed, so that results never depend on the thread count)."""
 
