@@ -200,7 +200,7 @@ def _pack_currents(catheter: Catheter, batch: int, currents_a, link_lengths_mm, 
     hit = cache.get(key)
     if hit is None:
         if len(cache) >= _PACK_CACHE_SIZE:
-            cache.pop(next(iter(cache)))
+            cache.clear()  # a bounded cache (clear() is atomic, safe from several threads)
         sets, k = [], 0
         for cs in catheter.coil_sets:  # Catheter.coil_moments_body_amm2, with the moment matrices kept
             sets.append((k, k + len(cs.coils), cs.moment_matrix_amm2_per_a.T))
