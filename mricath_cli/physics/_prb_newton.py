@@ -19,8 +19,10 @@ where it succeeds the equilibrium is a strict minimum (``stable``) and the small
 eigenvalue is left to be computed on demand (``pending``); only where it fails is the
 eigen-decomposition taken here.
 
-Batches run over ``prange`` in fixed chunks; cases are independent and each is solved by the
-same sequence of operations, so the result does not depend on the number of threads.
+Batches are split into ranges that threads solve at once (:func:`solve_range` releases the GIL;
+``equilibrium._newton_compiled`` hands the ranges out). Cases are independent and each is
+solved by the same sequence of operations, so the result does not depend on the number of
+threads or on the split.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ._prb_kernel import cholesky_factor, cholesky_newton, eval_case, workspace
 
@@ -326,10 +328,11 @@ def newton_case(lengths, k, th0, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_
     return False, iters, np.inf, nan, nan, False, False
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def solve_range(lo, hi, lengths, k, th0, s, fw, fb, tw, tb, mub, bfield, tol, max_iter, max_step, n_escapes,
                 th_out, conv, iters, res, mineig, energy, stable, pending):
-    """Cases lo..hi−1 of a batch, one after the other (outputs indexed by case)."""
+    """Cases lo..hi−1 of a batch, one after the other (outputs indexed by case); releases the GIL, so that
+    threads can run disjoint ranges of one batch at once."""
     n = th0.shape[1]
     ws = workspace(n)
     nws = newton_workspace(n)
@@ -337,14 +340,3 @@ def solve_range(lo, hi, lengths, k, th0, s, fw, fb, tw, tb, mub, bfield, tol, ma
         c, it, r, lam, en, st, pe = newton_case(lengths[b], k[b], th0[b], s[b], fw[b], fb[b], tw[b], tb[b], mub[b],
                                                 bfield[b], tol, max_iter, max_step, n_escapes, ws, nws, th_out[b])
         conv[b], iters[b], res[b], mineig[b], energy[b], stable[b], pending[b] = c, it, r, lam, en, st, pe
-
-
-@njit(cache=True, parallel=True)
-def solve_chunks(chunk, lengths, k, th0, s, fw, fb, tw, tb, mub, bfield, tol, max_iter, max_step, n_escapes,
-                 th_out, conv, iters, res, mineig, energy, stable, pending):
-    """:func:`solve_range` over fixed chunks of the batch, in parallel (independent of the thread count)."""
-    B = th0.shape[0]
-    nch = (B + chunk - 1) // chunk
-    for c in prange(nch):
-        solve_range(c * chunk, min(B, (c + 1) * chunk), lengths, k, th0, s, fw, fb, tw, tb, mub, bfield, tol,
-                    max_iter, max_step, n_escapes, th_out, conv, iters, res, mineig, energy, stable, pending)

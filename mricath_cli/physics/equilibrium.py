@@ -232,10 +232,37 @@ COMPILED_MAX_BATCH: int | None = None
 """``backend="auto"`` solves batches of fewer cases than this on the compiled path (None: every batch).
 Measured by ``make bench`` (bench/prb.py): the compiled path wins at every batch size."""
 SERIAL_MAX_BATCH = 128
-"""Compiled batches up to this size run on the calling thread: waking the other threads costs more than
-it saves below a few ms of work, and on a loaded machine a woken thread can wait a whole time slice."""
-CHUNK = 16
-"""Cases per parallel work item (fixed, so that results never depend on the thread count)."""
+"""Compiled batches up to this size run on the calling thread (handing ranges to threads costs more)."""
+TASKS_PER_THREAD = 8
+"""Larger batches are split into about this many ranges per thread, handed out as threads come free
+(a thread that shares its core with another process takes fewer), at least ``SERIAL_MAX_BATCH // 4`` cases each."""
+_POOL: list = [None, 0, 0]  # executor, workers, process id
+
+
+def _thread_pool(threads: int):
+    """A pool of ``threads`` workers, kept between calls (rebuilt when the count changes, and in a forked child)."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    if _POOL[0] is None or _POOL[1] != threads or _POOL[2] != os.getpid():
+        if _POOL[0] is not None and _POOL[2] == os.getpid():
+            _POOL[0].shutdown(wait=True)
+        _POOL[:] = [ThreadPoolExecutor(threads, thread_name_prefix="mricath-prb"), threads, os.getpid()]
+    return _POOL[0]
+
+
+def _run_ranges(solve_range, B: int, args) -> None:
+    """Solve cases 0..B−1 with ``solve_range``: on this thread, or in ranges over numba's thread count."""
+    import numba
+
+    threads = numba.get_num_threads()
+    if B <= SERIAL_MAX_BATCH or threads <= 1:
+        solve_range(0, B, *args)
+        return
+    size = max(SERIAL_MAX_BATCH // 4, -(-B // (TASKS_PER_THREAD * threads)))
+    pool = _thread_pool(threads)
+    for f in [pool.submit(solve_range, lo, min(B, lo + size), *args) for lo in range(0, B, size)]:
+        f.result()
 
 
 def _compiled(B: int, opts: SolverOptions) -> bool:
@@ -252,7 +279,7 @@ def _f64(a: np.ndarray) -> np.ndarray:
 
 def _newton_compiled(lengths, k, theta, loads: PackedLoads, opts: SolverOptions):
     """:func:`_newton_numpy`, per case in numba (:mod:`._prb_newton`); each case's own conservative flag."""
-    from ._prb_newton import solve_chunks, solve_range
+    from ._prb_newton import solve_range
 
     B, n = theta.shape[:2]
     f64 = _f64
@@ -261,10 +288,7 @@ def _newton_compiled(lengths, k, theta, loads: PackedLoads, opts: SolverOptions)
     args = (f64(lengths), f64(k), f64(theta), f64(loads.s_mm), f64(loads.f_world), f64(loads.f_body),
             f64(loads.tau_world), f64(loads.tau_body), f64(loads.mu_body), f64(loads.b_field),
             float(opts.tol_residual_nmm), int(opts.max_iter), float(opts.max_step_rad), int(opts.saddle_escapes)) + out
-    if B <= SERIAL_MAX_BATCH:
-        solve_range(0, B, *args)
-    else:
-        solve_chunks(CHUNK, *args)
+    _run_ranges(solve_range, B, args)
     return out
 
 
@@ -571,6 +595,3 @@ def warmup() -> None:
     m = PRBModel(np.array([[1.0, 1.0]]), np.ones((1, 1, 3)))
     cath = Catheter(Tube(1.0, 0.0, 2.0, 1.0, 1.0), gravity_dir=(1.0, 0.0, 0.0), tube_density_kg_per_mm3=1.0)
     solve_equilibrium(m, pack_loads(cath, 1, None, None, link_lengths_mm=m.lengths_mm))  # takes Newton steps
-    B = SERIAL_MAX_BATCH + 1  # and the parallel driver
-    mb = m.broadcast(B)
-    solve_equilibrium(mb, pack_loads(cath, B, None, None, link_lengths_mm=mb.lengths_mm))
