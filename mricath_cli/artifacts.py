@@ -39,7 +39,7 @@ from .errors import ArtifactError
 
 SCHEMA_VERSION = 1
 FORMAT = "mricath"
-KINDS = ("shape_set", "rig", "truth", "params", "reference", "compare", "actuate", "sweep")
+KINDS = ("shape_set", "rig", "truth", "params", "reference", "compare", "actuate", "sweep", "identified")
 
 
 def sha256_file(path: str | os.PathLike) -> str:
@@ -602,11 +602,57 @@ _SWEEP = {
     "outputs/values": _S(("N", "Q"), finite=False),
     "sensitivity/first_order": _S(("Q", "P"), finite=False, ge=0, le=1),
 }
+_IDENTIFIED = {  # identify (issue 16): P parameters, F free, T frames, Q points, N combinations, R profiles, G grid
+    "parameters/names": _S(("P",), "s"),
+    "parameters/units": _S(("P",), "s"),
+    "parameters/descriptions": _S(("P",), "s"),
+    "parameters/free": _S(("P",), "b"),
+    "parameters/identifiable": _S(("P",), "b"),
+    "parameters/estimate": _S(("P",)),
+    "parameters/initial": _S(("P",)),
+    "parameters/lower": _S(("P",)),
+    "parameters/upper": _S(("P",)),
+    "parameters/scale": _S(("P",), gt=0),
+    "parameters/std": _S(("P",), finite=False, ge=0),
+    "parameters/ci_low": _S(("P",), finite=False),
+    "parameters/ci_high": _S(("P",), finite=False),
+    "parameters/truth": _S(("P",), finite=False),
+    "free/names": _S(("F",), "s"),
+    "free/covariance": _S(("F", "F"), finite=False),
+    "free/correlation": _S(("F", "F"), finite=False, ge=-1, le=1),
+    "free/singular_values": _S(("F",), ge=0),
+    "free/singular_vectors": _S(("F", "F")),
+    "fit/condition_number": _S((), finite=False, ge=1),
+    "fit/sigma_mm": _S((), finite=False, ge=0),
+    "fit/rss": _S((), ge=0),
+    "fit/dof": _S((), "i"),
+    "fit/n_residuals": _S((), "i", ge=0),
+    "fit/initial_rms_mm": _S((), ge=0),
+    "fit/final_rms_mm": _S((), ge=0),
+    "fit/frames": _S(("T",), "i", ge=0),
+    "fit/weights": _S(("T",), gt=0),
+    "fit/frame_rms_mm": _S(("T",), ge=0),
+    "fit/s_mm": _S(("Q",), ge=0),
+    "combinations/kind": _S(("N",), "s"),
+    "combinations/parameters": _S(("N",), "s"),
+    "combinations/text": _S(("N",), "s"),
+    "combinations/note": _S(("N",), "s"),
+    "combinations/estimate": _S(("N",), finite=False),
+    "combinations/std": _S(("N",), finite=False, ge=0),
+    "profile/names": _S(("R",), "s"),
+    "profile/values": _S(("R", "G")),
+    "profile/rss": _S(("R", "G"), finite=False, ge=0),
+    "profile/threshold": _S(("R",), ge=0),
+    "profile/ci": _S(("R", 2), finite=False),
+    "profile/linear_ci": _S(("R", 2), finite=False),
+}
 SCHEMAS: dict[str, dict[str, Spec]] = {"shape_set": _SHAPE_SET, "truth": _TRUTH, "rig": _RIG, "params": _PARAMS,
-                                       "reference": _REFERENCE, "actuate": _ACTUATE, "compare": _COMPARE, "sweep": _SWEEP}
+                                       "reference": _REFERENCE, "actuate": _ACTUATE, "compare": _COMPARE, "sweep": _SWEEP,
+                                       "identified": _IDENTIFIED}
 # root attributes that fix a dimension: integer counts, and JSON lists whose length counts
 _DIM_ATTRS = {"shape_set": {"T": "n_cases"}, "truth": {"T": "n_cases"}, "reference": {"C": "n_cases", "P": "n_points"},
-              "actuate": {"T": "n_points"}, "compare": {"M": "n_models"}, "sweep": {"N": "n_points"}}
+              "actuate": {"T": "n_points"}, "compare": {"M": "n_models"}, "sweep": {"N": "n_points"},
+              "identified": {"P": "n_parameters", "F": "n_free"}}
 _LIST_ATTRS = {"shape_set": {"K": "coil_names"}, "truth": {"K": "coil_names"}, "reference": {"K": "coil_names"},
                "actuate": {"K": "coil_names", "M": "eval_labels"}, "compare": {"M": "labels"}}
 _ROOT_ATTRS = ("format", "kind", "schema_version", "mricath_version", "stage", "created_utc", "config_text",
@@ -964,7 +1010,7 @@ def check_artifact(path: str | os.PathLike) -> tuple[str, int]:
         kind = art.kind
     readers = {"shape_set": read_shape_set, "truth": lambda p: (read_shape_set(p, ("truth",)), read_rig(p)), "rig": read_rig,
                "params": read_params, "reference": read_reference, "compare": read_compare_summary, "actuate": read_actuate,
-               "sweep": read_sweep}
+               "sweep": read_sweep, "identified": read_identified}
     readers[kind](path)
     return kind, len(names)
 
@@ -1661,4 +1707,85 @@ def read_sweep(path) -> dict:
                  "parameters/text", "parameters/values", "outputs/names", "outputs/values"]
         out = {n: art.read(n) for n in names}
         out["sensitivity/first_order"] = art.read("sensitivity/first_order", optional=True)
+        return out
+
+
+def _nan_inf(a) -> np.ndarray:
+    """±inf (an unbounded interval, a non-identifiable σ) stored as NaN (datasets hold no infinities)."""
+    a = np.array(a, float)
+    a[~np.isfinite(a)] = np.nan
+    return a
+
+
+def write_identified(path, res, provenance: Provenance, attrs: dict | None = None) -> None:
+    """Write a :class:`~mricath_cli.stages.identify.IdentifyResult` (kind ``identified``; docs/artifacts.md)."""
+    P = res.params
+    u = res.unc
+    free = np.array([p.free for p in P], bool)
+    sc = np.array([p.scale for p in P])[free]
+    a = {"n_parameters": len(P), "n_free": int(free.sum()), "status": res.status, "message": res.message,
+         "converged": bool(res.converged), "failed": bool(res.failed), "n_solves": res.n_solves,
+         "n_evaluations": res.n_evaluations, "level": float(res.level)}
+    a.update(attrs or {})
+    s = lambda xs: np.array(list(xs), dtype=object)  # noqa: E731
+    with ArtifactWriter(path, "identified", provenance, a) as w:
+        w.dataset("parameters/names", s(p.name for p in P), "", "(P,) parameter names (unit suffix; docs/identify.md)")
+        w.dataset("parameters/units", s(p.unit for p in P), "", "(P,) unit of each parameter")
+        w.dataset("parameters/descriptions", s(p.description for p in P), "", "(P,) what each parameter sets")
+        w.dataset("parameters/free", free, "", "(P,) fitted (true) or held fixed")
+        w.dataset("parameters/identifiable", np.asarray(res.identifiable, bool), "", "(P,) false: flat or strongly correlated")
+        w.dataset("parameters/estimate", res.estimate, "", "(P,) estimate (fixed: the held value), each in its unit")
+        w.dataset("parameters/initial", np.array([p.initial for p in P]), "", "(P,) start of the fit")
+        w.dataset("parameters/lower", np.array([p.lower for p in P]), "", "(P,) lower bound")
+        w.dataset("parameters/upper", np.array([p.upper for p in P]), "", "(P,) upper bound")
+        w.dataset("parameters/scale", np.array([p.scale for p in P]), "", "(P,) scale of the fit's unknowns x = (θ − θ0)/scale")
+        w.dataset("parameters/std", _nan_inf(res.std), "", "(P,) linearized standard error (NaN: fixed or non-identifiable)")
+        w.dataset("parameters/ci_low", _nan_inf(res.ci[:, 0]), "", "(P,) lower end of the interval (NaN: unbounded)")
+        w.dataset("parameters/ci_high", _nan_inf(res.ci[:, 1]), "", "(P,) upper end of the interval (NaN: unbounded)")
+        if res.truth is not None:
+            w.dataset("parameters/truth", res.truth, "", "(P,) true value (from the synth config's truth model)")
+        cov = _nan_inf(u.covariance * np.outer(sc, sc))
+        w.dataset("free/names", s(res.free_names), "", "(F,) the free parameters")
+        w.dataset("free/covariance", cov, "", "(F, F) Gauss–Newton covariance σ̂² (JᵀJ)⁻¹, parameters' units (NaN: non-identifiable)")
+        w.dataset("free/correlation", np.clip(_nan_inf(u.correlation), -1.0, 1.0), "", "(F, F) correlation matrix")
+        w.dataset("free/singular_values", u.singular_values, "", "(F,) singular values of the scaled, weighted Jacobian")
+        w.dataset("free/singular_vectors", u.singular_vectors, "", "(F, F) right singular vectors (rows), scaled parameters")
+        w.dataset("fit/condition_number", _nan_inf(u.condition_number), "", "S_max / S_min of the scaled Jacobian (NaN: singular)")
+        w.dataset("fit/sigma_mm", _nan_inf(u.sigma), "mm", "residual-based σ̂ = sqrt(RSS / (N − p)) of a weighted coordinate")
+        w.dataset("fit/rss", res.rss, "mm²", "weighted residual sum of squares at the estimate")
+        w.dataset("fit/dof", int(u.dof), "", "degrees of freedom N − p")
+        w.dataset("fit/n_residuals", int(res.n_residuals), "", "residuals N (frames × points × 3)")
+        w.dataset("fit/initial_rms_mm", res.initial_rms_mm, "mm", "RMS point distance at the start of the fit")
+        w.dataset("fit/final_rms_mm", res.final_rms_mm, "mm", "RMS point distance at the estimate")
+        w.dataset("fit/frames", np.asarray(res.frames, int), "", "(T,) time indices fitted")
+        w.dataset("fit/weights", res.weights, "", "(T,) frame weights w_t = median(ρ)/ρ_t")
+        w.dataset("fit/frame_rms_mm", res.frame_rms_mm, "mm", "(T,) RMS point distance per frame at the estimate")
+        w.dataset("fit/s_mm", res.s_mm, "mm", "(Q,) arc lengths fitted")
+        C = res.unc.combinations
+        if C:
+            w.dataset("combinations/kind", s(c.kind for c in C), "", "(N,) flat | correlated")
+            w.dataset("combinations/parameters", s(", ".join(c.parameters) for c in C), "", "(N,) the parameters involved")
+            w.dataset("combinations/text", s(c.text for c in C), "", "(N,) the identifiable combination Σ c_j θ_j / scale_j")
+            w.dataset("combinations/note", s(c.note for c in C), "", "(N,) what is not identifiable, in words")
+            w.dataset("combinations/estimate", _nan_inf([c.estimate for c in C]), "", "(N,) value of the combination")
+            w.dataset("combinations/std", _nan_inf([c.std for c in C]), "", "(N,) its standard error (NaN: none)")
+        if res.profiles:
+            pr = res.profiles
+            w.dataset("profile/names", s(p.name for p in pr), "", "(R,) profiled parameters")
+            w.dataset("profile/values", np.array([p.values for p in pr]), "", "(R, G) grid of the profiled parameter")
+            w.dataset("profile/rss", _nan_inf([p.rss for p in pr]), "", "(R, G) RSS with the others refitted (mm²)")
+            w.dataset("profile/threshold", np.array([p.threshold for p in pr]), "", "(R,) RSS_min (1 + t²/dof)")
+            w.dataset("profile/ci", _nan_inf([p.ci for p in pr]), "", "(R, 2) profile-likelihood interval (NaN: open)")
+            w.dataset("profile/linear_ci", _nan_inf([p.linear_ci for p in pr]), "", "(R, 2) the linearized interval")
+
+
+def read_identified(path) -> dict:
+    """An identified artifact's datasets (checked), as a dict of arrays (optional ones None when absent)."""
+    with open_artifact(path, "identified") as art:
+        for d, name in (("P", "n_parameters"), ("F", "n_free")):
+            if d not in art.dims:
+                raise ArtifactError(art.path, name, "attribute missing")
+        out = {n: art.read(n, optional=n.startswith(("combinations/", "profile/")) or n == "parameters/truth")
+               for n in _IDENTIFIED}
+        out["attrs"] = {k: v for k, v in art.attrs.items() if k not in _ROOT_ATTRS}
         return out

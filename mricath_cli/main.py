@@ -19,6 +19,7 @@ from .cli import actuate as _actuate
 from .cli import calibrate as _calibrate
 from .cli import compare as _compare
 from .cli import config as _config
+from .cli import identify as _identify
 from .cli import inspect as _inspect
 from .cli import reconstruct as _reconstruct
 from .cli import report as _report
@@ -43,6 +44,7 @@ COMMANDS = [
      "mricath reconstruct configs/reconstruct.yaml -o build/shapes_measured.h5 --rig-out build/rig.h5"),
     ("calibrate", _calibrate.calibrate, "mricath calibrate configs/calibrate_3r.yaml -o build/params_3r.h5 --set optimizer.seed=3"),
     ("compare", _compare.compare, "mricath compare configs/compare.yaml -o build/compare.h5 --json > compare_summary.json"),
+    ("identify", _identify.identify, "mricath identify configs/identify.yaml -o build/identified.h5 --strict"),
     ("actuate", _actuate.actuate, "mricath actuate configs/actuate_circle.yaml -o build/actuate.h5 --set path.circle.radius_mm=6"),
     ("report", _report.report, "mricath report configs/report.yaml -o build/report.md   # report.html stands alone"),
     ("sweep", _sweep.sweep, "mricath sweep configs/sweeps/tolerance.yaml -o build/sweep-tolerance --workers 2"),

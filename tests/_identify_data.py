@@ -1,0 +1,76 @@
+"""Synthetic measured shape sets for the identify tests, built straight from the physics (not through
+identify's own parametrization): a perturbed catheter, solve_rod, a rigid offset, seeded noise."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from conftest import CONFIGS
+
+CURRENTS = None
+
+
+def rotvec(v) -> np.ndarray:
+    """Rodrigues' formula (independent of physics._so3)."""
+    v = np.asarray(v, float)
+    th = np.linalg.norm(v)
+    if th == 0:
+        return np.eye(3)
+    k = v / th
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * K @ K
+
+
+def nominal():
+    from mricath_cli.config import CatheterConfig, load_config
+
+    cfg, _ = load_config(CatheterConfig, CONFIGS / "catheter.yaml")
+    return cfg.to_physics()
+
+
+def sample_currents(n: int | None = None) -> np.ndarray:
+    from mricath_cli.stages.common import read_currents_csv
+
+    cat = nominal()
+    I = read_currents_csv(CONFIGS.parent / "sample_data" / "currents.csv", cat.coil_names, 1000)
+    return I if n is None else I[np.linspace(1, I.shape[0] - 1, n).round().astype(int)]
+
+
+def perturbed(E=1.0, G=1.0, coil_tilt_deg=0.0, b0_tilt_deg=0.0):
+    """The prototype with E, G scaled, the side_x coil's axis tilted about body z and B0 turned about
+    the catheter's x axis (both by plain rotations written out here)."""
+    cat = nominal()
+    t = cat.tube
+    cs = cat.coil_sets[0]
+    coils = list(cs.coils)
+    coils[1] = replace(coils[1], axis_body=tuple(rotvec([0, 0, np.radians(coil_tilt_deg)]) @ np.array(coils[1].axis_body, float)))
+    b0 = rotvec([np.radians(b0_tilt_deg), 0, 0]) @ cat.b0
+    return replace(cat, tube=replace(t, youngs_modulus_mpa=t.youngs_modulus_mpa * E, shear_modulus_mpa=t.shear_modulus_mpa * G),
+                   coil_sets=(replace(cs, coils=tuple(coils)),), b0_t=tuple(b0))
+
+
+def clean_shapes(cat, currents, n_samples=41):
+    from mricath_cli.physics.rod import RodParams, solve_rod
+
+    s = np.linspace(0, cat.length_mm, n_samples)
+    sol = solve_rod(cat, currents, None, s, RodParams())
+    assert sol.converged.all()
+    return s, sol
+
+
+def write_measured(path: Path, s, sol, currents, offset_mm=(0, 0, 0), rot_deg=(0, 0, 0), noise_mm=0.0, seed=0,
+                   rms_px=None) -> Path:
+    from mricath_cli.artifacts import Provenance, ShapeSet, write_shape_set
+    from mricath_cli.physics._so3 import matrix_to_quat
+
+    R = rotvec(np.radians(rot_deg))
+    X = sol.positions_mm @ R.T + np.asarray(offset_mm, float)
+    X = X + np.random.default_rng(seed).normal(0.0, noise_mm, X.shape) if noise_mm else X
+    q = matrix_to_quat(R @ sol.rotations)
+    extras = {} if rms_px is None else {"reconstruct/rms_px": (np.asarray(rms_px, float), "px", "per-frame RMS")}
+    sh = ShapeSet(s, X, q, currents, list(nominal().coil_names), "measured", extras=extras)
+    write_shape_set(path, sh, Provenance("test"))
+    return path

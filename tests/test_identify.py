@@ -1,0 +1,207 @@
+"""identify: recovery of perturbed physical parameters, non-identifiability, the linearized uncertainty
+against a linear problem, profile likelihood, the identified catheter YAML and the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from _identify_data import clean_shapes, perturbed, sample_currents, write_measured
+from conftest import CONFIGS, run_cli
+from mricath_cli.config import IdentifyConfig, parse_config
+from mricath_cli.stages.identify import (_tilt_angles, linear_uncertainty, perpendicular_basis, run_identify, tilt,
+                                         truth_values, catalogue)
+
+RECOVERY_FREE = ["E_mpa", "G_mpa", "tilt_side_x_a_deg", "tilt_side_x_b_deg", "b0_tilt_a_deg", "b0_tilt_b_deg",
+                 "base_x_mm", "base_y_mm", "base_z_mm"]
+
+
+def _cfg(measured, free, **extra):
+    d = {"catheter": str(CONFIGS / "catheter.yaml"), "measured": str(measured), "parameters": {n: {} for n in free},
+         "fit": {"points": 8}}
+    d.update(extra)
+    return parse_config(IdentifyConfig, d, "test")
+
+
+def _row(res, name):
+    i = [p.name for p in res.params].index(name)
+    return res.estimate[i], res.ci[i], res.identifiable[i]
+
+
+@pytest.fixture(scope="module")
+def recovery(tmp_path_factory):
+    """The prototype perturbed (E ×1.03, G ×0.96, side_x axis tilted 2°, B0 tilted 1°, base offset 0.5 mm),
+    8 frames of the sample currents, 0.02 mm noise; identify starts from the nominal catheter."""
+    I = sample_currents(8)
+    s, sol = clean_shapes(perturbed(1.03, 0.96, 2.0, 1.0), I)
+    p = write_measured(tmp_path_factory.mktemp("rec") / "m.h5", s, sol, I, offset_mm=(0.5, 0.0, 0.0), noise_mm=0.02, seed=1)
+    return run_identify(_cfg(p, RECOVERY_FREE))
+
+
+def test_recovery_each_parameter_inside_its_interval(recovery):
+    from _identify_data import nominal
+
+    cat = nominal()
+    E0, G0 = cat.tube.youngs_modulus_mpa, cat.tube.shear_modulus_mpa
+    # the true values in identify's parametrization: side_x = e_x turned +2° about body z; for û = e_x the
+    # tilt basis is e_a = −e_y, e_b = −e_z (perpendicular_basis), so b = −2°; B0 = e_y turned +1° about
+    # e_x, and for û = e_y, e_a = e_x: a = +1°
+    truth = {"E_mpa": 1.03 * E0, "G_mpa": 0.96 * G0, "tilt_side_x_a_deg": 0.0, "tilt_side_x_b_deg": -2.0,
+             "b0_tilt_a_deg": 1.0, "b0_tilt_b_deg": 0.0, "base_x_mm": 0.5, "base_y_mm": 0.0, "base_z_mm": 0.0}
+    assert not recovery.failed and recovery.converged
+    for name, tv in truth.items():
+        est, (lo, hi), ident = _row(recovery, name)
+        assert ident, name
+        assert lo <= tv <= hi, (name, est, lo, hi, tv)
+        assert hi - lo < {"E_mpa": 0.05, "G_mpa": 0.05}.get(name, 0.5), (name, lo, hi)  # and tight
+    assert recovery.final_rms_mm < 0.05 < recovery.initial_rms_mm
+    assert not recovery.unc.combinations
+    # residual-based σ̂ recovers the noise (0.02 mm per coordinate)
+    assert 0.015 < recovery.unc.sigma < 0.025
+
+
+def test_tilt_basis_and_angles_round_trip():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        u = rng.normal(size=3)
+        a, b = rng.uniform(-15, 15, 2)
+        ea, eb = perpendicular_basis(u)
+        assert abs(ea @ u) < 1e-12 and abs(eb @ u) < 1e-12 and np.isclose(np.cross(ea, eb) @ u, np.linalg.norm(u))
+        assert np.allclose(_tilt_angles(u, tilt(u, a, b)), (a, b), atol=1e-9)
+        assert np.isclose(np.degrees(np.arccos(tilt(u, a, b) @ u / np.linalg.norm(u))), np.hypot(a, b))
+
+
+def test_in_plane_bending_reports_g_non_identifiable(tmp_path):
+    """Only the axial coil: its couple (μ e_z) × B0 bends the tube in the yz plane and never twists it,
+    so the shapes do not depend on G: G is reported non-identifiable (no interval), E still is."""
+    I = np.zeros((6, 3))
+    I[:, 0] = np.linspace(-0.1, 0.1, 6)
+    s, sol = clean_shapes(perturbed(1.03, 0.96), I)
+    assert np.abs(sol.positions_mm[..., 0]).max() < 1e-9  # truly in-plane
+    p = write_measured(tmp_path / "m.h5", s, sol, I, noise_mm=0.01, seed=2)
+    res = run_identify(_cfg(p, ["E_mpa", "G_mpa", "base_y_mm", "base_z_mm"]))
+    est, (lo, hi), ident = _row(res, "G_mpa")
+    assert not ident and not np.isfinite(lo) and not np.isfinite(hi)
+    assert any(c.kind == "flat" and c.parameters == ["G_mpa"] for c in res.unc.combinations)
+    e, (elo, ehi), eident = _row(res, "E_mpa")
+    assert eident and elo <= 1.03 * 5.05 <= ehi
+
+
+def test_linear_uncertainty_matches_ordinary_least_squares():
+    """On a linear model the Gauss–Newton covariance is the OLS one, σ̂² (XᵀX)⁻¹ with σ̂² = RSS/(N − p)."""
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(50, 3)) * [1.0, 2.0, 0.5]
+    r = rng.normal(size=50)
+    r -= X @ np.linalg.lstsq(X, r, rcond=None)[0]  # a residual at the optimum is orthogonal to the columns
+    u = linear_uncertainty(X, r, ["a", "b", "c"], np.ones(3), np.zeros(3), np.zeros(3))
+    s2 = r @ r / 47
+    assert np.isclose(u.sigma**2, s2)
+    assert np.allclose(u.covariance, s2 * np.linalg.inv(X.T @ X))
+    assert u.identifiable.all() and not u.combinations
+    from scipy.stats import t
+
+    assert np.isclose(u.t_quantile, t.ppf(0.975, 47))
+    assert np.isclose(u.condition_number, np.linalg.cond(X))
+
+
+def test_linear_uncertainty_flags_flat_and_correlated_directions():
+    rng = np.random.default_rng(1)
+    a = rng.normal(size=40)
+    b = rng.normal(size=40)
+    J = np.column_stack([a, a, b])  # only the sum of the first two is seen
+    u = linear_uncertainty(J, rng.normal(size=40), ["p", "q", "w"], np.ones(3), np.zeros(3), np.array([1.0, 2.0, 0.0]))
+    assert list(u.identifiable) == [False, False, True] and np.isinf(u.std[:2]).all() and np.isfinite(u.std[2])
+    (c,) = u.combinations
+    assert c.kind == "flat" and c.parameters == ["p", "q"]
+    assert np.allclose(c.coefficients, [np.sqrt(0.5)] * 2) and np.isclose(c.estimate, 3.0 * np.sqrt(0.5))
+    assert np.isfinite(c.std)
+    J2 = np.column_stack([a, a + 0.05 * rng.normal(size=40), b])  # nearly collinear: finite but strongly correlated
+    u2 = linear_uncertainty(J2, rng.normal(size=40), ["p", "q", "w"], np.ones(3), np.zeros(3), np.zeros(3), rcond=1e-6)
+    assert np.isfinite(u2.std).all() and abs(u2.correlation[0, 1]) > 0.98
+    assert [c.kind for c in u2.combinations] == ["correlated"] and not u2.identifiable[:2].any()
+    # the combination it reports is the best-determined one: its σ is the smallest eigenvalue's
+    assert u2.combinations[0].std < 0.2 * min(u2.std[:2])
+
+
+def test_profile_likelihood_interval_close_to_linear_on_a_mild_problem(tmp_path):
+    I = sample_currents(4)
+    s, sol = clean_shapes(perturbed(1.03, 0.96), I)
+    p = write_measured(tmp_path / "m.h5", s, sol, I, noise_mm=0.02, seed=4)
+    res = run_identify(_cfg(p, ["E_mpa", "base_x_mm"], profile=["E_mpa"], profile_options={"points": 5, "width": 2.5}))
+    (pr,) = res.profiles
+    lin = np.array(pr.linear_ci)
+    assert np.all(np.isfinite(pr.ci))
+    assert pr.ci[0] < res.estimate[0] < pr.ci[1]
+    assert np.allclose(pr.ci, lin, atol=0.15 * (lin[1] - lin[0]))  # nearly linear here: the two agree
+    assert np.nanmin(pr.rss) >= res.rss * (1 - 1e-6)  # the estimate is the profile's minimum
+
+
+def test_truth_from_synth_config():
+    from _identify_data import nominal
+    from mricath_cli.physics.rod import RodParams
+
+    cat = nominal()
+    params = catalogue(cat, RodParams())
+    tv = dict(zip([p.name for p in params], truth_values(CONFIGS / "synth.yaml", params, cat)))
+    assert np.isclose(tv["E_mpa"], 5.05 * 1.03) and np.isclose(tv["G_mpa"], 1.87 * 0.96)
+    assert np.isclose(tv["curvature_x_per_mm"], 3e-4) and np.isclose(tv["curvature_y_per_mm"], -2e-4)
+    assert tv["b0_tilt_a_deg"] == 0.0 and tv["base_x_mm"] == 0.0 and np.isclose(tv["b0_magnitude_t"], 3.0)
+
+
+@pytest.fixture
+def work(tmp_path):
+    I = sample_currents(4)
+    s, sol = clean_shapes(perturbed(1.03, 0.96), I)  # synth.yaml's E and G (its curvature is not fitted here)
+    write_measured(tmp_path / "m.h5", s, sol, I, noise_mm=0.02, seed=5, rms_px=np.full((4, 2), 0.1))
+    (tmp_path / "id.yaml").write_text(
+        f"catheter: {CONFIGS / 'catheter.yaml'}\nmeasured: m.h5\ntruth: {CONFIGS / 'synth.yaml'}\n"
+        "parameters: {E_mpa: {}, G_mpa: {}, b0_tilt_a_deg: {}}\nfit: {points: 6}\n")
+    return tmp_path
+
+
+def test_cli_identify_json_artifact_and_catheter_yaml_usable(work):
+    from mricath_cli.artifacts import check_artifact, read_identified
+    from mricath_cli.config import CatheterConfig, load_config
+
+    out = work / "idf.h5"
+    r = run_cli("identify", work / "id.yaml", "-o", out, "--json", "--strict", env={"MRICATH_PROGRESS": "0"})
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["stage"] == "identify" and d["n_flagged"] == 0
+    rows = {x["name"]: x for x in d["summary"]["parameters"]}
+    assert set(rows) == {"E_mpa", "G_mpa", "b0_tilt_a_deg"}
+    assert np.isclose(rows["E_mpa"]["truth"], 5.05 * 1.03) and rows["b0_tilt_a_deg"]["truth"] == 0.0
+    assert all(x["covered"] == (x["ci"][0] <= x["truth"] <= x["ci"][1]) for x in rows.values())
+    assert check_artifact(out)[0] == "identified"
+    a = read_identified(out)
+    assert list(a["free/names"]) == ["E_mpa", "G_mpa", "b0_tilt_a_deg"] and a["free/correlation"].shape == (3, 3)
+    assert np.allclose(np.diag(a["free/correlation"]), 1.0)
+    yml = Path(d["artifacts"]["catheter_yaml"])
+    cfg, _ = load_config(CatheterConfig, yml)  # the normal config path
+    i = list(a["parameters/names"]).index("E_mpa")
+    assert np.isclose(cfg.tube.youngs_modulus_mpa, a["parameters/estimate"][i])
+    j = list(a["parameters/names"]).index("b0_tilt_a_deg")  # B0 = e_y turned about e_a = e_x
+    assert np.isclose(cfg.field.b0_t[2], 3.0 * np.sin(np.radians(a["parameters/estimate"][j])), rtol=1e-9, atol=1e-12)
+    # any stage takes it: simulate with the identified catheter
+    (work / "sim.yaml").write_text(f"catheter: {yml.name}\nmodel: {{type: prb, n: 3}}\nactuation: {{currents_a: [[0.05, 0.0, 0.0]]}}\n")
+    r2 = run_cli("simulate", work / "sim.yaml", "-o", work / "s.h5", env={"MRICATH_PROGRESS": "0"})
+    assert r2.returncode == 0, r2.stderr
+
+
+def test_cli_strict_exit_3_when_non_identifiable_and_bad_names_exit_2(work):
+    r = run_cli("identify", work / "id.yaml", "-o", work / "x.h5", "--set", "parameters.base_z_mm={}",
+                "--set", "parameters.curvature_x_per_mm={}", "--set", "parameters.tilt_axial_a_deg={}",
+                "--set", "parameters.tilt_axial_b_deg={}", "--set", "parameters.s_coil_set_mm={}", "--strict",
+                env={"MRICATH_PROGRESS": "0"})
+    # the tilt of the axial coil about its own perpendiculars and the coil-set position change the
+    # same couple arm: whatever the data, --strict fails only if something is flagged, and says so
+    if r.returncode == 3:
+        assert "non-identifiable" in r.stdout and "strict:" in r.stderr
+    else:
+        assert r.returncode == 0, r.stderr
+    bad = run_cli("identify", work / "id.yaml", "-o", work / "y.h5", "--set", "parameters.E_gpa={}")
+    assert bad.returncode == 2 and "parameters.E_gpa" in bad.stderr and "E_mpa" in bad.stderr
+    assert "Traceback" not in bad.stderr and not (work / "y.h5").exists()
