@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test demo bench sample-data paper example contact clean
+.PHONY: setup test demo bench sample-data paper example contact clean identify-coverage
 
 setup: $(STAMP)
 
@@ -28,3 +28,7 @@ include pipelines/contact.mk
 
 clean:
 	rm -rf build/ .pytest_cache
+
+# identify (issue 16): coverage of the 95 % intervals over 40 seeded noisy repetitions (about 3 min)
+identify-coverage: setup
+	MRICATH_SLOW=1 $(BIN)/python -m pytest tests/test_identify_coverage.py -q -s

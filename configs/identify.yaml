@@ -1,6 +1,7 @@
 # mricath identify: physical parameters of the rod model from the measured shapes of the sample
 # experiment (make demo sets measured to its reconstruction). The truth is synth's (configs/synth.yaml):
-# E +3 %, G −4 %, intrinsic curvature [0.0003, −0.0002] 1/mm, B0 and the coil axes as nominal.
+# E +3 %, G −4 %, intrinsic curvature [0.0003, −0.0002] 1/mm, B0 and the coil axes as nominal; the
+# base offset of a reconstruction is its registration error (no truth for it).
 catheter: catheter.yaml
 measured: ../build/demo/shapes_measured.h5
 truth: synth.yaml
@@ -11,7 +12,13 @@ parameters:                 # names: docs/identify.md; those not listed stay at 
   curvature_y_per_mm: {}
   b0_tilt_a_deg: {}
   b0_tilt_b_deg: {}
+  base_rx_deg: {}
+  base_ry_deg: {}
+  base_rz_deg: {}
+  base_x_mm: {}
+  base_y_mm: {}
+  base_z_mm: {}
 fit:
   frames: [1, 3, 5, 7, 9, 11, 13, 15]   # a few frames keep the demo fast (every valid frame when null)
   points: 10
-profile: []                 # e.g. [E_mpa]: a profile-likelihood plot and interval (about 10 rod solves per grid point)
+profile: []                 # e.g. [E_mpa]: a profile-likelihood plot and interval (a refit per grid point)

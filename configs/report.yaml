@@ -4,3 +4,4 @@ measured: ../build/demo/shapes_measured.h5
 calibrate: [../build/demo/params_3r.h5]
 compare: ../build/demo/compare.h5
 actuate: ../build/demo/actuate.h5
+identify: ../build/demo/identified.h5

@@ -553,6 +553,8 @@ class ReportConfig(Strict):
     calibrate: list[Path] = Field(default_factory=list, description="params.h5 files from calibrate.")
     actuate: Path | None = Field(None, description="actuate.h5.")
     measured: Path | None = Field(None, description="Measured shape set (reconstruction summary).")
+    identify: Path | None = Field(None, description="identified.h5 from identify (physical parameters with intervals, "
+                                  "next to their truth when known).")
     extra_figures: list[Path] = Field(default_factory=list, description="More figures to include.")
 
 
@@ -1503,6 +1505,10 @@ class IdentifyFitConfig(Strict):
     max_evaluations: Annotated[int, Field(ge=1, le=10_000)] = Field(30, description="Most residual evaluations of the "
                                                                     "least-squares solver (each a batched rod solve).")
     ftol: PositiveFloat = Field(1e-8, description="Relative reduction of the cost below which the fit stops.")
+    covariance: Literal["points", "frames"] = Field(
+        "points", description="points: Gauss–Newton σ̂² (JᵀJ)⁻¹, independent point errors; frames: cluster-robust "
+        "sandwich over frames (errors correlated along each frame's curve, as a reconstruction's are; needs more "
+        "frames than free parameters).")
 
 
 class IdentifiabilityConfig(Strict):

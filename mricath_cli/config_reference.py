@@ -30,6 +30,7 @@ KINDS: dict[str, type[BaseModel]] = {
     "compare": C.CompareConfig,
     "actuate": C.ActuateConfig,
     "report": C.ReportConfig,
+    "identify": C.IdentifyConfig,
 }
 """Every kind of YAML file mricath reads, by the name ``mricath config show`` takes."""
 
@@ -45,6 +46,7 @@ EXAMPLES = {
     "compare": "configs/compare.yaml",
     "actuate": "configs/actuate_circle.yaml",
     "report": "configs/report.yaml",
+    "identify": "configs/identify.yaml",
 }
 
 # unit of a field from its name's suffix (docs/conventions.md: units in names); longest first

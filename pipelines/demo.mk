@@ -1,5 +1,5 @@
 # The demo pipeline on sample_data/, chained by artifacts (Make re-runs only what changed):
-#   reconstruct → calibrate (rod reference, Table I) → compare → actuate → report
+#   reconstruct → identify, calibrate (rod reference, Table I) → compare → actuate → report
 # Every stage's config can be swapped (the CI smoke test uses shortened ones):
 #   make demo OUTDIR=build/ci CALIB_CFG=configs/calibrate_ci.yaml ACTUATE_CFG=configs/actuate_circle_ci.yaml
 OUTDIR ?= build/demo
@@ -10,6 +10,7 @@ CALIB_CFG ?= configs/calibrate_3r.yaml
 COMPARE_CFG ?= configs/compare.yaml
 ACTUATE_CFG ?= configs/actuate_circle.yaml
 REPORT_CFG ?= configs/report.yaml
+IDENTIFY_CFG ?= configs/identify.yaml
 # extra params files to report and extra compare overrides (make paper adds the 6R* and 9R* calibrations)
 EXTRA_PARAMS ?=
 COMPARE_EXTRA ?=
@@ -21,9 +22,10 @@ COMMON_DEPS := configs/catheter.yaml $(CODE) $(STAMP)
 
 .PHONY: demo paper reconstruct calibration
 
-demo: setup $(OUTDIR)/compare.h5 $(OUTDIR)/actuate.h5
+demo: setup $(OUTDIR)/compare.h5 $(OUTDIR)/actuate.h5 $(OUTDIR)/identified.h5
 	@$(MRICATH) report $(REPORT_CFG) -o $(OUTDIR)/report.md --set compare=$(OUTDIR)/compare.h5 \
 	  --set actuate=$(OUTDIR)/actuate.h5 --set measured=$(OUTDIR)/shapes_measured.h5 \
+	  --set identify=$(OUTDIR)/identified.h5 \
 	  --set 'calibrate=[$(OUTDIR)/params_3r.h5$(foreach p,$(EXTRA_PARAMS),$(comma) $(p))]'
 
 comma := ,
@@ -36,6 +38,10 @@ reconstruct: $(OUTDIR)/shapes_measured.h5
 $(OUTDIR)/shapes_measured.h5 $(OUTDIR)/rig.h5 &: $(RECON_DEPS)
 	@mkdir -p $(OUTDIR)
 	$(MRICATH) reconstruct $(RECON_CFG) -o $(OUTDIR)/shapes_measured.h5 --rig-out $(OUTDIR)/rig.h5
+
+# --- identify (issue 16): E, G, curvature and the B0 direction from the measured shapes, with intervals ---
+$(OUTDIR)/identified.h5 $(OUTDIR)/identified_catheter.yaml &: $(IDENTIFY_CFG) configs/synth.yaml $(OUTDIR)/shapes_measured.h5 $(COMMON_DEPS)
+	$(MRICATH) identify $(IDENTIFY_CFG) -o $(OUTDIR)/identified.h5 --set measured=$(OUTDIR)/shapes_measured.h5
 
 # --- calibrate (issue 6): PSO of the PRB parameters against the rod under Table I ---
 CALIB_DEPS := configs/loads/table1.yaml configs/prb_3r_star_paper.yaml $(COMMON_DEPS)

@@ -1,4 +1,4 @@
-"""CI smoke test of the `make demo` pipeline (reconstruct → calibrate → compare → actuate → report)
+"""CI smoke test of the `make demo` pipeline (reconstruct → identify, calibrate → compare → actuate → report)
 on the sample data, with the shortened calibration and actuation configs."""
 
 from __future__ import annotations
@@ -29,7 +29,8 @@ def test_demo_pipeline_smoke(tmp_path):
     head = max(i for i, line in enumerate(lines) if line.startswith("model") and "mean tip error" in line)
     assert [line.split()[0] for line in lines[head + 1:]][:3] == ["3R", "6R", "9R"]  # the table closes the output
     for f in ("shapes_measured.h5", "rig.h5", "params_3r.h5", "params_3r.yaml", "compare.h5", "compare.csv",
-              "actuate.h5", "report.md", "report.html", "compare_fig4_tip_error.png", "compare_fig6_overlay_t05.png"):
+              "actuate.h5", "report.md", "report.html", "compare_fig4_tip_error.png", "compare_fig6_overlay_t05.png",
+              "identified.h5", "identified_catheter.yaml"):
         assert (out / f).exists(), f
     from mricath_cli.artifacts import check_artifact
 
@@ -50,6 +51,17 @@ def test_demo_pipeline_smoke(tmp_path):
     })
     html = (out / "report.html").read_text()
     assert html.count("<img src=\"data:image/png;base64,") == 9  # every figure embedded, the HTML stands alone
+    # identify: the sample prototype's physical parameters next to their truth (configs/synth.yaml)
+    md = (out / "report.md").read_text()
+    assert "Identified physical parameters" in md and "truth (synth)" in md and "identify: E_mpa" in r.stdout
+    from mricath_cli.artifacts import read_identified
+
+    ida = read_identified(out / "identified.h5")
+    names = list(ida["parameters/names"])
+    est = dict(zip(names, ida["parameters/estimate"]))
+    tru = dict(zip(names, ida["parameters/truth"]))
+    assert abs(est["E_mpa"] / tru["E_mpa"] - 1) < 0.01 and abs(est["G_mpa"] / tru["G_mpa"] - 1) < 0.01
+    assert np.isclose(tru["E_mpa"], 5.05 * 1.03) and np.isnan(tru["base_x_mm"])
     meas = read_shape_set(out / "shapes_measured.h5")
     assert meas.valid_mask().all()
     rows = {x["model"]: x["mean_tip_error_mm"] for x in read_compare_summary(out / "compare.h5")}
@@ -57,6 +69,7 @@ def test_demo_pipeline_smoke(tmp_path):
     # Make re-runs only what changed: a second run rebuilds nothing but the report
     r2 = subprocess.run(cmd + ["-n"], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert "mricath reconstruct" not in r2.stdout and "mricath calibrate" not in r2.stdout
+    assert "mricath identify" not in r2.stdout
 
 
 @pytest.mark.skipif(shutil.which("make") is None, reason="needs make")

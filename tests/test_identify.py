@@ -205,3 +205,26 @@ def test_cli_strict_exit_3_when_non_identifiable_and_bad_names_exit_2(work):
     bad = run_cli("identify", work / "id.yaml", "-o", work / "y.h5", "--set", "parameters.E_gpa={}")
     assert bad.returncode == 2 and "parameters.E_gpa" in bad.stderr and "E_mpa" in bad.stderr
     assert "Traceback" not in bad.stderr and not (work / "y.h5").exists()
+
+
+def test_frame_sandwich_is_white_with_singleton_clusters_and_robust_to_shared_frame_errors():
+    """With one residual per cluster the cluster-robust covariance is White's HC1,
+    N/(N−1)·(N−1)/(N−p)·(XᵀX)⁻¹ Σ r_i² x_i x_iᵀ (XᵀX)⁻¹; with an error shared by every point of a
+    frame (a frame-wide offset), the frame sandwich sees the variance the point formula misses."""
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(30, 2))
+    r = rng.normal(size=30)
+    r -= X @ np.linalg.lstsq(X, r, rcond=None)[0]
+    u = linear_uncertainty(X, r, ["a", "b"], np.ones(2), np.zeros(2), np.zeros(2), clusters=np.arange(30))
+    A = np.linalg.inv(X.T @ X)
+    hc1 = 30 / 28 * A @ (X.T * r**2) @ X @ A
+    assert np.allclose(u.covariance, hc1) and u.dof == 29
+    # a mean over T frames × Q points with a frame-wide error of σ_f: Var(mean) ≈ σ_f²/T, not σ_f²/(TQ)
+    T, Q, sf = 40, 25, 1.0
+    e = np.repeat(rng.normal(0, sf, T), Q) + rng.normal(0, 0.01, T * Q)
+    J = np.ones((T * Q, 1))
+    res = e - e.mean()
+    pts = linear_uncertainty(J, res, ["m"], np.ones(1), np.zeros(1), np.zeros(1))
+    frm = linear_uncertainty(J, res, ["m"], np.ones(1), np.zeros(1), np.zeros(1), clusters=np.repeat(np.arange(T), Q))
+    assert 0.6 < frm.std[0] / (sf / np.sqrt(T)) < 1.4
+    assert pts.std[0] < 0.3 * frm.std[0]

@@ -292,6 +292,17 @@ class Uncertainty:
     identifiable: np.ndarray  # (F,) bool
     t_quantile: float
     combinations: list[Combination] = field(default_factory=list)
+    flat: np.ndarray | None = None  # (F,) bool per singular direction
+    covariance_subspace: np.ndarray | None = None  # (F, F) the covariance on the non-flat directions (no NaN)
+
+    def combination_std(self, g: np.ndarray) -> float:
+        """Standard error of the linear combination g·x (scaled units); inf when g loads a flat direction."""
+        g = np.asarray(g, float)
+        proj = self.singular_vectors @ g
+        flat = np.zeros(proj.size, bool) if self.flat is None else self.flat
+        if np.any(np.abs(proj[flat]) > LOAD_TOL * np.linalg.norm(g)):
+            return float("inf")
+        return float(np.sqrt(max(float(g @ self.covariance_subspace @ g), 0.0)))
 
 
 def _combo_text(names, coef, scales) -> str:
@@ -300,9 +311,14 @@ def _combo_text(names, coef, scales) -> str:
 
 def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: np.ndarray, x_hat: np.ndarray,
                        theta_hat: np.ndarray, rcond: float = 1e-3, max_correlation: float = 0.98,
-                       level: float = 0.95) -> Uncertainty:
+                       level: float = 0.95, clusters: np.ndarray | None = None) -> Uncertainty:
     """Gauss–Newton covariance σ̂² (JᵀJ)⁻¹ through the SVD of the scaled Jacobian, flat and strongly
-    correlated directions, and the identifiable combinations (module doc)."""
+    correlated directions, and the identifiable combinations (module doc).
+
+    ``clusters`` (N,) (the frame of each residual) switches to the cluster-robust sandwich
+    c (JᵀJ)⁻¹ (Σ_t g_t g_tᵀ) (JᵀJ)⁻¹, g_t = J_tᵀ r_t, c = T/(T − 1) · (N − 1)/(N − p) (CR1), with
+    Student's t on T − 1 degrees of freedom: it holds when the errors are correlated within a frame
+    (a reconstruction's smooth errors along the curve), which the plain σ̂² (JᵀJ)⁻¹ assumes away."""
     from scipy.stats import t as student
 
     N, F = J.shape
@@ -313,6 +329,14 @@ def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: n
     flat = S <= rcond * S0
     inv2 = np.where(flat, 0.0, 1.0 / np.where(flat, 1.0, S) ** 2)
     cov = sigma**2 * (Vt.T * inv2) @ Vt
+    if clusters is not None:
+        labels = np.unique(clusters)
+        T = labels.size
+        A = (Vt.T * inv2) @ Vt
+        g = np.array([J[clusters == c].T @ r[clusters == c] for c in labels])  # (T, F)
+        cov = (T / max(T - 1, 1)) * ((N - 1) / max(dof, 1)) * A @ (g.T @ g) @ A
+        dof = T - 1
+    cov_sub = cov.copy()
     ident = ~((np.abs(Vt[flat]) > LOAD_TOL).any(axis=0)) if flat.any() else np.ones(F, bool)
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     std[~ident] = np.inf
@@ -323,7 +347,7 @@ def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: n
     np.fill_diagonal(corr, np.where(ident, 1.0, np.nan))
     tq = float(student.ppf(0.5 + level / 2, dof)) if dof > 0 else float("inf")
     cond = float(S[0] / S[-1]) if S.size and S[-1] > 0 else float("inf")
-    u = Uncertainty(sigma, dof, cov, std, corr, S, Vt, cond, ident, tq)
+    u = Uncertainty(sigma, dof, cov, std, corr, S, Vt, cond, ident, tq, flat=flat, covariance_subspace=cov_sub)
     u.combinations = _flat_combinations(J, S, Vt, flat, names, scales, theta_hat, sigma, inv2)
     u.combinations += _correlated_pairs(u, names, scales, theta_hat, max_correlation,
                                         {n for c in u.combinations for n in c.parameters})
@@ -468,6 +492,7 @@ def _measured(cfg, cat: Catheter, source: str):
     shapes = read_shape_set(cfg.measured, ("shape_set", "truth"))
     with open_artifact(cfg.measured, ("shape_set", "truth")) as art:
         rms = art.read("reconstruct/rms_px", optional=True)
+        kind = art.kind
     if list(shapes.coil_names) != list(cat.coil_names):
         raise InputError(cfg.measured, "currents_a", f"columns for the coils {', '.join(cat.coil_names)} of the catheter, "
                          f"found {', '.join(shapes.coil_names) or 'none'}")
@@ -488,12 +513,13 @@ def _measured(cfg, cat: Catheter, source: str):
     S = shapes.s_mm.size
     q = np.unique(np.round(np.linspace(0, S - 1, cfg.fit.points + 1)[1:]).astype(int))
     w = frame_weights(None if rms is None else rms[idx], idx.size, cfg.fit.weights)
-    return shapes, idx, q, w
+    return shapes, idx, q, w, kind
 
 
-def truth_values(path: Path, params: list[Param], cat: Catheter) -> np.ndarray:
+def truth_values(path: Path, params: list[Param], cat: Catheter, reconstructed: bool = False) -> np.ndarray:
     """The true value of every parameter from a synth config's truth model (relative tilts from the
-    nominal catheter's axes; the base offset is 0: synth's shapes are in the catheter frame)."""
+    nominal catheter's axes). The base offset is 0 for synth's own shapes (in the catheter frame);
+    for a reconstruction of them it is the reconstruction's registration error, unknown here (NaN)."""
     from ..config import SynthConfig, load_config
     from .common import build_catheter
     from .rod_shapes import rod_params
@@ -512,7 +538,7 @@ def truth_values(path: Path, params: list[Param], cat: Catheter) -> np.ndarray:
         elif p.kind == "b0_tilt":
             out[i] = _tilt_angles(cat.b0, tcat.b0)[p.target[0]]
         elif p.kind in _RIGID:
-            out[i] = 0.0
+            out[i] = np.nan if reconstructed else 0.0
         else:
             out[i] = tv.get(p.name, np.nan)
     return out
@@ -544,10 +570,10 @@ def run_identify(cfg, source: str = "config", on_solve=None) -> IdentifyResult:
     for name in cfg.profile:
         if name not in [p.name for p in params if p.free]:
             raise InputError(source, "profile", f"names of free parameters; {name!r} is not one")
-    shapes, idx, q, w = _measured(cfg, cat, source)
+    shapes, idx, q, w, kind = _measured(cfg, cat, source)
     prob = Problem(cat, rod, params, shapes.currents_a[idx], shapes.s_mm[q], shapes.positions_mm[idx][:, q], w,
                    on_solve=on_solve)
-    truth = truth_values(cfg.truth, params, cat) if cfg.truth is not None else None
+    truth = truth_values(cfg.truth, params, cat, kind != "truth") if cfg.truth is not None else None
     lo, hi = prob.bounds()
     x0 = np.zeros(lo.size)
     step = cfg.fit.fd_step
@@ -559,8 +585,9 @@ def run_identify(cfg, source: str = "config", on_solve=None) -> IdentifyResult:
     free = prob.free
     sc = prob.scales()
     idn = cfg.identifiability
+    clusters = np.repeat(np.arange(idx.size), q.size * 3) if cfg.fit.covariance == "frames" else None
     unc = linear_uncertainty(np.asarray(J), r, [p.name for p in params if p.free], sc, res.x, theta[free],
-                             idn.rcond, idn.max_correlation, idn.level)
+                             idn.rcond, idn.max_correlation, idn.level, clusters)
     P = len(params)
     std = np.full(P, np.nan)
     std[free] = unc.std * sc

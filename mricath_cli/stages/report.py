@@ -169,9 +169,11 @@ def _provenance(r: Report, paths: list[Path]) -> None:
 def build_report(cfg: ReportConfig) -> Report:
     r = Report(cfg.title)
     r.p(f"Generated {_dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds')} by mricath {__version__}.")
-    arts = [p for p in [cfg.measured, *cfg.calibrate, cfg.compare, cfg.actuate] if p is not None]
+    arts = [p for p in [cfg.measured, cfg.identify, *cfg.calibrate, cfg.compare, cfg.actuate] if p is not None]
     if cfg.measured is not None:
         _section_measured(r, cfg.measured)
+    if cfg.identify is not None:
+        _section_identify(r, cfg.identify)
     for p in cfg.calibrate:
         _section_calibration(r, p)
     if cfg.compare is not None:
@@ -217,6 +219,37 @@ def _section_measured(r: Report, path: Path) -> None:
     if has_truth:
         r.headline.append(f"reconstruct: {int(v.sum())}/{ss.n_cases} frames, centreline RMS max {np.nanmax(rms):.3f} mm, "
                           f"tip error max {np.nanmax(tip):.3f} mm (targets 0.25 / 0.5 mm)")
+
+
+def _section_identify(r: Report, path: Path) -> None:
+    from ..artifacts import read_identified
+
+    a = read_identified(path)
+    r.h2("Identified physical parameters (rod model)")
+    names, free = list(a["parameters/names"]), a["parameters/free"]
+    truth = a["parameters/truth"]
+    lev = int(round(100 * float(a["attrs"].get("level", 0.95))))
+    r.p(f"Weighted least squares on {a['fit/frames'].size} measured frames × {a['fit/s_mm'].size} points: RMS "
+        f"{float(a['fit/initial_rms_mm']):.4g} → {float(a['fit/final_rms_mm']):.4g} mm, σ̂ = {float(a['fit/sigma_mm']):.3g} mm, "
+        f"condition number {float(a['fit/condition_number']):.3g}. Intervals are linearized (Gauss–Newton, Student t); "
+        "they assume independent point errors, which a reconstruction's smooth errors along the curve are not, so they "
+        "can be too narrow on measured data" + (" (the fit failed: " + str(a["attrs"].get("message")) + ")" if a["attrs"].get("failed") else "") + ".")
+    rows, n_cov, n_t = [], 0, 0
+    for i in np.flatnonzero(free):
+        lo, hi = a["parameters/ci_low"][i], a["parameters/ci_high"][i]
+        iv = f"[{lo:.5g}, {hi:.5g}]" if np.isfinite(lo) and np.isfinite(hi) else "not identifiable"
+        tv = truth[i] if truth is not None else np.nan
+        cov = "" if not np.isfinite(tv) or iv == "not identifiable" else ("yes" if lo <= tv <= hi else "no")
+        n_t += cov != ""
+        n_cov += cov == "yes"
+        rows.append([f"{names[i]} ({a['parameters/units'][i]})", f"{a['parameters/estimate'][i]:.5g}", iv]
+                    + ([_f(tv, "{:.5g}"), cov] if truth is not None else []))
+    r.table(["parameter", "estimate", f"{lev} % interval"] + (["truth (synth)", "covered"] if truth is not None else []), rows)
+    if a["combinations/note"] is not None:
+        r.p("Not identifiable: " + "; ".join(str(x) for x in a["combinations/note"]) + ".")
+    r.headline.append("identify: " + ", ".join(f"{names[i]} {a['parameters/estimate'][i]:.4g}" + (
+        f" (truth {truth[i]:.4g})" if truth is not None else "") for i in np.flatnonzero(free)[:3])
+        + (f"; {n_cov}/{n_t} intervals cover the truth" if n_t else ""))
 
 
 def _section_calibration(r: Report, path: Path) -> None:
