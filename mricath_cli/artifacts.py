@@ -512,6 +512,16 @@ _PARAMS = {
     "comparison/tip_error_max_mm": _S(("M",), finite=False, ge=0),
     "comparison/n_converged": _S(("M",), "i", ge=0),
     "comparison/n_joints": _S(("M",), "i", ge=0),
+    "uncertainty/names": _S(("U",), "s"),
+    "uncertainty/estimate": _S(("U",)),
+    "uncertainty/ci_low": _S(("U",), finite=False),
+    "uncertainty/ci_high": _S(("U",), finite=False),
+    "uncertainty/identifiable": _S(("U",), "b"),
+    "uncertainty/correlation": _S(("U", "U"), finite=False, ge=-1, le=1),
+    "uncertainty/condition_number": _S((), finite=False, ge=1),
+    "uncertainty/sigma": _S((), ge=0),
+    "uncertainty/series_twist_compliance": _S((3,), finite=False),
+    "uncertainty/combinations": _S(("N",), "s"),
 }
 _REFERENCE = {
     "points/s_mm": _S(("P",), ge=0),
@@ -1267,6 +1277,7 @@ class ParamsResult:
     comparison_n_converged: np.ndarray  # (M,)
     comparison_n_joints: np.ndarray  # (M,)
     meta: dict = field(default_factory=dict)  # scalar run facts (seed, iterations, times, reference key, …)
+    uncertainty: dict = field(default_factory=dict)  # "uncertainty/…" → (data, unit, description) (issue 16)
 
 
 def write_params(path, p: ParamsResult, provenance: Provenance) -> None:
@@ -1306,6 +1317,7 @@ def write_params(path, p: ParamsResult, provenance: Provenance) -> None:
         w.dataset("comparison/tip_error_max_mm", p.comparison_tip_error_max_mm, "mm", "(M,) largest tip position error")
         w.dataset("comparison/n_converged", p.comparison_n_converged, "", "(M,) load cases that converged")
         w.dataset("comparison/n_joints", p.comparison_n_joints, "", "(M,) joints of each model")
+        w.optional(p.uncertainty)
 
 
 _ROOT_KNOWN = {"model", "n_joints", "objective", *_ROOT_ATTRS}
@@ -1344,6 +1356,7 @@ def read_params(path) -> ParamsResult:
             comparison_tip_error_mean_mm=g("comparison/tip_error_mean_mm"),
             comparison_tip_error_max_mm=g("comparison/tip_error_max_mm"),
             comparison_n_converged=g("comparison/n_converged"), comparison_n_joints=g("comparison/n_joints"), meta=meta,
+            uncertainty={f"uncertainty/{k}": (g(f"uncertainty/{k}"), "", "") for k in (art.h5["uncertainty"] if art.has("uncertainty") else ())},
         )
 
 

@@ -62,6 +62,11 @@ def test_demo_pipeline_smoke(tmp_path):
     tru = dict(zip(names, ida["parameters/truth"]))
     assert abs(est["E_mpa"] / tru["E_mpa"] - 1) < 0.01 and abs(est["G_mpa"] / tru["G_mpa"] - 1) < 0.01
     assert np.isclose(tru["E_mpa"], 5.05 * 1.03) and np.isnan(tru["base_x_mm"])
+    # calibrate: intervals at the optimum and the series twist compliance, in the artifact and the report
+    from mricath_cli.artifacts import read_params
+
+    ct = read_params(out / "params_3r.h5").uncertainty["uncertainty/series_twist_compliance"][0]
+    assert ct[0] > 0 and "series twist compliance" in md
     meas = read_shape_set(out / "shapes_measured.h5")
     assert meas.valid_mask().all()
     rows = {x["model"]: x["mean_tip_error_mm"] for x in read_compare_summary(out / "compare.h5")}

@@ -95,6 +95,9 @@ def calibrate(
             f"wrote {out_p} and {yaml_p} (use with simulate/compare: model: {{params: {yaml_p.name}}}); total {res.elapsed_s:.1f} s",
         ]
         lines.append(f"wrote {conv_p} (PSO convergence)")
+        from ..stages.calibrate_intervals import uncertainty_lines
+
+        lines += uncertainty_lines(p.uncertainty)
         warnings = []
         others = p.comparison_objective[:-1]
         if others.size and not np.all(p.comparison_objective[-1] < others):
@@ -122,3 +125,4 @@ def calibrate(
                             {"params": str(out_p), "params_yaml": str(yaml_p), "reference": str(ref_p),
                              "figure:convergence": str(conv_p)}, n_flagged=nc + int(np.sum(~ref.valid)), warnings=warnings),
                json_out, strict)
+

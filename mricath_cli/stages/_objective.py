@@ -252,6 +252,7 @@ class Objective:
         P = self.targets.s_mm.size
         x = x.reshape(M, C, P, 3)
         q = q.reshape(M, C, P, 4)
+        self.last_poses = (x, q)  # the M models' poses at the points (calibrate_intervals: vector residuals)
         dx = np.linalg.norm(x - self.targets.positions_mm[None], axis=-1)
         ang = quat_angle(q, self.targets.quaternions_wxyz[None])  # acos(|q·q̄|) ∈ [0, π/2]
         conv = (res.converged & np.all(np.isfinite(res.theta), axis=(1, 2))).reshape(M, C)

@@ -573,6 +573,9 @@ def run_calibrate(cfg: CalibrateConfig, source: str, reference_path: Path, confi
             "twist_bounds_nmm_per_rad": list(cfg.params.twist_nmm_per_rad),
         },
     )
+    from .calibrate_intervals import prb_intervals  # issue 16: intervals at the optimum
+
+    params.uncertainty = prb_intervals(obj, model, cfg.params.separate_bend_xy)
     elapsed = time.perf_counter() - t_start
     params.meta["elapsed_s"] = elapsed
     return CalibrationOutput(model, params, ref, Path(reference_path), reused, rows, problem, inputs, sw, po, elapsed,

@@ -260,6 +260,10 @@ def _section_calibration(r: Report, path: Path) -> None:
     r.p(f"eq. (9a) objective {p.objective:.5g}; link lengths r = [{', '.join(f'{x:.3f}' for x in p.lengths_mm)}] mm (Σ = "
         f"{p.lengths_mm.sum():.4f} mm, eq. 9b); stiffness (bend x, bend y, twist) per joint = "
         + "; ".join("(" + ", ".join(f"{x:.4g}" for x in k) + ")" for k in p.stiffness_nmm_per_rad) + " N·mm/rad.")
+    if p.uncertainty:
+        from .calibrate_intervals import uncertainty_lines
+
+        r.p(" ".join(x.strip() for x in uncertainty_lines(p.uncertainty)) + ".")
     rows = [[n, _f(o, "{:.5g}"), _f(t), _f(tm), str(int(c))] for n, o, t, tm, c in zip(
         p.comparison_names, p.comparison_objective, p.comparison_tip_error_mean_mm, p.comparison_tip_error_max_mm, p.comparison_n_converged)]
     r.table(["model", "objective (9a)", "mean tip error (mm)", "max tip error (mm)", "converged"], rows)
