@@ -1536,6 +1536,10 @@ class IdentifyConfig(Strict):
     measured: Path = Field(description="Measured shape set (from reconstruct, or synth's truth.h5) with currents.")
     rod: RodOptions = Field(default_factory=RodOptions, description="Rod-model options (solver settings; nominal "
                             "youngs_scale, shear_scale and intrinsic curvature).")
+    prb: ModelConfig | None = Field(None, description="null: identify with the rod model; a PRB model (type: prb, "
+                                    "n and layout, whose stiffness follows E and G; or params, whose does not) to "
+                                    "identify with it instead (no intrinsic curvature).")
+    solver: SolverConfig = Field(default_factory=SolverConfig, description="Equilibrium-solver settings of the PRB model.")
     parameters: dict[str, IdentifyParameterConfig] = Field(
         description="Parameters by name (mricath config show identify; docs/identify.md lists the names: E_mpa, G_mpa, "
         "curvature_x_per_mm, tilt_<coil>_a_deg, b0_tilt_a_deg, b0_magnitude_t, s_<set>_mm, base_x_mm, base_rz_deg, …); "

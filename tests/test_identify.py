@@ -167,10 +167,15 @@ def test_cli_identify_json_artifact_and_catheter_yaml_usable(work):
     from mricath_cli.config import CatheterConfig, load_config
 
     out = work / "idf.h5"
-    r = run_cli("identify", work / "id.yaml", "-o", out, "--json", "--strict", env={"MRICATH_PROGRESS": "0"})
+    r = run_cli("identify", work / "id.yaml", "-o", out, "--json", "--strict", "--set", "profile=[E_mpa]",
+                "--set", "profile_options.points=3", "--figure-format", "svg", env={"MRICATH_PROGRESS": "0"})
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["stage"] == "identify" and d["n_flagged"] == 0
+    from conftest import assert_figures
+
+    assert Path(d["artifacts"]["figure:profile_E_mpa"]).exists() and d["summary"]["profiles"][0]["name"] == "E_mpa"
+    assert_figures(work, {"idf_profile_E_mpa": ["profile likelihood of E_mpa", "E_mpa (MPa)", "truth", "linearized"]})
     rows = {x["name"]: x for x in d["summary"]["parameters"]}
     assert set(rows) == {"E_mpa", "G_mpa", "b0_tilt_a_deg"}
     assert np.isclose(rows["E_mpa"]["truth"], 5.05 * 1.03) and rows["b0_tilt_a_deg"]["truth"] == 0.0
@@ -192,19 +197,19 @@ def test_cli_identify_json_artifact_and_catheter_yaml_usable(work):
 
 
 def test_cli_strict_exit_3_when_non_identifiable_and_bad_names_exit_2(work):
-    r = run_cli("identify", work / "id.yaml", "-o", work / "x.h5", "--set", "parameters.base_z_mm={}",
-                "--set", "parameters.curvature_x_per_mm={}", "--set", "parameters.tilt_axial_a_deg={}",
-                "--set", "parameters.tilt_axial_b_deg={}", "--set", "parameters.s_coil_set_mm={}", "--strict",
-                env={"MRICATH_PROGRESS": "0"})
-    # the tilt of the axial coil about its own perpendiculars and the coil-set position change the
-    # same couple arm: whatever the data, --strict fails only if something is flagged, and says so
-    if r.returncode == 3:
-        assert "non-identifiable" in r.stdout and "strict:" in r.stderr
-    else:
-        assert r.returncode == 0, r.stderr
+    I = np.zeros((4, 3))
+    I[:, 0] = [-0.1, -0.03, 0.04, 0.1]  # the axial coil only: in-plane bending, G unseen
+    s, sol = clean_shapes(perturbed(1.03, 0.96), I)
+    write_measured(work / "plane.h5", s, sol, I, noise_mm=0.01, seed=6)
+    r = run_cli("identify", work / "id.yaml", "-o", work / "x.h5", "--set", "measured=" + str(work / "plane.h5"),
+                "--set", "parameters={E_mpa: {}, G_mpa: {}}", "--strict", env={"MRICATH_PROGRESS": "0"})
+    assert r.returncode == 3, r.stderr
+    assert "non-identifiable: G_mpa" in r.stdout and "strict:" in r.stderr and (work / "x.h5").exists()
     bad = run_cli("identify", work / "id.yaml", "-o", work / "y.h5", "--set", "parameters.E_gpa={}")
     assert bad.returncode == 2 and "parameters.E_gpa" in bad.stderr and "E_mpa" in bad.stderr
     assert "Traceback" not in bad.stderr and not (work / "y.h5").exists()
+    oob = run_cli("identify", work / "id.yaml", "-o", work / "z.h5", "--set", "parameters.E_mpa={initial: 50.0}")
+    assert oob.returncode == 2 and "parameters.E_mpa" in oob.stderr and "bounds" in oob.stderr
 
 
 def test_frame_sandwich_is_white_with_singleton_clusters_and_robust_to_shared_frame_errors():
@@ -228,3 +233,32 @@ def test_frame_sandwich_is_white_with_singleton_clusters_and_robust_to_shared_fr
     frm = linear_uncertainty(J, res, ["m"], np.ones(1), np.zeros(1), np.zeros(1), clusters=np.repeat(np.arange(T), Q))
     assert 0.6 < frm.std[0] / (sf / np.sqrt(T)) < 1.4
     assert pts.std[0] < 0.3 * frm.std[0]
+
+
+def test_prb_option_recovers_and_a_params_file_makes_e_flat(tmp_path):
+    """identify with a PRB model: 3R (uniform layout, stiffness from E and G) shapes of the prototype with
+    E ×1.03, B0 tilted 1° and a 0.5 mm offset are recovered within their intervals; with a params file
+    (stiffness given, E does not enter) E is reported non-identifiable."""
+    from mricath_cli.config import ModelConfig
+    from mricath_cli.physics.equilibrium import SolverOptions
+    from mricath_cli.stages.simulate import shapes_for_model
+
+    I = sample_currents(6)
+    cat = perturbed(1.03, 1.0, 0.0, 1.0)
+    s = np.linspace(0, cat.length_mm, 41)
+    sh, _ = shapes_for_model(ModelConfig(type="prb", n=3), cat, I, None, s, SolverOptions(), False)
+
+    class Sol:  # the layout write_measured takes
+        positions_mm, rotations = sh.positions_mm, None
+
+    from mricath_cli.physics._so3 import quat_to_matrix
+
+    Sol.rotations = quat_to_matrix(sh.quaternions_wxyz)
+    p = write_measured(tmp_path / "m.h5", s, Sol, I, offset_mm=(0.5, 0, 0), noise_mm=0.01, seed=8)
+    res = run_identify(_cfg(p, ["E_mpa", "b0_tilt_a_deg", "base_x_mm"], prb={"type": "prb", "n": 3}))
+    for name, tv in (("E_mpa", 1.03 * 5.05), ("b0_tilt_a_deg", 1.0), ("base_x_mm", 0.5)):
+        est, (lo, hi), ident = _row(res, name)
+        assert ident and lo <= tv <= hi, (name, est, lo, hi)
+    assert not any(p.name.startswith("curvature") for p in res.params)  # the PRB has none
+    res2 = run_identify(_cfg(p, ["E_mpa", "base_x_mm"], prb={"type": "prb", "params": str(CONFIGS / "prb_3r_star_paper.yaml")}))
+    assert not _row(res2, "E_mpa")[2] and _row(res2, "base_x_mm")[2]

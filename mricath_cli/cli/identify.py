@@ -32,7 +32,7 @@ def identify(
         out_p = output_file(out or Path("identified.h5"), "identified")
         stem = out_p.with_suffix("")
         yaml_p = output_file(Path(f"{stem}_catheter.yaml"), None, "catheter YAML")
-        with Bar("identify", 0, "rod solves") as bar:
+        with Bar("identify", 0, "model solves") as bar:
             res = run_identify(cfg, str(config), on_solve=lambda n: bar.update(n, info=""))
         figs: dict[str, str] = {}
         with outputs():
@@ -52,7 +52,7 @@ def identify_summary(res, out_p: Path, yaml_p: Path, figs: dict) -> StageSummary
     u = res.unc
     lines = [f"wrote {out_p} and {yaml_p}" + (f" and {len(figs)} profile figure(s)" if figs else "")
              + f"; {res.frames.size} frames × {res.s_mm.size} points, {len(res.free_names)} free parameters, "
-             f"{res.n_solves} rod solves",
+             f"{res.n_solves} model solves ({'rod' if res.prb is None else 'PRB'})",
              f"fit: RMS {res.initial_rms_mm:.4g} → {res.final_rms_mm:.4g} mm, σ̂ = {u.sigma:.3g} mm, "
              f"condition number {u.condition_number:.3g}; {res.message}"]
     truth = res.truth is not None

@@ -96,15 +96,16 @@ def _moduli(cat: Catheter, rod: RodParams):
     return out
 
 
-def catalogue(cat: Catheter, rod: RodParams) -> list[Param]:
-    """Every parameter ``identify`` can fit on this catheter, at its nominal value with its default bounds."""
+def catalogue(cat: Catheter, rod: RodParams, curvature: bool = True) -> list[Param]:
+    """Every parameter ``identify`` can fit on this catheter, at its nominal value with its default bounds
+    (``curvature``: the model has an intrinsic curvature — the rod, not the PRB)."""
     P: list[Param] = []
     for label, i, E, G in _moduli(cat, rod):
         tag = f"_{label}" if label else ""
         where = f" of segment {label}" if label else ""
         P.append(Param(f"E{tag}_mpa", "MPa", "E", (i,), E, E, 0.2 * E, 5.0 * E, f"Young's modulus{where}"))
         P.append(Param(f"G{tag}_mpa", "MPa", "G", (i,), G, G, 0.2 * G, 5.0 * G, f"shear modulus{where}"))
-    for k, ax in enumerate("xy"):
+    for k, ax in enumerate("xy" if curvature else ""):
         v = float(rod.intrinsic_curvature_per_mm[k])
         P.append(Param(f"curvature_{ax}_per_mm", "1/mm", "curvature", (k,), v, 1e-3, v - 0.05, v + 0.05,
                        f"intrinsic curvature κ_{ax} (body frame)"))
@@ -185,6 +186,13 @@ def apply(cat: Catheter, rod: RodParams, params: list[Param], theta) -> tuple[Ca
 # the forward model and the residual
 # ---------------------------------------------------------------------------------------
 @dataclass
+class _Solved:
+    positions_mm: np.ndarray
+    converged: np.ndarray
+    stable: np.ndarray
+
+
+@dataclass
 class Problem:
     """The least-squares problem: nominal physics, parameters, the measured frames and their weights."""
 
@@ -195,6 +203,8 @@ class Problem:
     s_mm: np.ndarray  # (Q,) fitted arc lengths
     measured_mm: np.ndarray  # (T, Q, 3)
     weights: np.ndarray  # (T,) residual weights w_t
+    prb: object = None  # a PRB ModelConfig to solve instead of the rod (stiffness from E, G when a layout)
+    prb_options: object = None  # its SolverOptions
     n_solves: int = 0
     on_solve: object = None  # callable(n_solves) after every rod solve (progress)
     _cache: dict = field(default_factory=dict)
@@ -219,7 +229,13 @@ class Problem:
         key = np.asarray(theta, float)[solve].tobytes()
         if key not in self._cache:
             cat, rod, _, _ = apply(self.catheter, self.rod, self.params, theta)
-            sol = solve_rod(cat, self.currents_a, None, self.s_mm, rod)
+            if self.prb is not None:
+                from .simulate import shapes_for_model
+
+                sh, _ = shapes_for_model(self.prb, cat, self.currents_a, None, self.s_mm, self.prb_options, False)
+                sol = _Solved(sh.positions_mm, sh.valid_mask(), np.ones(sh.n_cases, bool))
+            else:
+                sol = solve_rod(cat, self.currents_a, None, self.s_mm, rod)
             self.n_solves += 1
             if self.on_solve is not None:
                 self.on_solve(self.n_solves)
@@ -443,6 +459,7 @@ class IdentifyResult:
     catheter: Catheter
     rod: RodParams
     catheter_config: object = None  # the nominal CatheterConfig (the identified YAML is written from it)
+    prb: object = None  # the PRB ModelConfig identified with (None: the rod)
     level: float = 0.95
     inputs: list[Path] = field(default_factory=list)
 
@@ -455,7 +472,7 @@ class IdentifyResult:
 
 
 def _configure(cat: Catheter, rod: RodParams, cfg, source: str) -> list[Param]:
-    params = catalogue(cat, rod)
+    params = catalogue(cat, rod, curvature=cfg.prb is None)
     by = {p.name: p for p in params}
     for name, pc in cfg.parameters.items():
         if name not in by:
@@ -559,53 +576,71 @@ def _tilt_angles(u0, u1) -> tuple[float, float]:
 
 def run_identify(cfg, source: str = "config", on_solve=None) -> IdentifyResult:
     """Fit the free parameters to the measured shapes; uncertainty, identifiability, profiles (module doc)."""
-    from scipy.optimize import least_squares
-
     from .common import build_catheter
     from .rod_shapes import rod_params
 
     cat, cat_cfg, cat_path = build_catheter(cfg.catheter)
     rod = rod_params(cfg.rod)
     params = _configure(cat, rod, cfg, source)
+    opts = None
+    if cfg.prb is not None:
+        from .simulate import solver_options
+
+        if cfg.prb.type != "prb":
+            raise InputError(source, "prb.type", "prb (the rod model is the default: leave prb null)")
+        opts = solver_options(cfg.solver)
     for name in cfg.profile:
         if name not in [p.name for p in params if p.free]:
             raise InputError(source, "profile", f"names of free parameters; {name!r} is not one")
     shapes, idx, q, w, kind = _measured(cfg, cat, source)
     prob = Problem(cat, rod, params, shapes.currents_a[idx], shapes.s_mm[q], shapes.positions_mm[idx][:, q], w,
-                   on_solve=on_solve)
+                   cfg.prb, opts, on_solve=on_solve)
     truth = truth_values(cfg.truth, params, cat, kind != "truth") if cfg.truth is not None else None
-    lo, hi = prob.bounds()
-    x0 = np.zeros(lo.size)
-    step = cfg.fit.fd_step
-    res = least_squares(prob.residual, x0, jac=lambda x: prob.jacobian(x, step), bounds=(lo, hi), method="trf",
-                        x_scale=1.0, ftol=cfg.fit.ftol, xtol=1e-10, gtol=1e-10, max_nfev=cfg.fit.max_evaluations)
+    res = _fit(prob, cfg)
     theta = prob.theta(res.x)
     X, conv = prob.predict(theta)
-    J, r = res.jac, res.fun
     free = prob.free
-    sc = prob.scales()
     idn = cfg.identifiability
     clusters = np.repeat(np.arange(idx.size), q.size * 3) if cfg.fit.covariance == "frames" else None
-    unc = linear_uncertainty(np.asarray(J), r, [p.name for p in params if p.free], sc, res.x, theta[free],
-                             idn.rcond, idn.max_correlation, idn.level, clusters)
-    P = len(params)
+    unc = linear_uncertainty(np.asarray(res.jac), res.fun, [p.name for p in params if p.free], prob.scales(), res.x,
+                             theta[free], idn.rcond, idn.max_correlation, idn.level, clusters)
+    std, ci, ident = _intervals(theta, free, unc, prob.scales())
+    frame_rms = np.sqrt(((X - prob.measured_mm) ** 2).sum(-1).mean(-1))  # (T,) mm, unweighted
+    failed = bool(res.status <= 0 or not conv.all() or unc.dof <= 0)
+    x0 = np.zeros(res.x.size)
+    out = IdentifyResult(params, theta, std, ci, ident, truth, unc, idx, w, prob.s_mm, frame_rms,
+                         _rms(prob.predict(prob.theta(x0))[0] - prob.measured_mm),
+                         _rms(X - prob.measured_mm), int(res.fun.size), float(res.fun @ res.fun), int(res.status),
+                         str(res.message), bool(conv.all()), failed, 0, int(res.nfev), [], cat, rod,
+                         catheter_config=cat_cfg, prb=cfg.prb, level=idn.level,
+                         inputs=[p for p in (cfg.measured, cat_path, cfg.truth, cfg.prb and cfg.prb.params) if p])
+    out.profiles = [profile(prob, res.x, name, out, cfg) for name in cfg.profile]
+    out.n_solves = prob.n_solves
+    return out
+
+
+def _fit(prob: Problem, cfg):
+    """``least_squares`` (trust-region reflective, bounds) from the initial values, FD Jacobian by columns."""
+    from scipy.optimize import least_squares
+
+    lo, hi = prob.bounds()
+    step = cfg.fit.fd_step
+    return least_squares(prob.residual, np.zeros(lo.size), jac=lambda x: prob.jacobian(x, step), bounds=(lo, hi),
+                         method="trf", x_scale=1.0, ftol=cfg.fit.ftol, xtol=1e-10, gtol=1e-10,
+                         max_nfev=cfg.fit.max_evaluations)
+
+
+def _intervals(theta, free, unc: Uncertainty, scales) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """std (P,) (NaN fixed, inf non-identifiable), intervals (P, 2) and identifiable (P,) in physical units."""
+    P = theta.size
     std = np.full(P, np.nan)
-    std[free] = unc.std * sc
+    std[free] = unc.std * scales
     ci = np.column_stack([theta, theta])
     ci[free, 0] = theta[free] - unc.t_quantile * std[free]
     ci[free, 1] = theta[free] + unc.t_quantile * std[free]
     ident = np.ones(P, bool)
     ident[free] = unc.identifiable
-    frame_rms = np.sqrt(((X - prob.measured_mm) ** 2).sum(-1).mean(-1))  # (T,) mm, unweighted
-    failed = bool(res.status <= 0 or not conv.all() or unc.dof <= 0)
-    out = IdentifyResult(params, theta, std, ci, ident, truth, unc, idx, w, prob.s_mm, frame_rms,
-                         _rms(prob.predict(prob.theta(x0))[0] - prob.measured_mm),
-                         _rms(X - prob.measured_mm), int(r.size), float(r @ r), int(res.status),
-                         str(res.message), bool(conv.all()), failed, 0, int(res.nfev), [], cat, rod, cat_cfg,
-                         idn.level, [cfg.measured] + ([cat_path] if cat_path else []) + ([cfg.truth] if cfg.truth else []))
-    out.profiles = [profile(prob, res.x, name, out, cfg) for name in cfg.profile]
-    out.n_solves = prob.n_solves
-    return out
+    return std, ci, ident
 
 
 def _rms(d) -> float:
@@ -693,6 +728,8 @@ def identified_catheter(res: IdentifyResult) -> dict:
 
 def catheter_yaml_text(res: IdentifyResult, measured: Path) -> str:
     """The identified catheter as YAML, headed by the rod options and base offset it goes with."""
+    import json
+
     import yaml
 
     est = {p.name: v for p, v in zip(res.params, res.estimate)}
@@ -701,8 +738,9 @@ def catheter_yaml_text(res: IdentifyResult, measured: Path) -> str:
     base = [est[f"base_r{a}_deg"] for a in "xyz"] + [est[f"base_{a}_mm"] for a in "xyz"]
     head = [f"# Catheter identified by mricath identify from {measured}",
             "# (estimates, intervals and identifiability: the identified.h5 written with this file).",
-            "# With it, the rod model of the fit is:",
-            f"#   model: {{type: rod, rod: {{intrinsic_curvature_per_mm: [{kx:.6g}, {ky:.6g}, {k[2]:.6g}]}}}}",
+            "# With it, the model of the fit is:",
+            (f"#   model: {{type: rod, rod: {{intrinsic_curvature_per_mm: [{kx:.6g}, {ky:.6g}, {k[2]:.6g}]}}}}"
+             if res.prb is None else "#   model: " + json.dumps(res.prb.model_dump(mode="json", exclude={"rod"}))),
             "# and the measured shapes sit at the base-registration offset (rotation vector in deg, translation in mm):",
             "#   [" + ", ".join(f"{v:.6g}" for v in base) + "]"]
     return "\n".join(head) + "\n" + yaml.safe_dump(identified_catheter(res), sort_keys=False, allow_unicode=True)
