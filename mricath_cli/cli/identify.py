@@ -32,8 +32,11 @@ def identify(
         out_p = output_file(out or Path("identified.h5"), "identified")
         stem = out_p.with_suffix("")
         yaml_p = output_file(Path(f"{stem}_catheter.yaml"), None, "catheter YAML")
-        with Bar("identify", 0, "model solves") as bar:
-            res = run_identify(cfg, str(config), on_solve=lambda n: bar.update(n, info=""))
+        nf = sum(p.free for p in cfg.parameters.values())
+        guess = (nf + 1) * 3 + len(cfg.profile) * cfg.profile_options.points * 3 * nf  # a typical fit; grows when passed
+        with Bar("identify", guess, "model solves") as bar:
+            res = run_identify(cfg, str(config), on_solve=lambda n: bar.update(n, total=max(bar.total, n + nf + 1)))
+            bar.update(res.n_solves, total=res.n_solves)
         figs: dict[str, str] = {}
         with outputs():
             with export_formats(figure_format):
@@ -65,7 +68,8 @@ def identify_summary(res, out_p: Path, yaml_p: Path, figs: dict) -> StageSummary
         lo, hi = res.ci[i]
         iv = f"[{lo:.5g}, {hi:.5g}]" if np.isfinite(lo) and np.isfinite(hi) else "not identifiable"
         tv = res.truth[i] if truth else float("nan")
-        lines.append(f"{p.name:22s} {res.estimate[i]:11.5g} {res.std[i]:10.3g} {iv:27s}" + (f" {tv:11.5g}" if truth else "")
+        lines.append(f"{p.name:22s} {res.estimate[i]:11.5g} {res.std[i]:10.3g} {iv:27s}"
+                     + ((f" {tv:11.5g}" if np.isfinite(tv) else f" {'–':>11s}") if truth else "")
                      + ("" if res.identifiable[i] else "  (!)"))
         rows.append({"name": p.name, "unit": p.unit, "estimate": res.estimate[i], "std": res.std[i], "ci": [lo, hi],
                      "identifiable": bool(res.identifiable[i]), "truth": tv,
