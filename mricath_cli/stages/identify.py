@@ -41,6 +41,8 @@ from ..physics._so3 import exp_so3
 from ..physics.catheter import Catheter
 from ..physics.rod import RodParams, solve_rod
 
+PENALTY_MM = 1e3
+"""Residual of a coordinate whose model solve returned no shape (NaN)."""
 LOAD_TOL = 0.05
 """A parameter whose unit vector has a component above this in a flat direction is non-identifiable."""
 
@@ -252,8 +254,11 @@ class Problem:
         return X @ R.T + t, conv
 
     def residual_theta(self, theta) -> np.ndarray:
+        """Weighted residuals (T·Q·3,); a frame whose solve gave no shape costs PENALTY_MM per coordinate
+        (finite, so the trust region steps back; the fit is flagged if it stays so at the estimate)."""
         X, _ = self.predict(theta)
-        return ((X - self.measured_mm) * self.weights[:, None, None]).ravel()
+        d = np.where(np.isfinite(X), X - self.measured_mm, PENALTY_MM)
+        return (d * self.weights[:, None, None]).ravel()
 
     def residual(self, x) -> np.ndarray:
         return self.residual_theta(self.theta(x))
