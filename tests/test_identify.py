@@ -262,3 +262,33 @@ def test_prb_option_recovers_and_a_params_file_makes_e_flat(tmp_path):
     assert not any(p.name.startswith("curvature") for p in res.params)  # the PRB has none
     res2 = run_identify(_cfg(p, ["E_mpa", "base_x_mm"], prb={"type": "prb", "params": str(CONFIGS / "prb_3r_star_paper.yaml")}))
     assert not _row(res2, "E_mpa")[2] and _row(res2, "base_x_mm")[2]
+
+
+def test_segmented_catheter_moduli_per_segment(tmp_path):
+    """A two-segment catheter (configs/examples): E of the shaft +5 %, the distal segment nominal; each
+    segment's E and G recovered within its interval, under its own name."""
+    from dataclasses import replace
+
+    from mricath_cli.artifacts import Provenance, ShapeSet, write_shape_set
+    from mricath_cli.config import CatheterConfig, load_config
+    from mricath_cli.physics._so3 import matrix_to_quat
+    from mricath_cli.physics.rod import RodParams, solve_rod
+
+    path = CONFIGS / "examples" / "catheter_two_segments.yaml"
+    cat = load_config(CatheterConfig, path)[0].to_physics()
+    segs = list(cat.segments)
+    segs[0] = replace(segs[0], youngs_modulus_mpa=1.05 * segs[0].youngs_modulus_mpa)
+    rng = np.random.default_rng(0)
+    I = rng.uniform(-0.05, 0.05, (5, cat.n_coils))
+    s = np.linspace(0, cat.length_mm, 41)
+    sol = solve_rod(replace(cat, segments=tuple(segs)), I, None, s, RodParams())
+    X = sol.positions_mm + rng.normal(0, 0.01, sol.positions_mm.shape)
+    write_shape_set(tmp_path / "m.h5", ShapeSet(s, X, matrix_to_quat(sol.rotations), I, list(cat.coil_names), "m"),
+                    Provenance("test"))
+    names = [f"{m}_{sg.name}_mpa" for sg in cat.segments for m in "EG"]
+    res = run_identify(parse_config(IdentifyConfig, {"catheter": str(path), "measured": str(tmp_path / "m.h5"),
+                                                     "parameters": {n: {} for n in names}, "fit": {"points": 8}}, "t"))
+    truth = [segs[0].youngs_modulus_mpa, segs[0].shear_modulus_mpa, segs[1].youngs_modulus_mpa, segs[1].shear_modulus_mpa]
+    for n, tv in zip(names, truth):
+        est, (lo, hi), ident = _row(res, n)
+        assert ident and lo <= tv <= hi, (n, est, lo, hi, tv)

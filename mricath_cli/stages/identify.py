@@ -107,7 +107,8 @@ def catalogue(cat: Catheter, rod: RodParams, curvature: bool = True) -> list[Par
         where = f" of segment {label}" if label else ""
         P.append(Param(f"E{tag}_mpa", "MPa", "E", (i,), E, E, 0.2 * E, 5.0 * E, f"Young's modulus{where}"))
         P.append(Param(f"G{tag}_mpa", "MPa", "G", (i,), G, G, 0.2 * G, 5.0 * G, f"shear modulus{where}"))
-    for k, ax in enumerate("xy" if curvature else ""):
+    rigid = any(sg.rigid for sg in cat.segments)  # the rod takes no intrinsic curvature with rigid segments
+    for k, ax in enumerate("xy" if curvature and not rigid else ""):
         v = float(rod.intrinsic_curvature_per_mm[k])
         P.append(Param(f"curvature_{ax}_per_mm", "1/mm", "curvature", (k,), v, 1e-3, v - 0.05, v + 0.05,
                        f"intrinsic curvature κ_{ax} (body frame)"))
@@ -237,7 +238,10 @@ class Problem:
                 sh, _ = shapes_for_model(self.prb, cat, self.currents_a, None, self.s_mm, self.prb_options, False)
                 sol = _Solved(sh.positions_mm, sh.valid_mask(), np.ones(sh.n_cases, bool))
             else:
-                sol = solve_rod(cat, self.currents_a, None, self.s_mm, rod)
+                try:
+                    sol = solve_rod(cat, self.currents_a, None, self.s_mm, rod)
+                except ValueError as e:  # a parameter value the rod model does not take
+                    raise InputError("identify", "parameters", f"values the rod model takes ({e})") from None
             self.n_solves += 1
             if self.on_solve is not None:
                 self.on_solve(self.n_solves)
