@@ -246,7 +246,10 @@ def _section_identify(r: Report, path: Path) -> None:
                     + ([_f(tv, "{:.5g}"), cov] if truth is not None else []))
     r.table(["parameter", "estimate", f"{lev} % interval"] + (["truth (synth)", "covered"] if truth is not None else []), rows)
     if a["combinations/note"] is not None:
-        r.p("Not identifiable: " + "; ".join(str(x) for x in a["combinations/note"]) + ".")
+        r.p("Not identifiable: " + "; ".join(
+            str(n) + (f" (identified: {t} = {e:.5g} ± {sd:.3g})" if t and np.isfinite(sd) else "")
+            for n, t, e, sd in zip(a["combinations/note"], a["combinations/text"], a["combinations/estimate"],
+                                   a["combinations/std"])) + ".")
     r.headline.append("identify: " + ", ".join(f"{names[i]} {a['parameters/estimate'][i]:.4g}" + (
         f" (truth {truth[i]:.4g})" if truth is not None else "") for i in np.flatnonzero(free)[:3])
         + (f"; {n_cov}/{n_t} intervals cover the truth" if n_t else ""))
@@ -263,7 +266,8 @@ def _section_calibration(r: Report, path: Path) -> None:
     if p.uncertainty:
         from .calibrate_intervals import uncertainty_lines
 
-        r.p(" ".join(x.strip() for x in uncertainty_lines(p.uncertainty)) + ".")
+        text = "; ".join(x.strip() for x in uncertainty_lines(p.uncertainty))
+        r.p(text[:1].upper() + text[1:] + ".")
     rows = [[n, _f(o, "{:.5g}"), _f(t), _f(tm), str(int(c))] for n, o, t, tm, c in zip(
         p.comparison_names, p.comparison_objective, p.comparison_tip_error_mean_mm, p.comparison_tip_error_max_mm, p.comparison_n_converged)]
     r.table(["model", "objective (9a)", "mean tip error (mm)", "max tip error (mm)", "converged"], rows)
