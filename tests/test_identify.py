@@ -292,3 +292,19 @@ def test_segmented_catheter_moduli_per_segment(tmp_path):
     for n, tv in zip(names, truth):
         est, (lo, hi), ident = _row(res, n)
         assert ident and lo <= tv <= hi, (n, est, lo, hi, tv)
+
+
+def test_config_errors_name_the_field(tmp_path):
+    from mricath_cli.errors import InputError
+
+    I = sample_currents(2)
+    s, sol = clean_shapes(perturbed(), I)
+    p = write_measured(tmp_path / "m.h5", s, sol, I)
+    with pytest.raises(InputError, match="profile"):
+        run_identify(_cfg(p, ["E_mpa"], profile=["G_mpa"]))  # G is fixed: nothing to profile
+    with pytest.raises(InputError, match="fit.frames"):
+        run_identify(_cfg(p, ["E_mpa"], fit={"frames": [7]}))
+    with pytest.raises(InputError, match="at least one free"):
+        run_identify(_cfg(p, [], parameters={"E_mpa": {"free": False}}))
+    with pytest.raises(InputError, match="lower < upper"):
+        _cfg(p, [], parameters={"E_mpa": {"bounds": [6.0, 4.0]}})
