@@ -473,6 +473,11 @@ _RIG = {
     "calibration/distortion_sigma": _S((2,), finite=False, ge=0),
     "mirror/outline_px": _S(("V", 2)),
     "mirror/corners_cam_mm": _S((4, 3)),
+    "tank_wall/normal": _S((3,), check="unit_vector"),
+    "tank_wall/distance_mm": _S((), gt=0),
+    "tank_wall/thickness_mm": _S((), ge=0),
+    "tank_wall/n_glass": _S((), ge=1, le=3),
+    "tank_wall/n_water": _S((), ge=1, le=3),
     "calibration/*": _S((...,), finite=False),
 }
 _TRUTH = {**_SHAPE_SET, **{f"rig/{k}": v for k, v in _RIG.items()},
@@ -1571,6 +1576,12 @@ class RigData:
     stats: dict[str, tuple[np.ndarray, str, str]] = field(default_factory=dict)  # name → (data, unit, description)
     mirror_outline_px: np.ndarray | None = None  # (N, 2) the mirror's outline in the image (observed px), if known
     mirror_corners_cam_mm: np.ndarray | None = None  # (4, 3) the mirror rectangle (synthetic rigs: exact)
+    tank_wall: dict | None = None  # flat tank wall the views refract through: normal, distance_mm, thickness_mm, n_glass, n_water
+
+
+_WALL_DESC = {"normal": "(3,) unit normal w of the tank wall's outer face wᵀX = distance_mm (camera frame, into the tank)",
+              "distance_mm": "camera centre to the wall's outer face along w", "thickness_mm": "wall thickness",
+              "n_glass": "refractive index of the wall", "n_water": "refractive index of the tank's liquid"}
 
 
 def _rig_datasets(rig: RigData, prefix: str = "") -> dict:
@@ -1583,6 +1594,8 @@ def _rig_datasets(rig: RigData, prefix: str = "") -> dict:
         f"{prefix}registration/R_cam_cath": (rig.R_cam_cath, "", "(3, 3) rotation catheter → camera frame"),
         f"{prefix}registration/t_cam_cath_mm": (rig.t_cam_cath_mm, "mm", "(3,) X_cam = R X_cath + t"),
     }
+    for k, v in (rig.tank_wall or {}).items():
+        d[f"{prefix}tank_wall/{k}"] = (np.asarray(v, float), "mm" if k.endswith("_mm") else "", _WALL_DESC[k])
     if rig.mirror_outline_px is not None:
         d[f"{prefix}mirror/outline_px"] = (np.asarray(rig.mirror_outline_px, float), "px", "(N, 2) mirror outline in the image (observed px)")
     for k, (data, unit, desc) in rig.stats.items():
@@ -1608,7 +1621,8 @@ def _read_rig(art: Artifact, prefix: str = "") -> RigData:
                    mirror_normal=r("mirror/normal"), mirror_d_mm=float(r("mirror/d_mm")),
                    R_cam_cath=r("registration/R_cam_cath"), t_cam_cath_mm=r("registration/t_cam_cath_mm"),
                    source=str(art.attr("source", "calibrated")),
-                   mirror_outline_px=opt("mirror/outline_px"), mirror_corners_cam_mm=opt("mirror/corners_cam_mm"))
+                   mirror_outline_px=opt("mirror/outline_px"), mirror_corners_cam_mm=opt("mirror/corners_cam_mm"),
+                   tank_wall=({k: r(f"tank_wall/{k}") for k in _WALL_DESC} if opt("tank_wall/normal") is not None else None))
 
 
 def read_rig(path) -> RigData:

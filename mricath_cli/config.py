@@ -1112,15 +1112,32 @@ class ActuateConfig(Strict):
 
 # --- synth / reconstruct (issue 4) ---------------------------------------------------------
 class BoardConfig(Strict):
-    """A checkerboard: nx × ny inner corners (exactly one of them odd, so the colours fix the IDs)."""
+    """A calibration board: a checkerboard of nx × ny inner corners (exactly one of them odd, so the
+    colours fix the IDs), or a ChArUco board (``type: charuco``: ArUco markers in the white squares
+    give every corner its ID; any nx, ny)."""
 
     nx: Annotated[int, Field(ge=3)] = Field(8, description="Inner corners along the board's x (i) axis.")
     ny: Annotated[int, Field(ge=3)] = Field(5, description="Inner corners along the board's y (j) axis.")
     square_mm: PositiveFloat = Field(4.5, description="Square size, mm.")
     margin_mm: NonNegFloat = Field(3.0, description="White plate margin around the outer squares, mm.")
+    type: Literal["chessboard", "charuco"] = Field("chessboard", description="chessboard, or charuco (OpenCV's layout: (nx + 1) × (ny + 1) squares, square (0, 0) black, markers in the white squares).")
+    marker_mm: PositiveFloat | None = Field(None, description="ChArUco: the ArUco markers' side, mm (< square_mm).")
+    dictionary: str = Field("DICT_4X4_50", description="ChArUco: the ArUco dictionary, an OpenCV name DICT_{4..7}X{4..7}_{50,100,250,1000}.")
 
     @model_validator(mode="after")
     def _parity(self):
+        if self.type == "charuco":
+            import re
+
+            m = re.fullmatch(r"DICT_([4-7])X\1_(50|100|250|1000)", self.dictionary)
+            if m is None:
+                raise ValueError(f"dictionary {self.dictionary!r}: expected an OpenCV ArUco dictionary DICT_NXN_M, N in 4..7, M in 50, 100, 250, 1000")
+            if self.marker_mm is None or self.marker_mm >= self.square_mm:
+                raise ValueError(f"marker_mm ({self.marker_mm}) must be given and smaller than square_mm ({self.square_mm}) for a charuco board")
+            n_markers = (self.nx + 1) * (self.ny + 1) // 2
+            if n_markers > int(m.group(2)):
+                raise ValueError(f"a {self.nx + 1}×{self.ny + 1}-square charuco board needs {n_markers} markers, more than {self.dictionary} has")
+            return self
         if (self.nx % 2) == (self.ny % 2):
             raise ValueError(f"exactly one of nx ({self.nx}) and ny ({self.ny}) must be odd, so that the corner IDs are unique")
         return self
@@ -1128,7 +1145,13 @@ class BoardConfig(Strict):
     def to_vision(self):
         from .vision.render import Board
 
+        if self.type == "charuco":
+            return Board(self.nx, self.ny, self.square_mm, self.margin_mm, "charuco", float(self.marker_mm), self.dictionary)
         return Board(self.nx, self.ny, self.square_mm, self.margin_mm)
+
+    def key_doc(self) -> dict:
+        """The fields that shape the board, for the rig-reuse key (a chessboard's as before ChArUco existed)."""
+        return self.model_dump(mode="json", exclude=set() if self.type == "charuco" else {"type", "marker_mm", "dictionary"})
 
 
 class BoardFrameConfig(Strict):
@@ -1240,13 +1263,19 @@ class SynthOutputConfig(Strict):
 
 
 class TankWallConfig(Strict):
-    """A flat tank wall between the camera (in air) and the water, rendered with exact refraction."""
+    """A flat tank wall between the camera (in air) and the water: ``synth`` renders through it and
+    ``reconstruct`` calibrates and triangulates through it, with exact refraction at both faces."""
 
     distance_mm: PositiveFloat = Field(description="Distance from the camera centre to the wall's outer face, along its normal, mm.")
     thickness_mm: NonNegFloat = Field(description="Glass (or acrylic) thickness, mm.")
     n_glass: Annotated[float, Field(ge=1.0, le=3.0)] = Field(description="Refractive index of the wall (glass ≈ 1.52, acrylic ≈ 1.49).")
     n_water: Annotated[float, Field(ge=1.0, le=3.0)] = Field(description="Refractive index of the tank's liquid (water ≈ 1.333).")
-    tilt_deg: tuple[float, float] = Field((0.0, 0.0), description="Tilt of the wall's normal from the optical axis about the camera's x and y axes, degrees.")
+    tilt_deg: tuple[Annotated[float, Field(ge=-60.0, le=60.0)], Annotated[float, Field(ge=-60.0, le=60.0)]] = Field((0.0, 0.0), description="Tilt of the wall's normal from the optical axis about the camera's x and y axes, degrees.")
+
+    def to_vision(self):
+        from .vision.refraction import wall_from_tilt
+
+        return wall_from_tilt(self.distance_mm, self.thickness_mm, self.n_glass, self.n_water, self.tilt_deg)
 
 
 class SynthConfig(Strict):
@@ -1365,6 +1394,7 @@ class ReconstructConfig(Strict):
     catheter: Path | CatheterConfig = Field(description="Catheter YAML (tube radius, length, coil names).")
     camera: ReconCameraConfig = Field(default_factory=ReconCameraConfig, description="Camera prior.")
     rig: Path | None = Field(None, description="An existing rig artifact (rig.h5) to reuse instead of calibrating.")
+    tank_wall: TankWallConfig | None = Field(None, description="A flat tank wall between the camera and the water (its pose in the camera frame, thickness, indices): calibration and triangulation refract at both faces. Null: none (or a wall the pinhole model absorbs).")
     mirror_outline_px: list[tuple[float, float]] | None = Field(None, min_length=3, description="The mirror's outline in the image (observed px, ≥ 3 vertices of a convex polygon, e.g. its 4 corners): a reflection crossing it, or ending within a tube width of it, is flagged. Null: taken from the rig artifact if it has one, else not checked.")
     calibration: ReconCalibrationConfig | None = Field(None, description="Board images for the rig calibration (when rig is null).")
     registration: RegistrationConfig | None = Field(None, description="Registration to the catheter frame (when rig is null).")

@@ -162,3 +162,39 @@ def test_video_input_with_frame_map_and_fixed_rate_and_rig_reuse(experiment, tmp
     c = dict(cfg, frames={"video": str(vid), "fps": 10.0, "interval_s": 2.0, "currents_csv": cfg["frames"]["currents_csv"]})
     r = run_cli("reconstruct", _write(tmp_path, c), "-o", out)
     assert r.returncode == 2 and "run.avi" in r.stderr and "frame 20" in r.stderr
+
+
+def test_tank_wall_config_checked(experiment, tmp_path):
+    """A bad tank wall exits 2 naming the file and the field: an index below 1, a wall behind the catheter, a
+    reused rig calibrated without the configured wall; the rig records the wall it was calibrated with."""
+    import h5py
+
+    d, cfg = experiment
+    wall = {"distance_mm": 5500.0, "thickness_mm": 12.0, "n_glass": 1.52, "n_water": 1.333}
+    err = _fails(tmp_path, dict(cfg, tank_wall=dict(wall, n_water=0.5)), "rec.yaml")
+    assert "tank_wall.n_water" in err
+    err = _fails(tmp_path, dict(cfg, tank_wall=dict(wall, distance_mm=7000.0)), "rec.yaml")
+    assert "tank_wall.distance_mm" in err and "water" in err
+    # (the sample has no wall: this only checks the plumbing — the rig records it, a reuse must match it;
+    # and the true mirror outline encloses the reflected boards)
+    from mricath_cli.artifacts import read_rig
+    from mricath_cli.stages.reconstruct import rig_from_data
+
+    true_outline = rig_from_data(read_rig(d / "truth.h5")).mirror.outline_px.tolist()  # the true rectangle, observed px
+    r = run_cli("reconstruct", _write(tmp_path, dict(cfg, tank_wall=dict(wall, n_glass=1.0, n_water=1.0),
+                                                     mirror_outline_px=true_outline)), "-o",
+                tmp_path / "m.h5", "--rig-out", tmp_path / "rig_wall.h5")
+    assert r.returncode == 0, r.stderr
+    with h5py.File(tmp_path / "rig_wall.h5") as h:
+        assert h["tank_wall/distance_mm"][()] == 5500.0 and h["tank_wall/distance_mm"].attrs["unit"] == "mm"
+    reuse = dict(cfg, rig=str(tmp_path / "rig_wall.h5"), calibration=None, registration=None)
+    err = _fails(tmp_path, reuse, "rec.yaml")
+    assert "tank_wall" in err and "with a tank wall" in err
+
+
+def test_mirror_outline_must_enclose_the_reflected_boards(experiment, tmp_path):
+    """A configured outline that leaves out board corners seen in the mirror is wrong: exit 2 naming the field."""
+    d, cfg = experiment
+    err = _fails(tmp_path, dict(cfg, mirror_outline_px=[[0, 0], [60, 0], [60, 60], [0, 60]]), "rec.yaml")
+    assert "mirror_outline_px" in err and "corners outside" in err
+    # (the true outline passes: test_tank_wall_config_checked)

@@ -13,13 +13,34 @@ from mricath_cli.vision.stereo import tip_overhang_mm
 SHAPES = [M.shapes()[k] for k in (0, 3)]  # straight and strongly bent (the full matrix: python -m mricath_cli.stages.synth_matrix)
 
 
+_SCORES: dict = {}
+
+
+def _score(cond):
+    """The condition's score on SHAPES, computed once per session (the refraction tests reuse the matrix rows)."""
+    if cond.name not in _SCORES:
+        _SCORES[cond.name] = M.run_condition(cond, SHAPES)
+    return _SCORES[cond.name]
+
+
 @pytest.mark.parametrize("cond", M.CONDITIONS, ids=[c.name for c in M.CONDITIONS])
 def test_matrix_rule(cond):
     """Every unflagged frame within 0.25 mm RMS and 0.5 mm at the tip; every flag's reason true."""
-    sc = M.run_condition(cond, SHAPES)
+    sc = _score(cond)
     assert sc.violations() == []
     if not cond.expected_flags:
         assert sc.unflagged, "whole condition lost"
+
+
+def test_refraction_model_beats_the_pinhole_through_a_wall():
+    """The same wall, boards and frames: calibrated and triangulated with refracted rays every frame is
+    within target; with the pinhole model (k1 absorbing what it can) frames are lost to flags or worse."""
+    with_model = _score(next(c for c in M.CONDITIONS if c.wall_model))
+    pinhole = _score(next(c for c in M.CONDITIONS if M.WALL in c.synth and not c.wall_model))
+    assert len(with_model.unflagged) == len(SHAPES)
+    assert with_model.violations() == []
+    assert (len(pinhole.unflagged) < len(with_model.unflagged)
+            or pinhole.worst("rms_arc_mm") > 1.3 * with_model.worst("rms_arc_mm"))
 
 
 @pytest.mark.parametrize("cap", [0.0, 0.8, 1.59, 3.0])

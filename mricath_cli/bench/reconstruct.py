@@ -6,6 +6,9 @@ full-resolution crop), against the baseline of full-resolution detection with
 ``CALIB_CB_NORMALIZE_IMAGE`` (what it replaced), both timed here.
 
 
+The refracted views (a tank wall, :mod:`mricath_cli.vision.refraction`) are timed on the same
+frames through an index-matched wall (the same geometry and shapes), as a ratio to the pinhole.
+
 Times :func:`mricath_cli.vision.frame.reconstruct_frame` on the in-memory sample frames
 (OpenCV limited to one thread), and, as the baseline in the same process, the naive method:
 a global threshold, a fixed direct/mirror split of the image, per-row midpoints matched by
@@ -98,6 +101,22 @@ def _calibration_bench(quick: bool) -> list[str]:
     ]
 
 
+def _refraction_bench(imgs, rig, p, timed, t_pin, res_pin) -> list[str]:
+    """The refracted views' cost: the same frames through an index-matched wall (n = 1: the same
+    geometry, so the same shapes) against the pinhole views, timed in this process."""
+    from dataclasses import replace
+
+    from ..vision.frame import reconstruct_frame
+    from ..vision.refraction import wall_from_tilt
+
+    wrig = replace(rig, wall=wall_from_tilt(5500.0, 12.0, 1.0, 1.0, (2.0, 3.0)))
+    reconstruct_frame(imgs[0], wrig, p)
+    t_wall, res = timed(lambda im: reconstruct_frame(im, wrig, p))
+    dev = max(float(np.abs(a.positions_mm - b.positions_mm).max()) for a, b in zip(res, res_pin) if not a.flag and not b.flag)
+    return [f"refracted views (a tank wall of n = 1: same geometry): median {1e3 * t_wall:.1f} ms/frame, "
+            f"ratio refracted/pinhole {t_wall / t_pin:.2f}×; largest difference of the shapes {dev:.1e} mm"]
+
+
 def run(quick: bool) -> list[str]:
     import cv2
 
@@ -133,7 +152,8 @@ def run(quick: bool) -> list[str]:
     tip_naive = [np.linalg.norm(X[-1] - truth.positions_mm[i, -1]) if X is not None else np.inf for i, X in enumerate(nres)]
     h, w = imgs[0].shape
     cal_lines = _calibration_bench(quick)
-    return cal_lines + [
+    wall_lines = _refraction_bench(imgs, rig, p, timed, t_ours, res)
+    return cal_lines + wall_lines + [
         f"sample frames: {len(imgs)} × {w}×{h} px (0.1 mm/px), exact rig from truth.h5, OpenCV 1 thread",
         f"reconstruct_frame: median {1e3 * t_ours:.1f} ms/frame = {1 / t_ours:.1f} frames/s per core "
         f"(target ≥ 20); max tip error {max(tip_ours):.3f} mm; flagged {sum(bool(r.flag) for r in res)}",

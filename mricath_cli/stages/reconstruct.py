@@ -27,6 +27,7 @@ from ..errors import InputError
 from ..physics._so3 import matrix_to_quat
 from ..vision import calib as CB
 from ..vision.frame import FrameParams, reconstruct_frame
+from ..vision.refraction import FlatWall
 from ..vision.rig import Camera, Mirror, Rig
 from .common import build_catheter, read_currents_csv
 
@@ -176,14 +177,55 @@ def read_video_frames(fc, n_times: int) -> tuple[list[str], list[np.ndarray], li
 
 
 def rig_from_data(d: RigData) -> Rig:
-    """The rig of an artifact, with the mirror's outline when it has one (or, synthetic, its rectangle)."""
+    """The rig of an artifact, with the mirror's outline when it has one (or, synthetic, its rectangle)
+    and its tank wall when it has one."""
     outline = d.mirror_outline_px
     mirror = Mirror(d.mirror_normal, d.mirror_d_mm, outline_px=None if outline is None else np.asarray(outline, float))
     cam = Camera(d.K, d.dist, d.width, d.height)
+    wall = None if d.tank_wall is None else FlatWall.from_dict(d.tank_wall)
+    rig = Rig(cam, mirror, d.R_cam_cath, d.t_cam_cath_mm, wall)
     if outline is None and d.mirror_corners_cam_mm is not None:  # a synthetic rig: the rectangle is known exactly
-        outline = cam.project(d.mirror_corners_cam_mm)
-        mirror = Mirror(d.mirror_normal, d.mirror_d_mm, outline_px=outline)
-    return Rig(cam, mirror, d.R_cam_cath, d.t_cam_cath_mm)
+        rig = Rig(cam, Mirror(d.mirror_normal, d.mirror_d_mm, outline_px=rig.project_direct(d.mirror_corners_cam_mm)),
+                  d.R_cam_cath, d.t_cam_cath_mm, wall)
+    return rig
+
+
+def check_wall(wall: FlatWall | None, t_cam_cath, source) -> None:
+    """The catheter base must lie in the water, beyond the wall's inner face."""
+    if wall is None:
+        return
+    inner = wall.distance_mm + wall.thickness_mm
+    h = float(wall.w @ np.asarray(t_cam_cath, float))
+    if h <= inner:
+        raise InputError(source, "tank_wall.distance_mm", f"the wall's inner face ({inner:.1f} mm from the camera along its normal) "
+                         f"is not before the catheter base (at {h:.1f} mm): the base must be in the water")
+
+
+def check_outline(outline, mirror_corners, names, source) -> None:
+    """A configured mirror outline must enclose every board corner seen in the mirror (the region where
+    reflections were observed is inside the mirror): else it is wrong, and the edge checks with it."""
+    import cv2
+
+    poly = np.asarray(outline, np.float32).reshape(-1, 1, 2)
+    for name, c in zip(names, mirror_corners):
+        out = [p for p in np.asarray(c, float) if cv2.pointPolygonTest(poly, (float(p[0]), float(p[1])), False) < 0]
+        if out:
+            raise InputError(source, "mirror_outline_px", f"does not enclose the mirror view of the board in {name} ({len(out)} of "
+                             f"{len(c)} corners outside, e.g. at ({out[0][0]:.0f}, {out[0][1]:.0f}) px): the outline must "
+                             "surround the mirror's reflecting area (observed px)")
+
+
+def _same_wall(rd: RigData, cfg: ReconstructConfig, source: str) -> None:
+    """A reused rig's tank wall (recorded in it) must be the configured one."""
+    want = None if cfg.tank_wall is None else cfg.tank_wall.to_vision().as_dict()
+    have = rd.tank_wall
+    if want is None and have is None:
+        return
+    if want is None or have is None:
+        raise InputError(source, "tank_wall", f"the rig {cfg.rig} was calibrated {'without' if have is None else 'with'} a tank wall "
+                         f"but the config {'gives one' if have is None else 'gives none'}; recalibrate or match them")
+    if any(not np.allclose(want[k], have[k], rtol=1e-9, atol=1e-9) for k in want):
+        raise InputError(source, "tank_wall", f"differs from the wall the rig {cfg.rig} was calibrated with ({have})")
 
 
 def calibrate_lens(cfg: ReconstructConfig, base: Path, source: str, size) -> tuple[CB.Intrinsics, list[Path]]:
@@ -207,13 +249,14 @@ def calibrate_lens(cfg: ReconstructConfig, base: Path, source: str, size) -> tup
 
 
 def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCameraConfig, board_in_catheter, source: str,
-                     intrinsics: CB.Intrinsics | None = None, progress=None):
+                     intrinsics: CB.Intrinsics | None = None, progress=None, wall=None):
     """Rig calibration and registration from in-memory board images (the last one: the registration image).
 
     Images whose boards are not found, or whose reprojection RMS makes them outliers
     (:func:`~mricath_cli.vision.calib.calibrate_robust`), are left out and reported by name
     with their error; at least 3 good images are needed, the registration image among them,
-    else an InputError names the bad images. Returns (calibration, indices used, rejected
+    else an InputError names the bad images. Behind a tank ``wall`` (camera frame) the corners are
+    projected through it. Returns (calibration, indices used, rejected
     [(name, reason)], R_cam_cath, t_cam_cath).
     """
     h, w = images[0][1].shape[:2]
@@ -238,7 +281,8 @@ def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCame
     est = {"k1": cam.estimate_k1, "k2": bool(k2)}
     fixed: list[str] = []
     while True:  # a distortion term is kept only where the boards determine it (|k| ≥ 3σ), k2 before k1
-        cal, used, rejected = CB.calibrate_robust(pairs, board, K0, keep, cam.estimate_focal, est["k1"], est["k2"], dist0=dist0)
+        cal, used, rejected = CB.calibrate_robust(pairs, board, K0, keep, cam.estimate_focal, est["k1"], est["k2"], dist0=dist0,
+                                                  wall=wall)
         weak = [k for k in ("k2", "k1") if cal is not None and est[k] and cam.estimate_k2 is not True
                 and abs(cal.dist[0 if k == "k1" else 1]) < 3 * cal.sigma.get(k, np.inf)]
         if not weak:
@@ -257,6 +301,7 @@ def calibrate_images(images: list[tuple[str, np.ndarray]], board, cam: ReconCame
         raise InputError(source, "calibration", f"rig calibration did not converge (RMS {cal.rms_direct_px:.2f} / "
                          f"{cal.rms_mirror_px:.2f} px); check the board geometry and the images")
     cal.notes = fixed
+    cal.mirror_corners_px = [pairs[i].mirror_px for i in used]
     try:
         R_kb = board_in_catheter.rotation()
     except ValueError as e:
@@ -276,8 +321,12 @@ def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, 
     images = [(str(fp), read_image(fp, size)) for fp in all_files]
     c = cfg.camera
     intr, lens_files = (calibrate_lens(cfg, base, source, size) if cfg.calibration.intrinsics is not None else (None, []))
+    wall = None if cfg.tank_wall is None else cfg.tank_wall.to_vision()
     cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, c, cfg.registration.board_in_catheter, source, intr,
-                                                       progress)
+                                                       progress, wall)
+    check_wall(wall, t_cc, source)
+    if cfg.mirror_outline_px is not None:
+        check_outline(np.asarray(cfg.mirror_outline_px, float), cal.mirror_corners_px, [str(all_files[i]) for i in used], source)
     if intr is not None:
         cal.sigma = dict(intr.sigma)
         cal.notes.append(f"lens from {len(intr.used)} direct photos: RMS {intr.rms_px:.3f} px, f {intr.K[0, 0]:.1f} px, "
@@ -299,7 +348,8 @@ def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, 
         "calibration/distortion_sigma": (np.array([cal.sigma.get("k1", np.nan), cal.sigma.get("k2", np.nan)]), "",
                                          "(2,) 1σ of the estimated k1, k2 (NaN: not estimated)"),
     }
-    d = RigData(cal.K, cal.dist, size[0], size[1], cal.normal, cal.d, R_cc, t_cc, "calibrated", stats)
+    d = RigData(cal.K, cal.dist, size[0], size[1], cal.normal, cal.d, R_cc, t_cc, "calibrated", stats,
+                tank_wall=None if wall is None else wall.as_dict())
     return d, cal, all_files + lens_files
 
 
@@ -347,8 +397,10 @@ def calibration_key(cfg: ReconstructConfig, base: Path, source: str) -> str:
         files = files + resolve_images(cfg.calibration.intrinsics.images, base, source, "calibration.intrinsics.images")
     doc = {"images": [sha256_file(f) for f in files], "camera": cfg.camera.model_dump(mode="json"),
            "intrinsics": cfg.calibration.intrinsics.model_dump(mode="json") if cfg.calibration.intrinsics else None,
-           "board": cfg.calibration.board.model_dump(mode="json"),
+           "board": cfg.calibration.board.key_doc(),
            "registration": cfg.registration.board_in_catheter.model_dump(mode="json"), "outline": cfg.mirror_outline_px}
+    if cfg.tank_wall is not None:
+        doc["tank_wall"] = cfg.tank_wall.model_dump(mode="json")
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
@@ -394,6 +446,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
             raise InputError(frames[0], None, f"image is {size[0]}×{size[1]} px but the rig {cfg.rig} was calibrated for "
                              f"{rd.width}×{rd.height} px")
         calibrated = False
+        _same_wall(rd, cfg, source)
     else:
         key = calibration_key(cfg, base, source)
         if rig_cache is not None and cached_rig_matches(rig_cache, key):

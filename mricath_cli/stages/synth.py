@@ -9,7 +9,7 @@ registration-board image are rendered by :mod:`mricath_cli.vision.render`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -73,12 +73,7 @@ def board_pose_cam(rig: Rig, R_cath_board, origin_cath):
 
 def build_wall(cfg: SynthConfig):
     """The configured tank wall (camera frame), or None."""
-    tw = cfg.tank_wall
-    if tw is None:
-        return None
-    ax, ay = np.radians(tw.tilt_deg)
-    w = G.rotvec_to_matrix(np.array([ax, 0.0, 0.0])) @ G.rotvec_to_matrix(np.array([0.0, ay, 0.0])) @ np.array([0.0, 0.0, 1.0])
-    return R.FlatWall(w, tw.distance_mm, tw.thickness_mm, tw.n_glass, tw.n_water)
+    return None if cfg.tank_wall is None else cfg.tank_wall.to_vision()
 
 
 def knocked_rig(rig: Rig, tilt_deg: float) -> Rig:
@@ -96,7 +91,7 @@ def knocked_rig(rig: Rig, tilt_deg: float) -> Rig:
 def rig_data(rig: Rig, source: str = "truth") -> RigData:
     return RigData(K=rig.camera.K, dist=rig.camera.dist, width=rig.camera.width, height=rig.camera.height,
                    mirror_normal=rig.mirror.normal, mirror_d_mm=rig.mirror.d, R_cam_cath=rig.R_cam_cath,
-                   t_cam_cath_mm=rig.t_cam_cath, source=source,
+                   t_cam_cath_mm=rig.t_cam_cath, source=source, tank_wall=None if rig.wall is None else rig.wall.as_dict(),
                    stats={"mirror/corners_cam_mm": (rig.mirror.corners(), "mm", "(4, 3) mirror rectangle corners, camera frame"),
                           "mirror/reflectance": (rig.mirror.reflectance, "", "reflectance")})
 
@@ -120,7 +115,7 @@ def run_synth(cfg: SynthConfig, source: str = "config", progress=None) -> SynthR
         raise InputError(source, "truth", f"ground-truth case {bad} did not converge; synth needs every shape")
     shapes.solve_time_s = None  # wall times are not ground truth (and would make the output irreproducible)
     catheter, _, _ = build_catheter(cfg.truth.catheter)
-    rig = build_rig(cfg, source)
+    rig = replace(build_rig(cfg, source), wall=build_wall(cfg))  # the truth rig records the wall (None: none)
     scene = cfg.scene.to_vision()
     board = cfg.calibration.board.to_vision()
     radius = catheter.tube.outer_diameter_mm / 2
@@ -128,13 +123,12 @@ def run_synth(cfg: SynthConfig, source: str = "config", progress=None) -> SynthR
     if catheter.coil_sets and cfg.scene.coil_band_mm > 0:
         sc = catheter.coil_sets[0].s_mm
         band = (sc - cfg.scene.coil_band_mm / 2, sc + cfg.scene.coil_band_mm / 2)
-    ctx = R.prepare(rig, scene, cfg.seed, build_wall(cfg))
+    ctx = R.prepare(rig, scene, cfg.seed, rig.wall)
     T = shapes.n_cases
     B = len(cfg.calibration.poses)
     seeds = np.random.SeedSequence(cfg.seed).spawn(T + B + 1)
     images: dict[str, np.ndarray] = {}
     frame_files, board_files = [], []
-    K = rig.camera
     S = shapes.s_mm.size
     dpx, mpx = np.zeros((T, S, 2)), np.zeros((T, S, 2))
     it = range(T) if progress is None else progress(range(T), T, "rendering frames")
@@ -144,7 +138,7 @@ def run_synth(cfg: SynthConfig, source: str = "config", progress=None) -> SynthR
         images[name] = R.render_frame(rig, scene, ctx, X, s, radius, band, np.random.default_rng(seeds[t]))
         frame_files.append(name)
         Xc = rig.to_cam(shapes.positions_mm[t])
-        dpx[t], mpx[t] = K.project(Xc), rig.project_mirror(Xc)
+        dpx[t], mpx[t] = rig.project_direct(Xc), rig.project_mirror(Xc)
     poses, (Rm, tm) = board_poses(cfg, rig, board, source)
     Rb, tb = [p[0] for p in poses], [p[1] for p in poses]
     knocked = {dcfg.index: dcfg.mirror_tilt_deg for dcfg in cfg.calibration.disturbed}

@@ -47,6 +47,7 @@ class Condition:
     outline_known: bool = True  # the mirror's outline is given to reconstruct (else only the plane)
     lens_photos: int = 0  # calibrate the lens first from this many direct photos of a hand-held board
     background: bool = False  # give reconstruct a catheter-free image of the scene (background subtraction)
+    wall_model: bool = False  # reconstruct knows the tank wall: calibrates and triangulates through it (refracted rays)
 
 
 def arc(kappa, phi, n=271):
@@ -87,6 +88,9 @@ def shapes() -> list[tuple[str, np.ndarray, np.ndarray]]:
     ]
 
 
+WALL = "tank_wall={distance_mm: 5500, thickness_mm: 12, n_glass: 1.52, n_water: 1.333, tilt_deg: [2, 3]}"
+CHARUCO = ("calibration.board={type: charuco, nx: 6, ny: 4, square_mm: 6.5, marker_mm: 4.8, dictionary: DICT_4X4_50, "
+           "margin_mm: 3.0}")
 CONDITIONS: list[Condition] = [
     Condition("clean"),
     Condition("camera 8 m", ("camera.position_mm=[-40,-8000,45]", "camera.focal_mm=200.8")),
@@ -108,9 +112,10 @@ CONDITIONS: list[Condition] = [
     Condition("lens distortion 1 % at the corner, calibrated", ("camera.distortion=[-24,0,0,0,0]",), calibrate=True),
     Condition("lens distortion, lens from 12 direct hand-held photos", ("camera.distortion=[-24,0,0,0,0]",), calibrate=True,
               lens_photos=12),
-    Condition("refraction: 12 mm glass wall 0.5 m before the catheter, water; calibrated in situ",
-              ("tank_wall={distance_mm: 5500, thickness_mm: 12, n_glass: 1.52, n_water: 1.333, tilt_deg: [2, 3]}",),
-              calibrate=True),
+    Condition("refraction: 12 mm glass wall 0.5 m before the catheter, water; calibrated in situ, pinhole model",
+              (WALL,), calibrate=True),
+    Condition("refraction, calibrated and triangulated through the wall (refracted rays)", (WALL,), calibrate=True, wall_model=True),
+    Condition("ChArUco boards (6×4 corners, DICT_4X4_50), calibrated", (CHARUCO,), calibrate=True),
     Condition("one bad board image, calibrated", ("calibration.disturbed=[{index: 2, mirror_tilt_deg: 1.5}]",), calibrate=True),
     Condition("mirror edge cuts, outline unknown", ("mirror.height_mm=100", "mirror.center_mm=[-77,1,43]"),
               expected_flags=("mirror",), outline_known=False),
@@ -316,10 +321,12 @@ def calibrated_rig(cfg, rig, scene, ctx, cond: Condition, seed: int):
         K0[:2, 2] = [(rig.camera.width - 1) / 2, (rig.camera.height - 1) / 2]
         intr = CB.calibrate_intrinsics([CB.find_boards(p, big, max_boards=1)[0] for p in photos], big,
                                        (rig.camera.width, rig.camera.height), K0)
-    cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, cam_cfg, cfg.calibration.registration, "matrix", intr)
+    wall = ctx.wall if cond.wall_model else None
+    cal, used, rejected, R_cc, t_cc = calibrate_images(images, board, cam_cfg, cfg.calibration.registration, "matrix", intr,
+                                                       wall=wall)
     cam = Camera(cal.K, cal.dist, rig.camera.width, rig.camera.height)
-    outline = rig.camera.project(rig.mirror.corners() if ctx.wall is None else ctx.wall.apparent(rig.mirror.corners()))
-    out = Rig(cam, Mirror(cal.normal, cal.d, outline_px=outline), R_cc, t_cc)
+    outline = replace(rig, wall=ctx.wall).project_direct(rig.mirror.corners())  # as a user would click it (through the wall)
+    out = Rig(cam, Mirror(cal.normal, cal.d, outline_px=outline), R_cc, t_cc, wall)
     sig = ", ".join(f"{k} ± {v:.2g}" for k, v in cal.sigma.items())
     note = (f"calibration RMS {cal.rms_direct_px:.2f}/{cal.rms_mirror_px:.2f} px, k1 {cal.dist[0]:.3g}, k2 {cal.dist[1]:.3g} ({sig}); "
             f"rejected: {'; '.join(f'{n} ({r})' for n, r in rejected) or 'none'}")

@@ -112,6 +112,17 @@ def triangulate_dlt(P1, P2, x1, x2) -> np.ndarray:
     return X
 
 
+def triangulate_rays(o1, v1, o2, v2) -> np.ndarray:
+    """Midpoints (N, 3) of the common perpendiculars of the rays o₁ + λv₁ and o₂ + μv₂ (N, 3 each): the
+    exact point when the rays meet (e.g. refracted rays traced through a tank wall)."""
+    w0 = o1 - o2
+    a, b, c = (v1 * v1).sum(1), (v1 * v2).sum(1), (v2 * v2).sum(1)
+    d, e = (v1 * w0).sum(1), (v2 * w0).sum(1)
+    den = np.maximum(a * c - b * b, 1e-300)
+    lam, mu = (b * e - c * d) / den, (a * e - b * d) / den
+    return 0.5 * (o1 + lam[:, None] * v1 + o2 + mu[:, None] * v2)
+
+
 def line_through(e_h, x) -> np.ndarray:
     """Lines ``(N, 3)`` through the homogeneous point ``e_h`` and pixels ``x`` (N, 2), scaled so a² + b² = 1."""
     l = np.cross(np.broadcast_to(e_h, (len(x), 3)), to_h(x))

@@ -69,6 +69,7 @@ class Calibration:
     success: bool
     sigma: dict = field(default_factory=dict)  # 1σ of the estimated intrinsics ('f_px', 'k1', 'k2') from the Jacobian
     notes: list = field(default_factory=list)  # e.g. distortion terms fixed again because the boards did not determine them
+    mirror_corners_px: list = field(default_factory=list)  # (N, 2) mirror-view corners of each image used (observed px)
 
 
 def find_boards(img: np.ndarray, board: Board, max_boards: int = 2, work_px: int = 500) -> list[np.ndarray]:
@@ -82,6 +83,8 @@ def find_boards(img: np.ndarray, board: Board, max_boards: int = 2, work_px: int
     import cv2
 
     work = np.array(img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), copy=True)
+    if board.kind == "charuco":
+        return find_charuco(work, board, max_boards)
     fill = int(np.median(work))
     found = []
     for _ in range(max_boards):
@@ -129,10 +132,100 @@ def _detect_board(work: np.ndarray, board: Board, scale: int) -> np.ndarray | No
         c = _sb(work, board)
     if c is None:
         return None
+    return _refine(work, c, board)
+
+
+def _win_frac(board: Board) -> float:
+    """``cornerSubPix`` half-window in squares: 0.3, or on a ChArUco board up to 0.9 of the white gap
+    between a corner and the nearest marker (a marker's edges inside the window bias the corner)."""
+    if board.kind != "charuco":
+        return 0.3
+    return min(0.3, 0.9 * (board.square_mm - board.marker_mm) / (2 * board.square_mm))
+
+
+def _refine(work: np.ndarray, c: np.ndarray, board: Board) -> np.ndarray:
+    """``cornerSubPix`` (half-window 0.3 square) on the full image, kept where it makes the corners fit a plane better."""
+    import cv2
+
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
-    win = max(2, int(round(0.3 * _square_px(c, board))))
+    win = max(2, int(round(_win_frac(board) * _square_px(c, board))))
     sub = cv2.cornerSubPix(work, c.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), crit).reshape(-1, 2).astype(float)
     return sub if _planarity_px(sub, board) < _planarity_px(c, board) else c
+
+
+def find_charuco(img: np.ndarray, board: Board, max_boards: int = 2) -> list[np.ndarray]:
+    """A ChArUco board's corners in ID order (N, 2), seen directly and — with ``max_boards`` 2 — in the
+    mirror: ArUco markers seen in a mirror are mirrored (they decode as nothing), so the mirror view is
+    detected in the horizontally flipped image and its corners flipped back; the IDs are physical in
+    both views, no colour rule needed. A view counts with at least half of its corners found; the
+    others (a marker not decoded leaves its corners out) are predicted by the homography of the
+    found ones and refined on the image (:func:`_complete_charuco`); the list holds the views found,
+    direct first. ``cv2.aruco.CharucoDetector`` (OpenCV ≥ 4.7)."""
+    import cv2
+
+    cb = board.charuco()
+    det = cv2.aruco.CharucoDetector(cb)
+    markers = cv2.aruco.ArucoDetector(cb.getDictionary(), cv2.aruco.DetectorParameters())
+    w = img.shape[1]
+    found = []
+    for flip in (False, True)[:max_boards]:
+        work = np.ascontiguousarray(img[:, ::-1]) if flip else img
+        mc, mids, _ = markers.detectMarkers(work)
+        mc, mids = _one_board_markers(mc, mids, board)
+        corners, ids, _, _ = det.detectBoard(work, markerCorners=mc, markerIds=mids)
+        c = _complete_charuco(work, corners, ids, board)
+        if c is None:
+            if not flip:
+                return found  # (no direct view: no view; a lone mirror view is not a pair)
+            continue
+        if flip:
+            c[:, 0] = (w - 1) - c[:, 0]
+        found.append(c)
+    return found
+
+
+def _complete_charuco(work, corners, ids, board: Board) -> np.ndarray | None:
+    """All nx·ny corners (ID order) from the ones the detector interpolated: with at least half of
+    them, the missing ones are predicted by the board's homography (board mm → px) and refined by
+    ``cornerSubPix``; then all are refined as a chessboard's (:func:`_refine`). None with fewer."""
+    import cv2
+
+    N = board.nx * board.ny
+    if ids is None or len(ids) < max(N // 2, 4):
+        return None
+    c = np.full((N, 2), np.nan)
+    c[ids.ravel()] = np.asarray(corners, float).reshape(-1, 2)
+    miss = np.isnan(c[:, 0])
+    if miss.any():
+        obj = board.object_points()[:, :2]
+        H, _ = cv2.findHomography(obj[~miss], c[~miss], 0)
+        if H is None:
+            return None
+        pred = cv2.perspectiveTransform(obj[miss].reshape(-1, 1, 2), H).reshape(-1, 2)
+        win = max(2, int(round(_win_frac(board) * _square_px(np.where(miss[:, None], cv2.perspectiveTransform(obj.reshape(-1, 1, 2), H).reshape(-1, 2), c), board))))
+        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
+        c[miss] = cv2.cornerSubPix(work, pred.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), crit).reshape(-1, 2)
+    return _refine(work, c, board)
+
+
+def _one_board_markers(mc, mids, board: Board):
+    """The markers of the board this view shows: a few markers of the other (mirrored) view can decode
+    by their symmetry — far from the board's other markers, or duplicating an ID — and are dropped
+    (kept: within 0.75 board diagonals of the markers' median centre, the nearest of each ID)."""
+    if mids is None or len(mids) == 0:
+        return mc, mids
+    quads = np.stack([np.asarray(m, float).reshape(4, 2) for m in mc])
+    ctr = quads.mean(1)
+    side_px = float(np.median(np.linalg.norm(np.diff(np.concatenate([quads, quads[:, :1]], 1), axis=1), axis=-1)))
+    diag_px = side_px / board.marker_mm * board.square_mm * np.hypot(board.nx + 1, board.ny + 1)
+    dist = np.linalg.norm(ctr - np.median(ctr, axis=0), axis=1)
+    keep = {}
+    for k in np.flatnonzero(dist < 0.75 * diag_px):
+        i = int(mids.ravel()[k])
+        if i not in keep or dist[k] < dist[keep[i]]:
+            keep[i] = k
+    sel = sorted(keep.values())
+    return tuple(mc[k] for k in sel), mids[sel]
 
 
 def _planarity_px(c, board: Board) -> float:
@@ -245,6 +338,11 @@ def pair_views(img, dets: list[np.ndarray], board: Board, K, dist) -> ViewPair:
     """Assign physical IDs and the direct/mirror roles to the two detections of one image (module doc)."""
     if len(dets) < 2:
         raise BoardNotFound(f"found {len(dets)} of 2 boards (direct and mirrored)")
+    if board.kind == "charuco":  # IDs from the markers: the pairing test only verifies them
+        vp = pair_corners(dets[0], dets[1], board, K, dist, dets[1])
+        if vp is None:
+            raise BoardNotFound("the ChArUco corners seen directly and in the mirror are not a reflected pair")
+        return vp
     best = None
     for a, b in ((0, 1), (1, 0)):
         direct = _colour_ids(img, dets[a], board, +1)
@@ -270,11 +368,14 @@ def _angles_normal(a):
 
 
 def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_focal: bool = False,
-                  estimate_k1: bool = False, max_nfev: int = 200, estimate_k2: bool = False) -> Calibration:
+                  estimate_k1: bool = False, max_nfev: int = 200, estimate_k2: bool = False, wall=None) -> Calibration:
     """Joint bundle refinement of board poses, mirror plane and (optionally) f, k1 and k2.
 
     The 1σ uncertainty of each estimated intrinsic is (JᵀJ)⁻¹ s² at the solution (s² the
-    residual variance per degree of freedom), reported in ``Calibration.sigma``."""
+    residual variance per degree of freedom), reported in ``Calibration.sigma``. Behind a tank
+    ``wall`` (:class:`~mricath_cli.vision.refraction.FlatWall`, camera frame, known) the corners
+    are projected through it, exactly (the boards and the mirror are in the water); the initial
+    poses (pinhole PnP, at the apparent places) are moved onto the refracted rays (:func:`_refracted_start`)."""
     from scipy.optimize import least_squares
 
     K0 = np.asarray(K0, float)
@@ -288,12 +389,15 @@ def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_
     n0 = G.unit(ns.mean(0))
     d0 = float(np.mean([p.d0 for p in pairs]))
     n0, d0 = (-n0, -d0) if d0 < 0 else (n0, d0)
+    R_init, t_init = [p.R0 for p in pairs], [p.t0 for p in pairs]
+    if wall is not None:
+        R_init, t_init, n0, d0 = _refracted_start(wall, pairs, board, n0, d0)
     x0 = [np.log(K0[0, 0])] if estimate_focal else []
     x0 += [dist0[0]] if estimate_k1 else []
     x0 += [dist0[1]] if estimate_k2 else []
     x0 += list(_normal_angles(n0)) + [d0]
-    for p in pairs:
-        x0 += list(G.matrix_to_rotvec(p.R0)) + list(p.t0)
+    for R0, t0 in zip(R_init, t_init):
+        x0 += list(G.matrix_to_rotvec(R0)) + list(t0)
     x0 = np.array(x0, float)
 
     def unpack(x):
@@ -310,14 +414,25 @@ def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_
         poses = x[i:].reshape(B, 6)
         return K, dist, n, d, G.rotvec_to_matrix(poses[:, :3]), poses[:, 3:]
 
+    def project(K, dist, X):
+        return G.project(K, dist, X) if wall is None else wall.project(K, dist, X.reshape(-1, 3)).reshape(X.shape[:-1] + (2,))
+
     def resid(x):
         K, dist, n, d, R, t = unpack(x)
         X = np.einsum("bij,nj->bni", R, obj) + t[:, None]
-        rd = G.project(K, dist, X) - obs_d
-        rm = G.project(K, dist, G.reflect_points(X, n, d)) - obs_m
+        rd = project(K, dist, X) - obs_d
+        rm = project(K, dist, G.reflect_points(X, n, d)) - obs_m
         return np.concatenate([rd.ravel(), rm.ravel()])
 
-    sol = least_squares(resid, x0, method="trf", x_scale="jac", loss="huber", f_scale=2.0, max_nfev=max_nfev)
+    kw = {}
+    if wall is not None:  # each pose moves only its own board's corners: a sparse Jacobian (~10 evaluations, not 6B + 3)
+        n_glob = len(x0) - 6 * B
+        S = np.zeros((2, B, obj.shape[0], 2, len(x0)), bool)
+        S[..., :n_glob] = True
+        for b in range(B):
+            S[:, b, :, :, n_glob + 6 * b:n_glob + 6 * b + 6] = True
+        kw = {"jac_sparsity": S.reshape(-1, len(x0))}
+    sol = least_squares(resid, x0, method="trf", x_scale="jac", loss="huber", f_scale=2.0, max_nfev=max_nfev, **kw)
     K, dist, n, d, R, t = unpack(sol.x)
     r = resid(sol.x).reshape(2, B, -1, 2)
     per = np.sqrt((r ** 2).sum(-1).mean(-1)).T  # (B, 2)
@@ -327,7 +442,7 @@ def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_
     names = (["f_px"] if estimate_focal else []) + (["k1"] if estimate_k1 else []) + (["k2"] if estimate_k2 else [])
     sigma = {}
     if names:
-        J = sol.jac
+        J = sol.jac.toarray() if hasattr(sol.jac, "toarray") else sol.jac
         s2 = float(np.sum(sol.fun ** 2)) / max(J.shape[0] - J.shape[1], 1)
         try:
             cov = np.linalg.inv(J.T @ J) * s2
@@ -338,6 +453,35 @@ def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_
     return Calibration(K, dist, G.unit(n), float(d), R, t, rms_d, rms_m, per,
                        np.array([p.consistency for p in pairs]), np.array([p.ids_verified for p in pairs]),
                        int(sol.nfev), bool(sol.success), sigma)
+
+
+def _refracted_start(wall, pairs, board: Board, n, d):
+    """Board poses and mirror from the pinhole start (PnP behind the wall sees the boards at their
+    apparent places): every corner and its reflection moved onto its refracted ray at the same
+    image scale (:func:`~mricath_cli.vision.refraction.from_pinhole`), the poses refitted to the
+    moved corners (Kabsch); the mirror keeps its normal (from the poses' rotations, which the wall
+    hardly changes) and takes d at the moved corner pairs' midpoints."""
+    from .refraction import from_pinhole
+
+    obj = board.object_points()
+    R_out, t_out, mids = [], [], []
+    for p in pairs:
+        Xa = obj @ p.R0.T + p.t0
+        X, Xv = from_pinhole(wall, Xa), from_pinhole(wall, G.reflect_points(Xa, n, d))
+        R, t = _kabsch(obj, X)
+        R_out.append(R)
+        t_out.append(t)
+        mids.append(0.5 * (X + Xv))
+    return R_out, t_out, n, float(np.mean(np.vstack(mids) @ n))
+
+
+def _kabsch(A, B):
+    """The rigid (R, t) with B ≈ A Rᵀ + t (least squares)."""
+    ca, cb = A.mean(0), B.mean(0)
+    U, _, Vt = np.linalg.svd((A - ca).T @ (B - cb))
+    S = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ S @ U.T
+    return R, cb - R @ ca
 
 
 def k2_observable(pairs: list[ViewPair], K, min_radius_frac: float = 0.5) -> bool:
@@ -360,7 +504,7 @@ class Rejected:
 
 def calibrate_robust(pairs: list[ViewPair | None], board: Board, K0, keep: int, estimate_focal=False, estimate_k1=False,
                      estimate_k2=False, outlier_factor: float = 4.0, outlier_min_px: float = 0.5,
-                     outlier_abs_px: float = 1.0, min_images: int = 3, dist0=None) -> tuple[Calibration | None, list[int], list[Rejected]]:
+                     outlier_abs_px: float = 1.0, min_images: int = 3, dist0=None, wall=None) -> tuple[Calibration | None, list[int], list[Rejected]]:
     """Calibrate, then drop the worst board image while its reprojection RMS (the larger of its
     two views) exceeds both ``outlier_factor`` × the median image RMS and ``outlier_min_px``, or
     ``outlier_abs_px`` (good detections reproject to a few tenths of a pixel; with few images one
@@ -375,7 +519,7 @@ def calibrate_robust(pairs: list[ViewPair | None], board: Board, K0, keep: int, 
     while True:
         if keep not in used or len(used) < min_images:
             return None, used, rejected
-        cal = calibrate_rig([pairs[i] for i in used], board, K0, dist0, estimate_focal, estimate_k1, estimate_k2=estimate_k2)
+        cal = calibrate_rig([pairs[i] for i in used], board, K0, dist0, estimate_focal, estimate_k1, estimate_k2=estimate_k2, wall=wall)
         per = cal.rms_per_image_px.max(axis=1)
         worst = int(np.argmax(per))
         limit = outlier_limit(per, outlier_factor, outlier_min_px, outlier_abs_px)

@@ -2,7 +2,8 @@
 
 Composes :mod:`.centerline` (segmentation of the whole image, seeded at the base mount's
 projections, sub-pixel centrelines) and :mod:`.stereo` (epipolar matching, triangulation,
-curve fit, arc-length resampling and Bishop frames). Every failure returns a reason
+curve fit, arc-length resampling and Bishop frames) through the rig's views — pinhole, or
+refracted through a flat tank wall (:mod:`.refraction`). Every failure returns a reason
 instead of a shape: the base not found in a view, the two views touching, a tube cut off
 at the image border, too few epipolar matches, a poor fit, a wrong length.
 """
@@ -55,8 +56,9 @@ class FrameResult:
     tip: ST.TipEstimate | None = None
 
 
-def _r_px(rig: Rig, X_cam, radius_mm):
-    return rig.camera.f_px * radius_mm / float(X_cam[2])
+def _r_px(view, f_px, X_cath, radius_mm):
+    """The tube's radius in pixels at ``X_cath`` in a view (behind a wall: at its effective depth)."""
+    return f_px * radius_mm / float(view.project(np.asarray(X_cath, float)[None])[1][0])
 
 
 def _min_distance(a, b) -> float:
@@ -104,11 +106,11 @@ def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams, background: np.
         return FrameResult(msg, time_s=time.perf_counter() - t0, **kw)
 
     seed_c = rig.to_cam(np.array([0.0, 0.0, p.radius_mm]))
-    base_c = rig.to_cam(np.zeros(3))
-    seeds = (cam.project(seed_c[None])[0], rig.project_mirror(seed_c[None])[0])
+    seeds = (rig.project_direct(seed_c[None])[0], rig.project_mirror(seed_c[None])[0])
     ahead_c = rig.to_cam(np.array([0.0, 0.0, p.radius_mm + 5.0]))  # the clamp direction, projected
-    dirs = (cam.project(ahead_c[None])[0] - seeds[0], rig.project_mirror(ahead_c[None])[0] - seeds[1])
-    r_px = (_r_px(rig, base_c, p.radius_mm), _r_px(rig, rig.mirror.reflect(base_c), p.radius_mm))
+    dirs = (rig.project_direct(ahead_c[None])[0] - seeds[0], rig.project_mirror(ahead_c[None])[0] - seeds[1])
+    views = rig.views()
+    r_px = tuple(_r_px(v, cam.f_px, np.zeros(3), p.radius_mm) for v in views)
     names = ("direct", "mirror")
     cls = []
     for v in range(2):
@@ -135,20 +137,18 @@ def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams, background: np.
     for q in pts:
         t = G.unit(np.gradient(q, axis=0))
         nrms.append(np.stack([-t[:, 1], t[:, 0]], axis=1))
-    i, pm = ST.match_epipolar(pts[0], pts[1], rig.epipole, p.min_sin)
+    lines = None if rig.wall is None else ST.epipolar_lines(views, pts[0], np.zeros(3))
+    i, pm = ST.match_epipolar(pts[0], pts[1], rig.epipole, p.min_sin, lines)
     if i.size < p.min_matches:
         return fail(f"too few epipolar matches ({i.size} < {p.min_matches})", centerlines=tuple(cls))
-    Pd, Pm = rig.P_direct_cath(), rig.P_mirror_cath()
-    X = G.triangulate_dlt(Pd, Pm, pts[0][i], pm)
+    X = ST.triangulate(views, pts[0][i], pm)
     ok = X[:, 2] > 0
     X = X[ok]
     if len(X) < p.min_matches:
         return fail("triangulated points lie above the base mount", centerlines=tuple(cls))
-    C = rig.to_cath(np.zeros(3))
-    Cv = rig.to_cath(rig.virtual_center())
-    fit = ST.fit_curve([Pd, Pm], pts, nrms, ends, np.array([0.0, 0.0, 1.0]), X, p.radius_mm, cam.f_px, [C, Cv],
+    fit = ST.fit_curve(views, pts, nrms, ends, np.array([0.0, 0.0, 1.0]), X, p.radius_mm, cam.f_px,
                        p.n_ctrl, p.smooth, iterations=p.iterations, cap_mm=p.tip_cap_mm)
-    tip = ST.tip_arcs(fit, [Pd, Pm], pts, ends, [C, Cv], p.radius_mm, cam.f_px, p.tip_cap_mm)
+    tip = ST.tip_arcs(fit, views, pts, ends, p.radius_mm, cam.f_px, p.tip_cap_mm)
     length, tip_flag = _tip_length(tip, p)
     Xs, T, _ = ST.arc_length_samples(fit, p.n_samples, length)
     Rk = ST.bishop_frames(T)

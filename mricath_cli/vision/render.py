@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _geometry as G
+from .refraction import FlatWall  # noqa: F401  (the wall's geometry, shared with reconstruct)
 from .rig import Rig
 
 
@@ -71,12 +72,29 @@ class Board:
 
     Board coordinates: inner corner (i, j) at (i·square, j·square, 0); the square cell
     (0, 0) (outside corner (0, 0)) is black; cell (ci, cj) is black when ci + cj is even.
+    A ChArUco board (``kind`` "charuco") has the same squares and ArUco markers of side
+    ``marker_mm`` from ``dictionary`` in the white ones (OpenCV's layout: inner corner
+    ID k is (i, j) = (k mod nx, k div nx), as :meth:`object_points` orders them).
     """
 
     nx: int = 9
     ny: int = 6
     square_mm: float = 6.0
     margin_mm: float = 4.0
+    kind: str = "chessboard"  # or "charuco"
+    marker_mm: float = 0.0
+    dictionary: str = ""
+
+    def charuco(self):
+        """The OpenCV ``CharucoBoard`` ((nx + 1) × (ny + 1) squares)."""
+        import cv2
+
+        d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
+        return cv2.aruco.CharucoBoard((self.nx + 1, self.ny + 1), self.square_mm, self.marker_mm, d)
+
+    def pattern(self, square_px: int = 200) -> np.ndarray:
+        """The ChArUco squares and markers as an 8-bit image, ``square_px`` per square (top left: the outer corner of cell (0, 0))."""
+        return self.charuco().generateImage(((self.nx + 1) * square_px, (self.ny + 1) * square_px), marginSize=0, borderBits=1)
 
     def object_points(self) -> np.ndarray:
         j, i = np.mgrid[0:self.ny, 0:self.nx]
@@ -370,69 +388,34 @@ def board_layer(K, Hmat, board: Board, scene: Scene, w, h, wall: "FlatWall | Non
     sq, mg = board.square_mm, board.margin_mm
     on_plate = (bu >= -sq - mg) & (bu <= board.nx * sq + mg) & (bv >= -sq - mg) & (bv <= board.ny * sq + mg)
     in_sq = (bu >= -sq) & (bu <= board.nx * sq) & (bv >= -sq) & (bv <= board.ny * sq)
-    ci = np.floor(bu / sq).astype(np.int64) + 1
-    cj = np.floor(bv / sq).astype(np.int64) + 1
-    black = ((ci + cj) % 2 == 0) & in_sq
+    if board.kind == "charuco":  # squares and markers from OpenCV's own drawing (edges on its pixel grid)
+        pat = _charuco_pattern(board)
+        ppm = (pat.shape[1] / (board.nx + 1)) / sq
+        px = np.clip(np.floor((bu + sq) * ppm).astype(np.int64), 0, pat.shape[1] - 1)
+        py = np.clip(np.floor((bv + sq) * ppm).astype(np.int64), 0, pat.shape[0] - 1)
+        black = (pat[py, px] < 128) & in_sq
+    else:
+        ci = np.floor(bu / sq).astype(np.int64) + 1
+        cj = np.floor(bv / sq).astype(np.int64) + 1
+        black = ((ci + cj) % 2 == 0) & in_sq
     val = np.where(black, scene.board_black_dn, np.where(in_sq, scene.board_white_dn, scene.board_plate_dn)).astype(np.float32)
     m = on_plate
     return _splat(kx[m], ky[m], val[m], np.zeros(int(m.sum())), ss, w, h)
 
 
+_PATTERNS: dict = {}
+
+
+def _charuco_pattern(board: Board) -> np.ndarray:
+    key = (board.nx, board.ny, board.square_mm, board.marker_mm, board.dictionary)
+    if key not in _PATTERNS:
+        _PATTERNS[key] = board.pattern()
+    return _PATTERNS[key]
+
+
 def _app(ctx: RenderContext, X):
     """Camera-frame points as a pinhole sees them behind the context's wall (unchanged without one)."""
     return X if ctx.wall is None else ctx.wall.apparent(X)
-
-
-@dataclass(frozen=True)
-class FlatWall:
-    """A flat tank wall between the camera (in air, n = 1) and the water: its outer face is the plane
-    wᵀX = distance_mm (camera frame, w unit, pointing into the tank), ``thickness_mm`` of glass.
-
-    ``trace`` follows rays from the camera through both faces (Snell's law in vector form);
-    ``apparent`` maps a point in the water to the point at the same depth on the air-side ray that
-    reaches it (found by bisection on the in-plane angle: the radial offset D tanθ₀ + T tanθ₁ +
-    (h − D − T) tanθ₂ is monotone in sin θ₀), so a pinhole render of the apparent scene is the
-    refracted image.
-    """
-
-    normal: np.ndarray
-    distance_mm: float
-    thickness_mm: float
-    n_glass: float
-    n_water: float
-
-    @staticmethod
-    def _refract(v, w, eta):
-        c = (v * w).sum(-1, keepdims=True)
-        k = 1.0 - eta ** 2 * (1.0 - c ** 2)
-        return G.unit(eta * v + (np.sqrt(np.maximum(k, 0.0)) - eta * c) * w)
-
-    def trace(self, dirs) -> tuple[np.ndarray, np.ndarray]:
-        """Rays from the camera centre along ``dirs`` (N, 3): (points on the inner face, directions in water)."""
-        w = G.unit(np.asarray(self.normal, float))
-        v0 = G.unit(np.asarray(dirs, float))
-        p1 = v0 * (self.distance_mm / (v0 @ w))[:, None]
-        v1 = self._refract(v0, w, 1.0 / self.n_glass)
-        p2 = p1 + v1 * (self.thickness_mm / (v1 @ w))[:, None]
-        return p2, self._refract(v1, w, self.n_glass / self.n_water)
-
-    def apparent(self, X) -> np.ndarray:
-        X = np.asarray(X, float)
-        w = G.unit(np.asarray(self.normal, float))
-        h = X @ w
-        radial = X - h[:, None] * w
-        rho = np.linalg.norm(radial, axis=1)
-        u = radial / np.maximum(rho, 1e-300)[:, None]
-        D, T = self.distance_mm, self.thickness_mm
-        lo, hi = np.zeros_like(rho), np.full_like(rho, 0.999)
-        for _ in range(60):
-            s0 = 0.5 * (lo + hi)
-            s1, s2 = s0 / self.n_glass, s0 / self.n_water
-            r = D * s0 / np.sqrt(1 - s0 ** 2) + T * s1 / np.sqrt(1 - s1 ** 2) + (h - D - T) * s2 / np.sqrt(1 - s2 ** 2)
-            lo, hi = np.where(r < rho, s0, lo), np.where(r < rho, hi, s0)
-        s0 = 0.5 * (lo + hi)
-        v0 = np.sqrt(1 - s0 ** 2)[:, None] * w + s0[:, None] * u
-        return v0 * (X[:, 2] / v0[:, 2])[:, None]
 
 
 def _composite(img, layer, gain=1.0, clip_alpha=None):

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _geometry as G
+from .refraction import FlatWall
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,7 @@ class Rig:
     mirror: Mirror
     R_cam_cath: np.ndarray = field(default_factory=lambda: np.eye(3))
     t_cam_cath: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    wall: FlatWall | None = None  # a flat tank wall (camera frame) the views refract through; None: none
 
     # -- frames ---------------------------------------------------------------------------
     def to_cam(self, X_cath) -> np.ndarray:
@@ -127,10 +129,21 @@ class Rig:
         return self.P_mirror @ self.T_cam_cath
 
     def project_direct(self, X_cam) -> np.ndarray:
-        return self.camera.project(X_cam)
+        """Observed pixels of camera-frame points (through the wall when there is one)."""
+        X_cam = np.asarray(X_cam, float)
+        return self.camera.project(X_cam) if self.wall is None else self.wall.project(self.camera.K, self.camera.dist, X_cam)
 
     def project_mirror(self, X_cam) -> np.ndarray:
-        return self.camera.project(self.mirror.reflect(X_cam))
+        return self.project_direct(self.mirror.reflect(X_cam))
+
+    def views(self) -> tuple["PinholeView | RefractedView", "PinholeView | RefractedView"]:
+        """The (direct, mirror) views on ideal pixels, acting on catheter-frame points: the projection
+        matrices K[I|0]·T and K[I − 2nnᵀ | 2dn]·T, or, behind a wall, the refracted projections."""
+        if self.wall is None:
+            return (PinholeView(self.P_direct_cath(), self.to_cath(np.zeros(3))),
+                    PinholeView(self.P_mirror_cath(), self.to_cath(self.virtual_center())))
+        K, R, t = self.camera.K, self.R_cam_cath, self.t_cam_cath
+        return RefractedView(K, R, t, self.wall, None), RefractedView(K, R, t, self.wall, self.mirror)
 
     @property
     def epipole(self) -> np.ndarray:
@@ -149,7 +162,7 @@ class Rig:
         if m.outline_px is not None:
             return self.camera.undistort(np.asarray(m.outline_px, float))
         if m.center is not None and m.half_u > 0:
-            return self.camera.project_ideal(m.corners())
+            return self.camera.project_ideal(m.corners()) if self.wall is None else self.wall.project(self.camera.K, None, m.corners())
         return None
 
     def virtual_center(self) -> np.ndarray:
@@ -172,3 +185,94 @@ def mirror_from_world(R_cam_w, t_cam_w, center_w, normal_w, up_w, width_mm, heig
     if d < 0:
         n, d = -n, -d
     return Mirror(n, d, c, u, v, 0.5 * float(width_mm), 0.5 * float(height_mm), float(reflectance))
+
+
+@dataclass(frozen=True)
+class PinholeView:
+    """One view as a 3×4 projection ``P`` (catheter frame → ideal pixels) with its (real or
+    virtual) centre: what :mod:`.stereo` needs of a view."""
+
+    P: np.ndarray
+    center: np.ndarray
+
+    def project(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """(ideal pixels (N, 2), depth p₃·X̃ (N,)) of catheter-frame points."""
+        Xh = G.to_h(X) @ self.P.T
+        return Xh[:, :2] / Xh[:, 2:3], Xh[:, 2]
+
+    def rows(self, X, pts, nrm) -> np.ndarray:
+        """(N, 4) rows g with g·[Y; 1] ≈ m·(π(Y) − x) in pixels near the points ``X`` (N, 3): the plane through
+        the centre and the line through ``pts`` x of unit normals ``nrm`` m, over the depth at X."""
+        P = self.P
+        _, w = self.project(X)
+        g = nrm[:, 0:1] * (P[0] - pts[:, 0:1] * P[2]) + nrm[:, 1:2] * (P[1] - pts[:, 1:2] * P[2])
+        return g / w[:, None]
+
+    def view_dirs(self, X) -> np.ndarray:
+        """Unit directions of the viewing rays at ``X`` (N, 3)."""
+        return G.unit(np.asarray(X, float) - self.center)
+
+    def rays(self, uv) -> tuple[np.ndarray, np.ndarray]:
+        """Rays (origins, unit directions; catheter frame) of ideal pixels ``uv``."""
+        M = self.P[:, :3]
+        d = G.unit(G.to_h(np.asarray(uv, float)) @ np.linalg.inv(M).T)
+        return np.broadcast_to(self.center, d.shape).copy(), d
+
+
+@dataclass(frozen=True)
+class RefractedView:
+    """One view through a flat tank wall (:mod:`.refraction`), on catheter-frame points: the direct
+    view (``mirror`` None) or the mirror view (the point's reflection X′ seen through the wall)."""
+
+    K: np.ndarray
+    R_cam_cath: np.ndarray
+    t_cam_cath: np.ndarray
+    wall: FlatWall
+    mirror: Mirror | None
+
+    def _cam(self, X) -> np.ndarray:
+        Y = np.asarray(X, float) @ self.R_cam_cath.T + self.t_cam_cath
+        return Y if self.mirror is None else self.mirror.reflect(Y)
+
+    def project(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """(ideal pixels, effective depth: f over the local px per mm, :meth:`FlatWall.effective_depth`)."""
+        v0, depth = self.wall.air_dirs_and_depth(self._cam(X))
+        return G.project(self.K, None, v0), depth
+
+    def _uv(self, X) -> np.ndarray:
+        return G.project(self.K, None, self.wall.air_dirs(self._cam(X)))
+
+    def jacobian(self, X, h_mm: float = 1e-3, uv=None) -> np.ndarray:
+        """(N, 2, 3) ∂pixel/∂X (forward differences of 1 µm; the projection is smooth, its second
+        derivative ~f/Z² px/mm², so the error is ~1e-9 of the first)."""
+        X = np.asarray(X, float)
+        uv = self._uv(X) if uv is None else uv
+        J = np.empty((len(X), 2, 3))
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = h_mm
+            J[:, :, k] = (self._uv(X + e) - uv) / h_mm
+        return J
+
+    def rows(self, X, pts, nrm) -> np.ndarray:
+        """(N, 4) rows g with g·[Y; 1] = m·(π(X) − x) + m·J(Y − X): the residual linearised at ``X``."""
+        X = np.asarray(X, float)
+        uv = self._uv(X)
+        gx = np.einsum("ni,nij->nj", nrm, self.jacobian(X, uv=uv))
+        r0 = ((uv - pts) * nrm).sum(1)
+        return np.column_stack([gx, r0 - (gx * X).sum(1)])
+
+    def view_dirs(self, X) -> np.ndarray:
+        """Unit directions of the (water-side; in the mirror view reflected) viewing rays at ``X``."""
+        v = self.wall.water_dirs(self._cam(X))
+        if self.mirror is not None:
+            v = G.reflect_directions(v, self.mirror.normal)
+        return v @ self.R_cam_cath
+
+    def rays(self, uv) -> tuple[np.ndarray, np.ndarray]:
+        """Refracted rays (origins on the wall's inner face, unit directions; catheter frame; in the mirror
+        view reflected) of ideal pixels ``uv``."""
+        o, v = self.wall.back_project(self.K, uv)
+        if self.mirror is not None:
+            o, v = self.mirror.reflect(o), G.reflect_directions(v, self.mirror.normal)
+        return (o - self.t_cam_cath) @ self.R_cam_cath, v @ self.R_cam_cath

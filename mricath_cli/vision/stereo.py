@@ -6,7 +6,11 @@
   (|sin| of the angle between the line and either curve < ``min_sin``) are dropped, since
   triangulation is ill-conditioned where the curve runs along the epipolar lines; of
   several crossings the one nearest in relative arc length is kept (monotone order).
-* **Triangulation**: linear DLT with P = K[I|0] and the improper P_v = K[I − 2nnᵀ | 2dn].
+* **Triangulation**: linear DLT with P = K[I|0] and the improper P_v = K[I − 2nnᵀ | 2dn]; behind
+  a tank wall (:mod:`.refraction`) the midpoints of the two refracted rays, matched along each
+  direct point's epipolar curve (:func:`epipolar_lines`). The views are objects
+  (:class:`~mricath_cli.vision.rig.PinholeView`, :class:`~mricath_cli.vision.rig.RefractedView`):
+  the fit below only projects through them and asks for linearised residual rows.
 * **Curve fit.** The centreline is a clamped cubic B-spline X(τ) = Σ B_j(τ) C_j in the
   catheter frame with C_0 = 0 (the base mount) and C_1 = α ẑ (the clamp direction). It is
   started from the triangulated points and refined by alternating (i) assignment of every
@@ -60,11 +64,13 @@ def _design(tau, knots, M, k=3):
     return BSpline.design_matrix(tau, knots, k).toarray()[:, :M]
 
 
-def match_epipolar(xd, xm, e_h, min_sin: float = 0.3):
-    """Indices and mirror positions of epipolar matches (see module doc). ``xd``, ``xm`` ideal pixels."""
+def match_epipolar(xd, xm, e_h, min_sin: float = 0.3, lines=None):
+    """Indices and mirror positions of epipolar matches (see module doc). ``xd``, ``xm`` ideal pixels;
+    ``lines`` (Nd, 3, a² + b² = 1): each direct point's epipolar line where it is not the line through
+    ``e_h`` (behind a tank wall: :func:`epipolar_lines`)."""
     if len(xd) < 2 or len(xm) < 2:
         return np.zeros(0, int), np.zeros((0, 2))
-    L = G.line_through(e_h, xd)  # (Nd, 3)
+    L = G.line_through(e_h, xd) if lines is None else lines  # (Nd, 3)
     D = L @ G.to_h(xm).T  # signed distances (Nd, Nm)
     cross = (D[:, :-1] * D[:, 1:]) <= 0
     cross &= ~((D[:, :-1] == 0) & (D[:, 1:] == 0))
@@ -92,17 +98,34 @@ def match_epipolar(xd, xm, e_h, min_sin: float = 0.3):
     return i[sel], pm[sel]
 
 
-def _proj(P, X):
-    Xh = G.to_h(X) @ P.T
-    return Xh[:, :2] / Xh[:, 2:3], Xh[:, 2]
+def epipolar_lines(views, xd, center, half_range_mm: float = 150.0) -> np.ndarray:
+    """Each direct pixel's epipolar curve in the mirror view, as the line (N, 3, a² + b² = 1) through
+    the mirror projections of two points of its (refracted) ray, ``half_range_mm`` either side of the
+    ray's point nearest ``center`` (catheter frame; e.g. the base mount): behind a flat wall the
+    curves are not lines through one epipole, but nearly straight over the catheter's extent."""
+    o, v = views[0].rays(xd)
+    lam = ((center - o) * v).sum(1)
+    a = views[1].project(o + (lam - half_range_mm)[:, None] * v)[0]
+    b = views[1].project(o + (lam + half_range_mm)[:, None] * v)[0]
+    L = np.cross(G.to_h(a), G.to_h(b))
+    return L / np.linalg.norm(L[:, :2], axis=1, keepdims=True)
 
 
-def _nearest_tau(P, ctrl, knots, pts, n_dense=400):
+def triangulate(views, xd, xm) -> np.ndarray:
+    """3D points (catheter frame) of matched ideal pixels: the linear DLT for pinhole views, else the
+    midpoints of the refracted rays' common perpendiculars (exact for matching rays)."""
+    if all(hasattr(v, "P") for v in views):
+        return G.triangulate_dlt(views[0].P, views[1].P, xd, xm)
+    (o1, v1), (o2, v2) = views[0].rays(xd), views[1].rays(xm)
+    return G.triangulate_rays(o1, v1, o2, v2)
+
+
+def _nearest_tau(view, ctrl, knots, pts, n_dense=400):
     tau = np.linspace(0, 1, n_dense)
     Xd = _design(tau, knots, len(ctrl)) @ ctrl
     from scipy.spatial import cKDTree
 
-    uv, _ = _proj(P, Xd)
+    uv, _ = view.project(Xd)
     dist, k = cKDTree(uv).query(pts)
     # refine on the adjacent segments
     k0 = np.clip(k - 1, 0, n_dense - 2)
@@ -136,29 +159,29 @@ def tip_overhang_mm(radius_mm, cap_mm, cos_view):
     return float(np.hypot(radius_mm * cos_view, cap_mm * sin_view) - cap_mm * sin_view)
 
 
-def _end_target(P, C, end, cc, radius_mm, f_px, cap_mm=0.0):
+def _end_target(view, C, end, radius_mm, f_px, cap_mm=0.0):
     """Where the tip's apex (the curve's end) should project, given the observed visible end:
     the visible end reaches :func:`tip_overhang_mm` beyond it along the projected tangent."""
     Xtip, ttip = C[-1], G.unit(C[-1] - C[-2])
-    uv_tip, wt = _proj(P, Xtip[None])
-    uv_ahead, _ = _proj(P, (Xtip + ttip)[None])
+    uv_tip, wt = view.project(Xtip[None])
+    uv_ahead, _ = view.project((Xtip + ttip)[None])
     u2 = G.unit(uv_ahead[0] - uv_tip[0])
-    cosv = abs(float(ttip @ G.unit(Xtip - cc)))
+    cosv = abs(float(ttip @ view.view_dirs(Xtip[None])[0]))
     if cap_mm == 0:  # (kept in this form: bit-identical to the flat-cut model before the cap was added)
         r_px = f_px * radius_mm / abs(wt[0])
         return end - r_px * cosv * u2, float(wt[0])
     return end - f_px / abs(wt[0]) * tip_overhang_mm(radius_mm, cap_mm, cosv) * u2, float(wt[0])
 
 
-def fit_curve(P_views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_px, cam_centers,
+def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_px,
               n_ctrl: int = 14, smooth: float = 0.02, end_weight: float = 3.0, iterations: int = 8,
               cap_mm: float = 0.0) -> CurveFit:
     """Fit the clamped B-spline to both views (module doc). All geometry in the catheter frame.
 
-    ``P_views``: two 3×4 matrices (catheter frame → ideal pixels); ``pts_views``/``nrm_views``:
-    2D centreline points and unit normals; ``ends``: observed visible ends (2,) per view;
-    ``X_init``: (K, 3) initial 3D points (triangulated), ordered from the base;
-    ``cam_centers``: the (real, virtual) camera centres in the catheter frame.
+    ``views``: the (direct, mirror) views (:meth:`~mricath_cli.vision.rig.Rig.views`: catheter frame →
+    ideal pixels, pinhole or refracted through a tank wall); ``pts_views``/``nrm_views``: 2D
+    centreline points and unit normals; ``ends``: observed visible ends (2,) per view;
+    ``X_init``: (K, 3) initial 3D points (triangulated), ordered from the base.
     """
     M = n_ctrl
     knots = _knots(M)
@@ -205,21 +228,19 @@ def fit_curve(P_views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, 
     scale = None
     for it in range(iterations):
         rows, rhs = [], []
-        for P, pts, nrm, end, cc in zip(P_views, pts_views, nrm_views, ends, cam_centers):
-            tau, _ = _nearest_tau(P, C, knots, pts)
+        for view, pts, nrm, end in zip(views, pts_views, nrm_views, ends):
+            tau, _ = _nearest_tau(view, C, knots, pts)
             Bv = _design(tau, knots, M)
             X = Bv @ C
-            _, w = _proj(P, X)
-            g = nrm[:, 0:1] * (P[0] - pts[:, 0:1] * P[2]) + nrm[:, 1:2] * (P[1] - pts[:, 1:2] * P[2])  # (N, 4)
-            g = g / w[:, None]
+            g = view.rows(X, pts, nrm)  # (N, 4): the linearised point-to-tangent-line distances, px
             A = np.einsum("nc,ncp->np", g[:, :3], lin_map(Bv))
             rows.append(A)
             rhs.append(-g[:, 3])
             # end constraint with the end-disk correction
-            e, wt = _end_target(P, C, end, cc, radius_mm, f_px, cap_mm)
+            e, _ = _end_target(view, C, end, radius_mm, f_px, cap_mm)
             B1 = _design(np.array([1.0]), knots, M)
             for k in range(2):
-                gk = (P[k] - e[k] * P[2]) / wt
+                gk = view.rows(C[-1:], e[None], np.eye(2)[k:k + 1])[0]
                 rows.append(end_weight * (gk[:3] @ lin_map(B1)[0])[None])
                 rhs.append(np.array([-end_weight * gk[3]]))
         A = np.vstack(rows)
@@ -235,12 +256,12 @@ def fit_curve(P_views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, 
     # residuals
     rms, mx, endr = [], [], []
     Xtip = C[-1]
-    for P, pts, end, cc in zip(P_views, pts_views, ends, cam_centers):
-        _, d = _nearest_tau(P, C, knots, pts)
+    for view, pts, end in zip(views, pts_views, ends):
+        _, d = _nearest_tau(view, C, knots, pts)
         rms.append(float(np.sqrt(np.mean(d ** 2))))
         mx.append(float(d.max()))
-        e, _ = _end_target(P, C, end, cc, radius_mm, f_px, cap_mm)
-        endr.append(float(np.linalg.norm(_proj(P, Xtip[None])[0][0] - e)))
+        e, _ = _end_target(view, C, end, radius_mm, f_px, cap_mm)
+        endr.append(float(np.linalg.norm(view.project(Xtip[None])[0][0] - e)))
     tau = np.linspace(0, 1, 2001)
     Xd = _design(tau, knots, M) @ C
     L = float(np.linalg.norm(np.diff(Xd, axis=0), axis=1).sum())
@@ -268,7 +289,7 @@ class TipEstimate:
     lateral_px: tuple[float, float]  # distance of each view's tip target from the projected curve
 
 
-def tip_arcs(fit: CurveFit, P_views, pts_views, ends, cam_centers, radius_mm, f_px, cap_mm=0.0,
+def tip_arcs(fit: CurveFit, views, pts_views, ends, radius_mm, f_px, cap_mm=0.0,
              extend_mm=10.0) -> TipEstimate:
     """The tip seen by each view, as an arc length along the fitted 3D curve.
 
@@ -282,12 +303,12 @@ def tip_arcs(fit: CurveFit, P_views, pts_views, ends, cam_centers, radius_mm, f_
     length per mm, over f/Z) says how well each view sees it — a tip pointing along a viewing ray
     (gain → 0) cannot fix its own end.
     """
-    tau_cut = min(float(_nearest_tau(P, fit.ctrl, fit.knots, pts[-1:])[0][0]) for P, pts in zip(P_views, pts_views))
+    tau_cut = min(float(_nearest_tau(view, fit.ctrl, fit.knots, pts[-1:])[0][0]) for view, pts in zip(views, pts_views))
     X, s, _ = _extended(fit, extend_mm + fit.length_mm * (1 - tau_cut), tau_cut=max(tau_cut, 0.5))
     arcs, gains, lats = [], [], []
-    for P, end, cc in zip(P_views, ends, cam_centers):
-        e, w = _end_target(P, fit.ctrl, end, cc, radius_mm, f_px, cap_mm)
-        uv, _ = _proj(P, X)
+    for view, end in zip(views, ends):
+        e, w = _end_target(view, fit.ctrl, end, radius_mm, f_px, cap_mm)
+        uv, _ = view.project(X)
         a, b = uv[:-1], uv[1:]
         ab = b - a
         t = np.clip(((e - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-18), 0, 1)
