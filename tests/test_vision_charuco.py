@@ -76,3 +76,15 @@ def test_a_lost_marker_is_filled_in_and_a_lone_view_is_no_pair(scene):
     assert CB.find_boards(hidden, board) == []
     with pytest.raises(CB.BoardNotFound):
         CB.pair_views(hidden, [], board, rig.camera.K, None)
+
+
+def test_pattern_is_opencvs_layout_for_any_ratio():
+    """Square (0, 0) black, its neighbours white with a marker inside; a marker/square ratio that trips
+    OpenCV's drawing at 200 px per square (7 / 5.2 mm) is drawn at the next size that works."""
+    b = R.Board(8, 5, 7.0, 4.0, "charuco", 5.2, "DICT_4X4_50")
+    pat = b.pattern()
+    sp = pat.shape[1] // 9
+    assert pat.shape == (6 * sp, 9 * sp)
+    assert pat[sp // 10, sp // 10] < 128 and pat[sp // 10, sp + sp // 20] > 128  # black cell, white margin of a marker cell
+    inner = pat[sp // 2 - sp // 4:sp // 2 + sp // 4, sp + sp // 4:2 * sp - sp // 4]
+    assert inner.min() < 128  # the marker's black border and bits

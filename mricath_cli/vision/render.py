@@ -93,8 +93,18 @@ class Board:
         return cv2.aruco.CharucoBoard((self.nx + 1, self.ny + 1), self.square_mm, self.marker_mm, d)
 
     def pattern(self, square_px: int = 200) -> np.ndarray:
-        """The ChArUco squares and markers as an 8-bit image, ``square_px`` per square (top left: the outer corner of cell (0, 0))."""
-        return self.charuco().generateImage(((self.nx + 1) * square_px, (self.ny + 1) * square_px), marginSize=0, borderBits=1)
+        """The ChArUco squares and markers as an 8-bit image, about ``square_px`` per square (top left: the
+        outer corner of cell (0, 0)); the first size from there that OpenCV draws (some marker/square
+        ratios trip an assertion in ``generateImage``)."""
+        import cv2
+
+        cb = self.charuco()
+        for sp in range(square_px, square_px + 64):
+            try:
+                return cb.generateImage(((self.nx + 1) * sp, (self.ny + 1) * sp), marginSize=0, borderBits=1)
+            except cv2.error:
+                continue
+        raise ValueError(f"OpenCV cannot draw a ChArUco board of square {self.square_mm} mm and marker {self.marker_mm} mm")
 
     def object_points(self) -> np.ndarray:
         j, i = np.mgrid[0:self.ny, 0:self.nx]
