@@ -12,26 +12,47 @@ variables for its own process before numpy loads (``main.py``).
 from __future__ import annotations
 
 import functools
+import threading
 
-_controller = None
+_libs = None
+_inside = threading.local()
 
 
-def _get_controller():
-    """A cached ``ThreadpoolController`` (inspecting the loaded libraries costs ~1 ms; a limit ~10 µs)."""
-    global _controller
-    if _controller is None:
+def _blas_libs():
+    """The BLAS library controllers of threadpoolctl, found once (inspecting the loaded libraries costs ~1 ms)."""
+    global _libs
+    if _libs is None:
         from threadpoolctl import ThreadpoolController
 
-        _controller = ThreadpoolController()
-    return _controller
+        _libs = ThreadpoolController().select(user_api="blas").lib_controllers
+    return _libs
 
 
 def single_threaded(fn):
-    """Run ``fn`` with BLAS limited to one thread (nested calls keep the limit), then restore it."""
+    """Run ``fn`` with BLAS limited to one thread (nested calls keep the limit), then restore it.
+
+    Only libraries not already at one thread are touched, through threadpoolctl's cached
+    library controllers (a few µs per call, against ~15 µs for ``ThreadpoolController.limit``,
+    which matters for the 3R single solve of ~35 µs). Nested calls in the same thread skip
+    the check.
+    """
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        with _get_controller().limit(limits=1, user_api="blas"):
+        if getattr(_inside, "depth", 0):
             return fn(*args, **kwargs)
+        changed = []
+        for lib in _blas_libs():
+            n = lib.get_num_threads()
+            if n != 1:
+                lib.set_num_threads(1)
+                changed.append((lib, n))
+        _inside.depth = 1
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            _inside.depth = 0
+            for lib, n in changed:
+                lib.set_num_threads(n)
 
     return wrapper

@@ -253,10 +253,13 @@ def _thread_pool(threads: int):
 
 def _run_ranges(solve_range, B: int, args) -> None:
     """Solve cases 0..B−1 with ``solve_range``: on this thread, or in ranges over numba's thread count."""
+    if B <= SERIAL_MAX_BATCH:  # before asking numba for its thread count (a few µs: the 3R single solve is ~35 µs)
+        solve_range(0, B, *args)
+        return
     import numba
 
     threads = numba.get_num_threads()
-    if B <= SERIAL_MAX_BATCH or threads <= 1:
+    if threads <= 1:
         solve_range(0, B, *args)
         return
     size = max(SERIAL_MAX_BATCH // 4, -(-B // (TASKS_PER_THREAD * threads)))
