@@ -101,6 +101,26 @@ def test_implicit_derivative_matches_finite_differences(request, n, cat_name):
     np.testing.assert_allclose(sens.dtheta_du[0], dth, atol=1e-6 * np.abs(sens.dtheta_du).max())
 
 
+@pytest.mark.parametrize("s_frac", [1.0, 0.55, 0.0])
+def test_tip_position_jacobian_is_the_body_jacobian_in_world(catheter, rng, s_frac):
+    """J_x = R J^b[v] (eqs. 3–6) at random θ, at the tip, inside a link and at the base; FD of x as a third check."""
+    from mricath_cli.physics.inverse import tip_position_jacobian
+    from mricath_cli.physics.prb import body_jacobian
+
+    m = PRBModel.uniform(catheter.tube, 4).broadcast(3)
+    th = rng.normal(scale=0.4, size=(3, 4, 3))
+    s = s_frac * catheter.length_mm
+    x, Jx = tip_position_jacobian(m, th, s)
+    xf, R = forward_kinematics(m, th, [s])
+    Jb = body_jacobian(m, th, [s])[:, 0, :3]
+    np.testing.assert_allclose(x, xf[:, 0], atol=1e-12)
+    np.testing.assert_allclose(Jx, R[:, 0] @ Jb, atol=1e-12)
+    h, e = 1e-6, np.zeros((3, 12))
+    e[:, 5] = h
+    fd = (forward_kinematics(m, th + e.reshape(3, 4, 3), [s])[0] - forward_kinematics(m, th - e.reshape(3, 4, 3), [s])[0])[:, 0] / (2 * h)
+    np.testing.assert_allclose(Jx[:, :, 5], fd, atol=1e-6)
+
+
 def test_tip_jacobian_has_the_no_torque_about_b0_null_vector(catheter):
     """Currents with R M u0 ∥ B0 make no torque: dx/du u0 = 0, so dx/du has rank 2."""
     m = PRBModel.uniform(catheter.tube, 3)

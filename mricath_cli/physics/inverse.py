@@ -42,7 +42,8 @@ import numpy as np
 from .catheter import Catheter
 from .equilibrium import SolverOptions, evaluate, solve_equilibrium
 from .loads import PackedLoads, WrenchArrays, pack_loads
-from .prb import PRBModel, body_jacobian, chain, forward_kinematics, link_index
+from ._so3 import hat
+from .prb import PRBModel, chain, forward_kinematics, frames_at, link_index
 
 
 # ---------------------------------------------------------------------------------------
@@ -64,16 +65,17 @@ def coil_moment_columns(catheter: Catheter) -> tuple[np.ndarray, np.ndarray, np.
     return np.asarray(s, float), np.asarray(m, float).reshape(-1, 3), np.asarray(k, int)
 
 
-def residual_current_derivative(model: PRBModel, catheter: Catheter, theta: np.ndarray) -> np.ndarray:
+def residual_current_derivative(model: PRBModel, catheter: Catheter, theta: np.ndarray, ch=None) -> np.ndarray:
     """∂r/∂u (B, 3n, n_coils) of r = Kθ − Q(θ, u), in N·mm/A (exact: r is linear in u).
 
     Column k: −W_iᵀ ((R_ℓ m_k) × b) for every joint i proximal of coil k's set ℓ,
     b = 1e-3 B0 (so that A·mm² × T gives N·mm), m_k the body moment per ampere.
+    ``ch``: the chain (eq. 2) at θ, when the caller has it.
     """
     theta = np.asarray(theta, float).reshape(-1, model.n_joints, 3)
     B, n = theta.shape[:2]
     m = model.broadcast(B)
-    ch = chain(m.lengths_mm, theta)
+    ch = chain(m.lengths_mm, theta) if ch is None else ch
     s_coil, m_coil, which = coil_moment_columns(catheter)
     nc = s_coil.size
     if nc == 0:
@@ -92,17 +94,20 @@ def residual_current_derivative(model: PRBModel, catheter: Catheter, theta: np.n
     return -dQ.reshape(B, 3 * n, catheter.n_coils)
 
 
-def tip_position_jacobian(model: PRBModel, theta: np.ndarray, s_mm: float) -> tuple[np.ndarray, np.ndarray]:
+def tip_position_jacobian(model: PRBModel, theta: np.ndarray, s_mm: float, ch=None) -> tuple[np.ndarray, np.ndarray]:
     """World position x (B, 3) of the frame at arc length ``s_mm`` and J_x = ∂x/∂θ (B, 3, 3n).
 
     J_x = R · (rows 0–2 of the body Jacobian J^b of eqs. 3–6), i.e. the world velocity
-    w × (x − P_i) of the point for every joint i proximal of it.
+    w × (x − P_i) = −(x − P_i)^ W_i of the point for every joint i proximal of it (W_i the
+    world joint bases of eq. 5). ``ch``: the chain (eq. 2) at θ, when the caller has it.
     """
     theta = np.asarray(theta, float).reshape(-1, model.n_joints, 3)
-    B = theta.shape[0]
-    x, R = forward_kinematics(model.broadcast(B), theta, [s_mm])
-    Jb = body_jacobian(model.broadcast(B), theta, [s_mm])[:, 0]  # (B, 6, 3n)
-    return x[:, 0], R[:, 0] @ Jb[:, :3]
+    B, n = theta.shape[:2]
+    ch = chain(model.broadcast(B).lengths_mm, theta) if ch is None else ch
+    x, _, j = frames_at(ch, np.full((B, 1), float(s_mm)))
+    Jx = -hat(x[:, 0, None, :] - ch.P[:, 1:, :]) @ ch.W  # (B, n, 3, 3): joint i, rows, axis a
+    Jx = Jx * (np.arange(1, n + 1)[None, :] <= j)[..., None, None]
+    return x[:, 0], np.moveaxis(Jx, 1, 2).reshape(B, 3, 3 * n)
 
 
 @dataclass
@@ -129,9 +134,10 @@ def prb_sensitivity(model: PRBModel, catheter: Catheter, theta: np.ndarray, curr
     u = np.broadcast_to(np.asarray(currents_a, float), (B, catheter.n_coils))
     loads = pack_loads(catheter, B, u, wrenches, link_lengths_mm=m.lengths_mm)
     drdth = evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, theta, loads).jacobian
-    drdu = residual_current_derivative(m, catheter, theta)
+    ch = chain(m.lengths_mm, theta)  # shared by ∂r/∂u and J_x
+    drdu = residual_current_derivative(m, catheter, theta, ch)
     dth = -np.linalg.solve(drdth, drdu)
-    x, Jx = tip_position_jacobian(m, theta, catheter.length_mm if s_mm is None else s_mm)
+    x, Jx = tip_position_jacobian(m, theta, catheter.length_mm if s_mm is None else s_mm, ch)
     return PRBSensitivity(x, Jx @ dth, dth, drdth, drdu)
 
 

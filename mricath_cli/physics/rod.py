@@ -187,6 +187,28 @@ def _cowper(nu: float, ratio: float) -> float:
 
 
 def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params: RodParams, batch: int):
+    """The nondimensional rod and its loads per segment, in three named steps: the section
+    constants, the load points, then the segment grid and the loads on it."""
+    L = catheter.length_mm
+    EI, c, d, sec = _section_constants(catheter, params)
+    pts_s, pts, spread = _load_points(catheter, currents_a, wrenches, params, batch)
+    nodes_mm = _segment_grid(L, pts_s, spread, sec, params.segments)
+    M = nodes_mm.size - 1
+    cseg, kseg = None, None
+    if sec is not None:
+        kseg = sec.index(0.5 * (nodes_mm[1:] + nodes_mm[:-1]))  # the section of each shooting segment
+        ei = sec.ei_nmm2[kseg] * params.youngs_scale
+        gj = sec.gj_nmm2[kseg] * params.shear_scale
+        cseg = np.stack([EI / ei, EI / ei, EI / gj], axis=-1)  # 0 where rigid (EI = inf)
+    bt = 1e-3 * catheter.b0 * L / EI
+    rod = _Rod(L, EI, L * np.asarray(params.intrinsic_curvature_per_mm, float), c, d, bt, hat(bt),
+               nodes_mm / L, np.diff(nodes_mm) / L, max(1, int(params.steps_per_segment)), cseg)
+    return rod, _segment_loads(catheter, rod, nodes_mm, pts_s, pts, spread, sec, kseg, batch)
+
+
+def _section_constants(catheter: Catheter, params: RodParams):
+    """EI of the nominal section, the compliances c = EI / (EI, EI, GJ), the shear/extension d (None:
+    Kirchhoff) and the sections of a segmented body (None: uniform)."""
     tube = catheter.tube
     L = catheter.length_mm
     E = tube.youngs_modulus_mpa * params.youngs_scale
@@ -209,12 +231,15 @@ def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params
         kga = params.shear_stiffness_n if params.shear_stiffness_n is not None else kappa * G * tube.area_mm2
         ea = params.extension_stiffness_n if params.extension_stiffness_n is not None else E * tube.area_mm2
         d = EI / (L**2 * np.array([kga, kga, ea]))
-    bt = 1e-3 * catheter.b0 * L / EI
+    return EI, c, d, sec
 
-    # --- load points (mm) ---------------------------------------------------------------
-    pts_s, pts = [], []  # pts: (Fw, Fb, Tw, Tb, mu) each (B, 3), physical units
+
+def _load_points(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params: RodParams, batch: int):
+    """Point loads (arc lengths; (Fw, Fb, Tw, Tb, μ) each (B, 3), physical units) and the spread coil
+    sets (a_mm, b_mm, weight (3,), μ (B, 3)); loads outside the rod are refused."""
+    L = catheter.length_mm
+    pts_s, pts, spread = [], [], []
     z = np.zeros((batch, 3))
-    spread = []  # (a_mm, b_mm, weight_n (3,), mu (B,3))
     if catheter.coil_sets:
         cs_s, cs_f, cs_mu = coil_points(catheter, currents_a, batch)
         for i, cs in enumerate(catheter.coil_sets):
@@ -235,8 +260,12 @@ def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params
     for s in pts_s + [x for sp in spread for x in sp[:2]]:
         if not (-1e-9 * L <= s <= L * (1 + 1e-9)):
             raise ValueError(f"load at s = {s} mm lies outside the rod [0, {L}] mm")
+    return pts_s, pts, spread
 
-    # --- segment grid ---------------------------------------------------------------------
+
+def _segment_grid(L: float, pts_s, spread, sec, segments: int) -> np.ndarray:
+    """Segment boundaries (mm): every load point, spread-set end and section boundary, refined so
+    that no segment is longer than L / segments."""
     breaks = {0.0, L}
     breaks.update(min(max(s, 0.0), L) for s in pts_s)
     if sec is not None:
@@ -244,7 +273,7 @@ def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params
     for a, b, *_ in spread:
         breaks.update((a, b))
     breaks = np.array(sorted(breaks))
-    hmax = L / max(1, params.segments)
+    hmax = L / max(1, segments)
     nodes = [0.0]
     for a, b in zip(breaks[:-1], breaks[1:]):
         if b - a <= 1e-12 * L:
@@ -252,18 +281,13 @@ def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params
         k = max(1, int(np.ceil((b - a) / hmax - 1e-9)))
         nodes.extend(a + (b - a) * np.arange(1, k + 1) / k)
     nodes[-1] = L
-    nodes_mm = np.array(nodes)
-    M = nodes_mm.size - 1
-    cseg, kseg = None, None
-    if sec is not None:
-        kseg = sec.index(0.5 * (nodes_mm[1:] + nodes_mm[:-1]))  # the section of each shooting segment
-        ei = sec.ei_nmm2[kseg] * params.youngs_scale
-        gj = sec.gj_nmm2[kseg] * params.shear_scale
-        cseg = np.stack([EI / ei, EI / ei, EI / gj], axis=-1)  # 0 where rigid (EI = inf)
-    rod = _Rod(L, EI, L * np.asarray(params.intrinsic_curvature_per_mm, float), c, d, bt, hat(bt),
-               nodes_mm / L, np.diff(nodes_mm) / L, max(1, int(params.steps_per_segment)), cseg)
+    return np.array(nodes)
 
-    # --- loads per segment (nondimensional) -------------------------------------------------
+
+def _segment_loads(catheter: Catheter, rod: _Rod, nodes_mm, pts_s, pts, spread, sec, kseg, batch: int) -> _Loads:
+    """Nondimensional loads per case and segment: point loads at the segment ends, distributed
+    weight, and the spread coil sets' weight and couple per unit length."""
+    L, EI, M = rod.L, rod.EI, rod.M
     sF, sT = L**2 / EI, L / EI
     arr = [np.zeros((batch, M, 3)) for _ in range(5)]
     ends = nodes_mm[1:]
@@ -287,8 +311,7 @@ def _setup(catheter: Catheter, currents_a, wrenches: WrenchArrays | None, params
             ln = (b - a)
             fd[:, inside] += w * L**3 / EI / ln
             mud[:, inside] += (np.asarray(mu, float) * L / ln)[:, None, :]
-    loads = _Loads(arr[0], arr[1], arr[2], arr[3], arr[4], fd, mud, np.ones(batch))
-    return rod, loads
+    return _Loads(arr[0], arr[1], arr[2], arr[3], arr[4], fd, mud, np.ones(batch))
 
 
 # ---------------------------------------------------------------------------------------
