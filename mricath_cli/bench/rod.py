@@ -149,11 +149,11 @@ def _trajectory_lines(cat, root_dir, s, p, quick) -> list[str]:
     U = read_currents_csv(root_dir / "currents_demo.csv", cat.coil_names)
     r = 2 if quick else 5
     tw = median_time(lambda: solve_rod(cat, U, None, s, p, warm_start=True), repeat=r) / len(U)
-    tc = median_time(lambda: solve_rod(cat, U, None, s, p), repeat=r) / len(U)
-    return [f"rod along the demo trajectory ({len(U)} cases, warm-started): {1e3 * tw:.2f} ms per case; cold "
-            f"{1e3 * tc:.2f} ms per case",
+    tc = median_time(lambda: [solve_rod(cat, U[b:b + 1], None, s, p) for b in range(len(U))], repeat=r) / len(U)
+    return [f"rod along the demo trajectory ({len(U)} cases, warm-started, one after the other): {1e3 * tw:.2f} ms "
+            f"per case; cold single solves of the same cases {1e3 * tc:.2f} ms per case",
             row("Rod along the demo trajectory", f"{1e3 * tw:.2f} ms/case", "≤ 2 ms/case",
-                f"×{tc / tw:.1f} faster than cold solves ({1e3 * tc:.2f} ms)", tw <= 2e-3)]
+                f"×{tc / tw:.2f} the speed of cold single solves ({1e3 * tc:.2f} ms)", tw <= 2e-3)]
 
 
 def _segment_lines(cat, job, quick) -> list[str]:
