@@ -173,6 +173,16 @@ def _end_target(view, C, end, radius_mm, f_px, cap_mm=0.0):
     return end - f_px / abs(wt[0]) * tip_overhang_mm(radius_mm, cap_mm, cosv) * u2, float(wt[0])
 
 
+def _least_squares(A, b) -> np.ndarray:
+    """min ‖A p − b‖₂ by the normal equations (5× faster than an SVD for these tall, smoothed
+    systems, whose condition number is ~10²), falling back to the SVD solution when AᵀA is
+    ill-conditioned (cond > 1e8, where squaring it would cost digits)."""
+    N = A.T @ A
+    if np.linalg.cond(N) < 1e8:
+        return np.linalg.solve(N, A.T @ b)
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
 def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_px,
               n_ctrl: int = 14, smooth: float = 0.02, end_weight: float = 3.0, iterations: int = 8,
               cap_mm: float = 0.0) -> CurveFit:
@@ -216,7 +226,7 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
 
     S = smooth_rows()
     A0 = lin_map(Bm).reshape(-1, 1 + 3 * (M - 2))
-    p = np.linalg.lstsq(np.vstack([A0, 0.1 * S]), np.concatenate([pts3.ravel(), np.zeros(len(S))]), rcond=None)[0]
+    p = _least_squares(np.vstack([A0, 0.1 * S]), np.concatenate([pts3.ravel(), np.zeros(len(S))]))
 
     def ctrl_of(p):
         C = np.zeros((M, 3))
@@ -247,7 +257,7 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
         b = np.concatenate(rhs)
         if scale is None:
             scale = np.sqrt(len(b))
-        p = np.linalg.lstsq(np.vstack([A, smooth * scale * S]), np.concatenate([b, np.zeros(len(S))]), rcond=None)[0]
+        p = _least_squares(np.vstack([A, smooth * scale * S]), np.concatenate([b, np.zeros(len(S))]))
         Cn = ctrl_of(p)
         delta = np.abs(Cn - C).max()
         C = Cn
@@ -351,18 +361,25 @@ def bishop_frames(T: np.ndarray, R0: np.ndarray | None = None) -> np.ndarray:
     the first is ``R0`` (default: the rotation taking ẑ to t_0 minimally, i.e. the catheter frame)."""
     S = len(T)
     R = np.empty((S, 3, 3))
-    z = np.array([0.0, 0.0, 1.0])
-    R[0] = _min_rot(z, T[0]) if R0 is None else R0
+    z = np.array([[0.0, 0.0, 1.0]])
+    R[0] = _min_rots(z, T[:1])[0] if R0 is None else R0
+    steps = _min_rots(T[:-1], T[1:])  # all the step rotations at once, then their running product
     for k in range(1, S):
-        R[k] = _min_rot(T[k - 1], T[k]) @ R[k - 1]
+        R[k] = steps[k - 1] @ R[k - 1]
     return R
 
 
-def _min_rot(a, b) -> np.ndarray:
-    v = np.cross(a, b)
-    c = float(a @ b)
-    s = np.linalg.norm(v)
-    if s < 1e-15:
-        return np.eye(3)
+def _min_rots(a, b) -> np.ndarray:
+    """The smallest rotations (K, 3, 3) taking unit vectors a (K, 3) to b (K, 3): about a × b, by
+    the angle between them (identity where they are parallel)."""
+    from ..physics._so3 import cross
+
+    v = cross(a, b)
+    c = (a * b).sum(-1)
+    s = np.linalg.norm(v, axis=-1)
+    par = s < 1e-15
     ang = np.arctan2(s, c)
-    return G.rotvec_to_matrix(v / s * ang)
+    rv = v / np.where(par, 1.0, s)[:, None] * ang[:, None]
+    out = G.rotvec_to_matrix(rv)
+    out[par] = np.eye(3)
+    return out
