@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mricath_cli.physics import rod as R
-from mricath_cli.physics._rod_kernel import condensed_step, jacobian_blocks, jacobian_sign_batch
+from mricath_cli.physics._rod_kernel import condensed_step, jacobian_blocks, jacobian_sign_parallel, jacobian_sign_serial
 from mricath_cli.physics._so3 import exp_so3
 from mricath_cli.physics.loads import LoadSet, PointWrench, stack_load_sets
 
@@ -103,9 +103,10 @@ def test_condensed_determinant_sign_tracks_the_dense_one(catheter):
             rod, ld, Y, p = _problem(catheter, 100 + seed, segments=segments)
             A, r = _blocks(rod, ld, Y, p)
             s_dense = np.linalg.slogdet(_dense(A))[0]
-            out = np.zeros(1)
-            jacobian_sign_batch(Y, *R._kernel_args(rod, ld), p.fd_step, out)
-            assert out[0] in (-1.0, 1.0)
+            out, par = np.zeros(1), np.zeros(1)
+            jacobian_sign_serial(Y, *R._kernel_args(rod, ld), p.fd_step, out)
+            jacobian_sign_parallel(Y, *R._kernel_args(rod, ld), p.fd_step, par)
+            assert out[0] in (-1.0, 1.0) and par[0] == out[0]
             ratios.add(s_dense * out[0])
         assert len(ratios) == 1, segments
 
@@ -151,5 +152,7 @@ def test_batched_rod_solves_do_not_depend_on_the_thread_count(catheter):
     finally:
         numba.set_num_threads(n0)
     assert one.converged.all()
+    single = solve_rod(catheter, U[2:3], None, s)  # one case: the serial kernel, no parallel region
     for a in ("positions_mm", "rotations", "state", "iterations", "stable", "residual"):
         assert np.array_equal(getattr(one, a), getattr(many, a)), a
+        assert np.array_equal(getattr(single, a)[0], getattr(many, a)[2]), a

@@ -36,7 +36,7 @@ import mricath_cli.physics.rod as rod, mricath_cli.physics.equilibrium as eq
 from mricath_cli.physics._threads import single_threaded
 inside = single_threaded(blas)()
 print(json.dumps({"before": before, "inside": inside, "after": blas(),
-                  "wrapped": [hasattr(f, "__wrapped__") for f in (rod.solve_rod, eq.solve_cases)]}))
+                  "wrapped": [hasattr(f, "__wrapped__") for f in (rod.solve_rod, eq._solve_cases_numpy, eq._solve_compiled_limited)]}))
 """
     d = _run(code)
     assert d["inside"] == [1] and d["after"] == d["before"] and all(d["wrapped"])

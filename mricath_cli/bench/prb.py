@@ -128,11 +128,15 @@ def _single_rows(cath, n: int, currents, quick: bool, naive: bool) -> list[str]:
     yard = _per_case_median(lambda a: _yardstick(*a, opts.tol_residual_nmm, opts.max_iter, opts.max_step_rad,
                                                  np.zeros((n, 3))), [args[i] for i in ok], rep)
     ours = _per_case_median(lambda u: solve_cases(model, cath, u), [cases[i] for i in ok], rep)  # the same cases
-    bare = _per_case_median(lambda u: solve_cases.__wrapped__(model, cath, u), [cases[i] for i in ok], rep)
+    from ..physics._threads import single_threaded
+
+    limited = single_threaded(solve_cases)
+    lim = _per_case_median(lambda u: limited(model, cath, u), [cases[i] for i in ok], rep)
     lines = [row(f"{n}R single solve, public API (solve_cases), currents only", f"{1e6 * ours:.1f} µs",
                  "≤ 2× yardstick", f"{ours / yard:.2f}× yardstick ({1e6 * yard:.1f} µs)", ours <= 2 * yard)]
-    lines.append(f"    of which the BLAS thread limit around solve_cases (_threads.single_threaded): "
-                 f"{1e6 * (ours - bare):.1f} µs; without it {1e6 * bare:.1f} µs = {bare / yard:.2f}× yardstick")
+    lines.append(f"    a single compiled solve skips the BLAS thread limit (it makes no BLAS call worth a thread); with "
+                 f"the limit around it (_threads.single_threaded, BLAS here at its own thread count) it would take "
+                 f"{1e6 * lim:.1f} µs = {lim / yard:.2f}× yardstick")
     lines.append(f"    {len(cases)} random current cases ±0.1 A, converged {conv}/{len(cases)}; agrees with the numpy path "
                  f"(max |Δθ| {dth:.1e} rad, same iterations); yardstick converged {len(ok)}/{len(cases)}, max |Δθ| {ydth:.1e} rad")
     if naive:

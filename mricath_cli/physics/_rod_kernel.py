@@ -522,29 +522,54 @@ def _newton_case(Y, args, tol, max_iter, fd_step):
     return False, it, res, work
 
 
+@njit(cache=True)
+def _newton_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
+                conv, iters, res, work):
+    args = (lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b)
+    c, it, rs, w = _newton_case(Y[k], args, tol[k], max_iter, fd_step)
+    conv[k], iters[k], res[k], work[k] = c, it, rs, w
+
+
+@njit(cache=True)
+def newton_serial(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
+                  conv, iters, res, work):
+    """:func:`_newton_case` for every case b of Y (B, M, 18) on the calling thread, in place; tol (B,) per case."""
+    for k in range(Y.shape[0]):
+        _newton_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
+                    conv, iters, res, work)
+
+
 @njit(cache=True, parallel=True)
-def newton_batch(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
-                 conv, iters, res, work):
-    """:func:`_newton_case` for every case b of Y (B, M, 18), in place; tol (B,) per case.
-
-    Cases run in parallel over numba's threads; each is independent and solved by the same
-    serial steps, so the results do not depend on the thread count.
-    """
+def newton_parallel(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
+                    conv, iters, res, work):
+    """:func:`newton_serial` with the cases in parallel over numba's threads; each case is independent
+    and solved by the same serial steps, so the results do not depend on the thread count."""
     for k in prange(Y.shape[0]):
-        args = (lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b)
-        c, it, rs, w = _newton_case(Y[k], args, tol[k], max_iter, fd_step)
-        conv[k], iters[k], res[k], work[k] = c, it, rs, w
+        _newton_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
+                    conv, iters, res, work)
+
+
+@njit(cache=True)
+def _sign_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out):
+    W, A, r, delta = _workspace(Y.shape[1])
+    _jacobian(Y[k], lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b,
+              fd_step, W, A, r)
+    ok, sign = _condensed_solve(A, r, delta)
+    out[k] = sign if ok else 0.0
+
+
+@njit(cache=True)
+def jacobian_sign_serial(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out):
+    """sign det S of the condensed shooting system per case (0 where singular), on the calling thread."""
+    for k in range(Y.shape[0]):
+        _sign_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out)
 
 
 @njit(cache=True, parallel=True)
-def jacobian_sign_batch(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out):
-    """sign det S of the condensed shooting system per case (0 where singular), cases in parallel."""
+def jacobian_sign_parallel(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out):
+    """:func:`jacobian_sign_serial` with the cases in parallel."""
     for k in prange(Y.shape[0]):
-        W, A, r, delta = _workspace(Y.shape[1])
-        _jacobian(Y[k], lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b,
-                  fd_step, W, A, r)
-        ok, sign = _condensed_solve(A, r, delta)
-        out[k] = sign if ok else 0.0
+        _sign_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out)
 
 
 @njit(cache=True)

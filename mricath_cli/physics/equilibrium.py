@@ -546,7 +546,6 @@ def _solve(lengths, k, loads: PackedLoads, theta0, opts: SolverOptions, t0: floa
     return out
 
 
-@single_threaded
 def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, options: SolverOptions | None = None,
                 warm_start: bool = False, theta0=None, batch: int | None = None) -> EquilibriumResult:
     """Solve eq. (8) for B cases of currents (B, n_coils) and/or wrenches (:class:`WrenchArrays`).
@@ -554,7 +553,10 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
     ``warm_start=False``: all cases in one vectorized call from ``theta0`` (default straight).
     ``warm_start=True``: the cases are a trajectory; each starts from the previous
     solution, so the solver follows the branch connected to the previous state.
-    BLAS is limited to one thread (:func:`._threads.single_threaded`).
+    BLAS is limited to one thread (:func:`._threads.single_threaded`) around the numpy and the
+    parallel paths. A compiled batch of up to ``SERIAL_MAX_BATCH`` cases runs on this thread and
+    makes no BLAS call worth a thread, so it skips the limit: switching a multithreaded OpenBLAS
+    down and back costs 3–35 µs, as much as the 3R solve itself.
     """
     t0 = time.perf_counter()
     opts = options or SolverOptions()
@@ -562,11 +564,26 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
         batch = (np.shape(currents_a)[0] if currents_a is not None else wrenches.batch if wrenches is not None
                  else max(1, int(np.prod(model.batch_shape))))
     if not warm_start and _compiled(batch, opts):
-        from .loads import pack_loads
+        if batch <= SERIAL_MAX_BATCH:
+            return _solve_compiled(model, catheter, currents_a, wrenches, theta0, opts, batch, t0)
+        return _solve_compiled_limited(model, catheter, currents_a, wrenches, theta0, opts, batch, t0)
+    return _solve_cases_numpy(model, catheter, currents_a, wrenches, opts, warm_start, theta0, batch)
 
-        lengths, k = _params(model, batch)
-        loads = pack_loads(catheter, batch, currents_a, wrenches, link_lengths_mm=lengths)
-        return _solve(lengths, k, loads, theta0, opts, t0)
+
+def _solve_compiled(model, catheter, currents_a, wrenches, theta0, opts: SolverOptions, batch: int, t0: float):
+    from .loads import pack_loads
+
+    lengths, k = _params(model, batch)
+    loads = pack_loads(catheter, batch, currents_a, wrenches, link_lengths_mm=lengths)
+    return _solve(lengths, k, loads, theta0, opts, t0)
+
+
+_solve_compiled_limited = single_threaded(_solve_compiled)  # the parallel ranges: one BLAS thread each
+
+
+@single_threaded
+def _solve_cases_numpy(model, catheter, currents_a, wrenches, opts: SolverOptions, warm_start: bool, theta0, batch: int):
+    """:func:`solve_cases` on the numpy path, or along a warm-started trajectory."""
     from .loads import pack_loads
 
     m = model.broadcast(batch)
@@ -579,7 +596,7 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
     t0 = time.perf_counter()
     for b in range(batch):
         r = solve_equilibrium(PRBModel(m.lengths_mm[b:b + 1], m.stiffness_nmm_per_rad[b:b + 1], m.name),
-                              loads.take(slice(b, b + 1)), th, options)
+                              loads.take(slice(b, b + 1)), th, opts)
         parts.append(r)
         if r.converged[0]:
             th = r.theta

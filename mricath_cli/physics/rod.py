@@ -525,7 +525,7 @@ def _newton(Y, rod: _Rod, ld: _Loads, p: RodParams, tol):
     unconverged. ``tol`` is a scalar or one value per case.
     Returns Y, converged, iterations, residual (max-abs), segment maps integrated.
     """
-    from ._rod_kernel import newton_batch
+    from ._rod_kernel import newton_parallel, newton_serial
 
     B = Y.shape[0]
     Y = np.array(Y, dtype=float, order="C")
@@ -534,7 +534,8 @@ def _newton(Y, rod: _Rod, ld: _Loads, p: RodParams, tol):
     res = np.zeros(B)
     work = np.zeros(B, np.int64)
     tol = np.ascontiguousarray(np.broadcast_to(np.asarray(tol, float), (B,)))
-    newton_batch(Y, *_kernel_args(rod, ld), tol, int(p.max_iter), float(p.fd_step), conv, iters, res, work)
+    run = newton_serial if B == 1 else newton_parallel  # no parallel region (and its spinning threads) for one case
+    run(Y, *_kernel_args(rod, ld), tol, int(p.max_iter), float(p.fd_step), conv, iters, res, work)
     return Y, conv, iters, res, work
 
 
@@ -697,17 +698,18 @@ def _parity(Y, rod: _Rod, ld: _Loads, p: RodParams):
     −1 flags an equilibrium of odd Morse index (unstable) reached along the path from the
     stable unloaded rod.
     """
-    from ._rod_kernel import jacobian_sign_batch
+    from ._rod_kernel import jacobian_sign_parallel, jacobian_sign_serial
 
     sgn = np.zeros(Y.shape[0])
-    jacobian_sign_batch(np.ascontiguousarray(Y), *_kernel_args(rod, ld), float(p.fd_step), sgn)
+    run = jacobian_sign_serial if Y.shape[0] == 1 else jacobian_sign_parallel
+    run(np.ascontiguousarray(Y), *_kernel_args(rod, ld), float(p.fd_step), sgn)
     key = (rod.nodes.tobytes(), rod.us.tobytes(), rod.c.tobytes(), None if rod.d is None else rod.d.tobytes(),
            rod.steps, p.fd_step, None if rod.cseg is None else rod.cseg.tobytes())
     ref = _PARITY_CACHE.get(key)
     if ref is None:
         l0 = ld.take([0]).with_lam([0.0])
         s0 = np.zeros(1)
-        jacobian_sign_batch(_unloaded(rod, 1), *_kernel_args(rod, l0), float(p.fd_step), s0)
+        jacobian_sign_serial(_unloaded(rod, 1), *_kernel_args(rod, l0), float(p.fd_step), s0)
         ref = _PARITY_CACHE.setdefault(key, float(s0[0]))
     return sgn * ref
 
