@@ -32,6 +32,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ._linalg_kernel import gauss_solve
 from ._prb_kernel import cholesky_factor, cholesky_newton, eval_case, workspace
 
 
@@ -118,34 +119,10 @@ def _symmetrize(J, out):
 @njit(cache=True)
 def _lu_solve(A, b, LU, x):
     """x = −A⁻¹ b by LU with partial pivoting; False if A is singular (a zero pivot)."""
-    N = b.shape[0]
     LU[:, :] = A
-    for r in range(N):
+    for r in range(b.shape[0]):
         x[r] = -b[r]
-    for k in range(N):
-        p = k
-        big = abs(LU[k, k])
-        for i in range(k + 1, N):
-            if abs(LU[i, k]) > big:
-                big, p = abs(LU[i, k]), i
-        if big == 0.0 or big != big:
-            return False
-        if p != k:
-            for c in range(N):
-                LU[k, c], LU[p, c] = LU[p, c], LU[k, c]
-            x[k], x[p] = x[p], x[k]
-        for i in range(k + 1, N):
-            f = LU[i, k] / LU[k, k]
-            LU[i, k] = f
-            for c in range(k + 1, N):
-                LU[i, c] -= f * LU[k, c]
-            x[i] -= f * x[k]
-    for r in range(N - 1, -1, -1):
-        acc = x[r]
-        for c in range(r + 1, N):
-            acc -= LU[r, c] * x[c]
-        x[r] = acc / LU[r, r]
-    return True
+    return gauss_solve(LU, x, 0.0)[0]
 
 
 @njit(cache=True)

@@ -39,6 +39,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ._linalg_kernel import gauss_solve
+
 
 @njit(cache=True, inline="always")
 def _rhs1(y, fd, mud, c, us, d, shear, b, out):
@@ -284,7 +286,7 @@ def _condensed_solve(A, r, delta):
             for l in range(_NT):
                 s += A[kl, 6 + i, l] * P[kl, l, j]
             S[i, j] = s
-    ok, sign = _lu_solve6(S, t)
+    ok, sign = gauss_solve(S, t, 1e-14)
     if not ok:
         return False, 0.0
     for i in range(6):
@@ -296,44 +298,6 @@ def _condensed_solve(A, r, delta):
             for j in range(6):
                 acc += P[k, i, j] * t[j]
             delta[o + i] = acc
-    return True, sign
-
-
-@njit(cache=True)
-def _lu_solve6(S, t):
-    """In place: t ← S⁻¹ t by Gaussian elimination with partial pivoting; (ok, sign det S)."""
-    n = S.shape[0]
-    sign = 1.0
-    big = 0.0
-    for i in range(n):
-        for j in range(n):
-            big = max(big, abs(S[i, j]))
-    if not np.isfinite(big) or big == 0.0:
-        return False, 0.0
-    for c in range(n):
-        p = c
-        for i in range(c + 1, n):
-            if abs(S[i, c]) > abs(S[p, c]):
-                p = i
-        if abs(S[p, c]) <= 1e-14 * big:
-            return False, 0.0
-        if p != c:
-            sign = -sign
-            for j in range(n):
-                S[c, j], S[p, j] = S[p, j], S[c, j]
-            t[c], t[p] = t[p], t[c]
-        if S[c, c] < 0.0:
-            sign = -sign
-        for i in range(c + 1, n):
-            f = S[i, c] / S[c, c]
-            for j in range(c, n):
-                S[i, j] -= f * S[c, j]
-            t[i] -= f * t[c]
-    for c in range(n - 1, -1, -1):
-        acc = t[c]
-        for j in range(c + 1, n):
-            acc -= S[c, j] * t[j]
-        t[c] = acc / S[c, c]
     return True, sign
 
 
