@@ -250,17 +250,19 @@ class FiniteDifferenceForward:
 class RodForward(FiniteDifferenceForward):
     """The Cosserat rod's tip map, dx/du by forward differences of step ``step_a``.
 
-    Each point starts from the last accepted point's rod state (``ForwardPoint.state``), and
-    the ``n_coils`` difference columns start from the base point's own solution: one short
-    compiled Newton each instead of a cold solve with continuation. The columns skip the
-    stability check (they are perturbations of a checked point). A start that fails falls
-    back to continuation from the unloaded rod inside :func:`~.rod.solve_rod`.
+    Each point is solved cold (load continuation from the straight rod), so that it lies on the
+    branch a replay from zero currents reaches; warm-starting points from the previous one was
+    tried and, on the two-segment example, followed a branch the replay could not reach. The
+    ``n_coils`` difference columns start from the base point's own solution: one short
+    compiled Newton each instead of a cold solve with continuation, and no stability check
+    (they are perturbations of a checked point). A start that fails falls back to
+    continuation inside :func:`~.rod.solve_rod`.
     """
 
     def __init__(self, catheter, params, wrenches=None, step_a: float = 1e-5, coil_names=None, name: str = "rod"):
         from dataclasses import replace
 
-        super().__init__(self._tips, catheter.n_coils, name, step_a, coil_names)
+        super().__init__(None, catheter.n_coils, name, step_a, coil_names)  # solve/jacobian below replace `tips`
         self.catheter = catheter
         self.params = params
         self.column_params = replace(params, check_stability=False)
@@ -272,13 +274,9 @@ class RodForward(FiniteDifferenceForward):
 
         return solve_rod(self.catheter, U, self.wrenches, self._s, params, initial=initial)  # one load set, broadcast
 
-    def _tips(self, U):
-        sol = self._rod(np.atleast_2d(U), None, self.params)
-        return sol.positions_mm[:, -1], sol.converged
-
     def solve(self, currents_a, state, need_jac: bool) -> ForwardPoint:
         u = np.asarray(currents_a, float)
-        base = self._rod(u[None], state, self.params)
+        base = self._rod(u[None], None, self.params)  # cold: the branch continuation from the straight rod reaches
         self.n_solves += 1
         if not base.converged[0]:
             return ForwardPoint(np.full(3, np.nan), False, state, None, "rod solve did not converge")
