@@ -412,8 +412,20 @@ def _check_rotation(a: np.ndarray, mask) -> str | None:
     return None
 
 
+def _check_psd(a: np.ndarray, mask) -> str | None:
+    C = _rows(a, mask).reshape(-1, 3, 3)
+    if not C.size:
+        return None
+    if np.abs(C - np.swapaxes(C, -1, -2)).max() > 1e-9 * max(1.0, np.abs(C).max()):
+        return "expected symmetric 3 × 3 covariances"
+    if np.linalg.eigvalsh(C).min() < -1e-12 * max(1.0, np.abs(C).max()):
+        return "expected positive semi-definite 3 × 3 covariances"
+    return None
+
+
 _CHECKS = {
     "arc": _check_arc,
+    "psd": _check_psd,
     "unit_quat": lambda a, m: _check_unit(a, m, "unit quaternions"),
     "unit_vector": lambda a, m: _check_unit(a, m, "a unit vector"),
     "rotation": _check_rotation,
@@ -453,6 +465,7 @@ _SHAPE_SET = {
     "contact/body_contact_s_mm": _S(("T",), finite=False, ge=0),
     "contact/body_penetration_mm": _S(("T",), finite="valid", ge=0),
     "contact/mode": _S(("T",), "s"),
+    "uncertainty/position_cov_mm2": _S(("T", "S", 3, 3), finite="valid", check="psd"),
 }
 _RIG = {
     "camera/K": _S((3, 3)),
@@ -1064,6 +1077,7 @@ class ShapeSet:
     prb_lengths_mm: np.ndarray | None = None  # (n+1,)
     prb_stiffness_nmm_per_rad: np.ndarray | None = None  # (n, 3)
     extras: dict[str, tuple[np.ndarray, str, str]] = field(default_factory=dict)  # name → (data, unit, description)
+    position_cov_mm2: np.ndarray | None = None  # (T, S, 3, 3) per-point covariance of positions_mm (measured shapes)
     residual_unit: str = "N·mm"  # the PRB's residual is a generalized force; the rod's is dimensionless
 
     @property
@@ -1106,6 +1120,7 @@ def write_shape_set(path, shapes: ShapeSet, provenance: Provenance, attrs: dict 
             "joint_angles_rad": (shapes.joint_angles_rad, "rad", "(T, n, 3) PRB joint exponential coordinates"),
             "model/lengths_mm": (shapes.prb_lengths_mm, "mm", "(n+1,) PRB link lengths r_0..r_n"),
             "model/stiffness_nmm_per_rad": (shapes.prb_stiffness_nmm_per_rad, "N·mm/rad", "(n, 3) PRB joint stiffness (bend x, bend y, twist)"),
+            "uncertainty/position_cov_mm2": (shapes.position_cov_mm2, "mm²", "(T, S, 3, 3) covariance of each measured centreline point"),
         }
         w.optional(opt)
         if shapes.case_names is not None:
@@ -1128,6 +1143,7 @@ def read_shape_set(path, kinds: tuple[str, ...] = ("shape_set",)) -> ShapeSet:
             solve_time_s=get("convergence/solve_time_s"), joint_angles_rad=get("joint_angles_rad"),
             case_names=None if cn is None else list(cn), prb_lengths_mm=get("model/lengths_mm"),
             prb_stiffness_nmm_per_rad=get("model/stiffness_nmm_per_rad"),
+            position_cov_mm2=get("uncertainty/position_cov_mm2"),
         )
 
 
