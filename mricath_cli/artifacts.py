@@ -585,6 +585,9 @@ _ACTUATE = {
     "restarts": _S(("T",), "i", ge=0),
     "trail/currents_a": _S(("H", "K")),
     "trail/path_index": _S(("H",), "i", ge=-1),
+    "branch/jump_currents_a": _S(("T",), finite=False, ge=0),
+    "branch/jump_tip_mm": _S(("T",), finite=False, ge=0),
+    "contact/stable": _S(("T",), "b"),
     "evaluation/flag_reason": _S(("M", "T"), "s"),
     "contact/target_force_n": _S(("T",), gt=0),
     "contact/force_n": _S(("T",), finite=False),
@@ -1420,8 +1423,8 @@ class ActuateSet:
     replay_error_mm: np.ndarray | None = None  # (T,) ‖replay − achieved‖ (≠ 0: another equilibrium branch)
     surrogate: str = ""  # PRB model whose inverse predicted the currents ("" if none)
     surrogate_currents_a: np.ndarray | None = None  # (T, n_coils)
-    status: list[str] | None = None  # (T,) reached | unreachable (proven closest point) | stalled (solver failed)
-    restarts: np.ndarray | None = None  # (T,) restarts of stalled points
+    status: list[str] | None = None  # (T,) reached | not reached | outside the reachable set (docs/actuate.md)
+    restarts: np.ndarray | None = None  # (T,) restarts of points the local solve did not reach
     trail_currents_a: np.ndarray | None = None  # (H, n_coils) every accepted currents vector from zero, in solve order
     trail_point: np.ndarray | None = None  # (H,) path index of the row holding that point's currents, −1 otherwise
     eval_flag_reason: list[list[str]] | None = None  # (M, T) why an evaluated model's case failed ("" if solved)
@@ -1429,6 +1432,9 @@ class ActuateSet:
     contact_force_n: np.ndarray | None = None  # (T,) achieved normal force of the inverted model
     replay_force_n: np.ndarray | None = None  # (T,) normal force of the inverted model re-simulated under the currents
     eval_contact_force_n: np.ndarray | None = None  # (M, T) normal force of each evaluated model under the currents
+    branch_jump_a: np.ndarray | None = None  # (T,) max |Δu| from the previous point to a point on another branch (NaN: continuous)
+    branch_jump_mm: np.ndarray | None = None  # (T,) its tip jump from the previous point (NaN: continuous)
+    contact_stable: np.ndarray | None = None  # (T,) contact_force: the state passed the model's stability check
 
     @property
     def n_points(self) -> int:
@@ -1475,6 +1481,10 @@ def write_actuate(path, a: ActuateSet, provenance: Provenance) -> None:
             "contact/force_n": (a.contact_force_n, "N", "(T,) normal force achieved by the inverted model"),
             "contact/replay_force_n": (a.replay_force_n, "N", "(T,) normal force of the inverted model re-simulated (simulate) under the currents"),
             "evaluation/contact_force_n": (a.eval_contact_force_n, "N", "(M, T) normal force of each evaluated model under the currents (0: no contact)"),
+            "branch/jump_currents_a": (a.branch_jump_a, "A", "(T,) max |Δu| from the previous point to a point reached on another equilibrium branch (NaN: continuous)"),
+            "branch/jump_tip_mm": (a.branch_jump_mm, "mm", "(T,) tip jump from the previous point to a point on another branch (NaN: continuous)"),
+            "contact/stable": (None if a.contact_stable is None else np.asarray(a.contact_stable, bool), "",
+                               "(T,) contact_force: the state passed the stability check (PRB reduced Hessian > 0; rod parity)"),
         }
         w.optional(opt)
         if a.eval_labels:
@@ -1484,9 +1494,9 @@ def write_actuate(path, a: ActuateSet, provenance: Provenance) -> None:
                       "(M, T) why an evaluated model's case failed ('' if solved)")
         if a.status is not None:
             w.dataset("status", np.array(list(a.status), dtype=object), "",
-                      "(T,) reached | unreachable (proven closest reachable point) | stalled (solver failed, not shown unreachable)")
+                      "(T,) reached | not reached (best distance after the starts) | outside the reachable set (certified)")
         if a.restarts is not None:
-            w.dataset("restarts", np.asarray(a.restarts, int), "", "(T,) restarts tried for a stalled point")
+            w.dataset("restarts", np.asarray(a.restarts, int), "", "(T,) restarts tried for a point the local solve did not reach")
 
 
 def read_actuate(path) -> ActuateSet:
@@ -1516,6 +1526,8 @@ def read_actuate(path) -> ActuateSet:
             eval_flag_reason=None if g("evaluation/flag_reason") is None else [[str(x) for x in r] for r in g("evaluation/flag_reason")],
             target_force_n=g("contact/target_force_n"), contact_force_n=g("contact/force_n"),
             replay_force_n=g("contact/replay_force_n"), eval_contact_force_n=g("evaluation/contact_force_n"),
+            branch_jump_a=g("branch/jump_currents_a"), branch_jump_mm=g("branch/jump_tip_mm"),
+            contact_stable=g("contact/stable"),
         )
 
 

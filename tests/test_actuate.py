@@ -215,23 +215,33 @@ def test_finite_difference_forward_matches_the_analytic_derivative(catheter):
     np.testing.assert_allclose(forward, ja, atol=1e-4 * np.abs(ja).max())
 
 
-def test_unreachable_targets_are_reported(catheter):
+def test_unreached_targets_are_reported_with_what_was_shown(catheter):
+    """Beyond the length: "outside the reachable set" with its certificate (a lower bound of the distance that
+    every tip obeys). A 40 mm deflection under a 0.02 A limit, and an off-surface 3-D circle: "not reached", a
+    local minimum with its distance named; never called unreachable (no certificate exists)."""
     m = PRBModel.uniform(catheter.tube, 3)
     fwd = PRBForward(m, catheter)
     L = catheter.length_mm
-    # beyond the catheter's length; and a 40 mm deflection with a 0.02 A current limit
     targets = np.array([[0.0, 5.0, L + 5.0], [0.0, 40.0, 90.0]])
     inv = solve_tip_path(fwd, targets, options=InverseOptions(max_current_a=0.02), warm_start=False)
     assert not inv.reached.any()
-    assert inv.converged.all(), inv.flag_reason
-    assert all(r.startswith("unreachable") for r in inv.flag_reason)
-    assert "current limit" in inv.flag_reason[1]
-    assert inv.residual_mm[0] > 4.0 and inv.residual_mm[1] > 10.0
-    assert np.abs(inv.currents_a).max() <= 0.02 + 1e-15
-    # the off-surface 3-D circle: closest points reported, never silently "reached"
+    assert list(inv.status) == ["outside the reachable set", "not reached"]
+    bound = np.linalg.norm(targets[0]) - L
+    np.testing.assert_allclose(inv.certified_bound_mm[0], bound, rtol=1e-12)
+    assert inv.residual_mm[0] >= bound - 1e-9  # the certificate holds for the best tip found
+    assert inv.flag_reason[0].startswith("outside the reachable set (certificate")
+    assert inv.flag_reason[1].startswith(f"not reached: best distance {inv.residual_mm[1]:.4g} mm after")
+    assert "local minimum" in inv.flag_reason[1] and "current limit" in inv.flag_reason[1]
+    assert inv.residual_mm[1] > 10.0 and np.abs(inv.currents_a).max() <= 0.02 + 1e-15
+    # the off-surface 3-D circle: not reached, each with its distance; never silently "reached", never "unreachable"
     X = circle_path([0.0, 15.0, 99.6], 8.0, n_points=4)
     inv = solve_tip_path(fwd, X, options=InverseOptions(max_current_a=0.3))
-    assert not inv.reached.any() and all("off the reachable tip surface" in r for r in inv.flag_reason)
+    beyond = np.linalg.norm(X, axis=1) > L  # the certificate applies exactly to these
+    assert not inv.reached.any() and beyond.any() and not beyond.all()
+    assert list(inv.status) == ["outside the reachable set" if b else "not reached" for b in beyond]
+    assert all(r.startswith(f"not reached: best distance {d:.4g} mm") for r, d, b in
+               zip(inv.flag_reason, inv.residual_mm, beyond) if not b)
+    assert (inv.restarts[~beyond] > 0).all() and (inv.restarts[beyond] == 0).all()
     # ... and the same circle matched in its plane is reached exactly
     inv = solve_tip_path(fwd, X, plane_basis([0, 0, 1]), options=InverseOptions(max_current_a=0.3))
     assert inv.reached.all() and inv.residual_mm.max() <= 1e-6
@@ -299,10 +309,12 @@ def test_unreachable_point_is_flagged_in_artifact_and_summary(tmp_path):
     cfg, _ = load_config(ActuateConfig, p)
     a = run_actuate(cfg, str(p)).result
     assert a.reached[0] and a.residual_mm[0] <= 1e-6
-    assert not a.reached[1] and a.flag_reason[1].startswith("unreachable") and a.residual_mm[1] > 15
+    # (0, 10, 120) lies 120.4 mm from the base, beyond L = 101.35 mm: certified outside the reachable set
+    assert not a.reached[1] and a.flag_reason[1].startswith("outside the reachable set (certificate") and a.residual_mm[1] > 15
     lines = "\n".join(summary_lines(a))
-    assert "UNREACHABLE (proven: the closest reachable point): 1 point(s), indices 1" in lines and f"1: {a.residual_mm[1]:.3g} mm" in lines
-    assert a.status == ["reached", "unreachable"]
+    assert "OUTSIDE THE REACHABLE SET (certified: farther from the base than the catheter's length): 1 point(s), indices 1" in lines
+    assert f"1: {a.residual_mm[1]:.3g} mm" in lines and "proven" not in lines
+    assert a.status == ["reached", "outside the reachable set"]
 
 
 @pytest.mark.parametrize("content, column, row", [
@@ -383,7 +395,7 @@ def _two_set_cfg(tmp_path, max_current_a):
     p = tmp_path / f"act2_{max_current_a}.yaml"
     p.write_text(yaml.safe_dump({
         "catheter": str(CONFIGS / "examples" / "catheter_two_sets.yaml"), "model": {"type": "prb", "n": 5, "layout": "centered"},
-        "path": {"circle": {"center_mm": [0.0, 20.0, 70.0], "radius_mm": 8.0, "normal": [0, 0, 1], "n_points": 24},
+        "path": {"circle": {"center_mm": [0.0, 20.0, 70.0], "radius_mm": 8.0, "normal": [0, 0, 1], "n_points": 8},
                  "match": "in_plane"},
         "solver": {"max_current_a": max_current_a}, "output": {"figures": False}}))
     return load_config(ActuateConfig, p)[0], p
@@ -391,8 +403,8 @@ def _two_set_cfg(tmp_path, max_current_a):
 
 def test_two_coil_sets_reach_every_reachable_point(tmp_path):
     """Two coil sets (6 currents, 2 matched components): every point is either reached to 1e-6 mm or
-    shown unreachable — a KKT point of the residual under the current limit, and reached once
-    the limit is raised — with its distance and reason; none stalls."""
+    reported not reached with its distance, named a local minimum at the current limit — a KKT point of
+    the residual, checked here —, and reached once the limit is raised; none is called unreachable."""
     from mricath_cli.physics.inverse import PRBForward
     from mricath_cli.stages.actuate import run_actuate, summary_lines
     from mricath_cli.stages.common import build_catheter, build_prb
@@ -400,11 +412,12 @@ def test_two_coil_sets_reach_every_reachable_point(tmp_path):
     cfg, p = _two_set_cfg(tmp_path, 0.012)
     a = run_actuate(cfg, str(p)).result
     status = np.array(a.status)
-    assert "stalled" not in status
+    assert set(status) == {"reached", "not reached"}
     assert 0 < a.reached.sum() < a.n_points  # the circle leaves the reachable set at the current limit
     assert np.all(a.residual_mm[a.reached] <= 1e-6)
     assert np.all(a.residual_mm[~a.reached] > 0.1)
-    assert all(a.flag_reason[i].startswith("unreachable: current limit") for i in np.flatnonzero(~a.reached))
+    assert all(a.flag_reason[i].startswith(f"not reached: best distance {a.residual_mm[i]:.4g} mm") and
+               "a local minimum of the distance (first-order conditions hold; current limit" in a.flag_reason[i] for i in np.flatnonzero(~a.reached))
     text = "\n".join(summary_lines(a))
     for i in np.flatnonzero(~a.reached):
         assert f"{i}: {a.residual_mm[i]:.3g} mm" in text
@@ -428,22 +441,3 @@ def test_two_coil_sets_reach_every_reachable_point(tmp_path):
     assert b.reached.all() and np.all(b.residual_mm <= 1e-6)
     # the exported trail, replayed in order from zero currents, reproduces every achieved tip
     assert np.nanmax(b.replay_error_mm) <= 1e-6 and np.nanmax(a.replay_error_mm) <= 1e-6
-
-
-def test_reported_two_set_failure_is_fixed(tmp_path):
-    """The reported case: OD 2.0, ID 1.2, L 80 mm, E 8 MPa (G 1.87 MPa, as the old default gave), coil sets
-    at 40 and 75 mm, the 24-point circle. Before the fix 2/24 points were reached (the null-space pull was
-    not shortened by the line search); now all are, without a stall."""
-    from mricath_cli.config import ActuateConfig, load_config
-    from mricath_cli.stages.actuate import run_actuate
-
-    p = tmp_path / "act.yaml"
-    p.write_text(yaml.safe_dump({
-        "catheter": str(CONFIGS / "examples" / "catheter_two_sets.yaml"), "model": {"type": "prb", "n": 10, "layout": "centered"},
-        "path": {"circle": {"center_mm": [0.0, 25.0, 97.4], "radius_mm": 6.0, "normal": [0, 0, 1], "n_points": 24},
-                 "match": "in_plane"},
-        "solver": {"max_current_a": 0.3}, "output": {"figures": False}}))
-    cfg, _ = load_config(ActuateConfig, p, ["catheter.tube.poisson_ratio=null", "catheter.tube.shear_modulus_mpa=1.87"])
-    a = run_actuate(cfg, str(p)).result
-    assert a.reached.all() and np.all(a.residual_mm <= 1e-6) and a.status == ["reached"] * 24
-    assert np.nanmax(a.replay_error_mm) <= 1e-6

@@ -29,7 +29,8 @@ def actuate(
         from ..artifacts import Provenance, write_actuate
         from ..config import ActuateConfig, load_config
         from ..stages._figures import export_formats, extra_formats
-        from ..stages.actuate import make_figures, run_actuate, summary_lines
+        from ..stages.actuate import (NOT_REACHED, OUTSIDE, branch_jumps, make_figures, point_status, replay_problems,
+                                      run_actuate, summary_lines)
         from ..stages.common import write_currents_csv
 
         extra_formats(figure_format)  # a bad --figure-format fails before any work
@@ -57,21 +58,31 @@ def actuate(
             write_actuate(out_p, a, Provenance.for_inputs("actuate", text, config, run.inputs))
         written = list(arts.values())
         bad = np.flatnonzero(~a.reached)
-        st = list(a.status or [])
+        st = point_status(a)
         n_eval = 0 if a.eval_converged is None else int((~a.eval_converged).sum())
+        jumps, unconfirmed = branch_jumps(a), replay_problems(a)
+        warn = []
+        if bad.size:
+            warn.append(f"{bad.size} target point(s) not reached by the {a.model} model ({st.count(OUTSIDE)} outside the "
+                        f"reachable set (certified), {st.count(NOT_REACHED)} not reached after the restarts); they are "
+                        "flagged in the artifact (reached = false, status, flag_reason)")
+        if jumps.size:
+            warn.append(f"{jumps.size} point(s) reached on another equilibrium branch (branch/ in the artifact)")
+        if unconfirmed.size:
+            warn.append(f"{unconfirmed.size} point(s) not confirmed by the replay or unstable (see the summary)")
         finish(StageSummary(
             "actuate",
             [f"wrote {', '.join(written)}: {a.n_points} point(s), {run.n_forward_solves} forward solves"] + summary_lines(a),
             {"model": a.model, "path": a.path_kind, "n_points": a.n_points, "n_reached": int(a.reached.sum()),
              "max_residual_mm": float(np.nanmax(a.residual_mm)) if a.n_points else None,
              "max_abs_current_a": float(np.abs(a.currents_a[a.reached]).max()) if a.reached.any() else None,
-             "max_current_a": a.max_current_a, "forward_solves": run.n_forward_solves, "unreachable_indices": bad,
-             "status": st, "distance_mm": a.distance_mm,
+             "max_current_a": a.max_current_a, "forward_solves": run.n_forward_solves, "not_reached_indices": bad,
+             "outside_reachable_set_indices": [i for i, x in enumerate(st) if x == OUTSIDE],
+             "status": st, "distance_mm": a.distance_mm, "branch_jump_indices": jumps,
+             "unconfirmed_indices": unconfirmed,
              "evaluated": [{"model": lab, "mean_tip_error_mm": float(np.nanmean(e)) if np.isfinite(e).any() else None,
                             "max_tip_error_mm": float(np.nanmax(e)) if np.isfinite(e).any() else None}
                            for lab, e in zip(a.eval_labels, a.eval_error_mm if a.eval_error_mm is not None else [])]},
             arts,
-            n_flagged=int(bad.size) + n_eval,
-            warnings=[f"{bad.size} target point(s) not reached by the {a.model} model ({st.count('unreachable')} unreachable, "
-                      f"{st.count('stalled')} stalled solve(s)); they are flagged in the artifact (reached = false, status, "
-                      "flag_reason)"] if bad.size else []), json_out, strict)
+            n_flagged=int(np.union1d(np.union1d(bad, jumps), unconfirmed).size) + n_eval,
+            warnings=warn), json_out, strict)

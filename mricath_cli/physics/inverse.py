@@ -177,6 +177,24 @@ class PRBForward:
         self.coil_names = catheter.coil_names
         self.name = model.name
         self.n_solves = 0
+        self.reach_radius_mm = catheter.length_mm  # an inextensible chain: the tip lies within L of the base
+
+    def solve_batch(self, U: np.ndarray, state) -> list[ForwardPoint]:
+        """Forward solves (without derivative) of the currents rows U (B, n_coils), all from ``state``, in one
+        batched :func:`solve_equilibrium` (the restarts of :func:`global_search`)."""
+        U = np.atleast_2d(np.asarray(U, float))
+        B = U.shape[0]
+        if self.wrenches is not None:
+            return [self.solve(u, state, False) for u in U]
+        m = self.model.broadcast(B)
+        loads = pack_loads(self.catheter, B, U, None, link_lengths_mm=m.lengths_mm)
+        th0 = None if state is None else np.broadcast_to(np.asarray(state, float).reshape(1, -1, 3),
+                                                         (B, self.model.n_joints, 3)).copy()
+        res = solve_equilibrium(m, loads, th0, self.options)
+        self.n_solves += B
+        x, _ = forward_kinematics(m, res.theta, [self.catheter.length_mm])
+        return [ForwardPoint(x[b, 0], True, res.theta[b]) if res.converged[b] else
+                ForwardPoint(np.full(3, np.nan), False, state, None, "equilibrium did not converge") for b in range(B)]
 
     def loads(self, currents_a) -> PackedLoads:
         return pack_loads(self.catheter, 1, np.asarray(currents_a, float)[None], self.wrenches,
@@ -214,6 +232,7 @@ class FiniteDifferenceForward:
         self.step_a = step_a
         self.central = central
         self.n_solves = 0
+        self.reach_radius_mm = None  # no certificate for an arbitrary tip map
         # finite-difference noise lifts the exact null singular value of dx/du off zero
         self.rank_rtol = 1e-4
 
@@ -268,6 +287,8 @@ class RodForward(FiniteDifferenceForward):
         self.column_params = replace(params, check_stability=False)
         self.wrenches = wrenches
         self._s = np.array([catheter.length_mm])
+        # the Kirchhoff rod is inextensible (the tip lies within L of the base); a shearable one is not
+        self.reach_radius_mm = None if getattr(params, "shearable", False) else catheter.length_mm
 
     def _rod(self, U, initial, params):
         from .rod import solve_rod
@@ -322,6 +343,19 @@ class InverseOptions:
     the residual is ≤ stationary_rtol × the residual."""
     approach_steps: int = 8
     """Continuation sub-targets from the starting tip to the first path point."""
+    local: str = "lm"
+    """Local solver: ``"lm"`` damped Gauss–Newton (:func:`solve_tip_point`), ``"trf"`` bounded trust-region
+    least squares (:func:`solve_tip_point_trf`), ``"lm+trf"`` the trust region as the fallback."""
+    sobol_starts: int = 32
+    """Scrambled Sobol' currents in the box tried as restarts of a point not reached (:func:`global_search`)."""
+    max_starts: int = 6
+    """Of those (and the given seeds), how many of the closest are solved locally."""
+    homotopy_starts: int = 2
+    """Of those, how many (the closest) are followed by a homotopy in the target when the local solve fails."""
+    seed: int = 0
+    """Seed of the Sobol' scrambling (plus the point index): the same seed gives the same restarts."""
+    branch_steps: int = 8
+    """Warm-started solves of the linear current ramp that checks a restarted point's continuity."""
 
 
 @dataclass
@@ -345,12 +379,17 @@ class InverseResult:
     restarts: np.ndarray | None = None  # (T,) restarts of stalled points (see recover_point)
     trail_currents_a: np.ndarray | None = None  # (H, n_coils) every accepted currents vector from u0, in solve order
     trail_point: np.ndarray | None = None  # (H,) path index of the row that is that point's currents, −1 otherwise
+    point_status: list | None = None  # (T,) REACHED | NOT_REACHED | OUTSIDE
+    branch_jump_a: np.ndarray | None = None  # (T,) max |Δu| to a point reached on another branch (NaN: continuous)
+    branch_jump_mm: np.ndarray | None = None  # (T,) its tip jump from the previous point (NaN: continuous)
+    certified_bound_mm: np.ndarray | None = None  # (T,) certified lower bound of the matched distance (0: none)
 
     @property
     def status(self) -> np.ndarray:
-        """(T,) 'reached', 'unreachable' (a proven closest point: current limit or off the surface) or 'stalled'."""
-        return np.array(["reached" if r else "stalled" if w.startswith(STALLED) or not c else "unreachable"
-                         for r, c, w in zip(self.reached, self.converged, self.flag_reason)], dtype=object)
+        """(T,) 'reached', 'not reached' (best distance after the starts) or 'outside the reachable set'
+        (with :func:`reach_certificate`'s certificate)."""
+        st = self.point_status or [REACHED if r else NOT_REACHED for r in self.reached]
+        return np.array(st, dtype=object)
 
 
 LINE_SEARCH_TRIES = 12
@@ -378,10 +417,11 @@ def _ls_step(A: np.ndarray, e: np.ndarray, u: np.ndarray, lam2: float, gamma: fl
 
 
 def _unreachable(bound: np.ndarray, umax: float, en: float, names) -> str:
+    """The reason of a stationary point of the distance (a local minimum: not a proof of unreachability)."""
     if bound.any():
         which = ", ".join(str(names[i]) if names is not None else str(i) for i in np.flatnonzero(bound))
-        return f"unreachable: current limit ±{umax:g} A reached on {which}; closest point {en:.3g} mm away"
-    return f"unreachable: off the reachable tip surface; closest reachable point {en:.3g} mm away"
+        return f"current limit ±{umax:g} A on {which}, the free currents stationary; {en:.3g} mm away"
+    return f"no current change decreases the distance to first order; {en:.3g} mm away"
 
 
 def solve_tip_point(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, u0: np.ndarray, state0,
@@ -503,54 +543,210 @@ def continue_to_target(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, 
 
 
 STALLED = "stalled"
-"""Prefix of the reason of a point the solver could neither reach nor prove unreachable."""
+"""Kept for callers of the previous interface: the local solver's own reason of a stop that is not a
+stationary point (line search failed, iteration limit, failed model solve)."""
+
+REACHED, NOT_REACHED, OUTSIDE = "reached", "not reached", "outside the reachable set"
+"""The three statuses of a point (docs/actuate.md, "Statuses"): only ``OUTSIDE`` claims unreachability,
+and only with the certificate of :func:`reach_certificate`."""
 
 
-def _outcome_key(out, target_mm, P, reach_tol):
-    """Ranking of solve outcomes: reached, then proven closest points, then the smallest residual."""
-    u, fp, c, it, why, rk = out
-    res = float(np.linalg.norm(P @ (target_mm - fp.tip_mm))) if fp.ok else np.inf
-    return (0 if res <= reach_tol else 1 if c else 2, res)
+def solve_tip_point_trf(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, u0: np.ndarray, state0,
+                        opts: InverseOptions, start: ForwardPoint | None = None, history: list | None = None):
+    """Bounded trust-region least squares (``scipy.optimize.least_squares``, ``method="trf"``) on the
+    currents for one target, with the model's dx/du as the Jacobian; the same interface and return
+    value as :func:`solve_tip_point`.
+
+    Every evaluation is warm-started from the previous successful one, so the chain of evaluations is
+    a replayable history: ``history`` receives it up to the evaluation that gave the returned currents.
+    """
+    from scipy.optimize import least_squares
+
+    umax = opts.max_current_a
+    lo, hi = -umax, umax
+    u = np.clip(np.asarray(u0, float), lo * (1 - 1e-12), hi * (1 - 1e-12))
+    fp = start if start is not None and np.array_equal(u, u0) else fwd.solve(u, state0, True)
+    if not fp.ok:
+        return u, fp, False, 0, f"start: {fp.reason}", 0
+    evals: list = [(u.copy(), fp)]
+    last = {"fp": fp}
+
+    def at(v):
+        for w, f in reversed(evals[-3:]):
+            if np.array_equal(w, v):
+                return f
+        f = fwd.solve(v, last["fp"].state, False)
+        if f.ok:
+            last["fp"] = f
+            evals.append((v.copy(), f))
+        return f
+
+    def fun(v):
+        f = at(v)
+        return P @ (f.tip_mm - target_mm) if f.ok else np.full(P.shape[0], 1e6)
+
+    def jac(v):
+        f = at(v)
+        if not f.ok:
+            return np.zeros((P.shape[0], v.size))
+        if f.jac is None:
+            f.jac = fwd.jacobian(v, f)
+        return P @ f.jac
+
+    try:
+        r = least_squares(fun, u, jac=jac, bounds=(lo, hi), method="trf", xtol=1e-15, ftol=1e-15,
+                          gtol=1e-15, max_nfev=4 * opts.max_iter, x_scale=1.0)
+        ub = r.x
+    except (ValueError, np.linalg.LinAlgError) as e:  # pragma: no cover - a singular trust-region model
+        return u, fp, False, 0, f"least_squares failed ({e})", 0
+    k = max((i for i, (w, _) in enumerate(evals) if np.array_equal(w, ub)), default=None)
+    if k is None:
+        ub = min(evals, key=lambda e: float(np.linalg.norm(P @ (target_mm - e[1].tip_mm))))[0]
+        k = max(i for i, (w, _) in enumerate(evals) if np.array_equal(w, ub))
+    fb = evals[k][1]
+    if history is not None:
+        history.extend((w.copy(), f.tip_mm.copy()) for w, f in evals[1:k + 1])
+    if fb.jac is None:
+        fb.jac = fwd.jacobian(ub, fb)
+    en = float(np.linalg.norm(P @ (target_mm - fb.tip_mm)))
+    if en <= opts.tol_mm:
+        return ub, fb, True, r.nfev, "", 0
+    g = (P @ fb.jac).T @ (P @ (fb.tip_mm - target_mm))  # ∇ ½‖e‖²
+    free = ~(((ub >= hi * (1 - 1e-9)) & (g < 0)) | ((ub <= lo * (1 - 1e-9)) & (g > 0)))
+    stationary = bool(np.linalg.norm(g[free]) <= opts.stationary_rtol * en * max(np.linalg.norm(P @ fb.jac), 1e-300))
+    return ub, fb, stationary, r.nfev, f"trust-region least squares stopped ({r.message}); residual {en:.3g} mm", 0
 
 
-def recover_point(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, stalled, stalled_rows: list, seeds: list,
-                  opts: InverseOptions, u_start: np.ndarray):
-    """Restarts of a point whose Newton iteration stalled (not reached, not shown unreachable).
+def local_solve(fwd: ForwardModel, target_mm, P, u0, state0, opts: InverseOptions, start=None, history=None):
+    """The local solver of ``opts.local``: ``"lm"`` (:func:`solve_tip_point`, damped Gauss–Newton),
+    ``"trf"`` (:func:`solve_tip_point_trf`) or ``"lm+trf"`` (the damped Gauss–Newton, the trust region
+    from its end point where it neither reaches nor stops at a stationary point)."""
+    f = solve_tip_point_trf if opts.local == "trf" else solve_tip_point
+    out = f(fwd, target_mm, P, u0, state0, opts, start=start, history=history)
+    if opts.local == "lm+trf" and out[1].ok and not out[2]:
+        h2: list = []
+        out2 = solve_tip_point_trf(fwd, target_mm, P, out[0], out[1].state, opts, start=out[1], history=h2)
+        if out2[1].ok and _residual(out2, target_mm, P) < _residual(out, target_mm, P):
+            if history is not None:
+                history.extend(h2)
+            out = out2[:3] + (out[3] + out2[3],) + out2[4:]
+    return out
 
-    Tries, with the null-space pull off: continuation in the target from where it stalled
-    (``2 (approach_steps + 1)`` sub-targets), then from every seed ``(currents, state)``
-    (e.g. zero currents, the surrogate's prediction) a continuation from the seed's tip.
-    Returns the best outcome (reached, else a proven closest point, else the smallest
-    residual), the currents rows that lead to it (each row's solve warm-started from the
-    previous row's; a seed's rows start at ``u_start``, the currents of a fresh solve) and
-    the number of restarts tried. A point that still stalls has a reason starting with
-    :data:`STALLED`.
+
+def _residual(out, target_mm, P) -> float:
+    fp = out[1]
+    return float(np.linalg.norm(P @ (target_mm - fp.tip_mm))) if fp.ok else np.inf
+
+
+def reach_certificate(target_mm: np.ndarray, P: np.ndarray, reach_radius_mm: float | None) -> float:
+    """A certified lower bound (mm) on the matched distance of *every* tip the model can have, or 0.
+
+    Certificate: the tip of an inextensible catheter (every PRB chain, the Kirchhoff rod) lies within
+    its length L of the base (the origin), ‖x‖ ≤ L; the matched components P x (P with orthonormal
+    rows) then lie in the disc ‖P x‖ ≤ L, so ‖P (x* − x)‖ ≥ ‖P x*‖ − L for every currents vector.
+    ``reach_radius_mm`` None (e.g. a shearable, extensible rod): no certificate (0).
+    """
+    if reach_radius_mm is None:
+        return 0.0
+    P = np.asarray(P, float)
+    if not np.allclose(P @ P.T, np.eye(P.shape[0]), atol=1e-9):
+        return 0.0
+    return max(0.0, float(np.linalg.norm(P @ np.asarray(target_mm, float))) - float(reach_radius_mm))
+
+
+def sobol_currents(n_coils: int, max_current_a: float, n: int, seed: int = 0) -> np.ndarray:
+    """(n, n_coils) scrambled Sobol' points (``scipy.stats.qmc``, seeded) spread over the box |u| ≤ umax."""
+    from scipy.stats import qmc
+
+    m = max(1, int(np.ceil(np.log2(max(n, 1)))))
+    pts = qmc.Sobol(d=n_coils, scramble=True, seed=seed).random_base2(m)[:n]
+    return (2.0 * pts - 1.0) * max_current_a
+
+
+def _seed_points(fwd: ForwardModel, U: np.ndarray, state):
+    """Forward solves of the seeds U (S, K), each from ``state`` (the zero-current state, as a replay from
+    zero would): a list of (u, ForwardPoint without derivative) for the converged ones. A PRB solves
+    them in one batch."""
+    batch = getattr(fwd, "solve_batch", None)
+    if batch is not None:
+        return [(u, f) for u, f in zip(U, batch(U, state)) if f.ok]
+    out = []
+    for u in U:
+        f = fwd.solve(u, state, False)
+        if f.ok:
+            out.append((u, f))
+    return out
+
+
+def global_search(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, first, first_rows: list, seeds: list,
+                  opts: InverseOptions, u_zero: np.ndarray, zero_state, point_index: int = 0):
+    """The global strategy for a point the local solve from the previous point did not reach (docs/actuate.md).
+
+    1. Homotopy in the target from the reachable tip where the local solve ended: ``approach_steps + 1``
+       sub-targets on the straight line to the target.
+    2. Restarts: the given ``seeds`` (currents, e.g. the surrogate's prediction and zero) and
+       ``opts.sobol_starts`` scrambled Sobol' currents in the box (seeded by ``opts.seed`` and the point
+       index), all solved from the zero-current state; the ``opts.max_starts`` whose tips lie closest to
+       the target (matched distance) are each solved locally (half the iterations), the
+       ``opts.homotopy_starts`` closest of them then by the homotopy from their own tip.
+
+    Stops at the first start that reaches the target. Returns (best outcome, its currents rows — a seed's
+    rows start at ``u_zero``: the replay passes through zero currents —, the number of starts tried, whether
+    the best came from a seed).
     """
     from dataclasses import replace
 
     plain = replace(opts, current_regularization=0.0)
-    steps = 2 * (max(opts.approach_steps, 0) + 1)
-    u, fp = stalled[0], stalled[1]
-    outs = [(stalled, list(stalled_rows))]
-    key = lambda o: _outcome_key(o[0], target_mm, P, opts.reach_tol_mm)  # noqa: E731
+    quick = replace(plain, max_iter=max(1, opts.max_iter // 2))
+    steps = max(opts.approach_steps, 0) + 1
+    outs = [(first, list(first_rows), False)]
+
+    def done():
+        return min(_residual(o[0], target_mm, P) for o in outs) <= opts.reach_tol_mm
+
+    u, fp = first[0], first[1]
     if fp.ok:
-        rows = list(stalled_rows)
-        outs.append((continue_to_target(fwd, target_mm, P, u, fp, plain, steps, rows), rows))
-    for su, sstate in seeds:
-        if key(min(outs, key=key))[0] == 0:
-            break
-        su = np.clip(np.asarray(su, float), -opts.max_current_a, opts.max_current_a)
-        fs = fwd.solve(su, sstate, True)
-        if fs.ok:
-            rows = [(np.asarray(u_start, float).copy(), np.full(3, np.nan)), (su.copy(), fs.tip_mm.copy())]
-            outs.append((continue_to_target(fwd, target_mm, P, su, fs, plain, steps, rows), rows))
-    best, rows = min(outs, key=key)
-    u, fp, c, it, why, rk = best
+        rows = list(first_rows)
+        outs.append((continue_to_target(fwd, target_mm, P, u, fp, plain, steps, rows), rows, False))
+    n_tried = len(outs) - 1
+    if not done():
+        U = [np.clip(np.asarray(s, float), -opts.max_current_a, opts.max_current_a) for s in seeds]
+        if opts.sobol_starts > 0:
+            U += list(sobol_currents(fwd.n_coils, opts.max_current_a, opts.sobol_starts, opts.seed + point_index))
+        cand = _seed_points(fwd, np.array(U).reshape(-1, fwd.n_coils), zero_state)
+        cand.sort(key=lambda c: float(np.linalg.norm(P @ (target_mm - c[1].tip_mm))))
+        for k, (su, fs) in enumerate(cand[:opts.max_starts]):
+            if done():
+                break
+            n_tried += 1
+            if fs.jac is None:
+                fs.jac = fwd.jacobian(su, fs)
+            if not np.all(np.isfinite(fs.jac)):
+                continue
+            base = [(np.asarray(u_zero, float).copy(), np.full(3, np.nan)), (su.copy(), fs.tip_mm.copy())]
+            h: list = []
+            o = local_solve(fwd, target_mm, P, su, fs.state, quick, start=fs, history=h)
+            outs.append((o, base + h, True))
+            if _residual(o, target_mm, P) > opts.reach_tol_mm and k < opts.homotopy_starts:
+                rows = list(base)
+                outs.append((continue_to_target(fwd, target_mm, P, su, fs, plain, steps, rows), rows, True))
+    best, rows, seeded = min(outs, key=lambda o: (_residual(o[0], target_mm, P), not o[0][2]))
     it = sum(o[0][3] for o in outs)
-    if not c and not (fp.ok and float(np.linalg.norm(P @ (target_mm - fp.tip_mm))) <= opts.reach_tol_mm):
-        why = (f"{STALLED} (not shown unreachable): {why}; still after {len(outs) - 1} restart(s) (continuation in the "
-               f"target, {len(seeds)} other seed(s))")
-    return (u, fp, c, it, why, rk), rows, len(outs) - 1
+    return best[:3] + (it,) + best[4:], rows, n_tried, seeded
+
+
+def ramp_to(fwd: ForwardModel, u_from: np.ndarray, state_from, u_to: np.ndarray, steps: int):
+    """The currents ramped linearly from ``u_from`` (equilibrium ``state_from``) to ``u_to`` in ``steps``
+    warm-started solves: (rows [(u, tip)], the last ForwardPoint, or None where a solve failed)."""
+    rows, st, f = [], state_from, None
+    for w in np.linspace(0.0, 1.0, steps + 1)[1:]:
+        v = u_from + w * (u_to - u_from)
+        f = fwd.solve(v, st, False)
+        if not f.ok:
+            return rows, None
+        rows.append((v.copy(), f.tip_mm.copy()))
+        st = f.state
+    return rows, f
 
 
 def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.ndarray | None = None,
@@ -567,6 +763,13 @@ def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.nda
     approach. ``u_guess`` (T, n_coils), e.g. the currents of a cheap surrogate model
     along the same path, replaces the approach: point 0 starts from ``u_guess[0]`` and
     point t from u_{t−1} + (u_guess[t] − u_guess[t−1]) (a predictor step).
+
+    A point the local solve does not reach goes to :func:`global_search` (homotopy, Sobol' restarts),
+    unless :func:`reach_certificate` shows it outside the reachable set. A point reached from a restart is
+    checked for continuity: the currents ramped linearly from the previous point's (``opts.branch_steps``
+    warm-started solves) must reach it; then the ramp replaces the restart in the trail, else the point
+    is on another equilibrium branch and the jump in currents and tip is reported (``branch_jump_a``,
+    ``branch_jump_mm``, ``flag_reason``).
     """
     opts = options or InverseOptions()
     X = np.asarray(targets_mm, float).reshape(-1, 3)
@@ -575,26 +778,16 @@ def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.nda
     Pm = np.eye(3) if projectors is None else np.asarray(projectors, float)
     Pm = np.broadcast_to(Pm, (T,) + Pm.shape[-2:])
     ustart = np.zeros(nc) if u0 is None else np.asarray(u0, float)
-    cur = np.zeros((T, nc))
-    tips = np.full((T, 3), np.nan)
-    res = np.full(T, np.nan)
-    dist = np.full(T, np.nan)
-    conv = np.zeros(T, bool)
-    reached = np.zeros(T, bool)
-    iters = np.zeros(T, int)
-    ranks = np.zeros(T, int)
-    restarts = np.zeros(T, int)
-    times = np.zeros(T)
-    reasons = [""] * T
-    states: list = [None] * T
+    R = _PathRecord(T, nc, getattr(fwd, "coil_names", None))
     n0 = getattr(fwd, "n_solves", 0)
-
+    radius = getattr(fwd, "reach_radius_mm", None)
+    zero = fwd.solve(ustart, state0, True)
     approach_hist: list = []
 
     def approach(target, P):
         """From u0 through sub-targets towards ``target``; records the accepted currents."""
         approach_hist.clear()
-        u, fp = ustart.copy(), fwd.solve(ustart, state0, True)
+        u, fp = ustart.copy(), zero
         if not fp.ok:
             return u, fp
         approach_hist.append((u.copy(), fp.tip_mm.copy()))
@@ -603,8 +796,6 @@ def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.nda
 
     u_prev, fp_prev = None, None
     app_u, app_x = np.zeros((0, nc)), np.zeros((0, 3))
-    trail_u: list = []  # every accepted currents vector, in the order of the warm-started solves
-    trail_t: list = []  # the path index whose reported currents a row is (−1: an intermediate row)
     for t in range(T):
         t0 = time.perf_counter()
         pre: list = []  # rows from the previous point's solution (or a fresh start) to this point's start
@@ -624,47 +815,130 @@ def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.nda
             u_start, fp_start = approach(X[t], Pm[t])
             pre = list(approach_hist)
         hist: list = []
-        out = solve_tip_point(fwd, X[t], Pm[t], u_start, fp_start.state, opts, start=fp_start, history=hist)
+        out = local_solve(fwd, X[t], Pm[t], u_start, fp_start.state, opts, start=fp_start, history=hist)
         rows = pre + hist
-        if not out[2] and not (out[1].ok and np.linalg.norm(Pm[t] @ (X[t] - out[1].tip_mm)) <= opts.reach_tol_mm):
-            seeds = [(ustart, state0)]
-            if u_guess is not None:
-                seeds.insert(0, (u_guess[t], state0))
-            out, rows, nr = recover_point(fwd, X[t], Pm[t], out, pre + hist, seeds, opts, ustart)
-            restarts[t] = nr
-        u, fp, c, it, why, rk = out
-        if not rows or not np.array_equal(rows[-1][0], u):
-            rows.append((u.copy(), None))
-        trail_u += [r[0] for r in rows]
-        trail_t += [-1] * (len(rows) - 1) + [t]
+        bound = reach_certificate(X[t], Pm[t], radius)
+        seeded = False
+        if _residual(out, X[t], Pm[t]) > opts.reach_tol_mm and bound <= opts.reach_tol_mm:
+            seeds = ([] if u_guess is None else [u_guess[t]]) + [ustart]
+            out, rows, R.restarts[t], seeded = global_search(fwd, X[t], Pm[t], out, rows, seeds, opts, ustart,
+                                                             zero.state if zero.ok else state0, t)
+        if seeded and _residual(out, X[t], Pm[t]) <= opts.reach_tol_mm:
+            out, rows = _continuity(fwd, X[t], Pm[t], out, rows, (u_prev, fp_prev) if fp_prev is not None and warm_start
+                                    else (ustart, zero), opts, R, t)
+        if not rows or not np.array_equal(rows[-1][0], out[0]):
+            rows.append((out[0].copy(), None))
+        R.trail_u += [r[0] for r in rows]
+        R.trail_t += [-1] * (len(rows) - 1) + [t]
         if t == 0:
             # the iterates towards the first point belong to the approach (all but the final one)
             approach_hist.extend(hist[:-1])
             app_u = np.array([h[0] for h in approach_hist]).reshape(-1, nc)
             app_x = np.array([h[1] for h in approach_hist]).reshape(-1, 3)
-        cur[t] = u
-        iters[t] = it
-        ranks[t] = rk
-        conv[t] = c
-        if fp.ok:
-            tips[t] = fp.tip_mm
-            res[t] = float(np.linalg.norm(Pm[t] @ (X[t] - fp.tip_mm)))
-            dist[t] = float(np.linalg.norm(X[t] - fp.tip_mm))
-            states[t] = fp.state
-        reached[t] = bool(fp.ok and res[t] <= opts.reach_tol_mm)
-        if reached[t]:
-            why = ""
-        elif not why:
-            why = f"residual {res[t]:.3g} mm above the reach tolerance {opts.reach_tol_mm:g} mm"
-        reasons[t] = why
-        times[t] = time.perf_counter() - t0
-        if fp.ok:
-            u_prev, fp_prev = u, fp
+        R.record(t, out, X[t], Pm[t], opts, bound)
+        R.times[t] = time.perf_counter() - t0
+        if out[1].ok:
+            u_prev, fp_prev = out[0], out[1]
         if on_point is not None:
             on_point(t)
-    return InverseResult(cur, tips, res, dist, conv, reached, iters, reasons, states, app_u, app_x, ranks, times,
-                         getattr(fwd, "n_solves", 0) - n0, restarts, np.array(trail_u).reshape(-1, nc),
-                         np.array(trail_t, int))
+    return R.result(app_u, app_x, getattr(fwd, "n_solves", 0) - n0)
+
+
+def _continuity(fwd, target, P, out, rows, prev, opts: InverseOptions, R: "_PathRecord", t: int):
+    """A point reached from a restart (its rows pass through zero currents): does the linear ramp of the
+    currents from the previous point (``prev``: its currents and ForwardPoint) reach it too? Then the
+    ramp is its history. Otherwise the point lies on another equilibrium branch: the jump is recorded."""
+    u_p, f_p = prev
+    if f_p is None or not f_p.ok:
+        return out, rows
+    ramp_rows, f_end = ramp_to(fwd, np.asarray(u_p, float), f_p.state, out[0], opts.branch_steps)
+    if f_end is not None:
+        f_end.jac = fwd.jacobian(out[0], f_end)
+        if float(np.linalg.norm(P @ (target - f_end.tip_mm))) <= opts.reach_tol_mm:
+            return (out[0], f_end) + tuple(out[2:]), ramp_rows
+        # the ramp follows the continuous branch to another tip: solve on that branch from where it landed
+        h: list = []
+        o = local_solve(fwd, target, P, out[0], f_end.state, opts, start=f_end, history=h)
+        if _residual(o, target, P) <= opts.reach_tol_mm:
+            return o[:3] + (o[3] + out[3],) + o[4:], ramp_rows + h
+    R.jump_a[t] = float(np.abs(out[0] - u_p).max())
+    R.jump_mm[t] = float(np.linalg.norm(out[1].tip_mm - f_p.tip_mm))
+    got = "the solve failed" if f_end is None else f"the tip lands {np.linalg.norm(f_end.tip_mm - out[1].tip_mm):.3g} mm away"
+    R.branch_note[t] = (f"on another equilibrium branch: reached from a restart through zero currents; ramping the "
+                        f"currents from the previous point's ({R.jump_a[t]:.3g} A max change, tip jump "
+                        f"{R.jump_mm[t]:.3g} mm) does not lead there ({got})")
+    return out, rows
+
+
+def first_order_stationary(fp: ForwardPoint, u: np.ndarray, target, P, umax: float, names=None, rtol: float = 1e-3) -> str:
+    """The first-order (KKT) conditions of min ½‖P (x* − x(u))‖² over the box at ``u``: the gradient
+    g = −(P J)ᵀ P (x* − x) vanishes on the free currents (|g_k| ≤ rtol·max|g|) and points outwards on the
+    bound ones. Returns a description when they hold (a local minimum to first order), else ''."""
+    if fp.jac is None or not np.all(np.isfinite(fp.jac)):
+        return ""
+    e = P @ (np.asarray(target, float) - fp.tip_mm)
+    g = -(P @ fp.jac).T @ e
+    up, lo = u >= umax * (1 - 1e-9), u <= -umax * (1 - 1e-9)
+    free = ~(up | lo)
+    scale = max(float(np.abs(g).max()), 1e-300)
+    if np.any(np.abs(g[free]) > rtol * scale) or np.any(g[up] > rtol * scale) or np.any(g[lo] < -rtol * scale):
+        return ""
+    bound = np.flatnonzero(~free)
+    if bound.size:
+        which = ", ".join(str(names[i]) if names is not None else str(i) for i in bound)
+        return f"first-order conditions hold; current limit ±{umax:g} A on {which}"
+    return "first-order conditions hold: no current change decreases the distance to first order"
+
+
+class _PathRecord:
+    """Per-point outputs of :func:`solve_tip_path`, filled point by point."""
+
+    def __init__(self, T: int, nc: int, names=None):
+        self.names = names
+        self.cur, self.tips = np.zeros((T, nc)), np.full((T, 3), np.nan)
+        self.res, self.dist = np.full(T, np.nan), np.full(T, np.nan)
+        self.conv, self.reached = np.zeros(T, bool), np.zeros(T, bool)
+        self.iters, self.ranks, self.restarts = np.zeros(T, int), np.zeros(T, int), np.zeros(T, int)
+        self.times = np.zeros(T)
+        self.reasons, self.status, self.branch_note = [""] * T, [NOT_REACHED] * T, [""] * T
+        self.states: list = [None] * T
+        self.jump_a, self.jump_mm = np.full(T, np.nan), np.full(T, np.nan)
+        self.bound = np.zeros(T)
+        self.trail_u: list = []  # every accepted currents vector, in the order of the warm-started solves
+        self.trail_t: list = []  # the path index whose reported currents a row is (−1: an intermediate row)
+
+    def record(self, t: int, out, target, P, opts: InverseOptions, bound: float):
+        u, fp, c, it, why, rk = out
+        self.cur[t], self.iters[t], self.ranks[t], self.conv[t], self.bound[t] = u, it, rk, c, bound
+        if fp.ok:
+            self.tips[t] = fp.tip_mm
+            self.res[t] = float(np.linalg.norm(P @ (target - fp.tip_mm)))
+            self.dist[t] = float(np.linalg.norm(target - fp.tip_mm))
+            self.states[t] = fp.state
+        self.reached[t] = bool(fp.ok and self.res[t] <= opts.reach_tol_mm)
+        starts = 1 + self.restarts[t]
+        if self.reached[t]:
+            self.status[t], why = REACHED, self.branch_note[t]
+        elif bound > opts.reach_tol_mm:
+            self.status[t] = OUTSIDE
+            why = (f"outside the reachable set (certificate: the matched target lies {bound:.4g} mm farther from the "
+                   f"base than the catheter's length, and every tip lies within that length of the base); best "
+                   f"distance {self.res[t]:.4g} mm")
+        elif not fp.ok:
+            why = f"not reached: the model solve failed after {starts} start(s) ({why})"
+        else:
+            kkt = first_order_stationary(fp, u, target, P, opts.max_current_a, self.names)
+            kind = (f"a local minimum of the distance ({kkt})" if kkt else f"the local solver stopped: {why}")
+            why = f"not reached: best distance {self.res[t]:.4g} mm after {starts} start(s), {kind}"
+        self.reasons[t] = why
+
+    def result(self, app_u, app_x, n_solves: int) -> "InverseResult":
+        r = InverseResult(self.cur, self.tips, self.res, self.dist, self.conv, self.reached, self.iters, self.reasons,
+                          self.states, app_u, app_x, self.ranks, self.times, n_solves, self.restarts,
+                          np.array(self.trail_u).reshape(-1, self.cur.shape[1]), np.array(self.trail_t, int))
+        r.point_status = list(self.status)
+        r.branch_jump_a, r.branch_jump_mm, r.certified_bound_mm = self.jump_a, self.jump_mm, self.bound
+        return r
 
 
 # ---------------------------------------------------------------------------------------

@@ -19,14 +19,17 @@ from ..config import ActuateConfig, ActuatePathConfig, LimitsConfig, ModelConfig
 from ..errors import InputError
 from ..physics.catheter import Catheter
 from ..physics.equilibrium import SolverOptions
-from ..physics.inverse import (FiniteDifferenceForward, InverseOptions, PRBForward, RodForward, circle_path, plane_basis,
-                               solve_tip_path)
+from ..physics.inverse import (NOT_REACHED, OUTSIDE, REACHED, FiniteDifferenceForward, InverseOptions, PRBForward,
+                               RodForward, circle_path, plane_basis, solve_tip_path)
 from ..physics.loads import WrenchArrays
 from ._figures import pyplot, save_figure
 from .common import build_catheter, build_prb, read_numeric_csv, wrench_arrays
 from .simulate import shapes_for_model, solver_options
 
 TIP_COLUMNS = ("x_mm", "y_mm", "z_mm")
+LOCAL_SOLVER = "lm+trf"
+"""The local solver of every point (docs/actuate.md, "Strategy": damped Gauss–Newton, the bounded trust region
+as its fallback; chosen on the generative benchmark, ``mricath_cli/bench/actuate.py``)."""
 REPLAY_TOL_MM = 1e-3
 """A replayed tip farther than this from the inverse's tip is reported as another equilibrium branch."""
 
@@ -161,7 +164,7 @@ def inverse_options(cfg: ActuateConfig) -> InverseOptions:
     s = cfg.solver
     return InverseOptions(tol_mm=s.tol_mm, reach_tol_mm=s.reach_tol_mm, max_iter=s.max_iter, damping=s.damping,
                           current_regularization=s.current_regularization, max_current_a=s.max_current_a,
-                          max_step_a=s.max_step_a, approach_steps=s.approach_steps)
+                          max_step_a=s.max_step_a, approach_steps=s.approach_steps, local=LOCAL_SOLVER)
 
 
 def run_actuate(cfg: ActuateConfig, source: str = "config", on_point: Callable[[int], None] | None = None) -> ActuateRun:
@@ -222,6 +225,7 @@ def run_actuate(cfg: ActuateConfig, source: str = "config", on_point: Callable[[
     result.approach_tip_mm = inv.approach_tip_mm
     result.status = list(inv.status)
     result.restarts = inv.restarts
+    result.branch_jump_a, result.branch_jump_mm = inv.branch_jump_a, inv.branch_jump_mm
     # every model is simulated along the same current history: the approach from zero, then the path
     hist = np.concatenate([inv.approach_currents_a, inv.currents_a]) if cfg.solver.warm_start else inv.currents_a
     A = hist.shape[0] - T
@@ -253,7 +257,7 @@ def run_actuate(cfg: ActuateConfig, source: str = "config", on_point: Callable[[
 
 
 def summary_lines(a: ActuateSet) -> list[str]:
-    """Headline figures: points reached, residuals, unreachable points, evaluated models' errors."""
+    """Headline figures: points reached, residuals, points not reached (and why), evaluated models' errors."""
     T = a.n_points
     nr = int(np.sum(a.reached))
     res = a.residual_mm[np.isfinite(a.residual_mm)]
@@ -269,14 +273,20 @@ def summary_lines(a: ActuateSet) -> list[str]:
         d = a.distance_mm[a.reached]
         if d.size:
             lines.append(f"  height along the plane normal is free: the achieved tip lies {d.min():.3g}–{d.max():.3g} mm from the 3-D targets")
-    status = np.asarray(a.status if a.status is not None else ["reached" if r else "unreachable" for r in a.reached], dtype=object)
-    for kind, head in (("unreachable", "UNREACHABLE (proven: the closest reachable point)"),
-                       ("stalled", "STALLED (the solver failed after its restarts; not shown unreachable)")):
+    status = np.asarray(point_status(a), dtype=object)
+    for kind, head in ((OUTSIDE, "OUTSIDE THE REACHABLE SET (certified: farther from the base than the catheter's length)"),
+                       (NOT_REACHED, "NOT REACHED (best distance after the restarts: a local minimum or a stopped solve, "
+                                     "not shown unreachable)")):
         idx = np.flatnonzero(status == kind)
         if idx.size:
             d = a.residual_mm[idx]
             lines.append(f"  {head}: {idx.size} point(s), indices {_ranges(idx)}; residual {np.nanmin(d):.3g}–{np.nanmax(d):.3g} mm; "
                          f"first: {a.flag_reason[idx[0]]}")
+    jump = branch_jumps(a)
+    if jump.size:
+        lines.append(f"  WARNING: {jump.size} point(s) (indices {_ranges(jump)}) reached on another equilibrium branch: the "
+                     f"currents ramped from the previous point lead elsewhere; jumps up to {np.nanmax(a.branch_jump_a):.3g} A "
+                     f"in the currents and {np.nanmax(a.branch_jump_mm):.3g} mm in the tip (branch/ in the artifact)")
     bad = np.flatnonzero(~a.reached)
     if bad.size:
         lines.append("  distance to the target (matched residual) of every point not reached: "
@@ -310,6 +320,28 @@ def summary_lines(a: ActuateSet) -> list[str]:
     return lines
 
 
+def point_status(a: ActuateSet) -> list[str]:
+    """(T,) the points' statuses (an artifact without them: reached / not reached from ``reached``)."""
+    return list(a.status) if a.status is not None else [REACHED if r else NOT_REACHED for r in a.reached]
+
+
+def branch_jumps(a: ActuateSet) -> np.ndarray:
+    """Indices of the points reached on another equilibrium branch than the previous point's."""
+    return np.array([], int) if a.branch_jump_a is None else np.flatnonzero(np.isfinite(a.branch_jump_a))
+
+
+def replay_problems(a: ActuateSet) -> np.ndarray:
+    """Indices of the solved points whose replay failed or settled elsewhere (> REPLAY_TOL_MM), and of
+    contact_force points whose state failed its stability check: each a flagged result."""
+    bad = np.zeros(a.n_points, bool)
+    if a.replay_error_mm is not None:
+        r = np.asarray(a.replay_error_mm, float)
+        bad |= np.isfinite(a.residual_mm) & (~np.isfinite(r) | (r > REPLAY_TOL_MM))
+    if a.contact_stable is not None:
+        bad |= ~np.asarray(a.contact_stable, bool)
+    return np.flatnonzero(bad)
+
+
 def contact_force_lines(a: ActuateSet) -> list[str]:
     """Target vs achieved normal force: the inverted model, its replay and each evaluated model."""
     F = a.target_force_n
@@ -317,8 +349,16 @@ def contact_force_lines(a: ActuateSet) -> list[str]:
            f"{np.nanmax(np.abs(a.contact_force_n - F) / F) * 100:.3g} %"]
     if a.replay_force_n is not None:
         e = np.abs(a.replay_force_n - F) / F
-        out.append(f"  replayed through simulate ({a.model}): max force error {np.nanmax(e) * 100:.3g} %"
-                   if np.isfinite(e).any() else "  replay: no case solved")
+        bad = np.flatnonzero(~np.isfinite(e))
+        if np.isfinite(e).any():
+            out.append(f"  replayed through simulate ({a.model}): max force error {np.nanmax(e) * 100:.3g} %")
+        if bad.size:
+            out.append(f"  WARNING: replayed through simulate ({a.model}), {bad.size} point(s) (indices {_ranges(bad)}) "
+                       "could not be solved against the surface under these currents: not confirmed")
+    if a.contact_stable is not None and not np.all(a.contact_stable):
+        idx = np.flatnonzero(~np.asarray(a.contact_stable, bool))
+        out.append(f"  WARNING: {idx.size} contact state(s) (indices {_ranges(idx)}) failed the stability check "
+                   "(PRB reduced Hessian not positive definite, or the rod's odd Morse-index parity): never reported reached")
     for lab, f in zip(a.eval_labels, [] if a.eval_contact_force_n is None else a.eval_contact_force_n):
         e = np.abs(f - F) / F
         out.append(f"  {lab}: normal force {np.nanmin(f):.4g}–{np.nanmax(f):.4g} N under these currents, error vs target "
@@ -379,7 +419,7 @@ def make_figures(a: ActuateSet, stem: Path) -> list[Path]:
     bad = ~a.reached
     if bad.any():
         q = a.target_mm[bad] @ E.T
-        ax2.plot(q[:, 0], q[:, 1], "x", color="crimson", ms=7, label="unreachable target")
+        ax2.plot(q[:, 0], q[:, 1], "x", color="crimson", ms=7, label="target not reached")
         ax3.plot(a.target_mm[bad, 0], a.target_mm[bad, 1], a.target_mm[bad, 2], "x", color="crimson", ms=7)
     ax3.set_xlabel("x (mm)")
     ax3.set_ylabel("y (mm), along B0")
@@ -433,7 +473,7 @@ _COLORS = ["tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown"]
 
 def figure_path_currents(a: ActuateSet, path: Path) -> Path:
     """The coil currents that drive the tip along the path, per path point (paper Fig. 3, currents);
-    unreachable points are marked, the current limit drawn."""
+    points not reached are marked, the current limit drawn."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.6))
     idx = np.arange(a.n_points)
@@ -444,7 +484,7 @@ def figure_path_currents(a: ActuateSet, path: Path) -> Path:
     ax.axhline(-lim, color="0.4", ls=":", lw=1.0)
     bad = np.flatnonzero(~a.reached)
     if bad.size:
-        ax.plot(bad, np.zeros(bad.size), "x", color="crimson", ms=7, label="unreachable")
+        ax.plot(bad, np.zeros(bad.size), "x", color="crimson", ms=7, label="not reached")
     ax.set_xlabel("path index" + (" (around the circle)" if a.path_kind == "circle" else ""))
     ax.set_ylabel("current (mA)")
     ax.set_title(f"Coil currents along the path, {a.model} model inverted (cf. paper Fig. 3)")
