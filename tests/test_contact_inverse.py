@@ -60,7 +60,9 @@ def test_an_unreachable_target_is_reported(cath):
     """Torque ⟂ B0: a force and a full point are one condition too many in general; said so, not hidden."""
     m = PRBModel.uniform(cath.tube, 3)
     r = currents_for_contact_force(m, cath, WALL, [[0.0, 30.0, 80.0]], 0.005, 0.3, max_iter=30)
-    assert not r.converged[0] and "not reachable" in r.reason[0]
+    assert not r.converged[0] and r.reason[0].startswith("not reached: the nearest equilibrium found presses")
+    # the true count of controllable conditions (issue 22 item 8): one set, torque ⟂ B0 → 2 of the 3
+    assert "the currents control 2 of the 3 matched conditions" in r.reason[0] and "two controllable" not in r.reason[0]
 
 
 TILTED = Surface("plane", (0.0, 30.0, 0.0), (0.0, -0.94, -0.34))
@@ -81,7 +83,7 @@ def test_rod_currents_for_a_force_and_point_replay_through_the_rod_contact_solve
     c = solve_rod_contact(cath, U, None, s, surf).contact
     assert c.active.all()
     prb = currents_for_contact_force(PRBModel.centered(cath.tube, 10), cath, surf, c.contact_point_mm,
-                                     c.normal_force_n, 0.3)
+                                     c.normal_force_n, 0.3, restarts=0)  # a surrogate: its own misses are expected
     r = rod_currents_for_contact_force(cath, surf, c.contact_point_mm, c.normal_force_n, 0.3, u_guess=prb.currents_a)
     assert r.converged.all(), r.reason
     assert np.abs(r.currents_a - prb.currents_a).max() > 1e-4  # the PRB's currents were only a start
@@ -101,7 +103,7 @@ def test_rod_inverse_from_zero_currents_and_an_unreachable_point_is_reported(cat
     assert r.converged.all(), r.reason
     assert np.allclose(r.normal_force_n, 0.004, rtol=1e-8) and np.allclose(r.tip_mm[:, :2], pts[:, :2], atol=1e-8)
     bad = rod_currents_for_contact_force(cath, WALL, [[0.0, 30.0, 80.0]], 0.005, 0.3, max_iter=15)
-    assert not bad.converged[0] and "not reachable" in bad.reason[0]
+    assert not bad.converged[0] and bad.reason[0].startswith("not reached")
 
 
 def test_rod_contact_on_a_chamber_wall_is_a_rod_equilibrium_and_the_prb_limit(cath):

@@ -217,3 +217,59 @@ def independent_reach(case: InverseCase, t: int, n_starts: int = 16, seed: int =
         if best <= 1e-6:
             break
     return best
+
+
+@dataclass
+class ContactCase:
+    """``contact_force`` targets reached by construction: a random catheter and PRB model pressing on a
+    random plane under a ramp of random currents; the targets are the stable contact states found."""
+
+    name: str
+    catheter: Catheter
+    model: PRBModel
+    surface: object  # physics.contact.Surface
+    points_mm: np.ndarray  # (T, 3) tip centreline points on the surface
+    force_n: np.ndarray  # (T,) normal forces
+    truth_currents_a: np.ndarray  # (T, n_coils)
+    max_current_a: float
+
+
+def contact_case(seed: int, n_points: int = 3, n_sets: int | None = None) -> ContactCase:
+    """The contact case of ``seed``: currents u_t on a random segment (ramped from zero), the free tip under
+    the first currents, a rigid plane that the free tip would pass by 1–4 mm (normal: the tip direction
+    reversed, tilted at random, pointing to the base's side), then the contact solves along the ramp, each
+    warm-started. Redrawn until every state is converged, active, free of body contact and stable."""
+    from ..physics.contact import Surface, solve_contact
+    from ..physics.loads import pack_loads
+
+    rng = np.random.default_rng([22, seed])
+    for _ in range(40):
+        cat = random_catheter(rng, n_sets, segmented=False)
+        mdl = random_model(rng, cat, int(rng.choice([3, 4, 5, 6])), str(rng.choice(["uniform", "centered"])))
+        umax = float(rng.uniform(0.1, 0.4))
+        u = random_path_currents(rng, cat.n_coils, umax, n_points, span=0.2)
+        x, th, ok = ramp(mdl, cat, np.linspace(0.0, 1.0, RAMP_STEPS + 1)[:, None] * u[0])
+        if not ok.all():
+            continue
+        xt = x[-1]
+        d = xt - forward_kinematics(mdl, th[-1:], [0.95 * cat.length_mm])[0][0, 0]
+        nrm = -d / np.linalg.norm(d) + rng.normal(scale=0.25, size=3)
+        nrm /= np.linalg.norm(nrm)
+        q = xt + float(rng.uniform(1.0, 4.0)) * nrm  # the free tip lies 1–4 mm beyond the plane
+        if nrm @ (np.zeros(3) - q) <= 0:  # the base must lie on the free side
+            continue
+        surf = Surface("plane", tuple(q), tuple(nrm))
+        theta, pts, F, good = th[-1:], [], [], True
+        for t in range(n_points):
+            ld = pack_loads(cat, 1, u[t][None], None, link_lengths_mm=mdl.lengths_mm.reshape(1, -1))
+            r = solve_contact(mdl, ld, surf, None, theta)
+            c = r.contact
+            if not (r.equilibrium.converged[0] and c.active[0] and not c.body_contact[0] and r.reduced_min_eig[0] > 0):
+                good = False
+                break
+            theta = r.equilibrium.theta
+            pts.append(c.contact_point_mm[0])
+            F.append(float(c.normal_force_n[0]))
+        if good and min(F) > 1e-5:
+            return ContactCase(f"contact{seed}", cat, mdl, surf, np.array(pts), np.array(F), u, umax)
+    raise RuntimeError(f"contact case {seed}: no valid construction in 40 draws")  # pragma: no cover

@@ -13,10 +13,11 @@ onset, with dθ/du from the unconstrained tangent; so a path may start off the s
 Gauss–Newton (least squares, minimal-norm steps) with a current-step cap and box limits
 |u| ≤ u_max.
 
-Reachability: the coil torque (R μ) × B0 is always ⟂ B0, so the currents control two
-degrees of freedom; with the tip held on the surface the equilibria form a 2-D family
-(tip point on the surface ↔ force). A point p and a force F together are generally not
-reachable: the solver then ends at the nearest tip and says so. ``free_tangent`` leaves
+Reachability: the coil torque (R μ) × B0 is always ⟂ B0, so each coil set controls at most two
+degrees of freedom; with one set and the tip held on the surface the equilibria form a 2-D family
+(tip point on the surface ↔ force), and a point p with a force F is generally not reached: the
+solver then ends at the nearest tip and says so, with the number of matched conditions the
+currents control there (the rank of their derivative). No certificate of unreachability is claimed. ``free_tangent`` leaves
 one tangential direction of the tip free (a line of lesions at constant force: match F
 and the position along the line).
 """
@@ -45,6 +46,9 @@ class ContactForceResult:
     tip_error_mm: np.ndarray  # (P,) |x_L − p| (across ``free_tangent`` only, when given)
     iterations: np.ndarray  # (P,)
     reason: list[str]  # (P,) "" when converged
+    stable: np.ndarray | None = None  # (P,) the state passed the stability check (PRB: reduced Hessian > 0; rod: parity)
+    min_eig: np.ndarray | None = None  # (P,) PRB: smallest eigenvalue of the reduced Hessian, N·mm/rad
+    restarts: np.ndarray | None = None  # (P,) restarts tried
 
 
 def tangent_basis(normal: np.ndarray) -> np.ndarray:
@@ -105,10 +109,69 @@ def _sensitivity(model, catheter, surface, u, theta, lam, active, k_lat):
     return x[0], dx, -k_lat * (nu[0] @ dx)
 
 
+@dataclass
+class _ContactPoint:
+    """The outcome of Gauss–Newton on the currents for one contact target (:func:`_contact_point`)."""
+
+    u: np.ndarray
+    theta: np.ndarray | None
+    lam: float
+    x: np.ndarray
+    pos_err: float
+    it: int
+    reason: str
+    stable: bool
+    min_eig: float
+    rank: int
+    n_cond: int
+
+    @property
+    def reached(self) -> bool:
+        return self.reason == ""
+
+
+def _contact_point(m, catheter, surface, p, F, T, u, theta, opts, max_iter, max_step_a, max_current_a, tol_mm,
+                   tol_force, k_lat, L) -> _ContactPoint:
+    """Gauss–Newton on the currents from ``u`` (shape ``theta``) for the tip at ``p`` pressing with ``F``."""
+    reason, stalled, rank = "did not converge", False, 0
+    for it in range(max_iter + 1):
+        r, _ = _state(m, catheter, surface, u, theta, opts)
+        c = r.contact
+        theta = r.equilibrium.theta
+        active = bool(c.active[0])
+        lam = float(c.normal_force_n[0]) if active else -k_lat * float(c.gap_mm[0])
+        x = c.contact_point_mm[0]
+        e = np.concatenate([T @ (x - p), [(lam - F) * L / F]])
+        ok = r.equilibrium.converged[0] and not c.body_contact[0]
+        pos_err = tip_error_mm(surface, T, x, p, lam if active else 0.0)
+        if active and ok and pos_err <= tol_mm and abs(lam - F) <= tol_force * F:
+            reason = ""
+            break
+        if not r.equilibrium.converged[0]:
+            reason = "equilibrium did not converge"
+            break
+        if it == max_iter or stalled:
+            reason = (f"not reached: the nearest equilibrium found presses with {lam:.6g} N at {pos_err:.4g} mm from the "
+                      f"point; the currents control {rank} of the {e.size} matched conditions there (rank of their "
+                      f"derivative; each coil set's torque is ⟂ B0: at most 2 per set)")
+            break
+        x0, dx, dl = _sensitivity(m, catheter, surface, u, theta, np.array([lam if active else 0.0]), active, k_lat)
+        A = np.concatenate([T @ dx, (dl * L / F)[None]], 0)
+        sv = np.linalg.svd(A, compute_uv=False)
+        rank = int(np.sum(sv > 1e-6 * max(sv[0], 1e-300)))
+        u, stalled = gauss_newton_step(A, e, u, max_step_a, max_current_a)
+    if c.body_contact[0]:
+        reason = f"body contact at s = {c.body_contact_s_mm[0]:.3f} mm (only tip contact is modelled)"
+    eig = float(r.reduced_min_eig[0])
+    stable = bool(np.isfinite(eig) and eig > 0)
+    return _ContactPoint(u, theta, lam, x, pos_err, it, reason, stable, eig, rank, T.shape[0] + 1)
+
+
 def currents_for_contact_force(model: PRBModel, catheter: Catheter, surface: Surface, points_mm, force_n,
                                max_current_a: float, u0=None, tol_mm: float = 1e-9, tol_force: float = 1e-9,
                                max_iter: int = 60, max_step_a: float = 0.05, free_tangent=None,
-                               options: SolverOptions | None = None) -> ContactForceResult:
+                               options: SolverOptions | None = None, restarts: int = 8,
+                               seed: int = 0) -> ContactForceResult:
     """Currents that press the PRB tip on ``surface`` at each of ``points_mm`` (P, 3) with ``force_n`` (P,).
 
     The points are targets for the tip's centreline (with a tube radius, a point p on the surface
@@ -117,9 +180,15 @@ def currents_for_contact_force(model: PRBModel, catheter: Catheter, surface: Sur
     The points are followed in order, each from the previous currents and shape (branch
     following). Converged when |x_L − p| ≤ ``tol_mm`` and |λ − F| ≤ ``tol_force``·F with the
     contact active and no body contact; otherwise the point is reported with the reason.
+    A point is accepted only in a *stable* state (the reduced Hessian of the KKT system positive
+    definite, :func:`.contact.reduced_min_eig`). A point not reached, or reached only in an unstable
+    state, is restarted from zero currents and ``restarts`` scrambled Sobol' currents in the box (each
+    from the straight shape); the first stable solution is kept, else the best, flagged (``stable``).
     ``free_tangent`` (3,): the tip's position along this direction (projected on the surface's
     tangent plane) is left free, so the tip error is measured across it only.
     """
+    from .inverse import sobol_currents
+
     opts = options or SolverOptions()
     m = model.broadcast(1)
     pts = np.atleast_2d(np.asarray(points_mm, float))
@@ -131,43 +200,36 @@ def currents_for_contact_force(model: PRBModel, catheter: Catheter, surface: Sur
     k_lat = 3 * ei / L**3
     u = np.zeros(Kc) if u0 is None else np.asarray(u0, float).copy()
     theta = None
-    out_u, conv, lam_out, tips, errs, its, why = (np.zeros((P, Kc)), np.zeros(P, bool), np.zeros(P), np.zeros((P, 3)),
-                                                 np.zeros(P), np.zeros(P, int), [])
-    pos_err = np.nan
+    out = ContactForceResult(np.zeros((P, Kc)), np.zeros(P, bool), np.zeros(P), np.zeros((P, 3)), np.zeros(P),
+                             np.zeros(P, int), [])
+    out.stable, out.min_eig, out.restarts = np.zeros(P, bool), np.full(P, np.nan), np.zeros(P, int)
     for i in range(P):
-        p = pts[i]
-        nu_p = surface.normal_at(p)
-        T = matched_tangents(nu_p, free_tangent)
-        reason = "did not converge"
-        stalled = False
-        for it in range(max_iter + 1):
-            r, _ = _state(m, catheter, surface, u, theta, opts)
-            c = r.contact
-            theta = r.equilibrium.theta
-            active = bool(c.active[0])
-            lam = float(c.normal_force_n[0]) if active else -k_lat * float(c.gap_mm[0])
-            x = c.contact_point_mm[0]
-            e = np.concatenate([T @ (x - p), [(lam - F[i]) * L / F[i]]])
-            ok = r.equilibrium.converged[0] and not c.body_contact[0]
-            pos_err = tip_error_mm(surface, T, x, p, lam if active else 0.0)
-            if active and ok and pos_err <= tol_mm and abs(lam - F[i]) <= tol_force * F[i]:
-                reason = ""
-                break
-            if not r.equilibrium.converged[0]:
-                reason = "equilibrium did not converge"
-                break
-            if it == max_iter or stalled:
-                reason = (f"not reachable: the nearest equilibrium presses with {lam:.6g} N at "
-                          f"{pos_err:.4g} mm from the point (the coil torque is ⟂ B0: two controllable degrees of freedom)")
-                break
-            x0, dx, dl = _sensitivity(m, catheter, surface, u, theta, np.array([lam if active else 0.0]), active, k_lat)
-            A = np.concatenate([T @ dx, (dl * L / F[i])[None]], 0)
-            u, stalled = gauss_newton_step(A, e, u, max_step_a, max_current_a)
-        if c.body_contact[0]:
-            reason = f"body contact at s = {c.body_contact_s_mm[0]:.3f} mm (only tip contact is modelled)"
-        out_u[i], conv[i], lam_out[i], tips[i], errs[i], its[i] = u, reason == "", lam, x, pos_err, it
-        why.append(reason)
-    return ContactForceResult(out_u, conv, lam_out, tips, errs, its, why)
+        T = matched_tangents(surface.normal_at(pts[i]), free_tangent)
+        solve = lambda v, th: _contact_point(m, catheter, surface, pts[i], F[i], T, v, th, opts, max_iter,  # noqa: E731
+                                             max_step_a, max_current_a, tol_mm, tol_force, k_lat, L)
+        best = solve(u, theta)
+        if not (best.reached and best.stable):
+            starts = [np.zeros(Kc)] + list(sobol_currents(Kc, max_current_a, restarts, seed + i))
+            for k, v in enumerate(starts):
+                out.restarts[i] = k + 1
+                o = solve(v, None)
+                if (o.reached, o.reached and o.stable, -o.pos_err) > (best.reached, best.reached and best.stable, -best.pos_err):
+                    best = o
+                if best.reached and best.stable:
+                    break
+        reason = best.reason
+        if best.reached and not best.stable:
+            reason = (f"unstable: the force and point are met only in an unstable state (reduced Hessian's smallest "
+                      f"eigenvalue {best.min_eig:.3g} N·mm/rad ≤ 0) after {out.restarts[i] + 1} start(s); not reached")
+        elif reason and out.restarts[i]:
+            reason = f"{reason} (best of {out.restarts[i] + 1} starts)"
+        out.currents_a[i], out.converged[i], out.normal_force_n[i], out.tip_mm[i] = best.u, reason == "", best.lam, best.x
+        out.tip_error_mm[i], out.iterations[i] = best.pos_err, best.it
+        out.stable[i], out.min_eig[i] = best.stable, best.min_eig
+        out.reason.append(reason)
+        if best.reached:
+            u, theta = best.u, best.theta
+    return out
 
 
 # ---------------------------------------------------------------------------------------
@@ -228,7 +290,7 @@ def rod_currents_for_contact_force(catheter: Catheter, surface: Surface, points_
     ei = catheter.tube.bending_rigidity_nmm2 if catheter.uniform else float(np.min(catheter.sections().ei_nmm2))
     comp = L**3 / (3 * ei)
     out = ContactForceResult(np.zeros((P, K)), np.zeros(P, bool), np.zeros(P), np.zeros((P, 3)), np.zeros(P),
-                             np.zeros(P, int), [])
+                             np.zeros(P, int), [], np.ones(P, bool), np.full(P, np.nan), np.zeros(P, int))
     u = np.clip(guess[0], -max_current_a, max_current_a)
     for i in range(P):
         if i:
@@ -257,13 +319,13 @@ def rod_currents_for_contact_force(catheter: Catheter, surface: Surface, points_
                 nu = nu_new  # a curved surface, the tip off p along the free tangent: solve again with its normal
                 continue
             if it == max_iter:
-                reason = f"not reachable: the nearest rod tip is {np.linalg.norm(e[0]):.4g} mm from the target"
+                reason = f"not reached: the nearest rod tip found is {np.linalg.norm(e[0]):.4g} mm from the target"
                 break
             u, stalled = gauss_newton_step(((e[1:] - e[0]) / fd_step_a).T, e[0], u, max_step_a, max_current_a,
                                            _FD_RCOND)
             if stalled:
-                reason = (f"not reachable within ±{max_current_a:g} A (no further progress): the nearest rod tip is "
-                          f"{np.linalg.norm(e[0]):.4g} mm from the target")
+                reason = (f"not reached within ±{max_current_a:g} A (no further progress, a local minimum): the nearest "
+                          f"rod tip found is {np.linalg.norm(e[0]):.4g} mm from the target")
                 break
         r = solve_rod_contact(catheter, u[None], None, s_body, surface, params, lam_guess_n=F[i:i + 1])
         st = r.contact
@@ -276,6 +338,11 @@ def rod_currents_for_contact_force(catheter: Catheter, surface: Surface, points_
                 reason = f"body contact at s = {st.body_contact_s_mm[0]:.3f} mm (only tip contact is modelled)"
             elif abs(lam - F[i]) > tol_force * F[i]:
                 reason = f"the rod's contact solve presses with {lam:.6g} N, not {F[i]:.6g} N"
+        stable = bool(r.rod.stable[0]) if r.rod.stable is not None else True
+        out.stable[i] = stable
+        if reason == "" and not stable:
+            reason = ("unstable: the rod's contact state at these currents has odd Morse-index parity (an unstable "
+                      "equilibrium); not reached")
         out.currents_a[i], out.converged[i], out.normal_force_n[i], out.tip_mm[i] = u, reason == "", lam, x
         out.tip_error_mm[i] = tip_error_mm(surface, T, x, p, lam)
         out.iterations[i] = it

@@ -217,7 +217,8 @@ def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, sourc
     prb = build_prb(prb_cfg, catheter, source if prb_cfg is cfg.model else f"{source}: solver.surrogate")
     inv = currents_for_contact_force(prb, catheter, surf, Xc, c.force_n, s.max_current_a, u0, tol_mm=s.tol_mm,
                                      tol_force=c.tol_force_rel, max_iter=s.max_iter, max_step_a=s.max_step_a,
-                                     free_tangent=c.free_tangent, options=eq)
+                                     free_tangent=c.free_tangent, options=eq,
+                                     restarts=0 if cfg.model.type == "rod" else 8)  # a surrogate's misses are expected
     name, surrogate = prb.name, None
     if cfg.model.type == "rod":
         # the PRB surrogate predicts the currents of every point; the rod is then inverted from them
@@ -230,16 +231,18 @@ def run_contact_actuate(cfg, catheter: Catheter, X: np.ndarray, kind: str, sourc
         for t in range(X.shape[0]):
             on_point(t)
     T = X.shape[0]
-    reached = inv.converged & (inv.tip_error_mm <= s.reach_tol_mm)
+    stable = np.ones(T, bool) if inv.stable is None else np.asarray(inv.stable, bool)
+    reached = inv.converged & (inv.tip_error_mm <= s.reach_tol_mm) & stable  # an unstable state is never reached
     touch = surf.touch_point(inv.tip_mm)  # the "tips" of a contact_force set are the contact points (on the surface)
     res = ActuateSet(
         target_mm=X, currents_a=inv.currents_a, coil_names=list(catheter.coil_names), tip_mm=touch,
         residual_mm=inv.tip_error_mm, distance_mm=np.linalg.norm(touch - X, axis=1), converged=inv.converged,
         reached=reached, flag_reason=list(inv.reason), iterations=inv.iterations, model=name,
         match="contact_force", plane_normal=None, reach_tol_mm=s.reach_tol_mm, max_current_a=s.max_current_a,
-        path_kind=kind, status=["reached" if r else "unreachable" if "not reachable" in w else "stalled"
-                                for r, w in zip(reached, inv.reason)],
+        path_kind=kind, status=["reached" if r else "not reached" for r in reached],
     )
+    res.contact_stable = stable
+    res.restarts = inv.restarts
     if surrogate is not None:
         res.surrogate, res.surrogate_currents_a = prb.name, surrogate.currents_a
     res.target_force_n = np.full(T, c.force_n)
