@@ -59,7 +59,7 @@ def test_a_line_of_lesions_at_constant_force(cath):
 def test_an_unreachable_target_is_reported(cath):
     """Torque ⟂ B0: a force and a full point are one condition too many in general; said so, not hidden."""
     m = PRBModel.uniform(cath.tube, 3)
-    r = currents_for_contact_force(m, cath, WALL, [[0.0, 30.0, 80.0]], 0.005, 0.3, max_iter=30)
+    r = currents_for_contact_force(m, cath, WALL, [[0.0, 30.0, 80.0]], 0.005, 0.3, max_iter=30, restarts=2)
     assert not r.converged[0] and r.reason[0].startswith("not reached: the nearest equilibrium found presses")
     # the true count of controllable conditions (issue 22 item 8): one set, torque ⟂ B0 → 2 of the 3
     assert "the currents control 2 of the 3 matched conditions" in r.reason[0] and "two controllable" not in r.reason[0]

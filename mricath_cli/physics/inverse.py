@@ -26,9 +26,11 @@ the smallest current norm inside its null space (``current_regularization``); th
 pull leaves the tip where it is, so a reachable target is still met exactly.
 Currents are kept inside a box |u_k| ≤ ``max_current_a`` by an active set.
 
-Targets that the model cannot reach (off the reachable surface, or beyond the
-current limit) converge to the closest reachable point and are *reported* as
-unreachable with their residual, never silently.
+A point the local solve does not reach goes to a global search (:func:`global_search`: homotopy in
+the target, seeded Sobol' restarts). Statuses (docs/actuate.md): ``reached``; ``not reached`` with the
+best distance after N starts (a local minimum where the first-order conditions hold, checked); and
+``outside the reachable set`` only with the certificate of :func:`reach_certificate` (the matched target
+farther from the base than the catheter's length). Nothing is called unreachable without it.
 """
 
 from __future__ import annotations
@@ -65,18 +67,19 @@ def coil_moment_columns(catheter: Catheter) -> tuple[np.ndarray, np.ndarray, np.
     return np.asarray(s, float), np.asarray(m, float).reshape(-1, 3), np.asarray(k, int)
 
 
-def residual_current_derivative(model: PRBModel, catheter: Catheter, theta: np.ndarray, ch=None) -> np.ndarray:
+def residual_current_derivative(model: PRBModel, catheter: Catheter, theta: np.ndarray, ch=None,
+                                columns=None) -> np.ndarray:
     """∂r/∂u (B, 3n, n_coils) of r = Kθ − Q(θ, u), in N·mm/A (exact: r is linear in u).
 
     Column k: −W_iᵀ ((R_ℓ m_k) × b) for every joint i proximal of coil k's set ℓ,
     b = 1e-3 B0 (so that A·mm² × T gives N·mm), m_k the body moment per ampere.
-    ``ch``: the chain (eq. 2) at θ, when the caller has it.
+    ``ch``: the chain (eq. 2) at θ, when the caller has it; ``columns``: :func:`coil_moment_columns`.
     """
     theta = np.asarray(theta, float).reshape(-1, model.n_joints, 3)
     B, n = theta.shape[:2]
     m = model.broadcast(B)
     ch = chain(m.lengths_mm, theta) if ch is None else ch
-    s_coil, m_coil, which = coil_moment_columns(catheter)
+    s_coil, m_coil, which = coil_moment_columns(catheter) if columns is None else columns
     nc = s_coil.size
     if nc == 0:
         return np.zeros((B, 3 * n, 0))
@@ -122,11 +125,13 @@ class PRBSensitivity:
 
 
 def prb_sensitivity(model: PRBModel, catheter: Catheter, theta: np.ndarray, currents_a: np.ndarray,
-                    wrenches: WrenchArrays | None = None, s_mm: float | None = None) -> PRBSensitivity:
+                    wrenches: WrenchArrays | None = None, s_mm: float | None = None, ch=None,
+                    columns=None) -> PRBSensitivity:
     """dθ/du = −(∂r/∂θ)⁻¹ ∂r/∂u and dx/du = J_x dθ/du at equilibria ``theta`` (B, n, 3).
 
     ``theta`` must be an equilibrium under ``currents_a`` (B, n_coils) and ``wrenches``
-    for the derivative to be the derivative of the solution map.
+    for the derivative to be the derivative of the solution map. ``ch`` (the chain at θ) and
+    ``columns`` (:func:`coil_moment_columns`): when the caller has them.
     """
     theta = np.asarray(theta, float).reshape(-1, model.n_joints, 3)
     B, n = theta.shape[:2]
@@ -134,8 +139,8 @@ def prb_sensitivity(model: PRBModel, catheter: Catheter, theta: np.ndarray, curr
     u = np.broadcast_to(np.asarray(currents_a, float), (B, catheter.n_coils))
     loads = pack_loads(catheter, B, u, wrenches, link_lengths_mm=m.lengths_mm)
     drdth = evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, theta, loads).jacobian
-    ch = chain(m.lengths_mm, theta)  # shared by ∂r/∂u and J_x
-    drdu = residual_current_derivative(m, catheter, theta, ch)
+    ch = chain(m.lengths_mm, theta) if ch is None else ch  # shared by ∂r/∂u and J_x
+    drdu = residual_current_derivative(m, catheter, theta, ch, columns)
     dth = -np.linalg.solve(drdth, drdu)
     x, Jx = tip_position_jacobian(m, theta, catheter.length_mm if s_mm is None else s_mm, ch)
     return PRBSensitivity(x, Jx @ dth, dth, drdth, drdu)
@@ -153,6 +158,7 @@ class ForwardPoint:
     state: object = None  # warm start for the next solve (θ for the PRB)
     jac: np.ndarray | None = None  # (3, n_coils) mm/A
     reason: str = ""
+    aux: object = None  # model data at the solution reused by the derivative (the PRB's chain)
 
 
 class ForwardModel(Protocol):
@@ -178,6 +184,8 @@ class PRBForward:
         self.name = model.name
         self.n_solves = 0
         self.reach_radius_mm = catheter.length_mm  # an inextensible chain: the tip lies within L of the base
+        self._columns = coil_moment_columns(catheter)
+        self._s_tip = np.array([[catheter.length_mm]])
 
     def solve_batch(self, U: np.ndarray, state) -> list[ForwardPoint]:
         """Forward solves (without derivative) of the currents rows U (B, n_coils), all from ``state``, in one
@@ -207,16 +215,18 @@ class PRBForward:
         theta = res.theta
         if not res.converged[0]:
             return ForwardPoint(np.full(3, np.nan), False, state, None, "equilibrium did not converge")
+        ch = chain(self.model.lengths_mm, theta)
+        x = frames_at(ch, self._s_tip)[0][0, 0]
+        point = ForwardPoint(x, True, theta[0], None, "", ch)
         if need_jac:
-            sens = prb_sensitivity(self.model, self.catheter, theta, np.asarray(currents_a, float)[None], self.wrenches)
-            return ForwardPoint(sens.tip_mm[0], True, theta[0], sens.dtip_du[0])
-        x, _ = forward_kinematics(self.model, theta, [self.catheter.length_mm])
-        return ForwardPoint(x[0, 0], True, theta[0], None)
+            point.jac = self.jacobian(currents_a, point)
+        return point
 
     def jacobian(self, currents_a, point: ForwardPoint) -> np.ndarray:
-        """dx/du (3, n_coils) at a solved point (implicit derivative at its θ)."""
+        """dx/du (3, n_coils) at a solved point (implicit derivative at its θ, reusing its chain)."""
         return prb_sensitivity(self.model, self.catheter, np.asarray(point.state)[None],
-                               np.asarray(currents_a, float)[None], self.wrenches).dtip_du[0]
+                               np.asarray(currents_a, float)[None], self.wrenches, None, point.aux,
+                               self._columns).dtip_du[0]
 
 
 class FiniteDifferenceForward:
