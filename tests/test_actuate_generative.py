@@ -179,3 +179,28 @@ def test_strict_exit_codes(tmp_path):
     p = _cli_cfg(tmp_path, [tuple(x[-1])])
     r = run_cli("actuate", p, "-o", tmp_path / "b.h5", "--strict", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
+
+
+def test_contact_replay_failures_and_unstable_states_are_flagged():
+    """A contact_force set whose replay could not solve a point and whose other point failed the stability
+    check: both are WARNING lines and flagged results (what --strict counts), never silently fine."""
+    from mricath_cli.artifacts import ActuateSet
+    from mricath_cli.stages.actuate import replay_problems, summary_lines
+
+    T = 3
+    a = ActuateSet(target_mm=np.zeros((T, 3)), currents_a=np.zeros((T, 3)), coil_names=["a", "b", "c"],
+                   tip_mm=np.zeros((T, 3)), residual_mm=np.zeros(T), distance_mm=np.zeros(T),
+                   converged=np.array([True, True, False]), reached=np.array([True, True, False]),
+                   flag_reason=["", "", "unstable: …; not reached"], iterations=np.zeros(T, int), model="3R",
+                   match="contact_force", plane_normal=None, reach_tol_mm=1e-6, max_current_a=0.3, path_kind="csv",
+                   status=["reached", "reached", "not reached"])
+    a.target_force_n = np.full(T, 0.004)
+    a.contact_force_n = np.full(T, 0.004)
+    a.replay_force_n = np.array([0.004, np.nan, 0.004])
+    a.replay_error_mm = np.array([0.0, np.nan, 0.0])
+    a.contact_stable = np.array([True, True, False])
+    assert list(replay_problems(a)) == [1, 2]
+    text = "\n".join(summary_lines(a))
+    assert "WARNING: replayed through simulate (3R), 1 point(s) (indices 1) could not be solved" in text
+    assert "WARNING: 1 contact state(s) (indices 2) failed the stability check" in text
+    assert "no case solved" not in text
