@@ -299,6 +299,7 @@ class RodForward(FiniteDifferenceForward):
         self._s = np.array([catheter.length_mm])
         # the Kirchhoff rod is inextensible (the tip lies within L of the base); a shearable one is not
         self.reach_radius_mm = None if getattr(params, "shearable", False) else catheter.length_mm
+        self.max_sobol_starts = 4  # a rod solve costs ~0.1 s: few Sobol' restarts (the surrogate's seed comes first)
 
     def _rod(self, U, initial, params):
         from .rod import solve_rod
@@ -689,7 +690,7 @@ def _seed_points(fwd: ForwardModel, U: np.ndarray, state):
 
 
 def global_search(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, first, first_rows: list, seeds: list,
-                  opts: InverseOptions, u_zero: np.ndarray, zero_state, point_index: int = 0):
+                  opts: InverseOptions, u_zero: np.ndarray, zero_state, point_index: int = 0, continuity=None):
     """The global strategy for a point the local solve from the previous point did not reach (docs/actuate.md).
 
     1. Homotopy in the target from the reachable tip where the local solve ended: ``approach_steps + 1``
@@ -700,29 +701,38 @@ def global_search(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, first
        the target (matched distance) are each solved locally (half the iterations), the
        ``opts.homotopy_starts`` closest of them then by the homotopy from their own tip.
 
-    Stops at the first start that reaches the target. Returns (best outcome, its currents rows — a seed's
-    rows start at ``u_zero``: the replay passes through zero currents —, the number of starts tried, whether
-    the best came from a seed).
+    ``continuity(out, rows) -> (out, rows, jump)``: applied to a seed's solution that reaches the target
+    (:func:`_continuity`); ``jump`` None when the path from the previous point leads there continuously.
+    Stops at the first start that reaches the target continuously; a solution on another branch is kept
+    and the search goes on. Returns (best outcome, its currents rows — a seed's rows start at ``u_zero``:
+    the replay passes through zero currents —, the number of starts tried, the jump of the best or None).
     """
     from dataclasses import replace
 
     plain = replace(opts, current_regularization=0.0)
     quick = replace(plain, max_iter=max(1, opts.max_iter // 2))
     steps = max(opts.approach_steps, 0) + 1
-    outs = [(first, list(first_rows), False)]
+    outs = [(first, list(first_rows), None)]
 
     def done():
-        return min(_residual(o[0], target_mm, P) for o in outs) <= opts.reach_tol_mm
+        return any(_residual(o[0], target_mm, P) <= opts.reach_tol_mm and o[2] is None for o in outs)
+
+    def add_seeded(o, rows):
+        jump = "unchecked"
+        if _residual(o, target_mm, P) <= opts.reach_tol_mm and continuity is not None:
+            o, rows, jump = continuity(o, rows)
+        outs.append((o, rows, jump))
 
     u, fp = first[0], first[1]
     if fp.ok:
         rows = list(first_rows)
-        outs.append((continue_to_target(fwd, target_mm, P, u, fp, plain, steps, rows), rows, False))
+        outs.append((continue_to_target(fwd, target_mm, P, u, fp, plain, steps, rows), rows, None))
     n_tried = len(outs) - 1
     if not done():
         U = [np.clip(np.asarray(s, float), -opts.max_current_a, opts.max_current_a) for s in seeds]
-        if opts.sobol_starts > 0:
-            U += list(sobol_currents(fwd.n_coils, opts.max_current_a, opts.sobol_starts, opts.seed + point_index))
+        n_sobol = min(opts.sobol_starts, getattr(fwd, "max_sobol_starts", opts.sobol_starts))
+        if n_sobol > 0:
+            U += list(sobol_currents(fwd.n_coils, opts.max_current_a, n_sobol, opts.seed + point_index))
         cand = _seed_points(fwd, np.array(U).reshape(-1, fwd.n_coils), zero_state)
         cand.sort(key=lambda c: float(np.linalg.norm(P @ (target_mm - c[1].tip_mm))))
         for k, (su, fs) in enumerate(cand[:opts.max_starts]):
@@ -736,13 +746,14 @@ def global_search(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, first
             base = [(np.asarray(u_zero, float).copy(), np.full(3, np.nan)), (su.copy(), fs.tip_mm.copy())]
             h: list = []
             o = local_solve(fwd, target_mm, P, su, fs.state, quick, start=fs, history=h)
-            outs.append((o, base + h, True))
+            add_seeded(o, base + h)
             if _residual(o, target_mm, P) > opts.reach_tol_mm and k < opts.homotopy_starts:
                 rows = list(base)
-                outs.append((continue_to_target(fwd, target_mm, P, su, fs, plain, steps, rows), rows, True))
-    best, rows, seeded = min(outs, key=lambda o: (_residual(o[0], target_mm, P), not o[0][2]))
+                add_seeded(continue_to_target(fwd, target_mm, P, su, fs, plain, steps, rows), rows)
+    best, rows, jump = min(outs, key=lambda o: (_residual(o[0], target_mm, P) > opts.reach_tol_mm, o[2] is not None,
+                                                 _residual(o[0], target_mm, P), not o[0][2]))
     it = sum(o[0][3] for o in outs)
-    return best[:3] + (it,) + best[4:], rows, n_tried, seeded
+    return best[:3] + (it,) + best[4:], rows, n_tried, (jump if isinstance(jump, tuple) else None)
 
 
 def ramp_to(fwd: ForwardModel, u_from: np.ndarray, state_from, u_to: np.ndarray, steps: int):
@@ -791,13 +802,19 @@ def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.nda
     R = _PathRecord(T, nc, getattr(fwd, "coil_names", None))
     n0 = getattr(fwd, "n_solves", 0)
     radius = getattr(fwd, "reach_radius_mm", None)
-    zero = fwd.solve(ustart, state0, True)
+    zero_memo: list = []
     approach_hist: list = []
+
+    def zero_point() -> ForwardPoint:
+        """The equilibrium at the starting currents u0 (solved once, when first needed)."""
+        if not zero_memo:
+            zero_memo.append(fwd.solve(ustart, state0, True))
+        return zero_memo[0]
 
     def approach(target, P):
         """From u0 through sub-targets towards ``target``; records the accepted currents."""
         approach_hist.clear()
-        u, fp = ustart.copy(), zero
+        u, fp = ustart.copy(), zero_point()
         if not fp.ok:
             return u, fp
         approach_hist.append((u.copy(), fp.tip_mm.copy()))
@@ -828,14 +845,15 @@ def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.nda
         out = local_solve(fwd, X[t], Pm[t], u_start, fp_start.state, opts, start=fp_start, history=hist)
         rows = pre + hist
         bound = reach_certificate(X[t], Pm[t], radius)
-        seeded = False
         if _residual(out, X[t], Pm[t]) > opts.reach_tol_mm and bound <= opts.reach_tol_mm:
             seeds = ([] if u_guess is None else [u_guess[t]]) + [ustart]
-            out, rows, R.restarts[t], seeded = global_search(fwd, X[t], Pm[t], out, rows, seeds, opts, ustart,
-                                                             zero.state if zero.ok else state0, t)
-        if seeded and _residual(out, X[t], Pm[t]) <= opts.reach_tol_mm:
-            out, rows = _continuity(fwd, X[t], Pm[t], out, rows, (u_prev, fp_prev) if fp_prev is not None and warm_start
-                                    else (ustart, zero), opts, R, t)
+            zero = zero_point()
+            prev = (u_prev, fp_prev) if fp_prev is not None and warm_start else (ustart, zero)
+            check = lambda o, r, t=t, prev=prev: _continuity(fwd, X[t], Pm[t], o, r, prev, opts)  # noqa: E731
+            out, rows, R.restarts[t], jump = global_search(fwd, X[t], Pm[t], out, rows, seeds, opts, ustart,
+                                                           zero.state if zero.ok else state0, t, check)
+            if jump is not None:
+                R.jump_a[t], R.jump_mm[t], R.branch_note[t] = jump
         if not rows or not np.array_equal(rows[-1][0], out[0]):
             rows.append((out[0].copy(), None))
         R.trail_u += [r[0] for r in rows]
@@ -854,30 +872,30 @@ def solve_tip_path(fwd: ForwardModel, targets_mm: np.ndarray, projectors: np.nda
     return R.result(app_u, app_x, getattr(fwd, "n_solves", 0) - n0)
 
 
-def _continuity(fwd, target, P, out, rows, prev, opts: InverseOptions, R: "_PathRecord", t: int):
+def _continuity(fwd, target, P, out, rows, prev, opts: InverseOptions):
     """A point reached from a restart (its rows pass through zero currents): does the linear ramp of the
     currents from the previous point (``prev``: its currents and ForwardPoint) reach it too? Then the
-    ramp is its history. Otherwise the point lies on another equilibrium branch: the jump is recorded."""
+    ramp is its history. Otherwise the point lies on another equilibrium branch. Returns (out, rows,
+    None or the jump (max |Δu| A, tip jump mm, the reason's text))."""
     u_p, f_p = prev
     if f_p is None or not f_p.ok:
-        return out, rows
+        return out, rows, None
     ramp_rows, f_end = ramp_to(fwd, np.asarray(u_p, float), f_p.state, out[0], opts.branch_steps)
     if f_end is not None:
         f_end.jac = fwd.jacobian(out[0], f_end)
         if float(np.linalg.norm(P @ (target - f_end.tip_mm))) <= opts.reach_tol_mm:
-            return (out[0], f_end) + tuple(out[2:]), ramp_rows
+            return (out[0], f_end) + tuple(out[2:]), ramp_rows, None
         # the ramp follows the continuous branch to another tip: solve on that branch from where it landed
         h: list = []
         o = local_solve(fwd, target, P, out[0], f_end.state, opts, start=f_end, history=h)
         if _residual(o, target, P) <= opts.reach_tol_mm:
-            return o[:3] + (o[3] + out[3],) + o[4:], ramp_rows + h
-    R.jump_a[t] = float(np.abs(out[0] - u_p).max())
-    R.jump_mm[t] = float(np.linalg.norm(out[1].tip_mm - f_p.tip_mm))
+            return o[:3] + (o[3] + out[3],) + o[4:], ramp_rows + h, None
+    ja = float(np.abs(out[0] - u_p).max())
+    jmm = float(np.linalg.norm(out[1].tip_mm - f_p.tip_mm))
     got = "the solve failed" if f_end is None else f"the tip lands {np.linalg.norm(f_end.tip_mm - out[1].tip_mm):.3g} mm away"
-    R.branch_note[t] = (f"on another equilibrium branch: reached from a restart through zero currents; ramping the "
-                        f"currents from the previous point's ({R.jump_a[t]:.3g} A max change, tip jump "
-                        f"{R.jump_mm[t]:.3g} mm) does not lead there ({got})")
-    return out, rows
+    note = (f"on another equilibrium branch: reached from a restart through zero currents; ramping the currents "
+            f"from the previous point's ({ja:.3g} A max change, tip jump {jmm:.3g} mm) does not lead there ({got})")
+    return out, rows, (ja, jmm, note)
 
 
 def first_order_stationary(fp: ForwardPoint, u: np.ndarray, target, P, umax: float, names=None, rtol: float = 1e-3) -> str:
