@@ -170,15 +170,22 @@ def test_strict_exit_codes(tmp_path):
 
     cat = load_config(CatheterConfig, CONFIGS / "catheter.yaml")[0].to_physics()
     x, _, _ = ramp(PRBModel.uniform(cat.tube, 3), cat, np.linspace(0, 1, 9)[:, None] * [0.04, 0.01, -0.02])
+    from typer.testing import CliRunner
+
+    from mricath_cli.main import app
+
     p = _cli_cfg(tmp_path, [tuple(x[-1]), (0.0, 10.0, 120.0)])
     r = run_cli("actuate", p, "-o", tmp_path / "a.h5", "--strict", "--json", cwd=tmp_path)
     assert r.returncode == 3, r.stderr
     d = json.loads(r.stdout)
     assert d["summary"]["outside_reachable_set_indices"] == [1] and d["summary"]["status"] == ["reached", OUTSIDE]
     assert "proven" not in r.stderr and "unreachable" not in r.stderr.lower()
+    # in process (the same command): without --strict the flagged run exits 0; every point reached exits 0 strict
+    res = CliRunner().invoke(app, ["actuate", str(p), "-o", str(tmp_path / "b.h5")])
+    assert res.exit_code == 0, res.output
     p = _cli_cfg(tmp_path, [tuple(x[-1])])
-    r = run_cli("actuate", p, "-o", tmp_path / "b.h5", "--strict", cwd=tmp_path)
-    assert r.returncode == 0, r.stderr
+    res = CliRunner().invoke(app, ["actuate", str(p), "-o", str(tmp_path / "c.h5"), "--strict"])
+    assert res.exit_code == 0, res.output
 
 
 def test_contact_replay_failures_and_unstable_states_are_flagged():
@@ -204,3 +211,50 @@ def test_contact_replay_failures_and_unstable_states_are_flagged():
     assert "WARNING: replayed through simulate (3R), 1 point(s) (indices 1) could not be solved" in text
     assert "WARNING: 1 contact state(s) (indices 2) failed the stability check" in text
     assert "no case solved" not in text
+
+
+class _Bistable:
+    """A one-coil model with two branches: tip u + b (b = ±1, the state); from b = −1 the tip jumps to b = +1
+    past u = 0.3, from +1 back to −1 below u = −0.3 (a fold each way)."""
+
+    n_coils, name, coil_names, reach_radius_mm = 1, "bistable", ("c",), None
+
+    def solve(self, u, state, need_jac):
+        from mricath_cli.physics.inverse import ForwardPoint
+
+        b = 1 if state is None else int(state)
+        b = 1 if u[0] > 0.3 else -1 if u[0] < -0.3 else b
+        return ForwardPoint(np.array([u[0] + b, 0.0, 0.0]), True, b, np.array([[1.0], [0.0], [0.0]]) if need_jac else None)
+
+    def jacobian(self, u, point):
+        return np.array([[1.0], [0.0], [0.0]])
+
+
+def test_a_solution_on_another_branch_reports_its_jump():
+    """Reached from a restart on the +1 branch while the previous point sits on −1 and the current limit keeps
+    the fold out of reach: the ramp from the previous point lands elsewhere, so the jump in currents and tip is
+    returned; the summary warns and the point counts as flagged."""
+    from mricath_cli.artifacts import ActuateSet
+    from mricath_cli.physics.inverse import _continuity
+    from mricath_cli.stages.actuate import branch_jumps, summary_lines
+
+    f = _Bistable()
+    prev = (np.array([0.0]), f.solve(np.array([0.0]), -1, True))  # tip −1 on the −1 branch
+    out = (np.array([0.2]), f.solve(np.array([0.2]), 1, True), True, 3, "", 1)  # tip 1.2 on the +1 branch
+    P = np.eye(3)
+    o, rows, jump = _continuity(f, np.array([1.2, 0.0, 0.0]), P, out, [], prev, InverseOptions(max_current_a=0.25))
+    assert jump is not None
+    np.testing.assert_allclose(jump[:2], [0.2, 2.2])
+    assert jump[2].startswith("on another equilibrium branch") and "0.2 A max change, tip jump 2.2 mm" in jump[2]
+    # with the fold inside the box, the ramp and the local solve on its branch reach the point continuously
+    o, rows, jump = _continuity(f, np.array([1.2, 0.0, 0.0]), P, out, [], prev, InverseOptions(max_current_a=0.5))
+    assert jump is None and np.isclose(o[1].tip_mm[0], 1.2) and rows
+    T = 2
+    a = ActuateSet(target_mm=np.zeros((T, 3)), currents_a=np.zeros((T, 1)), coil_names=["c"], tip_mm=np.zeros((T, 3)),
+                   residual_mm=np.zeros(T), distance_mm=np.zeros(T), converged=np.ones(T, bool), reached=np.ones(T, bool),
+                   flag_reason=["", "on another equilibrium branch: …"], iterations=np.zeros(T, int), model="m",
+                   match="position", plane_normal=None, reach_tol_mm=1e-6, max_current_a=0.25, path_kind="csv",
+                   status=["reached", "reached"])
+    a.branch_jump_a, a.branch_jump_mm = np.array([np.nan, 0.2]), np.array([np.nan, 2.2])
+    assert list(branch_jumps(a)) == [1]
+    assert "WARNING: 1 point(s) (indices 1) reached on another equilibrium branch" in "\n".join(summary_lines(a))
