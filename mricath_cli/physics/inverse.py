@@ -553,10 +553,6 @@ def continue_to_target(fwd: ForwardModel, target_mm: np.ndarray, P: np.ndarray, 
     return u, fp, c, its + it, why, rk
 
 
-STALLED = "stalled"
-"""Kept for callers of the previous interface: the local solver's own reason of a stop that is not a
-stationary point (line search failed, iteration limit, failed model solve)."""
-
 REACHED, NOT_REACHED, OUTSIDE = "reached", "not reached", "outside the reachable set"
 """The three statuses of a point (docs/actuate.md, "Statuses"): only ``OUTSIDE`` claims unreachability,
 and only with the certificate of :func:`reach_certificate`."""
