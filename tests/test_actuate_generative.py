@@ -258,3 +258,23 @@ def test_a_solution_on_another_branch_reports_its_jump():
     a.branch_jump_a, a.branch_jump_mm = np.array([np.nan, 0.2]), np.array([np.nan, 2.2])
     assert list(branch_jumps(a)) == [1]
     assert "WARNING: 1 point(s) (indices 1) reached on another equilibrium branch" in "\n".join(summary_lines(a))
+
+
+def test_an_unstable_rod_contact_state_is_restarted_then_flagged(monkeypatch):
+    """The rod's contact inverse: a state of odd Morse-index parity at every start (forced here) is restarted
+    from zero and Sobol' currents and then flagged "unstable", never reached."""
+    import mricath_cli.physics.contact_inverse as ci
+
+    calls = []
+
+    def point(catheter, surface, p, F, T, u, *a):
+        calls.append(np.array(u))
+        return (np.array(u), "unstable: the rod's contact state … odd Morse-index parity …; not reached", F,
+                np.asarray(p), 0.0, 1, False)
+
+    monkeypatch.setattr(ci, "_rod_point", point)
+    c = contact_case(3, n_points=1)
+    r = ci.rod_currents_for_contact_force(c.catheter, c.surface, c.points_mm, c.force_n, 0.3, restarts=2)
+    assert len(calls) == 3 and np.all(calls[1] == 0.0)  # the prediction, then zero currents, then one Sobol' start
+    assert not r.converged[0] and not r.stable[0] and r.restarts[0] == 2
+    assert r.reason[0].startswith("unstable:") and r.reason[0].endswith("(best of 3 starts)")

@@ -255,7 +255,8 @@ difference step's second-order term (≈ 2e-6 of the largest at 1e-6 A on the pr
 def rod_currents_for_contact_force(catheter: Catheter, surface: Surface, points_mm, force_n, max_current_a: float,
                                    params=None, u_guess=None, tol_mm: float = 1e-8, tol_force: float = 1e-9,
                                    max_iter: int = 30, max_step_a: float = 0.05, fd_step_a: float = 1e-6,
-                                   free_tangent=None, n_body_samples: int = 41) -> ContactForceResult:
+                                   free_tangent=None, n_body_samples: int = 41, restarts: int = 2,
+                                   seed: int = 0) -> ContactForceResult:
     """Currents that press the Cosserat rod's tip on ``surface`` at ``points_mm`` (P, 3) with ``force_n`` (P,).
 
     At the target the contact force is known, λ ν = F ν(x_L), so the contact problem needs no
@@ -275,16 +276,16 @@ def rod_currents_for_contact_force(catheter: Catheter, surface: Surface, points_
     that replay. ``tol_mm`` should stay above the rod's own resolution of the tip (≈ 1e-9 mm
     at its default tolerance). ``u_guess`` (P, K): starting currents per point (e.g. a PRB inverse); the
     points are followed in order, each from the previous point's currents shifted by the
-    guess's increment (a predictor).
+    guess's increment (a predictor). A point not reached, or reached only in an unstable state (odd
+    Morse-index parity of the rod), is restarted from zero currents and ``restarts`` − 1 Sobol' currents;
+    the first stable solution is kept, else the best, flagged.
     """
-    from .contact import solve_rod_contact
 
     pts = np.atleast_2d(np.asarray(points_mm, float))
     P = pts.shape[0]
     F = np.broadcast_to(np.asarray(force_n, float), (P,))
     K = catheter.n_coils
     L = catheter.length_mm
-    c = surface.compliance_mm_per_n
     guess = np.zeros((P, K)) if u_guess is None else np.asarray(u_guess, float).reshape(P, K)
     s_body = np.linspace(0.0, L, n_body_samples)
     ei = catheter.tube.bending_rigidity_nmm2 if catheter.uniform else float(np.min(catheter.sections().ei_nmm2))
@@ -295,56 +296,85 @@ def rod_currents_for_contact_force(catheter: Catheter, surface: Surface, points_
     for i in range(P):
         if i:
             u = np.clip(u + guess[i] - guess[i - 1], -max_current_a, max_current_a)
-        p = pts[i]
-        T = matched_tangents(surface.normal_at(p), free_tangent)
-        nu = surface.normal_at(p)
-        reason = "did not converge"
-        U = None
-        for it in range(max_iter + 1):
-            U = np.concatenate([u[None], u[None] + fd_step_a * np.eye(K)])
-            x, conv = _rod_tips(catheter, U, F[i] * nu, params)
-            if not conv[0]:
-                reason = "the rod did not converge"
-                break
-            e = np.concatenate([(x - p) @ T.T, (surface.gap(x) + c * F[i])[:, None]], axis=1)  # (K+1, m)
-            if np.abs(e[0]).max() <= tol_mm:
-                nu_new = surface.normal_at(x[0])
-                # done when the normal's change would move the tip by less than tol_mm (the cantilever's compliance)
-                if comp * F[i] * np.linalg.norm(nu_new - nu) <= tol_mm:
-                    reason = ""
+        T = matched_tangents(surface.normal_at(pts[i]), free_tangent)
+        solve = lambda v: _rod_point(catheter, surface, pts[i], F[i], T, v, params, max_iter, max_step_a,  # noqa: E731
+                                     max_current_a, tol_mm, tol_force, fd_step_a, comp, s_body)
+        best = solve(u)
+        if best[1]:  # not reached (or only unstably): restart from zero currents and Sobol' currents
+            from .inverse import sobol_currents
+
+            starts = [np.zeros(K)] + list(sobol_currents(K, max_current_a, max(restarts - 1, 0), seed + i))
+            for k, v in enumerate(starts[:restarts]):
+                out.restarts[i] = k + 1
+                o = solve(v)
+                if not o[1] or (o[1].startswith("unstable") and not best[1].startswith("unstable")) or (
+                        bool(o[1]) == bool(best[1]) and o[4] < best[4]):
+                    best = o
+                if not best[1]:
                     break
-                if it == max_iter:
-                    reason = "the tip's normal did not settle (a curved surface along the free tangent)"
-                    break
-                nu = nu_new  # a curved surface, the tip off p along the free tangent: solve again with its normal
-                continue
-            if it == max_iter:
-                reason = f"not reached: the nearest rod tip found is {np.linalg.norm(e[0]):.4g} mm from the target"
-                break
-            u, stalled = gauss_newton_step(((e[1:] - e[0]) / fd_step_a).T, e[0], u, max_step_a, max_current_a,
-                                           _FD_RCOND)
-            if stalled:
-                reason = (f"not reached within ±{max_current_a:g} A (no further progress, a local minimum): the nearest "
-                          f"rod tip found is {np.linalg.norm(e[0]):.4g} mm from the target")
-                break
-        r = solve_rod_contact(catheter, u[None], None, s_body, surface, params, lam_guess_n=F[i:i + 1])
-        st = r.contact
-        lam = float(np.nan_to_num(st.normal_force_n[0]))
-        x = st.contact_point_mm[0]
-        if reason == "":
-            if not (r.converged[0] and st.active[0]):
-                reason = "the rod's contact solve at these currents did not find the tip pressing on the surface"
-            elif st.body_contact[0]:
-                reason = f"body contact at s = {st.body_contact_s_mm[0]:.3f} mm (only tip contact is modelled)"
-            elif abs(lam - F[i]) > tol_force * F[i]:
-                reason = f"the rod's contact solve presses with {lam:.6g} N, not {F[i]:.6g} N"
-        stable = bool(r.rod.stable[0]) if r.rod.stable is not None else True
-        out.stable[i] = stable
-        if reason == "" and not stable:
-            reason = ("unstable: the rod's contact state at these currents has odd Morse-index parity (an unstable "
-                      "equilibrium); not reached")
-        out.currents_a[i], out.converged[i], out.normal_force_n[i], out.tip_mm[i] = u, reason == "", lam, x
-        out.tip_error_mm[i] = tip_error_mm(surface, T, x, p, lam)
-        out.iterations[i] = it
+        u_i, reason, lam, x, err, it, stable = best
+        if reason and out.restarts[i]:
+            reason = f"{reason} (best of {out.restarts[i] + 1} starts)"
+        out.currents_a[i], out.converged[i], out.normal_force_n[i], out.tip_mm[i] = u_i, reason == "", lam, x
+        out.tip_error_mm[i], out.iterations[i], out.stable[i] = err, it, stable
         out.reason.append(reason)
+        if reason == "":
+            u = u_i
     return out
+
+
+def _rod_point(catheter, surface, p, F, T, u, params, max_iter, max_step_a, max_current_a, tol_mm, tol_force,
+               fd_step_a, comp, s_body):
+    """Gauss–Newton on the currents for one rod contact target from ``u``, then the replay through the rod's
+    contact solve. Returns (currents, reason ('' when reached, stable), λ, tip, tip error, iterations, stable)."""
+    from .contact import solve_rod_contact
+
+    K = catheter.n_coils
+    c = surface.compliance_mm_per_n
+    nu = surface.normal_at(p)
+    reason = "did not converge"
+    U = None
+    for it in range(max_iter + 1):
+        U = np.concatenate([u[None], u[None] + fd_step_a * np.eye(K)])
+        x, conv = _rod_tips(catheter, U, F * nu, params)
+        if not conv[0]:
+            reason = "the rod did not converge"
+            break
+        e = np.concatenate([(x - p) @ T.T, (surface.gap(x) + c * F)[:, None]], axis=1)  # (K+1, m)
+        if np.abs(e[0]).max() <= tol_mm:
+            nu_new = surface.normal_at(x[0])
+            # done when the normal's change would move the tip by less than tol_mm (the cantilever's compliance)
+            if comp * F * np.linalg.norm(nu_new - nu) <= tol_mm:
+                reason = ""
+                break
+            if it == max_iter:
+                reason = "the tip's normal did not settle (a curved surface along the free tangent)"
+                break
+            nu = nu_new  # a curved surface, the tip off p along the free tangent: solve again with its normal
+            continue
+        if it == max_iter:
+            reason = f"not reached: the nearest rod tip found is {np.linalg.norm(e[0]):.4g} mm from the target"
+            break
+        u, stalled = gauss_newton_step(((e[1:] - e[0]) / fd_step_a).T, e[0], u, max_step_a, max_current_a,
+                                       _FD_RCOND)
+        if stalled:
+            reason = (f"not reached within ±{max_current_a:g} A (no further progress, a local minimum): the nearest "
+                      f"rod tip found is {np.linalg.norm(e[0]):.4g} mm from the target")
+            break
+    r = solve_rod_contact(catheter, u[None], None, s_body, surface, params, lam_guess_n=np.array([F]))
+    st = r.contact
+    lam = float(np.nan_to_num(st.normal_force_n[0]))
+    x = st.contact_point_mm[0]
+    if reason == "":
+        if not (r.converged[0] and st.active[0]):
+            reason = "the rod's contact solve at these currents did not find the tip pressing on the surface"
+        elif st.body_contact[0]:
+            reason = f"body contact at s = {st.body_contact_s_mm[0]:.3f} mm (only tip contact is modelled)"
+        elif abs(lam - F) > tol_force * F:
+            reason = f"the rod's contact solve presses with {lam:.6g} N, not {F:.6g} N"
+    stable = bool(r.rod.stable[0]) if r.rod.stable is not None else True
+    if reason == "" and not stable:
+        reason = ("unstable: the rod's contact state at these currents has odd Morse-index parity (an unstable "
+                  "equilibrium); not reached")
+    return u, reason, lam, x, tip_error_mm(surface, T, x, p, lam), it, stable
+
