@@ -354,9 +354,10 @@ class InverseOptions:
     the residual is ≤ stationary_rtol × the residual."""
     approach_steps: int = 8
     """Continuation sub-targets from the starting tip to the first path point."""
-    local: str = "lm"
+    local: str = "lm+trf"
     """Local solver: ``"lm"`` damped Gauss–Newton (:func:`solve_tip_point`), ``"trf"`` bounded trust-region
-    least squares (:func:`solve_tip_point_trf`), ``"lm+trf"`` the trust region as the fallback."""
+    least squares (:func:`solve_tip_point_trf`), ``"lm+trf"`` (the default, chosen on the generative
+    benchmark: docs/actuate.md) the damped Gauss–Newton with the trust region as its fallback."""
     sobol_starts: int = 32
     """Scrambled Sobol' currents in the box tried as restarts of a point not reached (:func:`global_search`)."""
     max_starts: int = 6

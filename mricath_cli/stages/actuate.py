@@ -27,7 +27,7 @@ from .common import build_catheter, build_prb, read_numeric_csv, wrench_arrays
 from .simulate import shapes_for_model, solver_options
 
 TIP_COLUMNS = ("x_mm", "y_mm", "z_mm")
-LOCAL_SOLVER = "lm+trf"
+LOCAL_SOLVER = InverseOptions.local
 """The local solver of every point (docs/actuate.md, "Strategy": damped Gauss–Newton, the bounded trust region
 as its fallback; chosen on the generative benchmark, ``mricath_cli/bench/actuate.py``)."""
 REPLAY_TOL_MM = 1e-3
