@@ -282,6 +282,11 @@ def summary_lines(a: ActuateSet) -> list[str]:
             d = a.residual_mm[idx]
             lines.append(f"  {head}: {idx.size} point(s), indices {_ranges(idx)}; residual {np.nanmin(d):.3g}–{np.nanmax(d):.3g} mm; "
                          f"first: {a.flag_reason[idx[0]]}")
+    if a.restarts is not None and np.any(a.restarts):
+        k = np.flatnonzero(a.restarts)
+        lines.append(f"  global search (homotopy, Sobol' restarts) for {k.size} point(s) the local solve did not reach "
+                     f"(indices {_ranges(k)}): {int(np.sum(a.restarts))} start(s); "
+                     f"{int(np.sum(a.reached[k]))} of them reached")
     jump = branch_jumps(a)
     if jump.size:
         lines.append(f"  WARNING: {jump.size} point(s) (indices {_ranges(jump)}) reached on another equilibrium branch: the "
