@@ -139,6 +139,8 @@ class ContactState:
     body_penetration_mm: np.ndarray  # (B,) ≥ 0
     complementarity: np.ndarray  # (B,) |λ (g + cλ)| in N·mm
     tensile: np.ndarray  # (B,) bool: the KKT solution needs λ < 0 (no valid contact; flagged)
+    stable: np.ndarray | None = None  # (B,) bool: a constrained minimum (PRB: reduced Hessian > 0; rod: even parity)
+    min_eig_nmm_per_rad: np.ndarray | None = None  # (B,) PRB: smallest reduced-Hessian eigenvalue (rod: None)
 
 
 @dataclass
@@ -267,7 +269,14 @@ def _kkt_newton(model: PRBModel, loads: PackedLoads, surface: Surface, theta, la
 
 
 def _solve(J: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """J⁻¹ F batched; a singular system (e.g. a constraint gradient that vanishes) by least squares."""
+    """J⁻¹ F batched; a singular system (e.g. a constraint gradient that vanishes) by least squares; a
+    non-finite system (e.g. a tip at a sphere's centre, where ν is undefined) gives a zero step (no progress)."""
+    bad = ~(np.isfinite(J).all(axis=(-2, -1)) & np.isfinite(F).all(axis=-1))
+    if bad.any():
+        d = np.zeros_like(F)
+        if (~bad).any():
+            d[~bad] = _solve(J[~bad], F[~bad])
+        return d
     try:
         d = np.linalg.solve(J, F[..., None])[..., 0]
         if np.all(np.isfinite(d)):
@@ -345,7 +354,7 @@ def solve_contact(model: PRBModel, loads: PackedLoads, surface: Surface, options
     g = surface.gap(x)
     lam_out = np.where(tensile, np.nan, np.where(act, lam, 0.0))  # a pulling "contact" has no force to report
     state = ContactState(act & ~tensile, lam_out, np.zeros((B, 3)), nu, x, g, flag, s_hit, depth,
-                         np.abs(lam * (g + c * lam)), tensile)
+                         np.abs(lam * (g + c * lam)), tensile, red > 0, red)
     res = np.abs(F[:, :3 * n]).max(axis=1)
     eq = EquilibriumResult(theta, conv, iters, res, red, energy, free.restarts, red > 0, free.solve_time_s)
     return ContactResult(eq, state, red)
@@ -419,8 +428,20 @@ def _rod_newton(tips, z0, force_of, resid, steps, tol, max_iter, max_step=None):
         d = -_solve(J[None], r[0][None])[0]
         if max_step is not None:
             d *= min(1.0, float(np.min(np.asarray(max_step) / np.maximum(np.abs(d), 1e-300))))
-        z = z + d
+        z = z + _backtrack(tips, z, d, force_of, resid, float(np.linalg.norm(r[0])))
     return z, None, False
+
+
+def _backtrack(tips, z, d, force_of, resid, r0: float, halvings: int = 8):
+    """The step a·d (a = 1, ½, …) whose residual norm drops below (1 − 10⁻⁴ a) r0 (Armijo on ‖r‖; the last
+    trial if none does): large deflections make the rod's tip map strongly nonlinear."""
+    a = 1.0
+    for _ in range(halvings):
+        sol, x = tips(force_of(z + a * d)[None])
+        if sol.converged[0] and np.linalg.norm(resid(x[0], z + a * d)) <= (1 - 1e-4 * a) * r0:
+            break
+        a *= 0.5
+    return a * d
 
 
 def _first(sol):
@@ -545,6 +566,76 @@ def solve_rod_contact(catheter, currents_a, wrenches, s_out_mm: np.ndarray, surf
                                           1e-9 * L)
     tensile = act & (lam < 0)
     ok &= ~tensile
+    stable = np.ones(B, bool) if sol.stable is None else sol.stable.astype(bool).copy()
+    on = np.flatnonzero(act & ok)
+    if on.size and (params is None or params.check_stability):
+        stable[on] = rod_contact_parity(catheter, currents_a, wrenches, s_out, surface, params, sol, lam, on)
     state = ContactState(act & ~tensile, np.where(tensile, np.nan, lam), np.zeros((B, 3)), nu, x, g, flag, s_hit,
-                         depth, np.abs(lam * (g + c * lam)), tensile)
+                         depth, np.abs(lam * (g + c * lam)), tensile, stable)
     return RodContactResult(sol, state, ok, iters)
+
+
+def rod_tip_compliance(catheter, currents_a, wrenches, s_out, params, sol, f_n: np.ndarray, idx) -> np.ndarray:
+    """C = ∂x_L/∂f (|idx|, 3, 3), mm/N: the tip's compliance under a dead world tip force about the rod
+    equilibria ``sol`` (cases ``idx``, tip forces ``f_n`` (|idx|, 3) already in ``sol``), by central
+    differences of :func:`.rod.solve_rod` warm-started from each solution. ``nan`` where a perturbed solve
+    fails to converge."""
+    from .rod import solve_rod
+
+    L = catheter.length_mm
+    ei = catheter.tube.bending_rigidity_nmm2 if catheter.uniform else float(np.min(catheter.sections().ei_nmm2))
+    C = np.full((len(idx), 3, 3), np.nan)
+    E = np.vstack([np.eye(3), -np.eye(3)])
+    for k, b in enumerate(idx):
+        h = 1e-4 * max(float(np.linalg.norm(f_n[k])), ei / L**2)
+        rep = np.full(6, b)
+        s6 = solve_rod(catheter, sub_idx(currents_a, rep), _tip_slot(sub_idx(wrenches, rep), 6, L, f_n[k] + h * E),
+                       s_out, params, initial=sol.state[b:b + 1])
+        if s6.converged.all():
+            xt = s6.positions_mm[:, -1]
+            C[k] = ((xt[:3] - xt[3:]) / (2 * h)).T
+    return C
+
+
+def constrained_index(dead_index, C, lam, nu, G, c: float, rtol: float = 1e-7) -> np.ndarray:
+    """Morse index (B,) of tip-contact equilibria on the contact constraint, from the index of the dead-load
+    problem ``dead_index`` (B,) and the tip compliance C = J_p H⁻¹ J_pᵀ (B, 3, 3) under the dead reaction λν.
+
+    The contact force is the conservative λ∇g(x_L); the Hessian of the Lagrangian is H − J_pᵀ B J_p with
+    B = λ G (G = ∇²g). Split the joint space into ker J_p and range H⁻¹J_pᵀ: the two are orthogonal for every
+    such Hessian, ker J_p lies in the tangent space {νᵀJ_p d = 0}, and on d = H⁻¹J_pᵀ v the form is
+    vᵀ(C − CBC)v. So (Sylvester's law of inertia)
+
+        index = (index H − index C) + index of A on {v : νᵀC v = 0}   (rigid),   A = C − C B C,
+        index = (index H − index C) + index of A + k C ν νᵀ C           (compliant, k = 1/c),
+
+    exact given index H (docs/physics.md, "Contact stability"). Eigenvalues within ``rtol`` of the largest are
+    zero (the axial compliance of an inextensible rod). A non-finite C gives −1 (not checked).
+    """
+    B = C.shape[0]
+    out = np.full(B, -1, int)
+    for b in range(B):
+        Cb = 0.5 * (C[b] + C[b].T)
+        if not np.all(np.isfinite(Cb)):
+            continue
+        A = Cb - lam[b] * Cb @ G[b] @ Cb
+        if c > 0:
+            w = Cb @ nu[b]
+            A = A + np.outer(w, w) / c
+        else:
+            q, _ = np.linalg.qr(np.column_stack([Cb @ nu[b], np.eye(3)]))
+            A = q[:, 1:3].T @ A @ q[:, 1:3]
+        neg = lambda M: int((np.linalg.eigvalsh(M) < -rtol * max(np.abs(np.linalg.eigvalsh(Cb)).max(), 1e-300)).sum())  # noqa: E731
+        out[b] = int(dead_index[b]) - neg(Cb) + neg(0.5 * (A + A.T))
+    return out
+
+
+def rod_contact_parity(catheter, currents_a, wrenches, s_out, surface: Surface, params, sol, lam, idx) -> np.ndarray:
+    """Constrained stability of the rod's tip-contact cases ``idx``: Morse index 0 on the constraint
+    (:func:`constrained_index`), the dead-load index taken as 0 for an even parity of the shooting determinant
+    and 1 for an odd one (the fewest eigenvalue crossings from the stable unloaded rod)."""
+    x = sol.positions_mm[idx, -1]
+    nu = surface.normal_at(x)
+    C = rod_tip_compliance(catheter, currents_a, wrenches, s_out, params, sol, lam[idx, None] * nu, idx)
+    dead = np.zeros(len(idx), int) if sol.stable is None else np.where(sol.stable[idx], 0, 1)
+    return constrained_index(dead, C, lam[idx], nu, surface.hessian(x), surface.compliance_mm_per_n) == 0

@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._threads import single_threaded
-from .contact import Surface, _first, _rod_newton, _rod_tips, _solve, _tip_kinematics, _with_tip_force, solve_contact
+from .contact import (Surface, _first, _rod_newton, _rod_tips, _solve, _tip_kinematics, _with_tip_force, constrained_index,
+                      rod_tip_compliance, solve_contact)
 from .contact_inverse import tangent_basis
 from .equilibrium import SolverOptions, evaluate
 from .loads import PackedLoads
@@ -46,6 +47,37 @@ class FrictionResult:
     tangential_force_n: np.ndarray  # (3,) friction force on the tip
     contact_point_mm: np.ndarray  # (3,) the tip
     ratio: float  # |f_t| / λ (nan when open)
+    stable: bool = True  # a constrained minimum (docs/physics.md, "Contact stability"); False when unchecked
+    min_eig_nmm_per_rad: float = float("nan")  # smallest reduced-Hessian eigenvalue
+
+
+def _tangent_min_eig(H: np.ndarray, A: np.ndarray) -> float:
+    """Smallest eigenvalue of the symmetric part of H (N, N) on the null space of the constraint rows A (m, N)."""
+    N = H.shape[0]
+    q, _ = np.linalg.qr(np.concatenate([A.T, np.eye(N)], axis=1))
+    Z = q[:, A.shape[0]:N]
+    Hs = 0.5 * (H + H.T)
+    return float(np.linalg.eigvalsh(Z.T @ Hs @ Z)[0])
+
+
+def _stick_min_eig(m, loads, theta, f, x0) -> float:
+    """Stick: the Hessian of U − f·x_L (the reaction a dead load) on the tangent space {J_p d = 0}."""
+    _, J, _ = _stick_residual(m, loads, theta.reshape(1, -1, 3), f, x0)
+    N = theta.size
+    return _tangent_min_eig(J[:N, :N], J[N:, :N])
+
+
+def _slip_min_eig(m, loads, surface, theta, f, x) -> float:
+    """Slip: the friction force frozen (a dead load with the normal force), the reduced Hessian of
+    U − f·x_L + λ g on the tangent space of the surface {νᵀ J_p d = 0} (the frictionless check of
+    :mod:`.contact`, with f the whole reaction)."""
+    L = m.total_length_mm.reshape(-1)
+    th = theta.reshape(1, -1, 3)
+    _, Jp = _tip_kinematics(m, th, L)
+    ev = evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, th, _with_tip_force(loads, L, f[None]))
+    lam = float(f @ surface.normal_at(x))
+    H = ev.jacobian[0] - lam * Jp[0].T @ surface.hessian(x) @ Jp[0]
+    return _tangent_min_eig(H, (surface.normal_at(x) @ Jp[0])[None])
 
 
 def _stick_residual(model, loads, theta, f, x0):
@@ -141,7 +173,9 @@ def solve_friction(model: PRBModel, loads: PackedLoads, surface: Surface, mu: fl
         lam = float(f @ nu0)
         ft = f - lam * nu0
         if lam >= 0 and np.linalg.norm(ft) <= mu * lam * (1 + 1e-12):
-            return FrictionResult("stick", z[:N].reshape(-1, 3), True, lam, ft, x0.copy(), float(np.linalg.norm(ft) / lam))
+            e = _stick_min_eig(m, loads, z[:N], f, x0)
+            return FrictionResult("stick", z[:N].reshape(-1, 3), True, lam, ft, x0.copy(), float(np.linalg.norm(ft) / lam),
+                                  e > 0, e)
         s_hint = -ft / max(np.linalg.norm(ft), 1e-300)
     else:
         s_hint = np.zeros(3)
@@ -153,14 +187,17 @@ def solve_friction(model: PRBModel, loads: PackedLoads, surface: Surface, mu: fl
             _, _, x, f, _ = res(z)
             nu = surface.normal_at(x)
             ft = f - (f @ nu) * nu
-            return FrictionResult("slip", z[:N].reshape(-1, 3), True, float(z[N]), ft, x, float(np.linalg.norm(ft) / z[N]))
+            e = _slip_min_eig(m, loads, surface, z[:N], f, x)
+            return FrictionResult("slip", z[:N].reshape(-1, 3), True, float(z[N]), ft, x, float(np.linalg.norm(ft) / z[N]),
+                                  e > 0, e)
         if not ok:
             return FrictionResult("slip", z[:N].reshape(-1, 3), False, float(z[N]), np.full(3, np.nan), np.full(3, np.nan),
                                   float("nan"))
     # --- open -----------------------------------------------------------------------
     x = free.contact.contact_point_mm[0]
+    e = float(free.reduced_min_eig[0])
     return FrictionResult("open", free.equilibrium.theta[0], bool(free.equilibrium.converged[0]) and not
-                          free.contact.active[0], 0.0, np.zeros(3), x, float("nan"))
+                          free.contact.active[0], 0.0, np.zeros(3), x, float("nan"), e > 0, e)
 
 
 # ---------------------------------------------------------------------------------------
@@ -178,6 +215,7 @@ class RodFrictionResult:
     contact_point_mm: np.ndarray  # (3,)
     ratio: float
     reaction_n: np.ndarray  # (3,) the full tip reaction f = λν + f_t
+    stable: bool = True  # even Morse-index parity on the contact constraint (docs/physics.md, "Contact stability")
 
 
 @single_threaded
@@ -217,11 +255,12 @@ def solve_rod_friction(catheter, currents_a, wrenches, surface: Surface, mu: flo
     scale = max(lam0, 1e-3 * float(np.linalg.norm(free.rod.base_wrench[0, :3])), 1e-12)
     tips = _rod_tips(catheter, currents_a, wrenches, s_out, params)
 
-    def result(state, sol, ok, f, x):
+    def result(state, sol, ok, f, x, stable):
         nu = surface.normal_at(x)
         lam = float(f @ nu)
         ft = f - lam * nu
-        return RodFrictionResult(state, sol, ok, lam, ft, x, float(np.linalg.norm(ft) / lam) if lam > 0 else np.nan, f)
+        return RodFrictionResult(state, sol, ok, lam, ft, x, float(np.linalg.norm(ft) / lam) if lam > 0 else np.nan, f,
+                                 stable)
 
     # --- stick ----------------------------------------------------------------------
     f0 = lam0 * nu0 if reaction_guess_n is None else np.asarray(reaction_guess_n, float)
@@ -232,48 +271,130 @@ def solve_rod_friction(catheter, currents_a, wrenches, surface: Surface, mu: flo
     if ok:
         lam = float(f @ nu0)
         ft = f - lam * nu0
-        if lam >= 0 and np.linalg.norm(ft) <= mu * lam * (1 + 1e-12):
-            return result("stick", sol, True, f, x0.copy())
+        # on the cone to the stick solve's accuracy (its reaction is accurate to ~1e-9 relative): stick
+        if lam >= 0 and np.linalg.norm(ft) <= mu * lam * (1 + 1e-7):
+            C = rod_tip_compliance(catheter, currents_a, wrenches, s_out, params, sol, f[None], [0])[0]
+            # three constraints x_L = x₀: on ker J_p the Hessian has index (index H − index C), H's index 0 for
+            # an even parity, 1 for an odd one (:func:`.contact.constrained_index`)
+            ev = np.linalg.eigvalsh(0.5 * (C + C.T)) if np.isfinite(C).all() else np.full(3, np.nan)
+            neg = int((ev < -1e-7 * np.abs(ev).max()).sum()) if np.isfinite(ev).all() else -9
+            stable = (0 if sol.stable[0] else 1) - neg == 0
+            return result("stick", sol, True, f, x0.copy(), stable)
         s_hint = -ft / max(np.linalg.norm(ft), 1e-300)
 
-    # --- slip -----------------------------------------------------------------------
-    # unknowns (λ, φ): f = λ(ν − μ ŝ(φ)), ŝ = cos φ t₁ + sin φ t₂ in the tangent plane at the tip (ν of the
-    # previous iterate's tip: exact on a plane); equations g(x_L) = 0 and ŝ(φ)⊥ · d_t = 0 (the slip is along ŝ)
-    frame = {"nu": nu0, "T": tangent_basis(nu0)}
-
-    def s_of(phi):
-        return np.cos(phi) * frame["T"][0] + np.sin(phi) * frame["T"][1]
-
-    def slip_force(z):
-        return z[0] * (frame["nu"] - mu * s_of(z[1]))
-
-    def slip_resid(x, z):
-        t1, t2 = frame["T"]
-        d = x - x0
-        return np.array([surface.gap(x), (np.cos(z[1]) * t2 - np.sin(z[1]) * t1) @ d])
-
+    # --- slip: continuation in μ from the stick threshold μ* (ρ = 0) or from the frictionless slip (μ = 0)
     if free.contact.active[0]:
-        T0 = frame["T"]
-        phi0 = float(np.arctan2(s_hint @ T0[1], s_hint @ T0[0]))
-        z, sol, ok = np.array([lam0, phi0]), None, False
-        for _ in range(8):  # ν re-evaluated at the tip (a sphere) until it stops moving
-            z, sol, ok = _rod_newton(tips, z, slip_force, slip_resid, np.array([1e-6 * scale, 1e-6]), tol, max_iter,
-                                     np.array([np.inf, 0.5]))
-            if not ok:
-                break
-            nu = surface.normal_at(sol.positions_mm[0, -1])
-            if np.linalg.norm(nu - frame["nu"]) <= 1e-12:
-                break
-            frame["nu"], frame["T"] = nu, tangent_basis(nu)
-            ok = False
         if ok:
-            x = sol.positions_mm[0, -1]
-            if z[0] >= 0 and s_of(z[1]) @ (x - x0) > 0:
-                return result("slip", sol, True, slip_force(z), x)
+            mu_star = float(np.linalg.norm(ft) / lam) if lam > 0 else np.inf
+            start = (mu_star, f, 0.0, float(np.arctan2(s_hint @ tangent_basis(nu0)[1], s_hint @ tangent_basis(nu0)[0])))
         else:
-            nan = np.full(3, np.nan)
-            return RodFrictionResult("slip", _first(free.rod), False, np.nan, nan, nan, np.nan, nan)
+            mu_star = np.inf
+        xf = free.contact.contact_point_mm[0]
+        d0 = xf - x0 - ((xf - x0) @ nu0) * nu0
+        T0 = tangent_basis(nu0)
+        start0 = (0.0, lam0 * surface.normal_at(xf), float(np.linalg.norm(d0)), float(np.arctan2(d0 @ T0[1], d0 @ T0[0])))
+        starts = [start, start0] if ok and mu_star - mu <= mu else [start0] + ([start] if ok else [])
+        prob = _SlipProblem(surface, x0, nu0, comp, tips, tol)
+        for st in starts:
+            out = prob.continue_to(mu, st, max_iter)
+            if out is not None:
+                z, sol, C = out
+                f, x = z[:3], sol.positions_mm[0, -1]
+                nu = surface.normal_at(x)
+                dead = np.where(sol.stable[:1], 0, 1)
+                stable = bool(constrained_index(dead, C[None], np.array([f @ nu]), nu[None], surface.hessian(x)[None],
+                                                0.0)[0] == 0)
+                return result("slip", sol, True, f, x, stable)
+        nan = np.full(3, np.nan)
+        return RodFrictionResult("slip", _first(free.rod), False, np.nan, nan, nan, np.nan, nan, False)
     # --- open -----------------------------------------------------------------------
     ok = bool(free.converged[0]) and not free.contact.active[0]
     return RodFrictionResult("open", _first(free.rod), ok, 0.0, np.zeros(3), free.contact.contact_point_mm[0], np.nan,
-                             np.zeros(3))
+                             np.zeros(3), bool(free.contact.stable[0]))
+
+
+class _SlipProblem:
+    """The rod's slip as Newton's method on z = (f, ρ, φ): the tip reaction f (N, a dead world tip load) and the
+    tip's place x_t(ρ, φ) on the surface, x₀ + ρ ŝ₀(φ) (ŝ₀ a unit vector of the tangent plane at the anchor)
+    pulled back onto g = 0. Equations (rows in mm; the force rows scaled by the cantilever compliance):
+
+        x_L(f) − x_t = 0,     ŝ⊥ · f_t = 0,     ŝ · f_t + μ λ = 0,
+
+    with ν the normal at x_t, λ = f·ν, f_t = f − λν, ŝ the unit tangential slip P_t(x_t − x₀) (P_t ŝ₀ at ρ = 0)
+    and ŝ⊥ = ν × ŝ. Unlike an unknown slip angle with the direction test ŝ⊥·(x_L − x₀) = 0, which degenerates as
+    the slip vanishes, this system is regular at ρ = 0: there it is the stick problem at x₀ with the friction
+    ratio μ*, so continuation in μ from (μ*, f_stick, 0, φ*) follows the slip branch born at the threshold.
+    x_L's Jacobian ∂x_L/∂f is by forward differences of the rod (warm-started), the geometric terms by
+    differences of x_t and of the two friction rows."""
+
+    def __init__(self, surface: Surface, x0, nu0, comp: float, tips, tol: float):
+        self.surface, self.x0, self.comp, self.tips, self.tol = surface, x0, comp, tips, tol
+        self.T0 = tangent_basis(nu0)
+
+    def place(self, rho: float, phi: float):
+        """x_t on the surface and the unit slip direction ŝ there."""
+        s0 = np.cos(phi) * self.T0[0] + np.sin(phi) * self.T0[1]
+        y = self.x0 + rho * s0
+        for _ in range(4):
+            y = y - float(self.surface.gap(y)) * self.surface.normal_at(y)
+        nu = self.surface.normal_at(y)
+        d = y - self.x0 if rho > 0 else s0
+        d = d - (d @ nu) * nu
+        return y, d / max(np.linalg.norm(d), 1e-300), nu
+
+    def geometric(self, z, mu):
+        """(x_t, the two friction rows in mm) at z."""
+        f, rho, phi = z[:3], z[3], z[4]
+        x, sh, nu = self.place(rho, phi)
+        lam = f @ nu
+        ft = f - lam * nu
+        return x, self.comp * np.array([np.cross(nu, sh) @ ft, sh @ ft + mu * lam])
+
+    def newton(self, z, mu, max_iter: int):
+        """Damped Newton from z at μ: (z, RodSolution, ∂x_L/∂f (3, 3)) or None."""
+        z = z.copy()
+        for _ in range(max_iter):
+            hf = 1e-6 * max(np.linalg.norm(z[:3]), 1e-12)
+            sol, xl = self.tips(np.vstack([z[:3], z[:3] + hf * np.eye(3)]))
+            if not sol.converged.all():
+                return None
+            C = ((xl[1:] - xl[0]) / hf).T
+            xt, e = self.geometric(z, mu)
+            R = np.concatenate([xl[0] - xt, e])
+            if np.abs(R).max() <= self.tol:
+                return z, _first(sol), C
+            J = np.zeros((5, 5))
+            J[:3, :3] = C
+            steps = np.array([hf, hf, hf, 1e-7 * max(z[3], 1.0), 1e-7])
+            for k in range(5):
+                zk = z.copy()
+                zk[k] += steps[k]
+                xk, ek = self.geometric(zk, mu)
+                J[:3, k] -= (xk - xt) / steps[k]
+                J[3:, k] = (ek - e) / steps[k]
+            d = -_solve(J[None], R[None])[0]
+            a = min(1.0, 0.3 / max(abs(d[4]), 1e-300), 2.0 * np.linalg.norm(z[:3]) / max(np.linalg.norm(d[:3]), 1e-300))
+            if z[3] + a * d[3] < 0:  # ρ ≥ 0: halve the distance to 0 instead of crossing it
+                a = 0.5 * z[3] / -d[3] if z[3] > 0 else a
+                if z[3] <= 0:
+                    d[3] = 0.0
+            z = z + a * d
+        return None
+
+    def continue_to(self, mu, start, max_iter: int):
+        """The slip at μ by continuation from ``start`` = (μ_s, f, ρ, φ), a solution at μ_s, in 1, 4 or 16 steps:
+        (z, RodSolution, ∂x_L/∂f) of a slip with λ > 0 and ρ > 0, or None."""
+        mu_s, f, rho, phi = start
+        z0 = np.concatenate([np.asarray(f, float), [rho, phi]])
+        for K in (1, 4, 16):
+            z, out = z0, None
+            for k in range(1, K + 1):
+                out = self.newton(z, mu_s + (mu - mu_s) * k / K, max_iter)
+                if out is None:
+                    break
+                z = out[0]
+            if out is not None:
+                x, sh, nu = self.place(z[3], z[4])
+                if z[:3] @ nu > 0 and z[3] > 0:
+                    return out
+        return None

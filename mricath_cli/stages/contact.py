@@ -80,9 +80,35 @@ def flag_contact(shapes: ShapeSet, state: ContactState, surface: Surface, modes=
     for t in np.flatnonzero(state.tensile):
         valid[t] = False
         reason[t] = "tip contact would need a pulling (negative) normal force"
+    if state.stable is not None:
+        for t in np.flatnonzero(~state.stable & shapes.converged.astype(bool) & ~state.tensile):
+            valid[t] = False
+            why = unstable_reason(state, t)
+            reason[t] = why if not reason[t] or reason[t].startswith("unstable") else f"{reason[t]}; {why}"
+        shapes.extras["convergence/stable"] = (state.stable.astype(bool), "", STABLE_DOC)
+    if state.min_eig_nmm_per_rad is not None:
+        shapes.extras["convergence/min_eig_nmm_per_rad"] = (state.min_eig_nmm_per_rad, "N·mm/rad", MIN_EIG_DOC)
     shapes.valid, shapes.flag_reason = valid, reason
     shapes.extras.update(contact_extras(state, surface) | _modes_extra(modes))
     return shapes
+
+
+STABLE_DOC = ("(T,) a stable equilibrium: contact cases on the constraint (PRB: reduced Hessian positive definite; rod: "
+              "even Morse-index parity of the constrained problem), open cases unconstrained")
+MIN_EIG_DOC = ("(T,) smallest eigenvalue of the reduced Hessian on the tangent space of the active tip constraint "
+               "(rigid) or of U + ½k g² (compliant); of the tangent stiffness when open")
+
+
+def unstable_reason(state: ContactState, t: int) -> str:
+    """The flag of an unstable case ``t``: the reduced-Hessian eigenvalue (PRB) or the parity (rod)."""
+    if state.active[t]:
+        what, eig = "unstable contact equilibrium", "reduced Hessian eigenvalue"
+    else:
+        what, eig = "unstable equilibrium (tip clear of the surface)", "tangent-stiffness eigenvalue"
+    if state.min_eig_nmm_per_rad is not None and np.isfinite(state.min_eig_nmm_per_rad[t]):
+        return f"{what}: {eig} {state.min_eig_nmm_per_rad[t]:.3g} N·mm/rad"
+    return f"{what} (odd Morse-index parity" + (" on the constraint)" if state.active[t] else ")")
+
 
 
 def prb_with_contact(model: PRBModel, catheter: Catheter, currents_a, wrenches, surface: Surface, options: SolverOptions,
@@ -110,6 +136,10 @@ def _friction_trajectory(c: ContactState, converged: np.ndarray, surface: Surfac
         converged[t] = f.converged
         c.active[t] = f.state != "open"
         c.normal_force_n[t], c.tangential_force_n[t], c.contact_point_mm[t] = f.normal_force_n, f.tangential_force_n, f.contact_point_mm
+        if c.stable is not None:
+            c.stable[t] = f.stable
+        if c.min_eig_nmm_per_rad is not None:
+            c.min_eig_nmm_per_rad[t] = f.min_eig_nmm_per_rad
         if c.active[t]:
             c.normal[t], c.gap_mm[t] = surface.normal_at(f.contact_point_mm), surface.gap(f.contact_point_mm)
     return modes
@@ -154,6 +184,7 @@ def rod_with_contact(catheter: Catheter, rod_cfg: RodOptions | None, currents_a,
     r = solve_rod_contact(catheter, currents_a, wrenches, s, surface, params, lam_guess_n)
     sol, c = r.rod, r.contact
     sol.converged = r.converged
+    sol.stable = c.stable.copy()  # the constrained parity (the shape set's convergence/stable)
     if mu == 0.0:
         return sol, c, None
     reaction = c.normal_force_n[:, None] * c.normal

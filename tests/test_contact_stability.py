@@ -1,0 +1,224 @@
+"""Contact stability (issue 22): every contact status certifies a constrained minimum, checked independently.
+
+Random catheters press on random walls (planes and spheres, rigid and compliant). The truth is the Hessian of the
+total energy *restricted to the constraint manifold*, by central differences of an energy written here from scratch
+(½ Σ θᵀKθ − F·x_L, plus ½k g² for tissue), not from the code under test: points θ* + Z y are pulled back onto
+g = 0 along the constraint normal before the energy is evaluated. The solver's reduced-Hessian eigenvalue must
+equal it, and the stage must flag exactly the cases it finds unstable, with the eigenvalue in the reason.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mricath_cli.physics.catheter import Catheter, Tube
+from mricath_cli.physics.contact import Surface, solve_contact
+from mricath_cli.physics.equilibrium import SolverOptions, solve_equilibrium
+from mricath_cli.physics.loads import LoadSet, PointWrench, pack_loads, stack_load_sets
+from mricath_cli.physics.prb import PRBModel, forward_kinematics
+
+
+# ---------------------------------------------------------------------------------------
+# the generator: a catheter pushed sideways at the tip into a wall it meets on the way
+# ---------------------------------------------------------------------------------------
+def draw_case(rng):
+    """(catheter, PRB model, wrenches, surface): a random tube and nR layout, a lateral tip push of random size and
+    direction, and a wall: a tilted plane at a random distance, or a sphere tangent to that plane at the plane's
+    contact point (radius a random multiple of the distance to the free tip, so the free tip lies inside it),
+    rigid or compliant. Spheres put the contact on a convex surface, whose curvature term −λ Jᵀ∇²g J can make
+    the constrained equilibrium unstable; Newton's method may also reach a far KKT point that is a saddle."""
+    od = rng.uniform(2.0, 4.0)
+    E = rng.uniform(2.0, 20.0)
+    tube = Tube(od, od * rng.uniform(0.4, 0.7), rng.uniform(60.0, 140.0), E, E / 2.9)
+    L, EI = tube.length_mm, tube.bending_rigidity_nmm2
+    cath = Catheter(tube, (), gravity_on=False)
+    n = int(rng.integers(3, 7))
+    model = PRBModel.centered(tube, n) if rng.random() < 0.6 else PRBModel.uniform(tube, n)
+    beta = rng.uniform(0, 2 * np.pi)
+    e = np.array([np.cos(beta), np.sin(beta), 0.0])
+    F = rng.uniform(2.0, 14.0) * EI / L**2
+    w = stack_load_sets([LoadSet((PointWrench(L, force_n=tuple(F * e)),))])
+    ld = pack_loads(cath, 1, None, w, link_lengths_mm=model.lengths_mm[None])
+    t = np.cross(e, [0, 0, 1.0])
+    normal = -e + rng.uniform(-0.3, 0.3) * t + rng.uniform(-0.3, 0.3) * np.array([0, 0, 1.0])
+    plane = Surface("plane", tuple(rng.uniform(0.1, 0.3) * L * e), tuple(normal / np.linalg.norm(normal)))
+    k = None if rng.random() < 0.6 else F / L * 10 ** rng.uniform(1.0, 2.5)
+    if rng.random() < 0.3:
+        return cath, model, w, Surface("plane", plane.point_mm, plane.normal, stiffness_n_per_mm=k)
+    p = solve_contact(model, ld, plane).contact.contact_point_mm[0]
+    x_free = forward_kinematics(model.broadcast(1), solve_equilibrium(model.broadcast(1), ld).theta, np.array([[L]]))[0][0, 0]
+    rho = rng.uniform(1.05, 2.5) * np.linalg.norm(x_free - p)
+    centre = p - rho * np.asarray(plane.normal)
+    return cath, model, w, Surface("sphere", tuple(centre), radius_mm=rho, stiffness_n_per_mm=k)
+
+
+# ---------------------------------------------------------------------------------------
+# the independent truth: the energy on the constraint manifold, by central differences
+# ---------------------------------------------------------------------------------------
+def total_energy(model: PRBModel, F, surface: Surface, theta):
+    """½ Σ θᵀKθ − F·x_L (+ ½k min(g, 0)² on tissue) and the tip gap, for configurations theta (K, n, 3)."""
+    K = theta.shape[0]
+    m = model.broadcast(K)
+    x = forward_kinematics(m, theta, np.full((K, 1), float(m.total_length_mm[0])))[0][:, 0]
+    U = 0.5 * np.einsum("kij,kij->k", theta * m.stiffness_nmm_per_rad, theta) - x @ F
+    g = surface.gap(x)
+    if surface.stiffness_n_per_mm is not None:
+        U = U + 0.5 * surface.stiffness_n_per_mm * np.minimum(g, 0.0) ** 2
+    return U, g
+
+
+def fd_reduced_min_eig(model: PRBModel, F, surface: Surface, theta, h: float = 2e-4) -> float:
+    """The smallest of :func:`fd_reduced_eigs`."""
+    return float(fd_reduced_eigs(model, F, surface, theta, h)[0])
+
+
+def fd_reduced_eigs(model: PRBModel, F, surface: Surface, theta, h: float = 2e-4) -> np.ndarray:
+    """Eigenvalues of the Hessian of the energy on g = 0 (rigid; the whole space when compliant) at theta
+    (n, 3), by central differences in an orthonormal chart y of the tangent space, each point pulled back onto the
+    manifold along the constraint gradient (secant iterations on the gap)."""
+    n3 = theta.size
+    sh = (-1,) + theta.shape
+    t0 = theta.reshape(-1)
+    E = lambda T: total_energy(model, F, surface, T.reshape(sh))  # noqa: E731
+    rigid = surface.stiffness_n_per_mm is None
+    if rigid:
+        eps = 1e-6
+        g = E(t0 + eps * np.vstack([np.eye(n3), -np.eye(n3)]))[1]
+        a = (g[:n3] - g[n3:]) / (2 * eps)
+        q, _ = np.linalg.qr(np.column_stack([a, np.eye(n3)]))
+        Z, nrm = q[:, 1:n3], a / np.linalg.norm(a)
+    else:
+        Z = np.eye(n3)
+    D = Z.shape[1]
+    eye = np.eye(D)
+    ys = [np.zeros(D)] + [s * h * eye[i] for i in range(D) for s in (1, -1)]
+    ys += [h * (si * eye[i] + sj * eye[j]) for i in range(D) for j in range(i + 1, D) for si in (1, -1) for sj in (1, -1)]
+    T = t0 + np.array(ys) @ Z.T
+    if rigid:
+        s = np.zeros(len(T))
+        for _ in range(40):
+            g0 = E(T + s[:, None] * nrm)[1]
+            g1 = E(T + (s + 1e-7)[:, None] * nrm)[1]
+            s = s - g0 * 1e-7 / (g1 - g0)
+            if np.abs(g0).max() < 1e-13:
+                break
+        T = T + s[:, None] * nrm
+    U = E(T)[0]
+    H = np.zeros((D, D))
+    k = 1 + 2 * D
+    for i in range(D):
+        H[i, i] = (U[1 + 2 * i] - 2 * U[0] + U[2 + 2 * i]) / h**2
+        for j in range(i + 1, D):
+            pp, pm, mp, mm = U[k:k + 4]
+            k += 4
+            H[i, j] = H[j, i] = (pp - pm - mp + mm) / (4 * h * h)
+    return np.linalg.eigvalsh(H)
+
+
+def _draws(seed: int, count: int):
+    rng = np.random.default_rng(seed)
+    return [draw_case(rng) for _ in range(count)]
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_reduced_hessian_and_the_stage_flag_match_finite_differences_of_the_energy(seed):
+    """Every converged tip-contact solution of a random draw: the solver's reduced-Hessian eigenvalue equals the
+    finite-difference one, and simulate's shape set is valid exactly where it is positive (flagged with the true
+    reason where not), with ``convergence/stable`` and ``convergence/min_eig_nmm_per_rad`` recorded."""
+    from mricath_cli.stages.simulate import shapes_from_prb
+
+    signs = []
+    for cath, model, w, surf in _draws(seed, 14):
+        L = cath.length_mm
+        ld = pack_loads(cath, 1, None, w, link_lengths_mm=model.lengths_mm[None])
+        r = solve_contact(model, ld, surf)
+        c = r.contact
+        if not (r.equilibrium.converged[0] and c.active[0]) or c.tensile[0] or c.body_contact[0]:
+            continue
+        kb = float(model.stiffness_nmm_per_rad[0, 0])
+        fd = fd_reduced_min_eig(model, w.force_n[0, 0], surf, r.equilibrium.theta[0])
+        assert r.reduced_min_eig[0] == pytest.approx(fd, abs=1e-4 * kb), (surf, model.name)
+        if abs(fd) < 1e-3 * kb:
+            continue  # marginal: no sign to certify
+        signs.append(fd > 0)
+        sh = shapes_from_prb(model, cath, np.zeros((1, 0)), w, np.linspace(0, L, 9), SolverOptions(), False, None, surf)
+        assert bool(sh.valid[0]) == (fd > 0)
+        assert bool(sh.extras["convergence/stable"][0][0]) == (fd > 0)
+        assert sh.extras["convergence/min_eig_nmm_per_rad"][0][0] == pytest.approx(fd, abs=1e-4 * kb)
+        if fd < 0:
+            assert sh.flag_reason[0] == (f"unstable contact equilibrium: reduced Hessian eigenvalue "
+                                         f"{r.reduced_min_eig[0]:.3g} N·mm/rad")
+    # the generator reaches both kinds of state (otherwise the test could not fail either way)
+    assert sum(signs) >= 2 and len(signs) - sum(signs) >= 2, signs
+
+
+@pytest.mark.parametrize("seed", [3])
+def test_the_rods_constrained_index_formula_counts_the_fd_negative_eigenvalues(seed):
+    """The identity the rod's check rests on (:func:`constrained_index`: index on the constraint from the
+    dead-load index and the 3 × 3 tip compliance C = J_p H⁻¹ J_pᵀ), evaluated with the PRB's exact H and J_p, equals
+    the number of negative eigenvalues of the finite-difference Hessian on the constraint manifold, on random draws
+    that include unstable states."""
+    from mricath_cli.physics.contact import constrained_index, kkt_residual
+
+    seen = set()
+    for cath, model, w, surf in _draws(seed, 14):
+        ld = pack_loads(cath, 1, None, w, link_lengths_mm=model.lengths_mm[None])
+        r = solve_contact(model, ld, surf)
+        c = r.contact
+        if not (r.equilibrium.converged[0] and c.active[0]) or c.tensile[0] or c.body_contact[0]:
+            continue
+        theta, lam = r.equilibrium.theta, c.normal_force_n
+        F, J, x, nu, Jp, _ = kkt_residual(model.broadcast(1), ld, surf, theta, lam)
+        N = J.shape[1] - 1
+        # the dead-load Hessian: the KKT block without the curvature term
+        H = J[0, :N, :N] + lam[0] * Jp[0].T @ surf.hessian(x)[0] @ Jp[0]
+        H = 0.5 * (H + H.T)
+        eh = np.linalg.eigvalsh(H)
+        kb = float(model.stiffness_nmm_per_rad[0, 0])
+        if np.abs(eh).min() < 1e-6 * kb:
+            continue
+        C = Jp[0] @ np.linalg.solve(H, Jp[0].T)
+        idx = constrained_index(np.array([(eh < 0).sum()]), C[None], lam, nu, surf.hessian(x), surf.compliance_mm_per_n)[0]
+        truth = _fd_hessian_index(model, w.force_n[0, 0], surf, theta[0], kb)
+        if truth is None:
+            continue
+        assert idx == truth
+        seen.add(truth)
+    assert 0 in seen and len(seen) >= 2, seen
+
+
+def _fd_hessian_index(model, F, surf, theta, kb):
+    """The number of negative eigenvalues of the FD Hessian on the manifold (None when one is within 1e-3 k_b of 0)."""
+    ev = fd_reduced_eigs(model, F, surf, theta)
+    if np.abs(ev).min() < 1e-3 * kb:
+        return None
+    return int((ev < 0).sum())
+
+
+TUBE = Tube(3.18, 1.98, 101.35, 5.05, 1.87)
+
+
+@pytest.mark.parametrize("rho_rel, side", [(0.15, 0.0), (0.4, 0.0), (1.2, 0.0), (0.15, 0.02), (1.2, 0.02)])
+def test_rod_contact_stability_agrees_with_the_fd_hessian_of_a_fine_prb_chain(rho_rel, side):
+    """A catheter whose tip presses 1 % of L into a compliant ball beyond it (the reaction λ = EI/L², a sideways
+    push ``side`` · EI/L² off the axis): a small ball makes it a ball balanced on a ball. The rod's check (tip
+    compliance by differences, :func:`constrained_index`) must agree with the sign of the finite-difference reduced
+    Hessian of a centred 16R chain at the same state, including the symmetric case, whose two unstable modes
+    (index 2) an even-parity test alone would pass."""
+    from mricath_cli.physics.contact import solve_rod_contact
+
+    L, EI = TUBE.length_mm, TUBE.bending_rigidity_nmm2
+    cath = Catheter(TUBE, (), gravity_on=False)
+    delta, rho = 0.01 * L, rho_rel * L
+    surf = Surface("sphere", (0.0, 0.0, L + rho - delta), radius_mm=rho, stiffness_n_per_mm=EI / L**2 / delta)
+    w = stack_load_sets([LoadSet((PointWrench(L, force_n=(side * EI / L**2, 0, 0)),))])
+    fine = PRBModel.centered(TUBE, 16)
+    r = solve_contact(fine, pack_loads(cath, 1, None, w, link_lengths_mm=fine.lengths_mm[None]), surf)
+    rod = solve_rod_contact(cath, None, w, np.linspace(0, L, 41), surf)
+    assert r.equilibrium.converged[0] and rod.converged[0] and r.contact.active[0] and rod.contact.active[0]
+    assert np.linalg.norm(rod.contact.contact_point_mm[0] - r.contact.contact_point_mm[0]) < 0.01 * L  # one state
+    kb = float(fine.stiffness_nmm_per_rad[0, 0])
+    fd = fd_reduced_min_eig(fine, w.force_n[0, 0], surf, r.equilibrium.theta[0])
+    assert abs(fd) > 1e-2 * kb  # the draw is not marginal
+    assert bool(rod.contact.stable[0]) == (fd > 0) == bool(r.contact.stable[0])
