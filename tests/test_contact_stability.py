@@ -68,19 +68,21 @@ def total_energy(model: PRBModel, F, surface: Surface, theta):
     return U, g
 
 
-def fd_reduced_min_eig(model: PRBModel, F, surface: Surface, theta, h: float = 2e-4) -> float:
+def fd_reduced_min_eig(model: PRBModel, F, surface: Surface, theta, h: float = 2e-4, energy=None) -> float:
     """The smallest of :func:`fd_reduced_eigs`."""
-    return float(fd_reduced_eigs(model, F, surface, theta, h)[0])
+    return float(fd_reduced_eigs(model, F, surface, theta, h, energy)[0])
 
 
-def fd_reduced_eigs(model: PRBModel, F, surface: Surface, theta, h: float = 2e-4) -> np.ndarray:
+def fd_reduced_eigs(model: PRBModel, F, surface: Surface, theta, h: float = 2e-4, energy=None) -> np.ndarray:
     """Eigenvalues of the Hessian of the energy on g = 0 (rigid; the whole space when compliant) at theta
     (n, 3), by central differences in an orthonormal chart y of the tangent space, each point pulled back onto the
-    manifold along the constraint gradient (secant iterations on the gap)."""
+    manifold along the constraint gradient (secant iterations on the gap). ``energy(theta) → (U, gap)`` replaces
+    :func:`total_energy` (e.g. for coil and gravity loads)."""
     n3 = theta.size
     sh = (-1,) + theta.shape
     t0 = theta.reshape(-1)
-    E = lambda T: total_energy(model, F, surface, T.reshape(sh))  # noqa: E731
+    energy = energy or (lambda th: total_energy(model, F, surface, th))
+    E = lambda T: energy(T.reshape(sh))  # noqa: E731
     rigid = surface.stiffness_n_per_mm is None
     if rigid:
         eps = 1e-6
@@ -222,3 +224,68 @@ def test_rod_contact_stability_agrees_with_the_fd_hessian_of_a_fine_prb_chain(rh
     fd = fd_reduced_min_eig(fine, w.force_n[0, 0], surf, r.equilibrium.theta[0])
     assert abs(fd) > 1e-2 * kb  # the draw is not marginal
     assert bool(rod.contact.stable[0]) == (fd > 0) == bool(r.contact.stable[0])
+
+
+FLOOR = "contact:\n  surface: {type: plane, point_mm: [0, 0, 90], normal: [0, 0, -1], stiffness_n_per_mm: rigid}\n"
+
+
+def test_issue_22_an_80r_prb_on_a_rigid_wall_in_an_unstable_state_is_flagged_and_strict_exits_3(tmp_path):
+    """The issue's finding, on the paper's catheter hanging onto a rigid floor: under a strong axial current the
+    coil turns over and the tip is held on the floor with the coil against the field (case 0); the centred 80R's
+    reduced Hessian is negative there. Before: valid, exit 0 under --strict. Now: flagged with the eigenvalue,
+    recorded in convergence/, --strict exits 3; the stable case 1 stays valid."""
+    import shutil
+
+    from conftest import CONFIGS, run_cli
+    from mricath_cli.artifacts import open_artifact
+
+    shutil.copy(CONFIGS / "catheter.yaml", tmp_path / "catheter.yaml")
+    cur = "actuation: {currents_a: [[-0.4392, -0.0296, 0.9615], [0.05, 0.0, 0.0]]}\nsolver: {warm_start: false}\n"
+    (tmp_path / "sim.yaml").write_text(f"catheter: catheter.yaml\nmodel: {{type: prb, n: 80, layout: centered}}\n{cur}{FLOOR}")
+    out = tmp_path / "o.h5"
+    r = run_cli("simulate", tmp_path / "sim.yaml", "-o", out, "--strict")
+    assert r.returncode == 3, r.stderr
+    with open_artifact(out, ("shape_set",)) as art:
+        eig, stable = art.read("convergence/min_eig_nmm_per_rad"), art.read("convergence/stable")
+        valid, reason, act = art.read("valid"), art.read("flag_reason"), art.read("contact/active")
+    assert act.all() and eig[0] < 0 < eig[1] and list(stable) == [False, True] and list(valid) == [False, True]
+    assert str(reason[0]) == f"unstable contact equilibrium: reduced Hessian eigenvalue {eig[0]:.3g} N·mm/rad"
+
+
+@pytest.mark.parametrize("model, check", [("{type: prb, n: 10, layout: centered}", "fd"), ("{type: rod}", "rod")])
+def test_issue_22_state_is_unstable_by_fd_of_the_energy_and_for_the_rod(tmp_path, model, check):
+    """The state of the test above: the reduced-Hessian eigenvalue of a centred 10R equals finite differences of
+    the solver's energy (coil couples, gravity, buoyancy) restricted to the wall, and the rod flags it too."""
+    import shutil
+
+    from conftest import CONFIGS
+
+    shutil.copy(CONFIGS / "catheter.yaml", tmp_path / "catheter.yaml")
+    cur = "actuation: {currents_a: [[-0.4392, -0.0296, 0.9615], [0.05, 0.0, 0.0]]}\nsolver: {warm_start: false}\n"
+    from mricath_cli.config import SimulateConfig, load_config
+    from mricath_cli.physics.contact import kkt_residual
+    from mricath_cli.stages.common import build_catheter
+    from mricath_cli.stages.simulate import run_simulate
+
+    (tmp_path / "m.yaml").write_text(f"catheter: catheter.yaml\nmodel: {model}\n{cur}{FLOOR}")
+    cfg, _ = load_config(SimulateConfig, tmp_path / "m.yaml", [])
+    sh = run_simulate(cfg, str(tmp_path / "m.yaml"))[0]
+    assert list(sh.valid) == [False, True] and list(sh.extras["convergence/stable"][0]) == [False, True]
+    if check == "fd":
+        from mricath_cli.physics.loads import pack_loads
+        from mricath_cli.stages.common import build_prb
+        from mricath_cli.stages.contact import build_surface
+
+        cath = build_catheter(cfg.catheter)[0]
+        m, surf = build_prb(cfg.model, cath, "m"), build_surface(cfg.contact, "m", cath)
+        cur0 = np.array([[-0.4392, -0.0296, 0.9615]])
+
+        def energy(th):
+            K = th.shape[0]
+            mk = m.broadcast(K)
+            ld = pack_loads(cath, K, np.repeat(cur0, K, 0), None, link_lengths_mm=mk.lengths_mm)
+            _, _, x, _, _, U = kkt_residual(mk, ld, surf, th, np.zeros(K), need_jacobian=False)
+            return U, surf.gap(x)
+
+        fd = fd_reduced_min_eig(m, None, surf, sh.joint_angles_rad[0], energy=energy)
+        assert fd == pytest.approx(sh.extras["convergence/min_eig_nmm_per_rad"][0][0], rel=1e-3) and fd < 0

@@ -107,7 +107,7 @@ def unstable_reason(state: ContactState, t: int) -> str:
         what, eig = "unstable equilibrium (tip clear of the surface)", "tangent-stiffness eigenvalue"
     if state.min_eig_nmm_per_rad is not None and np.isfinite(state.min_eig_nmm_per_rad[t]):
         return f"{what}: {eig} {state.min_eig_nmm_per_rad[t]:.3g} N·mm/rad"
-    return f"{what} (odd Morse-index parity" + (" on the constraint)" if state.active[t] else ")")
+    return f"{what} (Morse index ≥ 1" + (" on the contact constraint)" if state.active[t] else ", odd parity)")
 
 
 
