@@ -330,7 +330,7 @@ class ModelConfig(Strict):
 
     type: Literal["prb", "rod"] = Field("prb", description="prb or rod.")
     n: Annotated[int, Field(ge=1, le=200)] | None = Field(3, description="Number of spherical joints (prb).")
-    layout: Literal["uniform", "centered"] = Field("uniform", description="Baseline layout from the material (prb).")
+    layout: Literal["uniform", "centered", "coil_aware"] = Field("uniform", description="Baseline layout from the material (prb); coil_aware: centred with a piece boundary at every coil set and section boundary (docs/physics.md).")
     params: Path | None = Field(None, description="PRB parameters file (.yaml or params.h5); overrides n/layout.")
     rod: RodOptions = Field(default_factory=RodOptions, description="Rod-model options (type: rod).")
 

@@ -172,7 +172,7 @@ def _joints_from_pieces(sec: Sections, a: np.ndarray, b: np.ndarray, L: float, n
 
 
 def layout(catheter: Catheter, n: int, kind: str) -> "PRBModel":
-    """The ``uniform`` or ``centered`` nR layout of a catheter, with joints only in flexible material.
+    """The ``uniform``, ``centered`` or ``coil_aware`` nR layout of a catheter, joints only in flexible material.
 
     A uniform tube gives exactly :meth:`PRBModel.uniform` / :meth:`PRBModel.centered`. A segmented
     body: ``centered`` splits every flexible run (between rigid sections) into pieces of equal
@@ -180,8 +180,10 @@ def layout(catheter: Catheter, n: int, kind: str) -> "PRBModel":
     joint at its piece's compliance centroid with the piece's compliance (so n → ∞ converges to
     the piecewise rod); ``uniform`` spaces the joints evenly in flexible length (n+1 equal
     flexible links, as the paper's nR) and gives each the compliance of the flexible length
-    around it.
+    around it. ``coil_aware``: :func:`coil_aware`.
     """
+    if kind == "coil_aware":
+        return coil_aware(catheter, n)
     if catheter.uniform:
         return PRBModel.uniform(catheter.tube, n) if kind == "uniform" else PRBModel.centered(catheter.tube, n)
     sec = catheter.sections()
@@ -204,6 +206,65 @@ def layout(catheter: Catheter, n: int, kind: str) -> "PRBModel":
     a = np.concatenate([e[:-1] for e in edges])
     b = np.concatenate([e[1:] for e in edges])
     return _joints_from_pieces(sec, a, b, L, f"{n}R-centered")
+
+
+def coil_aware_breaks(catheter: Catheter) -> np.ndarray:
+    """Arc lengths (mm, sorted) where a coil-aware layout must have a piece boundary: every coil set's couple
+    and weight point (its centre, or the ends of a spread set's span) and every section boundary, strictly
+    inside the body."""
+    L = catheter.length_mm
+    pts = [float(s) for s in catheter.sections().s0_mm[1:]]
+    for cs in catheter.coil_sets:
+        pts += ([cs.s_mm - cs.length_mm / 2, cs.s_mm + cs.length_mm / 2] if cs.spread and cs.length_mm > 0
+                else [float(cs.s_mm)])
+    pts = np.unique(np.round(np.asarray(pts, float), 12))
+    return pts[(pts > 1e-9 * L) & (pts < L * (1 - 1e-9))]
+
+
+def _intervals(runs: list[tuple[float, float]], breaks: np.ndarray, n: int) -> list[tuple[float, float]]:
+    """The flexible runs split at ``breaks``; while more than n, the shortest adjacent pair of one run is merged
+    (a coil set's boundary is dropped where too few joints are left; run ends, at rigid sections, stay)."""
+    out: list[list[tuple[float, float]]] = []
+    for a, b in runs:
+        cut = [a] + [float(x) for x in breaks if a + 1e-9 * b < x < b - 1e-9 * b] + [b]
+        out.append(list(zip(cut[:-1], cut[1:])))
+    while sum(len(r) for r in out) > n:
+        best = None
+        for i, r in enumerate(out):
+            for j in range(len(r) - 1):
+                w = r[j + 1][1] - r[j][0]
+                if best is None or w < best[0]:
+                    best = (w, i, j)
+        if best is None:
+            break
+        _, i, j = best
+        out[i][j:j + 2] = [(out[i][j][0], out[i][j + 1][1])]
+    return [iv for r in out for iv in r]
+
+
+def coil_aware(catheter: Catheter, n: int) -> "PRBModel":
+    """The coil-aware centred nR layout: the centred layout with a piece boundary at every coil set and section
+    boundary (:func:`coil_aware_breaks`).
+
+    A couple at s_c bends the material [0, s_c]; with a boundary at s_c the joints proximal of it carry exactly
+    that compliance, ∫₀^{s_c} ds/EI, and (the joints at their pieces' compliance centroids) the small-deflection
+    tip displacement M ∫₀^{s_c} (L − s)/EI ds exactly. A joint whose piece straddles s_c instead lumps up to
+    half a piece of material the couple does not bend: an O(1/n) error that changes sign with the joint's side
+    of s_c (the centred layout's non-monotonic convergence under coil loads). The flexible runs are split at
+    the boundaries into intervals, the n joints apportioned to the intervals by length (at least one each;
+    with fewer joints than intervals, the shortest adjacent intervals are merged first) and each interval split
+    into equal pieces, every joint at its piece's compliance centroid with its piece's compliance.
+    """
+    sec = catheter.sections()
+    runs = _runs(sec)
+    if n < len(runs):
+        raise ValueError(f"a coil-aware layout needs at least one joint per flexible run: {len(runs)} runs, n = {n}")
+    iv = _intervals(runs, coil_aware_breaks(catheter), n)
+    counts = _apportion(n, np.array([b - a for a, b in iv]))
+    edges = [np.linspace(a, b, k + 1) for (a, b), k in zip(iv, counts)]
+    a = np.concatenate([e[:-1] for e in edges])
+    b = np.concatenate([e[1:] for e in edges])
+    return _joints_from_pieces(sec, a, b, catheter.length_mm, f"{n}R-coil-aware")
 
 
 # ---- kinematics kernels ---------------------------------------------------------------
