@@ -230,8 +230,8 @@ FLOOR = "contact:\n  surface: {type: plane, point_mm: [0, 0, 90], normal: [0, 0,
 
 
 def test_issue_22_an_80r_prb_on_a_rigid_wall_in_an_unstable_state_is_flagged_and_strict_exits_3(tmp_path):
-    """The issue's finding, on the paper's catheter hanging onto a rigid floor: under a strong axial current the
-    coil turns over and the tip is held on the floor with the coil against the field (case 0); the centred 80R's
+    """The issue's finding, on the paper's catheter hanging onto a rigid floor: under strong currents the
+    coil set turns over (side_y 0.96 A, axial −0.44 A) and the tip is held on the floor in a saddle (case 0); the centred 80R's
     reduced Hessian is negative there. Before: valid, exit 0 under --strict. Now: flagged with the eigenvalue,
     recorded in convergence/, --strict exits 3; the stable case 1 stays valid."""
     import shutil

@@ -116,3 +116,57 @@ def test_uniform_layout_stiffness_factors_are_the_closed_forms(n):
         expect_f = 2 * (n + 1) ** 2 / (n * (2 * n + 1)) if kind == "uniform" else 1.0 / (1.0 - 1.0 / (4 * n * n))
         assert factor_m == pytest.approx(expect_m, rel=1e-5)
         assert factor_f == pytest.approx(expect_f, rel=1e-5)
+
+
+# ---------------------------------------------------------------------------------------
+# the table of docs/physics.md ("Convergence of the layouts"):
+#   PYTHONPATH=. python tests/test_prb_layouts.py
+# ---------------------------------------------------------------------------------------
+def docs_catheter(gravity: bool = True) -> Catheter:
+    """The documented three-set, two-segment catheter: a 110 mm shaft (E 10 MPa) and a 30 mm distal segment
+    (E 4 MPa), OD 2.5 / ID 1.5 mm, coil sets at 60, 100 and 135 mm, 3 T along y, hanging in water."""
+    segs = (Segment(110.0, 2.5, 1.5, 1.12e-6, 10.0, 10.0 / 2.9, "shaft"),
+            Segment(30.0, 2.5, 1.5, 1.12e-6, 4.0, 4.0 / 2.9, "distal"))
+    sets = tuple(CoilSet(f"c{i}", s, _coils(f"c{i}")) for i, s in enumerate((60.0, 100.0, 135.0)))
+    return Catheter(Tube(2.5, 1.5, 140.0, 10.0, 10.0 / 2.9), sets, segments=segs, gravity_on=gravity)
+
+
+def docs_table(ns=(3, 6, 10, 20, 40)):
+    """Max tip error (mm) against the rod per layout and n under three loads: a lateral tip force, a pure tip
+    moment (no gravity) and coil-driven currents (gravity and buoyancy on); rows as Markdown."""
+    kinds = ["uniform", "centered", "coil_aware"]
+    rows = []
+    rp = RodParams(segments=96, steps_per_segment=8)
+    for load in ("tip force", "tip moment", "coil-driven"):
+        if load == "coil-driven":
+            cath = docs_catheter(True)
+            U = np.array([[0.05, 0.02, -0.03, 0.04, -0.02, 0.03, 0.02, 0.03, -0.02],
+                          [-0.03, 0.04, 0.02, 0.02, 0.03, -0.04, 0.01, -0.02, 0.04]])
+            w = None
+        else:
+            cath = docs_catheter(False)
+            EI = cath.sections().ei_nmm2
+            f = (0.5 * EI[0] / 140.0**2, 0, 0) if load == "tip force" else (0, 0, 0)
+            t = (0.5 * EI[0] / 140.0, 0, 0) if load == "tip moment" else (0, 0, 0)
+            w = stack_load_sets([LoadSet((PointWrench(140.0, force_n=f, torque_nmm=t),))])
+            U = np.zeros((1, cath.n_coils))
+        rod = solve_rod(cath, U, w, np.array([140.0]), rp)
+        assert rod.converged.all()
+        e = {}
+        for kind in kinds:
+            row = []
+            for n in ns:
+                m = layout(cath, n, kind)
+                r = solve_cases(m, cath, U, w)
+                x = forward_kinematics(m.broadcast(len(U)), r.theta, np.array([140.0]))[0][:, 0]
+                row.append(float(np.linalg.norm(x - rod.positions_mm[:, -1], axis=1).max()))
+            e[kind] = row
+            rate = np.log(row[-2] / row[-1]) / np.log(ns[-1] / ns[-2])
+            rows.append(f"| {load} | {kind} | " + " | ".join(f"{v:.3g}" for v in row) + f" | {rate:.2f} |")
+    return rows
+
+
+if __name__ == "__main__":
+    print("| load | layout | " + " | ".join(f"n = {n}" for n in (3, 6, 10, 20, 40)) + " | rate (20 → 40) |")
+    print("|---|---|" + "---|" * 6)
+    print("\n".join(docs_table()))
