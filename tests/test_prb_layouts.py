@@ -33,7 +33,7 @@ def three_set_two_segment(rng) -> Catheter:
     return Catheter(Tube(od, idr, L, E1, E1 / 2.9), sets, segments=segs)
 
 
-def tip_errors(cath, currents, kinds, ns, rod_tips):
+def tip_errors(cath, currents, kinds, ns, rod_tips, wrenches=None):
     """Max tip distance (mm) of each layout kind and n from the rod's tips, over the cases."""
     L = cath.length_mm
     out = {}
@@ -41,7 +41,7 @@ def tip_errors(cath, currents, kinds, ns, rod_tips):
         e = []
         for n in ns:
             m = layout(cath, n, kind)
-            r = solve_cases(m, cath, currents, None)
+            r = solve_cases(m, cath, currents, wrenches)
             assert r.converged.all()
             x = forward_kinematics(m.broadcast(len(currents)), r.theta, np.array([L]))[0][:, 0]
             e.append(float(np.linalg.norm(x - rod_tips, axis=1).max()))
@@ -152,15 +152,9 @@ def docs_table(ns=(3, 6, 10, 20, 40)):
             U = np.zeros((1, cath.n_coils))
         rod = solve_rod(cath, U, w, np.array([140.0]), rp)
         assert rod.converged.all()
-        e = {}
+        e = tip_errors(cath, U, kinds, ns, rod.positions_mm[:, -1], w)
         for kind in kinds:
-            row = []
-            for n in ns:
-                m = layout(cath, n, kind)
-                r = solve_cases(m, cath, U, w)
-                x = forward_kinematics(m.broadcast(len(U)), r.theta, np.array([140.0]))[0][:, 0]
-                row.append(float(np.linalg.norm(x - rod.positions_mm[:, -1], axis=1).max()))
-            e[kind] = row
+            row = e[kind]
             rate = np.log(row[-2] / row[-1]) / np.log(ns[-1] / ns[-2])
             rows.append(f"| {load} | {kind} | " + " | ".join(f"{v:.3g}" for v in row) + f" | {rate:.2f} |")
     return rows
