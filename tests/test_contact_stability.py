@@ -289,3 +289,64 @@ def test_issue_22_state_is_unstable_by_fd_of_the_energy_and_for_the_rod(tmp_path
 
         fd = fd_reduced_min_eig(m, None, surf, sh.joint_angles_rad[0], energy=energy)
         assert fd == pytest.approx(sh.extras["convergence/min_eig_nmm_per_rad"][0][0], rel=1e-3) and fd < 0
+
+
+def _fd_pinned_min_eig(model: PRBModel, theta, x0, h: float = 2e-4) -> float:
+    """Smallest eigenvalue of the Hessian of ½ΣθᵀKθ on the manifold x_L(θ) = x₀ (a stuck tip; the applied tip
+    force does no work there), by central differences in a chart of its tangent space, each point pulled back
+    onto the manifold along range(J_pᵀ) by Newton's method with a differenced Jacobian."""
+    sh = theta.shape
+    N = theta.size
+    L = float(model.total_length_mm.reshape(-1)[0])
+    tip = lambda T: forward_kinematics(model.broadcast(T.shape[0]), T.reshape((-1,) + sh),  # noqa: E731
+                                       np.full((T.shape[0], 1), L))[0][:, 0]
+    t0 = theta.reshape(-1)
+    eps = 1e-6
+    X = tip(t0 + eps * np.vstack([np.eye(N), -np.eye(N)]))
+    Jp = ((X[:N] - X[N:]) / (2 * eps)).T  # (3, N)
+    q, _ = np.linalg.qr(np.column_stack([Jp.T, np.eye(N)]))
+    A, Z = q[:, :3], q[:, 3:N]
+    D = Z.shape[1]
+    eye = np.eye(D)
+    ys = [np.zeros(D)] + [s * h * eye[i] for i in range(D) for s in (1, -1)]
+    ys += [h * (si * eye[i] + sj * eye[j]) for i in range(D) for j in range(i + 1, D) for si in (1, -1) for sj in (1, -1)]
+    T = t0 + np.array(ys) @ Z.T
+    c = np.zeros((len(T), 3))
+    for _ in range(30):
+        r = tip(T + c @ A.T) - x0
+        if np.abs(r).max() < 1e-12:
+            break
+        Jc = np.stack([(tip(T + (c + 1e-7 * e) @ A.T) - x0 - r) / 1e-7 for e in np.eye(3)], axis=-1)  # (K, 3, 3)
+        c = c - np.linalg.solve(Jc, r[..., None])[..., 0]
+    T = T + c @ A.T
+    k = np.broadcast_to(model.stiffness_nmm_per_rad.reshape(-1, 3), sh).reshape(-1)
+    U = 0.5 * (T * T * k).sum(axis=1)
+    H = np.zeros((D, D))
+    m = 1 + 2 * D
+    for i in range(D):
+        H[i, i] = (U[1 + 2 * i] - 2 * U[0] + U[2 + 2 * i]) / h**2
+        for j in range(i + 1, D):
+            pp, pm, mp, mm = U[m:m + 4]
+            m += 4
+            H[i, j] = H[j, i] = (pp - pm - mp + mm) / (4 * h * h)
+    return float(np.linalg.eigvalsh(H)[0])
+
+
+@pytest.mark.parametrize("n", [3, 6])
+def test_prb_stick_stability_is_the_fd_hessian_on_the_pinned_tip_manifold(n):
+    """A tip stuck on a wall (μ = 0.5, an axial load at half the cone): the stick result's reduced-Hessian
+    eigenvalue equals the finite-difference Hessian of the elastic energy on {x_L = x₀}, and it is stable."""
+    from mricath_cli.physics.friction import solve_friction
+
+    L = TUBE.length_mm
+    cath = Catheter(TUBE, (), gravity_on=False)
+    m = PRBModel.centered(TUBE, n)
+    plane = Surface("plane", (0.2 * L, 0.0, 0.0), (-1.0, 0.0, 0.0))
+    pk = lambda f: pack_loads(cath, 1, None, stack_load_sets([LoadSet((PointWrench(L, force_n=f),))]),  # noqa: E731
+                              link_lengths_mm=m.lengths_mm[None])
+    r = solve_contact(m, pk((0.01, 0, 0)), plane)
+    lam0, x0 = r.contact.normal_force_n[0], r.contact.contact_point_mm[0]
+    f = solve_friction(m, pk((0.01, 0, 0.25 * lam0)), plane, 0.5, x0, r.equilibrium.theta[0])
+    assert f.state == "stick" and f.converged and f.stable
+    fd = _fd_pinned_min_eig(m, f.theta, x0)
+    assert f.min_eig_nmm_per_rad == pytest.approx(fd, abs=1e-4 * float(m.stiffness_nmm_per_rad[0, 0]))

@@ -184,7 +184,7 @@ def rod_with_contact(catheter: Catheter, rod_cfg: RodOptions | None, currents_a,
     r = solve_rod_contact(catheter, currents_a, wrenches, s, surface, params, lam_guess_n)
     sol, c = r.rod, r.contact
     sol.converged = r.converged
-    sol.stable = c.stable.copy()  # the constrained parity (the shape set's convergence/stable)
+    sol.stable = c.stable  # the constrained check (the shape set's convergence/stable), friction updates it in place
     if mu == 0.0:
         return sol, c, None
     reaction = c.normal_force_n[:, None] * c.normal
