@@ -68,6 +68,27 @@ def total_energy(model: PRBModel, F, surface: Surface, theta):
     return U, g
 
 
+def _chart(D: int, h: float) -> np.ndarray:
+    """The central-difference stencil of a D-dimensional Hessian: 0, ±h eᵢ, h(±eᵢ ± eⱼ) (i < j)."""
+    eye = np.eye(D)
+    ys = [np.zeros(D)] + [s * h * eye[i] for i in range(D) for s in (1, -1)]
+    ys += [h * (si * eye[i] + sj * eye[j]) for i in range(D) for j in range(i + 1, D) for si in (1, -1) for sj in (1, -1)]
+    return np.array(ys)
+
+
+def _hessian(U: np.ndarray, D: int, h: float) -> np.ndarray:
+    """The Hessian from the energies U on :func:`_chart`'s stencil."""
+    H = np.zeros((D, D))
+    k = 1 + 2 * D
+    for i in range(D):
+        H[i, i] = (U[1 + 2 * i] - 2 * U[0] + U[2 + 2 * i]) / h**2
+        for j in range(i + 1, D):
+            pp, pm, mp, mm = U[k:k + 4]
+            k += 4
+            H[i, j] = H[j, i] = (pp - pm - mp + mm) / (4 * h * h)
+    return H
+
+
 def fd_reduced_min_eig(model: PRBModel, F, surface: Surface, theta, h: float = 2e-4, energy=None) -> float:
     """The smallest of :func:`fd_reduced_eigs`."""
     return float(fd_reduced_eigs(model, F, surface, theta, h, energy)[0])
@@ -93,10 +114,7 @@ def fd_reduced_eigs(model: PRBModel, F, surface: Surface, theta, h: float = 2e-4
     else:
         Z = np.eye(n3)
     D = Z.shape[1]
-    eye = np.eye(D)
-    ys = [np.zeros(D)] + [s * h * eye[i] for i in range(D) for s in (1, -1)]
-    ys += [h * (si * eye[i] + sj * eye[j]) for i in range(D) for j in range(i + 1, D) for si in (1, -1) for sj in (1, -1)]
-    T = t0 + np.array(ys) @ Z.T
+    T = t0 + _chart(D, h) @ Z.T
     if rigid:
         s = np.zeros(len(T))
         for _ in range(40):
@@ -106,16 +124,7 @@ def fd_reduced_eigs(model: PRBModel, F, surface: Surface, theta, h: float = 2e-4
             if np.abs(g0).max() < 1e-13:
                 break
         T = T + s[:, None] * nrm
-    U = E(T)[0]
-    H = np.zeros((D, D))
-    k = 1 + 2 * D
-    for i in range(D):
-        H[i, i] = (U[1 + 2 * i] - 2 * U[0] + U[2 + 2 * i]) / h**2
-        for j in range(i + 1, D):
-            pp, pm, mp, mm = U[k:k + 4]
-            k += 4
-            H[i, j] = H[j, i] = (pp - pm - mp + mm) / (4 * h * h)
-    return np.linalg.eigvalsh(H)
+    return np.linalg.eigvalsh(_hessian(E(T)[0], D, h))
 
 
 def _draws(seed: int, count: int):
@@ -307,10 +316,7 @@ def _fd_pinned_min_eig(model: PRBModel, theta, x0, h: float = 2e-4) -> float:
     q, _ = np.linalg.qr(np.column_stack([Jp.T, np.eye(N)]))
     A, Z = q[:, :3], q[:, 3:N]
     D = Z.shape[1]
-    eye = np.eye(D)
-    ys = [np.zeros(D)] + [s * h * eye[i] for i in range(D) for s in (1, -1)]
-    ys += [h * (si * eye[i] + sj * eye[j]) for i in range(D) for j in range(i + 1, D) for si in (1, -1) for sj in (1, -1)]
-    T = t0 + np.array(ys) @ Z.T
+    T = t0 + _chart(D, h) @ Z.T
     c = np.zeros((len(T), 3))
     for _ in range(30):
         r = tip(T + c @ A.T) - x0
@@ -320,16 +326,7 @@ def _fd_pinned_min_eig(model: PRBModel, theta, x0, h: float = 2e-4) -> float:
         c = c - np.linalg.solve(Jc, r[..., None])[..., 0]
     T = T + c @ A.T
     k = np.broadcast_to(model.stiffness_nmm_per_rad.reshape(-1, 3), sh).reshape(-1)
-    U = 0.5 * (T * T * k).sum(axis=1)
-    H = np.zeros((D, D))
-    m = 1 + 2 * D
-    for i in range(D):
-        H[i, i] = (U[1 + 2 * i] - 2 * U[0] + U[2 + 2 * i]) / h**2
-        for j in range(i + 1, D):
-            pp, pm, mp, mm = U[m:m + 4]
-            m += 4
-            H[i, j] = H[j, i] = (pp - pm - mp + mm) / (4 * h * h)
-    return float(np.linalg.eigvalsh(H)[0])
+    return float(np.linalg.eigvalsh(_hessian(0.5 * (T * T * k).sum(axis=1), D, h))[0])
 
 
 @pytest.mark.parametrize("n", [3, 6])
