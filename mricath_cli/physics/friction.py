@@ -17,8 +17,9 @@ the tip force a dead load in ∂r/∂θ (exact: the reaction is a vector unknown
 system of :mod:`.contact` with the force λ(ν − μŝ): Jacobian
 [[∂r/∂θ − J_pᵀ ∂f/∂x J_p, −J_pᵀ(ν − μŝ)], [νᵀJ_p, 0]] with
 ∂f/∂x = λ(∇²g − μ (I − ŝŝᵀ) P_t/|d_t|) (exact on a plane; on a sphere the variation of P_t is
-left out, which only slows Newton's method). If neither holds with λ ≥ 0 the tip leaves the
-surface (open). Friction makes the problem path dependent: the anchor carries the history.
+left out, which only slows Newton's method). The tip is open only where the frictionless tip is off the
+surface; where it presses, a slip that is not found (or needs λ < 0) is an unconverged slip, flagged, never
+open. Friction makes the problem path dependent: the anchor carries the history.
 """
 
 from __future__ import annotations
@@ -47,8 +48,8 @@ class FrictionResult:
     tangential_force_n: np.ndarray  # (3,) friction force on the tip
     contact_point_mm: np.ndarray  # (3,) the tip
     ratio: float  # |f_t| / λ (nan when open)
-    stable: bool = True  # a constrained minimum (docs/physics.md, "Contact stability"); False when unchecked
-    min_eig_nmm_per_rad: float = float("nan")  # smallest reduced-Hessian eigenvalue
+    stable: bool = True  # a constrained minimum (docs/physics.md, "Contact stability"); False when not converged
+    min_eig_nmm_per_rad: float = float("nan")  # smallest reduced-Hessian eigenvalue (nan when not converged)
 
 
 def _tangent_min_eig(H: np.ndarray, A: np.ndarray) -> float:
@@ -151,7 +152,7 @@ def solve_friction(model: PRBModel, loads: PackedLoads, surface: Surface, mu: fl
     state; it starts the stick solve, which then follows that branch; default: the frictionless
     solution). Stick is tried first; if its reaction leaves the cone
     |f_t| ≤ μλ, slip is solved (from the frictionless solution, which slipped the whole way);
-    if the normal force would be negative the tip is open (the unconstrained solution).
+    the tip is open (the unconstrained solution) only when the frictionless tip is off the surface.
     """
     opts = options or SolverOptions()
     m = model.broadcast(1)
@@ -190,9 +191,9 @@ def solve_friction(model: PRBModel, loads: PackedLoads, surface: Surface, mu: fl
             e = _slip_min_eig(m, loads, surface, z[:N], f, x)
             return FrictionResult("slip", z[:N].reshape(-1, 3), True, float(z[N]), ft, x, float(np.linalg.norm(ft) / z[N]),
                                   e > 0, e)
-        if not ok:
-            return FrictionResult("slip", z[:N].reshape(-1, 3), False, float(z[N]), np.full(3, np.nan), np.full(3, np.nan),
-                                  float("nan"))
+        # the frictionless tip presses on the surface: no slip found is an unconverged slip, never open
+        return FrictionResult("slip", z[:N].reshape(-1, 3), False, float(z[N]), np.full(3, np.nan), np.full(3, np.nan),
+                              float("nan"), False)
     # --- open -----------------------------------------------------------------------
     x = free.contact.contact_point_mm[0]
     e = float(free.reduced_min_eig[0])
@@ -230,9 +231,9 @@ def solve_rod_friction(catheter, currents_a, wrenches, surface: Surface, mu: flo
 
     - stick: x_L(f) = x₀, accepted when λ = f·ν ≥ 0 and |f_t| ≤ μλ;
     - slip (the stick reaction left the cone): g(x_L) = 0 and f_t = −μλ ŝ, ŝ the unit slip
-      P_t(x_L − x₀) (the force rows scaled to mm by the cantilever's compliance L³/3EI),
-      started from λ₀(ν − μ ŝ₀) with λ₀ the frictionless force and ŝ₀ opposite the stick's f_t;
-    - open: neither holds with λ ≥ 0 and the frictionless tip is off the surface.
+      P_t(x_L − x₀), on the unknowns (f, ρ, φ) of :class:`_SlipProblem` by continuation in μ from the
+      stick threshold μ* (zero slip) or from the frictionless slip (μ = 0), whichever μ is nearer;
+    - open: only when the frictionless tip is off the surface (else a slip not found is an unconverged slip).
 
     ``currents_a`` (1, K), ``wrenches`` (batch 1) or None; ``reaction_guess_n`` (3,) starts the
     stick solve (e.g. the previous case's reaction; default the frictionless λ₀ν). Rigid surfaces only.
