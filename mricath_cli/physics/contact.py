@@ -395,16 +395,22 @@ def sub_idx(v, idx):
     return None if v is None else (v.take(idx) if isinstance(v, WrenchArrays) else np.asarray(v)[idx])
 
 
-def _rod_tips(catheter, currents_a, wrenches, s_out, params):
-    """f (B, 3) world tip reactions → (RodSolution, tips (B, 3)) for the one case repeated B times."""
+def _rod_tips(catheter, currents_a, wrenches, s_out, params, warm: bool = False):
+    """f (B, 3) world tip reactions → (RodSolution, tips (B, 3)) for the one case repeated B times.
+
+    ``warm``: every solve starts from the last converged first case's state (a Newton iteration's
+    neighbours; :func:`.rod.solve_rod` falls back to continuation from the unloaded rod)."""
     from .rod import solve_rod
 
     L = catheter.length_mm
+    last = {}
 
     def tips(f):
         idx = np.zeros(f.shape[0], int)
         sol = solve_rod(catheter, sub_idx(currents_a, idx), _tip_slot(sub_idx(wrenches, idx), f.shape[0], L, f),
-                        s_out, params)
+                        s_out, params, initial=last.get("state"))
+        if warm and sol.converged[0]:
+            last["state"] = sol.state[:1]
         return sol, sol.positions_mm[:, -1]
     return tips
 
@@ -580,11 +586,14 @@ def rod_tip_compliance(catheter, currents_a, wrenches, s_out, params, sol, f_n: 
     equilibria ``sol`` (cases ``idx``, tip forces ``f_n`` (|idx|, 3) already in ``sol``), by central
     differences of :func:`.rod.solve_rod` warm-started from each solution. ``nan`` where a perturbed solve
     fails to converge."""
-    from .rod import solve_rod
+    from dataclasses import replace
+
+    from .rod import RodParams, solve_rod
 
     L = catheter.length_mm
     ei = catheter.tube.bending_rigidity_nmm2 if catheter.uniform else float(np.min(catheter.sections().ei_nmm2))
     C = np.full((len(idx), 3, 3), np.nan)
+    params = replace(params or RodParams(), check_stability=False)  # the neighbours' own parity is not needed
     E = np.vstack([np.eye(3), -np.eye(3)])
     for k, b in enumerate(idx):
         h = 1e-4 * max(float(np.linalg.norm(f_n[k])), ei / L**2)

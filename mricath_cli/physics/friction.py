@@ -254,7 +254,7 @@ def solve_rod_friction(catheter, currents_a, wrenches, surface: Surface, mu: flo
     lam0 = float(np.nan_to_num(free.contact.normal_force_n[0]))
     nu0 = surface.normal_at(x0)
     scale = max(lam0, 1e-3 * float(np.linalg.norm(free.rod.base_wrench[0, :3])), 1e-12)
-    tips = _rod_tips(catheter, currents_a, wrenches, s_out, params)
+    tips = _rod_tips(catheter, currents_a, wrenches, s_out, params, warm=True)
 
     def result(state, sol, ok, f, x, stable):
         nu = surface.normal_at(x)
@@ -295,7 +295,8 @@ def solve_rod_friction(catheter, currents_a, wrenches, surface: Surface, mu: flo
         T0 = tangent_basis(nu0)
         start0 = (0.0, lam0 * surface.normal_at(xf), float(np.linalg.norm(d0)), float(np.arctan2(d0 @ T0[1], d0 @ T0[0])))
         starts = [start, start0] if ok and mu_star - mu <= mu else [start0] + ([start] if ok else [])
-        prob = _SlipProblem(surface, x0, nu0, comp, tips, tol)
+        prob = _SlipProblem(surface, x0, nu0, comp, _rod_tips(catheter, currents_a, wrenches, s_out, params, warm=True),
+                            tol)
         for st in starts:
             out = prob.continue_to(mu, st, max_iter)
             if out is not None:
