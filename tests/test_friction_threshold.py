@@ -65,7 +65,7 @@ def prb_slip():
 
     def slip(q):
         f = solve_friction(m, pk(PUSH + _added(lam0)), PLANE, q * ms, x0, th0)
-        assert f.converged and f.state == ("slip" if q < 1 else "stick")
+        assert f.converged and f.stable and f.state == ("slip" if q < 1 else "stick")
         return float(np.linalg.norm(f.contact_point_mm - x0))
     return slip
 

@@ -216,7 +216,7 @@ class RodFrictionResult:
     contact_point_mm: np.ndarray  # (3,)
     ratio: float
     reaction_n: np.ndarray  # (3,) the full tip reaction f = λν + f_t
-    stable: bool = True  # even Morse-index parity on the contact constraint (docs/physics.md, "Contact stability")
+    stable: bool = True  # Morse index 0 on the contact constraint (docs/physics.md, "Contact stability")
 
 
 @single_threaded
