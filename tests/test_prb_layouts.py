@@ -164,3 +164,30 @@ if __name__ == "__main__":
     print("| load | layout | " + " | ".join(f"n = {n}" for n in (3, 6, 10, 20, 40)) + " | rate (20 → 40) |")
     print("|---|---|" + "---|" * 6)
     print("\n".join(docs_table()))
+
+
+def test_coil_aware_is_selectable_in_the_config(tmp_path):
+    """``model: {type: prb, n: 8, layout: coil_aware}`` runs simulate with the coil-aware layout (its joints
+    leave the example's coil sets on piece boundaries) and records the model's name."""
+    import shutil
+
+    from conftest import CONFIGS
+    from mricath_cli.config import SimulateConfig, load_config
+    from mricath_cli.stages.common import build_catheter
+    from mricath_cli.stages.simulate import run_simulate
+
+    shutil.copy(CONFIGS / "examples" / "catheter_two_segments.yaml", tmp_path / "cath.yaml")
+    (tmp_path / "sim.yaml").write_text("catheter: cath.yaml\nmodel: {type: prb, n: 8, layout: coil_aware}\n"
+                                       "actuation: {currents_a: [[0.05, 0.0, 0.02, 0.0, 0.03, 0.0]]}\n")
+    cfg, _ = load_config(SimulateConfig, tmp_path / "sim.yaml", [])
+    sh = run_simulate(cfg, str(tmp_path / "sim.yaml"))[0]
+    assert sh.model == "8R-coil-aware" and sh.valid.all()
+    cath = build_catheter(cfg.catheter)[0]
+    edges = np.concatenate([[0.0], np.cumsum(sh.prb_lengths_mm)])
+    # pieces: the coil sets (40, 75 mm) and the segment boundary (60 mm) lie between two joints' compliance
+    m = layout(cath, 8, "coil_aware")
+    assert np.allclose(m.lengths_mm, sh.prb_lengths_mm) and edges[-1] == pytest.approx(cath.length_mm)
+    sec = cath.sections()
+    for s in coil_aware_breaks(cath):
+        cb = 1.0 / m.stiffness_nmm_per_rad[m.joint_s_mm < s, 0]
+        assert cb.sum() == pytest.approx(float(sec.integral(1.0 / sec.ei_nmm2, 0.0, s)), rel=1e-12)
