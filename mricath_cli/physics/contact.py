@@ -141,6 +141,7 @@ class ContactState:
     tensile: np.ndarray  # (B,) bool: the KKT solution needs λ < 0 (no valid contact; flagged)
     stable: np.ndarray | None = None  # (B,) bool: a constrained minimum (PRB: reduced Hessian > 0; rod: even parity)
     min_eig_nmm_per_rad: np.ndarray | None = None  # (B,) PRB: smallest reduced-Hessian eigenvalue (rod: None)
+    morse_index: np.ndarray | None = None  # (B,) rod: Morse index on the constraint (−1: not checked; PRB: None)
 
 
 @dataclass
@@ -573,11 +574,13 @@ def solve_rod_contact(catheter, currents_a, wrenches, s_out_mm: np.ndarray, surf
     tensile = act & (lam < 0)
     ok &= ~tensile
     stable = np.ones(B, bool) if sol.stable is None else sol.stable.astype(bool).copy()
+    index = np.where(stable, 0, 1)
     on = np.flatnonzero(act & ok)
     if on.size and (params is None or params.check_stability):
-        stable[on] = rod_contact_parity(catheter, currents_a, wrenches, s_out, surface, params, sol, lam, on)
+        index[on] = rod_contact_index(catheter, currents_a, wrenches, s_out, surface, params, sol, lam, on)
+        stable[on] = index[on] == 0
     state = ContactState(act & ~tensile, np.where(tensile, np.nan, lam), np.zeros((B, 3)), nu, x, g, flag, s_hit,
-                         depth, np.abs(lam * (g + c * lam)), tensile, stable)
+                         depth, np.abs(lam * (g + c * lam)), tensile, stable, None, index)
     return RodContactResult(sol, state, ok, iters)
 
 
@@ -619,7 +622,8 @@ def constrained_index(dead_index, C, lam, nu, G, c: float, rtol: float = 1e-7) -
         index = (index H − index C) + index of A + k C ν νᵀ C           (compliant, k = 1/c),
 
     exact given index H (docs/physics.md, "Contact stability"). Eigenvalues within ``rtol`` of the largest are
-    zero (the axial compliance of an inextensible rod). A non-finite C gives −1 (not checked).
+    zero (the axial compliance of an inextensible rod). A non-finite C, or a negative count (index H assumed
+    too low), gives −1 (not certified).
     """
     B = C.shape[0]
     out = np.full(B, -1, int)
@@ -635,16 +639,17 @@ def constrained_index(dead_index, C, lam, nu, G, c: float, rtol: float = 1e-7) -
             q, _ = np.linalg.qr(np.column_stack([Cb @ nu[b], np.eye(3)]))
             A = q[:, 1:3].T @ A @ q[:, 1:3]
         neg = lambda M: int((np.linalg.eigvalsh(M) < -rtol * max(np.abs(np.linalg.eigvalsh(Cb)).max(), 1e-300)).sum())  # noqa: E731
-        out[b] = int(dead_index[b]) - neg(Cb) + neg(0.5 * (A + A.T))
+        k = int(dead_index[b]) - neg(Cb) + neg(0.5 * (A + A.T))
+        out[b] = k if k >= 0 else -1  # negative: the assumed index H is contradicted (not certified)
     return out
 
 
-def rod_contact_parity(catheter, currents_a, wrenches, s_out, surface: Surface, params, sol, lam, idx) -> np.ndarray:
-    """Constrained stability of the rod's tip-contact cases ``idx``: Morse index 0 on the constraint
-    (:func:`constrained_index`), the dead-load index taken as 0 for an even parity of the shooting determinant
-    and 1 for an odd one (the fewest eigenvalue crossings from the stable unloaded rod)."""
+def rod_contact_index(catheter, currents_a, wrenches, s_out, surface: Surface, params, sol, lam, idx) -> np.ndarray:
+    """Morse index on the constraint of the rod's tip-contact cases ``idx`` (:func:`constrained_index`; stable:
+    0; −1: not checked), the dead-load index taken as 0 for an even parity of the shooting determinant and 1
+    for an odd one (the fewest eigenvalue crossings from the stable unloaded rod)."""
     x = sol.positions_mm[idx, -1]
     nu = surface.normal_at(x)
     C = rod_tip_compliance(catheter, currents_a, wrenches, s_out, params, sol, lam[idx, None] * nu, idx)
     dead = np.zeros(len(idx), int) if sol.stable is None else np.where(sol.stable[idx], 0, 1)
-    return constrained_index(dead, C, lam[idx], nu, surface.hessian(x), surface.compliance_mm_per_n) == 0
+    return constrained_index(dead, C, lam[idx], nu, surface.hessian(x), surface.compliance_mm_per_n)

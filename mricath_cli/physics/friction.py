@@ -217,6 +217,7 @@ class RodFrictionResult:
     ratio: float
     reaction_n: np.ndarray  # (3,) the full tip reaction f = λν + f_t
     stable: bool = True  # Morse index 0 on the contact constraint (docs/physics.md, "Contact stability")
+    morse_index: int = 0  # on the constraint (−1: not checked)
 
 
 @single_threaded
@@ -256,12 +257,12 @@ def solve_rod_friction(catheter, currents_a, wrenches, surface: Surface, mu: flo
     scale = max(lam0, 1e-3 * float(np.linalg.norm(free.rod.base_wrench[0, :3])), 1e-12)
     tips = _rod_tips(catheter, currents_a, wrenches, s_out, params, warm=True)
 
-    def result(state, sol, ok, f, x, stable):
+    def result(state, sol, ok, f, x, index):
         nu = surface.normal_at(x)
         lam = float(f @ nu)
         ft = f - lam * nu
         return RodFrictionResult(state, sol, ok, lam, ft, x, float(np.linalg.norm(ft) / lam) if lam > 0 else np.nan, f,
-                                 stable)
+                                 index == 0, index)
 
     # --- stick ----------------------------------------------------------------------
     f0 = lam0 * nu0 if reaction_guess_n is None else np.asarray(reaction_guess_n, float)
@@ -278,9 +279,9 @@ def solve_rod_friction(catheter, currents_a, wrenches, surface: Surface, mu: flo
             # three constraints x_L = x₀: on ker J_p the Hessian has index (index H − index C), H's index 0 for
             # an even parity, 1 for an odd one (:func:`.contact.constrained_index`)
             ev = np.linalg.eigvalsh(0.5 * (C + C.T)) if np.isfinite(C).all() else np.full(3, np.nan)
-            neg = int((ev < -1e-7 * np.abs(ev).max()).sum()) if np.isfinite(ev).all() else -9
-            stable = (0 if sol.stable[0] else 1) - neg == 0
-            return result("stick", sol, True, f, x0.copy(), stable)
+            index = (0 if sol.stable[0] else 1) - int((ev < -1e-7 * np.abs(ev).max()).sum()) if np.isfinite(ev).all() else -1
+            index = index if index >= 0 else -1
+            return result("stick", sol, True, f, x0.copy(), index)
         s_hint = -ft / max(np.linalg.norm(ft), 1e-300)
 
     # --- slip: continuation in μ from the stick threshold μ* (ρ = 0) or from the frictionless slip (μ = 0)
@@ -304,15 +305,14 @@ def solve_rod_friction(catheter, currents_a, wrenches, surface: Surface, mu: flo
                 f, x = z[:3], sol.positions_mm[0, -1]
                 nu = surface.normal_at(x)
                 dead = np.where(sol.stable[:1], 0, 1)
-                stable = bool(constrained_index(dead, C[None], np.array([f @ nu]), nu[None], surface.hessian(x)[None],
-                                                0.0)[0] == 0)
-                return result("slip", sol, True, f, x, stable)
+                index = int(constrained_index(dead, C[None], np.array([f @ nu]), nu[None], surface.hessian(x)[None], 0.0)[0])
+                return result("slip", sol, True, f, x, index)
         nan = np.full(3, np.nan)
-        return RodFrictionResult("slip", _first(free.rod), False, np.nan, nan, nan, np.nan, nan, False)
+        return RodFrictionResult("slip", _first(free.rod), False, np.nan, nan, nan, np.nan, nan, False, -1)
     # --- open -----------------------------------------------------------------------
     ok = bool(free.converged[0]) and not free.contact.active[0]
     return RodFrictionResult("open", _first(free.rod), ok, 0.0, np.zeros(3), free.contact.contact_point_mm[0], np.nan,
-                             np.zeros(3), bool(free.contact.stable[0]))
+                             np.zeros(3), bool(free.contact.stable[0]), int(free.contact.morse_index[0]))
 
 
 class _SlipProblem:

@@ -107,7 +107,13 @@ def unstable_reason(state: ContactState, t: int) -> str:
         what, eig = "unstable equilibrium (tip clear of the surface)", "tangent-stiffness eigenvalue"
     if state.min_eig_nmm_per_rad is not None and np.isfinite(state.min_eig_nmm_per_rad[t]):
         return f"{what}: {eig} {state.min_eig_nmm_per_rad[t]:.3g} N·mm/rad"
-    return f"{what} (Morse index ≥ 1" + (" on the contact constraint)" if state.active[t] else ", odd parity)")
+    k = -1 if state.morse_index is None else int(state.morse_index[t])
+    if not state.active[t]:
+        return f"{what} (odd Morse-index parity)"
+    if k < 0:
+        return ("contact stability not certified: the rod's tip-compliance check failed (a perturbed solve did not "
+                "converge, or its index contradicts the shooting parity)")
+    return f"{what} (Morse index {k} on the contact constraint)"
 
 
 
@@ -140,6 +146,8 @@ def _friction_trajectory(c: ContactState, converged: np.ndarray, surface: Surfac
             c.stable[t] = f.stable
         if c.min_eig_nmm_per_rad is not None:
             c.min_eig_nmm_per_rad[t] = f.min_eig_nmm_per_rad
+        if c.morse_index is not None:
+            c.morse_index[t] = f.morse_index
         if c.active[t]:
             c.normal[t], c.gap_mm[t] = surface.normal_at(f.contact_point_mm), surface.gap(f.contact_point_mm)
     return modes
