@@ -280,6 +280,8 @@ def test_issue_22_state_is_unstable_by_fd_of_the_energy_and_for_the_rod(tmp_path
     cfg, _ = load_config(SimulateConfig, tmp_path / "m.yaml", [])
     sh = run_simulate(cfg, str(tmp_path / "m.yaml"))[0]
     assert list(sh.valid) == [False, True] and list(sh.extras["convergence/stable"][0]) == [False, True]
+    if check == "rod":
+        assert str(sh.flag_reason[0]).startswith("unstable contact equilibrium (Morse index ")
     if check == "fd":
         from mricath_cli.physics.loads import pack_loads
         from mricath_cli.stages.common import build_prb
