@@ -540,6 +540,12 @@ _PARAMS = {
     "uncertainty/sigma": _S((), ge=0),
     "uncertainty/series_twist_compliance": _S((3,), finite=False),
     "uncertainty/combinations": _S(("N",), "s"),
+    "uncertainty/seed": _S(("S",), "i", ge=0),
+    "uncertainty/seed_objective": _S(("S",), ge=0),
+    "uncertainty/seed_estimate": _S(("S", "U")),
+    "uncertainty/seed_inside": _S(("S", "U"), "b"),
+    "uncertainty/seed_coverage": _S((), finite=False, ge=0, le=1),
+    "uncertainty/surrogate_offset": _S(("U",), finite=False),
 }
 _REFERENCE = {
     "points/s_mm": _S(("P",), ge=0),

@@ -931,9 +931,9 @@ class EarlyStopConfig(Strict):
 class PolishConfig(Strict):
     """Local polish of the swarm's best particle (scipy)."""
 
-    method: Literal["none", "l-bfgs-b", "nelder-mead"] = Field(
-        "nelder-mead", description="none, nelder-mead (bounded simplex; robust on the non-smooth eq. 9a) or l-bfgs-b "
-        "(batched finite-difference gradient).")
+    method: Literal["none", "gradient", "l-bfgs-b", "nelder-mead"] = Field(
+        "gradient", description="none, gradient (bounded L-BFGS-B on the analytic gradient of eq. 9a, by the implicit "
+        "derivative of eq. 8), nelder-mead (bounded simplex) or l-bfgs-b (batched finite-difference gradient).")
     max_iter: Annotated[int, Field(ge=1)] = Field(100, description="Iterations of the local method (nelder-mead: this × the dimension).")
     fd_step: Annotated[float, Field(gt=0, lt=0.1)] = Field(1e-5, description="Finite-difference step in the unit search cube (l-bfgs-b).")
 
@@ -954,6 +954,9 @@ class OptimizerConfig(Strict):
         ["uniform", "centered"], description="Baseline layouts put in the initial swarm (one particle each); [] for a purely random start.")
     early_stop: EarlyStopConfig = Field(default_factory=EarlyStopConfig, description="Early stopping.")
     polish: PolishConfig = Field(default_factory=PolishConfig, description="Local polish of the best particle.")
+    warm_start: bool = Field(True, description="Start each particle's equilibria from its own previous iterate's (else straight).")
+    early_reject: bool = Field(True, description="Skip a particle's remaining cases once its partial objective reaches its personal best (the swarm moves the same).")
+    spread_seeds: Annotated[int, Field(ge=0, le=64)] = Field(0, description="Further PSO seeds (seed+1, …) run and polished to report the spread of the estimates next to the intervals.")
 
 
 class CalibrateSolverConfig(Strict):

@@ -14,7 +14,7 @@ from ._common import (FIGURE_FORMAT_OPTION, JSON_OPTION, STRICT_OPTION, Bar, Sta
 class _PhaseBar:
     """One counted bar per calibrate phase: rod reference (cases), swarm (particles × iterations), polish."""
 
-    UNITS = {"reference": "cases", "swarm": "particle evaluations", "polish": "iterations"}
+    UNITS = {"reference": "cases", "swarm": "particle evaluations", "polish": "iterations", "seeds": "seeds"}
 
     def __init__(self, enabled: bool | None, particles: int):
         self.enabled, self.particles = enabled, particles

@@ -39,7 +39,7 @@ from ..physics.equilibrium import SolverOptions
 from ..physics.loads import WrenchArrays, stack_load_sets
 from ..physics.prb import PRBModel, rigid_spans
 from ..physics.prb import layout as prb_layout
-from ._objective import Breakdown, Objective, ParamSpace, Targets
+from ._objective import Breakdown, Objective, ParamSpace, SwarmObjective, Targets
 from .common import build_catheter, build_prb, expand_load_set, resolve_at, resolve_load_set
 
 Progress = Callable[[str, int, int, float], None]  # (phase, step, total, best cost); phase reference|swarm|polish
@@ -348,6 +348,8 @@ class SwarmOutcome:
     iterations: int
     stopped_early: bool
     evaluations: int  # particle evaluations
+    cases_solved: int = 0  # particle × case equilibria solved (early rejection skips the rest)
+    cases_total: int = 0  # particle × case pairs of the full sums
 
 
 def run_swarm(objective: Objective, space: ParamSpace, ocfg, seed_particles: list[np.ndarray],
@@ -357,7 +359,8 @@ def run_swarm(objective: Objective, space: ParamSpace, ocfg, seed_particles: lis
     The initial swarm comes from ``numpy.random.default_rng(seed)`` (with the optional
     seed particles in the first rows); pyswarms's own draws (initial velocities, the
     r1/r2 factors) use numpy's global generator, which is seeded from the same seed
-    for the run and restored afterwards.
+    for the run and restored afterwards. The particles are evaluated by
+    :class:`~._objective.SwarmObjective` (warm starts and early rejection as configured).
     """
     P, D = ocfg.particles, space.dim
     rng = np.random.default_rng(ocfg.seed)
@@ -369,8 +372,10 @@ def run_swarm(objective: Objective, space: ParamSpace, ocfg, seed_particles: lis
     step = [0]
     total = ocfg.iterations
 
+    swarm_obj = SwarmObjective(objective, P, ocfg.warm_start, ocfg.early_reject)
+
     def f(X):
-        c = objective(np.array(X, dtype=float, copy=True))
+        c = swarm_obj(np.array(X, dtype=float, copy=True))
         best[0] = min(best[0], float(c.min()))
         step[0] += 1
         if progress is not None:
@@ -393,7 +398,8 @@ def run_swarm(objective: Objective, space: ParamSpace, ocfg, seed_particles: lis
             np.random.set_state(state)
     hist = np.asarray(opt.cost_history, float)
     return SwarmOutcome(np.asarray(pos, float), float(cost), hist, np.asarray(opt.mean_pbest_history, float),
-                        hist.size, hist.size < ocfg.iterations, P * hist.size)
+                        hist.size, hist.size < ocfg.iterations, P * hist.size, swarm_obj.cases_solved,
+                        swarm_obj.cases_total)
 
 
 @dataclass
@@ -403,14 +409,23 @@ class PolishOutcome:
     method: str
     evaluations: int
     improved: bool
+    swarm_cost_cold: float = float("nan")  # the swarm's best particle solved from straight (warm starts off)
+    projected_gradient: float = float("nan")  # ‖projected ∇ eq. (9a)‖∞ at x, unit cube (0: stationary)
+
+
+SMOOTHING = (1e-4, 1e-6, 1e-8)
+"""The gradient polish's continuation: L-BFGS-B on eq. (9a) with its norms smoothed by these ε
+(relative, :meth:`Objective.gradient`), each stage from the best eq. (9a) point so far."""
 
 
 def polish(objective: Objective, x0: np.ndarray, cost0: float, pcfg, progress: Progress | None = None) -> PolishOutcome:
     """Local polish of the best particle with scipy, inside the unit cube.
 
-    ``l-bfgs-b``: the forward-difference gradient (x and D perturbed copies) is one
-    batched objective call. ``nelder-mead``: bounded simplex search, one particle a call.
-    The polished point is kept only if it lowers the cost.
+    ``gradient``: bounded L-BFGS-B on the analytic gradient (:meth:`Objective.gradient`, the
+    implicit derivative of eq. 8), one solve of the C cases per evaluation. ``l-bfgs-b``: the
+    forward-difference gradient (x and D perturbed copies) is one batched objective call.
+    ``nelder-mead``: bounded simplex search, one particle a call. The polished point is kept
+    only if it lowers the cost.
     """
     if pcfg.method == "none":
         return PolishOutcome(x0, cost0, "none", 0, False)
@@ -425,7 +440,22 @@ def polish(objective: Objective, x0: np.ndarray, cost0: float, pcfg, progress: P
         if c < best[0]:
             best[0], best[1] = float(c), np.array(x, float)
 
-    if pcfg.method == "l-bfgs-b":
+    if pcfg.method == "gradient":
+        total = len(SMOOTHING) * pcfg.max_iter
+        for eps in SMOOTHING:  # continuation in the smoothing of eq. (9a)'s kinks, each from the best point so far
+            def fga(x, eps=eps):
+                x = np.clip(x, 0.0, 1.0)
+                c, g, b = objective.gradient(x, eps)
+                n_eval[0] += 1
+                note(x, float(b.cost[0]))
+                step[0] += 1
+                if progress is not None:
+                    progress("polish", min(step[0], total), total, best[0])
+                return c, g
+
+            minimize(fga, best[1].copy(), jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * D,
+                     options={"maxiter": pcfg.max_iter, "maxfun": 2 * pcfg.max_iter, "ftol": 1e-15, "gtol": 1e-12})
+    elif pcfg.method == "l-bfgs-b":
         h = pcfg.fd_step
 
         def fg(x):
@@ -457,6 +487,28 @@ def polish(objective: Objective, x0: np.ndarray, cost0: float, pcfg, progress: P
                  options={"maxiter": pcfg.max_iter * D, "xatol": 1e-8, "fatol": 1e-12})
     improved = best[0] < cost0
     return PolishOutcome(best[1] if improved else x0, best[0] if improved else cost0, pcfg.method, n_eval[0], improved)
+
+
+
+def projected_gradient(objective: Objective, x: np.ndarray, eps: float = SMOOTHING[-1]) -> float:
+    """‖g‖∞ of the analytic gradient at ``x`` (eq. 9a smoothed by ``eps``, its kinks rounded off) projected
+    on the cube's feasible directions (a coordinate at a bound counts only if the gradient points
+    inwards): 0 at a stationary point."""
+    _, g, _ = objective.gradient(x, eps)
+    g = np.where(((x <= 0.0) & (g > 0)) | ((x >= 1.0) & (g < 0)), 0.0, g)
+    return float(np.abs(g).max())
+
+
+def optimize(objective: Objective, space: ParamSpace, ocfg, seed_particles: list[np.ndarray],
+             progress: Progress | None = None) -> tuple[SwarmOutcome, PolishOutcome]:
+    """The swarm (:func:`run_swarm`), then the polish (:func:`polish`) of its best particle solved from
+    straight, as every later use of the model solves it; the polished point's stationarity."""
+    sw = run_swarm(objective, space, ocfg, seed_particles, progress)
+    cold = float(objective(sw.x[None])[0])
+    po = polish(objective, sw.x, cold, ocfg.polish, progress)
+    po.swarm_cost_cold = cold
+    po.projected_gradient = projected_gradient(objective, po.x)
+    return sw, po
 
 
 # ---------------------------------------------------------------------------------------
@@ -530,9 +582,16 @@ def run_calibrate(cfg: CalibrateConfig, source: str, reference_path: Path, confi
         except ValueError as e:
             raise InputError(source, "optimizer.seed_layouts", str(e)) from None
         seeds.append(space.encode(m.lengths_mm, m.stiffness_nmm_per_rad)[0])
-    sw = run_swarm(obj, space, cfg.optimizer, seeds, progress)
-    po = polish(obj, sw.x, sw.cost, cfg.optimizer.polish, progress)
+    sw, po = optimize(obj, space, cfg.optimizer, seeds, progress)
     optimize_s = time.perf_counter() - t_opt
+    spread = []  # issue 28: the estimates of further seeds, next to the intervals
+    n_spread = cfg.optimizer.spread_seeds
+    for i in range(1, n_spread + 1):
+        if progress is not None:
+            progress("seeds", i - 1, n_spread, float("nan"))
+        spread.append(optimize(obj, space, cfg.optimizer.model_copy(update={"seed": cfg.optimizer.seed + i}), seeds))
+    if n_spread and progress is not None:
+        progress("seeds", n_spread, n_spread, float("nan"))
 
     name = cfg.params.name or f"{cfg.params.n}R*"
     r, k = space.decode(po.x[None])
@@ -568,6 +627,9 @@ def run_calibrate(cfg: CalibrateConfig, source: str, reference_path: Path, confi
             "iterations_run": sw.iterations, "stopped_early": bool(sw.stopped_early), "pso_best_cost": sw.cost,
             "polish_method": po.method, "polish_improved": bool(po.improved), "polish_cost": po.cost,
             "polish_evaluations": po.evaluations, "particle_evaluations": sw.evaluations, "cases_solved": obj.n_solves,
+            "warm_start": bool(cfg.optimizer.warm_start), "early_reject": bool(cfg.optimizer.early_reject),
+            "swarm_cases_solved": sw.cases_solved, "swarm_cases_total": sw.cases_total,
+            "pso_best_cost_cold": po.swarm_cost_cold, "polish_projected_gradient": po.projected_gradient,
             "optimize_time_s": optimize_s, "min_link_mm": cfg.params.min_link_mm, "tip_point": problem.point_names[tip],
             "bend_bounds_nmm_per_rad": list(cfg.params.bend_nmm_per_rad),
             "twist_bounds_nmm_per_rad": list(cfg.params.twist_nmm_per_rad),
@@ -576,6 +638,13 @@ def run_calibrate(cfg: CalibrateConfig, source: str, reference_path: Path, confi
     from .calibrate_intervals import prb_intervals  # issue 16: intervals at the optimum
 
     params.uncertainty = prb_intervals(obj, model, cfg.params.separate_bend_xy)
+    if spread:
+        from .calibrate_intervals import seed_spread
+
+        models = [PRBModel(*(a[0] for a in space.decode(p_.x[None])), "seed") for _, p_ in spread]
+        params.uncertainty.update(seed_spread(params.uncertainty, cfg.optimizer.seed, model, float(best.cost[0]),
+                                              [cfg.optimizer.seed + i for i in range(1, n_spread + 1)], models,
+                                              [p_.cost for _, p_ in spread], cfg.params.separate_bend_xy))
     elapsed = time.perf_counter() - t_start
     params.meta["elapsed_s"] = elapsed
     return CalibrationOutput(model, params, ref, Path(reference_path), reused, rows, problem, inputs, sw, po, elapsed,
@@ -592,16 +661,17 @@ def _nanstat(fn, a) -> float:
 # ---------------------------------------------------------------------------------------
 def comparison_table(p: ParamsResult) -> list[str]:
     """The side-by-side comparison (objective total, per group, per point, tip error) as text lines."""
-    groups, points = p.group_names, p.point_names
+    labels = list(p.group_names) + [f"@{q}" for q in p.point_names]  # full labels: no two columns read the same
+    widths = [max(10, len(q)) for q in labels]
     w0 = max(12, max(len(n) for n in p.comparison_names))
-    head = f"{'model':<{w0}} {'objective':>10} " + " ".join(f"{g[:10]:>10}" for g in groups) + " " + \
-        " ".join(f"{('@' + q)[:10]:>10}" for q in points) + f" {'tip mean':>9} {'tip max':>9} {'conv':>7}"
+    head = f"{'model':<{w0}} {'objective':>10} " + " ".join(f"{q:>{w}}" for q, w in zip(labels, widths)) \
+        + f" {'tip mean':>9} {'tip max':>9} {'conv':>7}"
     lines = [head]
     C = len(p.case_names)
     for i, nm in enumerate(p.comparison_names):
+        vals = list(p.comparison_per_group[i]) + list(p.comparison_per_point[i])
         lines.append(f"{nm:<{w0}} {p.comparison_objective[i]:>10.5f} "
-                     + " ".join(f"{v:>10.5f}" for v in p.comparison_per_group[i]) + " "
-                     + " ".join(f"{v:>10.5f}" for v in p.comparison_per_point[i])
+                     + " ".join(f"{v:>{w}.5f}" for v, w in zip(vals, widths))
                      + f" {p.comparison_tip_error_mean_mm[i]:>7.3f}mm {p.comparison_tip_error_max_mm[i]:>7.3f}mm"
                      + f" {int(p.comparison_n_converged[i]):>3}/{C:<3}")
     return lines

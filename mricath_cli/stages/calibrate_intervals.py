@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..physics.prb import PRBModel
-from ._objective import Objective
+from ._objective import Objective, rotation_error
 from .identify import linear_uncertainty
 
 FD_STEP = 1e-4
@@ -61,19 +61,6 @@ def _models(theta: np.ndarray, n: int, total_mm: float, separate_xy: bool) -> tu
     return lengths, k
 
 
-def _rotation_error(q: np.ndarray, qbar: np.ndarray) -> np.ndarray:
-    """Rotation vector (…, 3) of q̄⁻¹ q (body frame), its norm the rotation angle between them."""
-    w0, v0 = qbar[..., :1], -qbar[..., 1:]
-    w1, v1 = q[..., :1], q[..., 1:]
-    w = w0 * w1 - (v0 * v1).sum(-1, keepdims=True)
-    v = w0 * v1 + w1 * v0 + np.cross(v0, v1)
-    sgn = np.where(w < 0, -1.0, 1.0)
-    w, v = w * sgn, v * sgn
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    ang = 2.0 * np.arctan2(n, w)
-    return np.where(n > 1e-300, v * ang / np.where(n > 1e-300, n, 1.0), 2.0 * v)
-
-
 def _residuals(obj: Objective, lengths, k) -> tuple[np.ndarray, np.ndarray]:
     """(M, N) surrogate residuals of M models in one batched solve (vectors: three components per
     point and term), and (M,) all converged."""
@@ -81,7 +68,7 @@ def _residuals(obj: Objective, lengths, k) -> tuple[np.ndarray, np.ndarray]:
     x, q = obj.last_poses
     wc = obj.case_weights[None, :, None, None]
     rp = np.sqrt(wc * obj.alpha[:, None] / obj.r_total) * (x - obj.targets.positions_mm[None])
-    ra = np.sqrt(wc * obj.beta[:, None] / (2.0 * np.pi)) * _rotation_error(q, obj.targets.quaternions_wxyz[None])
+    ra = np.sqrt(wc * obj.beta[:, None] / (2.0 * np.pi)) * rotation_error(q, obj.targets.quaternions_wxyz[None])
     keep = np.concatenate([np.tile(np.repeat(obj.alpha > 0, 3), rp.shape[1]), np.tile(np.repeat(obj.beta > 0, 3), ra.shape[1])])
     M = rp.shape[0]
     r = np.concatenate([rp.reshape(M, -1), ra.reshape(M, -1)], axis=1)
@@ -102,6 +89,8 @@ def prb_intervals(obj: Objective, model: PRBModel, separate_xy: bool = False, le
     J = (R[1:] - R[0]).T / FD_STEP
     u = linear_uncertainty(J, R[0], names, np.ones(D), np.zeros(D), theta, rcond, max_correlation, level)
     half = u.t_quantile * u.std
+    step = np.linalg.lstsq(J, -R[0], rcond=rcond)[0]  # Gauss–Newton step to the surrogate's own minimum
+    hw = np.where(np.isfinite(half), half, 0.0)
     lo, hi = theta - half, theta + half
     log = np.array([nm.startswith("ln_") for nm in names])
     est = np.where(log, np.exp(theta), theta)
@@ -124,6 +113,9 @@ def prb_intervals(obj: Objective, model: PRBModel, separate_xy: bool = False, le
         "uncertainty/identifiable": (u.identifiable.copy(), "", "(D,) false: flat or strongly correlated"),
         "uncertainty/correlation": (np.clip(inf_nan(u.correlation), -1, 1), "", "(D, D) correlation of [z, ln k]"),
         "uncertainty/condition_number": (inf_nan(u.condition_number), "", "S_max/S_min of the Jacobian in [z (mm), ln k]"),
+        "uncertainty/surrogate_offset": (np.where(hw > 0, step / np.where(hw > 0, hw, 1.0), np.nan),
+                                         "", "(D,) Gauss–Newton step from the estimate to the least-squares surrogate's "
+                                         "minimum, in interval half-widths"),
         "uncertainty/sigma": (u.sigma, "", "residual-based σ̂ of the surrogate residuals (model misfit)"),
         "uncertainty/series_twist_compliance": (np.array([ct, ct - u.t_quantile * ct_std, ct + u.t_quantile * ct_std])
                                                 if np.isfinite(ct_std) else np.array([ct, np.nan, np.nan]), "rad/(N·mm)",
@@ -136,10 +128,63 @@ def prb_intervals(obj: Objective, model: PRBModel, separate_xy: bool = False, le
     return out
 
 
+def _estimate(model: PRBModel, separate_xy: bool) -> np.ndarray:
+    """A model's parameters as ``uncertainty/estimate`` gives them: z_j (mm), stiffnesses (N·mm/rad)."""
+    theta, names, _ = _theta(model, separate_xy)
+    return np.where([nm.startswith("ln_") for nm in names], np.exp(theta), theta)
+
+
+def seed_spread(u: dict, seed0: int, model0: PRBModel, cost0: float, seeds: list[int], models: list[PRBModel],
+                costs: list[float], separate_xy: bool = False) -> dict:
+    """The estimates and objectives of further PSO seeds next to the intervals (issue 28).
+
+    Row 0 is the calibrated seed. ``seed_inside`` marks the estimates inside the 95 % intervals
+    (an unbounded interval contains everything); ``seed_coverage`` is the fraction of the other
+    seeds' estimates inside, over every parameter with an interval.
+    """
+    est = np.stack([_estimate(m, separate_xy) for m in [model0] + list(models)])
+    out = {
+        "uncertainty/seed": (np.array([seed0] + list(seeds), dtype=np.int64), "", "(S,) PSO seeds (the calibrated one first)"),
+        "uncertainty/seed_objective": (np.array([cost0] + list(costs), float), "", "(S,) polished eq. (9a) objective per seed"),
+        "uncertainty/seed_estimate": (est, "", "(S, D) polished estimate per seed, as uncertainty/estimate"),
+    }
+    if "uncertainty/ci_low" in u:
+        lo, hi = u["uncertainty/ci_low"][0], u["uncertainty/ci_high"][0]
+        bounded = np.isfinite(lo) & np.isfinite(hi)
+        inside = ~bounded | ((est >= np.where(bounded, lo, 0.0)) & (est <= np.where(bounded, hi, 0.0)))
+        cov = float(inside[1:, bounded].mean()) if bounded.any() and len(models) else float("nan")
+        out["uncertainty/seed_inside"] = (inside, "", "(S, D) estimate inside the 95 % interval (unbounded: true)")
+        out["uncertainty/seed_coverage"] = (np.array(cov), "", "fraction of the other seeds' estimates inside the intervals")
+    return out
+
+
+def spread_lines(u: dict) -> list[str]:
+    """The spread over PSO seeds in words, and why the intervals miss other seeds' estimates (issue 28)."""
+    if "uncertainty/seed" not in u:
+        return []
+    seeds, cost = u["uncertainty/seed"][0], u["uncertainty/seed_objective"][0]
+    out = [f"PSO seeds {', '.join(str(int(s)) for s in seeds)}: polished objective "
+           + ", ".join(f"{c:.6g}" for c in cost)]
+    if "uncertainty/seed_coverage" not in u:
+        return out
+    cov = float(u["uncertainty/seed_coverage"][0])
+    inside = np.asarray(u["uncertainty/seed_inside"][0], bool)
+    names = list(u["uncertainty/names"][0])
+    out[0] += f"; the other seeds' estimates lie inside the 95 % intervals for {100 * cov:.0f} %" if cov == cov else ""
+    if cov == cov and cov < 0.9:
+        other = np.flatnonzero(cost[1:] > cost[0] * (1 + 1e-3)) + 1
+        miss = [names[j] for j in np.flatnonzero(~inside[1:].all(axis=0))]
+        why = (f"seed(s) {', '.join(str(int(seeds[i])) for i in other)} stopped at a higher objective (another local "
+               "minimum); " if other.size else "")
+        out.append(f"  why below 90 %: {why}the intervals reflect only the local curvature of the misfit, not the "
+                   f"flat valley the seeds spread along (missed: {', '.join(miss)})")
+    return out
+
+
 def uncertainty_lines(u: dict) -> list[str]:
     """The intervals at the optimum in words (issue 16): what is not identifiable, the series twist compliance."""
-    if not u:
-        return ["intervals at the optimum: not available (a perturbed model did not converge)"]
+    if "uncertainty/names" not in u:
+        return ["intervals at the optimum: not available (a perturbed model did not converge)"] + spread_lines(u)
     names = list(u["uncertainty/names"][0])
     bad = [n for n, ok in zip(names, u["uncertainty/identifiable"][0]) if not ok]
     ct = u["uncertainty/series_twist_compliance"][0]
@@ -149,4 +194,4 @@ def uncertainty_lines(u: dict) -> list[str]:
            + (f"[{ct[1]:.4g}, {ct[2]:.4g}]" if np.all(np.isfinite(ct)) else "(unbounded)") + " rad/(N·mm)"]
     if "uncertainty/combinations" in u:
         out += [f"  {c}" for c in u["uncertainty/combinations"][0]]
-    return out
+    return out + spread_lines(u)
