@@ -429,6 +429,8 @@ def polish(objective: Objective, x0: np.ndarray, cost0: float, pcfg, progress: P
     """
     if pcfg.method == "none":
         return PolishOutcome(x0, cost0, "none", 0, False)
+    if pcfg.method == "gradient":
+        return _gradient_polish(objective, x0, cost0, pcfg, progress)
     from scipy.optimize import minimize
 
     D = x0.size
@@ -440,22 +442,7 @@ def polish(objective: Objective, x0: np.ndarray, cost0: float, pcfg, progress: P
         if c < best[0]:
             best[0], best[1] = float(c), np.array(x, float)
 
-    if pcfg.method == "gradient":
-        total = len(SMOOTHING) * pcfg.max_iter
-        for eps in SMOOTHING:  # continuation in the smoothing of eq. (9a)'s kinks, each from the best point so far
-            def fga(x, eps=eps):
-                x = np.clip(x, 0.0, 1.0)
-                c, g, b = objective.gradient(x, eps)
-                n_eval[0] += 1
-                note(x, float(b.cost[0]))
-                step[0] += 1
-                if progress is not None:
-                    progress("polish", min(step[0], total), total, best[0])
-                return c, g
-
-            minimize(fga, best[1].copy(), jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * D,
-                     options={"maxiter": pcfg.max_iter, "maxfun": 2 * pcfg.max_iter, "ftol": 1e-15, "gtol": 1e-12})
-    elif pcfg.method == "l-bfgs-b":
+    if pcfg.method == "l-bfgs-b":
         h = pcfg.fd_step
 
         def fg(x):
@@ -488,6 +475,35 @@ def polish(objective: Objective, x0: np.ndarray, cost0: float, pcfg, progress: P
     improved = best[0] < cost0
     return PolishOutcome(best[1] if improved else x0, best[0] if improved else cost0, pcfg.method, n_eval[0], improved)
 
+
+
+def _gradient_polish(objective: Objective, x0: np.ndarray, cost0: float, pcfg, progress: Progress | None) -> PolishOutcome:
+    """Bounded L-BFGS-B on the analytic gradient, continued through :data:`SMOOTHING`: each stage starts
+    from the previous stage's result. The last stage's result is kept if its eq. (9a) cost is not above
+    the start's (the trial points of the line searches are not candidates: eq. 9a's acos(|q·q̄|) is
+    computed to ~1e-8 rad only, and the best of many trials would pick that rounding)."""
+    from scipy.optimize import minimize
+
+    D = x0.size
+    n_eval = [0]
+    total = len(SMOOTHING) * pcfg.max_iter
+    x = np.asarray(x0, float).copy()
+    for eps in SMOOTHING:
+        def fg(y, eps=eps):
+            c, g, _ = objective.gradient(np.clip(y, 0.0, 1.0), eps)
+            n_eval[0] += 1
+            if progress is not None:
+                progress("polish", min(n_eval[0], total), total, c)
+            return c, g
+
+        x = np.clip(minimize(fg, x, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * D,
+                             options={"maxiter": pcfg.max_iter, "maxfun": 2 * pcfg.max_iter, "ftol": 1e-15,
+                                      "gtol": 1e-12}).x, 0.0, 1.0)
+    cost = float(objective(x[None])[0])
+    n_eval[0] += 1
+    improved = cost <= cost0
+    return PolishOutcome(x if improved else np.asarray(x0, float), cost if improved else cost0, "gradient", n_eval[0],
+                         improved and cost < cost0)
 
 
 def projected_gradient(objective: Objective, x: np.ndarray, eps: float = SMOOTHING[-1]) -> float:

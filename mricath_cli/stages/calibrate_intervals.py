@@ -158,26 +158,42 @@ def seed_spread(u: dict, seed0: int, model0: PRBModel, cost0: float, seeds: list
     return out
 
 
+SAME_MINIMUM_RTOL = 1e-3
+"""Seeds whose polished objective is within this fraction of the calibrated one count as the same minimum."""
+
+
 def spread_lines(u: dict) -> list[str]:
     """The spread over PSO seeds in words, and why the intervals miss other seeds' estimates (issue 28)."""
     if "uncertainty/seed" not in u:
         return []
-    seeds, cost = u["uncertainty/seed"][0], u["uncertainty/seed_objective"][0]
+    seeds, cost = u["uncertainty/seed"][0], np.asarray(u["uncertainty/seed_objective"][0], float)
     out = [f"PSO seeds {', '.join(str(int(s)) for s in seeds)}: polished objective "
            + ", ".join(f"{c:.6g}" for c in cost)]
-    if "uncertainty/seed_coverage" not in u:
+    lower = np.flatnonzero(cost[1:] < cost[0] * (1 - SAME_MINIMUM_RTOL)) + 1
+    if lower.size:
+        out.append(f"  seed(s) {', '.join(str(int(seeds[i])) for i in lower)} reached a lower objective than the "
+                   "calibrated seed: it is not the best minimum found")
+    if "uncertainty/seed_coverage" not in u or not np.isfinite(float(u["uncertainty/seed_coverage"][0])):
         return out
     cov = float(u["uncertainty/seed_coverage"][0])
-    inside = np.asarray(u["uncertainty/seed_inside"][0], bool)
-    names = list(u["uncertainty/names"][0])
-    out[0] += f"; the other seeds' estimates lie inside the 95 % intervals for {100 * cov:.0f} %" if cov == cov else ""
-    if cov == cov and cov < 0.9:
-        other = np.flatnonzero(cost[1:] > cost[0] * (1 + 1e-3)) + 1
-        miss = [names[j] for j in np.flatnonzero(~inside[1:].all(axis=0))]
-        why = (f"seed(s) {', '.join(str(int(seeds[i])) for i in other)} stopped at a higher objective (another local "
-               "minimum); " if other.size else "")
-        out.append(f"  why below 90 %: {why}the intervals reflect only the local curvature of the misfit, not the "
-                   f"flat valley the seeds spread along (missed: {', '.join(miss)})")
+    inside = np.asarray(u["uncertainty/seed_inside"][0], bool)[1:]
+    lo = np.asarray(u["uncertainty/ci_low"][0], float)
+    bounded = np.isfinite(lo)
+    same = np.abs(cost[1:] - cost[0]) <= SAME_MINIMUM_RTOL * cost[0]
+    cov_same = float(inside[same][:, bounded].mean()) if same.any() else float("nan")
+    out[0] += (f"; the other seeds' estimates lie inside the 95 % intervals for {100 * cov:.0f} %"
+               + (f" ({100 * cov_same:.0f} % of those at the same minimum)" if same.any() and not same.all() else ""))
+    if cov < 0.9:
+        names = list(u["uncertainty/names"][0])
+        why = []
+        if (~same).any():
+            why.append(f"seed(s) {', '.join(str(int(s)) for s in seeds[1:][~same])} stopped in another local minimum "
+                       f"(objective {', '.join(f'{c:.4g}' for c in cost[1:][~same])})")
+        if same.any() and cov_same < 1.0:
+            miss = [names[j] for j in np.flatnonzero(~inside[same].all(axis=0))]
+            why.append("seeds at the same minimum lie outside the intervals, which reflect only the local curvature "
+                       f"of the misfit (missed: {', '.join(miss)})")
+        out.append("  below 90 %: " + "; ".join(why))
     return out
 
 
@@ -194,4 +210,8 @@ def uncertainty_lines(u: dict) -> list[str]:
            + (f"[{ct[1]:.4g}, {ct[2]:.4g}]" if np.all(np.isfinite(ct)) else "(unbounded)") + " rad/(N·mm)"]
     if "uncertainty/combinations" in u:
         out += [f"  {c}" for c in u["uncertainty/combinations"][0]]
+    off = np.asarray(u.get("uncertainty/surrogate_offset", (np.array([np.nan]),))[0], float)
+    if np.isfinite(off).any():
+        out.append(f"  centred on the polished eq. (9a) optimum; the least-squares surrogate's own minimum lies up to "
+                   f"{np.nanmax(np.abs(off)):.2g} half-widths away (eq. 9a sums the errors' norms, the surrogate their squares)")
     return out + spread_lines(u)
