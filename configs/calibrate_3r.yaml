@@ -20,11 +20,11 @@ reference:
   model: {type: rod}              # the continuum reference model (paper ref. [11])
 optimizer:
   particles: 40
-  iterations: 200
+  iterations: 60                  # the swarm finds the basin; the gradient polish the optimum (docs/calibration.md)
   seed: 0
   boundary: nearest
   early_stop: {ftol: 1.0e-6, patience: 30}
-  polish: {method: nelder-mead, max_iter: 100}
+  polish: {method: gradient, max_iter: 100}
 solver: {tol_residual_nmm: 1.0e-9, max_iter: 30, restarts: 1, penalty: 10.0}
 comparison:
   uniform_baseline: true          # the uniform 3R of the paper

@@ -10,10 +10,10 @@ reference:
   model: {type: rod}
 optimizer:
   particles: 60
-  iterations: 300
+  iterations: 100
   seed: 0
   early_stop: {ftol: 1.0e-6, patience: 40}
-  polish: {method: nelder-mead, max_iter: 100}
+  polish: {method: gradient, max_iter: 100}
 solver: {tol_residual_nmm: 1.0e-9, max_iter: 30, restarts: 1}
 comparison:
   uniform_baseline: true

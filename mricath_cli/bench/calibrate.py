@@ -2,13 +2,16 @@
 
 * The swarm objective: 40 particles × the 30 Table I loads in one batched equilibrium
   call, against a baseline that solves the particles one call each (same process).
-* The full Table I calibrations with ``configs/calibrate_3r.yaml`` (default swarm,
-  40 particles × up to 200 iterations, rod reference), 6R and 9R (``calibrate_6r.yaml``,
-  ``calibrate_9r.yaml``), the rod reference computed once and cached (its time is printed
-  apart): rows ``name | measured | target | ratio | met?`` (issue 13: 3R* ≤ 3 s, 9R* ≤ 15 s),
-  the time of the Nelder–Mead polish, and the objective of uniform 3R, paper 3R* and the new
-  model. The new model's objective is recomputed on the numpy solver path and asserted to
-  agree to 1e-9.
+* The full Table I calibrations with ``configs/calibrate_3r.yaml``, ``calibrate_6r.yaml`` and
+  ``calibrate_9r.yaml`` (rod reference, computed once and cached; its time is printed apart), each
+  run twice in this process on the same reference: **today's path** (:func:`todays_path`: cold
+  starts, every case, the swarm budget of before issue 24, Nelder–Mead polish) and the **new path**
+  (the configs as they are: warm starts, early rejection, the analytic-gradient polish). Rows
+  ``case | measured | target | comparator | met`` for 3R* ≤ 3 s and 9R* ≤ 15 s (issue 24), with
+  today's time as the comparator; wall and CPU time (all threads), the polish's share, the case
+  solves, the objectives of both paths (the new must not be worse), and for a missed target the
+  floor: the new path's equilibria and gradient evaluations at their measured unit costs. The new
+  model's objective is recomputed on the numpy solver path and asserted to agree to 1e-9.
 ``--quick`` uses ``configs/calibrate_ci.yaml`` (fine-PRB reference, small swarm).
 """
 
@@ -44,46 +47,99 @@ def _objective_lines(cfg_path: Path, work: Path, quick: bool) -> list[str]:
             f"  baseline, one call per particle: {1e3 * looped:8.1f} ms   ratio baseline/batched: {looped / batched:.1f}x"]
 
 
-def _calibration_lines(cfg_path: Path, work: Path, target_s: float | None) -> list[str]:
+TODAY = {  # today's path (before issue 24): cold starts, every case, Nelder–Mead, the configs' swarm of then
+    "calibrate_3r.yaml": {"iterations": 200, "patience": 30},
+    "calibrate_6r.yaml": {"iterations": 300, "patience": 40},
+    "calibrate_9r.yaml": {"iterations": 300, "patience": 40},
+    "calibrate_ci.yaml": {"iterations": 25, "patience": 10},
+}
+
+
+def todays_path(name: str) -> list[str]:
+    """``--set`` overrides that run a config the way calibrate ran before issue 24."""
+    t = TODAY[name]
+    return ["optimizer.warm_start=false", "optimizer.early_reject=false", f"optimizer.iterations={t['iterations']}",
+            "optimizer.early_stop.ftol=1e-6", f"optimizer.early_stop.patience={t['patience']}",
+            "optimizer.polish.method=" + ("l-bfgs-b" if name == "calibrate_ci.yaml" else "nelder-mead"),
+            "optimizer.polish.max_iter=" + ("5" if name == "calibrate_ci.yaml" else "100")]
+
+
+def _run(cfg_path: Path, work: Path, sets: list[str]):
+    """One calibration: (output, wall s, CPU s of all threads, polish wall s)."""
     from ..config import CalibrateConfig, load_config
-    from ..physics.equilibrium import SolverOptions
     from ..stages import calibrate as cal
 
-    cfg, text = load_config(CalibrateConfig, cfg_path)
-    ref_path = work / "reference.h5"
+    cfg, text = load_config(CalibrateConfig, cfg_path, sets)
     marks: dict[str, float] = {}
 
     def progress(phase, step, total, best):
         marks.setdefault(phase, time.perf_counter())
 
-    t0 = time.perf_counter()
-    out = cal.run_calibrate(cfg, str(cfg_path), ref_path, text, cfg_path, progress)
-    total = time.perf_counter() - t0
-    polish_s = total - (marks["polish"] - t0) if "polish" in marks else 0.0
-    p = out.params
-    ref_note = "reused" if out.reference_reused else f"computed {out.reference.compute_time_s:.1f} s"
+    c0, t0 = time.process_time(), time.perf_counter()
+    out = cal.run_calibrate(cfg, str(cfg_path), work / "reference.h5", text, cfg_path, progress)
+    t1 = time.perf_counter()
+    return out, t1 - t0, time.process_time() - c0, (t1 - marks["polish"]) if "polish" in marks else 0.0
+
+
+def _calibration_lines(cfg_path: Path, work: Path, target_s: float | None) -> list[str]:
+    """Today's path and the new one on the same config and reference, in this process (issue 24)."""
+    from ..physics.equilibrium import SolverOptions
+    from ..stages import calibrate as cal
+
+    old, t_old, c_old, pol_old = _run(cfg_path, work, todays_path(cfg_path.name))
+    out, total, cpu, polish_s = _run(cfg_path, work, [])
+    p, po = out.params, old.params
+    name = p.model_name
     lines = []
     if target_s is not None:
-        lines.append(row(f"{p.model_name} calibration ({cfg_path.name}), reference cached", f"{total:.2f} s",
-                         f"≤ {target_s:g} s", f"{total / target_s:.2f}× target", total <= target_s))
-    lines += [f"    {cfg_path.name}: {p.model_name}, {cfg.optimizer.particles} particles × {out.swarm.iterations}/"
-              f"{cfg.optimizer.iterations} iterations, reference {out.reference.source} ({ref_note})",
-              f"    time: total {total:.2f} s, optimization {out.optimize_s:.2f} s (Nelder–Mead polish {polish_s:.2f} s, "
-              f"{p.meta['polish_evaluations']} evaluations), {p.meta['cases_solved']} equilibria solved"]
-    for name, v, tip in zip(p.comparison_names, p.comparison_objective, p.comparison_tip_error_mean_mm):
-        lines.append(f"    objective {name:<16} {v:9.5f}   mean tip error {tip:6.3f} mm")
-    base = p.comparison_objective[:-1]
-    if base.size:
-        lines.append(f"    new / best baseline: {p.comparison_objective[-1] / base.min():.3f}"
-                     f" ({'beats' if np.all(p.comparison_objective[-1] < base) else 'does NOT beat'} every baseline)")
+        lines.append(row(f"{name} calibration ({cfg_path.name}), reference cached", f"{total:.2f} s", f"≤ {target_s:g} s",
+                         f"today's path {t_old:.2f} s ({t_old / total:.2f}× the new)", total <= target_s))
+    m = p.meta
+    lines += [f"    {cfg_path.name}: {name}, reference {out.reference.source} (reused: {out.reference_reused})",
+              f"    today's path: {old.params.meta['iterations_run']} iterations, cold starts, all cases, Nelder–Mead: "
+              f"{t_old:.2f} s wall, {c_old:.2f} s CPU (polish {pol_old:.2f} s), objective {po.objective:.6g}",
+              f"    new path: {m['iterations_run']} iterations, warm starts, early rejection "
+              f"({m['swarm_cases_solved']}/{m['swarm_cases_total']} particle × case solves), gradient polish "
+              f"({m['polish_evaluations']} evaluations, {polish_s:.2f} s, projected gradient {m['polish_projected_gradient']:.1e}): "
+              f"{total:.2f} s wall, {cpu:.2f} s CPU, objective {p.objective:.6g} "
+              f"({'not worse' if p.objective <= po.objective * (1 + 1e-9) else 'WORSE'} than today's, "
+              f"ratio {p.objective / po.objective:.4f})"]
+    if target_s is not None and total > target_s:
+        lines.append(_floor_line(cfg_path, out, target_s))
+    for nm, v, tip in zip(p.comparison_names, p.comparison_objective, p.comparison_tip_error_mean_mm):
+        lines.append(f"    objective {nm:<16} {v:9.5f}   mean tip error {tip:6.3f} mm")
     # the objective of the new model on the numpy solver path (the solver before issue 13)
-    obj, _ = cal.build_objective(out.problem, out.reference, cal.build_space(cfg, out.problem.catheter, "bench"), cfg)
+    obj = _objective_of(cfg_path, out)
     c_new = obj.evaluate_model(out.model).cost[0]
     obj.options = SolverOptions(**{**obj.options.__dict__, "backend": "numpy"})
     c_np = obj.evaluate_model(out.model).cost[0]
     assert abs(c_new - c_np) <= 1e-9, f"{cfg_path.name}: objective {c_new} (compiled) against {c_np} (numpy)"
     lines.append(f"    objective of the new model on the numpy solver path: |Δ| = {abs(c_new - c_np):.1e}")
     return lines
+
+
+def _objective_of(cfg_path: Path, out):
+    from ..config import CalibrateConfig, load_config
+    from ..stages import calibrate as cal
+
+    cfg, _ = load_config(CalibrateConfig, cfg_path)
+    return cal.build_objective(out.problem, out.reference, cal.build_space(cfg, out.problem.catheter, "bench"), cfg)[0]
+
+
+def _floor_line(cfg_path: Path, out, target_s: float) -> str:
+    """A missed target explained: the new path's equilibria at the measured cost of one (cold, batched), and the
+    polish's evaluations at the measured cost of one gradient."""
+    obj = _objective_of(cfg_path, out)
+    m = out.params.meta
+    P = 40
+    X = np.random.default_rng(0).random((P, obj.space.dim))
+    per_case = median_time(lambda: obj(X), repeat=3) / (P * obj.n_cases)
+    per_grad = median_time(lambda: obj.gradient(out.params.vector), repeat=3)
+    swarm = m["swarm_cases_solved"] * per_case
+    pol = m["polish_evaluations"] * per_grad
+    return (f"    floor: {m['swarm_cases_solved']} swarm equilibria × {1e6 * per_case:.1f} µs = {swarm:.2f} s, "
+            f"+ {m['polish_evaluations']} gradient evaluations × {1e3 * per_grad:.1f} ms = {pol:.2f} s: "
+            f"{swarm + pol:.2f} s of solves against the {target_s:g} s target")
 
 
 def run(quick: bool) -> list[str]:

@@ -82,9 +82,13 @@ def calibrate(
                else f"computed in {ref.compute_time_s:.1f} s (key {ref.key[:12]}; {ref.cache_note})"),
             f"swarm: {cfg.optimizer.particles} particles × {res.swarm.iterations}/{cfg.optimizer.iterations} iterations"
             + (" (stopped early)" if res.swarm.stopped_early else "")
-            + f", best {res.swarm.cost:.6g}; polish {res.polish.method}: {res.polish.cost:.6g}"
+            + f", best {res.swarm.cost:.6g}"
+            + (f" ({'warm starts, ' if cfg.optimizer.warm_start else ''}early rejection: "
+               f"{res.swarm.cases_solved}/{res.swarm.cases_total} particle × case solves)" if cfg.optimizer.early_reject
+               else " (warm starts)" if cfg.optimizer.warm_start else "")
+            + f"; polish {res.polish.method}: {res.polish.cost:.6g}"
             + ("" if res.polish.improved or res.polish.method == "none" else " (no gain)")
-            + f"; {res.optimize_s:.1f} s",
+            + f" (projected gradient {res.polish.projected_gradient:.1e}); {res.optimize_s:.1f} s",
             "",
             "comparison on the same reference and loads (eq. 9a, lower is better):",
             *comparison_table(p),
@@ -103,6 +107,11 @@ def calibrate(
         if others.size and not np.all(p.comparison_objective[-1] < others):
             worse = [n for n, v in zip(p.comparison_names[:-1], others) if v <= p.comparison_objective[-1]]
             warnings.append(f"the calibrated model does not beat {', '.join(worse)} on this reference")
+        if "uncertainty/seed_objective" in p.uncertainty:
+            so = np.asarray(p.uncertainty["uncertainty/seed_objective"][0], float)
+            if so.size > 1 and so[1:].min() < so[0] * (1 - 1e-3):
+                warnings.append(f"PSO seed {int(p.uncertainty['uncertainty/seed'][0][1:][np.argmin(so[1:])])} reached a "
+                                f"lower objective ({so[1:].min():.6g}) than the calibrated seed ({so[0]:.6g})")
         nc = int(np.sum(~p.converged))
         if nc:
             warnings.append(f"{nc} load case(s) did not converge for the calibrated model (penalized)")
@@ -113,9 +122,15 @@ def calibrate(
                           "reused": bool(res.reference_reused), "key": ref.key, "note": ref.cache_note,
                           "compute_time_s": None if res.reference_reused else ref.compute_time_s},
             "swarm": {"particles": cfg.optimizer.particles, "iterations": res.swarm.iterations,
+                      "cases_solved": res.swarm.cases_solved, "cases_total": res.swarm.cases_total,
                       "iterations_max": cfg.optimizer.iterations, "stopped_early": bool(res.swarm.stopped_early),
                       "best_cost": res.swarm.cost},
-            "polish": {"method": res.polish.method, "cost": res.polish.cost, "improved": bool(res.polish.improved)},
+            "polish": {"method": res.polish.method, "cost": res.polish.cost, "improved": bool(res.polish.improved),
+                       "projected_gradient": res.polish.projected_gradient},
+            "seeds": ({"seed": p.uncertainty["uncertainty/seed"][0], "objective": p.uncertainty["uncertainty/seed_objective"][0],
+                       "coverage": (p.uncertainty["uncertainty/seed_coverage"][0]
+                                    if "uncertainty/seed_coverage" in p.uncertainty else None)}
+                      if "uncertainty/seed" in p.uncertainty else None),
             "comparison": [{"model": n, "objective": o, "mean_tip_error_mm": t, "max_tip_error_mm": tm, "n_converged": c}
                            for n, o, t, tm, c in zip(p.comparison_names, p.comparison_objective, p.comparison_tip_error_mean_mm,
                                                      p.comparison_tip_error_max_mm, p.comparison_n_converged)],
