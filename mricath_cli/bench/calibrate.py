@@ -92,8 +92,9 @@ def _calibration_lines(cfg_path: Path, work: Path, target_s: float | None) -> li
     name = p.model_name
     lines = []
     if target_s is not None:
-        lines.append(row(f"{name} calibration ({cfg_path.name}), reference cached", f"{total:.2f} s", f"≤ {target_s:g} s",
-                         f"today's path {t_old:.2f} s ({t_old / total:.2f}× the new)", total <= target_s))
+        lines.append(row(f"{name} calibration ({cfg_path.name}), reference cached", f"{total:.2f} s ({cpu:.2f} s CPU)",
+                         f"≤ {target_s:g} s", f"today's path {t_old:.2f} s ({c_old:.2f} s CPU): {t_old / total:.2f}× "
+                         f"({c_old / cpu:.2f}× in CPU)", total <= target_s))
     m = p.meta
     lines += [f"    {cfg_path.name}: {name}, reference {out.reference.source} (reused: {out.reference_reused})",
               f"    today's path: {old.params.meta['iterations_run']} iterations, cold starts, all cases, Nelder–Mead: "
@@ -105,7 +106,8 @@ def _calibration_lines(cfg_path: Path, work: Path, target_s: float | None) -> li
               f"({'not worse' if p.objective <= po.objective * (1 + 1e-9) else 'WORSE'} than today's, "
               f"ratio {p.objective / po.objective:.4f})"]
     if target_s is not None and total > target_s:
-        lines.append(_floor_line(cfg_path, out, target_s))
+        lines.append(_floor_line(out, target_s))
+    lines += [_phase_line("today's path", old), _phase_line("new path", out)]
     for nm, v, tip in zip(p.comparison_names, p.comparison_objective, p.comparison_tip_error_mean_mm):
         lines.append(f"    objective {nm:<16} {v:9.5f}   mean tip error {tip:6.3f} mm")
     # the objective of the new model on the numpy solver path (the solver before issue 13)
@@ -126,20 +128,24 @@ def _objective_of(cfg_path: Path, out):
     return cal.build_objective(out.problem, out.reference, cal.build_space(cfg, out.problem.catheter, "bench"), cfg)[0]
 
 
-def _floor_line(cfg_path: Path, out, target_s: float) -> str:
-    """A missed target explained: the new path's equilibria at the measured cost of one (cold, batched), and the
-    polish's evaluations at the measured cost of one gradient."""
-    obj = _objective_of(cfg_path, out)
+def _phase_line(label: str, out) -> str:
     m = out.params.meta
-    P = 40
-    X = np.random.default_rng(0).random((P, obj.space.dim))
-    per_case = median_time(lambda: obj(X), repeat=3) / (P * obj.n_cases)
-    per_grad = median_time(lambda: obj.gradient(out.params.vector), repeat=3)
-    swarm = m["swarm_cases_solved"] * per_case
-    pol = m["polish_evaluations"] * per_grad
-    return (f"    floor: {m['swarm_cases_solved']} swarm equilibria × {1e6 * per_case:.1f} µs = {swarm:.2f} s, "
-            f"+ {m['polish_evaluations']} gradient evaluations × {1e3 * per_grad:.1f} ms = {pol:.2f} s: "
-            f"{swarm + pol:.2f} s of solves against the {target_s:g} s target")
+    return (f"    {label} phases: swarm {m['swarm_time_s']:.2f} s wall / {m['swarm_cpu_s']:.2f} s CPU for "
+            f"{m['swarm_cases_solved']} equilibria ({1e6 * m['swarm_cpu_s'] / max(m['swarm_cases_solved'], 1):.0f} µs CPU each), "
+            f"polish {m['polish_time_s']:.2f} s wall / {m['polish_cpu_s']:.2f} s CPU for {m['polish_evaluations']} evaluations")
+
+
+def _floor_line(out, target_s: float) -> str:
+    """A missed target explained: the CPU the new path's solves took in this run (its floor on an idle machine of
+    this speed: the swarm's equilibria and the polish's evaluations at their measured unit costs), and the load."""
+    import os
+
+    m = out.params.meta
+    cpu = m["swarm_cpu_s"] + m["polish_cpu_s"]
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return (f"    floor: the swarm's and the polish's solves took {cpu:.2f} s of CPU in this run "
+            f"({'within' if cpu <= target_s else 'above'} the {target_s:g} s target); wall time above it is waiting for "
+            f"a core (load average {load:.1f} on {os.cpu_count()} cores)")
 
 
 def run(quick: bool) -> list[str]:

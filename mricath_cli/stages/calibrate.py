@@ -354,6 +354,8 @@ class SwarmOutcome:
     evaluations: int  # particle evaluations
     cases_solved: int = 0  # particle × case equilibria solved (early rejection skips the rest)
     cases_total: int = 0  # particle × case pairs of the full sums
+    time_s: float = 0.0  # wall time of the swarm
+    cpu_s: float = 0.0  # CPU time of the process (all threads) during it
 
 
 def run_swarm(objective: Objective, space: ParamSpace, ocfg, seed_particles: list[np.ndarray],
@@ -415,6 +417,8 @@ class PolishOutcome:
     improved: bool
     swarm_cost_cold: float = float("nan")  # the swarm's best particle solved from straight (warm starts off)
     projected_gradient: float = float("nan")  # ‖projected ∇ eq. (9a)‖∞ at x, unit cube (0: stationary)
+    time_s: float = 0.0  # wall time of the polish
+    cpu_s: float = 0.0  # CPU time of the process (all threads) during it
 
 
 SMOOTHING = (1e-4, 1e-6, 1e-8)
@@ -523,9 +527,13 @@ def optimize(objective: Objective, space: ParamSpace, ocfg, seed_particles: list
              progress: Progress | None = None) -> tuple[SwarmOutcome, PolishOutcome]:
     """The swarm (:func:`run_swarm`), then the polish (:func:`polish`) of its best particle solved from
     straight, as every later use of the model solves it; the polished point's stationarity."""
+    t0, c0 = time.perf_counter(), time.process_time()
     sw = run_swarm(objective, space, ocfg, seed_particles, progress)
+    t1, c1 = time.perf_counter(), time.process_time()
+    sw.time_s, sw.cpu_s = t1 - t0, c1 - c0
     cold = float(objective(sw.x[None])[0])
     po = polish(objective, sw.x, cold, ocfg.polish, progress)
+    po.time_s, po.cpu_s = time.perf_counter() - t1, time.process_time() - c1
     po.swarm_cost_cold = cold
     po.projected_gradient = projected_gradient(objective, po.x)
     return sw, po
@@ -650,6 +658,7 @@ def run_calibrate(cfg: CalibrateConfig, source: str, reference_path: Path, confi
             "warm_start": bool(cfg.optimizer.warm_start), "early_reject": bool(cfg.optimizer.early_reject),
             "swarm_cases_solved": sw.cases_solved, "swarm_cases_total": sw.cases_total,
             "pso_best_cost_cold": po.swarm_cost_cold, "polish_projected_gradient": po.projected_gradient,
+            "swarm_time_s": sw.time_s, "swarm_cpu_s": sw.cpu_s, "polish_time_s": po.time_s, "polish_cpu_s": po.cpu_s,
             "optimize_time_s": optimize_s, "min_link_mm": cfg.params.min_link_mm, "tip_point": problem.point_names[tip],
             "bend_bounds_nmm_per_rad": list(cfg.params.bend_nmm_per_rad),
             "twist_bounds_nmm_per_rad": list(cfg.params.twist_nmm_per_rad),
