@@ -93,13 +93,18 @@ def test_early_rejection_leaves_the_swarm_moves_unchanged(tmp_path):
     np.testing.assert_allclose(rej.x, full.x, rtol=0, atol=1e-12)
 
 
-def test_same_seed_same_bits_with_one_or_two_threads(tmp_path):
+def test_same_seed_same_bits_with_one_or_two_threads(tmp_path, monkeypatch):
     numba = pytest.importorskip("numba")
+    from mricath_cli.physics import equilibrium
+
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("numba has a single thread here")
-    # 30 particles × 7 cases: the full stages exceed the serial batch size, so the threads share them
-    cfg, (_, space, _, obj) = generated(tmp_path, 7, optimizer={"particles": 30, "iterations": 6,
+    # 60 particles × up to 3 cases a stage: batches above the serial size, which the threads share
+    cfg, (_, space, _, obj) = generated(tmp_path, 7, optimizer={"particles": 60, "iterations": 4,
                                                                 "polish": {"method": "gradient", "max_iter": 5}})
+    batches = []
+    run_ranges = equilibrium._run_ranges
+    monkeypatch.setattr(equilibrium, "_run_ranges", lambda f, B, a: (batches.append(B), run_ranges(f, B, a)))
     old = numba.get_num_threads()
     out = []
     try:
@@ -108,6 +113,7 @@ def test_same_seed_same_bits_with_one_or_two_threads(tmp_path):
             out.append(cal.optimize(obj, space, cfg.optimizer, []))
     finally:
         numba.set_num_threads(old)
+    assert max(batches) > equilibrium.SERIAL_MAX_BATCH
     (s1, p1), (s2, p2) = out
     assert s1.x.tobytes() == s2.x.tobytes() and s1.history_best.tobytes() == s2.history_best.tobytes()
     assert p1.x.tobytes() == p2.x.tobytes() and p1.cost == p2.cost
