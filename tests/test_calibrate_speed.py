@@ -181,3 +181,20 @@ def test_comparison_table_labels_every_point_in_full(tmp_path):
     for q in ("@coil_set:proximal", "@coil_set:distal", "@tip"):
         assert labels.count(q) == 1
     assert all(len(r) == len(head) for r in rows)  # columns as wide as their labels
+
+
+def test_a_joint_on_the_coil_set_is_a_kink_the_certificate_sees(tmp_path):
+    """A joint on a reference point: eq. (9a)'s gradient jumps across it (the point changes link), so the
+    stationarity test works along the kink and checks the one-sided slopes across it."""
+    cfg, (problem, space, _, obj) = generated(tmp_path, 41)
+    s_coil = problem.catheter.coil_sets[0].s_mm
+    m = PRBModel(np.array([s_coil, 20.0, problem.catheter.length_mm - s_coil - 20.0]),
+                 np.array([[1.0, 1.0, 0.5], [1.5, 1.5, 0.7]]), "on-kink")
+    x, _ = space.encode(m.lengths_mm, m.stiffness_nmm_per_rad)
+    N, gap = cal._kink_normals(obj, x)
+    assert N.shape == (1, space.dim) and abs(gap[0]) < 1e-9
+    n = N[0] / np.linalg.norm(N[0])
+    up = obj.gradient(x + 1e-6 * N[0] / (N[0] @ N[0]))[1] @ n
+    down = obj.gradient(x - 1e-6 * N[0] / (N[0] @ N[0]))[1] @ n
+    assert abs(up - down) > 1e-3 * (abs(up) + abs(down))  # a real kink: the slope jumps
+    assert cal.projected_gradient(obj, x) >= max(0.0, -up, down) * (1 - 1e-6)

@@ -421,9 +421,10 @@ class PolishOutcome:
     cpu_s: float = 0.0  # CPU time of the process (all threads) during it
 
 
-SMOOTHING = (1e-4, 1e-6, 1e-8)
+SMOOTHING = (1e-4, 1e-6)
 """The gradient polish's continuation: L-BFGS-B on eq. (9a) with its norms smoothed by these ε
-(relative, :meth:`Objective.gradient`), each stage from the best eq. (9a) point so far."""
+(relative, :meth:`Objective.gradient`), each stage from the previous stage's result. The smoothed
+minimum lies within (number of terms) × ε of eq. (9a)'s minimum in cost."""
 
 
 def polish(objective: Objective, x0: np.ndarray, cost0: float, pcfg, progress: Progress | None = None) -> PolishOutcome:
@@ -514,13 +515,51 @@ def _gradient_polish(objective: Objective, x0: np.ndarray, cost0: float, pcfg, p
                          improved and cost < cost0)
 
 
-def projected_gradient(objective: Objective, x: np.ndarray, eps: float = SMOOTHING[-1]) -> float:
-    """‖g‖∞ of the analytic gradient at ``x`` (eq. 9a smoothed by ``eps``, its kinks rounded off) projected
-    on the cube's feasible directions (a coordinate at a bound counts only if the gradient points
-    inwards): 0 at a stationary point."""
+KINK_TOL_MM = 1e-4
+"""A joint this close to a reference point or a load point sits on a kink of the model (the point changes link)."""
+
+
+def projected_gradient(objective: Objective, x: np.ndarray, eps: float | None = None) -> float:
+    """Stationarity of ``x``: ‖g‖∞ of the analytic gradient (eq. 9a smoothed by ``eps``, default the last
+    :data:`SMOOTHING`) projected on the cube's feasible directions (a coordinate at a bound counts only if
+    the gradient points inwards); 0 at a stationary point.
+
+    A joint on a reference or load point is a kink of eq. (9a) itself (the point passes to the next link
+    there, and the optimum often puts a joint on the coil set): the gradient is then taken along the kink
+    (its normal dz_j/dx projected out), and the one-sided slopes across it, from gradients a step of
+    1e-7 mm to either side, must both rise; a descent across counts as their violation.
+    """
+    eps = SMOOTHING[-1] if eps is None else eps
+    x = np.asarray(x, float)
     _, g, _ = objective.gradient(x, eps)
+    N, gap = _kink_normals(objective, x)
+    viol = 0.0
+    if N.shape[0]:
+        for n, d in zip(N, gap):  # the slopes just past the kink on either side (z_j = s ± 1e-7 mm)
+            up = objective.gradient(np.clip(x + (d + 1e-7) * n / (n @ n), 0.0, 1.0), eps)[1] @ n / np.linalg.norm(n)
+            down = objective.gradient(np.clip(x + (d - 1e-7) * n / (n @ n), 0.0, 1.0), eps)[1] @ n / np.linalg.norm(n)
+            viol = max(viol, -up, down)
+        g = g - N.T @ np.linalg.lstsq(N @ N.T, N @ g, rcond=None)[0]
     g = np.where(((x <= 0.0) & (g > 0)) | ((x >= 1.0) & (g < 0)), 0.0, g)
-    return float(np.abs(g).max())
+    return float(max(np.abs(g).max(), viol))
+
+
+def _kink_normals(objective: Objective, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows dz_j/dx (K, D) of the joints within :data:`KINK_TOL_MM` of a reference or load point, and the
+    gaps s − z_j (K,) to it, mm."""
+    sp = objective.space
+    r, _ = sp.decode(x[None])
+    z = np.cumsum(r[0])[:-1]
+    pts = [objective.targets.s_mm, [cs.s_mm for cs in objective.catheter.coil_sets]]
+    if objective.wrenches is not None:
+        pts.append(objective.wrenches.s_mm)
+    pts = np.concatenate([np.asarray(p, float).reshape(-1) for p in pts])
+    if not pts.size:
+        return np.zeros((0, sp.dim)), np.zeros(0)
+    near = np.argmin(np.abs(z[:, None] - pts[None, :]), axis=1)
+    gap = pts[near] - z
+    on = np.flatnonzero(np.abs(gap) <= KINK_TOL_MM)
+    return sp.decode_jacobian(x)[0][on], gap[on]
 
 
 def optimize(objective: Objective, space: ParamSpace, ocfg, seed_particles: list[np.ndarray],
