@@ -97,7 +97,8 @@ def _calibration_lines(cfg_path: Path, work: Path, target_s: float | None) -> li
                          f"({c_old / cpu:.2f}× in CPU)", total <= target_s))
     m = p.meta
     lines += [f"    {cfg_path.name}: {name}, reference {out.reference.source} (reused: {out.reference_reused})",
-              f"    today's path: {old.params.meta['iterations_run']} iterations, cold starts, all cases, Nelder–Mead: "
+              f"    today's path: {old.params.meta['iterations_run']} iterations, cold starts, all cases, "
+              f"{old.params.meta['polish_method']} polish: "
               f"{t_old:.2f} s wall, {c_old:.2f} s CPU (polish {pol_old:.2f} s), objective {po.objective:.6g}",
               f"    new path: {m['iterations_run']} iterations, warm starts, early rejection "
               f"({m['swarm_cases_solved']}/{m['swarm_cases_total']} particle × case solves), gradient polish "
