@@ -198,3 +198,19 @@ def test_a_joint_on_the_coil_set_is_a_kink_the_certificate_sees(tmp_path):
     down = obj.gradient(x - 1e-6 * N[0] / (N[0] @ N[0]))[1] @ n
     assert abs(up - down) > 1e-3 * (abs(up) + abs(down))  # a real kink: the slope jumps
     assert cal.projected_gradient(obj, x) >= max(0.0, -up, down) * (1 - 1e-6)
+
+
+def test_gradient_on_the_two_segment_three_set_example(tmp_path):
+    """A second catheter: two segments, three coil sets, Table I rescaled (45 cases), a fine-PRB reference."""
+    from conftest import CONFIGS
+    from mricath_cli.config import CalibrateConfig, load_config
+
+    cfg, _ = load_config(CalibrateConfig, CONFIGS / "examples" / "calibrate_3r.yaml",
+                         ["reference.model.type=prb", "reference.model.n=10", "reference.model.layout=centered"])
+    _, space, _, obj = problem_and_objective(cfg, tmp_path)
+    x = np.random.default_rng(5).uniform(0.2, 0.8, space.dim)
+    c, g, b = obj.gradient(x)
+    assert b.converged.all()
+    h = 1e-6
+    cc = obj(np.concatenate([x + h * np.eye(space.dim), x - h * np.eye(space.dim)]))
+    np.testing.assert_allclose(g, (cc[:space.dim] - cc[space.dim:]) / (2 * h), rtol=1e-5, atol=1e-6 * np.abs(g).max())

@@ -165,7 +165,8 @@ SAME_MINIMUM_RTOL = 1e-3
 def spread_lines(u: dict) -> list[str]:
     """The spread over PSO seeds in words, and why the intervals miss other seeds' estimates (issue 28)."""
     if "uncertainty/seed" not in u:
-        return []
+        return ["  spread over PSO seeds: not run (optimizer.spread_seeds: 0); the intervals are local to this seed's "
+                "minimum and cannot cover another (docs/calibration.md)"]
     seeds, cost = u["uncertainty/seed"][0], np.asarray(u["uncertainty/seed_objective"][0], float)
     out = [f"PSO seeds {', '.join(str(int(s)) for s in seeds)}: polished objective "
            + ", ".join(f"{c:.6g}" for c in cost)]
