@@ -576,6 +576,7 @@ _ACTUATE = {
     "evaluation/tip_error_mm": _S(("M", "T"), finite=False, ge=0),
     "evaluation/converged": _S(("M", "T"), "b"),
     "evaluation/solve_time_s": _S(("M", "T"), finite=False, ge=0),
+    "evaluation/first_call_s": _S(("M",), finite=False, ge=0),
     "approach/currents_a": _S(("A", "K")),
     "approach/tip_position_mm": _S(("A", 3), finite=False),
     "replay/tip_position_mm": _S(("T", 3), finite=False),
@@ -1429,6 +1430,8 @@ class ActuateSet:
     contact_force_n: np.ndarray | None = None  # (T,) achieved normal force of the inverted model
     replay_force_n: np.ndarray | None = None  # (T,) normal force of the inverted model re-simulated under the currents
     eval_contact_force_n: np.ndarray | None = None  # (M, T) normal force of each evaluated model under the currents
+    first_call_s: float = float("nan")  # the inverted model's first forward solve, timed apart (kernel load or compile)
+    eval_first_call_s: np.ndarray | None = None  # (M,) each evaluated model's first call (one case), timed apart
 
     @property
     def n_points(self) -> int:
@@ -1440,7 +1443,7 @@ def write_actuate(path, a: ActuateSet, provenance: Provenance) -> None:
     attrs = {"model": a.model, "n_points": T, "n_reached": int(np.sum(a.reached)), "coil_names": json.dumps(list(a.coil_names)),
              "match": a.match, "path_kind": a.path_kind, "reach_tol_mm": float(a.reach_tol_mm),
              "max_current_a": float(a.max_current_a), "eval_labels": json.dumps(list(a.eval_labels)),
-             "surrogate": a.surrogate}
+             "surrogate": a.surrogate, "first_call_s": float(a.first_call_s)}
     with ArtifactWriter(path, "actuate", provenance, attrs) as w:
         w.dataset("target/position_mm", a.target_mm, "mm", "(T, 3) target tip positions, catheter frame")
         w.dataset("currents_a", np.asarray(a.currents_a, float).reshape(T, -1), "A", "(T, n_coils) computed coil currents",
@@ -1463,6 +1466,8 @@ def write_actuate(path, a: ActuateSet, provenance: Provenance) -> None:
             "evaluation/tip_error_mm": (a.eval_error_mm, "mm", "(M, T) distance of each evaluated model's tip to the inverted model's tip"),
             "evaluation/converged": (a.eval_converged, "", "(M, T) evaluated model's solve converged"),
             "evaluation/solve_time_s": (a.eval_solve_time_s, "s", "(M, T) wall time per case"),
+            "evaluation/first_call_s": (a.eval_first_call_s, "s", "(M,) each evaluated model's first call (one case alone: "
+                                        "kernel load or compile, thread start), not among the per-case times"),
             "approach/currents_a": (a.approach_currents_a, "A", "(A, n_coils) currents from zero to the first point, applied in order before the path"),
             "approach/tip_position_mm": (a.approach_tip_mm, "mm", "(A, 3) tip of the inverted model along the approach"),
             "replay/tip_position_mm": (a.replay_tip_mm, "mm", "(T, 3) inverted model re-simulated from zero currents along approach + path"),
@@ -1516,6 +1521,7 @@ def read_actuate(path) -> ActuateSet:
             eval_flag_reason=None if g("evaluation/flag_reason") is None else [[str(x) for x in r] for r in g("evaluation/flag_reason")],
             target_force_n=g("contact/target_force_n"), contact_force_n=g("contact/force_n"),
             replay_force_n=g("contact/replay_force_n"), eval_contact_force_n=g("evaluation/contact_force_n"),
+            first_call_s=float(art.attr("first_call_s", float("nan"))), eval_first_call_s=g("evaluation/first_call_s"),
         )
 
 
@@ -1550,6 +1556,8 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
             w.dataset(f"{g}/tip_angle_deg", mc.tip_angle_deg, "deg", "(T,) angle between tip tangents")
             w.dataset(f"{g}/converged", mc.shapes.valid_mask(), "", "(T,) model solve converged")
             w.dataset(f"{g}/solve_time_s", mc.shapes.solve_time_s if mc.shapes.solve_time_s is not None else np.full(m.n_cases, np.nan), "s", "(T,) solve time per case")
+            w.dataset(f"{g}/case_time_s", mc.case_times_s(), "s", "(T,) steady-state time per case: the solve plus its "
+                      "share of the shape sampling and the Python around it (summary: the median of cases 1..T−1)")
             if mc.contact_force_n is not None:
                 w.dataset(f"{g}/contact_force_n", mc.contact_force_n, "N", "(T,) tip normal force against the contact surface")
                 w.dataset(f"{g}/contact_force_error_n", mc.contact_force_error_n, "N",
@@ -1558,6 +1566,7 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
         w.dataset("summary/label", labels, "", "model labels")
         keys = [("mean_tip_error_mm", "mm"), ("max_tip_error_mm", "mm"), ("mean_shape_rms_mm", "mm"),
                 ("mean_tip_angle_deg", "deg"), ("solve_time_per_case_s", "s"), ("paper_solve_time_s", "s")]
+        keys += [("first_call_s", "s")] if rows and "first_call_s" in rows[0] else []
         keys += [(k, "N") for k in ("mean_contact_force_error_n", "max_contact_force_error_n") if rows and k in rows[0]]
         for key, unit in keys:
             w.dataset(f"summary/{key}", np.array([r[key] for r in rows], float), unit, key.replace("_", " "))
@@ -1605,7 +1614,7 @@ def read_compare_summary(path) -> list[dict]:
         labels = list(art.read("summary/label"))
         keys = ["mean_tip_error_mm", "max_tip_error_mm", "mean_shape_rms_mm", "mean_tip_angle_deg",
                 "solve_time_per_case_s", "paper_solve_time_s"]
-        keys += [k for k in ("mean_contact_force_error_n", "max_contact_force_error_n")
+        keys += [k for k in ("mean_contact_force_error_n", "max_contact_force_error_n", "first_call_s")
                  if art.read(f"summary/{k}", optional=True) is not None]
         cols = {k: art.read(f"summary/{k}") for k in keys}
         cis = {f"{k}_ci_mm": (art.read(f"summary/{k}_ci_low_mm", optional=True), art.read(f"summary/{k}_ci_high_mm", optional=True))

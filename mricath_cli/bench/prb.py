@@ -41,7 +41,8 @@ def _yardstick(lengths, k, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_step, 
     J, Jt, H, Lm = np.empty((N, N)), np.empty((N, N)), np.empty((N, N)), np.empty((N, N))
     y, d = np.empty(N), np.empty(N)
     tt = np.empty((n, 3))
-    e = eval_case(lengths, k, th, s, fw, fb, tw, tb, mub, bf, True, g, J, ws)
+    jac = n >= 0  # a run-time boolean: the solver's compile of eval_case serves (a literal True compiles another)
+    e = eval_case(lengths, k, th, s, fw, fb, tw, tb, mub, bf, jac, g, J, ws)
     for it in range(max_iter + 1):
         rn, qn = 0.0, 0.0
         for i in range(n):
@@ -70,7 +71,7 @@ def _yardstick(lengths, k, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_step, 
             for i in range(n):
                 for a in range(3):
                     tt[i, a] = th[i, a] + alpha * d[3 * i + a]
-            et = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, True, gt, Jt, ws)
+            et = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, jac, gt, Jt, ws)
             if et <= e + 1e-4 * alpha * slope or (dmax * alpha < 1e-5):
                 break
             alpha *= 0.5
@@ -218,6 +219,74 @@ def _crossover(cath, rng, quick: bool) -> list[str]:
     return out
 
 
+COMPILE_TARGET_S = 15.0
+"""Issue 24: the kernels' compile on a machine's first run (a fresh numba cache), at most this long."""
+
+
+def compile_probe() -> dict:
+    """In this process: the first call of every compiled physics kernel a demo stage uses (wall and CPU s per
+    group): the PRB (single solves, trajectories, batches with restarts, min_eig on demand, frames) and the rod
+    (one solve, sampled). Run by :func:`first_run_rows` in a subprocess with a fresh or a filled cache."""
+    out = {}
+
+    def timed(name, fn):
+        w, c = time.perf_counter(), time.process_time()
+        fn()
+        out[name] = (time.perf_counter() - w, time.process_time() - c)
+
+    cath = _setup()
+
+    def prb():
+        from ..physics.equilibrium import solve_cases
+        from ..physics.prb import PRBModel, frame_quaternions
+
+        m = PRBModel.uniform(cath.tube, 3)
+        cur = np.full((2, cath.n_coils), 0.05)
+        solve_cases(m, cath, cur[:1]).min_eig
+        solve_cases(m, cath, cur, warm_start=True).min_eig
+        r = solve_cases(m.broadcast(2), cath, cur)  # per-case parameters: the general compiled path
+        frame_quaternions(m, r.theta, np.linspace(0.0, cath.length_mm, 5))
+
+    def rod():
+        from ..physics.rod import RodParams, solve_rod
+
+        solve_rod(cath, np.full((1, cath.n_coils), 0.05), None, np.linspace(0.0, cath.length_mm, 5), RodParams())
+
+    timed("prb", prb)
+    timed("rod", rod)
+    return out
+
+
+def first_run_rows(quick: bool) -> list[str]:
+    """The kernels' compile time on a machine's first run: :func:`compile_probe` in a subprocess with a fresh
+    NUMBA_CACHE_DIR, then again on the filled cache (the per-process cache load)."""
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+
+    cache = tempfile.mkdtemp(prefix="mricath-numba-")
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    code = "import json; from mricath_cli.bench.prb import compile_probe; print(json.dumps(compile_probe()))"
+    try:
+        runs = []
+        for _ in range(2):  # fresh cache, then the cache it filled
+            p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+            runs.append(json.loads(p.stdout.strip().splitlines()[-1]))
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+    (fresh, warm) = runs
+    wall = sum(v[0] for v in fresh.values())
+    cpu = sum(v[1] for v in fresh.values())
+    parts = ", ".join(f"{k} {v[0]:.1f} s wall / {v[1]:.1f} s CPU" for k, v in fresh.items())
+    return [row("first run: compile of the physics kernels (fresh NUMBA_CACHE_DIR, a subprocess)", f"{cpu:.1f} s CPU",
+                f"≤ {COMPILE_TARGET_S:g} s", f"{wall:.1f} s wall on this (shared) machine", cpu <= COMPILE_TARGET_S),
+            f"    {parts}; later processes load the cache: " + ", ".join(f"{k} {v[0]:.2f} s" for k, v in warm.items())
+            + " (the 'first call' the stages report)"]
+
+
 def run(quick: bool) -> list[str]:
     from ..physics.equilibrium import warmup
 
@@ -231,4 +300,5 @@ def run(quick: bool) -> list[str]:
     lines += _single_rows(cath, 9, currents, quick, naive=False)
     lines += _throughput(cath, 4000 if quick else 40000, rng, quick)
     lines += _crossover(cath, rng, quick)
+    lines += first_run_rows(quick)
     return lines

@@ -53,13 +53,17 @@ def compare(
         if cfg.figures.enabled and (cfg.figures.rig is None or cfg.figures.frames_dir is None):
             lines.append("note: Fig. 6 overlays (models over the raw frames) skipped: they need figures.rig and figures.frames_dir")
         paper = bool(res.paper_solve_time_s)  # only the paper's models on its prototype
-        lines.append(f"{'model':24s} {'mean tip err':>12s} {'max tip err':>12s} {'shape RMS':>10s} {'tip angle':>10s} {'solve/case':>11s}"
-                     + (f" {'paper':>8s}" if paper else ""))
+        from ..stages.compare import PAPER_TIME_LABEL, TIME_NOTE
+
+        lines.append(f"{'model':24s} {'mean tip err':>12s} {'max tip err':>12s} {'shape RMS':>10s} {'tip angle':>10s} {'time/case':>11s}"
+                     f" {'first call':>10s}" + (f"  {PAPER_TIME_LABEL}" if paper else ""))
         for r in res.summary_rows():
             lines.append(f"{r['model']:24s} {r['mean_tip_error_mm']:9.3f} mm {r['max_tip_error_mm']:9.3f} mm "
-                         f"{r['mean_shape_rms_mm']:7.3f} mm {r['mean_tip_angle_deg']:7.2f} deg {1e3 * r['solve_time_per_case_s']:8.2f} ms"
+                         f"{r['mean_shape_rms_mm']:7.3f} mm {r['mean_tip_angle_deg']:7.2f} deg {1e3 * r['solve_time_per_case_s']:8.3f} ms"
+                         f" {r['first_call_s']:8.3g} s"
                          + ((f" {r['paper_solve_time_s']:7.3g} s" if r['paper_solve_time_s'] == r['paper_solve_time_s'] else f" {'–':>9s}")
                             if paper else ""))
+        lines.append(TIME_NOTE)
         for m in res.models:
             if m.contact_force_n is not None:
                 f, e = m.contact_force_n, m.contact_force_error_n

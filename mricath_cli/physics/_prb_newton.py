@@ -99,6 +99,15 @@ def _finite(A):
 
 
 @njit(cache=True)
+def _copy(dst, src):
+    """dst[:, :] = src for same-shaped 2-D arrays, as a loop (a slice assignment would compile numba's
+    shape-mismatch error message: seconds of first-run compile for a check that cannot fail here)."""
+    for r in range(dst.shape[0]):
+        for c in range(dst.shape[1]):
+            dst[r, c] = src[r, c]
+
+
+@njit(cache=True)
 def _conservative(fb, tw, tb):
     """The case's loads derive from a potential: no world-fixed or body torque, no follower force."""
     for a in (fb, tw, tb):
@@ -119,7 +128,7 @@ def _symmetrize(J, out):
 @njit(cache=True)
 def _lu_solve(A, b, LU, x):
     """x = −A⁻¹ b by LU with partial pivoting; False if A is singular (a zero pivot)."""
-    LU[:, :] = A
+    _copy(LU, A)
     for r in range(b.shape[0]):
         x[r] = -b[r]
     return gauss_solve(LU, x, 0.0)[0]
@@ -193,10 +202,13 @@ def newton_case(lengths, k, th0, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_
     N = 3 * n
     th, g, Jr, tt, gt, Jt, tf, gf, Jf, Js, Lm, LU, M, y, d, v, prod = nws
     cons = _conservative(fb, tw, tb)
-    th[:, :] = th0
-    th_out[:, :] = th0
+    # the Jacobian flag of eval_case as a run-time boolean: a literal True/False would compile eval_case (the
+    # largest kernel) once per literal
+    jac, nojac = n >= 0, n < 0
+    _copy(th, th0)
+    _copy(th_out, th0)
     nan = np.nan
-    e = eval_case(lengths, k, th, s, fw, fb, tw, tb, mub, bf, True, g, Jr, ws)
+    e = eval_case(lengths, k, th, s, fw, fb, tw, tb, mub, bf, jac, g, Jr, ws)
     escapes = 0
     iters = 0
     for _ in range(max_iter + n_escapes + 1):
@@ -213,15 +225,15 @@ def newton_case(lengths, k, th0, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_
             if not cons:
                 _symmetrize(Jr, Js)
             if cholesky_factor(Js, Lm):
-                th_out[:, :] = th
+                _copy(th_out, th)
                 return True, iters, rn, nan, e, True, True
             if not _finite(Js):
-                th_out[:, :] = th
+                _copy(th_out, th)
                 return True, iters, rn, nan, e, False, False
             w, V = np.linalg.eigh(Js)
             lam = w[0]
             if not (cons and lam < -1e-9 * _maximum(1.0, _absmax(w)) and escapes < n_escapes):
-                th_out[:, :] = th
+                _copy(th_out, th)
                 return True, iters, rn, lam, e, lam > 0, False
             # a saddle: leave it along the direction of negative curvature, to the side of lower U
             vm = 0.0
@@ -232,18 +244,18 @@ def newton_case(lengths, k, th0, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_
                     st = 0.1 * V[3 * i + a, 0] / vm
                     tt[i, a] = th[i, a] + st
                     tf[i, a] = th[i, a] - st
-            up = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, False, gt, Jt, ws)
-            um = eval_case(lengths, k, tf, s, fw, fb, tw, tb, mub, bf, False, gf, Jf, ws)
-            th[:, :] = tt if up <= um else tf
+            up = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, nojac, gt, Jt, ws)
+            um = eval_case(lengths, k, tf, s, fw, fb, tw, tb, mub, bf, nojac, gf, Jf, ws)
+            _copy(th, tt if up <= um else tf)
             escapes += 1
             moved = True
         if iters >= max_iter:
             if not done:
-                th_out[:, :] = th
+                _copy(th_out, th)
                 return False, iters, rn, nan, e, False, False
             return False, iters, np.inf, nan, nan, False, False
         if moved:
-            e = eval_case(lengths, k, th, s, fw, fb, tw, tb, mub, bf, True, g, Jr, ws)
+            e = eval_case(lengths, k, th, s, fw, fb, tw, tb, mub, bf, jac, g, Jr, ws)
             continue
         # ---- Newton direction and backtracking line search ----
         _direction(g, Js if cons else Jr, cons, Lm, y, LU, M, v, d)
@@ -264,7 +276,7 @@ def newton_case(lengths, k, th0, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_
         for i in range(n):
             for a in range(3):
                 tt[i, a] = th[i, a] + alpha * d[3 * i + a]
-        et = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, True, gt, Jt, ws)
+        et = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, jac, gt, Jt, ws)
         accepted = False
         ef = et
         for ls in range(40):
@@ -290,7 +302,7 @@ def newton_case(lengths, k, th0, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_
             for i in range(n):
                 for a in range(3):
                     tt[i, a] = th[i, a] + alpha * d[3 * i + a]
-            et = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, True, gt, Jt, ws)
+            et = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, jac, gt, Jt, ws)
         if accepted:
             th, tt = tt, th
             g, gt = gt, g
@@ -317,3 +329,37 @@ def solve_range(lo, hi, lengths, k, th0, s, fw, fb, tw, tb, mub, bfield, tol, ma
         c, it, r, lam, en, st, pe = newton_case(lengths[b], k[b], th0[b], s[b], fw[b], fb[b], tw[b], tb[b], mub[b],
                                                 bfield[b], tol, max_iter, max_step, n_escapes, ws, nws, th_out[b])
         conv[b], iters[b], res[b], mineig[b], energy[b], stable[b], pending[b] = c, it, r, lam, en, st, pe
+
+
+@njit(cache=True)
+def solve_packed(geo, mu, n, tol, max_iter, max_step, n_escapes, th0, out):
+    """B cases of one model under currents only, each solved by :func:`newton_case` from θ0 (n, 3): the single
+    compiled entry point of ``equilibrium.solve_cases``'s fast path (few arguments: the numba dispatch checks
+    each one).
+
+    ``geo`` (packed, the same for every case): link lengths (n+1), stiffness (3n), load arc lengths (L), dead
+    forces (3L), B0·1e-3 (3). ``mu`` (B, K, 3): the body moments of the first K load points (the coil points;
+    the others carry none). ``out`` (B, 3n + 7): θ (3n), then converged, iterations, residual, min_eig,
+    energy, stable, pending (as in :func:`solve_range`, booleans as 0/1).
+    """
+    B, K = mu.shape[0], mu.shape[1]
+    N = 3 * n
+    L = (geo.shape[0] - 4 * n - 4) // 4
+    lengths = geo[:n + 1]
+    k = geo[n + 1:N + n + 1].reshape((n, 3))
+    o = N + n + 1
+    s = geo[o:o + L]
+    fw = geo[o + L:o + 4 * L].reshape((L, 3))
+    bf = geo[o + 4 * L:o + 4 * L + 3]
+    zero = np.zeros((L, 3))
+    mub = np.zeros((L, 3))
+    ws = workspace(n)
+    nws = newton_workspace(n)
+    for b in range(B):
+        for i in range(K):
+            for a in range(3):
+                mub[i, a] = mu[b, i, a]
+        ob = out[b]
+        c, it, r, lam, en, st, pe = newton_case(lengths, k, th0, s, fw, zero, zero, zero, mub, bf, tol, max_iter,
+                                                max_step, n_escapes, ws, nws, ob[:N].reshape((n, 3)))
+        ob[N], ob[N + 1], ob[N + 2], ob[N + 3], ob[N + 4], ob[N + 5], ob[N + 6] = c, it, r, lam, en, st, pe

@@ -193,7 +193,7 @@ def _residual(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b,
         _seg_end(Y[k], lam, h[k], steps, C[k], fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b,
                  W, ye)
         if k < M - 1:
-            _mismatch(ye, Y[k + 1], False, blk)
+            _mismatch(ye, Y[k + 1], M < 0, blk)  # False, as a run-time boolean (one compile of _mismatch)
             for i in range(_NT):
                 r[_NT * k + i] = blk[i]
         else:
@@ -400,6 +400,17 @@ def _line_search(Y, delta, r, args, W, Yt, rt, tries):
 
 
 @njit(cache=True)
+def _accept(Y, r, Yt, rt):
+    """Y, r ← Yt, rt as loops (slice assignments would compile numba's shape-mismatch message: seconds of
+    first-run compile for a check that cannot fail here)."""
+    for i in range(Y.shape[0]):
+        for j in range(Y.shape[1]):
+            Y[i, j] = Yt[i, j]
+    for i in range(r.shape[0]):
+        r[i] = rt[i]
+
+
+@njit(cache=True)
 def _polish(Y, A, r, res, args, W, Yt, rt, delta):
     """One chord step at a converged iterate (the last Jacobian, one segment map per segment):
     kept if it lowers max |r|, so the returned state is far inside the tolerance. Returns max |r|."""
@@ -410,8 +421,7 @@ def _polish(Y, A, r, res, args, W, Yt, rt, delta):
     _residual(Yt, *args, W, rt)
     rn = _norms(rt)[1]
     if np.isfinite(rn) and rn < res:
-        Y[:, :] = Yt
-        r[:] = rt
+        _accept(Y, r, Yt, rt)
         return rn
     return res
 
@@ -457,7 +467,7 @@ def _newton_case(Y, args, tol, max_iter, fd_step):
         if chord:  # reuse A: accept only a full step that halves ‖r‖₂
             ok, _ = _condensed_solve(A, r, delta)
             if ok:
-                ok, nt, alpha, tries = _line_search(Y, delta, r, args, W, Yt, rt, 1)
+                ok, nt, alpha, tries = _line_search(Y, delta, r, args, W, Yt, rt, np.int64(1))  # not a literal
                 work += M
                 ok = ok and alpha == 1.0 and nt <= 0.5 * _norms(r)[0]
             chord = False
@@ -468,15 +478,14 @@ def _newton_case(Y, args, tol, max_iter, fd_step):
             work += 10 * M
             ok, _ = _condensed_solve(A, r, delta)
             if ok:
-                ok, nt, alpha, tries = _line_search(Y, delta, r, args, W, Yt, rt, 10)
+                ok, nt, alpha, tries = _line_search(Y, delta, r, args, W, Yt, rt, np.int64(10))
                 work += tries * M
                 chord = ok and alpha == 1.0 and nt <= 0.25 * _norms(r)[0] and \
                     _norms(rt)[1] > 1e4 * tol * _scale(Yt)  # the last steps are Newton steps
             if not ok:
                 return False, it + 1, res, work
         it += 1
-        Y[:, :] = Yt
-        r[:] = rt
+        _accept(Y, r, Yt, rt)
         res = _norms(r)[1]
         if res <= tol * _scale(Y):
             return True, it, _polish(Y, A, r, res, args, W, Yt, rt, delta), work + M

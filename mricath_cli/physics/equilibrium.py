@@ -565,8 +565,16 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
                  else max(1, int(np.prod(model.batch_shape))))
     if not warm_start and _compiled(batch, opts):
         if batch <= SERIAL_MAX_BATCH:
+            fast = _fast_plan(model, catheter, currents_a, wrenches, theta0)
+            res = None if fast is None else _solve_packed(fast, catheter, currents_a, theta0, opts, batch, t0)
+            if res is not None:
+                return res
             return _solve_compiled(model, catheter, currents_a, wrenches, theta0, opts, batch, t0)
         return _solve_compiled_limited(model, catheter, currents_a, wrenches, theta0, opts, batch, t0)
+    if warm_start and _compiled(1, opts):
+        plan = _fast_plan(model, catheter, currents_a, wrenches, None)
+        if plan is not None and (theta0 is None or np.size(theta0) >= 3 * plan.n):
+            return _trajectory_packed(plan, catheter, currents_a, theta0, opts, batch)
     return _solve_cases_numpy(model, catheter, currents_a, wrenches, opts, warm_start, theta0, batch)
 
 
@@ -576,6 +584,135 @@ def _solve_compiled(model, catheter, currents_a, wrenches, theta0, opts: SolverO
     lengths, k = _params(model, batch)
     loads = pack_loads(catheter, batch, currents_a, wrenches, link_lengths_mm=lengths)
     return _solve(lengths, k, loads, theta0, opts, t0)
+
+
+# ---- the fast path: one compiled entry point with packed arguments (issue 24) ------------------------------
+class _FastPlan:
+    """What :func:`._prb_newton.solve_packed` needs of a shared model on a catheter, packed once and kept on the
+    catheter (immutable): ``geo`` (the packed link lengths, stiffness, load arc lengths, dead forces and B0), the
+    coil moment matrices (the sets of :func:`.loads._pack_currents`) and the sub-point layout."""
+
+    __slots__ = ("geo", "n", "K", "sets", "layout", "lengths", "k")
+
+
+def _fast_plan(model: PRBModel, catheter, currents_a, wrenches, theta0) -> _FastPlan | None:
+    """The packed plan of a currents-only solve of one shared model from a shared start, or None (not eligible)."""
+    if wrenches is not None or currents_a is None or not catheter.coil_sets:
+        return None
+    n = model.n_joints
+    L, K = model.lengths_mm, model.stiffness_nmm_per_rad
+    if L.size != n + 1 or K.size != 3 * n or (theta0 is not None and np.size(theta0) != 3 * n):
+        return None
+    key = (L.dtype.str, K.dtype.str, L.tobytes(), K.tobytes())
+    cache = catheter.__dict__.setdefault("_prb_fast_plans", {})
+    plan = cache.get(key)
+    if plan is None:
+        from .loads import _sub_layout, pack_loads
+
+        lengths = np.ascontiguousarray(L.reshape(1, n + 1), dtype=np.float64)
+        k = np.ascontiguousarray(K.reshape(1, n, 3), dtype=np.float64)
+        tpl = pack_loads(catheter, 1, np.zeros((1, catheter.n_coils)), None, link_lengths_mm=lengths)
+        plan = _FastPlan()
+        plan.geo = np.concatenate([lengths.ravel(), k.ravel(), tpl.s_mm.ravel(), tpl.f_world.ravel(), tpl.b_field.ravel()])
+        plan.n, plan.lengths, plan.k = n, lengths, k
+        plan.sets, i = [], 0
+        for cs in catheter.coil_sets:
+            plan.sets.append((i, i + len(cs.coils), cs.moment_matrix_amm2_per_a.T))
+            i += len(cs.coils)
+        plan.layout = _sub_layout(catheter)
+        plan.K = len(plan.sets) if plan.layout is None else plan.layout[0].size
+        if len(cache) >= 8:
+            cache.clear()  # bounded (clear() is atomic, safe from several threads)
+        cache[key] = plan
+    return plan
+
+
+def _fast_moments(plan: _FastPlan, currents_a, batch: int) -> np.ndarray:
+    """The coil points' body moments (B, K, 3), by the same numpy operations as :func:`.loads._pack_currents`."""
+    cur = np.asarray(currents_a, dtype=float)
+    if cur.shape != (batch, cur.shape[-1]):
+        cur = np.broadcast_to(cur, (batch, cur.shape[-1]))
+    if len(plan.sets) == 1 and plan.layout is None:
+        a, b, mt = plan.sets[0]
+        return (cur[..., a:b] @ mt)[:, None, :]
+    mu = np.stack([cur[..., a:b] @ mt for a, b, mt in plan.sets], axis=-2)
+    if plan.layout is not None:
+        mu = mu[:, plan.layout[0]] * plan.layout[1]
+    return np.ascontiguousarray(mu)
+
+
+def _packed_call(plan: _FastPlan, mu, th0, opts: SolverOptions) -> np.ndarray:
+    from ._prb_newton import solve_packed
+
+    out = np.empty((mu.shape[0], 3 * plan.n + 7))
+    solve_packed(plan.geo, mu, plan.n, float(opts.tol_residual_nmm), int(opts.max_iter), float(opts.max_step_rad),
+                 int(opts.saddle_escapes), th0, out)
+    return out
+
+
+def _solve_packed(plan: _FastPlan, catheter, currents_a, theta0, opts: SolverOptions, batch: int, t0: float):
+    """:func:`_solve_compiled` through :func:`._prb_newton.solve_packed` (the same Newton on the same arrays, so
+    the same results); None when a case did not converge (the caller then takes the path with the restarts)."""
+    n = plan.n
+    th0 = np.zeros((n, 3)) if theta0 is None else np.ascontiguousarray(np.reshape(theta0, (n, 3)), dtype=np.float64)
+    out = _packed_call(plan, _fast_moments(plan, currents_a, batch), th0, opts)
+    if not np.all(out[:, 3 * n] != 0.0):
+        return None
+    return _packed_result(plan, out, catheter, currents_a, batch, t0, np.zeros(batch, np.int64))
+
+
+def _trajectory_packed(plan: _FastPlan, catheter, currents_a, theta0, opts: SolverOptions, batch: int):
+    """The warm-started trajectory of :func:`_solve_cases_numpy`, each case through :func:`._prb_newton.solve_packed`
+    from the previous case's equilibrium; a case that does not converge there is solved as before (with its
+    restarts, by :func:`solve_equilibrium`). Per-case wall times in ``case_time_s``."""
+    from .loads import pack_loads
+
+    t0 = time.perf_counter()
+    n = plan.n
+    N = 3 * n
+    mu = _fast_moments(plan, currents_a, batch)  # the coil moments of the whole batch, as pack_loads packs them
+    th = np.zeros((n, 3)) if theta0 is None else np.asarray(theta0, float).reshape(-1, n, 3)[0].copy()
+    out, times, restarts, loads = np.empty((batch, N + 7)), np.empty(batch), np.zeros(batch, np.int64), None
+    for b in range(batch):
+        tb = time.perf_counter()
+        o = _packed_call(plan, mu[b:b + 1], th, opts)[0]
+        if o[N] == 0.0:
+            if loads is None:
+                loads = pack_loads(catheter, batch, currents_a, None,
+                                   link_lengths_mm=np.broadcast_to(plan.lengths, (batch, n + 1)))
+            r = solve_equilibrium(PRBModel(plan.lengths, plan.k), loads.take(slice(b, b + 1)), th[None], opts)
+            o[:N], o[N:] = r.theta.ravel(), (r.converged[0], r.iterations[0], r.residual[0], r.min_eig[0], r.energy[0],
+                                             r.stable[0], False)
+            restarts[b] = r.restarts[0]
+        out[b] = o
+        times[b] = time.perf_counter() - tb
+        if o[N] != 0.0:
+            th = o[:N].reshape(n, 3).copy()
+    res = _packed_result(plan, out, catheter, currents_a, batch, t0, restarts)
+    res.case_time_s = times
+    return res
+
+
+def _packed_result(plan: _FastPlan, out: np.ndarray, catheter, currents_a, batch: int, t0: float, restarts):
+    """The :class:`EquilibriumResult` of the rows of :func:`._prb_newton.solve_packed` (min_eig deferred)."""
+    N = 3 * plan.n
+    theta = out[:, :N].reshape(batch, plan.n, 3).copy()
+    mineig, pending = out[:, N + 3].copy(), out[:, N + 6] != 0.0
+    res = EquilibriumResult(theta, out[:, N] != 0.0, out[:, N + 1].astype(np.int64), out[:, N + 2].copy(), mineig,
+                            out[:, N + 4].copy(), restarts, out[:, N + 5] != 0.0, time.perf_counter() - t0)
+    if pending.any():
+        def fill():
+            from .loads import pack_loads
+
+            pi = np.flatnonzero(pending)
+            lengths = np.broadcast_to(plan.lengths, (batch, N // 3 + 1))
+            loads = pack_loads(catheter, batch, currents_a, None, link_lengths_mm=lengths)
+            mineig[pi] = _min_eig_at(lengths[pi], np.broadcast_to(plan.k, (batch, N // 3, 3))[pi], loads.take(pi),
+                                     theta[pi])
+            return mineig
+
+        res.defer_min_eig(fill)
+    return res
 
 
 _solve_compiled_limited = single_threaded(_solve_compiled)  # the parallel ranges: one BLAS thread each

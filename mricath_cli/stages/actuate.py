@@ -8,6 +8,7 @@ against the inverted model (the paper's Fig. 3: 3R and 3R* against the continuum
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -189,6 +190,7 @@ def run_actuate(cfg: ActuateConfig, source: str = "config", on_point: Callable[[
     wr1 = wrench_arrays(cfg.wrenches, catheter, 1, source)
     eq = solver_options(cfg.equilibrium)
     fwd = make_forward(cfg.model, catheter, wr1, eq, cfg.solver.fd_step_a, source)
+    first_call = _first_forward_call(cfg.model, catheter, wr1, eq, cfg.solver.fd_step_a, source, u0)
     for m in [cfg.model] + list(cfg.evaluate_models):
         if m.type == "prb" and m.params is not None and m.params not in inputs:
             inputs.append(m.params)
@@ -218,6 +220,7 @@ def run_actuate(cfg: ActuateConfig, source: str = "config", on_point: Callable[[
         max_current_a=cfg.solver.max_current_a, path_kind=kind, rank=inv.rank, solve_time_s=inv.solve_time_s,
         joint_angles_rad=theta,
     )
+    result.first_call_s = first_call
     result.approach_currents_a = inv.approach_currents_a
     result.approach_tip_mm = inv.approach_tip_mm
     result.status = list(inv.status)
@@ -238,8 +241,14 @@ def run_actuate(cfg: ActuateConfig, source: str = "config", on_point: Callable[[
         result.replay_tip_mm = x
         result.replay_error_mm = np.linalg.norm(x - inv.tip_mm, axis=1)
     if cfg.evaluate_models:
-        ev = [evaluate_model(m, catheter, hist, wrH, eq, warm, f"{source}: evaluate_models.{i}").tail(A)
-              for i, m in enumerate(cfg.evaluate_models)]
+        ev, first = [], []
+        for i, m in enumerate(cfg.evaluate_models):  # each model's first call (its first case alone) timed apart
+            t0 = time.perf_counter()
+            evaluate_model(m, catheter, hist[:1], wrench_arrays(cfg.wrenches, catheter, 1, source), eq, warm,
+                           f"{source}: evaluate_models.{i}")
+            first.append(time.perf_counter() - t0)
+            ev.append(evaluate_model(m, catheter, hist, wrH, eq, warm, f"{source}: evaluate_models.{i}").tail(A))
+        result.eval_first_call_s = np.array(first)
         result.eval_labels = labels
         result.eval_tip_mm = np.stack([e.tip_mm for e in ev])
         result.eval_error_mm = np.stack([np.linalg.norm(e.tip_mm - inv.tip_mm, axis=1) for e in ev])
@@ -250,6 +259,35 @@ def run_actuate(cfg: ActuateConfig, source: str = "config", on_point: Callable[[
         result.surrogate = sfwd.name
         result.surrogate_currents_a = sur.currents_a
     return ActuateRun(result, inputs, inv.n_forward_solves + (0 if sur is None else sur.n_forward_solves))
+
+
+def _first_forward_call(model_cfg: ModelConfig, catheter: Catheter, wrenches, eq: SolverOptions, fd_step_a: float,
+                        source: str, u0) -> float:
+    """Wall time of one forward solve with its derivative on a separate forward model (the inverted model's
+    kernels loaded or compiled, threads started), so that the per-point times of the inverse are steady."""
+    fwd = make_forward(model_cfg, catheter, wrenches, eq, fd_step_a, source)
+    u = np.zeros(catheter.n_coils) if u0 is None else np.asarray(u0, float).reshape(-1)
+    t0 = time.perf_counter()
+    pt = fwd.solve(u, None, True)
+    if pt.converged and isinstance(fwd, PRBForward):
+        fwd.jacobian(u, pt)
+    return time.perf_counter() - t0
+
+
+def timing_lines(a: ActuateSet) -> list[str]:
+    """Steady-state medians per point / per case (the first left out) with each first call beside them."""
+    from .compare import steady_median_s
+
+    out = []
+    if a.solve_time_s is not None and np.size(a.solve_time_s):
+        out.append(f"  timing: {a.model} inverse {1e3 * steady_median_s(a.solve_time_s):.3f} ms per path point (median, "
+                   f"steady state, the first point left out; forward solves, derivatives and the Python around them); "
+                   f"first call {a.first_call_s:.3g} s (once per process: kernel load, or compile on a machine's first run)")
+    first = a.eval_first_call_s if a.eval_first_call_s is not None else np.full(len(a.eval_labels), np.nan)
+    for lab, t, f in zip(a.eval_labels, [] if a.eval_solve_time_s is None else a.eval_solve_time_s, first):
+        out.append(f"  timing: {lab} {1e3 * steady_median_s(t):.3f} ms per case under these currents (median, steady "
+                   f"state, the first case left out); first call {f:.3g} s")
+    return out
 
 
 def summary_lines(a: ActuateSet) -> list[str]:
@@ -307,7 +345,7 @@ def summary_lines(a: ActuateSet) -> list[str]:
         if reasons:
             first = max(set(reasons), key=reasons.count)
             lines.append(f"  {lab}: {len(reasons)}/{T} case(s) failed; most common reason: {first}")
-    return lines
+    return lines + timing_lines(a)
 
 
 def contact_force_lines(a: ActuateSet) -> list[str]:

@@ -8,7 +8,10 @@ lengths. Metrics per time index and model:
 - shape error: RMS over arc length of ‖x(s) − x̄(s)‖ (mm);
 - tip orientation error: angle between the tip tangents (deg). The roll about the tangent
   is not observable from images, so the tangent (body z axis) is compared;
-- solve time per case (s), next to the paper's MATLAB figures.
+- time per case (s): the median over the steady-state cases (the first case left out) of each case's solve plus
+  its share of the shape sampling and the Python around the solves; the model's first call (one case alone:
+  kernel compile on a machine's first run, cache load after, thread start) is timed apart. The paper's figures
+  next to it are their MATLAB inverse kinematics (R2015a, Intel Core i5 3.1 GHz, paper Sec. V-C).
 """
 
 from __future__ import annotations
@@ -23,7 +26,6 @@ from ..artifacts import ShapeSet, read_shape_set
 from ..config import CompareConfig
 from ..errors import InputError
 from ..physics._so3 import quat_to_matrix
-from ..physics.equilibrium import warmup
 from ._figures import pyplot, save_figure
 from .common import build_catheter, build_prb
 from .simulate import shapes_for_model, solver_options
@@ -39,9 +41,18 @@ class ModelComparison:
     tip_error_mm: np.ndarray  # (T,)
     shape_rms_mm: np.ndarray  # (T,)
     tip_angle_deg: np.ndarray  # (T,)
-    solve_time_s: float  # total wall time of the model's trajectory
+    solve_time_s: float  # wall time of the model's steady-state run (all T cases, shape sampling included)
     contact_force_n: np.ndarray | None = None  # (T,) tip normal force against the surface (contact:)
     contact_force_error_n: np.ndarray | None = None  # (T,) |λ − λ_measured| where the measured set holds forces
+    first_call_s: float = float("nan")  # the model's first call, one case alone (kernel compile or load, thread start)
+
+    def case_times_s(self) -> np.ndarray:
+        """(T,) each case's steady-state time: the solver's own wall time for the case plus an equal share of the
+        rest of the model's run (shape sampling, the Python around the solves)."""
+        T = max(1, self.shapes.n_cases)
+        t = self.shapes.solve_time_s
+        t = np.full(T, self.solve_time_s / T) if t is None else np.nan_to_num(np.asarray(t, float).reshape(-1), nan=0.0)
+        return t + max(0.0, self.solve_time_s - float(t.sum())) / T
 
     def summary(self, valid: np.ndarray) -> dict:
         ok = valid & self.shapes.valid_mask()
@@ -57,7 +68,8 @@ class ModelComparison:
             "max_tip_error_mm": float(np.max(self.tip_error_mm[ok])) if ok.any() else float("nan"),
             "mean_shape_rms_mm": float(np.mean(self.shape_rms_mm[ok])) if ok.any() else float("nan"),
             "mean_tip_angle_deg": float(np.mean(self.tip_angle_deg[ok])) if ok.any() else float("nan"),
-            "solve_time_per_case_s": self.solve_time_s / max(1, self.shapes.n_cases),
+            "solve_time_per_case_s": steady_median_s(self.case_times_s()),
+            "first_call_s": float(self.first_call_s),
             "converged": int(self.shapes.valid_mask().sum()),
         }
 
@@ -137,6 +149,21 @@ class CompareResult:
         return pd.concat(frames, ignore_index=True)
 
 
+TIME_NOTE = ("time/case: this machine's median over the steady-state cases (the first case left out) of each case's "
+             "solve plus its share of the shape sampling and the Python around the solves; first call: the model on one "
+             "case alone, once per process (the kernels' compile on a machine's first run, their cache load after, "
+             "thread start)")
+PAPER_TIME_LABEL = "paper: MATLAB IK, i5 3.1 GHz, 2015"
+"""The paper's times (Sec. V-C): their MATLAB R2015a inverse kinematics on an Intel Core i5 at 3.10 GHz."""
+
+
+def steady_median_s(case_times_s) -> float:
+    """The reported time per case: the median of the steady-state cases' times, the first case left out (it may
+    carry one-off costs); the single case's own time when there is only one."""
+    t = np.asarray(case_times_s, float).reshape(-1)
+    return float(np.median(t[1:] if t.size > 1 else t)) if t.size else float("nan")
+
+
 def shape_errors(model: ShapeSet, measured: ShapeSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(tip error mm, shape RMS mm, tip tangent angle deg) per case, on common arc lengths."""
     if model.positions_mm.shape != measured.positions_mm.shape:
@@ -166,21 +193,26 @@ def run_compare(cfg: CompareConfig, source: str = "config", on_cases=None) -> Co
         raise InputError(cfg.measured, "s_mm", f"ends at {measured.s_mm[-1]:.6g} mm but the catheter is {catheter.length_mm:.6g} mm long")
     opts = solver_options(cfg.solver)
     surface, ref_force = contact_reference(cfg, source, catheter)
-    warmup()  # kernel load/compile stays out of the solve times
     inputs = [p for p in (cath_path, cfg.measured) if p]
     out = []
     T, N = measured.n_cases, len(cfg.models)
+    friction = 0.0 if cfg.contact is None else cfg.contact.friction_coefficient
     for i, mc in enumerate(cfg.models):
+        # the first call, timed apart: the model on the first case alone loads (or compiles) every kernel it uses
+        t0 = time.perf_counter()
+        shapes_for_model(mc.model, catheter, measured.currents_a[:1], None, measured.s_mm, opts, True, None,
+                         f"{source}: models.{i}", None, surface, friction)
+        first = time.perf_counter() - t0
         t0 = time.perf_counter()
         tick = None if on_cases is None else (lambda d, n, i=i: on_cases(i * T + d, N * T))
         shapes, more = shapes_for_model(mc.model, catheter, measured.currents_a, None, measured.s_mm, opts, True,
-                                        None, f"{source}: models.{i}", tick, surface,
-                                        0.0 if cfg.contact is None else cfg.contact.friction_coefficient)
+                                        None, f"{source}: models.{i}", tick, surface, friction)
         dt = time.perf_counter() - t0
         inputs += more
         shapes.model = mc.label
         tip, rms, ang = shape_errors(shapes, measured)
-        mcmp = ModelComparison(mc.label, mc.color or PAPER_COLORS[i % len(PAPER_COLORS)], shapes, tip, rms, ang, dt)
+        mcmp = ModelComparison(mc.label, mc.color or PAPER_COLORS[i % len(PAPER_COLORS)], shapes, tip, rms, ang, dt,
+                               first_call_s=first)
         if surface is not None:
             mcmp.contact_force_n = np.where(shapes.valid_mask(), shapes.extras["contact/normal_force_n"][0], np.nan)
             mcmp.contact_force_error_n = (np.abs(mcmp.contact_force_n - ref_force) if ref_force is not None

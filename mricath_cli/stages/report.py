@@ -286,15 +286,19 @@ def _section_compare(r: Report, path: Path) -> None:
     rows = read_compare_summary(path)
     r.h2("Models against the measured shapes (paper Sec. V-C)")
     paper = any(np.isfinite(x["paper_solve_time_s"]) for x in rows)  # only the paper's models on its prototype
+    from .compare import PAPER_TIME_LABEL, TIME_NOTE
+
     r.p("Every model is driven by the measured currents; errors are against the reconstructed shapes in the catheter frame. "
-        "Solve time is this machine's per time index" + ("; the paper's MATLAB inverse-kinematics times are shown for reference."
-                                                         if paper else "."))
+        f"Timings: {TIME_NOTE}." + (" The paper's column is their MATLAB R2015a inverse kinematics on an Intel Core i5 at "
+                                    "3.10 GHz (2015, Sec. V-C): another algorithm on another machine, for reference."
+                                    if paper else ""))
     ci = lambda x, k: f" [{_f(x[k][0])}, {_f(x[k][1])}]" if k in x else ""  # noqa: E731
     r.table(["model", "mean tip error (mm)", "max tip error (mm)", "mean shape RMS (mm)", "mean tip angle (deg)",
-             "solve time / case (ms)"] + (["paper (s)"] if paper else []),
+             "time / case, steady (ms)", "first call (s)"] + ([f"{PAPER_TIME_LABEL} (s)"] if paper else []),
             [[x["model"], _f(x["mean_tip_error_mm"]) + ci(x, "mean_tip_error_ci_mm"),
               _f(x["max_tip_error_mm"]) + ci(x, "max_tip_error_ci_mm"), _f(x["mean_shape_rms_mm"]) + ci(x, "mean_shape_rms_ci_mm"),
-              _f(x["mean_tip_angle_deg"], "{:.2f}"), _f(1e3 * x["solve_time_per_case_s"], "{:.2f}")]
+              _f(x["mean_tip_angle_deg"], "{:.2f}"), _f(1e3 * x["solve_time_per_case_s"], "{:.3f}"),
+              _f(x.get("first_call_s", float("nan")), "{:.3g}")]
              + ([_f(x["paper_solve_time_s"], "{:.3g}")] if paper else []) for x in rows])
     _significance(r, path, rows)
     figs = rows[0]["figures"] if rows else {}
@@ -306,11 +310,14 @@ def _section_compare(r: Report, path: Path) -> None:
                                     + k.rsplit("_t", 1)[-1].lstrip("0").rjust(1, "0")))
     r.headline.append("compare: mean tip error " + ", ".join(f"{x['model']} {x['mean_tip_error_mm']:.2f} mm" for x in rows))
     w = max(len(x["model"]) for x in rows) if rows else 5
-    lines = [f"{'model':{w}s}  mean tip error  max tip error  shape RMS  solve/case" + ("   paper" if paper else "")]
+    lines = [f"{'model':{w}s}  mean tip error  max tip error  shape RMS   time/case  first call"
+             + (f"  {PAPER_TIME_LABEL}" if paper else "")]
     for x in rows:
         ref = f"{x['paper_solve_time_s']:.3g} s" if np.isfinite(x["paper_solve_time_s"]) else "–"
         lines.append(f"{x['model']:{w}s}  {x['mean_tip_error_mm']:11.3f} mm {x['max_tip_error_mm']:10.3f} mm "
-                     f"{x['mean_shape_rms_mm']:7.3f} mm {1e3 * x['solve_time_per_case_s']:7.2f} ms" + (f"  {ref:>7s}" if paper else ""))
+                     f"{x['mean_shape_rms_mm']:7.3f} mm {1e3 * x['solve_time_per_case_s']:8.3f} ms "
+                     f"{x.get('first_call_s', float('nan')):8.3g} s" + (f"  {ref:>7s}" if paper else ""))
+    lines.append(TIME_NOTE)
     r.table_text = "\n".join(lines)
 
 
@@ -350,6 +357,11 @@ def _section_actuate(r: Report, path: Path) -> None:
     if a.eval_labels:
         r.table(["model under these currents", "mean tip distance (mm)", "max (mm)"],
                 [[lab, _f(float(np.nanmean(e))), _f(float(np.nanmax(e)))] for lab, e in zip(a.eval_labels, a.eval_error_mm)])
+    from .actuate import timing_lines
+
+    times = [x.strip().removeprefix("timing: ") for x in timing_lines(a)]
+    if times:
+        r.p("Timings (this machine): " + "; ".join(times) + ".")
     stem = Path(path).with_suffix("")
     for tag, cap in (("fig2", "Tip paths under the computed currents (paper Fig. 2)"),
                      ("fig3_currents", "Coil currents along the path (paper Fig. 3, currents)"),

@@ -1,0 +1,86 @@
+"""Timings that say what they measure (issue 24): the time per case that compare and the report give is the
+median of the steady-state cases' recorded times, the first case left out, and the first call (kernel load or
+compile) is recorded apart. Checked from the recorded timings, never from the clock."""
+
+from __future__ import annotations
+
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import CONFIGS, run_cli
+from mricath_cli.artifacts import ShapeSet, read_compare_summary
+from mricath_cli.stages.compare import PAPER_TIME_LABEL, ModelComparison, steady_median_s
+
+
+def _shapes(solve_times):
+    T = len(solve_times)
+    return ShapeSet(s_mm=np.linspace(0, 1, 3), positions_mm=np.zeros((T, 3, 3)), quaternions_wxyz=np.zeros((T, 3, 4)),
+                    currents_a=np.zeros((T, 1)), coil_names=["c"], model="m", valid=np.ones(T, bool),
+                    solve_time_s=np.asarray(solve_times, float))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_reported_time_is_the_steady_state_median(seed):
+    """Generated per-case times with a slow first case and a sampling overhead: the summary's figure is the
+    median of cases 1..T−1 of (solve + overhead share), whatever the first case took."""
+    rng = np.random.default_rng(seed)
+    T = 2 * int(rng.integers(2, 20))  # even: the median with the first case would differ
+    t = rng.uniform(1e-5, 1e-4, T)
+    t[0] = rng.uniform(0.1, 5.0)  # the first case pays the one-off costs
+    overhead = rng.uniform(0.0, 1e-3)
+    m = ModelComparison("m", "k", _shapes(t), np.zeros(T), np.zeros(T), np.zeros(T), float(t.sum() + overhead),
+                        first_call_s=float(rng.uniform(0.1, 30.0)))
+    case = m.case_times_s()
+    assert np.allclose(case, t + overhead / T, rtol=1e-12) and np.isclose(case.sum(), m.solve_time_s, rtol=1e-12)
+    row = m.summary(np.ones(T, bool))
+    assert row["solve_time_per_case_s"] == np.median(case[1:]) == steady_median_s(case)
+    assert row["solve_time_per_case_s"] != np.median(case) and row["solve_time_per_case_s"] < t[0]
+    assert row["first_call_s"] == m.first_call_s
+    # one case only: its own time
+    one = ModelComparison("m", "k", _shapes(t[:1]), np.zeros(1), np.zeros(1), np.zeros(1), float(t[0]))
+    assert one.summary(np.ones(1, bool))["solve_time_per_case_s"] == pytest.approx(t[0], rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    d = tmp_path_factory.mktemp("timing")
+    for f in ("catheter.yaml", "prb_3r_star_paper.yaml", "currents_demo.csv"):
+        shutil.copy(CONFIGS / f, d / f)
+    (d / "sim.yaml").write_text("catheter: catheter.yaml\nmodel: {type: prb, n: 6}\n"
+                                "actuation: {currents_csv: currents_demo.csv}\noutput: {n_samples: 21}\n")
+    assert run_cli("simulate", d / "sim.yaml", "-o", d / "meas.h5").returncode == 0
+    (d / "cmp.yaml").write_text("catheter: catheter.yaml\nmeasured: meas.h5\nmodels:\n"
+                                "  - {label: 3R, model: {type: prb, n: 3}}\n"
+                                "  - {label: 3R*, model: {type: prb, params: prb_3r_star_paper.yaml}}\n"
+                                "figures: {enabled: false}\nuncertainty: {bootstrap: 100}\n")
+    r = run_cli("compare", d / "cmp.yaml", "-o", d / "cmp.h5")
+    assert r.returncode == 0, r.stderr
+    (d / "rep.yaml").write_text("title: t\ncompare: cmp.h5\n")
+    rr = run_cli("report", d / "rep.yaml", "-o", d / "report.md")
+    assert rr.returncode == 0, rr.stderr
+    return d, r.stdout + r.stderr, rr.stdout + rr.stderr
+
+
+def test_compare_artifact_records_what_the_figure_is(compared):
+    """The artifact's summary time per case equals the median of its recorded per-case times 1..T−1, and the
+    first call is recorded beside it, measured apart (not one of the per-case times)."""
+    d, _, _ = compared
+    rows = read_compare_summary(d / "cmp.h5")
+    with h5py.File(d / "cmp.h5") as h:
+        for k, row in enumerate(rows):
+            case = h[f"models/{k}/case_time_s"][()]
+            solve = h[f"models/{k}/solve_time_s"][()]
+            assert case.shape == (16,) and np.all(case >= solve)  # the solve plus its share of the sampling
+            assert row["solve_time_per_case_s"] == np.median(case[1:])
+            assert np.isfinite(row["first_call_s"]) and row["first_call_s"] > 0
+            assert h["summary/first_call_s"][k] == row["first_call_s"]
+
+
+def test_tables_label_the_figures(compared):
+    d, out, rep = compared
+    for text in (out, rep, (d / "report.md").read_text()):
+        assert "first call" in text and "steady" in text
+        assert PAPER_TIME_LABEL in text  # the paper's column is their MATLAB on their machine
