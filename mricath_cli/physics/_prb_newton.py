@@ -332,15 +332,15 @@ def solve_range(lo, hi, lengths, k, th0, s, fw, fb, tw, tb, mub, bfield, tol, ma
 
 
 @njit(cache=True)
-def solve_packed(geo, mu, n, tol, max_iter, max_step, n_escapes, th0, out):
+def solve_packed(geo, mu, n, tol, max_iter, max_step, n_escapes, th0, th_out, conv, iters, res, mineig, energy, stable,
+                 pending):
     """B cases of one model under currents only, each solved by :func:`newton_case` from θ0 (n, 3): the single
-    compiled entry point of ``equilibrium.solve_cases``'s fast path (few arguments: the numba dispatch checks
-    each one).
+    compiled entry point of ``equilibrium.solve_cases``'s fast path (few inputs: the numba dispatch checks each
+    argument; the outputs are those of :func:`solve_range`, allocated by the caller: cheaper than returning them).
 
     ``geo`` (packed, the same for every case): link lengths (n+1), stiffness (3n), load arc lengths (L), dead
     forces (3L), B0·1e-3 (3). ``mu`` (B, K, 3): the body moments of the first K load points (the coil points;
-    the others carry none). ``out`` (B, 3n + 7): θ (3n), then converged, iterations, residual, min_eig,
-    energy, stable, pending (as in :func:`solve_range`, booleans as 0/1).
+    the others carry none). Returns the number of cases that did not converge.
     """
     B, K = mu.shape[0], mu.shape[1]
     N = 3 * n
@@ -355,11 +355,13 @@ def solve_packed(geo, mu, n, tol, max_iter, max_step, n_escapes, th0, out):
     mub = np.zeros((L, 3))
     ws = workspace(n)
     nws = newton_workspace(n)
+    failed = 0
     for b in range(B):
         for i in range(K):
             for a in range(3):
                 mub[i, a] = mu[b, i, a]
-        ob = out[b]
         c, it, r, lam, en, st, pe = newton_case(lengths, k, th0, s, fw, zero, zero, zero, mub, bf, tol, max_iter,
-                                                max_step, n_escapes, ws, nws, ob[:N].reshape((n, 3)))
-        ob[N], ob[N + 1], ob[N + 2], ob[N + 3], ob[N + 4], ob[N + 5], ob[N + 6] = c, it, r, lam, en, st, pe
+                                                max_step, n_escapes, ws, nws, th_out[b])
+        conv[b], iters[b], res[b], mineig[b], energy[b], stable[b], pending[b] = c, it, r, lam, en, st, pe
+        failed += not c
+    return failed

@@ -599,55 +599,64 @@ def _fast_plan(model: PRBModel, catheter, currents_a, wrenches, theta0) -> _Fast
     """The packed plan of a currents-only solve of one shared model from a shared start, or None (not eligible)."""
     if wrenches is not None or currents_a is None or not catheter.coil_sets:
         return None
-    n = model.n_joints
     L, K = model.lengths_mm, model.stiffness_nmm_per_rad
+    n = K.size // 3
     if L.size != n + 1 or K.size != 3 * n or (theta0 is not None and np.size(theta0) != 3 * n):
         return None
-    key = (L.dtype.str, K.dtype.str, L.tobytes(), K.tobytes())
+    key = (L.tobytes(), K.tobytes())  # by value (float64, PRBModel's): the arrays may be rebuilt or changed
     cache = catheter.__dict__.setdefault("_prb_fast_plans", {})
     plan = cache.get(key)
     if plan is None:
-        from .loads import _sub_layout, pack_loads
-
-        lengths = np.ascontiguousarray(L.reshape(1, n + 1), dtype=np.float64)
-        k = np.ascontiguousarray(K.reshape(1, n, 3), dtype=np.float64)
-        tpl = pack_loads(catheter, 1, np.zeros((1, catheter.n_coils)), None, link_lengths_mm=lengths)
-        plan = _FastPlan()
-        plan.geo = np.concatenate([lengths.ravel(), k.ravel(), tpl.s_mm.ravel(), tpl.f_world.ravel(), tpl.b_field.ravel()])
-        plan.n, plan.lengths, plan.k = n, lengths, k
-        plan.sets, i = [], 0
-        for cs in catheter.coil_sets:
-            plan.sets.append((i, i + len(cs.coils), cs.moment_matrix_amm2_per_a.T))
-            i += len(cs.coils)
-        plan.layout = _sub_layout(catheter)
-        plan.K = len(plan.sets) if plan.layout is None else plan.layout[0].size
+        plan = _new_plan(catheter, L, K, n)
         if len(cache) >= 8:
             cache.clear()  # bounded (clear() is atomic, safe from several threads)
         cache[key] = plan
     return plan
 
 
+def _new_plan(catheter, L, K, n) -> _FastPlan:
+    from .loads import _sub_layout, pack_loads
+
+    lengths = np.ascontiguousarray(L.reshape(1, n + 1), dtype=np.float64)
+    k = np.ascontiguousarray(K.reshape(1, n, 3), dtype=np.float64)
+    tpl = pack_loads(catheter, 1, np.zeros((1, catheter.n_coils)), None, link_lengths_mm=lengths)
+    plan = _FastPlan()
+    plan.geo = np.concatenate([lengths.ravel(), k.ravel(), tpl.s_mm.ravel(), tpl.f_world.ravel(), tpl.b_field.ravel()])
+    plan.n, plan.lengths, plan.k = n, lengths, k
+    plan.sets, i = [], 0
+    for cs in catheter.coil_sets:
+        plan.sets.append((i, i + len(cs.coils), cs.moment_matrix_amm2_per_a.T))
+        i += len(cs.coils)
+    plan.layout = _sub_layout(catheter)
+    plan.K = len(plan.sets) if plan.layout is None else plan.layout[0].size
+    return plan
+
+
 def _fast_moments(plan: _FastPlan, currents_a, batch: int) -> np.ndarray:
     """The coil points' body moments (B, K, 3), by the same numpy operations as :func:`.loads._pack_currents`."""
-    cur = np.asarray(currents_a, dtype=float)
+    cur = currents_a if type(currents_a) is np.ndarray and currents_a.dtype.char == "d" else np.asarray(currents_a, float)
     if cur.shape != (batch, cur.shape[-1]):
         cur = np.broadcast_to(cur, (batch, cur.shape[-1]))
-    if len(plan.sets) == 1 and plan.layout is None:
+    if plan.layout is None and len(plan.sets) == 1:
         a, b, mt = plan.sets[0]
-        return (cur[..., a:b] @ mt)[:, None, :]
+        return (cur[..., a:b] @ mt).reshape(batch, 1, 3)
     mu = np.stack([cur[..., a:b] @ mt for a, b, mt in plan.sets], axis=-2)
     if plan.layout is not None:
         mu = mu[:, plan.layout[0]] * plan.layout[1]
     return np.ascontiguousarray(mu)
 
 
-def _packed_call(plan: _FastPlan, mu, th0, opts: SolverOptions) -> np.ndarray:
+def _packed_call(plan: _FastPlan, mu, th0, opts: SolverOptions):
+    """Solve with :func:`._prb_newton.solve_packed`: θ, converged, iterations, residual, min_eig, energy, stable,
+    pending (as :func:`_newton_compiled`)."""
     from ._prb_newton import solve_packed
 
-    out = np.empty((mu.shape[0], 3 * plan.n + 7))
-    solve_packed(plan.geo, mu, plan.n, float(opts.tol_residual_nmm), int(opts.max_iter), float(opts.max_step_rad),
-                 int(opts.saddle_escapes), th0, out)
-    return out
+    B = mu.shape[0]
+    out = (np.empty((B, plan.n, 3)), np.empty(B, np.bool_), np.empty(B, np.int64), np.empty(B), np.empty(B),
+           np.empty(B), np.empty(B, np.bool_), np.empty(B, np.bool_))
+    failed = solve_packed(plan.geo, mu, plan.n, float(opts.tol_residual_nmm), int(opts.max_iter),
+                          float(opts.max_step_rad), int(opts.saddle_escapes), th0, *out)
+    return out, failed
 
 
 def _solve_packed(plan: _FastPlan, catheter, currents_a, theta0, opts: SolverOptions, batch: int, t0: float):
@@ -655,8 +664,8 @@ def _solve_packed(plan: _FastPlan, catheter, currents_a, theta0, opts: SolverOpt
     the same results); None when a case did not converge (the caller then takes the path with the restarts)."""
     n = plan.n
     th0 = np.zeros((n, 3)) if theta0 is None else np.ascontiguousarray(np.reshape(theta0, (n, 3)), dtype=np.float64)
-    out = _packed_call(plan, _fast_moments(plan, currents_a, batch), th0, opts)
-    if not np.all(out[:, 3 * n] != 0.0):
+    out, failed = _packed_call(plan, _fast_moments(plan, currents_a, batch), th0, opts)
+    if failed:
         return None
     return _packed_result(plan, out, catheter, currents_a, batch, t0, np.zeros(batch, np.int64))
 
@@ -669,50 +678,48 @@ def _trajectory_packed(plan: _FastPlan, catheter, currents_a, theta0, opts: Solv
 
     t0 = time.perf_counter()
     n = plan.n
-    N = 3 * n
     mu = _fast_moments(plan, currents_a, batch)  # the coil moments of the whole batch, as pack_loads packs them
     th = np.zeros((n, 3)) if theta0 is None else np.asarray(theta0, float).reshape(-1, n, 3)[0].copy()
-    out, times, restarts, loads = np.empty((batch, N + 7)), np.empty(batch), np.zeros(batch, np.int64), None
+    out = (np.empty((batch, n, 3)), np.empty(batch, np.bool_), np.empty(batch, np.int64), np.empty(batch),
+           np.empty(batch), np.empty(batch), np.empty(batch, np.bool_), np.empty(batch, np.bool_))
+    times, restarts, loads = np.empty(batch), np.zeros(batch, np.int64), None
     for b in range(batch):
         tb = time.perf_counter()
-        o = _packed_call(plan, mu[b:b + 1], th, opts)[0]
-        if o[N] == 0.0:
+        o, failed = _packed_call(plan, mu[b:b + 1], th, opts)
+        if failed:
             if loads is None:
                 loads = pack_loads(catheter, batch, currents_a, None,
                                    link_lengths_mm=np.broadcast_to(plan.lengths, (batch, n + 1)))
             r = solve_equilibrium(PRBModel(plan.lengths, plan.k), loads.take(slice(b, b + 1)), th[None], opts)
-            o[:N], o[N:] = r.theta.ravel(), (r.converged[0], r.iterations[0], r.residual[0], r.min_eig[0], r.energy[0],
-                                             r.stable[0], False)
+            o = (r.theta, r.converged, r.iterations, r.residual, r.min_eig, r.energy, r.stable, np.zeros(1, bool))
             restarts[b] = r.restarts[0]
-        out[b] = o
+        for dst, src in zip(out, o):
+            dst[b] = src[0]
         times[b] = time.perf_counter() - tb
-        if o[N] != 0.0:
-            th = o[:N].reshape(n, 3).copy()
+        if o[1][0]:
+            th = o[0][0].copy()
     res = _packed_result(plan, out, catheter, currents_a, batch, t0, restarts)
     res.case_time_s = times
     return res
 
 
-def _packed_result(plan: _FastPlan, out: np.ndarray, catheter, currents_a, batch: int, t0: float, restarts):
-    """The :class:`EquilibriumResult` of the rows of :func:`._prb_newton.solve_packed` (min_eig deferred)."""
-    N = 3 * plan.n
-    theta = out[:, :N].reshape(batch, plan.n, 3).copy()
-    mineig, pending = out[:, N + 3].copy(), out[:, N + 6] != 0.0
-    res = EquilibriumResult(theta, out[:, N] != 0.0, out[:, N + 1].astype(np.int64), out[:, N + 2].copy(), mineig,
-                            out[:, N + 4].copy(), restarts, out[:, N + 5] != 0.0, time.perf_counter() - t0)
-    if pending.any():
-        def fill():
-            from .loads import pack_loads
+def _packed_result(plan: _FastPlan, out, catheter, currents_a, batch: int, t0: float, restarts):
+    """The :class:`EquilibriumResult` of :func:`_packed_call`'s outputs (min_eig of the pending cases deferred)."""
+    theta, conv, iters, res_, mineig, energy, stable, pending = out
+    res = EquilibriumResult(theta, conv, iters, res_, mineig, energy, restarts, stable, time.perf_counter() - t0)
 
-            pi = np.flatnonzero(pending)
-            lengths = np.broadcast_to(plan.lengths, (batch, N // 3 + 1))
+    def fill():
+        from .loads import pack_loads
+
+        pi = np.flatnonzero(pending)
+        if pi.size:
+            n = plan.n
+            lengths = np.broadcast_to(plan.lengths, (batch, n + 1))
             loads = pack_loads(catheter, batch, currents_a, None, link_lengths_mm=lengths)
-            mineig[pi] = _min_eig_at(lengths[pi], np.broadcast_to(plan.k, (batch, N // 3, 3))[pi], loads.take(pi),
-                                     theta[pi])
-            return mineig
+            mineig[pi] = _min_eig_at(lengths[pi], np.broadcast_to(plan.k, (batch, n, 3))[pi], loads.take(pi), theta[pi])
+        return mineig
 
-        res.defer_min_eig(fill)
-    return res
+    return res.defer_min_eig(fill)
 
 
 _solve_compiled_limited = single_threaded(_solve_compiled)  # the parallel ranges: one BLAS thread each
