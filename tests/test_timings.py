@@ -84,3 +84,27 @@ def test_tables_label_the_figures(compared):
     for text in (out, rep, (d / "report.md").read_text()):
         assert "first call" in text and "steady" in text
         assert PAPER_TIME_LABEL in text  # the paper's column is their MATLAB on their machine
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_actuate_timing_lines_give_steady_medians_and_first_calls(seed):
+    """actuate's summary (and the report's) per point and per case: the median of the recorded times without the
+    first, and the first call recorded apart."""
+    import re
+    from types import SimpleNamespace
+
+    from mricath_cli.stages.actuate import timing_lines
+
+    rng = np.random.default_rng(seed)
+    T = 2 * int(rng.integers(2, 10))
+    inv = rng.uniform(1e-4, 1e-3, T)
+    ev = rng.uniform(1e-5, 1e-4, (2, T))
+    inv[0], ev[:, 0] = 3.0, 2.0  # the first point / case pays the one-off costs
+    a = SimpleNamespace(model="3R", solve_time_s=inv, first_call_s=4.5, eval_labels=["rod", "3R*"],
+                        eval_solve_time_s=ev, eval_first_call_s=np.array([7.25, 0.125]))
+    lines = timing_lines(a)
+    ms = [float(re.search(r"([0-9.]+) ms per", x).group(1)) for x in lines]
+    firsts = [float(re.search(r"first call ([0-9.]+) s", x).group(1)) for x in lines]
+    expect = [np.median(inv[1:]), np.median(ev[0, 1:]), np.median(ev[1, 1:])]
+    assert np.allclose(ms, 1e3 * np.array(expect), rtol=0, atol=6e-4)  # printed to 1 µs
+    assert firsts == [4.5, 7.25, 0.125]

@@ -90,9 +90,20 @@ def _setup():
     return cfg.to_physics()
 
 
-def _per_case_median(fn, cases, repeat: int) -> float:
-    """Median over cases of each case's median time (s)."""
-    return statistics.median(median_time(lambda c=c: fn(c), repeat=repeat, warmup=1) for c in cases)
+def _interleaved_medians(fns, cases, repeat: int) -> list[float]:
+    """Per function: the median over cases of each case's median time (s), the functions timed in turn on each
+    case and repetition, so that a shared machine's load changes touch all of them alike."""
+    for fn, cs in zip(fns, cases):
+        for c in cs:
+            fn(c)
+    ts = [[[] for _ in cs] for cs in cases]
+    for _ in range(repeat):
+        for i in range(len(cases[0])):
+            for f, (fn, cs) in enumerate(zip(fns, cases)):
+                t0 = time.perf_counter()
+                fn(cs[i])
+                ts[f][i].append(time.perf_counter() - t0)
+    return [statistics.median(statistics.median(t) for t in per) for per in ts]
 
 
 def _single_rows(cath, n: int, currents, quick: bool, naive: bool) -> list[str]:
@@ -126,14 +137,15 @@ def _single_rows(cath, n: int, currents, quick: bool, naive: bool) -> list[str]:
     ok = [i for i, it in enumerate(yit) if it >= 0]
     ydth = max(np.abs(yth[i] - sols[i].theta[0]).max() for i in ok)
     assert ydth <= TOL_AGREE_RAD, f"{n}R: the yardstick's equilibria differ from the solver's by {ydth:.1e} rad"
-    yard = _per_case_median(lambda a: _yardstick(*a, opts.tol_residual_nmm, opts.max_iter, opts.max_step_rad,
-                                                 np.zeros((n, 3))), [args[i] for i in ok], rep)
-    ours = _per_case_median(lambda u: solve_cases(model, cath, u), [cases[i] for i in ok], rep)  # the same cases
     from ..physics._threads import single_threaded
 
     limited = single_threaded(solve_cases)
-    lim = _per_case_median(lambda u: limited(model, cath, u), [cases[i] for i in ok], rep)
-    lines = [row(f"{n}R single solve, public API (solve_cases), currents only", f"{1e6 * ours:.1f} µs",
+    yard, ours, lim = _interleaved_medians(  # the same cases, timed in turn
+        [lambda a: _yardstick(*a, opts.tol_residual_nmm, opts.max_iter, opts.max_step_rad, np.zeros((n, 3))),
+         lambda u: solve_cases(model, cath, u), lambda u: limited(model, cath, u)],
+        [[args[i] for i in ok], [cases[i] for i in ok], [cases[i] for i in ok]], rep)
+    lines = [row(f"{n}R single solve, public API (solve_cases: one compiled entry, packed arguments), currents only",
+                 f"{1e6 * ours:.1f} µs",
                  "≤ 2× yardstick", f"{ours / yard:.2f}× yardstick ({1e6 * yard:.1f} µs)", ours <= 2 * yard)]
     lines.append(f"    a single compiled solve skips the BLAS thread limit (it makes no BLAS call worth a thread); with "
                  f"the limit around it (_threads.single_threaded, BLAS here at its own thread count) it would take "

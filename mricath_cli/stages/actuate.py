@@ -268,9 +268,7 @@ def _first_forward_call(model_cfg: ModelConfig, catheter: Catheter, wrenches, eq
     fwd = make_forward(model_cfg, catheter, wrenches, eq, fd_step_a, source)
     u = np.zeros(catheter.n_coils) if u0 is None else np.asarray(u0, float).reshape(-1)
     t0 = time.perf_counter()
-    pt = fwd.solve(u, None, True)
-    if pt.converged and isinstance(fwd, PRBForward):
-        fwd.jacobian(u, pt)
+    fwd.solve(u, None, True)  # the tip and dx/du
     return time.perf_counter() - t0
 
 
