@@ -39,15 +39,24 @@ $(OUTDIR)/shapes_measured.h5 $(OUTDIR)/rig.h5 &: $(RECON_DEPS)
 	@mkdir -p $(OUTDIR)
 	$(MRICATH) reconstruct $(RECON_CFG) -o $(OUTDIR)/shapes_measured.h5 --rig-out $(OUTDIR)/rig.h5
 
+# --- the compiled kernels (issue 24): numba compiles them on a machine's first run and caches them; the PRB and
+# the rod groups compile side by side here (two processes), so a fresh clone's first run waits for the longer one
+KERNELS := $(OUTDIR)/.kernels
+$(KERNELS): $(CODE) $(STAMP)
+	@mkdir -p $(OUTDIR)
+	@$(BIN)/python -m mricath_cli.bench.prb --warm prb & p=$$!; $(BIN)/python -m mricath_cli.bench.prb --warm rod; \
+	  r=$$?; wait $$p && test $$r -eq 0
+	@touch $@
+
 # --- identify (issue 16): E, G, curvature and the B0 direction from the measured shapes, with intervals ---
-$(OUTDIR)/identified.h5 $(OUTDIR)/identified_catheter.yaml &: $(IDENTIFY_CFG) configs/synth.yaml $(OUTDIR)/shapes_measured.h5 $(COMMON_DEPS)
+$(OUTDIR)/identified.h5 $(OUTDIR)/identified_catheter.yaml &: $(IDENTIFY_CFG) configs/synth.yaml $(OUTDIR)/shapes_measured.h5 $(COMMON_DEPS) | $(KERNELS)
 	$(MRICATH) identify $(IDENTIFY_CFG) -o $(OUTDIR)/identified.h5 --set measured=$(OUTDIR)/shapes_measured.h5
 
 # --- calibrate (issue 6): PSO of the PRB parameters against the rod under Table I ---
 CALIB_DEPS := configs/loads/table1.yaml configs/prb_3r_star_paper.yaml $(COMMON_DEPS)
 calibration: $(OUTDIR)/params_3r.h5 $(OUTDIR)/params_6r.h5 $(OUTDIR)/params_9r.h5
 
-$(OUTDIR)/params_3r.h5 $(OUTDIR)/params_3r.yaml &: $(CALIB_CFG) $(CALIB_DEPS)
+$(OUTDIR)/params_3r.h5 $(OUTDIR)/params_3r.yaml &: $(CALIB_CFG) $(CALIB_DEPS) | $(KERNELS)
 	@mkdir -p $(OUTDIR)
 	$(MRICATH) calibrate $(CALIB_CFG) -o $(OUTDIR)/params_3r.h5 $(FIGFMT)
 

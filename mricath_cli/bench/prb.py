@@ -235,17 +235,11 @@ COMPILE_TARGET_S = 15.0
 """Issue 24: the kernels' compile on a machine's first run (a fresh numba cache), at most this long."""
 
 
-def compile_probe() -> dict:
-    """In this process: the first call of every compiled physics kernel a demo stage uses (wall and CPU s per
-    group): the PRB (single solves, trajectories, batches with restarts, min_eig on demand, frames) and the rod
-    (one solve, sampled). Run by :func:`first_run_rows` in a subprocess with a fresh or a filled cache."""
-    out = {}
-
-    def timed(name, fn):
-        w, c = time.perf_counter(), time.process_time()
-        fn()
-        out[name] = (time.perf_counter() - w, time.process_time() - c)
-
+def compile_probe(groups=("prb", "rod")) -> dict:
+    """In this process: the first call of every compiled physics kernel a demo stage uses, per group (wall s,
+    CPU s): ``prb`` (single solves, trajectories, batches of per-case models, min_eig on demand, frames) and
+    ``rod`` (one solve, sampled). Run by :func:`first_run_rows` in subprocesses, and by ``make demo`` (``python -m
+    mricath_cli.bench.prb --warm GROUP``) to fill the cache with the two groups side by side."""
     cath = _setup()
 
     def prb():
@@ -264,39 +258,62 @@ def compile_probe() -> dict:
 
         solve_rod(cath, np.full((1, cath.n_coils), 0.05), None, np.linspace(0.0, cath.length_mm, 5), RodParams())
 
-    timed("prb", prb)
-    timed("rod", rod)
+    out = {}
+    for name in groups:
+        w, c = time.perf_counter(), time.process_time()
+        {"prb": prb, "rod": rod}[name]()
+        out[name] = (time.perf_counter() - w, time.process_time() - c)
     return out
 
 
-def first_run_rows(quick: bool) -> list[str]:
-    """The kernels' compile time on a machine's first run: :func:`compile_probe` in a subprocess with a fresh
-    NUMBA_CACHE_DIR, then again on the filled cache (the per-process cache load)."""
-    import json
-    import os
-    import shutil
+def _probe(groups, env):
+    """:func:`compile_probe` of ``groups`` in a subprocess (a Popen; its last stdout line is the JSON result)."""
     import subprocess
     import sys
+
+    code = f"import json; from mricath_cli.bench.prb import compile_probe; print(json.dumps(compile_probe({groups!r})))"
+    return subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True)
+
+
+def _probe_result(p) -> dict:
+    import json
+
+    out, _ = p.communicate()
+    if p.returncode:
+        raise RuntimeError(f"the compile probe failed (exit {p.returncode})")
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def first_run_rows(quick: bool) -> list[str]:
+    """The kernels' compile on a machine's first run: :func:`compile_probe` in subprocesses with a fresh
+    NUMBA_CACHE_DIR, the PRB and the rod groups side by side (as ``make demo`` fills the cache), then one process
+    on the filled cache (the per-process cache load: the stages' "first call")."""
+    import os
+    import shutil
     import tempfile
 
     cache = tempfile.mkdtemp(prefix="mricath-numba-")
     env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-    code = "import json; from mricath_cli.bench.prb import compile_probe; print(json.dumps(compile_probe()))"
     try:
-        runs = []
-        for _ in range(2):  # fresh cache, then the cache it filled
-            p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-            runs.append(json.loads(p.stdout.strip().splitlines()[-1]))
+        t0 = time.perf_counter()
+        procs = [_probe((g,), env) for g in ("prb", "rod")]
+        fresh = {}
+        for p in procs:
+            fresh.update(_probe_result(p))
+        pair_wall = time.perf_counter() - t0
+        warm = _probe_result(_probe(("prb", "rod"), env))
     finally:
         shutil.rmtree(cache, ignore_errors=True)
-    (fresh, warm) = runs
-    wall = sum(v[0] for v in fresh.values())
     cpu = sum(v[1] for v in fresh.values())
-    parts = ", ".join(f"{k} {v[0]:.1f} s wall / {v[1]:.1f} s CPU" for k, v in fresh.items())
-    return [row("first run: compile of the physics kernels (fresh NUMBA_CACHE_DIR, a subprocess)", f"{cpu:.1f} s CPU",
-                f"≤ {COMPILE_TARGET_S:g} s", f"{wall:.1f} s wall on this (shared) machine", cpu <= COMPILE_TARGET_S),
-            f"    {parts}; later processes load the cache: " + ", ".join(f"{k} {v[0]:.2f} s" for k, v in warm.items())
-            + " (the 'first call' the stages report)"]
+    side = max(v[1] for v in fresh.values())
+    parts = ", ".join(f"{k} {v[1]:.1f} s CPU ({v[0]:.1f} s wall)" for k, v in fresh.items())
+    return [row("first run: compile of the physics kernels, one after the other (fresh NUMBA_CACHE_DIR, subprocesses)",
+                f"{cpu:.1f} s CPU", f"≤ {COMPILE_TARGET_S:g} s", f"{parts}", cpu <= COMPILE_TARGET_S),
+            row("first run as make demo fills the cache: the PRB and rod groups side by side (2 cores)",
+                f"{side:.1f} s CPU (longest)", f"≤ {COMPILE_TARGET_S:g} s",
+                f"{pair_wall:.1f} s wall on this shared machine", side <= COMPILE_TARGET_S),
+            "    CPU time: the compile is single-threaded, so on an idle core its wall time; later processes load the "
+            "cache: " + ", ".join(f"{k} {v[0]:.2f} s" for k, v in warm.items()) + " (the stages' 'first call')"]
 
 
 def run(quick: bool) -> list[str]:
@@ -314,3 +331,10 @@ def run(quick: bool) -> list[str]:
     lines += _crossover(cath, rng, quick)
     lines += first_run_rows(quick)
     return lines
+
+
+if __name__ == "__main__":  # python -m mricath_cli.bench.prb --warm prb|rod: fill numba's cache (make demo)
+    import sys
+
+    if sys.argv[1:2] == ["--warm"]:
+        compile_probe(tuple(sys.argv[2:]) or ("prb", "rod"))

@@ -283,7 +283,7 @@ def timing_lines(a: ActuateSet) -> list[str]:
                    f"first call {a.first_call_s:.3g} s (once per process: kernel load, or compile on a machine's first run)")
     first = a.eval_first_call_s if a.eval_first_call_s is not None else np.full(len(a.eval_labels), np.nan)
     for lab, t, f in zip(a.eval_labels, [] if a.eval_solve_time_s is None else a.eval_solve_time_s, first):
-        out.append(f"  timing: {lab} {1e3 * steady_median_s(t):.3f} ms per case under these currents (median, steady "
+        out.append(f"  timing: {lab} {1e3 * steady_median_s(t):.3f} ms per case under these currents (the solve; median, steady "
                    f"state, the first case left out); first call {f:.3g} s")
     return out
 
