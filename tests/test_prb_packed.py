@@ -109,3 +109,14 @@ def test_packed_trajectory_equals_the_existing_trajectory(catheter, seed):
     b = eq._solve_cases_numpy(model, cath, cur, None, opts, True, None, T)
     _same(a, b)
     assert a.case_time_s.shape == (T,) and np.all(a.case_time_s >= 0)
+
+
+def test_wrong_current_columns_raise_as_before(catheter, rng):
+    model = PRBModel.uniform(catheter.tube, 3)
+    bad = rng.uniform(-0.1, 0.1, (2, catheter.n_coils + 1))
+    with pytest.raises(ValueError):
+        _existing(model, catheter, bad)
+    with pytest.raises(ValueError):
+        solve_cases(model, catheter, bad)
+    with pytest.raises(ValueError):
+        solve_cases(model, catheter, bad, warm_start=True)

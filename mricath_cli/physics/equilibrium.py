@@ -592,7 +592,7 @@ class _FastPlan:
     catheter (immutable): ``geo`` (the packed link lengths, stiffness, load arc lengths, dead forces and B0), the
     coil moment matrices (the sets of :func:`.loads._pack_currents`) and the sub-point layout."""
 
-    __slots__ = ("geo", "n", "K", "sets", "layout", "lengths", "k")
+    __slots__ = ("geo", "n", "K", "sets", "layout", "lengths", "k", "n_coils")
 
 
 def _fast_plan(model: PRBModel, catheter, currents_a, wrenches, theta0) -> _FastPlan | None:
@@ -622,7 +622,7 @@ def _new_plan(catheter, L, K, n) -> _FastPlan:
     tpl = pack_loads(catheter, 1, np.zeros((1, catheter.n_coils)), None, link_lengths_mm=lengths)
     plan = _FastPlan()
     plan.geo = np.concatenate([lengths.ravel(), k.ravel(), tpl.s_mm.ravel(), tpl.f_world.ravel(), tpl.b_field.ravel()])
-    plan.n, plan.lengths, plan.k = n, lengths, k
+    plan.n, plan.lengths, plan.k, plan.n_coils = n, lengths, k, catheter.n_coils
     plan.sets, i = [], 0
     for cs in catheter.coil_sets:
         plan.sets.append((i, i + len(cs.coils), cs.moment_matrix_amm2_per_a.T))
@@ -635,8 +635,8 @@ def _new_plan(catheter, L, K, n) -> _FastPlan:
 def _fast_moments(plan: _FastPlan, currents_a, batch: int) -> np.ndarray:
     """The coil points' body moments (B, K, 3), by the same numpy operations as :func:`.loads._pack_currents`."""
     cur = currents_a if type(currents_a) is np.ndarray and currents_a.dtype.char == "d" else np.asarray(currents_a, float)
-    if cur.shape != (batch, cur.shape[-1]):
-        cur = np.broadcast_to(cur, (batch, cur.shape[-1]))
+    if cur.shape != (batch, plan.n_coils):
+        cur = np.broadcast_to(cur, (batch, plan.n_coils))  # as pack_loads: a wrong column count raises
     if plan.layout is None and len(plan.sets) == 1:
         a, b, mt = plan.sets[0]
         return (cur[..., a:b] @ mt).reshape(batch, 1, 3)
