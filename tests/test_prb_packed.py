@@ -40,12 +40,14 @@ def _random_model(cath, rng):
     return model
 
 
-def _same(a, b, tol=1e-15):
+def _same(a, b, tol=1e-14):
+    """The same solve: θ to round-off (identical here; the existing path's coil moments come from a BLAS matmul,
+    which may fuse multiply-adds where the kernel's loop does not), the same iterations and flags."""
     assert np.abs(a.theta - b.theta).max() <= tol
     for f in FIELDS:
         assert np.array_equal(getattr(a, f), getattr(b, f)), f
     for f in ("residual", "energy", "min_eig"):
-        assert np.allclose(getattr(a, f), getattr(b, f), rtol=0, atol=1e-15, equal_nan=True), f
+        assert np.allclose(getattr(a, f), getattr(b, f), rtol=1e-12, atol=1e-15, equal_nan=True), f
 
 
 def _existing(model, cath, cur, theta0=None, opts=None):

@@ -332,25 +332,28 @@ def solve_range(lo, hi, lengths, k, th0, s, fw, fb, tw, tb, mub, bfield, tol, ma
 
 
 @njit(cache=True)
-def solve_packed(geo, mu, n, tol, max_iter, max_step, n_escapes, th0, th_out, conv, iters, res, mineig, energy, stable,
-                 pending):
+def solve_packed(geo, cur, n, tol, max_iter, max_step, n_escapes, th0, th_out, iters, fout, bout):
     """B cases of one model under currents only, each solved by :func:`newton_case` from θ0 (n, 3): the single
-    compiled entry point of ``equilibrium.solve_cases``'s fast path (few inputs: the numba dispatch checks each
-    argument; the outputs are those of :func:`solve_range`, allocated by the caller: cheaper than returning them).
+    compiled entry point of ``equilibrium.solve_cases``'s fast path (few arguments: the numba dispatch checks each
+    one; the outputs allocated by the caller, cheaper than returning them).
 
-    ``geo`` (packed, the same for every case): link lengths (n+1), stiffness (3n), load arc lengths (L), dead
-    forces (3L), B0·1e-3 (3). ``mu`` (B, K, 3): the body moments of the first K load points (the coil points;
-    the others carry none). Returns the number of cases that did not converge.
+    ``geo`` (packed, the same for every case): K, L (the numbers of coil points and of load points), link lengths
+    (n+1), stiffness (3n), load arc lengths (L), dead forces (3L), B0·1e-3 (3), then each coil point's moment
+    matrix (K, n_coils, 3): its body moment is ``cur[b] @ M_k`` (the first K load points; the others carry none).
+    ``cur`` (B, n_coils) currents. Outputs per case b: θ ``th_out[b]``, ``iters[b]``, residual, min_eig, energy in
+    ``fout[:, b]``, converged, stable, pending in ``bout[:, b]`` (as :func:`solve_range`). Returns the number of
+    cases that did not converge.
     """
-    B, K = mu.shape[0], mu.shape[1]
+    B, nc = cur.shape[0], cur.shape[1]
+    K, L = int(geo[0]), int(geo[1])
     N = 3 * n
-    L = (geo.shape[0] - 4 * n - 4) // 4
-    lengths = geo[:n + 1]
-    k = geo[n + 1:N + n + 1].reshape((n, 3))
-    o = N + n + 1
+    lengths = geo[2:n + 3]
+    k = geo[n + 3:N + n + 3].reshape((n, 3))
+    o = N + n + 3
     s = geo[o:o + L]
     fw = geo[o + L:o + 4 * L].reshape((L, 3))
     bf = geo[o + 4 * L:o + 4 * L + 3]
+    Mk = geo[o + 4 * L + 3:o + 4 * L + 3 + 3 * K * nc].reshape((K, nc, 3))
     zero = np.zeros((L, 3))
     mub = np.zeros((L, 3))
     ws = workspace(n)
@@ -359,9 +362,12 @@ def solve_packed(geo, mu, n, tol, max_iter, max_step, n_escapes, th0, th_out, co
     for b in range(B):
         for i in range(K):
             for a in range(3):
-                mub[i, a] = mu[b, i, a]
-        c, it, r, lam, en, st, pe = newton_case(lengths, k, th0, s, fw, zero, zero, zero, mub, bf, tol, max_iter,
-                                                max_step, n_escapes, ws, nws, th_out[b])
-        conv[b], iters[b], res[b], mineig[b], energy[b], stable[b], pending[b] = c, it, r, lam, en, st, pe
-        failed += not c
+                acc = 0.0
+                for c in range(nc):
+                    acc += cur[b, c] * Mk[i, c, a]
+                mub[i, a] = acc
+        c_, it, r, lam, en, st, pe = newton_case(lengths, k, th0, s, fw, zero, zero, zero, mub, bf, tol, max_iter,
+                                                 max_step, n_escapes, ws, nws, th_out[b])
+        iters[b], fout[0, b], fout[1, b], fout[2, b], bout[0, b], bout[1, b], bout[2, b] = it, r, lam, en, c_, st, pe
+        failed += not c_
     return failed

@@ -559,7 +559,7 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
     down and back costs 3–35 µs, as much as the 3R solve itself.
     """
     t0 = time.perf_counter()
-    opts = options or SolverOptions()
+    opts = options or _DEFAULT_OPTIONS
     if batch is None:
         batch = (np.shape(currents_a)[0] if currents_a is not None else wrenches.batch if wrenches is not None
                  else max(1, int(np.prod(model.batch_shape))))
@@ -578,6 +578,9 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
     return _solve_cases_numpy(model, catheter, currents_a, wrenches, opts, warm_start, theta0, batch)
 
 
+_DEFAULT_OPTIONS = SolverOptions()  # only read
+
+
 def _solve_compiled(model, catheter, currents_a, wrenches, theta0, opts: SolverOptions, batch: int, t0: float):
     from .loads import pack_loads
 
@@ -589,10 +592,10 @@ def _solve_compiled(model, catheter, currents_a, wrenches, theta0, opts: SolverO
 # ---- the fast path: one compiled entry point with packed arguments (issue 24) ------------------------------
 class _FastPlan:
     """What :func:`._prb_newton.solve_packed` needs of a shared model on a catheter, packed once and kept on the
-    catheter (immutable): ``geo`` (the packed link lengths, stiffness, load arc lengths, dead forces and B0), the
-    coil moment matrices (the sets of :func:`.loads._pack_currents`) and the sub-point layout."""
+    catheter (immutable): ``geo`` (the packed link lengths, stiffness, load arc lengths, dead forces, B0 and the coil
+    points' moment matrices: the coil sets and sub-points of :func:`.loads._pack_currents`)."""
 
-    __slots__ = ("geo", "n", "K", "sets", "layout", "lengths", "k", "n_coils")
+    __slots__ = ("geo", "n", "lengths", "k", "n_coils", "straight")
 
 
 def _fast_plan(model: PRBModel, catheter, currents_a, wrenches, theta0) -> _FastPlan | None:
@@ -621,50 +624,50 @@ def _new_plan(catheter, L, K, n) -> _FastPlan:
     k = np.ascontiguousarray(K.reshape(1, n, 3), dtype=np.float64)
     tpl = pack_loads(catheter, 1, np.zeros((1, catheter.n_coils)), None, link_lengths_mm=lengths)
     plan = _FastPlan()
-    plan.geo = np.concatenate([lengths.ravel(), k.ravel(), tpl.s_mm.ravel(), tpl.f_world.ravel(), tpl.b_field.ravel()])
     plan.n, plan.lengths, plan.k, plan.n_coils = n, lengths, k, catheter.n_coils
-    plan.sets, i = [], 0
+    plan.straight = np.zeros((n, 3))  # θ0 of a cold start, only read (writable: read-only is another numba type)
+    # each coil point's moment matrix M_k (n_coils, 3): its body moment is currents @ M_k (loads._pack_currents)
+    sets, i = [], 0
     for cs in catheter.coil_sets:
-        plan.sets.append((i, i + len(cs.coils), cs.moment_matrix_amm2_per_a.T))
+        sets.append((i, i + len(cs.coils), cs.moment_matrix_amm2_per_a.T))
         i += len(cs.coils)
-    plan.layout = _sub_layout(catheter)
-    plan.K = len(plan.sets) if plan.layout is None else plan.layout[0].size
+    layout = _sub_layout(catheter)
+    idx, w = (np.arange(len(sets)), np.ones(len(sets))) if layout is None else (layout[0], layout[1].ravel())
+    M = np.zeros((idx.size, catheter.n_coils, 3))
+    for j, (si, wj) in enumerate(zip(idx, w)):
+        a, b, mt = sets[si]
+        M[j, a:b] = mt * wj
+    plan.geo = np.concatenate([[idx.size, tpl.s_mm.shape[1]], lengths.ravel(), k.ravel(), tpl.s_mm.ravel(),
+                               tpl.f_world.ravel(), tpl.b_field.ravel(), M.ravel()])
     return plan
 
 
-def _fast_moments(plan: _FastPlan, currents_a, batch: int) -> np.ndarray:
-    """The coil points' body moments (B, K, 3), by the same numpy operations as :func:`.loads._pack_currents`."""
+def _currents(plan: _FastPlan, currents_a, batch: int) -> np.ndarray:
+    """The currents (B, n_coils), C-contiguous float64 (broadcast as pack_loads does: a wrong column count raises)."""
     cur = currents_a if type(currents_a) is np.ndarray and currents_a.dtype.char == "d" else np.asarray(currents_a, float)
     if cur.shape != (batch, plan.n_coils):
-        cur = np.broadcast_to(cur, (batch, plan.n_coils))  # as pack_loads: a wrong column count raises
-    if plan.layout is None and len(plan.sets) == 1:
-        a, b, mt = plan.sets[0]
-        return (cur[..., a:b] @ mt).reshape(batch, 1, 3)
-    mu = np.stack([cur[..., a:b] @ mt for a, b, mt in plan.sets], axis=-2)
-    if plan.layout is not None:
-        mu = mu[:, plan.layout[0]] * plan.layout[1]
-    return np.ascontiguousarray(mu)
+        cur = np.broadcast_to(cur, (batch, plan.n_coils))
+    return cur if cur.flags.c_contiguous else np.ascontiguousarray(cur)
 
 
-def _packed_call(plan: _FastPlan, mu, th0, opts: SolverOptions):
+def _packed_call(plan: _FastPlan, cur, th0, opts: SolverOptions):
     """Solve with :func:`._prb_newton.solve_packed`: θ, converged, iterations, residual, min_eig, energy, stable,
     pending (as :func:`_newton_compiled`)."""
     from ._prb_newton import solve_packed
 
-    B = mu.shape[0]
-    out = (np.empty((B, plan.n, 3)), np.empty(B, np.bool_), np.empty(B, np.int64), np.empty(B), np.empty(B),
-           np.empty(B), np.empty(B, np.bool_), np.empty(B, np.bool_))
-    failed = solve_packed(plan.geo, mu, plan.n, float(opts.tol_residual_nmm), int(opts.max_iter),
-                          float(opts.max_step_rad), int(opts.saddle_escapes), th0, *out)
-    return out, failed
+    B = cur.shape[0]
+    th, iters, f, b = np.empty((B, plan.n, 3)), np.empty(B, np.int64), np.empty((3, B)), np.empty((3, B), np.bool_)
+    failed = solve_packed(plan.geo, cur, plan.n, float(opts.tol_residual_nmm), int(opts.max_iter),
+                          float(opts.max_step_rad), int(opts.saddle_escapes), th0, th, iters, f, b)
+    return (th, b[0], iters, f[0], f[1], f[2], b[1], b[2]), failed  # rows of two arrays: fewer allocations
 
 
 def _solve_packed(plan: _FastPlan, catheter, currents_a, theta0, opts: SolverOptions, batch: int, t0: float):
     """:func:`_solve_compiled` through :func:`._prb_newton.solve_packed` (the same Newton on the same arrays, so
     the same results); None when a case did not converge (the caller then takes the path with the restarts)."""
     n = plan.n
-    th0 = np.zeros((n, 3)) if theta0 is None else np.ascontiguousarray(np.reshape(theta0, (n, 3)), dtype=np.float64)
-    out, failed = _packed_call(plan, _fast_moments(plan, currents_a, batch), th0, opts)
+    th0 = plan.straight if theta0 is None else np.ascontiguousarray(np.reshape(theta0, (n, 3)), dtype=np.float64)
+    out, failed = _packed_call(plan, _currents(plan, currents_a, batch), th0, opts)
     if failed:
         return None
     return _packed_result(plan, out, catheter, currents_a, batch, t0, np.zeros(batch, np.int64))
@@ -678,14 +681,14 @@ def _trajectory_packed(plan: _FastPlan, catheter, currents_a, theta0, opts: Solv
 
     t0 = time.perf_counter()
     n = plan.n
-    mu = _fast_moments(plan, currents_a, batch)  # the coil moments of the whole batch, as pack_loads packs them
+    cur = _currents(plan, currents_a, batch)
     th = np.zeros((n, 3)) if theta0 is None else np.asarray(theta0, float).reshape(-1, n, 3)[0].copy()
     out = (np.empty((batch, n, 3)), np.empty(batch, np.bool_), np.empty(batch, np.int64), np.empty(batch),
            np.empty(batch), np.empty(batch), np.empty(batch, np.bool_), np.empty(batch, np.bool_))
     times, restarts, loads = np.empty(batch), np.zeros(batch, np.int64), None
     for b in range(batch):
         tb = time.perf_counter()
-        o, failed = _packed_call(plan, mu[b:b + 1], th, opts)
+        o, failed = _packed_call(plan, cur[b:b + 1], th, opts)
         if failed:
             if loads is None:
                 loads = pack_loads(catheter, batch, currents_a, None,
