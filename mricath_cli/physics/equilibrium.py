@@ -579,6 +579,8 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
 
 
 _DEFAULT_OPTIONS = SolverOptions()  # only read
+_DEFAULT_KERNEL_OPTIONS = (float(_DEFAULT_OPTIONS.tol_residual_nmm), int(_DEFAULT_OPTIONS.max_iter),
+                           float(_DEFAULT_OPTIONS.max_step_rad), int(_DEFAULT_OPTIONS.saddle_escapes))
 
 
 def _solve_compiled(model, catheter, currents_a, wrenches, theta0, opts: SolverOptions, batch: int, t0: float):
@@ -650,6 +652,13 @@ def _currents(plan: _FastPlan, currents_a, batch: int) -> np.ndarray:
     return cur if cur.flags.c_contiguous else np.ascontiguousarray(cur)
 
 
+def _kernel_options(opts: SolverOptions) -> tuple:
+    """(tol, max_iter, max_step, saddle_escapes) as the kernels' types (another type would be another compile)."""
+    if opts is _DEFAULT_OPTIONS:
+        return _DEFAULT_KERNEL_OPTIONS
+    return float(opts.tol_residual_nmm), int(opts.max_iter), float(opts.max_step_rad), int(opts.saddle_escapes)
+
+
 def _packed_call(plan: _FastPlan, cur, th0, opts: SolverOptions):
     """Solve with :func:`._prb_newton.solve_packed`: θ, converged, iterations, residual, min_eig, energy, stable,
     pending (as :func:`_newton_compiled`)."""
@@ -657,8 +666,7 @@ def _packed_call(plan: _FastPlan, cur, th0, opts: SolverOptions):
 
     B = cur.shape[0]
     th, iters, f, b = np.empty((B, plan.n, 3)), np.empty(B, np.int64), np.empty((3, B)), np.empty((3, B), np.bool_)
-    failed = solve_packed(plan.geo, cur, plan.n, float(opts.tol_residual_nmm), int(opts.max_iter),
-                          float(opts.max_step_rad), int(opts.saddle_escapes), th0, th, iters, f, b)
+    failed = solve_packed(plan.geo, cur, plan.n, *_kernel_options(opts), th0, th, iters, f, b)
     return (th, b[0], iters, f[0], f[1], f[2], b[1], b[2]), failed  # rows of two arrays: fewer allocations
 
 
