@@ -582,6 +582,7 @@ _ACTUATE = {
     "evaluation/tip_error_mm": _S(("M", "T"), finite=False, ge=0),
     "evaluation/converged": _S(("M", "T"), "b"),
     "evaluation/solve_time_s": _S(("M", "T"), finite=False, ge=0),
+    "evaluation/first_call_s": _S(("M",), finite=False, ge=0),
     "approach/currents_a": _S(("A", "K")),
     "approach/tip_position_mm": _S(("A", 3), finite=False),
     "replay/tip_position_mm": _S(("T", 3), finite=False),
@@ -1441,6 +1442,8 @@ class ActuateSet:
     branch_jump_a: np.ndarray | None = None  # (T,) max |Δu| from the previous point to a point on another branch (NaN: continuous)
     branch_jump_mm: np.ndarray | None = None  # (T,) its tip jump from the previous point (NaN: continuous)
     contact_stable: np.ndarray | None = None  # (T,) contact_force: the state passed the model's stability check
+    first_call_s: float = float("nan")  # the inverted model's first forward solve, timed apart (kernel load or compile)
+    eval_first_call_s: np.ndarray | None = None  # (M,) each evaluated model's first call (one case), timed apart
 
     @property
     def n_points(self) -> int:
@@ -1452,7 +1455,7 @@ def write_actuate(path, a: ActuateSet, provenance: Provenance) -> None:
     attrs = {"model": a.model, "n_points": T, "n_reached": int(np.sum(a.reached)), "coil_names": json.dumps(list(a.coil_names)),
              "match": a.match, "path_kind": a.path_kind, "reach_tol_mm": float(a.reach_tol_mm),
              "max_current_a": float(a.max_current_a), "eval_labels": json.dumps(list(a.eval_labels)),
-             "surrogate": a.surrogate}
+             "surrogate": a.surrogate, "first_call_s": float(a.first_call_s)}
     with ArtifactWriter(path, "actuate", provenance, attrs) as w:
         w.dataset("target/position_mm", a.target_mm, "mm", "(T, 3) target tip positions, catheter frame")
         w.dataset("currents_a", np.asarray(a.currents_a, float).reshape(T, -1), "A", "(T, n_coils) computed coil currents",
@@ -1475,6 +1478,8 @@ def write_actuate(path, a: ActuateSet, provenance: Provenance) -> None:
             "evaluation/tip_error_mm": (a.eval_error_mm, "mm", "(M, T) distance of each evaluated model's tip to the inverted model's tip"),
             "evaluation/converged": (a.eval_converged, "", "(M, T) evaluated model's solve converged"),
             "evaluation/solve_time_s": (a.eval_solve_time_s, "s", "(M, T) wall time per case"),
+            "evaluation/first_call_s": (a.eval_first_call_s, "s", "(M,) each evaluated model's first call (one case alone: "
+                                        "kernel load or compile, thread start), not among the per-case times"),
             "approach/currents_a": (a.approach_currents_a, "A", "(A, n_coils) currents from zero to the first point, applied in order before the path"),
             "approach/tip_position_mm": (a.approach_tip_mm, "mm", "(A, 3) tip of the inverted model along the approach"),
             "replay/tip_position_mm": (a.replay_tip_mm, "mm", "(T, 3) inverted model re-simulated from zero currents along approach + path"),
@@ -1534,6 +1539,7 @@ def read_actuate(path) -> ActuateSet:
             replay_force_n=g("contact/replay_force_n"), eval_contact_force_n=g("evaluation/contact_force_n"),
             branch_jump_a=g("branch/jump_currents_a"), branch_jump_mm=g("branch/jump_tip_mm"),
             contact_stable=g("contact/stable"),
+            first_call_s=float(art.attr("first_call_s", float("nan"))), eval_first_call_s=g("evaluation/first_call_s"),
         )
 
 
@@ -1568,6 +1574,8 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
             w.dataset(f"{g}/tip_angle_deg", mc.tip_angle_deg, "deg", "(T,) angle between tip tangents")
             w.dataset(f"{g}/converged", mc.shapes.valid_mask(), "", "(T,) model solve converged")
             w.dataset(f"{g}/solve_time_s", mc.shapes.solve_time_s if mc.shapes.solve_time_s is not None else np.full(m.n_cases, np.nan), "s", "(T,) solve time per case")
+            w.dataset(f"{g}/case_time_s", mc.case_times_s(), "s", "(T,) steady-state time per case: the solve plus its "
+                      "share of the shape sampling and the Python around it (summary: the median of cases 1..T−1)")
             if mc.contact_force_n is not None:
                 w.dataset(f"{g}/contact_force_n", mc.contact_force_n, "N", "(T,) tip normal force against the contact surface")
                 w.dataset(f"{g}/contact_force_error_n", mc.contact_force_error_n, "N",
@@ -1576,6 +1584,7 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
         w.dataset("summary/label", labels, "", "model labels")
         keys = [("mean_tip_error_mm", "mm"), ("max_tip_error_mm", "mm"), ("mean_shape_rms_mm", "mm"),
                 ("mean_tip_angle_deg", "deg"), ("solve_time_per_case_s", "s"), ("paper_solve_time_s", "s")]
+        keys += [("first_call_s", "s")] if rows and "first_call_s" in rows[0] else []
         keys += [(k, "N") for k in ("mean_contact_force_error_n", "max_contact_force_error_n") if rows and k in rows[0]]
         for key, unit in keys:
             w.dataset(f"summary/{key}", np.array([r[key] for r in rows], float), unit, key.replace("_", " "))
@@ -1623,7 +1632,7 @@ def read_compare_summary(path) -> list[dict]:
         labels = list(art.read("summary/label"))
         keys = ["mean_tip_error_mm", "max_tip_error_mm", "mean_shape_rms_mm", "mean_tip_angle_deg",
                 "solve_time_per_case_s", "paper_solve_time_s"]
-        keys += [k for k in ("mean_contact_force_error_n", "max_contact_force_error_n")
+        keys += [k for k in ("mean_contact_force_error_n", "max_contact_force_error_n", "first_call_s")
                  if art.read(f"summary/{k}", optional=True) is not None]
         cols = {k: art.read(f"summary/{k}") for k in keys}
         cis = {f"{k}_ci_mm": (art.read(f"summary/{k}_ci_low_mm", optional=True), art.read(f"summary/{k}_ci_high_mm", optional=True))

@@ -41,7 +41,8 @@ def _yardstick(lengths, k, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_step, 
     J, Jt, H, Lm = np.empty((N, N)), np.empty((N, N)), np.empty((N, N)), np.empty((N, N))
     y, d = np.empty(N), np.empty(N)
     tt = np.empty((n, 3))
-    e = eval_case(lengths, k, th, s, fw, fb, tw, tb, mub, bf, True, g, J, ws)
+    jac = n >= 0  # a run-time boolean: the solver's compile of eval_case serves (a literal True compiles another)
+    e = eval_case(lengths, k, th, s, fw, fb, tw, tb, mub, bf, jac, g, J, ws)
     for it in range(max_iter + 1):
         rn, qn = 0.0, 0.0
         for i in range(n):
@@ -70,7 +71,7 @@ def _yardstick(lengths, k, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_step, 
             for i in range(n):
                 for a in range(3):
                     tt[i, a] = th[i, a] + alpha * d[3 * i + a]
-            et = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, True, gt, Jt, ws)
+            et = eval_case(lengths, k, tt, s, fw, fb, tw, tb, mub, bf, jac, gt, Jt, ws)
             if et <= e + 1e-4 * alpha * slope or (dmax * alpha < 1e-5):
                 break
             alpha *= 0.5
@@ -89,9 +90,20 @@ def _setup():
     return cfg.to_physics()
 
 
-def _per_case_median(fn, cases, repeat: int) -> float:
-    """Median over cases of each case's median time (s)."""
-    return statistics.median(median_time(lambda c=c: fn(c), repeat=repeat, warmup=1) for c in cases)
+def _interleaved_medians(fns, cases, repeat: int) -> list[float]:
+    """Per function: the median over cases of each case's median time (s), the functions timed in turn on each
+    case and repetition, so that a shared machine's load changes touch all of them alike."""
+    for fn, cs in zip(fns, cases):
+        for c in cs:
+            fn(c)
+    ts = [[[] for _ in cs] for cs in cases]
+    for _ in range(repeat):
+        for i in range(len(cases[0])):
+            for f, (fn, cs) in enumerate(zip(fns, cases)):
+                t0 = time.perf_counter()
+                fn(cs[i])
+                ts[f][i].append(time.perf_counter() - t0)
+    return [statistics.median(statistics.median(t) for t in per) for per in ts]
 
 
 def _single_rows(cath, n: int, currents, quick: bool, naive: bool) -> list[str]:
@@ -125,14 +137,15 @@ def _single_rows(cath, n: int, currents, quick: bool, naive: bool) -> list[str]:
     ok = [i for i, it in enumerate(yit) if it >= 0]
     ydth = max(np.abs(yth[i] - sols[i].theta[0]).max() for i in ok)
     assert ydth <= TOL_AGREE_RAD, f"{n}R: the yardstick's equilibria differ from the solver's by {ydth:.1e} rad"
-    yard = _per_case_median(lambda a: _yardstick(*a, opts.tol_residual_nmm, opts.max_iter, opts.max_step_rad,
-                                                 np.zeros((n, 3))), [args[i] for i in ok], rep)
-    ours = _per_case_median(lambda u: solve_cases(model, cath, u), [cases[i] for i in ok], rep)  # the same cases
     from ..physics._threads import single_threaded
 
     limited = single_threaded(solve_cases)
-    lim = _per_case_median(lambda u: limited(model, cath, u), [cases[i] for i in ok], rep)
-    lines = [row(f"{n}R single solve, public API (solve_cases), currents only", f"{1e6 * ours:.1f} µs",
+    yard, ours, lim = _interleaved_medians(  # the same cases, timed in turn
+        [lambda a: _yardstick(*a, opts.tol_residual_nmm, opts.max_iter, opts.max_step_rad, np.zeros((n, 3))),
+         lambda u: solve_cases(model, cath, u), lambda u: limited(model, cath, u)],
+        [[args[i] for i in ok], [cases[i] for i in ok], [cases[i] for i in ok]], rep)
+    lines = [row(f"{n}R single solve, public API (solve_cases: one compiled entry, packed arguments), currents only",
+                 f"{1e6 * ours:.1f} µs",
                  "≤ 2× yardstick", f"{ours / yard:.2f}× yardstick ({1e6 * yard:.1f} µs)", ours <= 2 * yard)]
     lines.append(f"    a single compiled solve skips the BLAS thread limit (it makes no BLAS call worth a thread); with "
                  f"the limit around it (_threads.single_threaded, BLAS here at its own thread count) it would take "
@@ -218,6 +231,91 @@ def _crossover(cath, rng, quick: bool) -> list[str]:
     return out
 
 
+COMPILE_TARGET_S = 15.0
+"""Issue 24: the kernels' compile on a machine's first run (a fresh numba cache), at most this long."""
+
+
+def compile_probe(groups=("prb", "rod")) -> dict:
+    """In this process: the first call of every compiled physics kernel a demo stage uses, per group (wall s,
+    CPU s): ``prb`` (single solves, trajectories, batches of per-case models, min_eig on demand, frames) and
+    ``rod`` (one solve, sampled). Run by :func:`first_run_rows` in subprocesses, and by ``make demo`` (``python -m
+    mricath_cli.bench.prb --warm GROUP``) to fill the cache with the two groups side by side."""
+    cath = _setup()
+
+    def prb():
+        from ..physics.equilibrium import solve_cases
+        from ..physics.prb import PRBModel, frame_quaternions
+
+        m = PRBModel.uniform(cath.tube, 3)
+        cur = np.full((2, cath.n_coils), 0.05)
+        solve_cases(m, cath, cur[:1]).min_eig
+        solve_cases(m, cath, cur, warm_start=True).min_eig
+        r = solve_cases(m.broadcast(2), cath, cur)  # per-case parameters: the general compiled path
+        frame_quaternions(m, r.theta, np.linspace(0.0, cath.length_mm, 5))
+
+    def rod():
+        from ..physics.rod import RodParams, solve_rod
+
+        solve_rod(cath, np.full((1, cath.n_coils), 0.05), None, np.linspace(0.0, cath.length_mm, 5), RodParams())
+
+    out = {}
+    for name in groups:
+        w, c = time.perf_counter(), time.process_time()
+        {"prb": prb, "rod": rod}[name]()
+        out[name] = (time.perf_counter() - w, time.process_time() - c)
+    return out
+
+
+def _probe(groups, env):
+    """:func:`compile_probe` of ``groups`` in a subprocess (a Popen; its last stdout line is the JSON result)."""
+    import subprocess
+    import sys
+
+    code = f"import json; from mricath_cli.bench.prb import compile_probe; print(json.dumps(compile_probe({groups!r})))"
+    return subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True)
+
+
+def _probe_result(p) -> dict:
+    import json
+
+    out, _ = p.communicate()
+    if p.returncode:
+        raise RuntimeError(f"the compile probe failed (exit {p.returncode})")
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def first_run_rows(quick: bool) -> list[str]:
+    """The kernels' compile on a machine's first run: :func:`compile_probe` in subprocesses with a fresh
+    NUMBA_CACHE_DIR, the PRB and the rod groups side by side (as ``make demo`` fills the cache), then one process
+    on the filled cache (the per-process cache load: the stages' "first call")."""
+    import os
+    import shutil
+    import tempfile
+
+    cache = tempfile.mkdtemp(prefix="mricath-numba-")
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    try:
+        t0 = time.perf_counter()
+        procs = [_probe((g,), env) for g in ("prb", "rod")]
+        fresh = {}
+        for p in procs:
+            fresh.update(_probe_result(p))
+        pair_wall = time.perf_counter() - t0
+        warm = _probe_result(_probe(("prb", "rod"), env))
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+    cpu = sum(v[1] for v in fresh.values())
+    side = max(v[1] for v in fresh.values())
+    parts = ", ".join(f"{k} {v[1]:.1f} s CPU ({v[0]:.1f} s wall)" for k, v in fresh.items())
+    return [row("first run: compile of the physics kernels, one after the other (fresh NUMBA_CACHE_DIR, subprocesses)",
+                f"{cpu:.1f} s CPU", f"≤ {COMPILE_TARGET_S:g} s", f"{parts}", cpu <= COMPILE_TARGET_S),
+            row("first run as make demo fills the cache: the PRB and rod groups side by side (2 cores)",
+                f"{side:.1f} s CPU (longest)", f"≤ {COMPILE_TARGET_S:g} s",
+                f"{pair_wall:.1f} s wall on this shared machine", side <= COMPILE_TARGET_S),
+            "    CPU time: the compile is single-threaded, so on an idle core its wall time; later processes load the "
+            "cache: " + ", ".join(f"{k} {v[0]:.2f} s" for k, v in warm.items()) + " (the stages' 'first call')"]
+
+
 def run(quick: bool) -> list[str]:
     from ..physics.equilibrium import warmup
 
@@ -231,4 +329,12 @@ def run(quick: bool) -> list[str]:
     lines += _single_rows(cath, 9, currents, quick, naive=False)
     lines += _throughput(cath, 4000 if quick else 40000, rng, quick)
     lines += _crossover(cath, rng, quick)
+    lines += first_run_rows(quick)
     return lines
+
+
+if __name__ == "__main__":  # python -m mricath_cli.bench.prb --warm prb|rod: fill numba's cache (make demo)
+    import sys
+
+    if sys.argv[1:2] == ["--warm"]:
+        compile_probe(tuple(sys.argv[2:]) or ("prb", "rod"))

@@ -559,15 +559,28 @@ def solve_cases(model: PRBModel, catheter, currents_a=None, wrenches=None, optio
     down and back costs 3–35 µs, as much as the 3R solve itself.
     """
     t0 = time.perf_counter()
-    opts = options or SolverOptions()
+    opts = options or _DEFAULT_OPTIONS
     if batch is None:
         batch = (np.shape(currents_a)[0] if currents_a is not None else wrenches.batch if wrenches is not None
                  else max(1, int(np.prod(model.batch_shape))))
     if not warm_start and _compiled(batch, opts):
         if batch <= SERIAL_MAX_BATCH:
+            fast = _fast_plan(model, catheter, currents_a, wrenches, theta0)
+            res = None if fast is None else _solve_packed(fast, catheter, currents_a, theta0, opts, batch, t0)
+            if res is not None:
+                return res
             return _solve_compiled(model, catheter, currents_a, wrenches, theta0, opts, batch, t0)
         return _solve_compiled_limited(model, catheter, currents_a, wrenches, theta0, opts, batch, t0)
+    if warm_start and _compiled(1, opts):
+        plan = _fast_plan(model, catheter, currents_a, wrenches, None)
+        if plan is not None and (theta0 is None or np.size(theta0) >= 3 * plan.n):
+            return _trajectory_packed(plan, catheter, currents_a, theta0, opts, batch)
     return _solve_cases_numpy(model, catheter, currents_a, wrenches, opts, warm_start, theta0, batch)
+
+
+_DEFAULT_OPTIONS = SolverOptions()  # only read
+_DEFAULT_KERNEL_OPTIONS = (float(_DEFAULT_OPTIONS.tol_residual_nmm), int(_DEFAULT_OPTIONS.max_iter),
+                           float(_DEFAULT_OPTIONS.max_step_rad), int(_DEFAULT_OPTIONS.saddle_escapes))
 
 
 def _solve_compiled(model, catheter, currents_a, wrenches, theta0, opts: SolverOptions, batch: int, t0: float):
@@ -576,6 +589,148 @@ def _solve_compiled(model, catheter, currents_a, wrenches, theta0, opts: SolverO
     lengths, k = _params(model, batch)
     loads = pack_loads(catheter, batch, currents_a, wrenches, link_lengths_mm=lengths)
     return _solve(lengths, k, loads, theta0, opts, t0)
+
+
+# ---- the fast path: one compiled entry point with packed arguments (issue 24) ------------------------------
+class _FastPlan:
+    """What :func:`._prb_newton.solve_packed` needs of a shared model on a catheter, packed once and kept on the
+    catheter (immutable): ``geo`` (the packed link lengths, stiffness, load arc lengths, dead forces, B0 and the coil
+    points' moment matrices: the coil sets and sub-points of :func:`.loads._pack_currents`)."""
+
+    __slots__ = ("geo", "n", "lengths", "k", "n_coils", "straight")
+
+
+def _fast_plan(model: PRBModel, catheter, currents_a, wrenches, theta0) -> _FastPlan | None:
+    """The packed plan of a currents-only solve of one shared model from a shared start, or None (not eligible)."""
+    if wrenches is not None or currents_a is None or not catheter.coil_sets:
+        return None
+    L, K = model.lengths_mm, model.stiffness_nmm_per_rad
+    n = K.size // 3
+    if L.size != n + 1 or K.size != 3 * n or (theta0 is not None and np.size(theta0) != 3 * n):
+        return None
+    key = (L.tobytes(), K.tobytes())  # by value (float64, PRBModel's): the arrays may be rebuilt or changed
+    cache = catheter.__dict__.setdefault("_prb_fast_plans", {})
+    plan = cache.get(key)
+    if plan is None:
+        plan = _new_plan(catheter, L, K, n)
+        if len(cache) >= 8:
+            cache.clear()  # bounded (clear() is atomic, safe from several threads)
+        cache[key] = plan
+    return plan
+
+
+def _new_plan(catheter, L, K, n) -> _FastPlan:
+    from .loads import _sub_layout, pack_loads
+
+    lengths = np.ascontiguousarray(L.reshape(1, n + 1), dtype=np.float64)
+    k = np.ascontiguousarray(K.reshape(1, n, 3), dtype=np.float64)
+    tpl = pack_loads(catheter, 1, np.zeros((1, catheter.n_coils)), None, link_lengths_mm=lengths)
+    plan = _FastPlan()
+    plan.n, plan.lengths, plan.k, plan.n_coils = n, lengths, k, catheter.n_coils
+    plan.straight = np.zeros((n, 3))  # θ0 of a cold start, only read (writable: read-only is another numba type)
+    # each coil point's moment matrix M_k (n_coils, 3): its body moment is currents @ M_k (loads._pack_currents)
+    sets, i = [], 0
+    for cs in catheter.coil_sets:
+        sets.append((i, i + len(cs.coils), cs.moment_matrix_amm2_per_a.T))
+        i += len(cs.coils)
+    layout = _sub_layout(catheter)
+    idx, w = (np.arange(len(sets)), np.ones(len(sets))) if layout is None else (layout[0], layout[1].ravel())
+    M = np.zeros((idx.size, catheter.n_coils, 3))
+    for j, (si, wj) in enumerate(zip(idx, w)):
+        a, b, mt = sets[si]
+        M[j, a:b] = mt * wj
+    plan.geo = np.concatenate([[idx.size, tpl.s_mm.shape[1]], lengths.ravel(), k.ravel(), tpl.s_mm.ravel(),
+                               tpl.f_world.ravel(), tpl.b_field.ravel(), M.ravel()])
+    return plan
+
+
+def _currents(plan: _FastPlan, currents_a, batch: int) -> np.ndarray:
+    """The currents (B, n_coils), C-contiguous float64 (broadcast as pack_loads does: a wrong column count raises)."""
+    cur = currents_a if type(currents_a) is np.ndarray and currents_a.dtype.char == "d" else np.asarray(currents_a, float)
+    if cur.shape != (batch, plan.n_coils):
+        cur = np.broadcast_to(cur, (batch, plan.n_coils))
+    return cur if cur.flags.c_contiguous else np.ascontiguousarray(cur)
+
+
+def _kernel_options(opts: SolverOptions) -> tuple:
+    """(tol, max_iter, max_step, saddle_escapes) as the kernels' types (another type would be another compile)."""
+    if opts is _DEFAULT_OPTIONS:
+        return _DEFAULT_KERNEL_OPTIONS
+    return float(opts.tol_residual_nmm), int(opts.max_iter), float(opts.max_step_rad), int(opts.saddle_escapes)
+
+
+def _packed_call(plan: _FastPlan, cur, th0, opts: SolverOptions):
+    """Solve with :func:`._prb_newton.solve_packed`: θ, converged, iterations, residual, min_eig, energy, stable,
+    pending (as :func:`_newton_compiled`)."""
+    from ._prb_newton import solve_packed
+
+    B = cur.shape[0]
+    th, iters, f, b = np.empty((B, plan.n, 3)), np.empty(B, np.int64), np.empty((3, B)), np.empty((3, B), np.bool_)
+    failed = solve_packed(plan.geo, cur, plan.n, *_kernel_options(opts), th0, th, iters, f, b)
+    return (th, b[0], iters, f[0], f[1], f[2], b[1], b[2]), failed  # rows of two arrays: fewer allocations
+
+
+def _solve_packed(plan: _FastPlan, catheter, currents_a, theta0, opts: SolverOptions, batch: int, t0: float):
+    """:func:`_solve_compiled` through :func:`._prb_newton.solve_packed` (the same Newton on the same arrays, so
+    the same results); None when a case did not converge (the caller then takes the path with the restarts)."""
+    n = plan.n
+    th0 = plan.straight if theta0 is None else np.ascontiguousarray(np.reshape(theta0, (n, 3)), dtype=np.float64)
+    out, failed = _packed_call(plan, _currents(plan, currents_a, batch), th0, opts)
+    if failed:
+        return None
+    return _packed_result(plan, out, catheter, currents_a, batch, t0, np.zeros(batch, np.int64))
+
+
+def _trajectory_packed(plan: _FastPlan, catheter, currents_a, theta0, opts: SolverOptions, batch: int):
+    """The warm-started trajectory of :func:`_solve_cases_numpy`, each case through :func:`._prb_newton.solve_packed`
+    from the previous case's equilibrium; a case that does not converge there is solved as before (with its
+    restarts, by :func:`solve_equilibrium`). Per-case wall times in ``case_time_s``."""
+    from .loads import pack_loads
+
+    t0 = time.perf_counter()
+    n = plan.n
+    cur = _currents(plan, currents_a, batch)
+    th = np.zeros((n, 3)) if theta0 is None else np.asarray(theta0, float).reshape(-1, n, 3)[0].copy()
+    out = (np.empty((batch, n, 3)), np.empty(batch, np.bool_), np.empty(batch, np.int64), np.empty(batch),
+           np.empty(batch), np.empty(batch), np.empty(batch, np.bool_), np.empty(batch, np.bool_))
+    times, restarts, loads = np.empty(batch), np.zeros(batch, np.int64), None
+    for b in range(batch):
+        tb = time.perf_counter()
+        o, failed = _packed_call(plan, cur[b:b + 1], th, opts)
+        if failed:
+            if loads is None:
+                loads = pack_loads(catheter, batch, currents_a, None,
+                                   link_lengths_mm=np.broadcast_to(plan.lengths, (batch, n + 1)))
+            r = solve_equilibrium(PRBModel(plan.lengths, plan.k), loads.take(slice(b, b + 1)), th[None], opts)
+            o = (r.theta, r.converged, r.iterations, r.residual, r.min_eig, r.energy, r.stable, np.zeros(1, bool))
+            restarts[b] = r.restarts[0]
+        for dst, src in zip(out, o):
+            dst[b] = src[0]
+        times[b] = time.perf_counter() - tb
+        if o[1][0]:
+            th = o[0][0].copy()
+    res = _packed_result(plan, out, catheter, currents_a, batch, t0, restarts)
+    res.case_time_s = times
+    return res
+
+
+def _packed_result(plan: _FastPlan, out, catheter, currents_a, batch: int, t0: float, restarts):
+    """The :class:`EquilibriumResult` of :func:`_packed_call`'s outputs (min_eig of the pending cases deferred)."""
+    theta, conv, iters, res_, mineig, energy, stable, pending = out
+    res = EquilibriumResult(theta, conv, iters, res_, mineig, energy, restarts, stable, time.perf_counter() - t0)
+
+    def fill():
+        from .loads import pack_loads
+
+        pi = np.flatnonzero(pending)
+        if pi.size:
+            n = plan.n
+            lengths = np.broadcast_to(plan.lengths, (batch, n + 1))
+            loads = pack_loads(catheter, batch, currents_a, None, link_lengths_mm=lengths)
+            mineig[pi] = _min_eig_at(lengths[pi], np.broadcast_to(plan.k, (batch, n, 3))[pi], loads.take(pi), theta[pi])
+        return mineig
+
+    return res.defer_min_eig(fill)
 
 
 _solve_compiled_limited = single_threaded(_solve_compiled)  # the parallel ranges: one BLAS thread each
