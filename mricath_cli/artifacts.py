@@ -629,6 +629,8 @@ _SWEEP = {
     "outputs/names": _S(("Q",), "s"),
     "outputs/values": _S(("N", "Q"), finite=False),
     "sensitivity/first_order": _S(("Q", "P"), finite=False, ge=0, le=1),
+    "sensitivity/linear": _S(("Q", "P"), finite=False, ge=0),
+    "sensitivity/effect_per_sd": _S(("Q", "P"), finite=False),
 }
 _IDENTIFIED = {  # identify (issue 16): P parameters, F free, T frames, Q points, N combinations, R profiles, G grid
     "parameters/names": _S(("P",), "s"),
@@ -1739,6 +1741,9 @@ def write_sweep(path, res, provenance: Provenance, attrs: dict | None = None) ->
         w.dataset("outputs/values", res.outputs, "", "(N, Q) collected outputs (NaN: the point failed)")
         if res.sensitivity is not None:
             w.dataset("sensitivity/first_order", np.nan_to_num(res.sensitivity, nan=0.0), "", "(Q, P) first-order sensitivity indices")
+        if getattr(res, "linear", None) is not None:
+            w.dataset("sensitivity/linear", res.linear, "", "(Q, P) squared standardized regression coefficients (NaN: no fit)")
+            w.dataset("sensitivity/effect_per_sd", res.per_sd, "", "(Q, P) linear fit's change of the output per σ of the parameter")
 
 
 def read_sweep(path) -> dict:

@@ -134,7 +134,7 @@ def test_local_cluster_is_bit_identical_to_serial(tmp_path):
 def test_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path):
     p = _cfg(tmp_path, parameters=[{"path": "model.n", "values": [3, -1, 4]}])
     r = run_cli("sweep", p, "-o", tmp_path / "o", "--scheduler", "serial")
-    assert r.returncode == 0 and "1 failed" in r.stdout and "point 1" in r.stderr
+    assert r.returncode == 4 and "1 failed" in r.stdout and "point 1" in r.stderr
     y, st = _values(tmp_path / "o")
     assert st == ["ok", "failed", "ok"] and np.isnan(y[1]).all() and np.isfinite(y[[0, 2]]).all()
     reason = read_sweep(tmp_path / "o" / "sweep.h5")["points/reason"][1]

@@ -61,24 +61,59 @@ def sweep(
                  f"over {', '.join(res.design.names)}",
                  f"{counts['ok']} ok, {res.n_flagged} flagged, {res.n_failed} failed, {counts['resumed']} resumed from earlier "
                  f"runs; {res.elapsed_s:.1f} s" + (f" on {where[0]}" if where else "")]
-        for k, name in enumerate(res.output_names):
-            y = res.outputs[:, k]
-            if (y == y).any():
-                import numpy as np
-
-                lines.append(f"  {name}: mean {np.nanmean(y):.6g}, sd {np.nanstd(y):.3g}, range [{np.nanmin(y):.6g}, {np.nanmax(y):.6g}]"
-                             + ("" if res.sensitivity is None else "; S " + ", ".join(
-                                 f"{p}={s:.2f}" for p, s in zip(res.design.names, res.sensitivity[k]) if s == s)))
+        lines += _output_lines(res)
         bad = [r for r in res.results if r.status == "failed"]
+        warns = [f"{len(bad)} point(s) failed (first: point {bad[0].index}: {bad[0].reason})"] if bad else []
+        from ..stages.sweep import sensitivity_warning
+
+        if (sw := sensitivity_warning(res)) is not None:
+            warns.append(sw)
+        code = sweep_exit_code(n, res.n_failed, res.n_flagged, strict)
         finish(StageSummary(
             "sweep", lines,
             {"n_points": n, "design": res.design.kind, "parameters": res.design.names, "counts": counts,
+             "n_failed": res.n_failed, "n_flagged": res.n_flagged, "exit_code": code,
              "elapsed_s": res.elapsed_s, "outputs": {nm: res.outputs[:, k] for k, nm in enumerate(res.output_names)},
-             "sensitivity": None if res.sensitivity is None else res.sensitivity},
+             "sensitivity": res.sensitivity, "sensitivity_linear": res.linear, "effect_per_sd": res.per_sd},
             {"csv": str(csv_p), "sweep": str(h5_p), **extra, **{f"figure:{k}": str(v) for k, v in figs.items()}},
-            n_flagged=res.n_failed,
-            warnings=[f"{len(bad)} point(s) failed (first: point {bad[0].index}: {bad[0].reason})"] if bad else []),
-            json_out, strict)
+            n_flagged=res.n_failed + res.n_flagged, warnings=warns), json_out, False)
+        typer.echo(f"sweep: {res.n_failed} of {n} point(s) failed, {res.n_flagged} flagged; exit code {code}", err=json_out)
+        if code:
+            raise typer.Exit(code=code)
+
+
+EXIT_SOME_FAILED = 4  # some points failed (without --strict)
+EXIT_ALL_FAILED = 5  # every point failed, whatever --strict
+
+
+def sweep_exit_code(n: int, n_failed: int, n_flagged: int, strict: bool) -> int:
+    """0: every point ok; 4: some failed; 3: --strict and any failed or flagged; 5: every point failed."""
+    if n and n_failed == n:
+        return EXIT_ALL_FAILED
+    if strict and (n_failed or n_flagged):
+        return 3
+    return EXIT_SOME_FAILED if n_failed else 0
+
+
+def _output_lines(res) -> list[str]:
+    """One line per output: mean, sd, range and the sensitivity indices (binned S, linear S_lin, effect per σ)."""
+    import numpy as np
+
+    lines = []
+    for k, name in enumerate(res.output_names):
+        y = res.outputs[:, k]
+        if not (y == y).any():
+            continue
+        line = f"  {name}: mean {np.nanmean(y):.6g}, sd {np.nanstd(y):.3g}, range [{np.nanmin(y):.6g}, {np.nanmax(y):.6g}]"
+        if res.sensitivity is not None:
+            parts = []
+            for j, p in enumerate(res.design.names):
+                s, lin, eff = res.sensitivity[k, j], res.linear[k, j], res.per_sd[k, j]
+                if s == s:
+                    parts.append(f"{p}={s:.2f}" + (f" (S_lin {lin:.2f}, {eff:+.3g} per σ)" if lin == lin else ""))
+            line += ("; S " + ", ".join(parts)) if parts else ""
+        lines.append(line)
+    return lines
 
 
 def _parquet(res, path: Path):

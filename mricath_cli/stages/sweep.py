@@ -168,11 +168,49 @@ def point_id(stage: str, base_text: str, overrides: list[str]) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def point_specs(cfg: SweepConfig, design: Design, base_text: str, out_dir: Path) -> list[PointSpec]:
+STAGE_CONFIG = {"simulate": "SimulateConfig", "calibrate": "CalibrateConfig", "compare": "CompareConfig",
+                "actuate": "ActuateConfig", "reconstruct": "ReconstructConfig"}
+
+
+def _takes_path(model, parts: list[str]) -> bool:
+    """Whether the dotted field ``parts`` of a ``model`` config (into referenced files too) holds a path."""
+    from ..config import _field_models
+
+    takes = False
+    for p in parts:
+        if p.isdigit():  # a list index: the item of the field before
+            continue
+        models, takes = _field_models(model, p)
+        model = models[0] if len(models) == 1 else None
+    return takes
+
+
+def resolve_override(stage: str, text: str, base_dir: Path) -> str:
+    """``key=value`` with a relative path value made absolute against ``base_dir`` (the sweep file's
+    folder), as every path in a config file is; other overrides unchanged."""
+    from .. import config as C
+
+    key, sep, val = text.partition("=")
+    if not sep or not _takes_path(getattr(C, STAGE_CONFIG[stage]), [p for p in key.strip().split(".") if p]):
+        return text
+    v = C._parse_value(val)
+    fix = lambda x: x if Path(x).is_absolute() else str(base_dir / x)  # noqa: E731
+    if isinstance(v, str) and v:
+        return f"{key}={json.dumps(fix(v), ensure_ascii=False)}"
+    if isinstance(v, list) and v and all(isinstance(x, str) and x for x in v):
+        return f"{key}={json.dumps([fix(x) for x in v], ensure_ascii=False)}"
+    return text
+
+
+def point_specs(cfg: SweepConfig, design: Design, base_text: str, out_dir: Path,
+                base_dir: Path | None = None) -> list[PointSpec]:
+    """One spec per design row; the overrides' relative paths resolved against ``base_dir`` (the sweep file's folder)."""
     collect = [o.model_dump() for o in cfg.collect]
     specs = []
     for i, row in enumerate(design.text):
         ov = list(cfg.fixed) + [f"{n}={v}" for n, v in zip(design.names, row)]
+        if base_dir is not None:
+            ov = [resolve_override(cfg.stage, o, base_dir) for o in ov]
         pid = point_id(cfg.stage, base_text, ov)
         specs.append(PointSpec(i, pid, cfg.stage, str(cfg.base), ov, str(out_dir / "points" / pid), collect))
     return specs
@@ -402,6 +440,37 @@ def first_order_indices(x: np.ndarray, y: np.ndarray, grid: bool = False, bins: 
     return float(np.clip((eta2 - c) / (1 - c), 0.0, 1.0))
 
 
+MIN_SENSITIVITY_N = 100  # below this, a sampled design's binned index is printed with a warning (see below)
+
+
+def sensitivity_se(n: int, grid: bool = False) -> float:
+    """The binned index's standard error where the true index is 0: N·η² of B bins is then about
+    χ²(B − 1), so sd(η²) ≈ √(2(B − 1))/N (B ≈ √N): 0.17 at N = 12, 0.05 at N = 81, 0.04 at N = 100. 0 on a grid."""
+    if grid or n < 4:
+        return 0.0 if grid else float("nan")
+    b = max(2, int(np.sqrt(n)))
+    return float(np.sqrt(2 * (b - 1)) / n)
+
+
+def linear_indices(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Regression-based indices beside the binned ones: the least-squares fit y ≈ a + Σ b_j x_j over the
+    points where all are finite gives, per parameter, the squared standardized coefficient
+    SRC_j² = (b_j σ_j / σ_y)² (equal to S_j for a linear model of independent inputs) and the effect
+    b_j σ_j of one standard deviation of x_j, in the output's unit. NaN with fewer than P + 2 points
+    or a constant output or parameter."""
+    ok = np.isfinite(y) & np.isfinite(X).all(axis=1)
+    X, y = X[ok], y[ok]
+    n, p = X.shape
+    src2, per_sd = np.full(p, np.nan), np.full(p, np.nan)
+    sx = X.std(axis=0) if n else np.zeros(p)
+    if n < p + 2 or np.std(y) == 0 or not (sx > 0).all():
+        return src2, per_sd
+    Z = (X - X.mean(axis=0)) / sx
+    b, *_ = np.linalg.lstsq(np.column_stack([np.ones(n), Z]), y, rcond=None)
+    per_sd = b[1:]
+    return (per_sd / np.std(y)) ** 2, per_sd
+
+
 @dataclass
 class SweepResult:
     design: Design
@@ -409,6 +478,8 @@ class SweepResult:
     output_names: list[str]
     outputs: np.ndarray  # (N, Q) NaN where a point failed
     sensitivity: np.ndarray | None  # (Q, P) first-order indices, when the design allows
+    linear: np.ndarray | None = None  # (Q, P) squared standardized regression coefficients (linear_indices)
+    per_sd: np.ndarray | None = None  # (Q, P) the linear fit's effect of one σ of each parameter
     where: str = ""
     elapsed_s: float = 0.0
 
@@ -440,13 +511,27 @@ def assemble(design: Design, results: list[PointResult], output_names: list[str]
     for r in results:
         if r.status != "failed":
             Y[r.index] = [r.outputs.get(n, np.nan) for n in output_names]
-    S = None
+    S = lin = per_sd = None
     if design.n_points >= 8 and np.isfinite(design.values).all():
         ok = np.array([r.status != "failed" for r in results])
         grid = design.kind == "grid"
         S = np.array([[first_order_indices(design.values[ok, j], Y[ok, k], grid) for j in range(len(design.names))]
                       for k in range(len(output_names))])
-    return SweepResult(design, results, output_names, Y, S)
+        fits = [linear_indices(design.values[ok], Y[ok, k]) for k in range(len(output_names))]
+        lin, per_sd = np.array([f[0] for f in fits]), np.array([f[1] for f in fits])
+    return SweepResult(design, results, output_names, Y, S, lin, per_sd)
+
+
+def sensitivity_warning(res: SweepResult) -> str | None:
+    """A warning when a sampled design has too few usable points for its binned indices (MIN_SENSITIVITY_N)."""
+    if res.sensitivity is None or res.design.kind == "grid":
+        return None
+    n = int(np.sum([r.status != "failed" for r in res.results]))
+    if n >= MIN_SENSITIVITY_N:
+        return None
+    return (f"sensitivity indices from {n} point(s) (< {MIN_SENSITIVITY_N}): the binned S has a standard error of about "
+            f"{sensitivity_se(n):.2f} and may read 0 for an influential parameter; see the linear indices (S_lin, "
+            f"effect per σ) beside it, or raise design.samples")
 
 
 def figures(res: SweepResult, out_dir: Path) -> dict[str, Path]:
@@ -520,7 +605,7 @@ def run_sweep(cfg: SweepConfig, source: str, out_dir: Path, scheduler: str | Non
     design = build_design(cfg, source)
     if on_design:
         on_design(design.n_points)
-    specs = point_specs(cfg, design, base_text, Path(out_dir))
+    specs = point_specs(cfg, design, base_text, Path(out_dir), Path(source).resolve().parent)
     done = {s.index: r for s in specs if (r := completed(s)) is not None}
     todo = [s for s in specs if s.index not in done]
     if on_result:
