@@ -1,10 +1,12 @@
 # --- sweeps (issue 14) ------------------------------------------------------------------------
 # `make sweep-tolerance`: tolerance study of the prototype (200 random samples) on a local Dask
 # cluster. `make sweep-design`: coil-set position against actuate's reach and the 3R* objective.
-# SCHEDULER=tcp://host:8786 runs them on an existing cluster instead.
+# SCHEDULER=tls://host:8786 SWEEP_TLS='--tls-ca ca.pem --tls-cert c.pem --tls-key k.pem' runs them on an
+# existing (secured) cluster instead (docs/sweep.md).
 SWEEP_OUT ?= build/sweeps
 SCHEDULER ?=
-SWEEP_FLAGS = $(if $(SCHEDULER),--scheduler $(SCHEDULER),)
+SWEEP_TLS ?=
+SWEEP_FLAGS = $(if $(SCHEDULER),--scheduler $(SCHEDULER) $(SWEEP_TLS),)
 
 .PHONY: sweep-tolerance sweep-design
 

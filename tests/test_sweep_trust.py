@@ -127,3 +127,102 @@ def test_sweep_warns_on_small_sample_sensitivity(tmp_path):
     assert "S_lin" in r.stderr
     s = read_sweep(tmp_path / "o" / "sweep.h5")
     assert s["sensitivity/first_order"].shape == (1, 1)
+
+
+# ---- a secure sweep -----------------------------------------------------------------------------
+def _listeners(proc) -> list[str]:
+    out = []
+    for p in [proc] + proc.children(recursive=True):
+        try:
+            out += [c.laddr.ip for c in p.net_connections(kind="inet") if c.status == "LISTEN"]
+        except Exception:  # noqa: BLE001 - a child that just exited
+            pass
+    return out
+
+
+def test_local_cluster_is_loopback_only_and_refuses_clients_without_its_credentials():
+    """The local cluster listens on 127.0.0.1 only (no 0.0.0.0 HTTP endpoint), requires TLS, and a client
+    without its credentials (plain TCP, or TLS with another self-signed certificate) cannot connect."""
+    import operator
+
+    import psutil
+    from distributed import Client
+
+    from mricath_cli.stages.sweep import dask_client, has_bokeh, temporary_security
+
+    with dask_client(None, 1) as (client, where):
+        addr = client.scheduler.address
+        assert addr.startswith("tls://127.0.0.1:") and "TLS on 127.0.0.1" in where
+        assert ("dashboard" in where) == has_bokeh()
+        ips = _listeners(psutil.Process())
+        assert ips and set(ips) == {"127.0.0.1"}, ips
+        assert client.submit(operator.add, 1, 2).result() == 3
+        for kw in ({"address": addr.replace("tls://", "tcp://")}, {"address": addr, "security": temporary_security()}):
+            with pytest.raises(Exception):  # noqa: B017 - refused, whatever the comm layer calls it
+                c = Client(timeout="3s", **kw)
+                c.close()
+
+
+@pytest.mark.parametrize("addr", ["inproc://x", "foo://bar", "tcp://[::1", "tcp://h:notaport", "tls://",
+                                  "tls://127.0.0.1:8786", "", "tcp://h:8786/path", "tcp://:8786", "tcp://h:0"])
+def test_bad_scheduler_address_is_one_line(tmp_path, addr):
+    r = run_cli("sweep", _sweep(tmp_path), "-o", tmp_path / "o", "--scheduler", addr, "--connect-timeout", "2",
+                env={"DASK_DISTRIBUTED__COMM__TLS__CA_FILE": "", "DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT": ""})
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith("error: --scheduler"), r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_tls_flags_are_checked(tmp_path):
+    r = run_cli("sweep", _sweep(tmp_path), "-o", tmp_path / "o", "--scheduler", "tls://127.0.0.1:9", "--tls-ca",
+                tmp_path / "missing.pem", "--tls-cert", tmp_path / "missing.pem")
+    assert r.returncode == 2 and "--tls-ca" in r.stderr and "file not found" in r.stderr
+    r = run_cli("sweep", _sweep(tmp_path), "-o", tmp_path / "o", "--scheduler", "serial", "--tls-ca", tmp_path / "x.pem")
+    assert r.returncode == 2 and "tls://" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_tls_scheduler_with_the_documented_flags(tmp_path):
+    """A remote cluster started with TLS (the docs' recipe): the sweep connects with --tls-ca/--tls-cert/--tls-key;
+    without them the address is refused in one line."""
+    import subprocess
+    import sys
+    import time
+
+    from mricath_cli.stages.sweep import temporary_security
+
+    sec = temporary_security()
+    pem = tmp_path / "tls"
+    pem.mkdir(mode=0o700)
+    (pem / "ca.pem").write_text(sec.tls_ca_file)
+    (pem / "cert.pem").write_text(sec.tls_client_cert)
+    (pem / "key.pem").write_text(sec.tls_client_key)
+    tls = ["--tls-ca-file", pem / "ca.pem", "--tls-cert", pem / "cert.pem", "--tls-key", pem / "key.pem"]
+    sf = tmp_path / "scheduler.json"
+    bin_ = Path(sys.executable).parent
+    sched = subprocess.Popen([str(bin_ / "dask"), "scheduler", "--scheduler-file", str(sf), "--port", "0",
+                              "--no-dashboard", "--host", "127.0.0.1", "--protocol", "tls", *map(str, tls)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = None
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not sf.exists():
+            time.sleep(0.1)
+        time.sleep(0.2)
+        addr = json.loads(sf.read_text())["address"]
+        assert addr.startswith("tls://127.0.0.1:")
+        worker = subprocess.Popen([str(bin_ / "dask"), "worker", addr, "--nworkers", "1", "--nthreads", "1",
+                                   "--no-dashboard", "--host", "127.0.0.1", *map(str, tls)],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        p = _sweep(tmp_path)
+        r = run_cli("sweep", p, "-o", tmp_path / "o", "--scheduler", addr, "--tls-ca", pem / "ca.pem",
+                    "--tls-cert", pem / "cert.pem", "--tls-key", pem / "key.pem")
+        assert r.returncode == 0, r.stderr
+        assert _outputs(tmp_path / "o")[1] == ["ok", "ok"]
+        r = run_cli("sweep", p, "-o", tmp_path / "o2", "--scheduler", addr,
+                    env={"DASK_DISTRIBUTED__COMM__TLS__CA_FILE": "", "DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT": ""})
+        assert r.returncode == 2 and "needs --tls-ca" in r.stderr
+    finally:
+        for proc in (worker, sched):
+            if proc is not None:
+                proc.terminate()
+                proc.wait(30)

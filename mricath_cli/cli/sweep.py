@@ -13,10 +13,17 @@ from ._common import JSON_OPTION, STRICT_OPTION, Bar, StageSummary, finish, outp
 def sweep(
     config: Path = typer.Argument(..., help="Sweep config YAML (see configs/sweeps/*.yaml)."),
     out_dir: Path = typer.Option(..., "-o", "--out-dir", help="Sweep folder: points/<id>/ per point, sweep.csv, sweep.h5, figures."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (tcp://host:8786) of a running "
-                                            "cluster; 'serial' runs in this process; default: a local cluster on this machine's cores."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (tls://host:8786 with "
+                                            "--tls-*, or tcp://host:8786 on a trusted network) of a running cluster; 'serial' runs in this "
+                                            "process; default: a local cluster on this machine's cores (TLS, 127.0.0.1 only)."),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Worker processes of the local cluster (default: one per core)."),
     timeout_s: float = typer.Option(20.0, "--connect-timeout", min=0.1, help="Seconds to wait for the --scheduler to answer."),
+    tls_ca: Optional[Path] = typer.Option(None, "--tls-ca", help="CA certificate (PEM) of a tls:// --scheduler's cluster "
+                                          "(default: distributed.comm.tls.ca-file of dask's config)."),
+    tls_cert: Optional[Path] = typer.Option(None, "--tls-cert", help="This client's certificate (PEM) for a tls:// --scheduler "
+                                            "(default: distributed.comm.tls.client.cert)."),
+    tls_key: Optional[Path] = typer.Option(None, "--tls-key", help="This client's private key (PEM), unless --tls-cert holds it "
+                                           "(default: distributed.comm.tls.client.key)."),
     set_: List[str] = typer.Option([], "--set", help="Override a field of the sweep config, e.g. --set design.samples=50."),
     json_out: bool = JSON_OPTION,
     strict: bool = STRICT_OPTION,
@@ -28,8 +35,12 @@ def sweep(
     with user_errors():
         from ..artifacts import Provenance, atomic_path, write_sweep
         from ..config import SweepConfig, load_config
-        from ..stages.sweep import figures, run_sweep
+        from ..stages.sweep import figures, parse_scheduler, run_sweep
 
+        scheduler, security = parse_scheduler(scheduler, tls_ca, tls_cert, tls_key)
+        if scheduler is not None and scheduler.startswith("tcp://"):
+            typer.echo(f"warning: {scheduler} is neither encrypted nor authenticated: whoever reaches it can run code as "
+                       "its workers' user; prefer tls:// (docs/sweep.md)", err=True)
         cfg, text = load_config(SweepConfig, config, set_)
         od = Path(out_dir)
         csv_p = output_file(od / "sweep.csv")
@@ -45,7 +56,7 @@ def sweep(
 
             res, inputs = run_sweep(cfg, str(config), od, scheduler, workers, on_result,
                                     on_start=lambda w: (where.append(w), typer.echo(f"sweep: running on {w}", err=True)),
-                                    timeout_s=timeout_s, on_design=lambda n: bar.update(0, total=n))
+                                    timeout_s=timeout_s, on_design=lambda n: bar.update(0, total=n), security=security)
         with outputs():
             with atomic_path(csv_p) as tmp:
                 res.table().to_csv(tmp, index=False, float_format="%.9g")
