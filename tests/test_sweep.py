@@ -159,6 +159,7 @@ def test_resume_after_kill_runs_only_the_missing_points(tmp_path):
     assert r.returncode == 0, r.stderr
     counts = json.loads(r.stdout)["summary"]["counts"]
     assert counts["resumed"] == n_before and counts["ok"] == 30
+    assert not list(out.rglob(".*")), list(out.rglob(".*"))  # no temporary of the killed run survives
     r = run_cli("sweep", p, "-o", out, "--scheduler", "serial", "--json")
     assert json.loads(r.stdout)["summary"]["counts"]["resumed"] == 30
 

@@ -226,3 +226,143 @@ def test_tls_scheduler_with_the_documented_flags(tmp_path):
             if proc is not None:
                 proc.terminate()
                 proc.wait(30)
+
+
+# ---- resume that trusts nothing it did not check ---------------------------------------------------
+def _study(folder: Path, **kw) -> Path:
+    """A sweep over the tube's E of a private copy of the demo base config, catheter and currents."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for f in ("simulate_demo.yaml", "catheter.yaml", "currents_demo.csv"):
+        shutil.copy(CONFIGS / f, folder / f)
+    kw.setdefault("parameters", [{"path": "catheter.tube.youngs_modulus_mpa", "values": [5.05, 10.1]}])
+    return _sweep(folder, base="simulate_demo.yaml", **kw)
+
+
+@pytest.fixture(scope="module")
+def pristine(tmp_path_factory):
+    root = tmp_path_factory.mktemp("resume")
+    p = _study(root / "study")
+    r = run_cli("sweep", p, "-o", root / "out", "--scheduler", "serial")
+    assert r.returncode == 0, r.stderr
+    return root
+
+
+def _copy(pristine, tmp_path):
+    """A copy of the pristine sweep's output folder (the study's files stay where they are, unchanged)."""
+    shutil.copytree(pristine / "out", tmp_path / "out")
+    ids = list(read_sweep(tmp_path / "out" / "sweep.h5")["points/id"])
+    return pristine / "study" / "sweep.yaml", tmp_path / "out", ids
+
+
+def _rerun(p, out, *extra):
+    r = run_cli("sweep", p, "-o", out, "--scheduler", "serial", "--json", *extra)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)["summary"], read_sweep(out / "sweep.h5")["outputs/values"]
+
+
+def _edit_result(out, pid, **changes):
+    f = out / "points" / pid / "result.json"
+    d = json.loads(f.read_text())
+    d.update(changes)
+    f.write_text(json.dumps(d))
+
+
+def test_resume_reruns_after_a_non_swept_catheter_edit(tmp_path):
+    p, out = _study(tmp_path / "study"), tmp_path / "out"
+    _, y0 = _rerun(p, out)
+    cat = tmp_path / "study" / "catheter.yaml"
+    cat.write_text(cat.read_text().replace("outer_diameter_mm: 3.18 ", "outer_diameter_mm: 3.0 "))
+    assert "outer_diameter_mm: 3.0 " in cat.read_text()
+    s, y = _rerun(p, out)
+    assert s["counts"]["resumed"] == 0 and not np.array_equal(y, y0)
+    s, y2 = _rerun(p, out)
+    assert s["counts"]["resumed"] == 2 and np.array_equal(y, y2)
+
+
+def test_resume_recollects_a_changed_collect_spec(tmp_path):
+    p, out = _study(tmp_path / "study"), tmp_path / "out"
+    _rerun(p, out)
+    d = yaml.safe_load(p.read_text())
+    d["collect"] = [{"name": "tip_x_mm", "dataset": "tip/position_mm", "index": [5, 1]}]
+    p.write_text(yaml.safe_dump(d))
+    s, y = _rerun(p, out)
+    s2, fresh = _rerun(p, tmp_path / "fresh")
+    assert s["counts"]["resumed"] == 2 and s2["counts"]["resumed"] == 0 and np.array_equal(y, fresh)
+
+
+def _artifact_sha(path):
+    from mricath_cli.artifacts import sha256_file
+
+    return sha256_file(path)
+
+
+@pytest.mark.parametrize("tamper", ["other_kind", "nan", "outputs", "artifact_outside", "result_garbage", "symlink_artifact"])
+def test_resume_publishes_only_what_it_checked(pristine, tmp_path, tamper):
+    """A tampered point (its artifact replaced consistently with result.json, or result.json edited)
+    is never published as is: the point reruns (or its outputs are re-read from its own artifact)."""
+    import h5py
+
+    p, out, ids = _copy(pristine, tmp_path)
+    truth = read_sweep(out / "sweep.h5")["outputs/values"].copy()
+    pid, art = ids[0], out / "points" / ids[0] / "simulate.h5"
+    if tamper == "other_kind":
+        shutil.copy(out / "sweep.h5", art)
+        _edit_result(out, pid, artifact_sha256=_artifact_sha(art))
+    elif tamper == "nan":
+        with h5py.File(art, "r+") as f:
+            f["tip/position_mm"][5, 0] = np.nan
+        _edit_result(out, pid, artifact_sha256=_artifact_sha(art))
+    elif tamper == "outputs":
+        _edit_result(out, pid, outputs={"tip_x_mm": 999.0})
+    elif tamper == "artifact_outside":
+        _edit_result(out, pid, artifact=str(out / "points" / ids[1] / "simulate.h5"))
+    elif tamper == "result_garbage":
+        (out / "points" / pid / "result.json").write_text('{"id": "%s", "status": "ok"}' % pid)
+    elif tamper == "symlink_artifact":
+        art.unlink()
+        art.symlink_to(out / "points" / ids[1] / "simulate.h5")
+    s, y = _rerun(p, out)
+    assert np.array_equal(y, truth), (tamper, y, truth)
+    with h5py.File(art) as f:
+        assert f.attrs["kind"] == "shape_set" and np.isfinite(f["tip/position_mm"][()]).all()
+    assert not art.is_symlink()
+
+
+def test_symlinked_point_folder_is_refused(pristine, tmp_path):
+    p, out, ids = _copy(pristine, tmp_path)
+    elsewhere = tmp_path / "elsewhere"
+    shutil.move(str(out / "points" / ids[0]), str(elsewhere))
+    (out / "points" / ids[0]).symlink_to(elsewhere, target_is_directory=True)
+    before = sorted(x.name for x in elsewhere.iterdir())
+    r = run_cli("sweep", p, "-o", out, "--scheduler", "serial")
+    assert r.returncode == 2 and "must be a real folder" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert sorted(x.name for x in elsewhere.iterdir()) == before
+
+
+def test_killed_runs_temporaries_do_not_survive_resume(pristine, tmp_path):
+    p, out, ids = _copy(pristine, tmp_path)
+    left = [out / "points" / ids[0] / ".simulate.h5.k1ll3d.h5", out / "points" / ids[1] / ".result.json.x.json",
+            out / ".sweep.csv.abc.csv", out / ".sweep.h5.abc.h5"]
+    for f in left:
+        f.write_bytes(b"")
+    shutil.rmtree(out / "points" / ids[1])  # one point to run again, one to resume
+    s, _ = _rerun(p, out)
+    assert s["counts"]["resumed"] == 1
+    assert not [f for f in out.rglob(".*")], list(out.rglob(".*"))
+
+
+def test_table_design_extra_column_is_an_error(tmp_path):
+    t = tmp_path / "t.csv"
+    t.write_text("model.n,solver.seed\n3,0\n4,1\n")
+    p = _sweep(tmp_path, parameters=[{"path": "model.n", "values": [0]}], design={"kind": "table", "table": "t.csv"})
+    r = run_cli("sweep", p, "-o", tmp_path / "o", "--scheduler", "serial")
+    assert r.returncode == 2 and "solver.seed" in r.stderr and "unexpected column" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_resume_reruns_when_the_study_is_copied_elsewhere(pristine, tmp_path):
+    """The same base text at another path reads other files: its points run again, in the new place."""
+    shutil.copytree(pristine / "study", tmp_path / "study")
+    shutil.copytree(pristine / "out", tmp_path / "out")
+    s, _ = _rerun(tmp_path / "study" / "sweep.yaml", tmp_path / "out")
+    assert s["counts"]["resumed"] == 0

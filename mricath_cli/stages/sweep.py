@@ -24,6 +24,7 @@ import hashlib
 import itertools
 import json
 import os
+import re
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -113,7 +114,7 @@ def build_design(cfg: SweepConfig, source: str) -> Design:
         from .common import read_numeric_csv
 
         rows = read_numeric_csv(d.table, names, "the parameter's unit", "point", "one column per parameter path",
-                                max_rows=cfg.max_points, limit_key="max_points").tolist()
+                                other_columns=(), max_rows=cfg.max_points, limit_key="max_points").tolist()
     else:
         _check_points(d.samples, cfg, source)
         u = unit_samples(d.kind, d.samples, len(names), d.seed)
@@ -160,6 +161,7 @@ class PointResult:
     artifact: str = ""
     elapsed_s: float = 0.0
     resumed: bool = False
+    artifact_sha256: str = ""  # of the artifact this run wrote (resume checks the file is that one)
 
 
 def point_id(stage: str, base_text: str, overrides: list[str]) -> str:
@@ -290,22 +292,71 @@ def _reduce(a: np.ndarray, how: str, path, name: str) -> float:
     return float(fns[how](a))
 
 
+def point_folder(spec: PointSpec) -> Path:
+    """A point's folder, refused unless it is a real folder (or absent): never a symlink, which
+    would write the point somewhere else, nor a file."""
+    folder = Path(spec.folder)
+    for p in (folder.parent, folder):
+        if p.is_symlink() or (os.path.lexists(p) and not p.is_dir()):
+            raise InputError(p, None, "must be a real folder of the sweep (a symlink or a file here is refused); remove it")
+    return folder
+
+
+def _clean_temporaries(folder: Path) -> None:
+    """Remove the temporary files a killed point left (hidden files; only the sweep writes in its folders)."""
+    if not folder.is_dir():
+        return
+    for f in folder.iterdir():
+        if f.name.startswith(".") and (f.is_symlink() or f.is_file()):
+            f.unlink(missing_ok=True)
+
+
+def _artifact(spec: PointSpec) -> Path:
+    return Path(spec.folder) / f"{spec.stage}.h5"
+
+
+def checked_outputs(spec: PointSpec) -> dict[str, float]:
+    """The point's outputs, re-read from its own artifact (``points/<id>/<stage>.h5``): a regular
+    file, of the stage's kind, valid as ``inspect --check`` says (every dataset against its schema:
+    finite, in range), then collected by ``spec.collect``. Raises InputError/ArtifactError."""
+    from ..artifacts import check_artifact
+
+    art = _artifact(spec)
+    if art.is_symlink():
+        raise InputError(art, None, "is a symlink; a point's artifact must be its own file")
+    kind, _ = check_artifact(art)
+    if kind != STAGE_KIND[spec.stage]:
+        raise InputError(art, "kind", f"is a '{kind}' artifact; {spec.stage} writes '{STAGE_KIND[spec.stage]}'")
+    return collect_outputs(art, spec.collect)
+
+
 def run_point(spec: PointSpec) -> PointResult:
     """Run one point's stage in its folder and collect its outputs; never raises (failures are results)."""
+    from ..artifacts import sha256_file
+    from ..errors import MricathError
+
     os.environ["MRICATH_PROGRESS"] = "0"
     t0 = time.perf_counter()
-    folder = Path(spec.folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    art = folder / f"{spec.stage}.h5"
+    try:
+        folder = point_folder(spec)
+        folder.mkdir(parents=True, exist_ok=True)
+        _clean_temporaries(folder)
+        art = _artifact(spec)
+        for stale in (folder / "result.json", art):  # a point that runs again: what it left is not resumable
+            if stale.is_symlink() or stale.is_file():
+                stale.unlink()
+    except (MricathError, OSError) as e:
+        return PointResult(spec.index, spec.id, "failed", 2, f"point folder: {e}")
     args = [spec.stage, spec.base, "-o", str(art), "--json"] + [a for o in spec.overrides for a in ("--set", o)]
     code, so, se = _invoke(args)
     res = PointResult(spec.index, spec.id, "ok" if code == 0 else "flagged" if code == 3 else "failed", code,
                       _reason(code, so, se), artifact=str(art) if code in (0, 3) else "")
     if code in (0, 3):
         try:
-            res.outputs = collect_outputs(art, spec.collect)
-        except InputError as e:
-            res.status, res.reason = "failed", f"collect: {e}"
+            res.outputs = checked_outputs(spec)
+            res.artifact_sha256 = sha256_file(art)
+        except (MricathError, OSError) as e:
+            res.status, res.reason, res.artifact = "failed", f"collect: {e}", ""
     res.elapsed_s = time.perf_counter() - t0
     _save_result(folder, res)
     return res
@@ -318,28 +369,66 @@ def _save_result(folder: Path, res: PointResult) -> None:
         tmp.write_text(json.dumps(asdict(res), sort_keys=True))
 
 
-def completed(spec: PointSpec) -> PointResult | None:
-    """The stored result of a point whose artifact is complete and whose inputs are unchanged; else None."""
-    from ..artifacts import open_artifact, sha256_file
-    from ..errors import ArtifactError
+_INLINED = re.compile(r"^# (\S+): inlined from (.+) \(sha256 ([0-9a-f]{64})\)$")
 
-    f = Path(spec.folder) / "result.json"
+
+def recorded_inputs(art) -> dict[str, str]:
+    """Every file an artifact's run read, with its SHA-256: the recorded inputs, and the files that
+    ``--set`` overrides inlined into its config (recorded in the config text's header)."""
+    out = dict(art.inputs)
+    for line in str(art.attr("config_text", "") or "").splitlines():
+        if not line.startswith("#"):
+            break
+        m = _INLINED.match(line)
+        if m:
+            out[m.group(2)] = m.group(3)
+    return out
+
+
+def _cached(spec: PointSpec) -> PointResult | None:
+    """``result.json`` as written by :func:`run_point` for this very point, or None."""
     try:
-        res = PointResult(**json.loads(f.read_text()))
-    except (OSError, ValueError, TypeError):
+        d = json.loads((Path(spec.folder) / "result.json").read_text())
+        res = PointResult(**d) if isinstance(d, dict) else None
+    except (OSError, ValueError, TypeError, UnicodeDecodeError):
         return None
-    if res.status == "failed" or res.id != spec.id or not res.artifact:
+    if res is None or res.id != spec.id or not isinstance(res.exit_code, int) or not isinstance(res.reason, str) \
+            or (res.status, res.exit_code) not in (("ok", 0), ("flagged", 3)) or not isinstance(res.artifact_sha256, str) \
+            or len(res.artifact_sha256) != 64 or not isinstance(res.elapsed_s, (int, float)):
         return None
-    try:
-        with open_artifact(res.artifact) as a:
-            inputs = a.inputs
-    except ArtifactError:
-        return None
-    for p, h in inputs.items():
-        if not Path(p).is_file() or sha256_file(p) != h:
-            return None
-    res.index, res.resumed = spec.index, True
     return res
+
+
+def completed(spec: PointSpec) -> PointResult | None:
+    """A point that need not run again, or None. ``result.json`` is only a cache of the stage's exit
+    code and reason: it counts only when it is this point's, the artifact in the point's own (real)
+    folder is the very file it recorded (SHA-256), every file that run read (including inlined
+    ones) is unchanged, the run read this point's base config file, and the artifact passes the full schema check; the outputs are then
+    collected afresh from the artifact (so a changed ``collect`` applies, and hand edits of
+    ``result.json`` do not)."""
+    from ..artifacts import open_artifact, sha256_file
+    from ..errors import MricathError
+
+    res = _cached(spec)
+    if res is None:
+        return None
+    art = _artifact(spec)
+    try:
+        if art.is_symlink() or not art.is_file() or sha256_file(art) != res.artifact_sha256:
+            return None
+        with open_artifact(art) as a:
+            inputs = recorded_inputs(a)
+            if str(a.attr("config_path", "")) != spec.base:  # the same text at another path reads other files
+                return None
+        for p, h in inputs.items():
+            if not Path(p).is_file() or sha256_file(p) != h:
+                return None
+        outputs = checked_outputs(spec)
+    except (MricathError, OSError):
+        return None
+    _clean_temporaries(Path(spec.folder))
+    return PointResult(spec.index, spec.id, res.status, res.exit_code, res.reason, outputs, str(art), res.elapsed_s,
+                       resumed=True, artifact_sha256=res.artifact_sha256)
 
 
 # ---------------------------------------------------------------------------------------
@@ -707,6 +796,11 @@ def run_sweep(cfg: SweepConfig, source: str, out_dir: Path, scheduler: str | Non
     if on_design:
         on_design(design.n_points)
     specs = point_specs(cfg, design, base_text, Path(out_dir), Path(source).resolve().parent)
+    for sp in specs:
+        point_folder(sp)
+    for f in (Path(out_dir).iterdir() if Path(out_dir).is_dir() else ()):  # a killed run's temporaries
+        if f.name.startswith(".sweep") and (f.is_symlink() or f.is_file()):
+            f.unlink(missing_ok=True)
     done = {s.index: r for s in specs if (r := completed(s)) is not None}
     todo = [s for s in specs if s.index not in done]
     if on_result:
