@@ -1508,7 +1508,8 @@ def read_actuate(path) -> ActuateSet:
             max_current_a=art.float_attr("max_current_a"), path_kind=str(art.attr("path_kind", "")),
             rank=g("rank"), solve_time_s=g("solve_time_s"), joint_angles_rad=g("joint_angles_rad"),
             eval_labels=[] if labels is None else [str(x) for x in labels],
-            eval_tip_mm=g("evaluation/tip_position_mm"), eval_error_mm=g("evaluation/tip_error_mm"),
+            eval_tip_mm=g("evaluation/tip_position_mm"),
+            eval_error_mm=g("evaluation/tip_error_mm") if labels is None else r("evaluation/tip_error_mm"),  # labels need it
             eval_converged=g("evaluation/converged"), eval_solve_time_s=g("evaluation/solve_time_s"),
             approach_currents_a=g("approach/currents_a"), approach_tip_mm=g("approach/tip_position_mm"),
             replay_tip_mm=g("replay/tip_position_mm"), replay_error_mm=g("replay/error_mm"),

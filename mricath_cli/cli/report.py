@@ -24,7 +24,7 @@ def report(
         cfg, _ = load_config(ReportConfig, config, set_)
         md_p = output_file(out or Path("report.md"))
         output_file(md_p.with_suffix(".html"))
-        rep = build_report(cfg)
+        rep = build_report(cfg, md_p.parent, Path(config).parent)
         with outputs():  # report.md and report.html appear together
             md, html = write_report(rep, md_p)
         lines = [f"report: {md} (and {html}, self-contained)"] + [f"  {h}" for h in rep.headline]

@@ -14,8 +14,10 @@ import base64
 import datetime as _dt
 import html
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
@@ -58,6 +60,7 @@ class Report:
         self.blocks.append(Block("table", header=list(header), rows=[[str(c) for c in r] for r in rows]))
 
     def figure(self, path, caption):
+        """A figure: ``path`` must already be checked (:func:`checked_figure`)."""
         self.blocks.append(Block("figure", caption, path=str(path)))
 
     def code(self, t):
@@ -84,41 +87,53 @@ class Report:
             elif b.kind == "p":
                 out += [_esc(b.text), ""]
             elif b.kind == "code":
-                out += ["```", b.text, "```", ""]
+                fence = "`" * max(3, 1 + max((len(m) for m in re.findall(r"`+", b.text)), default=0))
+                out += [fence, b.text, fence, ""]
             elif b.kind == "table":
                 out.append("| " + " | ".join(_esc(h) for h in b.header) + " |")
                 out.append("|" + "|".join("---" for _ in b.header) + "|")
                 out += ["| " + " | ".join(_esc(c) for c in r) + " |" for r in b.rows]
                 out.append("")
             elif b.kind == "figure":
-                out += [f"![{_esc(b.text)}](<{_rel(b.path, base)}>)", "", f"*{_esc(b.text)}*", ""]
+                out += [f"![{_esc(b.text)}](<{quote(_rel(b.path, base))}>)", "", f"*{_esc(b.text)}*", ""]
             elif b.kind == "details":
-                out += [f"<details><summary>{html.escape(b.text)}</summary>", ""]
+                out += [f"<details><summary>{html.escape(_one_line(b.text))}</summary>", ""]
             elif b.kind == "end_details":
                 out += ["</details>", ""]
         return "\n".join(out)
 
     def html(self, base: Path) -> str:
         """The same Markdown rendered to one standalone HTML page (figures as data URIs)."""
-        return render_html(self.markdown(base), self.title, base)
+        return render_html(self.markdown(base), self.title, [Path(b.path) for b in self.blocks if b.kind == "figure"])
 
 
-def render_html(markdown: str, title: str, base: Path) -> str:
-    """Render ``markdown`` with markdown-it-py; every image (relative to ``base``) is embedded as a data URI."""
+def render_html(markdown: str, title: str, figures: list[Path]) -> str:
+    """Render ``markdown`` with markdown-it-py; its images, in order, are ``figures`` (checked files),
+    each embedded as a data URI. The Markdown's text is escaped (:func:`_esc`), so its only images
+    are the figures and its only raw HTML is the report's own ``<details>`` blocks."""
     from markdown_it import MarkdownIt
 
     md = MarkdownIt("commonmark", {"html": True}).enable("table")
     default_image = md.renderer.rules["image"]
+    seen = iter(figures)
 
     def image(self, tokens, idx, options, env):
-        tok = tokens[idx]
-        tok.attrSet("src", _data_uri(Path(base) / tok.attrGet("src")))
+        f = next(seen, None)
+        if f is None:
+            raise InputError("report", "figure", "the Markdown holds more images than the report's figures")
+        tokens[idx].attrSet("src", _data_uri(f))
         return default_image(tokens, idx, options, env)
 
     md.add_render_rule("image", image)
     body = md.render(markdown)
+    if next(seen, None) is not None:
+        raise InputError("report", "figure", "a figure did not render as an image")
     return (f"<!doctype html>\n<html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
             f"<style>{_CSS}</style></head>\n<body>\n{body}</body></html>\n")
+
+
+_MAGIC = {"image/png": (b"\x89PNG\r\n\x1a\n",), "image/jpeg": (b"\xff\xd8\xff",), "image/gif": (b"GIF87a", b"GIF89a"),
+          "image/svg+xml": (b"<?xml", b"<svg")}
 
 
 def _data_uri(path: Path) -> str:
@@ -127,15 +142,45 @@ def _data_uri(path: Path) -> str:
     mime = _MIME.get(path.suffix.lower())
     if mime is None:
         raise InputError(path, "figure", f"unsupported image type (expected {', '.join(_MIME)})")
-    return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+    data = path.read_bytes()
+    if not data.lstrip().startswith(_MAGIC[mime]):
+        raise InputError(path, "figure", f"is not a {mime} file (its first bytes say otherwise)")
+    return f"data:{mime};base64," + base64.b64encode(data).decode("ascii")
 
 
-def _esc(text: str) -> str:
-    """Text as literal Markdown: the characters that would start markup are escaped."""
-    out = str(text).replace("\\", "\\\\")
-    for ch in "*`[]<>|":
+def checked_figure(ref, source, field: str, roots: list[Path], beside: Path | None = None) -> Path:
+    """A figure reference as a file: ``ref`` must name an existing image file (by suffix) inside one
+    of ``roots`` (after following links), never a URL or markup; with ``beside`` (a reference read
+    from an artifact, which writes its figures next to itself), the file of that name in ``beside``.
+    Otherwise the report stops with one line naming ``source`` and ``field``."""
+    text = str(ref) if isinstance(ref, (str, os.PathLike)) else None
+    if not text or re.search(r"^[a-zA-Z][a-zA-Z0-9+.-]*:|^//|[\x00-\x1f\x7f]", text.replace(os.sep, "/")):
+        raise InputError(source, field, f"{_one_line(text or ref)!r} is not a figure file (a file name or path, not a URL)")
+    p = Path(text) if beside is None else Path(beside) / Path(text).name
+    if p.suffix.lower() not in _MIME:
+        raise InputError(source, field, f"{_one_line(text)!r}: unsupported image type (expected {', '.join(_MIME)})")
+    if not p.is_file():
+        raise InputError(source, field, f"{_one_line(p)!r}: file not found")
+    real = p.resolve()
+    if not any(real.is_relative_to(Path(r).resolve()) for r in roots):
+        raise InputError(source, field, f"{_one_line(p)!r} lies outside " + " and ".join(str(r) for r in roots)
+                         + "; a figure must be a file inside the report's folder (or beside the artifact naming it)")
+    return p
+
+
+def _one_line(text) -> str:
+    return re.sub(r"[\x00-\x1f\x7f\u2028\u2029]+", " ", str(text))
+
+
+def _esc(text) -> str:
+    """Text as literal Markdown, one line: every ASCII punctuation character that can start markup
+    (emphasis, code, links, images, raw HTML, entities, table cells, headings, lists) is
+    backslash-escaped, control characters and line breaks become spaces."""
+    out = _one_line(text).strip().replace("\\", "\\\\")
+    for ch in "*_`[]<>|#!&~":
         out = out.replace(ch, "\\" + ch)
-    return out
+    out = re.sub(r"^([-+])(?=[-\s]|$)", r"\\\1", out)  # a list item or a thematic break
+    return re.sub(r"^(\d{1,9})([.)])(?=\s|$)", r"\1\\\2", out)  # an ordered list item
 
 
 def _rel(path: str, base: Path) -> str:
@@ -166,7 +211,9 @@ def _provenance(r: Report, paths: list[Path]) -> None:
     r.end_details()
 
 
-def build_report(cfg: ReportConfig) -> Report:
+def build_report(cfg: ReportConfig, out_dir: Path | None = None, config_dir: Path | None = None) -> Report:
+    """The report of ``cfg``; ``extra_figures`` must lie inside ``out_dir`` (the report's folder) or
+    ``config_dir`` (the config's), every other figure beside the artifact that names it."""
     r = Report(cfg.title)
     r.p(f"Generated {_dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds')} by mricath {__version__}.")
     arts = [p for p in [cfg.measured, cfg.identify, *cfg.calibrate, cfg.compare, cfg.actuate] if p is not None]
@@ -180,8 +227,9 @@ def build_report(cfg: ReportConfig) -> Report:
         _section_compare(r, cfg.compare)
     if cfg.actuate is not None:
         _section_actuate(r, cfg.actuate)
-    for f in cfg.extra_figures:
-        r.figure(f, Path(f).stem)
+    roots = [Path(x) for x in (out_dir, config_dir) if x is not None] or [Path.cwd()]
+    for i, f in enumerate(cfg.extra_figures):
+        r.figure(checked_figure(f, "report config", f"extra_figures.{i}", roots), Path(f).stem)
     r.h2("Inputs and provenance")
     _provenance(r, arts)
     return r
@@ -275,7 +323,7 @@ def _section_calibration(r: Report, path: Path) -> None:
         r.table(["load group", "weight", "objective"], [[g, _f(w, "{:g}"), _f(v, "{:.4g}")] for g, w, v in zip(p.group_names, p.group_weights, p.per_group)])
     conv = Path(path).with_name(Path(path).stem + "_convergence.png")
     if conv.is_file():
-        r.figure(conv, f"PSO convergence of the {p.model_name} calibration: best and mean personal-best cost per iteration")
+        r.figure(checked_figure(conv, path, "convergence figure", [conv.parent]), f"PSO convergence of the {p.model_name} calibration: best and mean personal-best cost per iteration")
     best = int(np.argmin(p.comparison_objective)) if len(p.comparison_objective) else None
     if best is not None:
         r.headline.append(f"calibration {p.model_name}: objective {p.objective:.4g} (" + ", ".join(
@@ -302,6 +350,7 @@ def _section_compare(r: Report, path: Path) -> None:
                 "fig5_currents": "Coil currents against time index (paper Fig. 5)",
                 "shapes_3d": "3D shapes at the chosen time indices"}
     for k, f in figs.items():
+        f = checked_figure(f, path, f"attribute figures.{_one_line(k)}", [Path(path).parent], beside=Path(path).parent)
         r.figure(f, captions.get(k, "Models drawn over the raw image, direct and mirror view (paper Fig. 6), time index "
                                     + k.rsplit("_t", 1)[-1].lstrip("0").rjust(1, "0")))
     r.headline.append("compare: mean tip error " + ", ".join(f"{x['model']} {x['mean_tip_error_mm']:.2f} mm" for x in rows))
@@ -356,7 +405,7 @@ def _section_actuate(r: Report, path: Path) -> None:
                      ("fig3", "Tip errors against the inverted model (paper Fig. 3)")):
         f = Path(f"{stem}_{tag}.png")
         if f.exists():
-            r.figure(f, cap)
+            r.figure(checked_figure(f, path, f"{tag} figure", [f.parent]), cap)
     r.headline.append(f"actuate: {reached}/{a.n_points} path points reached" + ("; " + ", ".join(
         f"{lab} mean {np.nanmean(e):.2f} mm" for lab, e in zip(a.eval_labels, a.eval_error_mm)) if a.eval_labels else ""))
 
