@@ -22,5 +22,5 @@ equilibrium: {warm_start: true}
 evaluate_models:                # simulated under the rod's currents (the paper's Fig. 3)
   - {type: prb, n: 3}
   - {params: prb_3r_star_paper.yaml}
-  - {params: prb_3r_star_paper.yaml}   # make demo sets this to the calibrated 3R* (params_3r.yaml), labelled "3R* (calibrated)"
+  - {params: prb_3r_star_paper.yaml}   # make demo sets this to the calibrated 3R* (params_3r.params.yaml), labelled "3R* (calibrated)"
 output: {currents_csv: true, figures: true}

@@ -9,5 +9,5 @@ solver: {max_current_a: 0.3}
 evaluate_models:
   - {params: prb_3r_star_paper.yaml}
   - {type: prb, n: 6}
-  - {params: prb_3r_star_paper.yaml}   # make demo sets this to the calibrated 3R* (params_3r.yaml)
+  - {params: prb_3r_star_paper.yaml}   # make demo sets this to the calibrated 3R* (params_3r.params.yaml)
 output: {currents_csv: true, figures: true}

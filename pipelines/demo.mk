@@ -47,7 +47,7 @@ $(OUTDIR)/identified.h5 $(OUTDIR)/identified_catheter.yaml &: $(IDENTIFY_CFG) co
 CALIB_DEPS := configs/loads/table1.yaml configs/prb_3r_star_paper.yaml $(COMMON_DEPS)
 calibration: $(OUTDIR)/params_3r.h5 $(OUTDIR)/params_6r.h5 $(OUTDIR)/params_9r.h5
 
-$(OUTDIR)/params_3r.h5 $(OUTDIR)/params_3r.yaml &: $(CALIB_CFG) $(CALIB_DEPS)
+$(OUTDIR)/params_3r.h5 $(OUTDIR)/params_3r.params.yaml &: $(CALIB_CFG) $(CALIB_DEPS)
 	@mkdir -p $(OUTDIR)
 	$(MRICATH) calibrate $(CALIB_CFG) -o $(OUTDIR)/params_3r.h5 $(FIGFMT)
 
@@ -56,20 +56,20 @@ $(OUTDIR)/params_%.h5: configs/calibrate_%.yaml $(CALIB_DEPS)
 	$(MRICATH) calibrate $< -o $@ $(FIGFMT)
 
 # --- compare (issue 5): every model under the measured currents, paper Figs. 4–6 ---
-$(OUTDIR)/compare.h5: $(COMPARE_CFG) $(OUTDIR)/shapes_measured.h5 $(OUTDIR)/rig.h5 $(OUTDIR)/params_3r.yaml $(COMMON_DEPS)
+$(OUTDIR)/compare.h5: $(COMPARE_CFG) $(OUTDIR)/shapes_measured.h5 $(OUTDIR)/rig.h5 $(OUTDIR)/params_3r.params.yaml $(COMMON_DEPS)
 	$(MRICATH) compare $(COMPARE_CFG) -o $@ --set measured=$(OUTDIR)/shapes_measured.h5 \
-	  --set models.3.model.params=$(OUTDIR)/params_3r.yaml --set figures.rig=$(OUTDIR)/rig.h5 \
+	  --set models.3.model.params=$(OUTDIR)/params_3r.params.yaml --set figures.rig=$(OUTDIR)/rig.h5 \
 	  --set figures.frames_dir=$(SAMPLE)/frames $(COMPARE_EXTRA) $(FIGFMT)
 
 # --- actuate (issue 5): currents for a circular tip path, paper Figs. 2–3 ---
 # evaluated model 2 is the calibrated 3R* (paper Fig. 3 compares it under the inverted model's currents)
-$(OUTDIR)/actuate.h5: $(ACTUATE_CFG) configs/prb_3r_star_paper.yaml $(OUTDIR)/params_3r.yaml $(COMMON_DEPS)
+$(OUTDIR)/actuate.h5: $(ACTUATE_CFG) configs/prb_3r_star_paper.yaml $(OUTDIR)/params_3r.params.yaml $(COMMON_DEPS)
 	@mkdir -p $(OUTDIR)
-	$(MRICATH) actuate $(ACTUATE_CFG) -o $@ --set evaluate_models.2.params=$(OUTDIR)/params_3r.yaml $(FIGFMT)
+	$(MRICATH) actuate $(ACTUATE_CFG) -o $@ --set evaluate_models.2.params=$(OUTDIR)/params_3r.params.yaml $(FIGFMT)
 
 # --- make paper: the same at full settings (6R*/9R* calibrations, the rod in the comparison) ---
 paper: setup
 	$(MAKE) --no-print-directory build/paper/params_6r.h5 build/paper/params_9r.h5 OUTDIR=build/paper
 	$(MAKE) --no-print-directory demo OUTDIR=build/paper COMPARE_CFG=configs/compare_paper.yaml \
-	  COMPARE_EXTRA="--set models.5.model.params=build/paper/params_6r.yaml --set models.6.model.params=build/paper/params_9r.yaml" \
+	  COMPARE_EXTRA="--set models.5.model.params=build/paper/params_6r.params.yaml --set models.6.model.params=build/paper/params_9r.params.yaml" \
 	  EXTRA_PARAMS="build/paper/params_6r.h5 build/paper/params_9r.h5"

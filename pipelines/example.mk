@@ -13,9 +13,9 @@ example: setup
 	$(MRICATH) calibrate $(EX)/calibrate_3r.yaml -o $(EXOUT)/params_3r.h5
 	$(MRICATH) calibrate $(EX)/calibrate_5r.yaml -o $(EXOUT)/params_5r.h5
 	$(MRICATH) compare $(EX)/compare.yaml -o $(EXOUT)/compare.h5 --set measured=$(EXOUT)/measured.h5 \
-	  --set models.2.model.params=$(EXOUT)/params_3r.yaml --set models.3.model.params=$(EXOUT)/params_5r.yaml
-	$(MRICATH) actuate $(EX)/actuate.yaml -o $(EXOUT)/actuate.h5 --set model.params=$(EXOUT)/params_5r.yaml \
-	  --set evaluate_models.0.params=$(EXOUT)/params_3r.yaml
+	  --set models.2.model.params=$(EXOUT)/params_3r.params.yaml --set models.3.model.params=$(EXOUT)/params_5r.params.yaml
+	$(MRICATH) actuate $(EX)/actuate.yaml -o $(EXOUT)/actuate.h5 --set model.params=$(EXOUT)/params_5r.params.yaml \
+	  --set evaluate_models.0.params=$(EXOUT)/params_3r.params.yaml
 	$(MRICATH) report $(EX)/report.yaml -o $(EXOUT)/report.md --set compare=$(EXOUT)/compare.h5 \
 	  --set actuate=$(EXOUT)/actuate.h5 --set measured=$(EXOUT)/measured.h5 \
 	  --set 'calibrate=[$(EXOUT)/params_3r.h5, $(EXOUT)/params_5r.h5]'

@@ -270,7 +270,7 @@ def test_cli_smoke_with_ci_config(tmp_path):
     # the calibrated model beats the uniform baseline even in this short run
     assert p.comparison_objective[-1] < p.comparison_objective[0]
     # the YAML export is accepted by PRBParamsFile / simulate and reproduces the parameters exactly
-    ypath = out.with_suffix(".yaml")
+    ypath = out.with_suffix(".params.yaml")
     cfg_y, _ = load_config(PRBParamsFile, ypath)
     cath, _, _ = build_catheter(CONFIGS / "catheter.yaml")
     m = build_prb(ModelConfig(params=ypath), cath)

@@ -28,7 +28,7 @@ def test_demo_pipeline_smoke(tmp_path):
     assert f"report: {out}/report.md" in r.stdout
     head = max(i for i, line in enumerate(lines) if line.startswith("model") and "mean tip error" in line)
     assert [line.split()[0] for line in lines[head + 1:]][:3] == ["3R", "6R", "9R"]  # the table closes the output
-    for f in ("shapes_measured.h5", "rig.h5", "params_3r.h5", "params_3r.yaml", "compare.h5", "compare.csv",
+    for f in ("shapes_measured.h5", "rig.h5", "params_3r.h5", "params_3r.params.yaml", "compare.h5", "compare.csv",
               "actuate.h5", "report.md", "report.html", "compare_fig4_tip_error.png", "compare_fig6_overlay_t05.png",
               "identified.h5", "identified_catheter.yaml"):
         assert (out / f).exists(), f

@@ -9,6 +9,7 @@ import typer
 
 from ._common import (FIGURE_FORMAT_OPTION, JSON_OPTION, STRICT_OPTION, Bar, StageSummary, finish, output_file, outputs,
                       user_errors)
+from ._side_files import FORCE_OPTION, is_params_yaml, side_file
 
 
 class _PhaseBar:
@@ -37,13 +38,14 @@ class _PhaseBar:
 
 def calibrate(
     config: Path = typer.Argument(..., help="Calibrate config YAML (see configs/calibrate_*.yaml)."),
-    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output params artifact (.h5); the YAML export goes next to it (.yaml)."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output params artifact (.h5); the YAML export goes next to it (NAME.params.yaml)."),
     reference: Optional[Path] = typer.Option(None, "--reference", help="Reference cache (.h5); default: reference.cache or reference.h5 next to --out."),
     set_: List[str] = typer.Option([], "--set", help="Override a config field, e.g. --set optimizer.seed=3 (wins over MRICATH_SET)."),
     show_progress: Optional[bool] = typer.Option(None, "--progress/--no-progress", help="Progress bars (reference cases, swarm, polish) with the best cost; default: when stderr is a terminal or MRICATH_PROGRESS=1."),
     json_out: bool = JSON_OPTION,
     figure_format: List[str] = FIGURE_FORMAT_OPTION,
     strict: bool = STRICT_OPTION,
+    force: bool = FORCE_OPTION,
 ) -> None:
     """Fit PRB link lengths and joint stiffnesses to a reference by particle swarm (paper Sec. IV, eq. 9)."""
     with user_errors():
@@ -57,7 +59,7 @@ def calibrate(
         extra_formats(figure_format)  # a bad --figure-format fails before any work
         cfg, text = load_config(CalibrateConfig, config, set_)
         out_p = output_file(Path(out) if out is not None else Path("params.h5"), "params")
-        yaml_p = output_file(out_p.with_suffix(".yaml"), None, "params YAML export")
+        yaml_p = side_file(out_p.with_suffix(".params.yaml"), "params YAML export", is_params_yaml, force)
         ref_p = output_file(Path(reference) if reference is not None else (cfg.reference.cache or out_p.parent / "reference.h5"),
                             "reference", "--reference")
         bar = _PhaseBar(show_progress, cfg.optimizer.particles)

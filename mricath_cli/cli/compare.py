@@ -9,6 +9,7 @@ import typer
 
 from ._common import (FIGURE_FORMAT_OPTION, JSON_OPTION, STRICT_OPTION, Bar, StageSummary, counter, finish, output_file,
                       outputs, user_errors)
+from ._side_files import FORCE_OPTION, is_compare_csv, side_file
 
 
 def compare(
@@ -18,6 +19,7 @@ def compare(
     json_out: bool = JSON_OPTION,
     figure_format: List[str] = FIGURE_FORMAT_OPTION,
     strict: bool = STRICT_OPTION,
+    force: bool = FORCE_OPTION,
 ) -> None:
     """Compare models (3R, 6R, 9R, 3R*, rod, …) against measured shapes under the same currents (paper Figs. 4–6)."""
     with user_errors():
@@ -31,7 +33,8 @@ def compare(
         extra_formats(figure_format)  # a bad --figure-format fails before any work
         cfg, text = load_config(CompareConfig, config, set_)
         out_p = output_file(out or Path("compare.h5"), "compare")
-        csv = output_file(cfg.csv or Path(f"{out_p.with_suffix('')}.csv"), None, "csv")
+        csv = output_file(cfg.csv, None, "csv") if cfg.csv else side_file(Path(f"{out_p.with_suffix('')}.csv"),
+                                                                          "compare CSV table", is_compare_csv, force)
         with Bar(f"compare ({len(cfg.models)} models)", 0, "model cases") as bar:
             res = run_compare(cfg, str(config), on_cases=counter(bar))
         figs: dict[str, str] = {}

@@ -128,7 +128,9 @@ def render_html(markdown: str, title: str, figures: list[Path]) -> str:
     body = md.render(markdown)
     if next(seen, None) is not None:
         raise InputError("report", "figure", "a figure did not render as an image")
-    return (f"<!doctype html>\n<html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+    from ..cli._side_files import REPORT_GENERATOR
+
+    return (f"<!doctype html>\n<html lang='en'><head><meta charset='utf-8'>{REPORT_GENERATOR}<title>{html.escape(title)}</title>"
             f"<style>{_CSS}</style></head>\n<body>\n{body}</body></html>\n")
 
 
