@@ -12,9 +12,8 @@ from conftest import CONFIGS, run_cli
 @pytest.fixture(scope="module")
 def work(tmp_path_factory):
     d = tmp_path_factory.mktemp("side")
-    for f in ("catheter.yaml", "currents_demo.csv", "calibrate_ci.yaml", "prb_3r_star_paper.yaml"):
+    for f in ("catheter.yaml", "currents_demo.csv"):
         shutil.copy(CONFIGS / f, d / f)
-    shutil.copytree(CONFIGS / "loads", d.parent / "loads", dirs_exist_ok=True)
     (d / "sim.yaml").write_text("catheter: catheter.yaml\nmodel: {type: prb, n: 12, layout: centered}\n"
                                 "actuation: {currents_csv: currents_demo.csv}\noutput: {n_samples: 21}\n")
     r = run_cli("simulate", d / "sim.yaml", "-o", d / "meas.h5")
@@ -24,57 +23,39 @@ def work(tmp_path_factory):
     return d
 
 
-def _one_line_refusal(r, path):
+def _clobber_cycle(args: list, foreign, text: str, output) -> None:
+    """A foreign file at a side file's path: refused in one line before the work (no output), replaced
+    with --force, and the stage's own file replaced on the next run without it."""
+    foreign.write_text(text)
+    r = run_cli(*args)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1 and str(path) in r.stderr and "--force" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and str(foreign) in r.stderr and "--force" in r.stderr, r.stderr
+    assert foreign.read_text() == text and not output.exists()
+    for extra in (["--force"], []):
+        r = run_cli(*args, *extra)
+        assert r.returncode == 0, r.stderr
 
 
-def test_calibrate_never_replaces_the_users_catheter_yaml(work, tmp_path):
-    """calibrate -o mycath.h5 beside the user's mycath.yaml: the export is mycath.params.yaml; a foreign
-    file at that name is refused before the work (unless --force); calibrate's own export is replaced."""
-    d = tmp_path
-    shutil.copy(work / "catheter.yaml", d / "mycath.yaml")
-    cfg = (CONFIGS / "calibrate_ci.yaml").read_text()
-    before = (d / "mycath.yaml").read_bytes()
-    foreign = d / "mycath.params.yaml"
-    foreign.write_text("notes: mine\n")
-    r = run_cli("calibrate", CONFIGS / "calibrate_ci.yaml", "-o", d / "mycath.h5")
-    _one_line_refusal(r, foreign)
-    assert foreign.read_text() == "notes: mine\n" and not (d / "mycath.h5").exists()
-    r = run_cli("calibrate", CONFIGS / "calibrate_ci.yaml", "-o", d / "mycath.h5", "--force")
-    assert r.returncode == 0, r.stderr
-    assert (d / "mycath.yaml").read_bytes() == before and "lengths_mm" in foreign.read_text()
-    r = run_cli("calibrate", CONFIGS / "calibrate_ci.yaml", "-o", d / "mycath.h5")  # its own export: replaced
-    assert r.returncode == 0, r.stderr
-    assert cfg  # the config itself is untouched by both runs
-    assert (CONFIGS / "calibrate_ci.yaml").read_text() == cfg
+def test_calibrate_never_replaces_the_users_catheter_yaml(tmp_path):
+    """calibrate -o mycath.h5 beside the user's mycath.yaml: the export is mycath.params.yaml."""
+    shutil.copy(CONFIGS / "catheter.yaml", tmp_path / "mycath.yaml")
+    before = (tmp_path / "mycath.yaml").read_bytes()
+    _clobber_cycle(["calibrate", CONFIGS / "calibrate_ci.yaml", "-o", tmp_path / "mycath.h5"],
+                   tmp_path / "mycath.params.yaml", "notes: mine\n", tmp_path / "mycath.h5")
+    assert (tmp_path / "mycath.yaml").read_bytes() == before and "lengths_mm" in (tmp_path / "mycath.params.yaml").read_text()
 
 
 def test_compare_never_replaces_a_users_csv(work, tmp_path):
-    user = tmp_path / "cmp.csv"
-    user.write_text("a,b\n1,2\n")
-    r = run_cli("compare", work / "cmp.yaml", "-o", tmp_path / "cmp.h5")
-    _one_line_refusal(r, user)
-    assert user.read_text() == "a,b\n1,2\n" and not (tmp_path / "cmp.h5").exists()
-    r = run_cli("compare", work / "cmp.yaml", "-o", tmp_path / "cmp.h5", "--force")
-    assert r.returncode == 0, r.stderr
-    assert user.read_text().startswith("model,time_index,")
-    r = run_cli("compare", work / "cmp.yaml", "-o", tmp_path / "cmp.h5")  # its own table: replaced
-    assert r.returncode == 0, r.stderr
+    _clobber_cycle(["compare", work / "cmp.yaml", "-o", tmp_path / "cmp.h5"], tmp_path / "cmp.csv", "a,b\n1,2\n",
+                   tmp_path / "cmp.h5")
+    assert (tmp_path / "cmp.csv").read_text().startswith("model,time_index,")
 
 
 def test_report_never_replaces_a_users_html(work, tmp_path):
     (tmp_path / "rep.yaml").write_text(f"title: t\nmeasured: {work / 'meas.h5'}\n")
-    other = tmp_path / "other.html"
-    other.write_text("<html>mine</html>")
-    r = run_cli("report", tmp_path / "rep.yaml", "-o", tmp_path / "other.md")
-    _one_line_refusal(r, other)
-    assert other.read_text() == "<html>mine</html>" and not (tmp_path / "other.md").exists()
-    r = run_cli("report", tmp_path / "rep.yaml", "-o", tmp_path / "other.md", "--force")
-    assert r.returncode == 0, r.stderr
-    r = run_cli("report", tmp_path / "rep.yaml", "-o", tmp_path / "other.md")  # its own page: replaced
-    assert r.returncode == 0, r.stderr
-    assert "mricath report" in other.read_text()[:400]
+    _clobber_cycle(["report", tmp_path / "rep.yaml", "-o", tmp_path / "other.md"], tmp_path / "other.html",
+                   "<html>mine</html>", tmp_path / "other.md")
+    assert "mricath report" in (tmp_path / "other.html").read_text()[:400]
 
 
 def test_side_file_recognizers_refuse_lookalikes(tmp_path):
