@@ -19,7 +19,6 @@ an existing cluster by its scheduler address — the same ``Client`` API for bot
 from __future__ import annotations
 
 import contextlib
-import functools
 import hashlib
 import itertools
 import json
@@ -218,30 +217,46 @@ def point_specs(cfg: SweepConfig, design: Design, base_text: str, out_dir: Path,
     return specs
 
 
-@functools.lru_cache(maxsize=1)
-def _command():
-    """mricath's click command, built once per process (typer rebuilds it on every call)."""
-    import typer
+def stage_command(stage: str):
+    """The command function of ``stage`` (``main.COMMANDS``): it loads the config, runs the stage, writes
+    the artifact and ends with the stage's summary, exactly as ``mricath STAGE`` does."""
+    from ..main import COMMANDS
 
-    from ..main import app
-
-    return typer.main.get_command(app)
+    return {name: fn for name, fn, _ in COMMANDS}[stage]
 
 
-def _invoke(args: list[str]) -> tuple[int, str, str]:
-    """Run ``mricath ARGS`` in this process; returns (exit code, stdout, stderr)."""
+def call_stage(stage: str, config: str, out: Path, overrides: list[str]) -> None:
+    """Run ``mricath STAGE CONFIG -o OUT --json --set …`` by calling the command function directly (no
+    argument parsing): every other option at its declared default."""
+    import copy
+    import inspect
+
+    from typer.models import ParameterInfo
+
+    fn = stage_command(stage)
+    kw = {}
+    for name, par in inspect.signature(fn).parameters.items():
+        d = par.default
+        kw[name] = copy.copy(d.default) if isinstance(d, ParameterInfo) else d
+    kw.update(config=Path(config), out=Path(out), set_=list(overrides), json_out=True)
+    fn(**kw)
+
+
+def _invoke(stage: str, config: str, out: Path, overrides: list[str]) -> tuple[int, str, str]:
+    """Run one point's stage in this process (:func:`call_stage`); returns (exit code, stdout, stderr)."""
     import io
 
     import click
+    import typer
 
     so, se = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
         try:
-            rv = _command().main(args, prog_name="mricath", standalone_mode=False)
-            code = rv if isinstance(rv, int) else 0
+            call_stage(stage, config, out, overrides)
+            code = 0
         except SystemExit as e:
             code = e.code if isinstance(e.code, int) else 1
-        except click.exceptions.Exit as e:
+        except (typer.Exit, click.exceptions.Exit) as e:
             code = e.exit_code
         except click.ClickException as e:
             se.write(f"error: {e.format_message()}\n")
@@ -347,8 +362,9 @@ def run_point(spec: PointSpec) -> PointResult:
                 stale.unlink()
     except (MricathError, OSError) as e:
         return PointResult(spec.index, spec.id, "failed", 2, f"point folder: {e}")
-    args = [spec.stage, spec.base, "-o", str(art), "--json"] + [a for o in spec.overrides for a in ("--set", o)]
-    code, so, se = _invoke(args)
+    code, so, se = _invoke(spec.stage, spec.base, art, spec.overrides)
+    if code == 130:  # Ctrl-C or SIGTERM inside the point: stop the sweep, not just this point
+        raise KeyboardInterrupt
     res = PointResult(spec.index, spec.id, "ok" if code == 0 else "flagged" if code == 3 else "failed", code,
                       _reason(code, so, se), artifact=str(art) if code in (0, 3) else "")
     if code in (0, 3):
