@@ -38,10 +38,10 @@ def sweep(
         from ..stages.sweep import figures, parse_scheduler, run_sweep
 
         scheduler, security = parse_scheduler(scheduler, tls_ca, tls_cert, tls_key)
+        cfg, text = load_config(SweepConfig, config, set_)
         if scheduler is not None and scheduler.startswith("tcp://"):
             typer.echo(f"warning: {scheduler} is neither encrypted nor authenticated: whoever reaches it can run code as "
                        "its workers' user; prefer tls:// (docs/sweep.md)", err=True)
-        cfg, text = load_config(SweepConfig, config, set_)
         od = Path(out_dir)
         csv_p = output_file(od / "sweep.csv")
         h5_p = output_file(od / "sweep.h5", "sweep")
