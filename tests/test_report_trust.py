@@ -60,7 +60,8 @@ def _assert_clean(html: str, n_images: int) -> None:
     assert set(page.tags) <= allowed, set(page.tags) - allowed
     assert page.tags.count("img") == n_images
     for tag, k, v in page.attrs:
-        assert k in ("lang", "charset", "src", "alt", "style") and not k.startswith("on"), (tag, k)
+        assert k in ("lang", "charset", "src", "alt", "style") or (tag, k, v) in (("meta", "name", "generator"),
+                                                                           ("meta", "content", "mricath report")), (tag, k)
         if k == "src":
             assert v.startswith("data:image/png;base64,"), v[:60]
     assert page.tags.count("strong") == 0 and "<b>" not in html and "<i>" not in html
