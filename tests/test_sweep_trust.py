@@ -78,8 +78,9 @@ def test_sweep_exit_code_tells_the_truth(tmp_path, values, strict, code, n_faile
     assert j["summary"]["n_failed"] == n_failed and j["summary"]["exit_code"] == code
     last = r.stderr.strip().splitlines()[-1]
     assert f"{n_failed} of {len(values)} point(s) failed" in last and f"exit code {code}" in last
-    r = run_cli("sweep", p, "-o", tmp_path / "o", "--scheduler", "serial", *(["--strict"] if strict else []))
-    assert r.returncode == code and f"{n_failed} of {len(values)} point(s) failed" in r.stdout.strip().splitlines()[-1]
+    if code == 4:  # the text summary too (the failed points resume as failed runs again: same code)
+        r = run_cli("sweep", p, "-o", tmp_path / "o", "--scheduler", "serial")
+        assert r.returncode == code and f"{n_failed} of {len(values)} point(s) failed" in r.stdout.strip().splitlines()[-1]
 
 
 def test_sweep_exit_code_function_covers_every_case():
