@@ -330,18 +330,20 @@ def _artifact(spec: PointSpec) -> Path:
     return Path(spec.folder) / f"{spec.stage}.h5"
 
 
-def checked_outputs(spec: PointSpec) -> dict[str, float]:
+def checked_outputs(spec: PointSpec, full: bool = True) -> dict[str, float]:
     """The point's outputs, re-read from its own artifact (``points/<id>/<stage>.h5``): a regular
-    file, of the stage's kind, valid as ``inspect --check`` says (every dataset against its schema:
-    finite, in range), then collected by ``spec.collect``. Raises InputError/ArtifactError."""
-    from ..artifacts import check_artifact
+    file of the stage's kind, collected by ``spec.collect`` through the checked reader; with
+    ``full`` (a resumed point, whose file this run did not write), first valid as ``inspect --check``
+    says (every dataset against its schema: finite, in range). Raises InputError/ArtifactError."""
+    from ..artifacts import check_artifact, open_artifact
 
     art = _artifact(spec)
     if art.is_symlink():
         raise InputError(art, None, "is a symlink; a point's artifact must be its own file")
-    kind, _ = check_artifact(art)
-    if kind != STAGE_KIND[spec.stage]:
-        raise InputError(art, "kind", f"is a '{kind}' artifact; {spec.stage} writes '{STAGE_KIND[spec.stage]}'")
+    if full:
+        check_artifact(art)
+    with open_artifact(art, STAGE_KIND[spec.stage]):  # of the stage's kind, or ArtifactError
+        pass
     return collect_outputs(art, spec.collect)
 
 
@@ -369,7 +371,7 @@ def run_point(spec: PointSpec) -> PointResult:
                       _reason(code, so, se), artifact=str(art) if code in (0, 3) else "")
     if code in (0, 3):
         try:
-            res.outputs = checked_outputs(spec)
+            res.outputs = checked_outputs(spec, full=False)  # the file the stage just wrote
             res.artifact_sha256 = sha256_file(art)
         except (MricathError, OSError) as e:
             res.status, res.reason, res.artifact = "failed", f"collect: {e}", ""
