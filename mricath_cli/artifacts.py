@@ -639,6 +639,8 @@ _SWEEP = {
     "outputs/names": _S(("Q",), "s"),
     "outputs/values": _S(("N", "Q"), finite=False),
     "sensitivity/first_order": _S(("Q", "P"), finite=False, ge=0, le=1),
+    "sensitivity/linear": _S(("Q", "P"), finite=False, ge=0),
+    "sensitivity/effect_per_sd": _S(("Q", "P"), finite=False),
 }
 _IDENTIFIED = {  # identify (issue 16): P parameters, F free, T frames, Q points, N combinations, R profiles, G grid
     "parameters/names": _S(("P",), "s"),
@@ -1527,7 +1529,8 @@ def read_actuate(path) -> ActuateSet:
             max_current_a=art.float_attr("max_current_a"), path_kind=str(art.attr("path_kind", "")),
             rank=g("rank"), solve_time_s=g("solve_time_s"), joint_angles_rad=g("joint_angles_rad"),
             eval_labels=[] if labels is None else [str(x) for x in labels],
-            eval_tip_mm=g("evaluation/tip_position_mm"), eval_error_mm=g("evaluation/tip_error_mm"),
+            eval_tip_mm=g("evaluation/tip_position_mm"),
+            eval_error_mm=g("evaluation/tip_error_mm") if labels is None else r("evaluation/tip_error_mm"),  # labels need it
             eval_converged=g("evaluation/converged"), eval_solve_time_s=g("evaluation/solve_time_s"),
             approach_currents_a=g("approach/currents_a"), approach_tip_mm=g("approach/tip_position_mm"),
             replay_tip_mm=g("replay/tip_position_mm"), replay_error_mm=g("replay/error_mm"),
@@ -1766,6 +1769,9 @@ def write_sweep(path, res, provenance: Provenance, attrs: dict | None = None) ->
         w.dataset("outputs/values", res.outputs, "", "(N, Q) collected outputs (NaN: the point failed)")
         if res.sensitivity is not None:
             w.dataset("sensitivity/first_order", np.nan_to_num(res.sensitivity, nan=0.0), "", "(Q, P) first-order sensitivity indices")
+        if getattr(res, "linear", None) is not None:
+            w.dataset("sensitivity/linear", res.linear, "", "(Q, P) squared standardized regression coefficients (NaN: no fit)")
+            w.dataset("sensitivity/effect_per_sd", res.per_sd, "", "(Q, P) linear fit's change of the output per σ of the parameter")
 
 
 def read_sweep(path) -> dict:

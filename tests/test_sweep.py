@@ -134,7 +134,7 @@ def test_local_cluster_is_bit_identical_to_serial(tmp_path):
 def test_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path):
     p = _cfg(tmp_path, parameters=[{"path": "model.n", "values": [3, -1, 4]}])
     r = run_cli("sweep", p, "-o", tmp_path / "o", "--scheduler", "serial")
-    assert r.returncode == 0 and "1 failed" in r.stdout and "point 1" in r.stderr
+    assert r.returncode == 4 and "1 failed" in r.stdout and "point 1" in r.stderr
     y, st = _values(tmp_path / "o")
     assert st == ["ok", "failed", "ok"] and np.isnan(y[1]).all() and np.isfinite(y[[0, 2]]).all()
     reason = read_sweep(tmp_path / "o" / "sweep.h5")["points/reason"][1]
@@ -159,6 +159,7 @@ def test_resume_after_kill_runs_only_the_missing_points(tmp_path):
     assert r.returncode == 0, r.stderr
     counts = json.loads(r.stdout)["summary"]["counts"]
     assert counts["resumed"] == n_before and counts["ok"] == 30
+    assert not list(out.rglob(".*")), list(out.rglob(".*"))  # no temporary of the killed run survives
     r = run_cli("sweep", p, "-o", out, "--scheduler", "serial", "--json")
     assert json.loads(r.stdout)["summary"]["counts"]["resumed"] == 30
 

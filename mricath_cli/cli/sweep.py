@@ -13,10 +13,17 @@ from ._common import JSON_OPTION, STRICT_OPTION, Bar, StageSummary, finish, outp
 def sweep(
     config: Path = typer.Argument(..., help="Sweep config YAML (see configs/sweeps/*.yaml)."),
     out_dir: Path = typer.Option(..., "-o", "--out-dir", help="Sweep folder: points/<id>/ per point, sweep.csv, sweep.h5, figures."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (tcp://host:8786) of a running "
-                                            "cluster; 'serial' runs in this process; default: a local cluster on this machine's cores."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (tls://host:8786 with "
+                                            "--tls-*, or tcp://host:8786 on a trusted network) of a running cluster; 'serial' runs in this "
+                                            "process; default: a local cluster on this machine's cores (TLS, 127.0.0.1 only)."),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Worker processes of the local cluster (default: one per core)."),
     timeout_s: float = typer.Option(20.0, "--connect-timeout", min=0.1, help="Seconds to wait for the --scheduler to answer."),
+    tls_ca: Optional[Path] = typer.Option(None, "--tls-ca", help="CA certificate (PEM) of a tls:// --scheduler's cluster "
+                                          "(default: distributed.comm.tls.ca-file of dask's config)."),
+    tls_cert: Optional[Path] = typer.Option(None, "--tls-cert", help="This client's certificate (PEM) for a tls:// --scheduler "
+                                            "(default: distributed.comm.tls.client.cert)."),
+    tls_key: Optional[Path] = typer.Option(None, "--tls-key", help="This client's private key (PEM), unless --tls-cert holds it "
+                                           "(default: distributed.comm.tls.client.key)."),
     set_: List[str] = typer.Option([], "--set", help="Override a field of the sweep config, e.g. --set design.samples=50."),
     json_out: bool = JSON_OPTION,
     strict: bool = STRICT_OPTION,
@@ -28,9 +35,13 @@ def sweep(
     with user_errors():
         from ..artifacts import Provenance, atomic_path, write_sweep
         from ..config import SweepConfig, load_config
-        from ..stages.sweep import figures, run_sweep
+        from ..stages.sweep import figures, parse_scheduler, run_sweep
 
+        scheduler, security = parse_scheduler(scheduler, tls_ca, tls_cert, tls_key)
         cfg, text = load_config(SweepConfig, config, set_)
+        if scheduler is not None and scheduler.startswith("tcp://"):
+            typer.echo(f"warning: {scheduler} is neither encrypted nor authenticated: whoever reaches it can run code as "
+                       "its workers' user; prefer tls:// (docs/sweep.md)", err=True)
         od = Path(out_dir)
         csv_p = output_file(od / "sweep.csv")
         h5_p = output_file(od / "sweep.h5", "sweep")
@@ -45,7 +56,7 @@ def sweep(
 
             res, inputs = run_sweep(cfg, str(config), od, scheduler, workers, on_result,
                                     on_start=lambda w: (where.append(w), typer.echo(f"sweep: running on {w}", err=True)),
-                                    timeout_s=timeout_s, on_design=lambda n: bar.update(0, total=n))
+                                    timeout_s=timeout_s, on_design=lambda n: bar.update(0, total=n), security=security)
         with outputs():
             with atomic_path(csv_p) as tmp:
                 res.table().to_csv(tmp, index=False, float_format="%.9g")
@@ -61,24 +72,59 @@ def sweep(
                  f"over {', '.join(res.design.names)}",
                  f"{counts['ok']} ok, {res.n_flagged} flagged, {res.n_failed} failed, {counts['resumed']} resumed from earlier "
                  f"runs; {res.elapsed_s:.1f} s" + (f" on {where[0]}" if where else "")]
-        for k, name in enumerate(res.output_names):
-            y = res.outputs[:, k]
-            if (y == y).any():
-                import numpy as np
-
-                lines.append(f"  {name}: mean {np.nanmean(y):.6g}, sd {np.nanstd(y):.3g}, range [{np.nanmin(y):.6g}, {np.nanmax(y):.6g}]"
-                             + ("" if res.sensitivity is None else "; S " + ", ".join(
-                                 f"{p}={s:.2f}" for p, s in zip(res.design.names, res.sensitivity[k]) if s == s)))
+        lines += _output_lines(res)
         bad = [r for r in res.results if r.status == "failed"]
+        warns = [f"{len(bad)} point(s) failed (first: point {bad[0].index}: {bad[0].reason})"] if bad else []
+        from ..stages.sweep import sensitivity_warning
+
+        if (sw := sensitivity_warning(res)) is not None:
+            warns.append(sw)
+        code = sweep_exit_code(n, res.n_failed, res.n_flagged, strict)
         finish(StageSummary(
             "sweep", lines,
             {"n_points": n, "design": res.design.kind, "parameters": res.design.names, "counts": counts,
+             "n_failed": res.n_failed, "n_flagged": res.n_flagged, "exit_code": code,
              "elapsed_s": res.elapsed_s, "outputs": {nm: res.outputs[:, k] for k, nm in enumerate(res.output_names)},
-             "sensitivity": None if res.sensitivity is None else res.sensitivity},
+             "sensitivity": res.sensitivity, "sensitivity_linear": res.linear, "effect_per_sd": res.per_sd},
             {"csv": str(csv_p), "sweep": str(h5_p), **extra, **{f"figure:{k}": str(v) for k, v in figs.items()}},
-            n_flagged=res.n_failed,
-            warnings=[f"{len(bad)} point(s) failed (first: point {bad[0].index}: {bad[0].reason})"] if bad else []),
-            json_out, strict)
+            n_flagged=res.n_failed + res.n_flagged, warnings=warns), json_out, False)
+        typer.echo(f"sweep: {res.n_failed} of {n} point(s) failed, {res.n_flagged} flagged; exit code {code}", err=json_out)
+        if code:
+            raise typer.Exit(code=code)
+
+
+EXIT_SOME_FAILED = 4  # some points failed (without --strict)
+EXIT_ALL_FAILED = 5  # every point failed, whatever --strict
+
+
+def sweep_exit_code(n: int, n_failed: int, n_flagged: int, strict: bool) -> int:
+    """0: every point ok; 4: some failed; 3: --strict and any failed or flagged; 5: every point failed."""
+    if n and n_failed == n:
+        return EXIT_ALL_FAILED
+    if strict and (n_failed or n_flagged):
+        return 3
+    return EXIT_SOME_FAILED if n_failed else 0
+
+
+def _output_lines(res) -> list[str]:
+    """One line per output: mean, sd, range and the sensitivity indices (binned S, linear S_lin, effect per σ)."""
+    import numpy as np
+
+    lines = []
+    for k, name in enumerate(res.output_names):
+        y = res.outputs[:, k]
+        if not (y == y).any():
+            continue
+        line = f"  {name}: mean {np.nanmean(y):.6g}, sd {np.nanstd(y):.3g}, range [{np.nanmin(y):.6g}, {np.nanmax(y):.6g}]"
+        if res.sensitivity is not None:
+            parts = []
+            for j, p in enumerate(res.design.names):
+                s, lin, eff = res.sensitivity[k, j], res.linear[k, j], res.per_sd[k, j]
+                if s == s:
+                    parts.append(f"{p}={s:.2f}" + (f" (S_lin {lin:.2f}, {eff:+.3g} per σ)" if lin == lin else ""))
+            line += ("; S " + ", ".join(parts)) if parts else ""
+        lines.append(line)
+    return lines
 
 
 def _parquet(res, path: Path):

@@ -19,11 +19,11 @@ an existing cluster by its scheduler address — the same ``Client`` API for bot
 from __future__ import annotations
 
 import contextlib
-import functools
 import hashlib
 import itertools
 import json
 import os
+import re
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -113,7 +113,7 @@ def build_design(cfg: SweepConfig, source: str) -> Design:
         from .common import read_numeric_csv
 
         rows = read_numeric_csv(d.table, names, "the parameter's unit", "point", "one column per parameter path",
-                                max_rows=cfg.max_points, limit_key="max_points").tolist()
+                                other_columns=(), max_rows=cfg.max_points, limit_key="max_points").tolist()
     else:
         _check_points(d.samples, cfg, source)
         u = unit_samples(d.kind, d.samples, len(names), d.seed)
@@ -160,6 +160,7 @@ class PointResult:
     artifact: str = ""
     elapsed_s: float = 0.0
     resumed: bool = False
+    artifact_sha256: str = ""  # of the artifact this run wrote (resume checks the file is that one)
 
 
 def point_id(stage: str, base_text: str, overrides: list[str]) -> str:
@@ -168,40 +169,94 @@ def point_id(stage: str, base_text: str, overrides: list[str]) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def point_specs(cfg: SweepConfig, design: Design, base_text: str, out_dir: Path) -> list[PointSpec]:
+STAGE_CONFIG = {"simulate": "SimulateConfig", "calibrate": "CalibrateConfig", "compare": "CompareConfig",
+                "actuate": "ActuateConfig", "reconstruct": "ReconstructConfig"}
+
+
+def _takes_path(model, parts: list[str]) -> bool:
+    """Whether the dotted field ``parts`` of a ``model`` config (into referenced files too) holds a path."""
+    from ..config import _field_models
+
+    takes = False
+    for p in parts:
+        if p.isdigit():  # a list index: the item of the field before
+            continue
+        models, takes = _field_models(model, p)
+        model = models[0] if len(models) == 1 else None
+    return takes
+
+
+def resolve_override(stage: str, text: str, base_dir: Path) -> str:
+    """``key=value`` with a relative path value made absolute against ``base_dir`` (the sweep file's
+    folder), as every path in a config file is; other overrides unchanged."""
+    from .. import config as C
+
+    key, sep, val = text.partition("=")
+    if not sep or not _takes_path(getattr(C, STAGE_CONFIG[stage]), [p for p in key.strip().split(".") if p]):
+        return text
+    v = C._parse_value(val)
+    fix = lambda x: x if Path(x).is_absolute() else str(base_dir / x)  # noqa: E731
+    if isinstance(v, str) and v:
+        return f"{key}={json.dumps(fix(v), ensure_ascii=False)}"
+    if isinstance(v, list) and v and all(isinstance(x, str) and x for x in v):
+        return f"{key}={json.dumps([fix(x) for x in v], ensure_ascii=False)}"
+    return text
+
+
+def point_specs(cfg: SweepConfig, design: Design, base_text: str, out_dir: Path,
+                base_dir: Path | None = None) -> list[PointSpec]:
+    """One spec per design row; the overrides' relative paths resolved against ``base_dir`` (the sweep file's folder)."""
     collect = [o.model_dump() for o in cfg.collect]
     specs = []
     for i, row in enumerate(design.text):
         ov = list(cfg.fixed) + [f"{n}={v}" for n, v in zip(design.names, row)]
+        if base_dir is not None:
+            ov = [resolve_override(cfg.stage, o, base_dir) for o in ov]
         pid = point_id(cfg.stage, base_text, ov)
         specs.append(PointSpec(i, pid, cfg.stage, str(cfg.base), ov, str(out_dir / "points" / pid), collect))
     return specs
 
 
-@functools.lru_cache(maxsize=1)
-def _command():
-    """mricath's click command, built once per process (typer rebuilds it on every call)."""
-    import typer
+def stage_command(stage: str):
+    """The command function of ``stage`` (``main.COMMANDS``): it loads the config, runs the stage, writes
+    the artifact and ends with the stage's summary, exactly as ``mricath STAGE`` does."""
+    from ..main import COMMANDS
 
-    from ..main import app
-
-    return typer.main.get_command(app)
+    return {name: fn for name, fn, _ in COMMANDS}[stage]
 
 
-def _invoke(args: list[str]) -> tuple[int, str, str]:
-    """Run ``mricath ARGS`` in this process; returns (exit code, stdout, stderr)."""
+def call_stage(stage: str, config: str, out: Path, overrides: list[str]) -> None:
+    """Run ``mricath STAGE CONFIG -o OUT --json --set …`` by calling the command function directly (no
+    argument parsing): every other option at its declared default."""
+    import copy
+    import inspect
+
+    from typer.models import ParameterInfo
+
+    fn = stage_command(stage)
+    kw = {}
+    for name, par in inspect.signature(fn).parameters.items():
+        d = par.default
+        kw[name] = copy.copy(d.default) if isinstance(d, ParameterInfo) else d
+    kw.update(config=Path(config), out=Path(out), set_=list(overrides), json_out=True)
+    fn(**kw)
+
+
+def _invoke(stage: str, config: str, out: Path, overrides: list[str]) -> tuple[int, str, str]:
+    """Run one point's stage in this process (:func:`call_stage`); returns (exit code, stdout, stderr)."""
     import io
 
     import click
+    import typer
 
     so, se = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
         try:
-            rv = _command().main(args, prog_name="mricath", standalone_mode=False)
-            code = rv if isinstance(rv, int) else 0
+            call_stage(stage, config, out, overrides)
+            code = 0
         except SystemExit as e:
             code = e.code if isinstance(e.code, int) else 1
-        except click.exceptions.Exit as e:
+        except (typer.Exit, click.exceptions.Exit) as e:
             code = e.exit_code
         except click.ClickException as e:
             se.write(f"error: {e.format_message()}\n")
@@ -252,22 +307,74 @@ def _reduce(a: np.ndarray, how: str, path, name: str) -> float:
     return float(fns[how](a))
 
 
+def point_folder(spec: PointSpec) -> Path:
+    """A point's folder, refused unless it is a real folder (or absent): never a symlink, which
+    would write the point somewhere else, nor a file."""
+    folder = Path(spec.folder)
+    for p in (folder.parent, folder):
+        if p.is_symlink() or (os.path.lexists(p) and not p.is_dir()):
+            raise InputError(p, None, "must be a real folder of the sweep (a symlink or a file here is refused); remove it")
+    return folder
+
+
+def _clean_temporaries(folder: Path) -> None:
+    """Remove the temporary files a killed point left (hidden files; only the sweep writes in its folders)."""
+    if not folder.is_dir():
+        return
+    for f in folder.iterdir():
+        if f.name.startswith(".") and (f.is_symlink() or f.is_file()):
+            f.unlink(missing_ok=True)
+
+
+def _artifact(spec: PointSpec) -> Path:
+    return Path(spec.folder) / f"{spec.stage}.h5"
+
+
+def checked_outputs(spec: PointSpec, full: bool = True) -> dict[str, float]:
+    """The point's outputs, re-read from its own artifact (``points/<id>/<stage>.h5``): a regular
+    file of the stage's kind, collected by ``spec.collect`` through the checked reader; with
+    ``full`` (a resumed point, whose file this run did not write), first valid as ``inspect --check``
+    says (every dataset against its schema: finite, in range). Raises InputError/ArtifactError."""
+    from ..artifacts import check_artifact, open_artifact
+
+    art = _artifact(spec)
+    if art.is_symlink():
+        raise InputError(art, None, "is a symlink; a point's artifact must be its own file")
+    if full:
+        check_artifact(art)
+    with open_artifact(art, STAGE_KIND[spec.stage]):  # of the stage's kind, or ArtifactError
+        pass
+    return collect_outputs(art, spec.collect)
+
+
 def run_point(spec: PointSpec) -> PointResult:
     """Run one point's stage in its folder and collect its outputs; never raises (failures are results)."""
+    from ..artifacts import sha256_file
+    from ..errors import MricathError
+
     os.environ["MRICATH_PROGRESS"] = "0"
     t0 = time.perf_counter()
-    folder = Path(spec.folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    art = folder / f"{spec.stage}.h5"
-    args = [spec.stage, spec.base, "-o", str(art), "--json"] + [a for o in spec.overrides for a in ("--set", o)]
-    code, so, se = _invoke(args)
+    try:
+        folder = point_folder(spec)
+        folder.mkdir(parents=True, exist_ok=True)
+        _clean_temporaries(folder)
+        art = _artifact(spec)
+        for stale in (folder / "result.json", art):  # a point that runs again: what it left is not resumable
+            if stale.is_symlink() or stale.is_file():
+                stale.unlink()
+    except (MricathError, OSError) as e:
+        return PointResult(spec.index, spec.id, "failed", 2, f"point folder: {e}")
+    code, so, se = _invoke(spec.stage, spec.base, art, spec.overrides)
+    if code == 130:  # Ctrl-C or SIGTERM inside the point: stop the sweep, not just this point
+        raise KeyboardInterrupt
     res = PointResult(spec.index, spec.id, "ok" if code == 0 else "flagged" if code == 3 else "failed", code,
                       _reason(code, so, se), artifact=str(art) if code in (0, 3) else "")
     if code in (0, 3):
         try:
-            res.outputs = collect_outputs(art, spec.collect)
-        except InputError as e:
-            res.status, res.reason = "failed", f"collect: {e}"
+            res.outputs = checked_outputs(spec, full=False)  # the file the stage just wrote
+            res.artifact_sha256 = sha256_file(art)
+        except (MricathError, OSError) as e:
+            res.status, res.reason, res.artifact = "failed", f"collect: {e}", ""
     res.elapsed_s = time.perf_counter() - t0
     _save_result(folder, res)
     return res
@@ -280,60 +387,198 @@ def _save_result(folder: Path, res: PointResult) -> None:
         tmp.write_text(json.dumps(asdict(res), sort_keys=True))
 
 
-def completed(spec: PointSpec) -> PointResult | None:
-    """The stored result of a point whose artifact is complete and whose inputs are unchanged; else None."""
-    from ..artifacts import open_artifact, sha256_file
-    from ..errors import ArtifactError
+_INLINED = re.compile(r"^# (\S+): inlined from (.+) \(sha256 ([0-9a-f]{64})\)$")
 
-    f = Path(spec.folder) / "result.json"
+
+def recorded_inputs(art) -> dict[str, str]:
+    """Every file an artifact's run read, with its SHA-256: the recorded inputs, and the files that
+    ``--set`` overrides inlined into its config (recorded in the config text's header)."""
+    out = dict(art.inputs)
+    for line in str(art.attr("config_text", "") or "").splitlines():
+        if not line.startswith("#"):
+            break
+        m = _INLINED.match(line)
+        if m:
+            out[m.group(2)] = m.group(3)
+    return out
+
+
+def _cached(spec: PointSpec) -> PointResult | None:
+    """``result.json`` as written by :func:`run_point` for this very point, or None."""
     try:
-        res = PointResult(**json.loads(f.read_text()))
-    except (OSError, ValueError, TypeError):
+        d = json.loads((Path(spec.folder) / "result.json").read_text())
+        res = PointResult(**d) if isinstance(d, dict) else None
+    except (OSError, ValueError, TypeError, UnicodeDecodeError):
         return None
-    if res.status == "failed" or res.id != spec.id or not res.artifact:
+    if res is None or res.id != spec.id or not isinstance(res.exit_code, int) or not isinstance(res.reason, str) \
+            or (res.status, res.exit_code) not in (("ok", 0), ("flagged", 3)) or not isinstance(res.artifact_sha256, str) \
+            or len(res.artifact_sha256) != 64 or not isinstance(res.elapsed_s, (int, float)):
         return None
-    try:
-        with open_artifact(res.artifact) as a:
-            inputs = a.inputs
-    except ArtifactError:
-        return None
-    for p, h in inputs.items():
-        if not Path(p).is_file() or sha256_file(p) != h:
-            return None
-    res.index, res.resumed = spec.index, True
     return res
+
+
+def completed(spec: PointSpec) -> PointResult | None:
+    """A point that need not run again, or None. ``result.json`` is only a cache of the stage's exit
+    code and reason: it counts only when it is this point's, the artifact in the point's own (real)
+    folder is the very file it recorded (SHA-256), every file that run read (including inlined
+    ones) is unchanged, the run read this point's base config file, and the artifact passes the full schema check; the outputs are then
+    collected afresh from the artifact (so a changed ``collect`` applies, and hand edits of
+    ``result.json`` do not)."""
+    from ..artifacts import open_artifact, sha256_file
+    from ..errors import MricathError
+
+    res = _cached(spec)
+    if res is None:
+        return None
+    art = _artifact(spec)
+    try:
+        if art.is_symlink() or not art.is_file() or sha256_file(art) != res.artifact_sha256:
+            return None
+        with open_artifact(art) as a:
+            inputs = recorded_inputs(a)
+            if str(a.attr("config_path", "")) != spec.base:  # the same text at another path reads other files
+                return None
+        for p, h in inputs.items():
+            if not Path(p).is_file() or sha256_file(p) != h:
+                return None
+        outputs = checked_outputs(spec)
+    except (MricathError, OSError):
+        return None
+    _clean_temporaries(Path(spec.folder))
+    return PointResult(spec.index, spec.id, res.status, res.exit_code, res.reason, outputs, str(art), res.elapsed_s,
+                       resumed=True, artifact_sha256=res.artifact_sha256)
 
 
 # ---------------------------------------------------------------------------------------
 # execution: serial, a local Dask cluster or a remote scheduler (one API)
 # ---------------------------------------------------------------------------------------
+def temporary_security():
+    """TLS credentials for a local cluster, held in memory: a fresh self-signed key and certificate that
+    the scheduler, the workers and this client all require (``distributed.Security``), so a process
+    without them cannot connect, let alone submit code. ``Security.temporary()`` where the
+    ``cryptography`` package is installed, else the same pair made by the ``openssl`` command."""
+    from distributed.security import Security
+
+    try:
+        return Security.temporary()
+    except ImportError:
+        pass
+    import shutil
+    import subprocess
+    import tempfile
+
+    exe = shutil.which("openssl")
+    if exe is None:
+        raise InputError("sweep", "local cluster", "its TLS credentials need the cryptography package or the openssl "
+                         "command; install one, or run with --scheduler serial")
+    with tempfile.TemporaryDirectory(prefix="mricath-tls-") as d:  # 0700, removed at once
+        key, crt = Path(d) / "key.pem", Path(d) / "cert.pem"
+        r = subprocess.run([exe, "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", str(key), "-out", str(crt),
+                            "-days", "2", "-subj", "/CN=dask-internal", "-addext", "subjectAltName=DNS:dask-internal"],
+                           capture_output=True, text=True, timeout=60)
+        if r.returncode != 0:
+            raise InputError("sweep", "local cluster", f"openssl could not make TLS credentials ({r.stderr.strip()[:200]})")
+        k, c = key.read_text(), crt.read_text()
+    return Security(require_encryption=True, tls_ca_file=c, tls_client_key=k, tls_client_cert=c, tls_scheduler_key=k,
+                    tls_scheduler_cert=c, tls_worker_key=k, tls_worker_cert=c)
+
+
+def has_bokeh() -> bool:
+    """Whether distributed can serve its dashboard (bokeh installed)."""
+    import importlib.util
+
+    return importlib.util.find_spec("bokeh") is not None
+
+
+def parse_scheduler(address: str | None, tls_ca: Path | None = None, tls_cert: Path | None = None,
+                    tls_key: Path | None = None):
+    """Check a ``--scheduler`` value before the work: None (a local cluster), ``serial``, or
+    ``tcp://host[:port]`` / ``tls://host[:port]``. A ``tls://`` address needs a CA and this client's
+    certificate and key, from ``--tls-ca/--tls-cert/--tls-key`` or dask's config
+    (``distributed.comm.tls.ca-file``, ``distributed.comm.tls.client.cert``/``key``).
+    Returns (address, ``distributed.Security`` or None); bad values raise one-line ``InputError``s."""
+    from urllib.parse import urlsplit
+
+    flags = [x for x in (tls_ca, tls_cert, tls_key) if x is not None]
+    if address is None or address == "serial":
+        if flags:
+            raise InputError("--tls-ca/--tls-cert/--tls-key", None, "apply to a tls:// --scheduler only")
+        return address, None
+    bad = lambda why: InputError("--scheduler", None, f"{address!r} {why}; expected tcp://host:port, "  # noqa: E731
+                                 "tls://host:port or 'serial'")
+    if not address.strip():
+        raise bad("is empty")
+    try:
+        u = urlsplit(address)
+        port = u.port
+    except ValueError as e:
+        raise bad(f"is not an address ({e})") from None
+    if u.scheme not in ("tcp", "tls"):
+        raise bad(f"has protocol '{u.scheme or 'none'}'")
+    if not u.hostname or u.path not in ("", "/") or u.query or u.fragment or u.username or port == 0:
+        raise bad("needs a host (and an optional port 1-65535), nothing else")
+    if u.scheme == "tcp":
+        if flags:
+            raise InputError("--tls-ca/--tls-cert/--tls-key", None, f"given with {address}, which is not tls://")
+        return address, None
+    return address, _tls_security(tls_ca, tls_cert, tls_key)
+
+
+def _tls_security(ca: Path | None, cert: Path | None, key: Path | None):
+    """The client's ``Security`` for a tls:// scheduler (flags win over dask's config), checked complete."""
+    from distributed.security import Security
+
+    for flag, p in (("--tls-ca", ca), ("--tls-cert", cert), ("--tls-key", key)):
+        if p is not None and not Path(p).is_file():
+            raise InputError(flag, None, f"{p}: file not found")
+    kw = {k: str(v) for k, v in (("tls_ca_file", ca), ("tls_client_cert", cert), ("tls_client_key", key)) if v is not None}
+    sec = Security(require_encryption=True, **kw)
+    if not sec.tls_ca_file or not sec.tls_client_cert:
+        raise InputError("--scheduler", None, "a tls:// address needs --tls-ca and --tls-cert (with --tls-key, unless the "
+                         "certificate file holds the key) or distributed.comm.tls.ca-file and .client.cert in dask's config")
+    return sec
+
+
 @contextlib.contextmanager
-def dask_client(scheduler: str | None, workers: int | None, timeout_s: float = 20.0) -> Iterator[tuple[object, str]]:
-    """A ``distributed.Client``: on a new local cluster (one single-threaded worker process per
-    core, closed on exit) when ``scheduler`` is None, else connected to that address.
-    Yields (client, where) where ``where`` names the cluster and its dashboard."""
+def dask_client(scheduler: str | None, workers: int | None, timeout_s: float = 20.0,
+                security=None) -> Iterator[tuple[object, str]]:
+    """A ``distributed.Client``: on a new local cluster when ``scheduler`` is None, else connected to
+    that address (with ``security`` for tls://). The local cluster runs one single-threaded worker
+    process per core, listens on 127.0.0.1 only and requires TLS with temporary credentials
+    (:func:`temporary_security`); its HTTP endpoints listen on 127.0.0.1 too, with routes only when
+    bokeh can serve the dashboard. Yields (client, where): ``where`` names the cluster (and the
+    dashboard, where there is one)."""
     import logging
 
+    import dask
     from distributed import Client, LocalCluster
 
     logging.getLogger("distributed").setLevel(logging.ERROR)
     if scheduler:
         try:
-            client = Client(scheduler, timeout=f"{timeout_s}s")
-        except (OSError, TimeoutError) as e:
-            raise InputError("--scheduler", None, f"cannot connect to {scheduler} ({type(e).__name__}: {e})") from None
+            client = Client(scheduler, timeout=f"{timeout_s}s", security=security)
+        except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, TLS and comm errors alike: one line
+            raise InputError("--scheduler", None, f"cannot connect to {scheduler} ({type(e).__name__}: "
+                             f"{str(e).splitlines()[0] if str(e) else ''})") from None
         with client:
             yield client, f"scheduler {scheduler}"
         return
     n = workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, Client(cluster) as client:
-        link = getattr(client, "dashboard_link", "") or ""
-        yield client, f"local cluster, {n} worker process(es)" + (f", dashboard {link}" if link else "")
+    dash = has_bokeh()
+    routes = {} if dash else {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
+    sec = temporary_security()
+    with dask.config.set(routes), LocalCluster(n_workers=n, threads_per_worker=1, processes=True, protocol="tls://",
+                                               host="127.0.0.1", security=sec, dashboard_address="127.0.0.1:0",
+                                               worker_dashboard_address="127.0.0.1:0") as cluster, \
+            Client(cluster, security=sec) as client:
+        link = (getattr(client, "dashboard_link", "") or "") if dash else ""
+        yield client, f"local cluster, {n} worker process(es), TLS on 127.0.0.1" + (f", dashboard {link}" if link else "")
 
 
 def run_points(specs: list[PointSpec], scheduler: str | None, workers: int | None,
                on_result: Callable[[PointResult, int], None] | None = None,
-               on_start: Callable[[str], None] | None = None, timeout_s: float = 20.0) -> list[PointResult]:
+               on_start: Callable[[str], None] | None = None, timeout_s: float = 20.0,
+               security=None) -> list[PointResult]:
     """Run ``specs`` (``scheduler``: ``"serial"``, None for a local cluster, or an address); results by index."""
     out: list[PointResult] = []
 
@@ -348,7 +593,7 @@ def run_points(specs: list[PointSpec], scheduler: str | None, workers: int | Non
         for k, s in enumerate(specs):
             done(run_point(s), int(k + 1 < len(specs)))  # the next point starts at once
         return sorted(out, key=lambda r: r.index)
-    with dask_client(scheduler, workers, timeout_s) as (client, where):
+    with dask_client(scheduler, workers, timeout_s, security) as (client, where):
         if on_start:
             on_start(where)
         run_on_client(client, specs, done)
@@ -402,6 +647,37 @@ def first_order_indices(x: np.ndarray, y: np.ndarray, grid: bool = False, bins: 
     return float(np.clip((eta2 - c) / (1 - c), 0.0, 1.0))
 
 
+MIN_SENSITIVITY_N = 100  # below this, a sampled design's binned index is printed with a warning (see below)
+
+
+def sensitivity_se(n: int, grid: bool = False) -> float:
+    """The binned index's standard error where the true index is 0: N·η² of B bins is then about
+    χ²(B − 1), so sd(η²) ≈ √(2(B − 1))/N (B ≈ √N): 0.17 at N = 12, 0.05 at N = 81, 0.04 at N = 100. 0 on a grid."""
+    if grid or n < 4:
+        return 0.0 if grid else float("nan")
+    b = max(2, int(np.sqrt(n)))
+    return float(np.sqrt(2 * (b - 1)) / n)
+
+
+def linear_indices(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Regression-based indices beside the binned ones: the least-squares fit y ≈ a + Σ b_j x_j over the
+    points where all are finite gives, per parameter, the squared standardized coefficient
+    SRC_j² = (b_j σ_j / σ_y)² (equal to S_j for a linear model of independent inputs) and the effect
+    b_j σ_j of one standard deviation of x_j, in the output's unit. NaN with fewer than P + 2 points
+    or a constant output or parameter."""
+    ok = np.isfinite(y) & np.isfinite(X).all(axis=1)
+    X, y = X[ok], y[ok]
+    n, p = X.shape
+    src2, per_sd = np.full(p, np.nan), np.full(p, np.nan)
+    sx = X.std(axis=0) if n else np.zeros(p)
+    if n < p + 2 or np.std(y) == 0 or not (sx > 0).all():
+        return src2, per_sd
+    Z = (X - X.mean(axis=0)) / sx
+    b, *_ = np.linalg.lstsq(np.column_stack([np.ones(n), Z]), y, rcond=None)
+    per_sd = b[1:]
+    return (per_sd / np.std(y)) ** 2, per_sd
+
+
 @dataclass
 class SweepResult:
     design: Design
@@ -409,6 +685,8 @@ class SweepResult:
     output_names: list[str]
     outputs: np.ndarray  # (N, Q) NaN where a point failed
     sensitivity: np.ndarray | None  # (Q, P) first-order indices, when the design allows
+    linear: np.ndarray | None = None  # (Q, P) squared standardized regression coefficients (linear_indices)
+    per_sd: np.ndarray | None = None  # (Q, P) the linear fit's effect of one σ of each parameter
     where: str = ""
     elapsed_s: float = 0.0
 
@@ -440,13 +718,27 @@ def assemble(design: Design, results: list[PointResult], output_names: list[str]
     for r in results:
         if r.status != "failed":
             Y[r.index] = [r.outputs.get(n, np.nan) for n in output_names]
-    S = None
+    S = lin = per_sd = None
     if design.n_points >= 8 and np.isfinite(design.values).all():
         ok = np.array([r.status != "failed" for r in results])
         grid = design.kind == "grid"
         S = np.array([[first_order_indices(design.values[ok, j], Y[ok, k], grid) for j in range(len(design.names))]
                       for k in range(len(output_names))])
-    return SweepResult(design, results, output_names, Y, S)
+        fits = [linear_indices(design.values[ok], Y[ok, k]) for k in range(len(output_names))]
+        lin, per_sd = np.array([f[0] for f in fits]), np.array([f[1] for f in fits])
+    return SweepResult(design, results, output_names, Y, S, lin, per_sd)
+
+
+def sensitivity_warning(res: SweepResult) -> str | None:
+    """A warning when a sampled design has too few usable points for its binned indices (MIN_SENSITIVITY_N)."""
+    if res.sensitivity is None or res.design.kind == "grid":
+        return None
+    n = int(np.sum([r.status != "failed" for r in res.results]))
+    if n >= MIN_SENSITIVITY_N:
+        return None
+    return (f"sensitivity indices from {n} point(s) (< {MIN_SENSITIVITY_N}): the binned S has a standard error of about "
+            f"{sensitivity_se(n):.2f} and may read 0 for an influential parameter; see the linear indices (S_lin, "
+            f"effect per σ) beside it, or raise design.samples")
 
 
 def figures(res: SweepResult, out_dir: Path) -> dict[str, Path]:
@@ -510,7 +802,8 @@ def check_collect(cfg: SweepConfig, source: str) -> None:
 
 
 def run_sweep(cfg: SweepConfig, source: str, out_dir: Path, scheduler: str | None, workers: int | None,
-              on_result=None, on_start=None, timeout_s: float = 20.0, on_design=None) -> tuple[SweepResult, list[Path]]:
+              on_result=None, on_start=None, timeout_s: float = 20.0, on_design=None,
+              security=None) -> tuple[SweepResult, list[Path]]:
     """Build the design, skip completed points, run the rest; returns the result and the inputs.
     ``on_design(n_points)`` is told the number of points as soon as the design is built."""
     from ..config import read_yaml
@@ -520,14 +813,19 @@ def run_sweep(cfg: SweepConfig, source: str, out_dir: Path, scheduler: str | Non
     design = build_design(cfg, source)
     if on_design:
         on_design(design.n_points)
-    specs = point_specs(cfg, design, base_text, Path(out_dir))
+    specs = point_specs(cfg, design, base_text, Path(out_dir), Path(source).resolve().parent)
+    for sp in specs:
+        point_folder(sp)
+    for f in (Path(out_dir).iterdir() if Path(out_dir).is_dir() else ()):  # a killed run's temporaries
+        if f.name.startswith(".sweep") and (f.is_symlink() or f.is_file()):
+            f.unlink(missing_ok=True)
     done = {s.index: r for s in specs if (r := completed(s)) is not None}
     todo = [s for s in specs if s.index not in done]
     if on_result:
         for r in done.values():
             on_result(r, 0)
     t0 = time.perf_counter()
-    ran = run_points(todo, scheduler, workers, on_result, on_start, timeout_s) if todo else []
+    ran = run_points(todo, scheduler, workers, on_result, on_start, timeout_s, security) if todo else []
     res = assemble(design, sorted([*done.values(), *ran], key=lambda r: r.index), [o.name for o in cfg.collect])
     res.elapsed_s = time.perf_counter() - t0
     inputs = [cfg.base] + ([cfg.design.table] if cfg.design.table is not None else [])
