@@ -14,6 +14,9 @@ Every artifact is an HDF5 file whose root attributes are
 ``inputs_json``    JSON map {path: sha256} of every input file
 =================  ==========================================================
 
+A run with ``--allow-implausible`` adds ``allow_implausible``: a JSON list of the config
+values outside their plausible range that it let through (mricath_cli/plausible.py).
+
 Every dataset has a ``unit`` attribute ("" for dimensionless) and a ``description``.
 Files are written to a temporary file in the target directory and renamed, so an
 interrupted run never leaves a partial artifact. ``docs/artifacts.md`` documents the
@@ -276,6 +279,10 @@ class ArtifactWriter:
             a["config_text"] = self.provenance.config_text
             a["config_path"] = self.provenance.config_path
             a["inputs_json"] = json.dumps(self.provenance.inputs, sort_keys=True)
+            from .plausible import allowed, notes
+
+            if allowed():  # --allow-implausible: the values it let through (mricath_cli/plausible.py)
+                a["allow_implausible"] = json.dumps(notes(), ensure_ascii=False)
             for k, v in self.attrs.items():
                 a[k] = _attr(v)
         except BaseException:

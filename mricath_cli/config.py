@@ -23,6 +23,7 @@ import yaml
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import InputError
+from .plausible import check_plausible
 
 T = TypeVar("T", bound=BaseModel)
 
@@ -32,8 +33,11 @@ Vec3 = tuple[float, float, float]
 
 
 def _nonzero_vec(v):
-    if math.hypot(*v) == 0:
+    n = math.hypot(*v)
+    if n == 0:
         raise ValueError("must be a non-zero vector")
+    if not 1e-9 <= n <= 1e9:  # a denormal or an overflowing direction: its normalization is not trustworthy
+        raise ValueError(f"a direction of norm {n:.3g} cannot be normalized reliably; give components of order 1")
     return v
 
 
@@ -731,14 +735,22 @@ def _fmt_loc(loc) -> str:
     return ".".join(str(x) for x in _clean_loc(loc)) or "(top level)"
 
 
+def _wrong_member(x) -> bool:
+    """A union member's type error for a mapping given (e.g. ``Input is not a valid path`` for an inline catheter)."""
+    return isinstance(x.get("input"), dict) and x["type"].endswith("_type")
+
+
 def validation_error(path, err: ValidationError) -> InputError:
     errs = err.errors()
     # a misspelt key also shows up as a missing field: name the unknown key first; of a union
     # (a path or an inline section), name the deepest problem (the one inside the section given)
-    e = min(errs, key=lambda x: (x["type"] != "extra_forbidden", -len(_clean_loc(x["loc"]))))
-    loc = _fmt_loc(e["loc"])
+    # (an inline section's own problem beats the "not a valid path" of the union's path reading)
+    e = min(errs, key=lambda x: (x["type"] != "extra_forbidden", -len(_clean_loc(x["loc"])), _wrong_member(x)))
+    loc = _fmt_loc(e["loc"]) if _clean_loc(e["loc"]) else None
     msg = e["msg"]
     typ = e["type"]
+    if typ == "value_error":  # a validator's own sentence (it names the field inside the section)
+        msg = msg.removeprefix("Value error, ")
     if typ == "extra_forbidden":
         msg = "unknown key"
     elif typ == "missing":
@@ -754,19 +766,111 @@ def validation_error(path, err: ValidationError) -> InputError:
     return InputError(path, loc, msg)
 
 
+def _accepts(annotation) -> tuple[set[str], list]:
+    """What a field's annotation takes: the scalar kinds among {"str", "num", "bool"} ("str" also for
+    paths, literals and Any) and its other members (lists, tuples, dicts, config models)."""
+    kinds, rest = set(), []
+
+    def walk(t):
+        origin = typing.get_origin(t)
+        if origin is Annotated:
+            walk(typing.get_args(t)[0])
+        elif origin in (typing.Union, types.UnionType):
+            for a in typing.get_args(t):
+                walk(a)
+        elif origin is Literal:
+            kinds.update("bool" if isinstance(a, bool) else "str" if isinstance(a, str) else "num"
+                         for a in typing.get_args(t))
+        elif t is bool:
+            kinds.add("bool")
+        elif t in (int, float):
+            kinds.add("num")
+        elif t in (str, Path, Any) or isinstance(t, typing.TypeVar):
+            kinds.add("str")
+        elif t is not type(None):
+            rest.append(t)
+
+    walk(annotation)
+    return kinds, rest
+
+
+def _scalar_kind(v) -> str | None:
+    return "bool" if isinstance(v, bool) else "num" if isinstance(v, (int, float)) else "str" if isinstance(v, str) else None
+
+
+_KIND_TEXT = {"num": "a number", "bool": "true or false", "str": "text"}
+
+
+def refuse_loose_scalars(annotation, value, loc: tuple = ()) -> tuple[tuple, str] | None:
+    """The first scalar of ``value`` whose type ``annotation`` does not take as written: a number or a
+    boolean in quotes (``"9.0"``, ``"off"``), a boolean for a number, a number for a boolean.
+
+    pydantic's lax mode would coerce them (``"yes"`` → true); "a wrong type is an error".
+    Returns (location, message) or None. Mappings are followed into the config models they fill.
+    """
+    kinds, rest = _accepts(annotation)
+    got = _scalar_kind(value)
+    if got is not None:
+        if kinds and got not in kinds and not (got == "num" and "num" in kinds):
+            want = " or ".join(_KIND_TEXT[k] for k in sorted(kinds))
+            quoted = " (quotes make it text)" if got == "str" else ""
+            return loc, f"expected {want}, got {value!r}{quoted}"
+        return None
+    for t in rest:
+        origin, args = typing.get_origin(t), typing.get_args(t)
+        if isinstance(value, list) and origin in (list, tuple) and args:
+            for i, x in enumerate(value):
+                item = args[0] if origin is list or (len(args) == 2 and args[1] is Ellipsis) else \
+                    args[i] if i < len(args) else None
+                hit = refuse_loose_scalars(item, x, loc + (i,)) if item is not None else None
+                if hit:
+                    return hit
+            return None
+        if isinstance(value, dict) and origin is dict and len(args) == 2:
+            for k, x in value.items():
+                hit = refuse_loose_scalars(args[1], x, loc + (k,))
+                if hit:
+                    return hit
+            return None
+        if isinstance(value, dict) and isinstance(t, type) and issubclass(t, BaseModel) \
+                and set(value) <= set(t.model_fields):
+            for k, x in value.items():
+                hit = refuse_loose_scalars(t.model_fields[k].annotation, x, loc + (k,))
+                if hit:
+                    return hit
+            return None
+    return None
+
+
+def _blame(e: InputError, source, overridden) -> InputError:
+    """``e`` blamed on the override that set its field, if one did."""
+    loc = (e.field or "").split(".")
+    for parts, origin in reversed(list(overridden)):
+        n = min(len(parts), len(loc))
+        if parts[:n] == loc[:n]:
+            return InputError(f"{origin} (applied to {source})", e.field, e.expected)
+    return e
+
+
 def parse_config(model: type[T], data: dict, source: str | os.PathLike,
                  overridden: list[tuple[list[str], str]] = ()) -> T:
-    """Validate ``data``; an error in a field set by an override is blamed on that override."""
+    """Validate ``data``; an error in a field set by an override is blamed on that override.
+
+    Scalars of the wrong type are refused before pydantic could coerce them
+    (:func:`refuse_loose_scalars`); values outside their plausible range stop the run
+    unless allowed (:func:`check_plausible`).
+    """
+    hit = refuse_loose_scalars(model, data)
+    if hit:
+        raise _blame(InputError(source, ".".join(map(str, hit[0])), hit[1]), source, overridden) from None
+    try:
+        check_plausible(model, data, source)
+    except InputError as e:
+        raise _blame(e, source, overridden) from None
     try:
         return model.model_validate(data)
     except ValidationError as err:
-        e = validation_error(source, err)
-        loc = (e.field or "").split(".")
-        for parts, origin in reversed(list(overridden)):
-            n = min(len(parts), len(loc))
-            if parts[:n] == loc[:n]:
-                raise InputError(f"{origin} (applied to {source})", e.field, e.expected) from None
-        raise e from None
+        raise _blame(validation_error(source, err), source, overridden) from None
 
 
 def _override_sources(overrides: list[str] | None) -> list[tuple[str, str]]:

@@ -50,8 +50,36 @@ COMMANDS = [
     ("sweep", _sweep.sweep, "mricath sweep configs/sweeps/tolerance.yaml -o build/sweep-tolerance --workers 2"),
     ("inspect", _inspect.inspect, "mricath inspect build/compare.h5 --show summary/mean_tip_error_mm"),
 ]
+ALLOW_IMPLAUSIBLE_HELP = ("Run even with config values outside their plausible range (docs/config-reference.md; "
+                          "e.g. a length in metres); each is a warning and is recorded in the artifact.")
+
+
+def _stage_command(name: str, fn):
+    """``fn`` with the options every stage shares: ``--allow-implausible`` (mricath_cli/plausible.py) and, for a
+    command with ``--json``, one JSON error document on stdout when it fails (cli/_common.py: json_errors)."""
+    import functools
+    import inspect
+
+    from .cli._common import json_errors
+    from .plausible import allowing
+
+    sig = inspect.signature(fn, eval_str=True)
+    extra = inspect.Parameter("allow_implausible", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
+                              default=typer.Option(False, "--allow-implausible", help=ALLOW_IMPLAUSIBLE_HELP))
+
+    @functools.wraps(fn)
+    def run(*args, allow_implausible: bool = False, **kwargs):
+        with allowing(allow_implausible), json_errors(name, bool(kwargs.get("json_out", False))):
+            return fn(*args, **kwargs)
+
+    params = [*sig.parameters.values()] + ([extra] if name != "inspect" else [])
+    run.__signature__ = sig.replace(parameters=params)
+    run.__annotations__ = {p.name: p.annotation for p in params}
+    return run
+
+
 for _name, _fn, _example in COMMANDS:
-    app.command(_name, epilog=f"Example:  {_example}")(_fn)
+    app.command(_name, epilog=f"Example:  {_example}")(_stage_command(_name, _fn))
 app.add_typer(_config.app, name="config")
 
 

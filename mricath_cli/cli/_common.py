@@ -52,6 +52,32 @@ def _os_error_line(e: OSError) -> str:
     return f"{where}{why}"
 
 
+_JSON_ERRORS: list[str] = []  # the stage names of the running commands given --json (innermost last)
+
+
+@contextlib.contextmanager
+def json_errors(stage: str, enabled: bool) -> Iterator[None]:
+    """While a ``--json`` command runs, :func:`user_errors` also prints its error as one JSON document on
+    stdout: ``{"stage": …, "error": "<the line>", "exit_code": 2}`` (main.py wraps every stage command)."""
+    if not enabled:
+        yield
+        return
+    _JSON_ERRORS.append(stage)
+    try:
+        yield
+    finally:
+        _JSON_ERRORS.pop()
+
+
+def _fail(line: str, code: int) -> typer.Exit:
+    """Print the error line (stderr; and the JSON error document under ``--json``); the exit to raise."""
+    typer.echo(line, err=True)
+    if _JSON_ERRORS:
+        doc = {"stage": _JSON_ERRORS[-1], "error": json_safe(line.removeprefix("error: ")), "exit_code": code}
+        typer.echo(json.dumps(doc, ensure_ascii=False))
+    return typer.Exit(code=code)
+
+
 @contextlib.contextmanager
 def user_errors() -> Iterator[None]:
     """Turn user-facing errors into one line on stderr and an exit code (module doc)."""
@@ -60,17 +86,14 @@ def user_errors() -> Iterator[None]:
     try:
         yield
     except MricathError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(code=e.exit_code)
+        raise _fail(f"error: {e}", e.exit_code) from None
     except OSError as e:
-        typer.echo(f"error: {_os_error_line(e)}", err=True)
-        raise typer.Exit(code=EXIT_INPUT)
+        raise _fail(f"error: {_os_error_line(e)}", EXIT_INPUT) from None
     except MemoryError:
-        typer.echo("error: out of memory; the work is too large for this machine (see the limits in docs/config-reference.md)", err=True)
-        raise typer.Exit(code=EXIT_INPUT)
+        raise _fail("error: out of memory; the work is too large for this machine (see the limits in "
+                    "docs/config-reference.md)", EXIT_INPUT) from None
     except KeyboardInterrupt:
-        typer.echo("interrupted; no artifact written", err=True)
-        raise typer.Exit(code=130)
+        raise _fail("interrupted; no artifact written", 130) from None
 
 
 @contextlib.contextmanager
@@ -229,12 +252,23 @@ class StageSummary:
         from .. import __version__
 
         return {"stage": self.stage, "mricath_version": __version__, "n_flagged": int(self.n_flagged),
-                "artifacts": {k: str(v) for k, v in self.artifacts.items()}, "summary": jsonable(self.figures),
-                "warnings": list(self.warnings)}
+                "artifacts": {json_safe(k): json_safe(str(v)) for k, v in self.artifacts.items()},
+                "summary": jsonable(self.figures), "warnings": jsonable(list(self.warnings))}
+
+
+def json_safe(s: str) -> str:
+    """``s`` as valid UTF-8 text: a file name's undecodable bytes (which Python keeps as lone surrogates,
+    ``surrogateescape``) become the escapes ``\\xNN``, so ``--json`` never carries raw bytes (docs/conventions.md)."""
+    try:
+        s.encode("utf-8")
+        return s
+    except UnicodeEncodeError:
+        return s.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
 
 
 def jsonable(x):
-    """``x`` with numpy scalars/arrays as Python numbers/lists and non-finite floats as None (strict JSON)."""
+    """``x`` with numpy scalars/arrays as Python numbers/lists, non-finite floats as None (strict JSON)
+    and text made valid UTF-8 (:func:`json_safe`)."""
     import numpy as np
 
     if isinstance(x, dict):
@@ -250,7 +284,9 @@ def jsonable(x):
     if isinstance(x, (np.floating, float)):
         return float(x) if math.isfinite(float(x)) else None
     if isinstance(x, Path):
-        return str(x)
+        return json_safe(str(x))
+    if isinstance(x, str):
+        return json_safe(x)
     return x
 
 
