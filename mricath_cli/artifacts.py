@@ -38,7 +38,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from . import __version__
-from .errors import ArtifactError
+from .errors import ArtifactError, safe_text
 
 SCHEMA_VERSION = 1
 FORMAT = "mricath"
@@ -276,8 +276,8 @@ class ArtifactWriter:
             a["mricath_version"] = __version__
             a["stage"] = self.provenance.stage
             a["created_utc"] = _created_utc()
-            a["config_text"] = self.provenance.config_text
-            a["config_path"] = self.provenance.config_path
+            a["config_text"] = safe_text(self.provenance.config_text)  # a non-UTF-8 file name as \xNN
+            a["config_path"] = safe_text(self.provenance.config_path)
             a["inputs_json"] = json.dumps(self.provenance.inputs, sort_keys=True)
             from .plausible import allowed, notes
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Annotated, Any, Literal, TypeVar
 
 import yaml
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import InputError
 from .plausible import check_plausible
@@ -1198,6 +1198,15 @@ class ContactForceTargetConfig(Strict):
                           "force); null: match the whole point (often not reachable: the coil torque is ⟂ B0).")
     tol_force_rel: PositiveFloat = Field(1e-9, description="Converged when |λ − F| ≤ tol_force_rel · F (and the point within solver.reach_tol_mm).")
 
+    @model_validator(mode="after")
+    def _tangent_in_the_plane(self):
+        if self.free_tangent is not None and self.surface.type == "plane" and self.surface.normal is not None:
+            t, n = (tuple(x / math.hypot(*v) for x in v) for v in (self.free_tangent, self.surface.normal))
+            if math.hypot(t[1] * n[2] - t[2] * n[1], t[2] * n[0] - t[0] * n[2], t[0] * n[1] - t[1] * n[0]) < 1e-6:
+                raise ValueError(f"free_tangent {list(self.free_tangent)} lies along the surface normal "
+                                 f"{list(self.surface.normal)}: give a direction in the plane")
+        return self
+
 
 class ActuateConfig(Strict):
     """``mricath actuate``: currents that drive a model's tip along a path (paper Figs. 2–3)."""
@@ -1629,6 +1638,13 @@ class IdentifyFitConfig(Strict):
     """Which measured data the fit uses and how the least-squares solver runs."""
 
     frames: list[Annotated[int, Field(ge=0)]] | None = Field(None, description="Time indices to fit; null: every valid frame.")
+
+    @field_validator("frames")
+    @classmethod
+    def _some_frames(cls, v):
+        if v is not None and not v:
+            raise ValueError("is empty: list the time indices to fit, or null for every valid frame")
+        return v
     points: Annotated[int, Field(ge=1, le=1000)] = Field(10, description="Arc-length points per frame (equally spaced "
                                                           "among the measured samples, the base excluded).")
     weights: Literal["reconstruction", "uniform"] = Field(
@@ -1678,6 +1694,21 @@ class IdentifyConfig(Strict):
         description="Parameters by name (mricath config show identify; docs/identify.md lists the names: E_mpa, G_mpa, "
         "curvature_x_per_mm, tilt_<coil>_a_deg, b0_tilt_a_deg, b0_magnitude_t, s_<set>_mm, base_x_mm, base_rz_deg, …); "
         "those not listed are fixed at their nominal values.")
+
+    @field_validator("parameters")
+    @classmethod
+    def _positive_kinds_stay_positive(cls, ps):
+        """Moduli and the field's magnitude cannot start at or be bounded to zero or below (one line, not a warning per solve)."""
+        import re
+
+        for name, p in ps.items():
+            if not (re.fullmatch(r"[EG](_.+)?_mpa", name) or name == "b0_magnitude_t"):
+                continue
+            if p.bounds is not None and p.bounds[0] <= 0:
+                raise ValueError(f"{name}.bounds: the lower bound {p.bounds[0]:g} must be > 0 (a {name} ≤ 0 is not physical)")
+            if p.initial is not None and p.initial <= 0:
+                raise ValueError(f"{name}.initial: {p.initial:g} must be > 0")
+        return ps
     fit: IdentifyFitConfig = Field(default_factory=IdentifyFitConfig, description="Data and solver of the fit.")
     identifiability: IdentifiabilityConfig = Field(default_factory=IdentifiabilityConfig,
                                                    description="Non-identifiability thresholds and the interval level.")

@@ -18,6 +18,7 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from . import config as C
+from .plausible import RANGES
 
 KINDS: dict[str, type[BaseModel]] = {
     "catheter": C.CatheterConfig,
@@ -31,6 +32,7 @@ KINDS: dict[str, type[BaseModel]] = {
     "actuate": C.ActuateConfig,
     "report": C.ReportConfig,
     "identify": C.IdentifyConfig,
+    "sweep": C.SweepConfig,
 }
 """Every kind of YAML file mricath reads, by the name ``mricath config show`` takes."""
 
@@ -47,6 +49,7 @@ EXAMPLES = {
     "actuate": "configs/actuate_circle.yaml",
     "report": "configs/report.yaml",
     "identify": "configs/identify.yaml",
+    "sweep": "configs/sweeps/tolerance.yaml, configs/sweeps/design_coil_position_calibrate.yaml",
 }
 
 # unit of a field from its name's suffix (docs/conventions.md: units in names); longest first
@@ -67,6 +70,7 @@ class FieldRow:
     unit: str
     default: str
     meaning: str
+    plausible: str = ""
 
 
 def unit_of(name: str) -> str:
@@ -144,8 +148,9 @@ def field_rows(model: type[BaseModel], prefix: str = "", top: bool = True) -> li
     for name, info in model.model_fields.items():
         key = prefix + name
         c = _constraints(info.metadata)
+        r = RANGES.get(f"{model.__name__}.{name}")
         rows.append(FieldRow(key, type_name(info.annotation) + (f" {c}" if c else ""), unit_of(name), _default(info),
-                             " ".join((info.description or "").split())))
+                             " ".join((info.description or "").split()), r.text() if r is not None else ""))
         for m in _members(info.annotation):
             is_list = typing.get_origin(m) in (list,)
             items = [x for a in typing.get_args(m) for x in _members(a)] if is_list else [m]
@@ -165,7 +170,7 @@ def show_text(kind: str) -> str:
     lines = [f"{kind}: {_doc(model).splitlines()[0]}", f"  examples: {EXAMPLES[kind]}", ""]
     for r in field_rows(model):
         unit = f" [{r.unit}]" if r.unit else ""
-        lines.append(f"{r.key}  ({r.type}){unit}  default: {r.default}")
+        lines.append(f"{r.key}  ({r.type}){unit}  default: {r.default}" + (f"  plausible: {r.plausible}" if r.plausible else ""))
         lines.append(f"    {r.meaning}")
     return "\n".join(lines) + "\n"
 
@@ -196,6 +201,14 @@ def reference_markdown() -> str:
         "Conventions that hold everywhere:",
         "",
         "- Unknown keys, wrong types, NaN and infinite values are errors (exit 2, naming the file and the field).",
+        "  A number or a boolean in quotes (`\"9.0\"`, `\"off\"`) is text, not a number or a boolean: an error, as are",
+        "  `yes`/`no`/`on`/`off` (YAML 1.2 booleans are only `true`/`false`), a boolean for a number and 0/1 for a boolean.",
+        "- *plausible*: the range outside which a value is taken for a unit slip (a length in metres, E in Pa, a density",
+        "  in kg/m³, B0 in gauss, currents in mA): the run stops (exit 2) with one line naming the field and the likely",
+        "  slip. `--allow-implausible` (every stage; or `MRICATH_ALLOW_IMPLAUSIBLE=1`) runs it anyway, with a warning,",
+        "  and records each such value in the artifact's `allow_implausible` attribute. Far beyond the range (by",
+        "  default 10⁹ times; for a few fields the solvers' own limits), a value is refused even then. |v|: the norm of",
+        "  a vector. The table is `RANGES` in mricath_cli/plausible.py.",
         "- Relative paths are relative to the file they are written in; paths given with `--set` are relative",
         "  to the current directory.",
         "- A field typed `path | catheter` (or `| loads`) takes a file name or the section inline.",
@@ -213,9 +226,9 @@ def reference_markdown() -> str:
     ]
     for kind, model in KINDS.items():
         out += [f"## {kind}", "", _doc(model), "", f"Examples: {EXAMPLES[kind]}.", "",
-                "| field | type | unit | default | meaning |", "|---|---|---|---|---|"]
+                "| field | type | unit | default | plausible | meaning |", "|---|---|---|---|---|---|"]
         for r in field_rows(model):
-            out.append(f"| `{r.key}` | {_cell(r.type)} | {r.unit} | {_cell(r.default)} | {_cell(r.meaning)} |")
+            out.append(f"| `{r.key}` | {_cell(r.type)} | {r.unit} | {_cell(r.default)} | {_cell(r.plausible)} | {_cell(r.meaning)} |")
         out.append("")
     return "\n".join(out)
 

@@ -24,3 +24,14 @@ class ArtifactError(InputError):
 
 class ConvergenceError(MricathError):
     """A solver could not produce a trustworthy answer."""
+
+
+def safe_text(s: str) -> str:
+    """``s`` as valid UTF-8 text: the undecodable bytes of a file name (which Python keeps as lone surrogates,
+    ``surrogateescape``) become the four characters ``\\xNN``, so JSON, HDF5 attributes and reports never
+    carry raw bytes or fail to encode (docs/conventions.md)."""
+    try:
+        s.encode("utf-8")
+        return s
+    except UnicodeEncodeError:
+        return s.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")

@@ -257,13 +257,10 @@ class StageSummary:
 
 
 def json_safe(s: str) -> str:
-    """``s`` as valid UTF-8 text: a file name's undecodable bytes (which Python keeps as lone surrogates,
-    ``surrogateescape``) become the escapes ``\\xNN``, so ``--json`` never carries raw bytes (docs/conventions.md)."""
-    try:
-        s.encode("utf-8")
-        return s
-    except UnicodeEncodeError:
-        return s.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    """``s`` as valid UTF-8 text for ``--json`` (:func:`mricath_cli.errors.safe_text`: undecodable bytes as ``\\xNN``)."""
+    from ..errors import safe_text
+
+    return safe_text(s)
 
 
 def jsonable(x):

@@ -44,7 +44,7 @@ def describe(art) -> dict:
     """The artifact as a JSON-able dict: provenance, other root attributes, datasets (shape, dtype, unit)."""
     from ..errors import ArtifactError
 
-    a = {k: art.attr(k) for k in art.attrs}
+    a = {k: _py(art.attr(k)) for k in art.attrs}
     try:
         return _describe(art, a)
     except ArtifactError:
@@ -67,14 +67,20 @@ def _describe(art, a: dict) -> dict:
 
 
 def _py(v):
+    """An attribute as JSON-able Python: bytes (a binary or opaque attribute) as UTF-8 text with the
+    undecodable bytes escaped (``\\xff``), arrays as lists."""
     import numpy as np
 
-    if isinstance(v, bytes):
-        return v.decode()
+    if isinstance(v, np.void):
+        v = v.tobytes()
+    if isinstance(v, (bytes, bytearray)):
+        return bytes(v).decode("utf-8", "backslashreplace")
     if isinstance(v, np.ndarray):
-        return v.tolist()
+        return [_py(x) for x in v.tolist()] if v.dtype.kind in "OSVU" else v.tolist()
     if isinstance(v, np.generic):
-        return v.item()
+        return _py(v.item())
+    if isinstance(v, (list, tuple)):
+        return [_py(x) for x in v]
     return v
 
 

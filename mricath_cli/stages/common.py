@@ -189,7 +189,11 @@ def read_numeric_csv(path: Path, columns: list[str], unit: str, rows_are: str, c
         col = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
         bad = np.flatnonzero(~np.isfinite(col))
         if bad.size:
-            raise InputError(p, c, f"row {bad[0] + 1}: expected a finite number in {unit}, got {df[c].iloc[bad[0]]!r}")
+            raw = df[c].iloc[bad[0]]
+            if pd.isna(raw):  # an empty cell or a short row
+                raise InputError(p, c, f"row {bad[0] + 1}: column {c} is empty; expected a finite number in {unit}")
+            shown = repr(raw) if isinstance(raw, str) else str(raw)
+            raise InputError(p, c, f"row {bad[0] + 1}: expected a finite number in {unit}, got {shown}")
         out[:, j] = col
     return out
 
@@ -206,8 +210,14 @@ def read_currents_csv(path: Path, coil_names: tuple[str, ...], max_rows: int | N
     """
     if not coil_names:
         raise InputError(path, None, "currents given, but the catheter has no coil sets (no coil to drive)")
-    return read_numeric_csv(path, [f"{c}_a" for c in coil_names], "A", "time index", "one column per coil",
-                            other_columns=CURRENTS_OTHER_COLUMNS, max_rows=max_rows)
+    cols = [f"{c}_a" for c in coil_names]
+    table = read_numeric_csv(path, cols, "A", "time index", "one column per coil",
+                             other_columns=CURRENTS_OTHER_COLUMNS, max_rows=max_rows)
+    from ..plausible import check_array
+
+    for j, c in enumerate(cols):  # currents in mA are a unit slip (≤ 5 A; --allow-implausible)
+        check_array("ActuationConfig.currents_a", table[:, j], path, c)
+    return table
 
 
 def write_currents_csv(path: Path, currents_a: np.ndarray, coil_names, path_index: np.ndarray | None = None) -> None:
