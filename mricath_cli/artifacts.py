@@ -84,10 +84,39 @@ def _file_mode() -> int:
     return 0o666 & ~_umask()
 
 
+_TEMP_SUFFIX_MAX = 16  # bytes of a temporary name's suffix (".tmp", ".old", the output's own suffix)
+
+
+def _name_max(d: Path) -> int:
+    """The file system's longest file name in ``d``, bytes (255 on the usual ones)."""
+    try:
+        return int(os.pathconf(d, "PC_NAME_MAX"))
+    except (OSError, ValueError, AttributeError):
+        return 255
+
+
+def _temp_prefix(p: Path) -> str:
+    """``.<name>.``, the name cut (at a character boundary) so that prefix + 8 random characters + a suffix
+    of up to 16 bytes fit the file system's name limit: a legal 255-byte output name gets a legal temporary name."""
+    d = p.parent if p.parent.exists() else Path(".")
+    budget = _name_max(d) - 2 - 8 - _TEMP_SUFFIX_MAX
+    raw = os.fsencode(p.name)[:max(budget, 1)]
+    while raw:
+        try:
+            return f".{os.fsdecode(raw)}."
+        except UnicodeDecodeError:  # pragma: no cover - fsdecode uses surrogateescape
+            raw = raw[:-1]
+    return ".."
+
+
+def _temp_suffix(suffix: str) -> str:
+    return suffix if len(os.fsencode(suffix)) <= _TEMP_SUFFIX_MAX else ".tmp"
+
+
 def _temp_beside(p: Path, suffix: str) -> str:
     """A new empty temporary file in ``p``'s directory (which must exist or be creatable)."""
     p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=suffix, dir=p.parent)
+    fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(p), suffix=_temp_suffix(suffix), dir=p.parent)
     os.close(fd)
     return tmp
 
@@ -146,7 +175,7 @@ def _naming(p: Path) -> Iterator[None]:
     try:
         yield
     except OSError as e:
-        if e.filename is None or str(e.filename).startswith(str(p.parent / f".{p.name}.")):
+        if e.filename is None or str(e.filename).startswith(str(p.parent / _temp_prefix(p))):
             raise OSError(e.errno, e.strerror or str(e), str(p)) from None
         raise
 
@@ -154,6 +183,18 @@ def _naming(p: Path) -> Iterator[None]:
 def _discard(tmp: str | None) -> None:
     if tmp and os.path.lexists(tmp):
         os.unlink(tmp)
+
+
+def check_output_dir(path: str | os.PathLike) -> None:
+    """Refuse, before any work, an output folder :func:`atomic_dir` could not swap: a file, or a folder holding a
+    symbolic link (the folder is replaced whole; a link is neither followed nor silently dropped)."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ArtifactError(p, None, "output folder exists and is a file")
+    links = sorted(e.name for e in p.iterdir() if e.is_symlink()) if p.is_dir() else []
+    if links:
+        raise ArtifactError(p / links[0], None, "is a symbolic link inside the output folder, which is replaced whole; "
+                            "remove the link or choose another output folder")
 
 
 @contextlib.contextmanager
@@ -170,21 +211,23 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     import shutil
 
     p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise ArtifactError(p, None, "output folder exists and is a file")
+    check_output_dir(p)
     p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix(p), suffix=".tmp", dir=p.parent))
     try:
         yield tmp
         if p.is_dir():
             for entry in p.iterdir():
                 if not os.path.lexists(tmp / entry.name):
-                    (shutil.copytree if entry.is_dir() and not entry.is_symlink() else shutil.copy2)(entry, tmp / entry.name)
+                    if entry.is_dir() and not entry.is_symlink():
+                        shutil.copytree(entry, tmp / entry.name, symlinks=True)  # nested links stay links
+                    else:
+                        shutil.copy2(entry, tmp / entry.name, follow_symlinks=False)
         for d in [tmp, *(x for x in tmp.rglob("*") if x.is_dir())]:
             os.chmod(d, 0o777 & ~_umask())
         old = None
         if p.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".old", dir=p.parent))
+            old = Path(tempfile.mkdtemp(prefix=_temp_prefix(p), suffix=".old", dir=p.parent))
             os.replace(p, old / p.name)
         os.replace(tmp, p)
         if old is not None:
@@ -192,6 +235,21 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def artifact_kind_at(path: str | os.PathLike) -> str | None:
+    """The ``kind`` of the mricath artifact at ``path``, or None (no file, a foreign, garbage or unreadable one)."""
+    import h5py
+
+    p = Path(path)
+    try:
+        if p.is_file() and h5py.is_hdf5(p):
+            with h5py.File(p, "r") as h5:
+                if _decode(h5.attrs.get("format")) == FORMAT:
+                    return _decode(h5.attrs.get("kind"))
+    except Exception:  # noqa: BLE001 - unreadable: not ours
+        return None
+    return None
 
 
 def refuse_overwrite(path: str | os.PathLike, kind: str, what: str = "output") -> None:
@@ -207,14 +265,7 @@ def refuse_overwrite(path: str | os.PathLike, kind: str, what: str = "output") -
         return
     if p.is_dir():
         raise ArtifactError(p, None, f"{what} is a directory; expected a file path")
-    found = None
-    try:
-        if p.is_file() and h5py.is_hdf5(p):
-            with h5py.File(p, "r") as h5:
-                if _decode(h5.attrs.get("format")) == FORMAT:
-                    found = _decode(h5.attrs.get("kind"))
-    except Exception:  # noqa: BLE001 - unreadable: not ours
-        found = None
+    found = artifact_kind_at(p)
     if found != kind:
         desc = f"a '{found}' artifact" if found else "not an mricath artifact"
         raise ArtifactError(p, None, f"{what} exists and is {desc}; refusing to overwrite it with a '{kind}' artifact "

@@ -327,3 +327,33 @@ def test_short_csv_row_message(work):
     r = run_cli("simulate", work / "s.yaml", "-o", work / "o.h5")
     one_line_error(r, "row 3: column side_x_a is empty")
     assert "np.float64" not in r.stderr
+
+
+@pytest.mark.parametrize("n", [250, 253, 255])
+def test_long_output_names_fit_the_temporary_name(tmp_path, n):
+    """A legal 250–255-byte output name works: the temporary name beside it is cut to fit the limit."""
+    from mricath_cli.artifacts import Provenance, atomic_dir, atomic_path, write_shape_set
+    from test_input_trust import shape_set
+
+    name = "é" * ((n - 3) // 2) + "a" * ((n - 3) % 2) + ".h5"  # multi-byte characters: cut at a character boundary
+    assert len(name.encode()) == n
+    write_shape_set(tmp_path / name, shape_set(), Provenance("t"))
+    assert (tmp_path / name).is_file()
+    with atomic_path(tmp_path / ("b" * (n - 4) + ".csv")) as tmp:
+        tmp.write_text("x\n")
+    with atomic_dir(tmp_path / ("d" * n)) as d:
+        (d / "f.txt").write_text("x")
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+    assert (tmp_path / ("d" * n) / "f.txt").is_file()
+
+
+def test_synth_folder_with_a_directory_symlink_refused_up_front(tmp_path):
+    """A symlink inside the synth output folder: one line before any rendering (no frames rendered, nothing changed)."""
+    out = tmp_path / "exp"
+    (tmp_path / "elsewhere").mkdir()
+    out.mkdir()
+    (out / "frames_link").symlink_to(tmp_path / "elsewhere", target_is_directory=True)
+    r = run_cli("synth", CONFIGS / "synth.yaml", "-o", out)
+    one_line_error(r, "frames_link", "symbolic link")
+    assert "frames" not in r.stderr.replace("frames_link", "")  # no progress of a rendering
+    assert sorted(p.name for p in out.iterdir()) == ["frames_link"] and not list((tmp_path / "elsewhere").iterdir())

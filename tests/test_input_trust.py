@@ -181,9 +181,22 @@ def test_nan_reference_never_overwrites_another_kind(tmp_path):
         cal.get_reference(problem, cfg, other, Provenance("t"), "t")
     foreign = tmp_path / "notes.txt"
     foreign.write_text("mine")
-    with pytest.raises(ArtifactError, match="not an mricath artifact"):
-        cal.get_reference(problem, cfg, foreign, Provenance("t"), "t")
+    ref, reused = cal.get_reference(problem, cfg, foreign, Provenance("t"), "t")  # recomputed, the file left alone
+    assert not reused and "not an mricath artifact, so it is left untouched" in ref.cache_note, ref.cache_note
     assert other.read_bytes() == before and foreign.read_text() == "mine"
+
+
+@pytest.mark.parametrize("content", [b"\x00\xff garbage \x13" * 40, b"\x89HDF\r\n\x1a\n" + b"\x00" * 64])
+def test_garbage_reference_cache_recomputed_with_reason(tmp_path, content):
+    """A garbage-byte (or truncated-HDF5) cache: one line saying why, recomputed as the README promises, never replaced."""
+    cal, cfg, problem = _reference_problem(tmp_path)
+    cache = tmp_path / "reference.h5"
+    good, _ = cal.get_reference(problem, cfg, tmp_path / "good.h5", Provenance("t"), "t")
+    cache.write_bytes(content)
+    ref, reused = cal.get_reference(problem, cfg, cache, Provenance("t"), "t")
+    assert not reused and "\n" not in ref.cache_note
+    assert "unusable" in ref.cache_note and "recomputed, not cached" in ref.cache_note, ref.cache_note
+    assert np.array_equal(ref.positions_mm, good.positions_mm) and cache.read_bytes() == content
 
 
 # ---- 3. params.h5 checked like params YAML ------------------------------------------------

@@ -82,8 +82,11 @@ def test_two_segment_small_tip_force_matches_piecewise_euler_bernoulli():
 def _three(E_mid=None):
     mid = dict(SEC, length_mm=10.0, rigid=True) if E_mid is None else dict(SEC, length_mm=10.0, youngs_modulus_mpa=E_mid,
                                                                             poisson_ratio=0.45)
-    return catheter([dict(SEC, length_mm=40.0, youngs_modulus_mpa=8.0, poisson_ratio=0.45), mid,
-                     dict(SEC, length_mm=30.0, youngs_modulus_mpa=8.0, poisson_ratio=0.45)])
+    from mricath_cli.plausible import allowing
+
+    with allowing(True):  # E up to 8e6 MPa: far beyond a real material on purpose (the rigid limit)
+        return catheter([dict(SEC, length_mm=40.0, youngs_modulus_mpa=8.0, poisson_ratio=0.45), mid,
+                         dict(SEC, length_mm=30.0, youngs_modulus_mpa=8.0, poisson_ratio=0.45)])
 
 
 def test_rigid_limit():

@@ -22,12 +22,13 @@ def synth(
 
         import numpy as np
 
-        from ..artifacts import Provenance, atomic_dir, write_truth
+        from ..artifacts import Provenance, atomic_dir, check_output_dir, write_truth
         from ..config import SynthConfig, load_config
         from ..stages.synth import rig_data, run_synth, write_experiment
 
         t0 = time.perf_counter()
         cfg, text = load_config(SynthConfig, config, set_)
+        check_output_dir(Path(out_dir) if out_dir is not None else cfg.output.dir)  # before rendering
         res = run_synth(cfg, str(config), progress=stage_progress("frames"))
         od = Path(out_dir) if out_dir is not None else cfg.output.dir
         rel_inputs = [str(p) for p in res.inputs]

@@ -31,7 +31,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..artifacts import ParamsResult, Provenance, ReferenceSet, refuse_overwrite, reusable_reference, write_reference
+from ..artifacts import (ParamsResult, Provenance, ReferenceSet, artifact_kind_at, refuse_overwrite, reusable_reference,
+                         write_reference)
 from ..config import CalibrateConfig, CalibratePointConfig, ModelConfig
 from ..errors import InputError
 from ..physics.catheter import Catheter
@@ -274,11 +275,16 @@ def get_reference(problem: Problem, cfg: CalibrateConfig, cache: Path, provenanc
     """The cached reference when it is intact and its key matches (and ``recompute`` is off), else
     compute and write it. Returns (reference, reused); ``reference.cache_note`` says why."""
     key, prb = reference_key(problem, cfg, source)
-    refuse_overwrite(cache, "reference", "--reference / reference.cache")
+    # a cache file that is not an mricath artifact (garbage bytes, a foreign file) is recomputed but never replaced
+    foreign = cache.is_file() and artifact_kind_at(cache) is None
+    if not foreign:
+        refuse_overwrite(cache, "reference", "--reference / reference.cache")
     if cfg.reference.recompute:
         ref, why = None, "recompute requested"
     else:
         ref, why = reusable_reference(cache, key)
+    if foreign:
+        why += f"; recomputed, not cached: {cache.name} is not an mricath artifact, so it is left untouched"
     if ref is not None:
         ref.cache_note = why
         return ref, True
@@ -286,7 +292,8 @@ def get_reference(problem: Problem, cfg: CalibrateConfig, cache: Path, provenanc
     ref.cache_note = why
     if not ref.valid.any():
         raise InputError(source, "reference", f"no usable reference case ({ref.flag_reason[0] if ref.flag_reason else 'none'})")
-    write_reference(cache, ref, provenance)
+    if not foreign:
+        write_reference(cache, ref, provenance)
     return ref, False
 
 
