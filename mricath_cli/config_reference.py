@@ -207,7 +207,7 @@ def reference_markdown() -> str:
         "  in kg/m³, B0 in gauss, currents in mA): the run stops (exit 2) with one line naming the field and the likely",
         "  slip. `--allow-implausible` (every stage; or `MRICATH_ALLOW_IMPLAUSIBLE=1`) runs it anyway, with a warning,",
         "  and records each such value in the artifact's `allow_implausible` attribute. Far beyond the range (by",
-        "  default 10⁹ times; for a few fields the solvers' own limits), a value is refused even then. |v|: the norm of",
+        "  default 10⁹ times; for a few fields the solvers' own limits), a value is refused even then. ‖v‖: the norm of",
         "  a vector. The table is `RANGES` in mricath_cli/plausible.py.",
         "- Relative paths are relative to the file they are written in; paths given with `--set` are relative",
         "  to the current directory.",

@@ -52,9 +52,9 @@ class Range:
     hard: tuple[float, float] | None = None
 
     def text(self) -> str:
-        """The range as the docs print it (``0.3–20 mm``, ``≤ 12 T``, ``0 or 0.05–20 mm``)."""
+        """The range as the docs print it (``0.3–20 mm``, ``‖v‖ ≤ 12 T`` for a vector's norm, ``0 or 0.05–20 mm``)."""
         core = f"≤ {self.hi:g}" if self.lo is None else f"{self.lo:g}–{self.hi:g}"
-        core = ("|v| " if self.norm else "") + core
+        core = ("‖v‖ " if self.norm else "") + core
         return (f"0 or {core}" if self.zero and self.lo is not None else core) + (f" {self.unit}" if self.unit else "")
 
     def hard_bounds(self) -> tuple[float, float]:
