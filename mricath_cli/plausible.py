@@ -149,13 +149,22 @@ def allowed() -> bool:
 
 @contextlib.contextmanager
 def allowing(flag: bool) -> Iterator[None]:
-    """One command's run: ``flag`` is its ``--allow-implausible``; the notes start empty."""
+    """One command's run: ``flag`` is its ``--allow-implausible``; the notes start empty. While a flagged run
+    lasts, ``MRICATH_ALLOW_IMPLAUSIBLE=1`` is set too, so the worker processes a sweep starts inherit it."""
     saved = dict(_STATE, notes=list(_STATE["notes"]))
+    env = os.environ.get(ALLOW_ENV)
     _STATE.update(allow=bool(flag) or bool(_STATE["allow"]), notes=[])
+    if flag:
+        os.environ[ALLOW_ENV] = "1"
     try:
         yield
     finally:
         _STATE.update(saved)
+        if flag:
+            if env is None:
+                os.environ.pop(ALLOW_ENV, None)
+            else:
+                os.environ[ALLOW_ENV] = env
 
 
 def notes() -> list[str]:

@@ -357,3 +357,15 @@ def test_synth_folder_with_a_directory_symlink_refused_up_front(tmp_path):
     one_line_error(r, "frames_link", "symbolic link")
     assert "frames" not in r.stderr.replace("frames_link", "")  # no progress of a rendering
     assert sorted(p.name for p in out.iterdir()) == ["frames_link"] and not list((tmp_path / "elsewhere").iterdir())
+
+
+def test_allow_implausible_from_the_environment(work, monkeypatch):
+    monkeypatch.setenv("MRICATH_ALLOW_IMPLAUSIBLE", "1")
+    cfg, _ = load_config(SimulateConfig, work / "sim.yaml", ["catheter.tube.length_mm=3000", "catheter.coil_sets.0.s_mm=10"])
+    assert cfg.catheter is not None
+    monkeypatch.delenv("MRICATH_ALLOW_IMPLAUSIBLE")
+    with plausible.allowing(True):
+        import os
+
+        assert os.environ.get("MRICATH_ALLOW_IMPLAUSIBLE") == "1"  # inherited by a sweep's worker processes
+    assert "MRICATH_ALLOW_IMPLAUSIBLE" not in os.environ
