@@ -136,6 +136,25 @@ RANGES: dict[str, Range] = {
     "ReconCameraConfig.pixel_mm": Range(1e-4, 0.1, "mm", "pixel pitch", 0.005, (UM,)),
     "SynthMirrorConfig.width_mm": Range(1.0, 1e4, "mm", "mirror width", 170.0, _LEN),
     "SynthMirrorConfig.height_mm": Range(1.0, 1e4, "mm", "mirror height", 130.0, _LEN),
+    "SynthMirrorConfig.center_mm": Range(None, 1e5, "mm", "mirror centre", 100.0, zero=True, norm=True),
+    "SynthCameraConfig.look_at_mm": Range(None, 1e5, "mm", "camera target", 100.0, zero=True, norm=True),
+    "SynthCameraConfig.distortion": Range(None, 1e3, "", "distortion coefficient", 0.1, zero=True),
+    "SynthCameraConfig.principal_offset_px": Range(None, 1e4, "px", "principal offset", 10.0, zero=True),
+    "SynthBoardPoseConfig.center_mm": Range(None, 1e5, "mm", "board centre", 50.0, zero=True, norm=True),
+    "SynthBoardPoseConfig.tilt_deg": Range(None, 360.0, "deg", "board tilt", 10.0, zero=True, norm=True),
+    "BoardFrameConfig.origin_mm": Range(None, 1e5, "mm", "board origin", 50.0, zero=True, norm=True),
+    "SynthOutputConfig.render_step_mm": Range(1e-3, 100.0, "mm", "render step", 0.75, hard=(1e-4, 1e4)),
+    "SceneConfig.blur_sigma_px": Range(0.01, 100.0, "px", "blur σ", 1.0, zero=True, hard=(0.0, 1e3)),
+    "SceneConfig.clutter_size_px": Range(0.1, 1e4, "px", "clutter size", 20.0, hard=(1e-3, 1e5)),
+    "SceneConfig.coil_band_mm": Range(0.01, 500.0, "mm", "coil band", 6.0, zero=True),
+    "SceneConfig.tip_cap_mm": Range(0.01, 50.0, "mm", "tip cap", 1.0, zero=True),
+    "SegmentationConfig.step_px": Range(0.1, 100.0, "px", "profile spacing", 3.0, hard=(1e-2, 1e4)),
+    "FitConfig.tip_cap_mm": Range(0.01, 50.0, "mm", "tip cap", 1.0),
+    # solver steps whose extremes would stall a solve
+    "RodOptions.first_step_level": Range(1e-6, 100.0, "rad", "first_step_level", 1.0, hard=(1e-9, 1e4)),
+    "RodOptions.max_step_rotation_rad": Range(1e-3, 10.0, "rad", "max_step_rotation_rad", 1.5, hard=(1e-4, 100.0)),
+    "IdentifyFitConfig.fd_step": Range(1e-10, 1.0, "", "fd_step", 1e-4, hard=(1e-14, 10.0)),
+    "LoadGroupConfig.values": Range(None, 1e4, "", "load value (N or N·mm)", 0.1, zero=True, hard=(0.0, 1e9)),
 }
 """``"<config model>.<field>"`` → its plausible range (the one source of the docs' column)."""
 
