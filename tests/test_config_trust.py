@@ -369,3 +369,18 @@ def test_allow_implausible_from_the_environment(work, monkeypatch):
 
         assert os.environ.get("MRICATH_ALLOW_IMPLAUSIBLE") == "1"  # inherited by a sweep's worker processes
     assert "MRICATH_ALLOW_IMPLAUSIBLE" not in os.environ
+
+
+@pytest.mark.parametrize("stage, config, sets, needle", [
+    ("simulate", "simulate_rod.yaml", ["model.rod.youngs_scale=1e-300"], "model.rod.youngs_scale"),
+    ("simulate", "contact/simulate_rod.yaml", ["contact.surface.stiffness_n_per_mm=1e308"], "stiffness_n_per_mm"),
+    ("actuate", "contact/actuate_line.yaml", ["contact_force.force_n=1e308"], "contact_force.force_n"),
+    ("synth", "synth.yaml", ["calibration.board.type=charuco", "calibration.board.marker_mm=1e-300"], "marker_mm"),
+    ("identify", "identify.yaml", ["parameters.E_mpa.bounds=[-5, 10]"], "E_mpa.bounds"),
+])
+def test_extremes_cli_one_line_no_hang(tmp_path, stage, config, sets, needle):
+    args = [a for s in sets for a in ("--set", s)]
+    r = run_cli(stage, CONFIGS / config, "-o", tmp_path / "out", *args, "--json")
+    one_line_error(r, needle)
+    assert json.loads(r.stdout)["exit_code"] == 2 and "warning" not in r.stderr
+    assert not (tmp_path / "out").exists()
