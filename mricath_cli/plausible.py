@@ -20,6 +20,7 @@ import contextlib
 import math
 import os
 import sys
+import threading
 from dataclasses import dataclass
 from typing import Any, Iterator
 
@@ -158,27 +159,35 @@ RANGES: dict[str, Range] = {
 }
 """``"<config model>.<field>"`` → its plausible range (the one source of the docs' column)."""
 
-_STATE: dict[str, Any] = {"allow": False, "notes": []}
+_LOCAL = threading.local()  # per thread (a sweep runs points in threads); the flag reaches them by the environment
+
+
+def _state() -> dict[str, Any]:
+    d = _LOCAL.__dict__
+    d.setdefault("allow", False)
+    d.setdefault("notes", [])
+    return d
 
 
 def allowed() -> bool:
     """Whether implausible values are allowed: ``--allow-implausible`` or ``MRICATH_ALLOW_IMPLAUSIBLE=1``."""
-    return bool(_STATE["allow"]) or os.environ.get(ALLOW_ENV, "").strip().lower() in ("1", "true", "yes", "on")
+    return bool(_state()["allow"]) or os.environ.get(ALLOW_ENV, "").strip().lower() in ("1", "true", "yes", "on")
 
 
 @contextlib.contextmanager
 def allowing(flag: bool) -> Iterator[None]:
     """One command's run: ``flag`` is its ``--allow-implausible``; the notes start empty. While a flagged run
     lasts, ``MRICATH_ALLOW_IMPLAUSIBLE=1`` is set too, so the worker processes a sweep starts inherit it."""
-    saved = dict(_STATE, notes=list(_STATE["notes"]))
+    st = _state()
+    saved = dict(st, notes=list(st["notes"]))
     env = os.environ.get(ALLOW_ENV)
-    _STATE.update(allow=bool(flag) or bool(_STATE["allow"]), notes=[])
+    st.update(allow=bool(flag) or bool(st["allow"]), notes=[])
     if flag:
         os.environ[ALLOW_ENV] = "1"
     try:
         yield
     finally:
-        _STATE.update(saved)
+        st.update(saved)
         if flag:
             if env is None:
                 os.environ.pop(ALLOW_ENV, None)
@@ -188,7 +197,7 @@ def allowing(flag: bool) -> Iterator[None]:
 
 def notes() -> list[str]:
     """The implausible values let through in this run (for the artifact's provenance)."""
-    return list(_STATE["notes"])
+    return list(_state()["notes"])
 
 
 def _numbers(value, norm: bool) -> list[float]:
@@ -236,8 +245,8 @@ def _report(source, field: str, msg: str, hard: bool) -> None:
     if hard or not allowed():
         raise InputError(source, field, msg)
     note = f"{field}: {msg.split(' (')[0]}"
-    if note not in _STATE["notes"]:
-        _STATE["notes"].append(note)
+    if note not in _state()["notes"]:
+        _state()["notes"].append(note)
         print(f"warning: {source}: {note} (implausible; allowed by --allow-implausible)", file=sys.stderr)
 
 

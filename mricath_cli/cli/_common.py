@@ -17,6 +17,7 @@ import math
 import os
 import re
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,28 +53,27 @@ def _os_error_line(e: OSError) -> str:
     return f"{where}{why}"
 
 
-_JSON_ERRORS: list[str] = []  # the stage names of the running commands given --json (innermost last)
+_RUNNING = threading.local()  # per thread (a sweep runs its points in-process): the running commands, innermost last
 
 
 @contextlib.contextmanager
 def json_errors(stage: str, enabled: bool) -> Iterator[None]:
     """While a ``--json`` command runs, :func:`user_errors` also prints its error as one JSON document on
     stdout: ``{"stage": …, "error": "<the line>", "exit_code": 2}`` (main.py wraps every stage command)."""
-    if not enabled:
-        yield
-        return
-    _JSON_ERRORS.append(stage)
+    stack = _RUNNING.__dict__.setdefault("stack", [])
+    stack.append((stage, bool(enabled)))
     try:
         yield
     finally:
-        _JSON_ERRORS.pop()
+        stack.pop()
 
 
 def _fail(line: str, code: int) -> typer.Exit:
     """Print the error line (stderr; and the JSON error document under ``--json``); the exit to raise."""
     typer.echo(line, err=True)
-    if _JSON_ERRORS:
-        doc = {"stage": _JSON_ERRORS[-1], "error": json_safe(line.removeprefix("error: ")), "exit_code": code}
+    stack = getattr(_RUNNING, "stack", None)
+    if stack and stack[-1][1]:
+        doc = {"stage": stack[-1][0], "error": json_safe(line.removeprefix("error: ")), "exit_code": code}
         typer.echo(json.dumps(doc, ensure_ascii=False))
     return typer.Exit(code=code)
 
