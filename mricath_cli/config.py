@@ -768,7 +768,7 @@ def validation_error(path, err: ValidationError) -> InputError:
 
 def _accepts(annotation) -> tuple[set[str], list]:
     """What a field's annotation takes: the scalar kinds among {"str", "num", "bool"} ("str" also for
-    paths, literals and Any) and its other members (lists, tuples, dicts, config models)."""
+    paths and string literals, all three for Any) and its other members (lists, tuples, dicts, config models)."""
     kinds, rest = set(), []
 
     def walk(t):
@@ -785,7 +785,9 @@ def _accepts(annotation) -> tuple[set[str], list]:
             kinds.add("bool")
         elif t in (int, float):
             kinds.add("num")
-        elif t in (str, Path, Any) or isinstance(t, typing.TypeVar):
+        elif t is Any or isinstance(t, typing.TypeVar):
+            kinds.update(("str", "num", "bool"))
+        elif t in (str, Path):
             kinds.add("str")
         elif t is not type(None):
             rest.append(t)

@@ -104,7 +104,11 @@ def test_plausible_defaults_and_examples_pass():
     shipped = {"catheter": ["catheter.yaml", "examples/catheter_two_segments.yaml", "examples/catheter_two_sets.yaml"],
                "simulate": ["simulate_demo.yaml", "simulate_rod.yaml", "contact/simulate_rod.yaml"],
                "synth": ["synth.yaml"], "actuate": ["actuate_circle.yaml", "contact/actuate_line.yaml"],
-               "calibrate": ["calibrate_3r.yaml"], "compare": ["compare.yaml"], "reconstruct": ["reconstruct.yaml"]}
+               "calibrate": ["calibrate_3r.yaml"], "compare": ["compare.yaml"], "reconstruct": ["reconstruct.yaml"],
+               "identify": ["identify.yaml"], "report": ["report.yaml"], "prb-params": ["prb_3r_star_paper.yaml"],
+               "loads": ["loads/table1.yaml"],
+               "sweep": ["sweeps/tolerance.yaml", "sweeps/design_coil_position_calibrate.yaml",
+                         "sweeps/design_coil_position_actuate.yaml"]}
     for kind, files in shipped.items():
         for f in files:
             load_config(KINDS[kind], CONFIGS / f, [])
@@ -168,6 +172,16 @@ def test_currents_csv_in_milliamps(work):
 ])
 def test_loose_scalars_refused(work, override, needle):
     refused(SimulateConfig, work / "sim.yaml", [override], needle)
+
+
+def test_loose_scalars_any_typed_fields_take_every_scalar():
+    """A field typed Any (a sweep's grid levels) takes numbers, strings and booleans as written."""
+    from mricath_cli.config import SweepConfig, parse_config
+
+    cfg = parse_config(SweepConfig, {"stage": "simulate", "base": "sim.yaml", "design": {"kind": "grid"},
+                                     "parameters": [{"path": "model.n", "values": [3, "6", True, 2.5]}],
+                                     "collect": [{"name": "x", "dataset": "tip/position_mm"}]}, "t")
+    assert cfg.parameters[0].values == [3, "6", True, 2.5]
 
 
 def test_loose_scalars_in_the_file(work):
