@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 from conftest import CONFIGS
 from mricath_cli import plausible
-from mricath_cli.config import ActuateConfig, CatheterConfig, SimulateConfig, load_config
+from mricath_cli.config import ActuateConfig, CatheterConfig, SimulateConfig, SynthConfig, load_config
 from mricath_cli.errors import InputError
 
 PROFILE = settings(max_examples=40, derandomize=True, deadline=None, suppress_health_check=list(HealthCheck))
@@ -279,6 +279,54 @@ def test_property_plausibility_boundaries(tmp_path_factory, key, end, side, fact
         return
     assert not loaded and ".".join(map(str, path)) in msg and "plausible" in msg, (key, value)
     assert ("--allow-implausible" in msg) == (h_lo <= m <= h_hi), msg
+
+
+# (range, stage model, shipped config, dotted path, extra overrides that let the value move alone)
+STAGE_RANGES = [
+    ("RodOptions.youngs_scale", SimulateConfig, "simulate_rod.yaml", "model.rod.youngs_scale", []),
+    ("RodOptions.shear_scale", SimulateConfig, "simulate_rod.yaml", "model.rod.shear_scale", []),
+    ("SurfaceConfig.stiffness_n_per_mm", SimulateConfig, "contact/simulate_rod.yaml", "contact.surface.stiffness_n_per_mm", []),
+    ("ContactForceTargetConfig.force_n", ActuateConfig, "contact/actuate_line.yaml", "contact_force.force_n", []),
+    ("ActuateSolverConfig.max_current_a", ActuateConfig, "actuate_circle.yaml", "solver.max_current_a", []),
+    ("ContactConfig.friction_coefficient", SimulateConfig, "contact/simulate_rod.yaml", "contact.friction_coefficient", []),
+    ("BoardConfig.square_mm", SynthConfig, "synth.yaml", "calibration.board.square_mm", []),
+    ("BoardConfig.marker_mm", SynthConfig, "synth.yaml", "calibration.board.marker_mm",
+     ["calibration.board.type=charuco", "calibration.board.square_mm=500"]),
+    ("TankWallConfig.distance_mm", SynthConfig, "synth.yaml", "tank_wall.distance_mm",
+     ["tank_wall={distance_mm: 5000, thickness_mm: 6, n_glass: 1.5, n_water: 1.333}"]),
+    ("TankWallConfig.thickness_mm", SynthConfig, "synth.yaml", "tank_wall.thickness_mm",
+     ["tank_wall={distance_mm: 5000, thickness_mm: 6, n_glass: 1.5, n_water: 1.333}"]),
+]
+
+
+@PROFILE
+@given(st.sampled_from(STAGE_RANGES), st.sampled_from(["lo", "hi"]), st.booleans(),
+       st.sampled_from([1e-9, 1e-3, 0.5, 10.0, 1e3, 1e6, 1e12, 1e300]), st.booleans())
+def test_property_plausibility_boundaries_stage_configs(case, end, inside, factor, allow):
+    """The same boundaries on the ranges that guard the solvers and OpenCV, set through --set into each stage's
+    shipped config: inside loads, outside names the field (one line), far outside is refused even when allowed."""
+    key, model, config, dotted, extra = case
+    r = plausible.RANGES[key]
+    edge = r.lo if end == "lo" else r.hi
+    if edge is None:
+        return
+    up = (end == "lo") == inside
+    value = edge * (1 + factor) if up and not inside else edge * (1 + 1e-9) if up else \
+        edge * (1 - 1e-9) if inside else edge / (1 + factor)
+    if key == "BoardConfig.marker_mm" and value >= 500:
+        return  # a marker must stay smaller than its square
+    with plausible.allowing(allow):
+        try:
+            load_config(model, CONFIGS / config, extra + [f"{dotted}={value!r}"])
+            loaded, msg = True, ""
+        except InputError as e:
+            loaded, msg = False, str(e)
+    assert "\n" not in msg
+    h_lo, h_hi = r.hard_bounds()
+    if inside or (allow and h_lo <= value <= h_hi):
+        assert loaded or "plausible" not in msg, (key, value, msg)
+    else:
+        assert not loaded and dotted in msg and "plausible" in msg, (key, value, msg)
 
 
 @pytest.mark.parametrize("key", sorted(plausible.RANGES))
