@@ -159,6 +159,10 @@ RANGES: dict[str, Range] = {
 }
 """``"<config model>.<field>"`` → its plausible range (the one source of the docs' column)."""
 
+IDENTIFY_PARAMETERS = {r"E(_.+)?_mpa": "TubeConfig.youngs_modulus_mpa", r"G(_.+)?_mpa": "TubeConfig.shear_modulus_mpa",
+                       r"b0_magnitude_t": "FieldConfig.b0_t", r"s_.+_mm": "CoilSetConfig.s_mm"}
+"""identify's parameters by name (regular expression) → the range of their ``initial`` and ``bounds``."""
+
 _LOCAL = threading.local()  # per thread (a sweep runs points in threads); the flag reaches them by the environment
 
 
@@ -285,6 +289,8 @@ def check_plausible(model, data, source, loc: str = "") -> None:
             hit = problem(r, v)
             if hit:
                 _report(source, key, *hit)
+        if model.__name__ == "IdentifyConfig" and name == "parameters" and isinstance(v, dict):
+            _check_identify_parameters(v, source, key)
         subs = _models(info.annotation)
         if not subs:
             continue
@@ -294,6 +300,20 @@ def check_plausible(model, data, source, loc: str = "") -> None:
             m = next((m for m in subs if isinstance(x, dict) and set(x) <= set(m.model_fields)), None)
             if m is not None:
                 check_plausible(m, x, source, f"{key}." if k is None else f"{key}.{k}.")
+
+
+def _check_identify_parameters(params: dict, source, key: str) -> None:
+    """identify's ``initial`` and ``bounds`` of the moduli, B0 and coil-set positions, in their fields' ranges."""
+    import re
+
+    for pname, pv in params.items():
+        rkey = next((k for rx, k in IDENTIFY_PARAMETERS.items() if isinstance(pname, str) and re.fullmatch(rx, pname)), None)
+        if rkey is None or not isinstance(pv, dict):
+            continue
+        for which in ("initial", "bounds"):
+            hit = problem(RANGES[rkey], pv.get(which)) if pv.get(which) is not None else None
+            if hit:
+                _report(source, f"{key}.{pname}.{which}", *hit)
 
 
 def check_array(key: str, values, source, field: str) -> None:

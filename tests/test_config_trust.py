@@ -398,3 +398,13 @@ def test_extremes_cli_one_line_no_hang(tmp_path, stage, config, sets, needle):
     one_line_error(r, needle)
     assert json.loads(r.stdout)["exit_code"] == 2 and "warning" not in r.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_identify_initial_and_bounds_plausible():
+    """identify's start and bounds of E are in E's range: Pa given for MPa is named like everywhere else."""
+    refused(IdentifyConfig, CONFIGS / "identify.yaml", ["parameters.E_mpa.initial=5.05e6"],
+            "parameters.E_mpa.initial", "did you give Pa?")
+    refused(IdentifyConfig, CONFIGS / "identify.yaml", ["parameters.E_mpa.bounds=[1, 1e308]"],
+            "parameters.E_mpa.bounds", "beyond what the solvers take")
+    cfg, _ = load_config(IdentifyConfig, CONFIGS / "identify.yaml", ["parameters.E_mpa.bounds=[1, 20]"])
+    assert cfg.parameters["E_mpa"].bounds == (1.0, 20.0)
