@@ -1149,8 +1149,11 @@ class ActuatePathConfig(Strict):
     def _one_source(self):
         if (self.circle is None) == (self.csv is None):
             raise ValueError("give exactly one of circle or csv")
-        if self.normal is not None and math.hypot(*self.normal) == 0:
-            raise ValueError("normal must be a non-zero vector")
+        if self.normal is not None:
+            try:
+                _nonzero_vec(self.normal)
+            except ValueError as e:
+                raise ValueError(f"normal: {e}") from None
         if self.match == "in_plane" and self.csv is not None and self.normal is None:
             raise ValueError("match: in_plane with a csv path needs a plane normal")
         return self
@@ -1274,8 +1277,8 @@ class BoardConfig(Strict):
 class BoardFrameConfig(Strict):
     """A board pose in the catheter frame: its x and y axes (y is orthogonalised) and the origin (corner (0, 0))."""
 
-    x_axis: Vec3 = Field(description="Board x axis (along corner index i) in the catheter frame.")
-    y_axis: Vec3 = Field(description="Board y axis (along corner index j) in the catheter frame.")
+    x_axis: NonZeroVec3 = Field(description="Board x axis (along corner index i) in the catheter frame.")
+    y_axis: NonZeroVec3 = Field(description="Board y axis (along corner index j) in the catheter frame.")
     origin_mm: Vec3 = Field(description="Corner (0, 0) in the catheter frame, mm.")
 
     def rotation(self):
@@ -1302,7 +1305,7 @@ class SynthCameraConfig(Strict):
     distortion: tuple[float, float, float, float, float] = Field((0.0, 0.0, 0.0, 0.0, 0.0), description="OpenCV k1, k2, p1, p2, k3.")
     position_mm: Vec3 = Field((-61.5, -6000.0, 45.0), description="Camera centre in the catheter frame, mm (6 m away, looking along +y = B0).")
     look_at_mm: Vec3 = Field((-61.5, 0.0, 45.0), description="Point the optical axis passes through, catheter frame, mm.")
-    up: Vec3 = Field((0.0, 0.0, -1.0), description="Image 'up' direction in the catheter frame (−z: the catheter hangs down).")
+    up: NonZeroVec3 = Field((0.0, 0.0, -1.0), description="Image 'up' direction in the catheter frame (−z: the catheter hangs down).")
     roll_deg: float = Field(0.25, description="Roll about the optical axis, degrees.")
 
 
@@ -1310,7 +1313,7 @@ class SynthMirrorConfig(Strict):
     """The planar mirror, in the catheter frame."""
 
     center_mm: Vec3 = Field((-77.0, 1.0, 45.0), description="Centre of the mirror rectangle, mm.")
-    normal: Vec3 = Field((1.0, -1.02, 0.0), description="Mirror normal (towards the catheter and camera); ~45° to the optical axis.")
+    normal: NonZeroVec3 = Field((1.0, -1.02, 0.0), description="Mirror normal (towards the catheter and camera); ~45° to the optical axis.")
     width_mm: PositiveFloat = Field(172.0, description="Width of the mirror (horizontal), mm.")
     height_mm: PositiveFloat = Field(132.0, description="Height of the mirror (along the catheter), mm.")
     reflectance: Annotated[float, Field(gt=0, le=1)] = Field(0.9, description="Reflectance (first-surface mirror).")

@@ -408,3 +408,16 @@ def test_identify_initial_and_bounds_plausible():
             "parameters.E_mpa.bounds", "beyond what the solvers take")
     cfg, _ = load_config(IdentifyConfig, CONFIGS / "identify.yaml", ["parameters.E_mpa.bounds=[1, 20]"])
     assert cfg.parameters["E_mpa"].bounds == (1.0, 20.0)
+
+
+@pytest.mark.parametrize("model, config, override", [
+    (SynthConfig, "synth.yaml", "mirror.normal=[1e308, 1e308, 0]"),
+    (SynthConfig, "synth.yaml", "mirror.normal=[0, 0, 0]"),
+    (SynthConfig, "synth.yaml", "camera.up=[0, 0, 5e-324]"),
+    (SynthConfig, "synth.yaml", "calibration.registration.x_axis=[0, 0, 0]"),
+    (ActuateConfig, "actuate_circle.yaml", "path.normal=[1e308, 1e308, 0]"),
+])
+def test_extremes_directions_of_vision_and_paths(model, config, override):
+    """Every direction that is normalized downstream (mirror normal, camera up, board axes, a path's plane normal)
+    must have a norm that normalizes reliably."""
+    refused(model, CONFIGS / config, [override], override.split("=")[0])
