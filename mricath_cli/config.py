@@ -20,9 +20,10 @@ from dataclasses import dataclass
 from typing import Annotated, Any, Literal, TypeVar
 
 import yaml
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import InputError
+from .plausible import check_plausible
 
 T = TypeVar("T", bound=BaseModel)
 
@@ -32,8 +33,11 @@ Vec3 = tuple[float, float, float]
 
 
 def _nonzero_vec(v):
-    if math.hypot(*v) == 0:
+    n = math.hypot(*v)
+    if n == 0:
         raise ValueError("must be a non-zero vector")
+    if not 1e-9 <= n <= 1e9:  # a denormal or an overflowing direction: its normalization is not trustworthy
+        raise ValueError(f"a direction of norm {n:.3g} cannot be normalized reliably; give components of order 1")
     return v
 
 
@@ -731,14 +735,22 @@ def _fmt_loc(loc) -> str:
     return ".".join(str(x) for x in _clean_loc(loc)) or "(top level)"
 
 
+def _wrong_member(x) -> bool:
+    """A union member's type error for a mapping given (e.g. ``Input is not a valid path`` for an inline catheter)."""
+    return isinstance(x.get("input"), dict) and x["type"].endswith("_type")
+
+
 def validation_error(path, err: ValidationError) -> InputError:
     errs = err.errors()
     # a misspelt key also shows up as a missing field: name the unknown key first; of a union
     # (a path or an inline section), name the deepest problem (the one inside the section given)
-    e = min(errs, key=lambda x: (x["type"] != "extra_forbidden", -len(_clean_loc(x["loc"]))))
-    loc = _fmt_loc(e["loc"])
+    # (an inline section's own problem beats the "not a valid path" of the union's path reading)
+    e = min(errs, key=lambda x: (x["type"] != "extra_forbidden", -len(_clean_loc(x["loc"])), _wrong_member(x)))
+    loc = _fmt_loc(e["loc"]) if _clean_loc(e["loc"]) else None
     msg = e["msg"]
     typ = e["type"]
+    if typ == "value_error":  # a validator's own sentence (it names the field inside the section)
+        msg = msg.removeprefix("Value error, ")
     if typ == "extra_forbidden":
         msg = "unknown key"
     elif typ == "missing":
@@ -754,19 +766,113 @@ def validation_error(path, err: ValidationError) -> InputError:
     return InputError(path, loc, msg)
 
 
+def _accepts(annotation) -> tuple[set[str], list]:
+    """What a field's annotation takes: the scalar kinds among {"str", "num", "bool"} ("str" also for
+    paths and string literals, all three for Any) and its other members (lists, tuples, dicts, config models)."""
+    kinds, rest = set(), []
+
+    def walk(t):
+        origin = typing.get_origin(t)
+        if origin is Annotated:
+            walk(typing.get_args(t)[0])
+        elif origin in (typing.Union, types.UnionType):
+            for a in typing.get_args(t):
+                walk(a)
+        elif origin is Literal:
+            kinds.update("bool" if isinstance(a, bool) else "str" if isinstance(a, str) else "num"
+                         for a in typing.get_args(t))
+        elif t is bool:
+            kinds.add("bool")
+        elif t in (int, float):
+            kinds.add("num")
+        elif t is Any or isinstance(t, typing.TypeVar):
+            kinds.update(("str", "num", "bool"))
+        elif t in (str, Path):
+            kinds.add("str")
+        elif t is not type(None):
+            rest.append(t)
+
+    walk(annotation)
+    return kinds, rest
+
+
+def _scalar_kind(v) -> str | None:
+    return "bool" if isinstance(v, bool) else "num" if isinstance(v, (int, float)) else "str" if isinstance(v, str) else None
+
+
+_KIND_TEXT = {"num": "a number", "bool": "true or false", "str": "text"}
+
+
+def refuse_loose_scalars(annotation, value, loc: tuple = ()) -> tuple[tuple, str] | None:
+    """The first scalar of ``value`` whose type ``annotation`` does not take as written: a number or a
+    boolean in quotes (``"9.0"``, ``"off"``), a boolean for a number, a number for a boolean.
+
+    pydantic's lax mode would coerce them (``"yes"`` → true); "a wrong type is an error".
+    Returns (location, message) or None. Mappings are followed into the config models they fill.
+    """
+    kinds, rest = _accepts(annotation)
+    got = _scalar_kind(value)
+    if got is not None:
+        if kinds and got not in kinds and not (got == "num" and "num" in kinds):
+            want = " or ".join(_KIND_TEXT[k] for k in sorted(kinds))
+            quoted = " (quotes make it text)" if got == "str" else ""
+            return loc, f"expected {want}, got {value!r}{quoted}"
+        return None
+    for t in rest:
+        origin, args = typing.get_origin(t), typing.get_args(t)
+        if isinstance(value, list) and origin in (list, tuple) and args:
+            for i, x in enumerate(value):
+                item = args[0] if origin is list or (len(args) == 2 and args[1] is Ellipsis) else \
+                    args[i] if i < len(args) else None
+                hit = refuse_loose_scalars(item, x, loc + (i,)) if item is not None else None
+                if hit:
+                    return hit
+            return None
+        if isinstance(value, dict) and origin is dict and len(args) == 2:
+            for k, x in value.items():
+                hit = refuse_loose_scalars(args[1], x, loc + (k,))
+                if hit:
+                    return hit
+            return None
+        if isinstance(value, dict) and isinstance(t, type) and issubclass(t, BaseModel) \
+                and set(value) <= set(t.model_fields):
+            for k, x in value.items():
+                hit = refuse_loose_scalars(t.model_fields[k].annotation, x, loc + (k,))
+                if hit:
+                    return hit
+            return None
+    return None
+
+
+def _blame(e: InputError, source, overridden) -> InputError:
+    """``e`` blamed on the override that set its field, if one did."""
+    loc = (e.field or "").split(".")
+    for parts, origin in reversed(list(overridden)):
+        n = min(len(parts), len(loc))
+        if parts[:n] == loc[:n]:
+            return InputError(f"{origin} (applied to {source})", e.field, e.expected)
+    return e
+
+
 def parse_config(model: type[T], data: dict, source: str | os.PathLike,
                  overridden: list[tuple[list[str], str]] = ()) -> T:
-    """Validate ``data``; an error in a field set by an override is blamed on that override."""
+    """Validate ``data``; an error in a field set by an override is blamed on that override.
+
+    Scalars of the wrong type are refused before pydantic could coerce them
+    (:func:`refuse_loose_scalars`); values outside their plausible range stop the run
+    unless allowed (:func:`check_plausible`).
+    """
+    hit = refuse_loose_scalars(model, data)
+    if hit:
+        raise _blame(InputError(source, ".".join(map(str, hit[0])), hit[1]), source, overridden) from None
+    try:
+        check_plausible(model, data, source)
+    except InputError as e:
+        raise _blame(e, source, overridden) from None
     try:
         return model.model_validate(data)
     except ValidationError as err:
-        e = validation_error(source, err)
-        loc = (e.field or "").split(".")
-        for parts, origin in reversed(list(overridden)):
-            n = min(len(parts), len(loc))
-            if parts[:n] == loc[:n]:
-                raise InputError(f"{origin} (applied to {source})", e.field, e.expected) from None
-        raise e from None
+        raise _blame(validation_error(source, err), source, overridden) from None
 
 
 def _override_sources(overrides: list[str] | None) -> list[tuple[str, str]]:
@@ -1046,8 +1152,11 @@ class ActuatePathConfig(Strict):
     def _one_source(self):
         if (self.circle is None) == (self.csv is None):
             raise ValueError("give exactly one of circle or csv")
-        if self.normal is not None and math.hypot(*self.normal) == 0:
-            raise ValueError("normal must be a non-zero vector")
+        if self.normal is not None:
+            try:
+                _nonzero_vec(self.normal)
+            except ValueError as e:
+                raise ValueError(f"normal: {e}") from None
         if self.match == "in_plane" and self.csv is not None and self.normal is None:
             raise ValueError("match: in_plane with a csv path needs a plane normal")
         return self
@@ -1096,6 +1205,15 @@ class ContactForceTargetConfig(Strict):
         None, description="A tangent direction along which the tip position is left free (a line of lesions at constant "
                           "force); null: match the whole point (often not reachable: the coil torque is ⟂ B0).")
     tol_force_rel: PositiveFloat = Field(1e-9, description="Converged when |λ − F| ≤ tol_force_rel · F (and the point within solver.reach_tol_mm).")
+
+    @model_validator(mode="after")
+    def _tangent_in_the_plane(self):
+        if self.free_tangent is not None and self.surface.type == "plane" and self.surface.normal is not None:
+            t, n = (tuple(x / math.hypot(*v) for x in v) for v in (self.free_tangent, self.surface.normal))
+            if math.hypot(t[1] * n[2] - t[2] * n[1], t[2] * n[0] - t[0] * n[2], t[0] * n[1] - t[1] * n[0]) < 1e-6:
+                raise ValueError(f"free_tangent {list(self.free_tangent)} lies along the surface normal "
+                                 f"{list(self.surface.normal)}: give a direction in the plane")
+        return self
 
 
 class ActuateConfig(Strict):
@@ -1162,8 +1280,8 @@ class BoardConfig(Strict):
 class BoardFrameConfig(Strict):
     """A board pose in the catheter frame: its x and y axes (y is orthogonalised) and the origin (corner (0, 0))."""
 
-    x_axis: Vec3 = Field(description="Board x axis (along corner index i) in the catheter frame.")
-    y_axis: Vec3 = Field(description="Board y axis (along corner index j) in the catheter frame.")
+    x_axis: NonZeroVec3 = Field(description="Board x axis (along corner index i) in the catheter frame.")
+    y_axis: NonZeroVec3 = Field(description="Board y axis (along corner index j) in the catheter frame.")
     origin_mm: Vec3 = Field(description="Corner (0, 0) in the catheter frame, mm.")
 
     def rotation(self):
@@ -1190,7 +1308,7 @@ class SynthCameraConfig(Strict):
     distortion: tuple[float, float, float, float, float] = Field((0.0, 0.0, 0.0, 0.0, 0.0), description="OpenCV k1, k2, p1, p2, k3.")
     position_mm: Vec3 = Field((-61.5, -6000.0, 45.0), description="Camera centre in the catheter frame, mm (6 m away, looking along +y = B0).")
     look_at_mm: Vec3 = Field((-61.5, 0.0, 45.0), description="Point the optical axis passes through, catheter frame, mm.")
-    up: Vec3 = Field((0.0, 0.0, -1.0), description="Image 'up' direction in the catheter frame (−z: the catheter hangs down).")
+    up: NonZeroVec3 = Field((0.0, 0.0, -1.0), description="Image 'up' direction in the catheter frame (−z: the catheter hangs down).")
     roll_deg: float = Field(0.25, description="Roll about the optical axis, degrees.")
 
 
@@ -1198,7 +1316,7 @@ class SynthMirrorConfig(Strict):
     """The planar mirror, in the catheter frame."""
 
     center_mm: Vec3 = Field((-77.0, 1.0, 45.0), description="Centre of the mirror rectangle, mm.")
-    normal: Vec3 = Field((1.0, -1.02, 0.0), description="Mirror normal (towards the catheter and camera); ~45° to the optical axis.")
+    normal: NonZeroVec3 = Field((1.0, -1.02, 0.0), description="Mirror normal (towards the catheter and camera); ~45° to the optical axis.")
     width_mm: PositiveFloat = Field(172.0, description="Width of the mirror (horizontal), mm.")
     height_mm: PositiveFloat = Field(132.0, description="Height of the mirror (along the catheter), mm.")
     reflectance: Annotated[float, Field(gt=0, le=1)] = Field(0.9, description="Reflectance (first-surface mirror).")
@@ -1528,6 +1646,13 @@ class IdentifyFitConfig(Strict):
     """Which measured data the fit uses and how the least-squares solver runs."""
 
     frames: list[Annotated[int, Field(ge=0)]] | None = Field(None, description="Time indices to fit; null: every valid frame.")
+
+    @field_validator("frames")
+    @classmethod
+    def _some_frames(cls, v):
+        if v is not None and not v:
+            raise ValueError("is empty: list the time indices to fit, or null for every valid frame")
+        return v
     points: Annotated[int, Field(ge=1, le=1000)] = Field(10, description="Arc-length points per frame (equally spaced "
                                                           "among the measured samples, the base excluded).")
     weights: Literal["reconstruction", "uniform"] = Field(
@@ -1577,6 +1702,21 @@ class IdentifyConfig(Strict):
         description="Parameters by name (mricath config show identify; docs/identify.md lists the names: E_mpa, G_mpa, "
         "curvature_x_per_mm, tilt_<coil>_a_deg, b0_tilt_a_deg, b0_magnitude_t, s_<set>_mm, base_x_mm, base_rz_deg, …); "
         "those not listed are fixed at their nominal values.")
+
+    @field_validator("parameters")
+    @classmethod
+    def _positive_kinds_stay_positive(cls, ps):
+        """Moduli and the field's magnitude cannot start at or be bounded to zero or below (one line, not a warning per solve)."""
+        import re
+
+        for name, p in ps.items():
+            if not (re.fullmatch(r"[EG](_.+)?_mpa", name) or name == "b0_magnitude_t"):
+                continue
+            if p.bounds is not None and p.bounds[0] <= 0:
+                raise ValueError(f"{name}.bounds: the lower bound {p.bounds[0]:g} must be > 0 (a {name} ≤ 0 is not physical)")
+            if p.initial is not None and p.initial <= 0:
+                raise ValueError(f"{name}.initial: {p.initial:g} must be > 0")
+        return ps
     fit: IdentifyFitConfig = Field(default_factory=IdentifyFitConfig, description="Data and solver of the fit.")
     identifiability: IdentifiabilityConfig = Field(default_factory=IdentifiabilityConfig,
                                                    description="Non-identifiability thresholds and the interval level.")
