@@ -1538,7 +1538,10 @@ class IdentifyFitConfig(Strict):
     covariance: Literal["points", "frames"] = Field(
         "points", description="points: Gauss–Newton σ̂² (JᵀJ)⁻¹, independent point errors; frames: cluster-robust "
         "sandwich over frames (errors correlated along each frame's curve, as a reconstruction's are; needs more "
-        "frames than free parameters).")
+        "frames than free parameters, else the points covariance is reported with a note).")
+    common_offsets: bool = Field(False, description="Estimate a frame-common error of every fitted point (3 × points "
+                                 "nuisance offsets, profiled out in closed form): the reconstruction's systematic "
+                                 "field along the arc; the base translation is then not identifiable (docs/identify.md).")
 
 
 class IdentifiabilityConfig(Strict):

@@ -74,3 +74,31 @@ def write_measured(path: Path, s, sol, currents, offset_mm=(0, 0, 0), rot_deg=(0
     sh = ShapeSet(s, X, q, currents, list(nominal().coil_names), "measured", extras=extras)
     write_shape_set(path, sh, Provenance("test"))
     return path
+
+
+def smooth_field(rng, s, n: int, sigma_mm: float, length_mm: float) -> np.ndarray:
+    """n smooth random fields along the arc (n, S, 3): a Gaussian process with squared-exponential correlation
+    of length ``length_mm`` and standard deviation ``sigma_mm`` per axis, pinned to 0 at the base (s = 0), as a
+    reconstruction's centreline error is (the base is registered)."""
+    s = np.asarray(s, float)
+    K = np.exp(-0.5 * ((s[:, None] - s[None, :]) / length_mm) ** 2) + 1e-9 * np.eye(s.size)
+    L = np.linalg.cholesky(K)
+    f = np.einsum("ij,njk->nik", L, rng.normal(size=(n, s.size, 3)))
+    return sigma_mm * (f - f[:, :1])
+
+
+def reconstruction_errors(rng, s, X, iid_mm=0.0, smooth_mm=0.0, common_mm=0.0, scale_sd=0.0, length_mm=30.0):
+    """Errors (T, S, 3) of measured centrelines X (T, S, 3), drawn the way a reconstruction's arise (no images):
+    iid noise per coordinate; a smooth field within each frame, independent between frames; a smooth field
+    common to all frames (the centreline extraction's systematic part); and a lateral scale per view (the
+    direct view's lateral axis x, the mirror's y: p̄ = diag(1 + a, 1 + b, 1) p, a, b ~ N(0, scale_sd²)),
+    common to all frames."""
+    T = X.shape[0]
+    e = rng.normal(0.0, iid_mm, X.shape) if iid_mm else np.zeros(X.shape)
+    if smooth_mm:
+        e += smooth_field(rng, s, T, smooth_mm, length_mm)
+    if common_mm:
+        e += smooth_field(rng, s, 1, common_mm, length_mm)
+    if scale_sd:
+        e += X * np.array([rng.normal(0, scale_sd), rng.normal(0, scale_sd), 0.0])
+    return e

@@ -218,12 +218,13 @@ def test_frame_sandwich_is_white_with_singleton_clusters_and_robust_to_shared_fr
     frame (a frame-wide offset), the frame sandwich sees the variance the point formula misses."""
     rng = np.random.default_rng(7)
     X = rng.normal(size=(30, 2))
-    r = rng.normal(size=30)
+    r = rng.normal(size=30) * (0.2 + np.abs(X).sum(1))  # heteroscedastic: White's HC1 above the plain variance
     r -= X @ np.linalg.lstsq(X, r, rcond=None)[0]
     u = linear_uncertainty(X, r, ["a", "b"], np.ones(2), np.zeros(2), np.zeros(2), clusters=np.arange(30))
     A = np.linalg.inv(X.T @ X)
     hc1 = 30 / 28 * A @ (X.T * r**2) @ X @ A
-    assert np.allclose(u.covariance, hc1) and u.dof == 29
+    assert np.all(np.diag(hc1) > np.diag(A) * (r @ r) / 28)
+    assert np.allclose(u.covariance, hc1) and u.dof == 29 and u.method == "frames" and not u.notes
     # a mean over T frames × Q points with a frame-wide error of σ_f: Var(mean) ≈ σ_f²/T, not σ_f²/(TQ)
     T, Q, sf = 40, 25, 1.0
     e = np.repeat(rng.normal(0, sf, T), Q) + rng.normal(0, 0.01, T * Q)

@@ -80,7 +80,7 @@ def identify_summary(res, out_p: Path, yaml_p: Path, figs: dict) -> StageSummary
     for p in res.profiles:
         lines.append(f"profile {p.name}: interval [{p.ci[0]:.5g}, {p.ci[1]:.5g}] (linearized [{p.linear_ci[0]:.5g}, "
                      f"{p.linear_ci[1]:.5g}])")
-    warn = []
+    warn = list(u.notes)
     if res.failed:
         warn.append(f"the fit failed: {res.message}" + ("" if res.converged else "; some rod solves did not converge at the estimate"))
     return StageSummary(

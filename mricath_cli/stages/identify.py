@@ -134,10 +134,33 @@ def catalogue(cat: Catheter, rod: RodParams, curvature: bool = True) -> list[Par
     for k, ax in enumerate("xyz"):
         P.append(Param(f"base_{ax}_mm", "mm", "base_translation", (k,), 0.0, 1.0, -10.0, 10.0,
                        f"base-registration offset along {ax}"))
+    for i, j in STRAIN:
+        what = f"scale of the reconstruction along {'xyz'[i]}" if i == j else f"shear {'xyz'[i]}{'xyz'[j]} of the reconstruction"
+        P.append(Param(f"recon_{'scale' if i == j else 'shear'}_{'xyz'[i]}{'' if i == j else 'xyz'[j]}_pct", "%",
+                       "recon_strain", (i, j), 0.0, 1.0, -5.0, 5.0, f"{what} (nuisance: self-calibration, docs/identify.md)"))
     return P
 
 
+STRAIN = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+"""Components (i, j) of the reconstruction's symmetric strain ε (catheter frame): scales, then shears."""
 _RIGID = ("base_rotation", "base_translation")
+_NO_SOLVE = _RIGID + ("recon_strain",)
+"""Kinds that act on the solved shapes (the registration offset, the reconstruction's strain): no rod solve."""
+
+
+def measurement_map(params: list[Param], theta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, R, t) of p̄ = A (R p + t): the base-registration offset (R, t) and the reconstruction's
+    systematic strain A = I + ε (ε symmetric, from the ``recon_*_pct`` parameters; I when none is given)."""
+    rv, tv, eps = np.zeros(3), np.zeros(3), np.zeros((3, 3))
+    for p, v in zip(params, np.asarray(theta, float)):
+        if p.kind == "base_rotation":
+            rv[p.target[0]] = np.radians(float(v))
+        elif p.kind == "base_translation":
+            tv[p.target[0]] = float(v)
+        elif p.kind == "recon_strain":
+            i, j = p.target
+            eps[i, j] = eps[j, i] = float(v) / 100.0
+    return np.eye(3) + eps, exp_so3(rv), tv
 
 
 def apply(cat: Catheter, rod: RodParams, params: list[Param], theta) -> tuple[Catheter, RodParams, np.ndarray, np.ndarray]:
@@ -208,6 +231,8 @@ class Problem:
     weights: np.ndarray  # (T,) residual weights w_t
     prb: object = None  # a PRB ModelConfig to solve instead of the rod (stiffness from E, G when a layout)
     prb_options: object = None  # its SolverOptions
+    whiten: np.ndarray | None = None  # (T, Q, 3, 3) s_ref · L⁻¹ of each point's covariance C = L Lᵀ (whitening_matrices)
+    common_offsets: bool = False  # estimate a frame-common error of every fitted point (3Q nuisance offsets)
     n_solves: int = 0
     on_solve: object = None  # callable(n_solves) after every rod solve (progress)
     _cache: dict = field(default_factory=dict)
@@ -228,7 +253,7 @@ class Problem:
 
     def shapes(self, theta) -> tuple[np.ndarray, np.ndarray]:
         """Rod positions (T, Q, 3) before the base offset, and converged (T,), for ``theta`` (cached)."""
-        solve = np.array([p.kind not in _RIGID for p in self.params])
+        solve = np.array([p.kind not in _NO_SOLVE for p in self.params])
         key = np.asarray(theta, float)[solve].tobytes()
         if key not in self._cache:
             cat, rod, _, _ = apply(self.catheter, self.rod, self.params, theta)
@@ -253,16 +278,36 @@ class Problem:
     def predict(self, theta) -> tuple[np.ndarray, np.ndarray]:
         """Predicted measured positions (T, Q, 3) (base offset applied) and converged (T,)."""
         X, conv = self.shapes(theta)
-        _, _, R, t = apply(self.catheter, self.rod, [p for p in self.params if p.kind in _RIGID],
-                           [v for p, v in zip(self.params, theta) if p.kind in _RIGID])
-        return X @ R.T + t, conv
+        A, R, t = measurement_map(self.params, theta)
+        return (X @ R.T + t) @ A.T, conv
+
+    def weigh(self, d: np.ndarray) -> np.ndarray:
+        """Weighted residuals (T·Q·3,) of differences d (T, Q, 3): whitened by the per-point covariance
+        when the shape set has one (``whiten``), else scaled by the frame weights; with ``common_offsets``
+        the frame-common error c_q of each point is profiled out (its weighted least-squares value)."""
+        if self.whiten is not None:
+            r = np.einsum("tqij,tqj->tqi", self.whiten, d)
+            if self.common_offsets:
+                M = np.einsum("tqki,tqkj->qij", self.whiten, self.whiten)
+                c = np.linalg.solve(M, np.einsum("tqki,tqk->qi", self.whiten, r)[..., None])[..., 0]
+                r = r - np.einsum("tqij,qj->tqi", self.whiten, c)
+            return r.ravel()
+        r = d * self.weights[:, None, None]
+        if self.common_offsets:
+            w = self.weights[:, None, None]
+            r = r - w * (r * w).sum(0) / (w**2).sum()
+        return r.ravel()
+
+    @property
+    def n_nuisance(self) -> int:
+        """Unknowns profiled out of the residuals in closed form (the 3Q common offsets), for the dof."""
+        return 3 * self.s_mm.size if self.common_offsets else 0
 
     def residual_theta(self, theta) -> np.ndarray:
         """Weighted residuals (T·Q·3,); a frame whose solve gave no shape costs PENALTY_MM per coordinate
         (finite, so the trust region steps back; the fit is flagged if it stays so at the estimate)."""
         X, _ = self.predict(theta)
-        d = np.where(np.isfinite(X), X - self.measured_mm, PENALTY_MM)
-        return (d * self.weights[:, None, None]).ravel()
+        return self.weigh(np.where(np.isfinite(X), X - self.measured_mm, PENALTY_MM))
 
     def residual(self, x) -> np.ndarray:
         return self.residual_theta(self.theta(x))
@@ -319,6 +364,8 @@ class Uncertainty:
     combinations: list[Combination] = field(default_factory=list)
     flat: np.ndarray | None = None  # (F,) bool per singular direction
     covariance_subspace: np.ndarray | None = None  # (F, F) the covariance on the non-flat directions (no NaN)
+    method: str = "points"  # the covariance reported: points | frames | points (frames refused)
+    notes: list[str] = field(default_factory=list)  # why the covariance differs from what was asked
 
     def combination_std(self, g: np.ndarray) -> float:
         """Standard error of the linear combination g·x (scaled units); inf when g loads a flat direction."""
@@ -336,31 +383,30 @@ def _combo_text(names, coef, scales) -> str:
 
 def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: np.ndarray, x_hat: np.ndarray,
                        theta_hat: np.ndarray, rcond: float = 1e-3, max_correlation: float = 0.98,
-                       level: float = 0.95, clusters: np.ndarray | None = None) -> Uncertainty:
+                       level: float = 0.95, clusters: np.ndarray | None = None, n_nuisance: int = 0) -> Uncertainty:
     """Gauss–Newton covariance σ̂² (JᵀJ)⁻¹ through the SVD of the scaled Jacobian, flat and strongly
     correlated directions, and the identifiable combinations (module doc).
 
     ``clusters`` (N,) (the frame of each residual) switches to the cluster-robust sandwich
     c (JᵀJ)⁻¹ (Σ_t g_t g_tᵀ) (JᵀJ)⁻¹, g_t = J_tᵀ r_t, c = T/(T − 1) · (N − 1)/(N − p) (CR1), with
     Student's t on T − 1 degrees of freedom: it holds when the errors are correlated within a frame
-    (a reconstruction's smooth errors along the curve), which the plain σ̂² (JᵀJ)⁻¹ assumes away."""
+    (a reconstruction's smooth errors along the curve), which the plain σ̂² (JᵀJ)⁻¹ assumes away.
+    ``n_nuisance`` unknowns already profiled out of ``r`` and ``J`` (identify's common offsets) are taken
+    off the degrees of freedom, N − p − n_nuisance."""
     from scipy.stats import t as student
 
     N, F = J.shape
-    dof = N - F
+    dof = N - F - n_nuisance
     sigma = float(np.sqrt(r @ r / dof)) if dof > 0 else float("nan")
     _, S, Vt = np.linalg.svd(J, full_matrices=False)
     S0 = S[0] if S.size and S[0] > 0 else 1.0
     flat = S <= rcond * S0
     inv2 = np.where(flat, 0.0, 1.0 / np.where(flat, 1.0, S) ** 2)
     cov = sigma**2 * (Vt.T * inv2) @ Vt
+    notes: list[str] = []
+    method = "points"
     if clusters is not None:
-        labels = np.unique(clusters)
-        T = labels.size
-        A = (Vt.T * inv2) @ Vt
-        g = np.array([J[clusters == c].T @ r[clusters == c] for c in labels])  # (T, F)
-        cov = (T / max(T - 1, 1)) * ((N - 1) / max(dof, 1)) * A @ (g.T @ g) @ A
-        dof = T - 1
+        cov, dof, method = _frame_sandwich(J, r, clusters, Vt, inv2, cov, dof, names, notes)
     cov_sub = cov.copy()
     ident = ~((np.abs(Vt[flat]) > LOAD_TOL).any(axis=0)) if flat.any() else np.ones(F, bool)
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -372,13 +418,40 @@ def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: n
     np.fill_diagonal(corr, np.where(ident, 1.0, np.nan))
     tq = float(student.ppf(0.5 + level / 2, dof)) if dof > 0 else float("inf")
     cond = float(S[0] / S[-1]) if S.size and S[-1] > 0 else float("inf")
-    u = Uncertainty(sigma, dof, cov, std, corr, S, Vt, cond, ident, tq, flat=flat, covariance_subspace=cov_sub)
+    u = Uncertainty(sigma, dof, cov, std, corr, S, Vt, cond, ident, tq, flat=flat, covariance_subspace=cov_sub,
+                    method=method, notes=notes)
     u.combinations = _flat_combinations(J, S, Vt, flat, names, scales, theta_hat, sigma, inv2)
     u.combinations += _correlated_pairs(u, names, scales, theta_hat, max_correlation,
                                         {n for c in u.combinations for n in c.parameters})
     for c in u.combinations:  # correlated ones keep their (wide, honest) intervals but are listed
         u.identifiable[[names.index(n) for n in c.parameters]] = False
     return u
+
+
+def _frame_sandwich(J, r, clusters, Vt, inv2, plain, dof, names, notes):
+    """The cluster-robust sandwich over frames (CR1, Student's t on T − 1), or the plain covariance when it
+    cannot be trusted: with T ≤ F frames the sandwich has rank ≤ T − 1 < F and shrinks by construction
+    (refused: the plain covariance is reported, and a note says so). A sandwich variance below the plain one
+    is raised to it (the rows and columns rescaled, the correlations kept), and a note names the parameters:
+    the sandwich is then only noise about the plain value, and its smaller value would be no reason to narrow."""
+    labels = np.unique(clusters)
+    T, (N, F) = labels.size, J.shape
+    if T <= F:
+        notes.append(f"fit.covariance frames needs more frames than free parameters ({T} ≤ {F}): "
+                     "the plain (points) covariance is reported")
+        return plain, dof, "points (frames refused)"
+    A = (Vt.T * inv2) @ Vt
+    g = np.array([J[clusters == c].T @ r[clusters == c] for c in labels])  # (T, F)
+    cov = (T / (T - 1)) * ((N - 1) / max(dof, 1)) * A @ (g.T @ g) @ A
+    sd, sp = np.sqrt(np.clip(np.diag(cov), 0, None)), np.sqrt(np.clip(np.diag(plain), 0, None))
+    low = (sd < sp) & (sp > 0)
+    if low.any():
+        k = np.where(low, sp / np.where(sd > 0, sd, 1.0), 1.0)
+        cov = cov * np.outer(k, k)
+        cov[np.ix_(low & (sd == 0), low & (sd == 0))] = plain[np.ix_(low & (sd == 0), low & (sd == 0))]
+        notes.append("frame sandwich below the plain standard error for " + ", ".join(np.asarray(names)[low])
+                     + ": raised to the plain one (a sandwich never narrows an interval)")
+    return cov, T - 1, "frames"
 
 
 def _flat_combinations(J, S, Vt, flat, names, scales, theta_hat, sigma, inv2) -> list[Combination]:
@@ -512,6 +585,18 @@ def frame_weights(rms_px, n: int, mode: str) -> np.ndarray:
     return float(np.median(rho)) / rho
 
 
+def whitening_matrices(cov_mm2: np.ndarray) -> np.ndarray:
+    """s_ref · L⁻¹ for each point covariance C = L Lᵀ (..., 3, 3), s_ref the median of sqrt(tr C / 3): the
+    whitened residual s_ref L⁻¹ d has unit covariance in units of a typical point's σ (mm), so σ̂ stays in mm.
+    C is regularized by 10⁻⁶ s_ref² I (a PSD covariance may be singular, e.g. along the tangent)."""
+    C = np.asarray(cov_mm2, float)
+    s_ref = float(np.median(np.sqrt(np.clip(np.trace(C, axis1=-2, axis2=-1), 0.0, None) / 3.0)))
+    if not s_ref > 0:
+        raise InputError("measured", "uncertainty/position_cov_mm2", "a covariance with a positive typical variance")
+    L = np.linalg.cholesky(C + 1e-6 * s_ref**2 * np.eye(3))
+    return s_ref * np.linalg.inv(L)
+
+
 def _measured(cfg, cat: Catheter, source: str):
     from ..artifacts import open_artifact, read_shape_set
 
@@ -539,7 +624,9 @@ def _measured(cfg, cat: Catheter, source: str):
     S = shapes.s_mm.size
     q = np.unique(np.round(np.linspace(0, S - 1, cfg.fit.points + 1)[1:]).astype(int))
     w = frame_weights(None if rms is None else rms[idx], idx.size, cfg.fit.weights)
-    return shapes, idx, q, w, kind
+    cov = shapes.position_cov_mm2
+    whiten = None if cov is None or cfg.fit.weights == "uniform" else whitening_matrices(cov[idx][:, q])
+    return shapes, idx, q, w, kind, whiten
 
 
 def truth_values(path: Path, params: list[Param], cat: Catheter, reconstructed: bool = False) -> np.ndarray:
@@ -563,7 +650,7 @@ def truth_values(path: Path, params: list[Param], cat: Catheter, reconstructed: 
             out[i] = _tilt_angles(cat.coil_sets[si].coils[ci].axis_body, tcat.coil_sets[si].coils[ci].axis_body)[k]
         elif p.kind == "b0_tilt":
             out[i] = _tilt_angles(cat.b0, tcat.b0)[p.target[0]]
-        elif p.kind in _RIGID:
+        elif p.kind in _NO_SOLVE:
             out[i] = np.nan if reconstructed else 0.0
         else:
             out[i] = tv.get(p.name, np.nan)
@@ -601,9 +688,11 @@ def run_identify(cfg, source: str = "config", on_solve=None) -> IdentifyResult:
     for name in cfg.profile:
         if name not in [p.name for p in params if p.free]:
             raise InputError(source, "profile", f"names of free parameters; {name!r} is not one")
-    shapes, idx, q, w, kind = _measured(cfg, cat, source)
+    shapes, idx, q, w, kind, whiten = _measured(cfg, cat, source)
+    if whiten is not None:
+        w = np.ones(idx.size)
     prob = Problem(cat, rod, params, shapes.currents_a[idx], shapes.s_mm[q], shapes.positions_mm[idx][:, q], w,
-                   cfg.prb, opts, on_solve=on_solve)
+                   cfg.prb, opts, whiten=whiten, common_offsets=cfg.fit.common_offsets, on_solve=on_solve)
     truth = truth_values(cfg.truth, params, cat, kind != "truth") if cfg.truth is not None else None
     res = _fit(prob, cfg)
     theta = prob.theta(res.x)
@@ -612,7 +701,7 @@ def run_identify(cfg, source: str = "config", on_solve=None) -> IdentifyResult:
     idn = cfg.identifiability
     clusters = np.repeat(np.arange(idx.size), q.size * 3) if cfg.fit.covariance == "frames" else None
     unc = linear_uncertainty(np.asarray(res.jac), res.fun, [p.name for p in params if p.free], prob.scales(), res.x,
-                             theta[free], idn.rcond, idn.max_correlation, idn.level, clusters)
+                             theta[free], idn.rcond, idn.max_correlation, idn.level, clusters, prob.n_nuisance)
     std, ci, ident = _intervals(theta, free, unc, prob.scales())
     frame_rms = np.sqrt(((X - prob.measured_mm) ** 2).sum(-1).mean(-1))  # (T,) mm, unweighted
     failed = bool(res.status <= 0 or not conv.all() or unc.dof <= 0)
