@@ -1534,7 +1534,8 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
     """
     rows = res.summary_rows()
     attrs = {"n_models": len(res.models), "labels": json.dumps([m.label for m in res.models]),
-             "figures": json.dumps(figures or {})}
+             "figures": json.dumps(figures or {}), "margin_mm": float(getattr(res, "margin_mm", 0.0)),
+             "tip_uncertainty_mm": float(getattr(res, "tip_uncertainty_mm", float("nan")))}
     with ArtifactWriter(path, "compare", provenance, attrs) as w:
         m = res.measured
         w.dataset("measured/s_mm", m.s_mm, "mm", "arc lengths")
@@ -1581,7 +1582,7 @@ def write_compare(path, res, provenance: Provenance, figures: dict[str, str] | N
                       "(D, 2) bootstrap interval of that mean difference")
             w.dataset("differences/p_value", np.array([p.p_value for p in pairs]), "", "(D,) two-sided sign-flip permutation p-value")
             w.dataset("differences/significant", np.array([p.significant for p in pairs], bool), "",
-                      "(D,) p < 0.05 and the interval excludes 0")
+                      "(D,) p < 0.05 and the interval beyond ±margin_mm (attribute)")
             w.dataset("differences/n_frames", np.array([p.n_frames for p in pairs], int), "", "(D,) common frames")
         # series/: the per-time-index metrics as (models, time_index) tables, netCDF-4 readable
         series = [("tip_error_mm", "mm", "tip position error (paper Fig. 4)", lambda mc: mc.tip_error_mm),

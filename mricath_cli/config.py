@@ -525,6 +525,11 @@ class CompareUncertaintyConfig(Strict):
     bootstrap: Annotated[int, Field(ge=100, le=100_000)] = Field(2000, description="Bootstrap resamples of the frames.")
     seed: Annotated[int, Field(ge=0)] = Field(0, description="Seed of the resamples and of the Monte Carlo sign flips (> 16 frames).")
     level: Annotated[float, Field(gt=0.5, lt=1.0)] = Field(0.95, description="Confidence level of the intervals.")
+    tip_uncertainty_mm: PositiveFloat | None = Field(None, description="The measurement's tip-error bound u (mm): "
+                                                     "widens each model's mean-error interval (clipped at 0); null: "
+                                                     "from the shape set's per-point covariance, else 0.06 mm.")
+    margin_mm: PositiveFloat | None = Field(None, description="Practical margin (mm): a ranking is significant only "
+                                            "when the interval of the mean difference lies beyond ±margin; null: 2u.")
 
 
 class CompareConfig(Strict):

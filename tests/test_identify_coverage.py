@@ -1,25 +1,191 @@
-"""Coverage of identify's 95 % intervals over seeded noisy repetitions (slow: ``make identify-coverage``).
+"""Coverage of identify's 95 % intervals.
 
-The prototype perturbed as in the recovery test (E ×1.03, G ×0.96, side_x axis tilted 2°, B0 tilted 1°,
-a 0.5 mm base offset), 6 frames of the sample currents, Gaussian noise of 0.03 mm on every coordinate,
-a fresh seed per repetition; every fit starts from the nominal catheter. Each parameter's interval
-must cover its truth in 85–100 % of the repetitions. Runs only with MRICATH_SLOW=1 (about 3 min).
+Fast (default suite): the fit linearized at the truth (one Jacobian of the rod over the 16 sample frames),
+with errors drawn the way a reconstruction's arise, without images (tests/_identify_data.reconstruction_errors:
+iid, smooth within a frame, common to all frames, a lateral scale per view); each property checked is one
+that fails for the method that does not model the error (so the checks can fail).
+
+Slow (``make identify-coverage``, MRICATH_SLOW=1): the full pipeline, synth → reconstruct → identify over
+MRICATH_COVERAGE_SEEDS (default 16) seeds with the sensor noise varied (tests/_identify_pipeline.py), and
+the iid study (40 noisy repetitions of rod shapes) as a second row. The tables print with -s.
 """
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from _identify_data import clean_shapes, nominal, perturbed, sample_currents, write_measured
+from _identify_data import clean_shapes, nominal, perturbed, reconstruction_errors, sample_currents, write_measured
 from test_identify import RECOVERY_FREE, _cfg, _row
 
-pytestmark = pytest.mark.skipif(os.environ.get("MRICATH_SLOW") != "1", reason="slow: make identify-coverage")
+slow = pytest.mark.skipif(os.environ.get("MRICATH_SLOW") != "1", reason="slow: make identify-coverage")
+PHYS = ["E_mpa", "G_mpa", "b0_tilt_a_deg", "b0_tilt_b_deg"]
+BASE = ["base_rx_deg", "base_ry_deg", "base_x_mm", "base_y_mm", "base_z_mm"]
+SCALES = ["recon_scale_x_pct", "recon_scale_y_pct", "recon_scale_z_pct"]
 
 
+@pytest.fixture(scope="module")
+def design():
+    """The nominal catheter's rod shapes under the 16 sample frames, 10 points each (the truth)."""
+    from mricath_cli.physics.rod import RodParams, solve_rod
+
+    cat, rod = nominal(), RodParams()
+    I = sample_currents()
+    s = np.linspace(0, cat.length_mm, 41)
+    sol = solve_rod(cat, I, None, s, rod)
+    assert sol.converged.all()
+    return cat, rod, I, s, sol.positions_mm, np.arange(4, 41, 4)
+
+
+def _problem(design, free, common=False):
+    from mricath_cli.stages.identify import Problem, catalogue
+
+    cat, rod, I, s, X, q = design
+    P = catalogue(cat, rod)
+    for p in P:
+        p.initial, p.free = p.nominal, p.name in free
+    return Problem(cat, rod, P, I, s[q], X[:, q], np.ones(len(I)), common_offsets=common)
+
+
+def linear_coverage(design, free, errors: dict, covariance="points", common=False, reps=200, seed=1) -> dict:
+    """Share of draws whose 95 % interval covers the truth, per physical parameter, for the fit linearized at
+    the truth: x̂ = J⁺ e (the SVD solve truncated as the covariance is), r = J x̂ − e."""
+    from mricath_cli.stages.identify import linear_uncertainty
+
+    prob = _problem(design, free, common)
+    names = [p.name for p in prob.params if p.free]
+    J = prob.jacobian(np.zeros(len(names)), 1e-4)
+    U, S, Vt = np.linalg.svd(J, full_matrices=False)
+    keep = S > 1e-3 * S[0]
+    _, _, _, s, X, q = design
+    T = X.shape[0]
+    clusters = np.repeat(np.arange(T), q.size * 3) if covariance == "frames" else None
+    rng = np.random.default_rng(seed)
+    hits = np.zeros(len(names))
+    for _ in range(reps):
+        e = prob.weigh(reconstruction_errors(rng, s, X, **errors)[:, q])
+        x = Vt[keep].T @ ((U[:, keep].T @ e) / S[keep])
+        u = linear_uncertainty(J, J @ x - e, names, prob.scales(), x, x, clusters=clusters, n_nuisance=prob.n_nuisance)
+        hits += np.abs(x) <= u.t_quantile * u.std
+    return {n: hits[i] / reps for i, n in enumerate(names) if n in PHYS}
+
+
+def test_self_calibration_restores_coverage_under_a_lateral_scale_per_view(design):
+    """A lateral scale per view (0.03 %, common to all frames) biases E: the plain fit covers E in < 50 % of the
+    draws; with the reconstruction's scales estimated with the physics every interval covers ≥ 90 %."""
+    err = {"iid_mm": 0.005, "scale_sd": 3e-4}
+    plain = linear_coverage(design, PHYS + BASE, err)
+    selfcal = linear_coverage(design, PHYS + BASE + SCALES, err)
+    assert plain["E_mpa"] < 0.5, plain
+    assert min(selfcal.values()) >= 0.9, selfcal
+
+
+def test_frame_sandwich_covers_errors_smooth_within_a_frame(design):
+    """Errors smooth along each frame's curve (independent between frames): the points covariance covers
+    < 75 %, the frame sandwich (16 frames > 12 parameters) ≥ 85 % (its t on T − 1 = 15 dof)."""
+    err = {"iid_mm": 0.003, "smooth_mm": 0.008}
+    pts = linear_coverage(design, PHYS + BASE + SCALES, err)
+    frm = linear_coverage(design, PHYS + BASE + SCALES, err, "frames")
+    assert max(pts.values()) < 0.75, pts
+    assert min(frm.values()) >= 0.85, frm
+
+
+def test_common_offsets_cover_a_frame_common_error_field(design):
+    """A smooth error field common to all frames (the centreline extraction's systematic part): neither the
+    points covariance nor the frame sandwich sees it (E covers < 80 %); estimating a common offset per point
+    (fit.common_offsets) restores ≥ 90 %."""
+    err = {"iid_mm": 0.003, "common_mm": 0.008}
+    pts = linear_coverage(design, PHYS + BASE + SCALES, err)
+    frm = linear_coverage(design, PHYS + BASE + SCALES, err, "frames")
+    common = linear_coverage(design, PHYS + ["base_rx_deg", "base_ry_deg"] + SCALES, err, common=True)
+    assert pts["E_mpa"] < 0.8 and frm["E_mpa"] < 0.8, (pts, frm)
+    assert min(common.values()) >= 0.9, common
+
+
+def test_frame_sandwich_with_too_few_frames_falls_back_and_says_so():
+    """T ≤ F frames: the sandwich (rank ≤ T − 1) would shrink by construction: the plain covariance is reported,
+    with a note; with more frames a sandwich below the plain variance is raised to it, with a note."""
+    from mricath_cli.stages.identify import linear_uncertainty
+
+    rng = np.random.default_rng(5)
+    T, Q, F = 8, 30, 12
+    J = rng.normal(size=(T * Q, F))
+    r = rng.normal(size=T * Q)
+    plain = linear_uncertainty(J, r, [f"p{i}" for i in range(F)], np.ones(F), np.zeros(F), np.zeros(F))
+    frm = linear_uncertainty(J, r, [f"p{i}" for i in range(F)], np.ones(F), np.zeros(F), np.zeros(F),
+                             clusters=np.repeat(np.arange(T), Q))
+    assert frm.method == "points (frames refused)" and "8 ≤ 12" in frm.notes[0]
+    assert np.allclose(frm.std, plain.std) and frm.dof == plain.dof
+    T = 40
+    J = rng.normal(size=(T * Q, 3))
+    r = rng.normal(size=T * Q)  # iid: the sandwich is noise about the plain value, some components below it
+    plain = linear_uncertainty(J, r, ["a", "b", "c"], np.ones(3), np.zeros(3), np.zeros(3))
+    frm = linear_uncertainty(J, r, ["a", "b", "c"], np.ones(3), np.zeros(3), np.zeros(3), clusters=np.repeat(np.arange(T), Q))
+    assert np.all(frm.std >= plain.std * (1 - 1e-12))
+    assert frm.notes and "raised to the plain one" in frm.notes[0]
+
+
+# ---------------------------------------------------------------------------------------------------------
+# slow: the full pipeline, and the iid study
+# ---------------------------------------------------------------------------------------------------------
+PIPELINE_METHODS = {  # name: (extra free parameters, fit options)
+    "plain (demo parameters, 16 frames)": ([], {"covariance": "points"}),
+    "frame sandwich": ([], {"covariance": "frames"}),
+    "self-calibration + frame sandwich": (SCALES, {"covariance": "frames"}),
+    "self-calibration + common offsets + frame sandwich": (SCALES, {"covariance": "frames", "common_offsets": True}),
+}
+
+
+def _pipeline_cfg(shapes, truth, extra, fit):
+    import yaml
+
+    from conftest import CONFIGS
+    from mricath_cli.config import IdentifyConfig, parse_config
+
+    d = yaml.safe_load((CONFIGS / "identify.yaml").read_text())
+    d["catheter"], d["measured"], d["truth"] = str(CONFIGS / "catheter.yaml"), str(shapes), str(truth)
+    d["parameters"] = {n: {} for n in d["parameters"] if n not in SCALES} | {n: {} for n in extra}
+    d["fit"] = {"frames": None, "points": 10} | fit
+    if fit.get("common_offsets"):
+        for n in ("base_x_mm", "base_y_mm", "base_z_mm"):  # a common shift is a common offset: not identifiable
+            d["parameters"].pop(n, None)
+    return parse_config(IdentifyConfig, d, "coverage")
+
+
+@slow
+def test_pipeline_coverage_over_seeds():
+    """synth → reconstruct → identify over seeds (sensor read noise 0.3–2.4 DN): coverage per parameter and
+    interval method; the method of configs/identify.yaml must cover every physical parameter in ≥ 90 %."""
+    from _identify_pipeline import pipeline_case
+    from mricath_cli.stages.identify import run_identify
+
+    n = int(os.environ.get("MRICATH_COVERAGE_SEEDS", "16"))
+    root = Path(os.environ.get("MRICATH_COVERAGE_DIR", "build/identify-coverage"))
+    table: dict[str, dict[str, list[bool]]] = {}
+    for k in range(n):
+        shapes, truth = pipeline_case(k, root)
+        for m, (extra, fit) in PIPELINE_METHODS.items():
+            res = run_identify(_pipeline_cfg(shapes, truth, extra, fit))
+            for i, p in enumerate(res.params):
+                if p.free and np.isfinite(res.truth[i]):
+                    lo, hi = res.ci[i]
+                    table.setdefault(m, {}).setdefault(p.name, []).append(bool(lo <= res.truth[i] <= hi))
+    names = list(next(iter(table.values())))
+    print(f"\ncoverage of the 95 % intervals, full pipeline, {n} seeds")
+    print("| method | " + " | ".join(names) + " |")
+    for m, row in table.items():
+        print(f"| {m} | " + " | ".join(f"{sum(row[c])}/{len(row[c])}" for c in names) + " |")
+    chosen = table["self-calibration + frame sandwich"]
+    assert all(np.mean(v) >= 0.9 for v in chosen.values()), chosen
+
+
+@slow
 def test_interval_coverage_over_seeded_repetitions(tmp_path):
+    """The iid row: the prototype perturbed as in the recovery test, 6 frames, 0.03 mm iid noise per coordinate,
+    40 seeds; each parameter's interval must cover its truth in 85–100 % of the repetitions."""
     from mricath_cli.stages.identify import run_identify
 
     reps = int(os.environ.get("MRICATH_COVERAGE_REPS", "40"))
@@ -39,8 +205,6 @@ def test_interval_coverage_over_seeded_repetitions(tmp_path):
             hits[n] += bool(lo <= tv <= hi)
         p.unlink()
     cover = {n: h / reps for n, h in hits.items()}
-    print(f"\ncoverage of the 95 % intervals over {reps} repetitions:")
-    for n, c in cover.items():
-        print(f"  {n:20s} {100 * c:5.1f} %")
-    print(f"  {'all parameters':20s} {100 * np.mean(list(cover.values())):5.1f} %")
+    print(f"\ncoverage of the 95 % intervals, iid noise, {reps} repetitions:")
+    print("| iid 0.03 mm | " + " | ".join(f"{n} {100 * c:.1f} %" for n, c in cover.items()) + " |")
     assert all(0.85 <= c <= 1.0 for c in cover.values()), cover

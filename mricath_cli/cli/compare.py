@@ -78,5 +78,5 @@ def compare(
                               "p_value": p.p_value, "significant": p.significant, "n_frames": p.n_frames} for p in res.pairs]},
             {"compare": str(out_p), "csv": str(csv)} | {f"figure:{k}": v for k, v in figs.items()},
             n_flagged=int((~res.valid).sum()) + n_bad,
-            warnings=[f"{n_bad} model solve(s) did not converge on valid measured frames (excluded from the means)"]
-            if n_bad else []), json_out, strict)
+            warnings=([f"{n_bad} model solve(s) did not converge on valid measured frames (excluded from the means)"]
+                      if n_bad else []) + list(res.warnings)), json_out, strict)

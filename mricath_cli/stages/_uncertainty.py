@@ -1,13 +1,20 @@
 """Uncertainty of the comparison metrics: is one model really better than another on these frames?
 
-- :func:`bootstrap_ci`: percentile bootstrap over frames (seeded) of a statistic of each
-  model's per-frame errors (mean, max), batched over all resamples at once.
-- :func:`sign_flip_test`: paired differences of two models on the same frames; the
-  sign-flip permutation test of a zero mean difference (exact enumeration for ≤ 16
-  frames, else seeded Monte Carlo), with a bootstrap interval of the mean difference.
+- :func:`bootstrap_ci`: expanded percentile bootstrap over frames (seeded) of a statistic of each
+  model's per-frame errors, batched over all resamples at once.
+- :func:`error_interval`: the interval of a model's *true* mean error: the bootstrap interval widened by the
+  measurement's own tip uncertainty u and clipped at 0 (errors are norms), so an exact model's interval can
+  contain its true error 0.
+- :func:`sign_flip_test`: paired differences of two models on the same frames; the sign-flip permutation
+  test of a zero mean difference (exact enumeration for ≤ 16 frames, else seeded Monte Carlo), with a
+  bootstrap interval of the mean difference. A ranking is significant only when that interval lies beyond
+  the practical margin (default 2u: a systematic measurement error c shared by all frames moves each
+  frame's difference of tip errors by at most 2|c|, by the triangle inequality, which pairing cannot remove).
 
-Frames are the unit of resampling: each measured frame is one experiment condition, and
-its reconstruction noise is what the intervals carry.
+Frames are the unit of resampling: each measured frame is one experiment condition, and its random
+reconstruction noise is what the bootstrap intervals carry; the frame-common part is carried by u and the
+margin. Maxima get no interval (a bootstrap of a maximum never exceeds the sample maximum: it cannot cover).
+Measured coverage (tests/test_uncertainty.py, test_compare_uncertainty.py): docs/identify.md, "compare".
 """
 
 from __future__ import annotations
@@ -31,8 +38,11 @@ def bootstrap_ci(x: np.ndarray, stat: str = "mean", n_boot: int = 2000, seed: in
     The plain percentile interval is too narrow for the few frames of an experiment (it
     uses the n-divisor variance and normal rather than t quantiles: ~89 % coverage at
     n = 30 for a nominal 95 %). The expanded percentile interval (Hesterberg, 2015) takes
-    the bootstrap quantiles at α′ = Φ(√(n/(n−1)) · t_{α/2, n−1}) instead, which restores
-    nominal coverage for means (tested).
+    the bootstrap quantiles at α′ = Φ(√(n/(n−1)) · t_{α/2, n−1}) instead. Measured coverage of
+    a 95 % interval of a mean (tests/test_uncertainty.py, 300 seeded repetitions): 90–98 % for
+    normal errors at n = 30; 88.7–91.3 % for skewed errors (the audit of issue 28); it assumes
+    frames independent (frame-common errors: :func:`error_interval`, the margin). Below
+    ``MIN_BOOTSTRAP_FRAMES`` frames :func:`small_sample_warnings` says the interval is unreliable.
     """
     from scipy.stats import norm
     from scipy.stats import t as student_t
@@ -48,9 +58,54 @@ def bootstrap_ci(x: np.ndarray, stat: str = "mean", n_boot: int = 2000, seed: in
     return float(lo), float(hi)
 
 
+MIN_BOOTSTRAP_FRAMES = 10
+"""Fewer frames than this: a bootstrap interval is reported with a warning (its coverage falls short)."""
+DEFAULT_TIP_UNCERTAINTY_MM = 0.06
+"""The measurement's tip uncertainty u when the shape set carries no per-point covariance: reconstruct's
+largest tip error against the truth on the synthetic sample experiment (0.062 mm; docs/identify.md, compare)."""
+CHI3_95 = 2.7955
+"""sqrt of the 95 % quantile of χ² with 3 degrees of freedom: a 3-D Gaussian error's 95 % radius in σ."""
+
+
+def tip_uncertainty(cov_mm2: np.ndarray | None, valid: np.ndarray | None = None) -> tuple[float, str]:
+    """(u, where it comes from): a 95 % bound of the measured tip's 3-D error, u = 2.80 · median_t sqrt(tr C_t / 3)
+    from the shape set's per-point covariance at the tip (T, S, 3, 3), else DEFAULT_TIP_UNCERTAINTY_MM."""
+    if cov_mm2 is None:
+        return DEFAULT_TIP_UNCERTAINTY_MM, ("reconstruct's tip-error floor on synthetic rigs (the shape set has no "
+                                            "per-point covariance)")
+    C = np.asarray(cov_mm2, float)[:, -1]
+    if valid is not None:
+        C = C[np.asarray(valid, bool)]
+    sig = np.sqrt(np.clip(np.trace(C, axis1=-2, axis2=-1), 0, None) / 3.0)
+    sig = sig[np.isfinite(sig)]
+    if not sig.size:
+        return DEFAULT_TIP_UNCERTAINTY_MM, "reconstruct's tip-error floor (no finite tip covariance)"
+    return float(CHI3_95 * np.median(sig)), "the shape set's per-point covariance at the tip (95 % radius)"
+
+
+def error_interval(x: np.ndarray, u: float, n_boot: int = 2000, seed: int = 0, level: float = 0.95) -> tuple[float, float]:
+    """Interval of a model's true mean error from its measured per-frame errors ``x`` ≥ 0 and the measurement's
+    error bound ``u``: the true error of a frame lies within ±|n_t| ≤ u of the measured one (triangle
+    inequality), so [max(0, lo − u), hi + u] with [lo, hi] the bootstrap interval of the measured mean."""
+    lo, hi = bootstrap_ci(x, "mean", n_boot, seed, level)
+    return (max(0.0, lo - u), hi + u) if np.isfinite(lo) else (lo, hi)
+
+
+def small_sample_warnings(n: int, what: str) -> list[str]:
+    """Warnings when ``n`` frames are too few for the bootstrap or for the sign-flip test to reach p < 0.05."""
+    out = []
+    if 0 < n < MIN_BOOTSTRAP_FRAMES:
+        out.append(f"{what}: bootstrap over {n} frames (< {MIN_BOOTSTRAP_FRAMES}): the intervals fall short of their "
+                   "nominal coverage")
+    if 0 < n <= 5:
+        out.append(f"{what}: {n} frames: the sign-flip test cannot reach p < 0.05 (smallest p = {2 / 2**n:.3g})")
+    return out
+
+
 @dataclass
 class PairedTest:
-    """Model a against model b on their common frames: mean of (a − b), its interval, the p-value."""
+    """Model a against model b on their common frames: mean of (a − b), its interval, the p-value, and the
+    practical margin the interval must clear for the ranking to count (mm)."""
 
     a: str
     b: str
@@ -58,10 +113,13 @@ class PairedTest:
     mean_diff: float
     ci: tuple[float, float]
     p_value: float
+    margin: float = 0.0
 
     @property
     def significant(self) -> bool:
-        return bool(self.p_value < 0.05 and np.isfinite(self.ci[0]) and (self.ci[0] > 0 or self.ci[1] < 0))
+        """p < 0.05 and the interval of the mean difference entirely beyond ±margin."""
+        m = self.margin
+        return bool(self.p_value < 0.05 and np.isfinite(self.ci[0]) and (self.ci[0] > m or self.ci[1] < -m))
 
 
 def sign_flip_pvalue(d: np.ndarray, n_perm: int = 20000, seed: int = 0) -> float:
@@ -85,9 +143,10 @@ def sign_flip_pvalue(d: np.ndarray, n_perm: int = 20000, seed: int = 0) -> float
 
 
 def sign_flip_test(a_label: str, b_label: str, ea: np.ndarray, eb: np.ndarray, n_boot: int = 2000,
-                   seed: int = 0, level: float = 0.95) -> PairedTest:
-    """:class:`PairedTest` of per-frame errors ``ea`` against ``eb`` on the frames where both are finite."""
+                   seed: int = 0, level: float = 0.95, margin: float = 0.0) -> PairedTest:
+    """:class:`PairedTest` of per-frame errors ``ea`` against ``eb`` on the frames where both are finite
+    (paired by frame), significant only beyond ``margin`` (mm)."""
     ok = np.isfinite(ea) & np.isfinite(eb)
     d = np.asarray(ea, float)[ok] - np.asarray(eb, float)[ok]
     return PairedTest(a_label, b_label, int(d.size), float(d.mean()) if d.size else float("nan"),
-                      bootstrap_ci(d, "mean", n_boot, seed, level), sign_flip_pvalue(d, seed=seed))
+                      bootstrap_ci(d, "mean", n_boot, seed, level), sign_flip_pvalue(d, seed=seed), float(margin))

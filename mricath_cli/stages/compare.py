@@ -72,23 +72,37 @@ class CompareResult:
     pairs: list = field(default_factory=list)  # PairedTest of the mean tip error, every pair of models
     level: float = 0.95
     surface: object = None  # the contact surface (physics.contact.Surface) of ``contact:``, or None
+    tip_uncertainty_mm: float = float("nan")  # u: the measured tip's error bound (add_uncertainty)
+    tip_uncertainty_source: str = ""
+    margin_mm: float = 0.0  # practical margin of the rankings
+    warnings: list = field(default_factory=list)  # small-sample warnings of the intervals and tests
 
     def frame_errors(self, m: ModelComparison, metric: str = "tip_error_mm") -> np.ndarray:
         """Per-frame errors of a model, NaN where the frame or the model's solve is not usable."""
         return np.where(self.valid & m.shapes.valid_mask(), getattr(m, metric), np.nan)
 
-    def add_uncertainty(self, n_boot: int, seed: int, level: float) -> None:
-        """Bootstrap intervals (over frames) of each model's metrics, and paired tests between the models."""
-        from ._uncertainty import bootstrap_ci, sign_flip_test
+    def add_uncertainty(self, n_boot: int, seed: int, level: float, tip_uncertainty_mm: float | None = None,
+                        margin_mm: float | None = None) -> None:
+        """Intervals of each model's true mean errors (bootstrap over frames widened by the measurement's tip
+        uncertainty u, clipped at 0) and paired tests between the models, significant beyond the margin
+        (default 2u); maxima get no interval (_uncertainty module doc). Small samples add warnings."""
+        from ._uncertainty import error_interval, sign_flip_test, small_sample_warnings, tip_uncertainty
 
         self.level = level
-        spec = {"mean_tip_error_mm": ("tip_error_mm", "mean"), "max_tip_error_mm": ("tip_error_mm", "max"),
-                "mean_shape_rms_mm": ("shape_rms_mm", "mean")}
-        self.intervals = {k: np.array([bootstrap_ci(self.frame_errors(m, metric), stat, n_boot, seed, level)
+        u, self.tip_uncertainty_source = tip_uncertainty(self.measured.position_cov_mm2, self.valid)
+        if tip_uncertainty_mm is not None:
+            u, self.tip_uncertainty_source = float(tip_uncertainty_mm), "uncertainty.tip_uncertainty_mm"
+        self.tip_uncertainty_mm = u
+        self.margin_mm = 2.0 * u if margin_mm is None else float(margin_mm)
+        spec = {"mean_tip_error_mm": "tip_error_mm", "mean_shape_rms_mm": "shape_rms_mm"}
+        self.intervals = {k: np.array([error_interval(self.frame_errors(m, metric), u, n_boot, seed, level)
                                        for m in self.models]).reshape(len(self.models), 2)
-                          for k, (metric, stat) in spec.items()}
-        self.pairs = [sign_flip_test(a.label, b.label, self.frame_errors(a), self.frame_errors(b), n_boot, seed, level)
+                          for k, metric in spec.items()}
+        self.pairs = [sign_flip_test(a.label, b.label, self.frame_errors(a), self.frame_errors(b), n_boot, seed, level,
+                                     self.margin_mm)
                       for i, a in enumerate(self.models) for b in self.models[i + 1:]]
+        n = sorted({int(np.isfinite(self.frame_errors(m)).sum()) for m in self.models})
+        self.warnings = small_sample_warnings(n[0], "compare") if n else []
 
     def ranking_lines(self) -> list[str]:
         """Each model against the next one in the ranking by mean tip error: is the gap real?"""
@@ -103,7 +117,10 @@ class CompareResult:
             lo, hi = sorted((sign * p.ci[0], sign * p.ci[1]))
             out.append(f"{r1['model']} vs {r2['model']}: mean tip error {sign * p.mean_diff:+.3f} mm "
                        f"[{lo:+.3f}, {hi:+.3f}] ({100 * self.level:.0f} %), sign-flip p = {p.p_value:.3g} over {p.n_frames} "
-                       f"frames: {'significant' if p.significant else 'not significant'}")
+                       f"frames: {'significant' if p.significant else 'not significant'} (margin ±{p.margin:.3g} mm)")
+        if out:
+            out.append(f"margin {self.margin_mm:.3g} mm = 2 u, u = {self.tip_uncertainty_mm:.3g} mm the measured tip's "
+                       f"error bound ({self.tip_uncertainty_source}); max tip errors get no interval")
         return out
 
     @property
@@ -189,7 +206,7 @@ def run_compare(cfg: CompareConfig, source: str = "config", on_cases=None) -> Co
     res = CompareResult(measured, out, paper_times(cfg, catheter), inputs)
     res.surface = surface
     u = cfg.uncertainty
-    res.add_uncertainty(u.bootstrap, u.seed, u.level)
+    res.add_uncertainty(u.bootstrap, u.seed, u.level, u.tip_uncertainty_mm, u.margin_mm)
     return res
 
 
