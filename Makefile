@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test demo bench sample-data paper example contact clean identify-coverage
+.PHONY: setup test demo bench sample-data paper example contact clean identify-coverage compare-coverage
 
 setup: $(STAMP)
 
@@ -29,6 +29,11 @@ include pipelines/contact.mk
 clean:
 	rm -rf build/ .pytest_cache
 
-# identify (issue 16): coverage of the 95 % intervals over 40 seeded noisy repetitions (about 3 min)
+# identify (issues 16, 28): coverage of the 95 % intervals over the full pipeline, synth → reconstruct → identify
+# over MRICATH_COVERAGE_SEEDS (16) seeds with the sensor noise varied (cases cached in build/identify-coverage;
+# about 1–3 min per case to build), and the iid study (40 noisy repetitions) as a second row. Slow.
 identify-coverage: setup
 	MRICATH_SLOW=1 $(BIN)/python -m pytest tests/test_identify_coverage.py -q -s
+# compare (issue 28): rankings under a true null and the exact model's interval, on the same pipeline cases
+compare-coverage: setup
+	MRICATH_SLOW=1 $(BIN)/python -m pytest tests/test_compare_uncertainty.py -q -s -k pipeline

@@ -18,7 +18,11 @@ parameters:                 # names: docs/identify.md; those not listed stay at 
   base_x_mm: {}
   base_y_mm: {}
   base_z_mm: {}
+  recon_scale_x_pct: {}     # self-calibration: the reconstruction's scale per view (x direct, y mirror) and along z
+  recon_scale_y_pct: {}
+  recon_scale_z_pct: {}
 fit:
-  frames: [1, 3, 5, 7, 9, 11, 13, 15]   # a few frames keep the demo fast (every valid frame when null)
+  frames: null              # every valid frame: the frame sandwich needs more frames (16) than free parameters (15)
   points: 10
+  covariance: frames        # errors correlated along each frame's curve (coverage: docs/identify.md)
 profile: []                 # e.g. [E_mpa]: a profile-likelihood plot and interval (a refit per grid point)

@@ -147,3 +147,40 @@ def test_small_samples_warn():
     res = _compare_result(X, {"a": X + 0.5, "b": X + 0.1})
     res.add_uncertainty(500, 0, 0.95)
     assert len(res.warnings) == 2 and not res.pairs[0].significant
+
+
+@pytest.mark.skipif(__import__("os").environ.get("MRICATH_SLOW") != "1", reason="slow: make compare-coverage")
+def test_pipeline_rankings_under_a_true_null_and_the_exact_models_interval():
+    """The full pipeline (tests/_identify_pipeline.py: synth → reconstruct, seeds with the sensor noise varied):
+    the truth's rod with E × 1.001 against E × 0.999 (equally far from the truth: a true null for the ranking)
+    and the truth's rod itself. Over the seeds: the share of rankings called significant (default margin, and
+    with none) and the share of exact-model mean-error intervals containing 0."""
+    import os
+    from pathlib import Path
+
+    import yaml
+
+    from _identify_pipeline import pipeline_case
+    from conftest import CONFIGS
+    from mricath_cli.config import CompareConfig, parse_config
+    from mricath_cli.stages.compare import run_compare
+
+    n = int(os.environ.get("MRICATH_COVERAGE_SEEDS", "16"))
+    root = Path(os.environ.get("MRICATH_COVERAGE_DIR", "build/identify-coverage"))
+    sig, sig0, zero = [], [], []
+    for k in range(n):
+        shapes, syn = pipeline_case(k, root)
+        rod = yaml.safe_load(syn.read_text())["truth"]["model"]["rod"]
+        models = [{"label": lab, "model": {"type": "rod", "rod": rod | {"youngs_scale": rod["youngs_scale"] * f}}}
+                  for lab, f in (("E+", 1.001), ("E-", 0.999), ("truth", 1.0))]
+        cfg = parse_config(CompareConfig, {"catheter": str(CONFIGS / "catheter.yaml"), "measured": str(shapes),
+                                           "models": models, "figures": {"enabled": False}}, "coverage")
+        res = run_compare(cfg)
+        p = res.pairs[0]
+        sig.append(p.significant)
+        sig0.append(p.p_value < 0.05 and (p.ci[0] > 0 or p.ci[1] < 0))
+        zero.append(res.intervals["mean_tip_error_mm"][2, 0] == 0.0)
+    print(f"\ncompare over {n} pipeline seeds: E×1.001 vs E×0.999 significant {sum(sig)}/{n} (margin "
+          f"{res.margin_mm:.3g} mm), {sum(sig0)}/{n} without a margin; the truth's mean-error interval contains 0 "
+          f"in {sum(zero)}/{n}")
+    assert np.mean(sig) <= 0.05 and np.mean(zero) >= 0.9

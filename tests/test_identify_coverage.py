@@ -173,6 +173,9 @@ def test_pipeline_coverage_over_seeds():
                 if p.free and np.isfinite(res.truth[i]):
                     lo, hi = res.ci[i]
                     table.setdefault(m, {}).setdefault(p.name, []).append(bool(lo <= res.truth[i] <= hi))
+            z = {p.name: round(float((res.estimate[i] - res.truth[i]) / res.std[i]), 2) for i, p in enumerate(res.params)
+                 if p.free and np.isfinite(res.truth[i])}
+            print(f"case {k} {m}: (estimate − truth)/std {z}; {'; '.join(res.unc.notes)}", flush=True)
     names = list(next(iter(table.values())))
     print(f"\ncoverage of the 95 % intervals, full pipeline, {n} seeds")
     print("| method | " + " | ".join(names) + " |")

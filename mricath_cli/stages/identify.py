@@ -26,6 +26,16 @@ request, an interval that does not assume linearity (Bates & Watts 1988, ch. 6).
 The Jacobian is by forward differences over the parameters: each column is one rod
 solve batched over all frames; columns of the base offset need no solve at all (the
 offset moves the solved shapes rigidly).
+
+The reconstruction's systematic modes (issue 28) are estimated with the physics (self-calibration):
+its strain p̄ = (I + ε)(R_b p + t_b), ε symmetric (``recon_scale_*_pct``: a lateral scale per view —
+the direct view's lateral axis is x, the mirror's y — and along z; ``recon_shear_*_pct``), and, with
+``fit.common_offsets``, a frame-common error c_q of every fitted point, profiled out in closed form
+(3Q unknowns off the degrees of freedom). A per-point covariance in the shape set
+(``uncertainty/position_cov_mm2``) whitens the residuals instead of the frame weights. With
+``fit.covariance: frames`` and no more frames than free parameters the plain covariance is reported
+(the sandwich has rank ≤ T − 1 and would shrink by construction); a sandwich variance below the plain
+one is raised to it. Both say so in ``Uncertainty.notes``.
 """
 
 from __future__ import annotations
