@@ -158,7 +158,9 @@ def _pipeline_cfg(shapes, truth, extra, fit):
 @slow
 def test_pipeline_coverage_over_seeds():
     """synth → reconstruct → identify over seeds (sensor read noise 0.3–2.4 DN): coverage per parameter and
-    interval method; the method of configs/identify.yaml must cover every physical parameter in ≥ 90 %."""
+    interval method; the method of configs/identify.yaml must cover every physical parameter in ≥ 90 % (the
+    target of issue 28). Measured once (docs/identify.md): E 12/16 and G 9/16 — this fails until the
+    reconstruction's remaining seed-common bias is removed or modelled."""
     from _identify_pipeline import pipeline_case
     from mricath_cli.stages.identify import run_identify
 
