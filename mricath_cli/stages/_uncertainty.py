@@ -39,10 +39,11 @@ def bootstrap_ci(x: np.ndarray, stat: str = "mean", n_boot: int = 2000, seed: in
     uses the n-divisor variance and normal rather than t quantiles: ~89 % coverage at
     n = 30 for a nominal 95 %). The expanded percentile interval (Hesterberg, 2015) takes
     the bootstrap quantiles at α′ = Φ(√(n/(n−1)) · t_{α/2, n−1}) instead. Measured coverage of
-    a 95 % interval of a mean (tests/test_uncertainty.py, 300 seeded repetitions): 90–98 % for
-    normal errors at n = 30; 88.7–91.3 % for skewed errors (the audit of issue 28); it assumes
-    frames independent (frame-common errors: :func:`error_interval`, the margin). Below
-    ``MIN_BOOTSTRAP_FRAMES`` frames :func:`small_sample_warnings` says the interval is unreliable.
+    a nominal 95 % interval of a mean (1000 seeded repetitions, 1000 resamples; issue 28):
+    normal errors 92.1 / 95.3 / 93.5 % at n = 8 / 16 / 30; skewed (gamma, shape 2) 90.9 / 93.3 /
+    92.0 %; the audit of issue 28 measured 88.7–91.3 % for skewed errors. It does not restore
+    nominal coverage, and it assumes frames independent (frame-common errors: :func:`error_interval`,
+    the margin). Below ``MIN_BOOTSTRAP_FRAMES`` frames :func:`small_sample_warnings` warns.
     """
     from scipy.stats import norm
     from scipy.stats import t as student_t
