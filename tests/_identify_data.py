@@ -62,16 +62,19 @@ def clean_shapes(cat, currents, n_samples=41):
 
 
 def write_measured(path: Path, s, sol, currents, offset_mm=(0, 0, 0), rot_deg=(0, 0, 0), noise_mm=0.0, seed=0,
-                   rms_px=None) -> Path:
+                   rms_px=None, cov_mm2=None, scale=(1.0, 1.0, 1.0)) -> Path:
     from mricath_cli.artifacts import Provenance, ShapeSet, write_shape_set
     from mricath_cli.physics._so3 import matrix_to_quat
 
     R = rotvec(np.radians(rot_deg))
-    X = sol.positions_mm @ R.T + np.asarray(offset_mm, float)
+    X = (sol.positions_mm @ R.T + np.asarray(offset_mm, float)) * np.asarray(scale, float)
     X = X + np.random.default_rng(seed).normal(0.0, noise_mm, X.shape) if noise_mm else X
+    if cov_mm2 is not None:  # noise drawn from the stated per-point covariance
+        L = np.linalg.cholesky(cov_mm2)
+        X = X + np.einsum("tsij,tsj->tsi", L, np.random.default_rng(seed + 1).normal(size=X.shape))
     q = matrix_to_quat(R @ sol.rotations)
     extras = {} if rms_px is None else {"reconstruct/rms_px": (np.asarray(rms_px, float), "px", "per-frame RMS")}
-    sh = ShapeSet(s, X, q, currents, list(nominal().coil_names), "measured", extras=extras)
+    sh = ShapeSet(s, X, q, currents, list(nominal().coil_names), "measured", extras=extras, position_cov_mm2=cov_mm2)
     write_shape_set(path, sh, Provenance("test"))
     return path
 

@@ -309,3 +309,42 @@ def test_config_errors_name_the_field(tmp_path):
         run_identify(_cfg(p, [], parameters={"E_mpa": {"free": False}}))
     with pytest.raises(InputError, match="lower < upper"):
         _cfg(p, [], parameters={"E_mpa": {"bounds": [6.0, 4.0]}})
+
+
+def test_whitening_matrices_give_unit_covariance():
+    from mricath_cli.stages.identify import whitening_matrices
+
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(3, 4, 3, 3))
+    C = A @ np.swapaxes(A, -1, -2) + 0.5 * np.eye(3)  # λ_min ≥ 0.5: the 10⁻⁶ s_ref² regularization is below atol
+    W = whitening_matrices(C)
+    s_ref = np.median(np.sqrt(np.trace(C, axis1=-2, axis2=-1) / 3))
+    assert np.allclose(W @ C @ np.swapaxes(W, -1, -2), s_ref**2 * np.eye(3), rtol=0, atol=1e-4 * s_ref**2)
+
+
+def test_per_point_covariance_weights_and_a_reconstruction_scale_are_recovered(tmp_path):
+    """Noise drawn from a stated anisotropic per-point covariance (σ 0.005–0.06 mm, varying by frame and axis)
+    and a lateral scale of +0.2 % along y applied to the measured shapes: identify whitens by the covariance
+    (σ̂ ≈ s_ref, the whitening s_ref/σ per axis), recovers E and the scales (recon_scale_y_pct ≈ 0.2, the others 0) within 3.5 standard errors
+    (one draw: not a coverage test), y's to < 0.05 %."""
+    from mricath_cli.stages.identify import whitening_matrices
+
+    I = sample_currents(10)
+    s, sol = clean_shapes(perturbed(1.03, 1.0), I)
+    rng = np.random.default_rng(8)
+    sig = rng.uniform(0.005, 0.06, (I.shape[0], 1, 3)) * np.ones((1, s.size, 1))
+    cov = np.einsum("tsi,ij->tsij", sig**2, np.eye(3))
+    p = write_measured(tmp_path / "m.h5", s, sol, I, cov_mm2=cov, seed=3, scale=(1.0, 1.002, 1.0))
+    free = ["E_mpa", "base_x_mm", "base_y_mm", "base_z_mm", "recon_scale_x_pct", "recon_scale_y_pct", "recon_scale_z_pct"]
+    res = run_identify(_cfg(p, free))
+    s_ref = np.median(np.sqrt(np.trace(cov[:, 1:], axis1=-2, axis2=-1) / 3))
+    assert 0.75 < res.unc.sigma / s_ref < 1.3, (res.unc.sigma, s_ref)
+    E0 = perturbed(1.03, 1.0).tube.youngs_modulus_mpa
+    names = [q.name for q in res.params]
+    for name, tv in (("E_mpa", E0), ("recon_scale_x_pct", 0.0), ("recon_scale_y_pct", 0.2), ("recon_scale_z_pct", 0.0)):
+        i = names.index(name)
+        assert abs(res.estimate[i] - tv) < 3.5 * res.std[i], (name, res.estimate[i], res.std[i])
+    assert res.std[names.index("recon_scale_y_pct")] < 0.05
+    W = whitening_matrices(cov[res.frames][:, 1:])
+    ratio = np.einsum("tsii->tsi", W) * sig[res.frames][:, 1:]  # s_ref/σ per axis: one constant
+    assert np.isfinite(W).all() and np.allclose(ratio, ratio.flat[0], rtol=1e-4)
