@@ -297,7 +297,7 @@ def figure_tip_error(res: CompareResult, path: Path) -> Path:
     ax2.invert_yaxis()
     ax2.yaxis.tick_right()
     ax2.set_xlabel("mean tip error (mm)")
-    ax2.set_title(f"mean, {100 * res.level:.0f} % bootstrap interval")
+    ax2.set_title(f"mean, {100 * res.level:.0f} % interval (bootstrap ± u)")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=min(4, len(res.models)))
     fig.suptitle("Tip position error of each model against the measured shapes (cf. paper Fig. 4)")
     return save_figure(fig, path)
