@@ -24,5 +24,5 @@ parameters:                 # names: docs/identify.md; those not listed stay at 
 fit:
   frames: null              # every valid frame: the frame sandwich needs more frames (16) than free parameters (15)
   points: 10
-  covariance: frames        # errors correlated along each frame's curve (coverage: docs/identify.md)
+  covariance: frames_cr3    # errors correlated along each frame's curve, each frame's leverage removed (docs/identify.md)
 profile: []                 # e.g. [E_mpa]: a profile-likelihood plot and interval (a refit per grid point)

@@ -1540,10 +1540,11 @@ class IdentifyFitConfig(Strict):
     max_evaluations: Annotated[int, Field(ge=1, le=10_000)] = Field(30, description="Most residual evaluations of the "
                                                                     "least-squares solver (each a batched rod solve).")
     ftol: PositiveFloat = Field(1e-8, description="Relative reduction of the cost below which the fit stops.")
-    covariance: Literal["points", "frames"] = Field(
+    covariance: Literal["points", "frames", "frames_cr3"] = Field(
         "points", description="points: Gauss–Newton σ̂² (JᵀJ)⁻¹, independent point errors; frames: cluster-robust "
         "sandwich over frames (errors correlated along each frame's curve, as a reconstruction's are; needs more "
-        "frames than free parameters, else the points covariance is reported with a note).")
+        "frames than free parameters, else the points covariance is reported with a note); frames_cr3: the same "
+        "with each frame's leverage removed (jackknife-like CR3, wider with few frames).")
     common_offsets: bool = Field(False, description="Estimate a frame-common error of every fitted point (3 × points "
                                  "nuisance offsets, profiled out in closed form): the reconstruction's systematic "
                                  "field along the arc; the base translation is then not identifiable (docs/identify.md).")

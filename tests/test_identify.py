@@ -348,3 +348,21 @@ def test_per_point_covariance_weights_and_a_reconstruction_scale_are_recovered(t
     W = whitening_matrices(cov[res.frames][:, 1:])
     ratio = np.einsum("tsii->tsi", W) * sig[res.frames][:, 1:]  # s_ref/σ per axis: one constant
     assert np.isfinite(W).all() and np.allclose(ratio, ratio.flat[0], rtol=1e-4)
+
+
+def test_cr3_sandwich_is_the_leave_one_frame_out_jackknife():
+    """On a linear model the CR3 frame sandwich equals (T−1)/T Σ_t (β̂_{−t} − β̂)(β̂_{−t} − β̂)ᵀ with β̂_{−t} refitted
+    without frame t (exact identity, computed here by T refits)."""
+    rng = np.random.default_rng(9)
+    T, Q = 12, 8
+    X = rng.normal(size=(T * Q, 3))
+    cl = np.repeat(np.arange(T), Q)
+    gamma = np.repeat(rng.normal(0, 1.0, (T, 3)), Q, axis=0)  # random coefficients per frame: CR3 above plain
+    y = X @ [1.0, -2.0, 0.5] + (X * gamma).sum(1) + rng.normal(0, 0.1, T * Q)
+    b = np.linalg.lstsq(X, y, rcond=None)[0]
+    r = X @ b - y
+    u = linear_uncertainty(X, r, ["a", "b", "c"], np.ones(3), np.zeros(3), np.zeros(3), clusters=cl, jackknife=True)
+    d = np.array([np.linalg.lstsq(X[cl != t], y[cl != t], rcond=None)[0] - b for t in range(T)])
+    jack = (T - 1) / T * d.T @ d
+    assert not u.notes and u.method == "frames_cr3" and u.dof == T - 1
+    assert np.allclose(u.covariance, jack, rtol=1e-8)

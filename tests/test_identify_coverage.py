@@ -50,7 +50,8 @@ def _problem(design, free, common=False):
     return Problem(cat, rod, P, I, s[q], X[:, q], np.ones(len(I)), common_offsets=common)
 
 
-def linear_coverage(design, free, errors: dict, covariance="points", common=False, reps=200, seed=1) -> dict:
+def linear_coverage(design, free, errors: dict, covariance="points", common=False, reps=200, seed=1,
+                    jackknife=False) -> dict:
     """Share of draws whose 95 % interval covers the truth, per physical parameter, for the fit linearized at
     the truth: x̂ = J⁺ e (the SVD solve truncated as the covariance is), r = J x̂ − e."""
     from mricath_cli.stages.identify import linear_uncertainty
@@ -62,13 +63,14 @@ def linear_coverage(design, free, errors: dict, covariance="points", common=Fals
     keep = S > 1e-3 * S[0]
     _, _, _, s, X, q = design
     T = X.shape[0]
-    clusters = np.repeat(np.arange(T), q.size * 3) if covariance == "frames" else None
+    clusters = np.repeat(np.arange(T), q.size * 3) if covariance != "points" else None
     rng = np.random.default_rng(seed)
     hits = np.zeros(len(names))
     for _ in range(reps):
         e = prob.weigh(reconstruction_errors(rng, s, X, **errors)[:, q])
         x = Vt[keep].T @ ((U[:, keep].T @ e) / S[keep])
-        u = linear_uncertainty(J, J @ x - e, names, prob.scales(), x, x, clusters=clusters, n_nuisance=prob.n_nuisance)
+        u = linear_uncertainty(J, J @ x - e, names, prob.scales(), x, x, clusters=clusters, n_nuisance=prob.n_nuisance,
+                               jackknife=covariance == "frames_cr3")
         hits += np.abs(x) <= u.t_quantile * u.std
     return {n: hits[i] / reps for i, n in enumerate(names) if n in PHYS}
 
@@ -91,6 +93,15 @@ def test_frame_sandwich_covers_errors_smooth_within_a_frame(design):
     frm = linear_coverage(design, PHYS + BASE + SCALES, err, "frames")
     assert max(pts.values()) < 0.75, pts
     assert min(frm.values()) >= 0.85, frm
+
+
+def test_cr3_frame_sandwich_covers_mixed_reconstruction_errors(design):
+    """All four modes at once (smooth 0.004, common 0.005, scale 0.03 %, iid 0.003 mm), self-calibrated: the CR3
+    sandwich (each frame's leverage removed) covers every parameter ≥ 90 %, and E more often than CR1 does."""
+    err = {"iid_mm": 0.003, "smooth_mm": 0.004, "common_mm": 0.005, "scale_sd": 3e-4}
+    cr1 = linear_coverage(design, PHYS + BASE + SCALES, err, "frames")
+    cr3 = linear_coverage(design, PHYS + BASE + SCALES, err, "frames_cr3")
+    assert min(cr3.values()) >= 0.9 and cr3["E_mpa"] > cr1["E_mpa"], (cr1, cr3)
 
 
 def test_common_offsets_cover_a_frame_common_error_field(design):
@@ -135,6 +146,7 @@ PIPELINE_METHODS = {  # name: (extra free parameters, fit options)
     "plain (demo parameters, 16 frames)": ([], {"covariance": "points"}),
     "frame sandwich": ([], {"covariance": "frames"}),
     "self-calibration + frame sandwich": (SCALES, {"covariance": "frames"}),
+    "self-calibration + CR3 frame sandwich": (SCALES, {"covariance": "frames_cr3"}),
     "self-calibration + common offsets + frame sandwich": (SCALES, {"covariance": "frames", "common_offsets": True}),
 }
 
@@ -159,7 +171,7 @@ def _pipeline_cfg(shapes, truth, extra, fit):
 def test_pipeline_coverage_over_seeds():
     """synth → reconstruct → identify over seeds (sensor read noise 0.3–2.4 DN): coverage per parameter and
     interval method; the method of configs/identify.yaml must cover every physical parameter in ≥ 90 % (the
-    target of issue 28). Measured once (docs/identify.md): E 12/16 and G 9/16 — this fails until the
+    target of issue 28). Measured once (docs/identify.md): E 12/16 and G 14/16 — this fails until the
     reconstruction's remaining seed-common bias is removed or modelled."""
     from _identify_pipeline import pipeline_case
     from mricath_cli.stages.identify import run_identify
@@ -183,7 +195,7 @@ def test_pipeline_coverage_over_seeds():
     print("| method | " + " | ".join(names) + " |")
     for m, row in table.items():
         print(f"| {m} | " + " | ".join(f"{sum(row[c])}/{len(row[c])}" for c in names) + " |")
-    chosen = table["self-calibration + frame sandwich"]
+    chosen = table["self-calibration + CR3 frame sandwich"]
     assert all(np.mean(v) >= 0.9 for v in chosen.values()), chosen
 
 

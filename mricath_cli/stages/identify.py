@@ -393,7 +393,8 @@ def _combo_text(names, coef, scales) -> str:
 
 def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: np.ndarray, x_hat: np.ndarray,
                        theta_hat: np.ndarray, rcond: float = 1e-3, max_correlation: float = 0.98,
-                       level: float = 0.95, clusters: np.ndarray | None = None, n_nuisance: int = 0) -> Uncertainty:
+                       level: float = 0.95, clusters: np.ndarray | None = None, n_nuisance: int = 0,
+                       jackknife: bool = False) -> Uncertainty:
     """Gauss–Newton covariance σ̂² (JᵀJ)⁻¹ through the SVD of the scaled Jacobian, flat and strongly
     correlated directions, and the identifiable combinations (module doc).
 
@@ -416,7 +417,7 @@ def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: n
     notes: list[str] = []
     method = "points"
     if clusters is not None:
-        cov, dof, method = _frame_sandwich(J, r, clusters, Vt, inv2, cov, dof, names, notes)
+        cov, dof, method = _frame_sandwich(J, r, clusters, Vt, inv2, cov, dof, names, notes, jackknife)
     cov_sub = cov.copy()
     ident = ~((np.abs(Vt[flat]) > LOAD_TOL).any(axis=0)) if flat.any() else np.ones(F, bool)
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -438,7 +439,7 @@ def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: n
     return u
 
 
-def _frame_sandwich(J, r, clusters, Vt, inv2, plain, dof, names, notes):
+def _frame_sandwich(J, r, clusters, Vt, inv2, plain, dof, names, notes, jackknife=False):
     """The cluster-robust sandwich over frames (CR1, Student's t on T − 1), or the plain covariance when it
     cannot be trusted: with T ≤ F frames the sandwich has rank ≤ T − 1 < F and shrinks by construction
     (refused: the plain covariance is reported, and a note says so). A sandwich variance below the plain one
@@ -451,8 +452,17 @@ def _frame_sandwich(J, r, clusters, Vt, inv2, plain, dof, names, notes):
                      "the plain (points) covariance is reported")
         return plain, dof, "points (frames refused)"
     A = (Vt.T * inv2) @ Vt
-    g = np.array([J[clusters == c].T @ r[clusters == c] for c in labels])  # (T, F)
-    cov = (T / (T - 1)) * ((N - 1) / max(dof, 1)) * A @ (g.T @ g) @ A
+    if jackknife:  # CR3: each frame's score with its own leverage removed, (I − H_tt)⁻¹ r_t (Bell & McCaffrey 2002)
+        g = []
+        for c in labels:
+            Jt, rt = J[clusters == c], r[clusters == c]
+            M = np.eye(rt.size) - Jt @ A @ Jt.T
+            g.append(Jt.T @ np.linalg.lstsq(M, rt, rcond=1e-10)[0])
+        g = np.array(g)
+        cov = ((T - 1) / T) * A @ (g.T @ g) @ A
+    else:
+        g = np.array([J[clusters == c].T @ r[clusters == c] for c in labels])  # (T, F)
+        cov = (T / (T - 1)) * ((N - 1) / max(dof, 1)) * A @ (g.T @ g) @ A
     sd, sp = np.sqrt(np.clip(np.diag(cov), 0, None)), np.sqrt(np.clip(np.diag(plain), 0, None))
     low = (sd < sp) & (sp > 0)
     if low.any():
@@ -461,7 +471,7 @@ def _frame_sandwich(J, r, clusters, Vt, inv2, plain, dof, names, notes):
         cov[np.ix_(low & (sd == 0), low & (sd == 0))] = plain[np.ix_(low & (sd == 0), low & (sd == 0))]
         notes.append("frame sandwich below the plain standard error for " + ", ".join(np.asarray(names)[low])
                      + ": raised to the plain one (a sandwich never narrows an interval)")
-    return cov, T - 1, "frames"
+    return cov, T - 1, "frames_cr3" if jackknife else "frames"
 
 
 def _flat_combinations(J, S, Vt, flat, names, scales, theta_hat, sigma, inv2) -> list[Combination]:
@@ -709,9 +719,10 @@ def run_identify(cfg, source: str = "config", on_solve=None) -> IdentifyResult:
     X, conv = prob.predict(theta)
     free = prob.free
     idn = cfg.identifiability
-    clusters = np.repeat(np.arange(idx.size), q.size * 3) if cfg.fit.covariance == "frames" else None
+    clusters = np.repeat(np.arange(idx.size), q.size * 3) if cfg.fit.covariance != "points" else None
     unc = linear_uncertainty(np.asarray(res.jac), res.fun, [p.name for p in params if p.free], prob.scales(), res.x,
-                             theta[free], idn.rcond, idn.max_correlation, idn.level, clusters, prob.n_nuisance)
+                             theta[free], idn.rcond, idn.max_correlation, idn.level, clusters, prob.n_nuisance,
+                             cfg.fit.covariance == "frames_cr3")
     std, ci, ident = _intervals(theta, free, unc, prob.scales())
     frame_rms = np.sqrt(((X - prob.measured_mm) ** 2).sum(-1).mean(-1))  # (T,) mm, unweighted
     failed = bool(res.status <= 0 or not conv.all() or unc.dof <= 0)
