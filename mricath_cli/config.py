@@ -529,6 +529,11 @@ class CompareUncertaintyConfig(Strict):
     bootstrap: Annotated[int, Field(ge=100, le=100_000)] = Field(2000, description="Bootstrap resamples of the frames.")
     seed: Annotated[int, Field(ge=0)] = Field(0, description="Seed of the resamples and of the Monte Carlo sign flips (> 16 frames).")
     level: Annotated[float, Field(gt=0.5, lt=1.0)] = Field(0.95, description="Confidence level of the intervals.")
+    tip_uncertainty_mm: PositiveFloat | None = Field(None, description="The measurement's tip-error bound u (mm): "
+                                                     "widens each model's mean-error interval (clipped at 0); null: "
+                                                     "from the shape set's per-point covariance, else 0.06 mm.")
+    margin_mm: PositiveFloat | None = Field(None, description="Practical margin (mm): a ranking is significant only "
+                                            "when the interval of the mean difference lies beyond ±margin; null: 2u.")
 
 
 class CompareConfig(Strict):
@@ -1663,10 +1668,14 @@ class IdentifyFitConfig(Strict):
     max_evaluations: Annotated[int, Field(ge=1, le=10_000)] = Field(30, description="Most residual evaluations of the "
                                                                     "least-squares solver (each a batched rod solve).")
     ftol: PositiveFloat = Field(1e-8, description="Relative reduction of the cost below which the fit stops.")
-    covariance: Literal["points", "frames"] = Field(
+    covariance: Literal["points", "frames", "frames_cr3"] = Field(
         "points", description="points: Gauss–Newton σ̂² (JᵀJ)⁻¹, independent point errors; frames: cluster-robust "
         "sandwich over frames (errors correlated along each frame's curve, as a reconstruction's are; needs more "
-        "frames than free parameters).")
+        "frames than free parameters, else the points covariance is reported with a note); frames_cr3: the same "
+        "with each frame's leverage removed (jackknife-like CR3, wider with few frames).")
+    common_offsets: bool = Field(False, description="Estimate a frame-common error of every fitted point (3 × points "
+                                 "nuisance offsets, profiled out in closed form): the reconstruction's systematic "
+                                 "field along the arc; the base translation is then not identifiable (docs/identify.md).")
 
 
 class IdentifiabilityConfig(Strict):

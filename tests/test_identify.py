@@ -218,12 +218,13 @@ def test_frame_sandwich_is_white_with_singleton_clusters_and_robust_to_shared_fr
     frame (a frame-wide offset), the frame sandwich sees the variance the point formula misses."""
     rng = np.random.default_rng(7)
     X = rng.normal(size=(30, 2))
-    r = rng.normal(size=30)
+    r = rng.normal(size=30) * (0.2 + np.abs(X).sum(1))  # heteroscedastic: White's HC1 above the plain variance
     r -= X @ np.linalg.lstsq(X, r, rcond=None)[0]
     u = linear_uncertainty(X, r, ["a", "b"], np.ones(2), np.zeros(2), np.zeros(2), clusters=np.arange(30))
     A = np.linalg.inv(X.T @ X)
     hc1 = 30 / 28 * A @ (X.T * r**2) @ X @ A
-    assert np.allclose(u.covariance, hc1) and u.dof == 29
+    assert np.all(np.diag(hc1) > np.diag(A) * (r @ r) / 28)
+    assert np.allclose(u.covariance, hc1) and u.dof == 29 and u.method == "frames" and not u.notes
     # a mean over T frames × Q points with a frame-wide error of σ_f: Var(mean) ≈ σ_f²/T, not σ_f²/(TQ)
     T, Q, sf = 40, 25, 1.0
     e = np.repeat(rng.normal(0, sf, T), Q) + rng.normal(0, 0.01, T * Q)
@@ -308,3 +309,60 @@ def test_config_errors_name_the_field(tmp_path):
         run_identify(_cfg(p, [], parameters={"E_mpa": {"free": False}}))
     with pytest.raises(InputError, match="lower < upper"):
         _cfg(p, [], parameters={"E_mpa": {"bounds": [6.0, 4.0]}})
+
+
+def test_whitening_matrices_give_unit_covariance():
+    from mricath_cli.stages.identify import whitening_matrices
+
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(3, 4, 3, 3))
+    C = A @ np.swapaxes(A, -1, -2) + 0.5 * np.eye(3)  # λ_min ≥ 0.5: the 10⁻⁶ s_ref² regularization is below atol
+    W = whitening_matrices(C)
+    s_ref = np.median(np.sqrt(np.trace(C, axis1=-2, axis2=-1) / 3))
+    assert np.allclose(W @ C @ np.swapaxes(W, -1, -2), s_ref**2 * np.eye(3), rtol=0, atol=1e-4 * s_ref**2)
+
+
+def test_per_point_covariance_weights_and_a_reconstruction_scale_are_recovered(tmp_path):
+    """Noise drawn from a stated anisotropic per-point covariance (σ 0.005–0.06 mm, varying by frame and axis)
+    and a lateral scale of +0.2 % along y applied to the measured shapes: identify whitens by the covariance
+    (σ̂ ≈ s_ref, the whitening s_ref/σ per axis), recovers E and the scales (recon_scale_y_pct ≈ 0.2, the others 0) within 3.5 standard errors
+    (one draw: not a coverage test), y's to < 0.05 %."""
+    from mricath_cli.stages.identify import whitening_matrices
+
+    I = sample_currents(10)
+    s, sol = clean_shapes(perturbed(1.03, 1.0), I)
+    rng = np.random.default_rng(8)
+    sig = rng.uniform(0.005, 0.06, (I.shape[0], 1, 3)) * np.ones((1, s.size, 1))
+    cov = np.einsum("tsi,ij->tsij", sig**2, np.eye(3))
+    p = write_measured(tmp_path / "m.h5", s, sol, I, cov_mm2=cov, seed=3, scale=(1.0, 1.002, 1.0))
+    free = ["E_mpa", "base_x_mm", "base_y_mm", "base_z_mm", "recon_scale_x_pct", "recon_scale_y_pct", "recon_scale_z_pct"]
+    res = run_identify(_cfg(p, free))
+    s_ref = np.median(np.sqrt(np.trace(cov[:, 1:], axis1=-2, axis2=-1) / 3))
+    assert 0.75 < res.unc.sigma / s_ref < 1.3, (res.unc.sigma, s_ref)
+    E0 = perturbed(1.03, 1.0).tube.youngs_modulus_mpa
+    names = [q.name for q in res.params]
+    for name, tv in (("E_mpa", E0), ("recon_scale_x_pct", 0.0), ("recon_scale_y_pct", 0.2), ("recon_scale_z_pct", 0.0)):
+        i = names.index(name)
+        assert abs(res.estimate[i] - tv) < 3.5 * res.std[i], (name, res.estimate[i], res.std[i])
+    assert res.std[names.index("recon_scale_y_pct")] < 0.05
+    W = whitening_matrices(cov[res.frames][:, 1:])
+    ratio = np.einsum("tsii->tsi", W) * sig[res.frames][:, 1:]  # s_ref/σ per axis: one constant
+    assert np.isfinite(W).all() and np.allclose(ratio, ratio.flat[0], rtol=1e-4)
+
+
+def test_cr3_sandwich_is_the_leave_one_frame_out_jackknife():
+    """On a linear model the CR3 frame sandwich equals (T−1)/T Σ_t (β̂_{−t} − β̂)(β̂_{−t} − β̂)ᵀ with β̂_{−t} refitted
+    without frame t (exact identity, computed here by T refits)."""
+    rng = np.random.default_rng(9)
+    T, Q = 12, 8
+    X = rng.normal(size=(T * Q, 3))
+    cl = np.repeat(np.arange(T), Q)
+    gamma = np.repeat(rng.normal(0, 1.0, (T, 3)), Q, axis=0)  # random coefficients per frame: CR3 above plain
+    y = X @ [1.0, -2.0, 0.5] + (X * gamma).sum(1) + rng.normal(0, 0.1, T * Q)
+    b = np.linalg.lstsq(X, y, rcond=None)[0]
+    r = X @ b - y
+    u = linear_uncertainty(X, r, ["a", "b", "c"], np.ones(3), np.zeros(3), np.zeros(3), clusters=cl, jackknife=True)
+    d = np.array([np.linalg.lstsq(X[cl != t], y[cl != t], rcond=None)[0] - b for t in range(T)])
+    jack = (T - 1) / T * d.T @ d
+    assert not u.notes and u.method == "frames_cr3" and u.dof == T - 1
+    assert np.allclose(u.covariance, jack, rtol=1e-8)
