@@ -103,6 +103,15 @@ def resample_curve(X, step):
     return np.stack([np.interp(sq, s, X[:, k]) for k in range(3)], axis=1), sq
 
 
+def coil_bands(catheter, band_mm: float) -> np.ndarray | None:
+    """(B, 2) arc-length ranges of the visible coil bands, one per coil set, ``band_mm`` long and centred
+    on the set (None: no coil set, or ``band_mm`` = 0)."""
+    if not catheter.coil_sets or band_mm <= 0:
+        return None
+    sc = np.array([cs.s_mm for cs in catheter.coil_sets], float)
+    return np.stack([sc - band_mm / 2, sc + band_mm / 2], axis=1)
+
+
 def run_synth(cfg: SynthConfig, source: str = "config", progress=None) -> SynthResult:
     """Simulate the ground truth, build the rig, render every image (in memory)."""
     cam, lim = cfg.camera, cfg.limits
@@ -119,10 +128,7 @@ def run_synth(cfg: SynthConfig, source: str = "config", progress=None) -> SynthR
     scene = cfg.scene.to_vision()
     board = cfg.calibration.board.to_vision()
     radius = catheter.tube.outer_diameter_mm / 2
-    band = None
-    if catheter.coil_sets and cfg.scene.coil_band_mm > 0:
-        sc = catheter.coil_sets[0].s_mm
-        band = (sc - cfg.scene.coil_band_mm / 2, sc + cfg.scene.coil_band_mm / 2)
+    band = coil_bands(catheter, cfg.scene.coil_band_mm)
     ctx = R.prepare(rig, scene, cfg.seed, rig.wall)
     T = shapes.n_cases
     B = len(cfg.calibration.poses)
@@ -165,7 +171,8 @@ def run_synth(cfg: SynthConfig, source: str = "config", progress=None) -> SynthR
         "registration/R_cath_board": (Rreg, "", "(3, 3) registration board axes in the catheter frame"),
         "registration/origin_mm": (np.asarray(reg.origin_mm, float), "mm", "(3,) registration board corner (0, 0), catheter frame"),
         "scene/tube_radius_mm": (radius, "mm", "outer radius of the rendered tube"),
-        "scene/coil_band_mm": (np.array(band if band else [0.0, 0.0]), "mm", "(2,) arc-length range of the rendered coil band"),
+        "scene/coil_band_mm": (band if band is not None else np.zeros((0, 2)), "mm",
+                               "(B, 2) arc-length range of each rendered coil band (one per coil set)"),
     }
     cur_src = cfg.truth.actuation.currents_csv
     return SynthResult(shapes, rig, images, frame_files, board_files, "calib/registration.png", extras, inputs, cur_src)

@@ -332,8 +332,9 @@ def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
     side = np.sign(D[:, 0] * dv[:, 1] - D[:, 1] * dv[:, 0])
     val = scene.tube_dn + scene.tube_shade_dn * cosn + scene.specular_dn * np.exp(-((side * u - 0.4) / 0.15) ** 2)
     s_pair = s_mm[idx] + t * (s_mm[idx + 1] - s_mm[idx])
-    if band_mm is not None:
-        inb = (s_pair >= band_mm[0]) & (s_pair <= band_mm[1])
+    bands = _bands(band_mm)
+    if bands.size:
+        inb = ((s_pair[:, None] >= bands[None, :, 0]) & (s_pair[:, None] <= bands[None, :, 1])).any(1)
         coil = scene.coil_dn + 0.6 * scene.tube_shade_dn * cosn + scene.coil_stripe_dn * np.cos(
             2 * np.pi * s_pair / scene.coil_stripe_pitch_mm)
         val = np.where(inb, coil, val)
@@ -342,6 +343,15 @@ def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
     depth = np.where(use_cap, cap_depth, body_depth)
     m = inside
     return _splat(kx[m], ky[m], val[m].astype(np.float32), depth[m], ss, w, h)
+
+
+def _bands(band_mm) -> np.ndarray:
+    """Coil bands as a (B, 2) array of arc-length ranges, mm: ``None`` (none), one (start, end) pair
+    or a sequence of pairs (one per coil set)."""
+    if band_mm is None:
+        return np.zeros((0, 2))
+    b = np.asarray(band_mm, float)
+    return b.reshape(-1, 2)
 
 
 def _cap_base(X, s_mm, cap_mm):
