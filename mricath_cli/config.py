@@ -1223,12 +1223,23 @@ class SceneConfig(Strict):
     clutter_dn: NonNegFloat = Field(0.0, description="Depth of the clutter below the background, DN.")
     clutter_size_px: PositiveFloat = Field(20.0, description="Typical clutter size, px (blobs 0.25–2.5 × this across, lines 0.15–0.4 × this wide).")
     tip_cap_mm: NonNegFloat = Field(0.0, description="Length of the rounded tip cap, mm (0: a flat cut; the tube radius: a hemisphere); the centreline ends at the apex.")
+    highlight_dn: NonNegFloat = Field(0.0, description="A specular highlight stripe along the tube's axis, DN above the tube (0: none).")
+    highlight_width: PositiveFloat = Field(0.22, description="Half-width of the highlight stripe as a fraction of the tube's radius.")
+    highlight_offset: float = Field(0.35, ge=-1, le=1, description="Offset of the highlight stripe's centre from the tube's axis, fraction of the radius.")
+    wire_mm: NonNegFloat = Field(0.0, description="A guide wire protruding this far straight out of the tip, mm (0: none).")
+    wire_radius_mm: PositiveFloat = Field(0.3, description="Radius of the guide wire, mm.")
+    bulb_radius_mm: NonNegFloat = Field(0.0, description="A spherical tip bulb of this radius, mm (0: none).")
+    bulb_overhang_mm: NonNegFloat = Field(0.0, description="How far the bulb reaches past the centreline's end, mm.")
+    bubble_radius_mm: NonNegFloat = Field(0.0, description="An air bubble on the tube's edge near the tip, radius mm (0: none).")
+    bubble_s_mm: NonNegFloat = Field(0.0, description="The bubble's distance from the tip along the tube, mm.")
+    distractor: tuple[Vec3, Vec3, PositiveFloat] | None = Field(None, description="A second dark tube in the scene: its two ends (catheter frame, mm) and radius mm.")
 
     def to_vision(self):
         from .vision.render import Scene
 
         d = self.model_dump()
         d.pop("coil_band_mm")
+        d["distractor"] = () if self.distractor is None else (tuple(self.distractor[0]), tuple(self.distractor[1]), self.distractor[2])
         d["mount_half_mm"] = tuple(d["mount_half_mm"])
         return Scene(**d)
 
@@ -1381,9 +1392,13 @@ class FitConfig(Strict):
 class ReconChecksConfig(Strict):
     """When a frame is flagged instead of reported."""
 
-    max_rms_px: PositiveFloat = Field(1.0, description="Largest per-view RMS of the centreline residual, px.")
+    max_rms_px: PositiveFloat = Field(3.0, description="Hard cap on the per-view RMS of the centreline residual, px (the noise-adaptive χ² limit below decides first).")
+    residual_floor_px: PositiveFloat = Field(0.7, description="Model floor of the centreline residual, px: a view is flagged when N_eff·RMS²/(floor² + σ_c²) exceeds the χ² quantile of residual_alpha (σ_c: the view's centreline noise, from its own point scatter).")
+    residual_alpha: Annotated[float, Field(gt=0, lt=0.5)] = Field(1e-3, description="False-flag probability per view of the χ² residual test under the noise model.")
+    min_coverage: Annotated[float, Field(gt=0, le=1)] = Field(0.8, description="Smallest fraction of the fitted curve's length with image support (a centreline point) in each view.")
+    max_end_width_ratio: Annotated[float, Field(gt=1)] = Field(1.12, description="The dark band near the tip may be at most this × the tube's width in both views (wider: a bulb, not the declared tip model).")
     max_end_px: PositiveFloat = Field(6.0, description="Largest distance of the fitted tip from the observed end, px.")
-    length_tol_mm: PositiveFloat = Field(2.5, description="Largest |fitted length − catheter length|, mm (catches cut-off views).")
+    length_tol_mm: PositiveFloat = Field(0.35, description="Largest |fitted length − catheter length|, mm: 0.7 × the 0.5 mm tip target (the catheter does not stretch, so the length's error is a lower bound of the tip's; 0.7 leaves room for an equal lateral error, √2 × 0.35 ≈ 0.5).")
     min_matches: Annotated[int, Field(ge=3)] = Field(10, description="Fewest epipolar matches for the initial triangulation.")
     border_px: NonNegFloat = Field(3.0, description="A visible end closer than this (+ the tube's radius) to the image border means the tube is cut off.")
     max_tip_disagreement_mm: PositiveFloat = Field(0.5, description="Largest difference between where the two views put the tip along the catheter, mm (the tip target).")

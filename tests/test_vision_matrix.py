@@ -16,10 +16,21 @@ SHAPES = [M.shapes()[k] for k in (0, 3)]  # straight and strongly bent (the full
 _SCORES: dict = {}
 
 
+def _shapes_for(cond):
+    """SHAPES; for the ray caster's conditions (≈ 6 s a frame) one shape, drawn by a seed from the condition's
+    name (a seeded subset that can fail; the full matrix: python -m mricath_cli.stages.synth_matrix)."""
+    if not cond.raycast:
+        return SHAPES
+    import zlib
+
+    all_shapes = M.shapes()
+    return [all_shapes[np.random.default_rng(zlib.crc32(cond.name.encode())).integers(len(all_shapes))]]
+
+
 def _score(cond):
-    """The condition's score on SHAPES, computed once per session (the refraction tests reuse the matrix rows)."""
+    """The condition's score on its shapes, computed once per session (the refraction tests reuse the matrix rows)."""
     if cond.name not in _SCORES:
-        _SCORES[cond.name] = M.run_condition(cond, SHAPES)
+        _SCORES[cond.name] = M.run_condition(cond, _shapes_for(cond))
     return _SCORES[cond.name]
 
 

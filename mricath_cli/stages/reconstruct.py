@@ -348,9 +348,35 @@ def calibrate(cfg: ReconstructConfig, base: Path, source: str, size: tuple[int, 
         "calibration/distortion_sigma": (np.array([cal.sigma.get("k1", np.nan), cal.sigma.get("k2", np.nan)]), "",
                                          "(2,) 1σ of the estimated k1, k2 (NaN: not estimated)"),
     }
+    if cal.rig_cov is not None and np.all(np.isfinite(cal.rig_cov)):
+        stats["calibration/rig_cov"] = (cal.rig_cov, "", "(Q, Q) covariance of the rig parameters rig_cov_names "
+                                        "(JᵀJ)⁻¹s² of the joint calibration (log f, k1, k2 where estimated; mirror angles rad, d mm; "
+                                        "registration board rotation vector rad, translation mm)")
+        stats["calibration/rig_cov_names"] = (np.array(cal.rig_names, dtype=object), "", "(Q,) the rig parameters of rig_cov")
+        stats["calibration/rig_cov_x"] = (cal.rig_x, "", "(Q,) their calibrated values")
     d = RigData(cal.K, cal.dist, size[0], size[1], cal.normal, cal.d, R_cc, t_cc, "calibrated", stats,
                 tank_wall=None if wall is None else wall.as_dict())
     return d, cal, all_files + lens_files
+
+
+def rig_covariance(rd: RigData, path: Path | None = None):
+    """The calibration covariance of a rig (:class:`~mricath_cli.vision.rigcov.RigCovariance`) from its
+    stats, or from the rig artifact at ``path``; None for an exact (synthetic) rig or one without it."""
+    from ..artifacts import open_artifact
+    from ..vision.rigcov import RigCovariance
+
+    get = lambda k: rd.stats[k][0] if k in rd.stats else None  # noqa: E731
+    cov, names, x = get("calibration/rig_cov"), get("calibration/rig_cov_names"), get("calibration/rig_cov_x")
+    if cov is None and path is not None and Path(path).is_file():
+        with open_artifact(path, ("rig", "truth")) as art:
+            if art.kind == "rig" and art.has("calibration/rig_cov"):
+                cov, names, x = (art.read(f"calibration/rig_cov{k}") for k in ("", "_names", "_x"))
+    if cov is None:
+        return None
+    names = tuple(str(n) for n in np.asarray(names).ravel())
+    if np.shape(cov) != (len(names), len(names)) or np.shape(x) != (len(names),):
+        return None
+    return RigCovariance(names, np.asarray(x, float), np.asarray(cov, float))
 
 
 def accuracy(truth: ShapeSet, pos: np.ndarray, lengths: np.ndarray, valid: np.ndarray) -> dict:
@@ -459,24 +485,28 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     if cfg.mirror_outline_px is not None:
         rd.mirror_outline_px = np.asarray(cfg.mirror_outline_px, float)
     rig = rig_from_data(rd)
+    rcov = rig_covariance(rd, cfg.rig if cfg.rig is not None else (rig_cache if reused else None))
     sg, ft, ck = cfg.segmentation, cfg.fit, cfg.checks
     radius = catheter.tube.outer_diameter_mm / 2
     params = FrameParams(radius, catheter.length_mm, sg.step_px, ft.n_ctrl, ft.smooth, ft.min_sin, ft.iterations, ft.n_samples, ck.max_rms_px,
                          ck.max_end_px, ck.length_tol_mm, ck.min_matches, ck.border_px, ft.cap_mm(radius),
-                         ck.max_tip_disagreement_mm, ck.min_tip_gain)
+                         ck.max_tip_disagreement_mm, ck.min_tip_gain, ck.residual_floor_px, ck.residual_alpha, ck.min_coverage,
+                         ck.max_end_width_ratio)
     background = read_image(sg.background_image, size) if sg.background_image is not None else None
     T, S = len(frames), ft.n_samples
     pos = np.full((T, S, 3), np.nan)
     quat = np.full((T, S, 4), np.nan)
     lengths = np.full(T, np.nan)
-    stats = {k: np.full((T, 2), np.nan) for k in ("rms", "max", "end", "tip_arc")}
+    stats = {k: np.full((T, 2), np.nan) for k in ("rms", "max", "end", "tip_arc", "limit", "sigma_c", "coverage")}
+    noise, protrusion = np.full(T, np.nan), np.zeros(T)
+    cov = np.full((T, S, 3, 3), np.nan)
     nmatch = np.zeros(T, int)
     times = np.zeros(T)
     flags = []
     it = range(T) if progress is None else progress(range(T), T, "reconstructing frames")
     for t in it:
         img = first if t == 0 else (video_imgs[t] if video_imgs is not None else read_image(frames[t], size))
-        r = reconstruct_frame(img, rig, params, background)
+        r = reconstruct_frame(img, rig, params, background, rcov)
         times[t] = r.time_s
         flags.append(r.flag)
         nmatch[t] = r.n_matches
@@ -484,9 +514,12 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
             stats["rms"][t], stats["max"][t], stats["end"][t] = r.rms_px, r.max_px, r.end_residual_px
             lengths[t] = r.length_mm
             stats["tip_arc"][t] = r.tip.arc_mm
+            stats["limit"][t], stats["sigma_c"][t], stats["coverage"][t] = r.rms_limit_px, r.sigma_c_px, r.coverage
+            noise[t], protrusion[t] = r.noise_dn, r.protrusion_mm
         if not r.flag:
             pos[t] = r.positions_mm
             quat[t] = matrix_to_quat(r.rotations)
+            cov[t] = r.position_cov_mm2
     valid = np.array([not f for f in flags])
     s_mm = np.linspace(0.0, catheter.length_mm, S)
     extras = {
@@ -496,6 +529,11 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
         "reconstruct/end_residual_px": (stats["end"], "px", "(T, 2) fitted tip to observed end per view"),
         "reconstruct/tip_arc_mm": (stats["tip_arc"], "mm", "(T, 2) arc length at which each view (direct, mirror) alone puts the tip"),
         "reconstruct/n_matches": (nmatch, "", "(T,) epipolar matches triangulated for the initial curve"),
+        "reconstruct/rms_limit_px": (stats["limit"], "px", "(T, 2) each view's χ² limit of the residual RMS (noise-adaptive)"),
+        "reconstruct/centreline_noise_px": (stats["sigma_c"], "px", "(T, 2) each view's centreline noise σ_c (its point scatter)"),
+        "reconstruct/coverage": (stats["coverage"], "", "(T, 2) fraction of the catheter's length with image support per view"),
+        "reconstruct/image_noise_dn": (noise, "DN", "(T,) image noise σ (MAD of neighbouring-pixel differences / √2)"),
+        "reconstruct/protrusion_mm": (protrusion, "mm", "(T,) thinner object (guide wire) seen past the tube's end, projected mm; 0: none"),
         "reconstruct/time_s": (times, "s", "(T,) reconstruction time per frame (after calibration)"),
         "reconstruct/frames": (np.array([str(f) for f in frames], dtype=object), "", "(T,) frame images"),
     }
@@ -517,7 +555,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
                "tip_mm": pos[rf][-1]}
     shapes = ShapeSet(s_mm=s_mm, positions_mm=pos, quaternions_wxyz=quat, currents_a=currents,
                       coil_names=list(catheter.coil_names), model="measured", valid=valid,
-                      flag_reason=np.array(flags, dtype=object), extras=extras)
+                      flag_reason=np.array(flags, dtype=object), extras=extras, position_cov_mm2=cov)
     return ReconResult(shapes, rd, calibrated, cal, acc, ref, inputs, calib_inputs, times, rejected, reused)
 
 

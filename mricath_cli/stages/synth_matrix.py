@@ -48,6 +48,7 @@ class Condition:
     lens_photos: int = 0  # calibrate the lens first from this many direct photos of a hand-held board
     background: bool = False  # give reconstruct a catheter-free image of the scene (background subtraction)
     wall_model: bool = False  # reconstruct knows the tank wall: calibrates and triangulates through it (refracted rays)
+    raycast: bool = False  # rendered by the independent ray caster (vision/raycast.py), not vision/render.py
 
 
 def arc(kappa, phi, n=271):
@@ -91,6 +92,34 @@ def shapes() -> list[tuple[str, np.ndarray, np.ndarray]]:
 WALL = "tank_wall={distance_mm: 5500, thickness_mm: 12, n_glass: 1.52, n_water: 1.333, tilt_deg: [2, 3]}"
 CHARUCO = ("calibration.board={type: charuco, nx: 6, ny: 4, square_mm: 6.5, marker_mm: 4.8, dictionary: DICT_4X4_50, "
            "margin_mm: 3.0}")
+LOW_CONTRAST = ("scene.tube_dn=108", "scene.tube_shade_dn=10", "scene.specular_dn=6", "scene.coil_dn=96")
+STRONG_NOISE = ("scene.read_noise_dn=7", "scene.gain_e_per_dn=4")
+# issue 21's classes: what real tanks and catheters produce
+NEW_CONDITIONS: list[Condition] = [
+    Condition("highlight stripe +90 DN", ("scene.highlight_dn=90",)),
+    Condition("highlight stripe +130 DN", ("scene.highlight_dn=130",)),
+    Condition("highlight stripe +180 DN", ("scene.highlight_dn=180",)),
+    Condition("guide wire 1 mm out of the tip", ("scene.wire_mm=1.0", "scene.wire_radius_mm=0.35")),
+    Condition("guide wire 2 mm out of the tip", ("scene.wire_mm=2.0", "scene.wire_radius_mm=0.35")),
+    Condition("tip bulb (r 2.0 mm, 1.1 mm past the end), flat tip declared", ("scene.bulb_radius_mm=2.0", "scene.bulb_overhang_mm=1.1"),
+              expected_flags=("tip model",)),
+    Condition("bubble at the tube's edge 4 mm from the tip", ("scene.bubble_radius_mm=1.0", "scene.bubble_s_mm=4")),
+    Condition("low contrast: translucent tube 30 DN below the water", LOW_CONTRAST),
+    Condition("strong sensor noise (7 DN read, 4 e-/DN)", STRONG_NOISE),
+    Condition("a second dark tube crossing the scene", ("scene.distractor=[[-60,-20,20],[40,15,95],1.59]",)),
+]
+# the same classes rendered by the independent ray caster (its own geometry, shading and highlight model)
+RAYCAST_CONDITIONS: list[Condition] = [
+    Condition("ray caster: clean", raycast=True),
+    Condition("ray caster: highlight stripe +130 DN", ("scene.highlight_dn=130",), raycast=True),
+    Condition("ray caster: highlight stripe +180 DN", ("scene.highlight_dn=180",), raycast=True),
+    Condition("ray caster: guide wire 2 mm", ("scene.wire_mm=2.0", "scene.wire_radius_mm=0.35"), raycast=True),
+    Condition("ray caster: tip bulb, flat tip declared", ("scene.bulb_radius_mm=2.0", "scene.bulb_overhang_mm=1.1"),
+              expected_flags=("tip model",), raycast=True),
+    Condition("ray caster: low contrast translucent tube", LOW_CONTRAST, raycast=True),
+    Condition("ray caster: strong sensor noise", STRONG_NOISE, raycast=True),
+    Condition("ray caster: a second dark tube crossing", ("scene.distractor=[[-60,-20,20],[40,15,95],1.59]",), raycast=True),
+]
 CONDITIONS: list[Condition] = [
     Condition("clean"),
     Condition("camera 8 m", ("camera.position_mm=[-40,-8000,45]", "camera.focal_mm=200.8")),
@@ -121,7 +150,7 @@ CONDITIONS: list[Condition] = [
               expected_flags=("mirror",), outline_known=False),
     Condition("mirror edge at the tip, outline unknown", ("mirror.height_mm=112", "mirror.center_mm=[-77,1,47]"),
               expected_flags=("mirror",), outline_known=False),
-]
+] + NEW_CONDITIONS + RAYCAST_CONDITIONS
 
 
 @dataclass
@@ -163,7 +192,10 @@ class ConditionScore:
 def REASON_WORDS_OK(true_reasons) -> list[str]:
     """Words a flag's reason may contain, given what is truly wrong with the frame."""
     words = {"mirror edge": ["mirror"], "image border": ["border"], "views touch": ["touch"],
-             "a view's end is off": ["tip end disagrees", "end lost", "poor fit"]}
+             "a view's end is off": ["tip end disagrees", "end lost", "poor fit"],
+             "something past the tip": ["tip end disagrees", "fitted length"],
+             "a bulb": ["tip model", "tip end disagrees", "fitted length"],
+             "another tube crosses it": ["supports only", "tip end disagrees", "poor fit", "touch"]}
     return [w for r in true_reasons for w in words[r]]
 
 
@@ -230,6 +262,18 @@ def _end_off_mm(rig, X, res, cap_mm, wall=None) -> float:
     return worst
 
 
+def _crosses(rig, X_cath, distractor) -> bool:
+    """Whether the second tube's image comes within the sum of the radii of the catheter's, in either view."""
+    P = np.linspace(np.asarray(distractor[0], float), np.asarray(distractor[1], float), 400)
+    Xc, Pc = rig.to_cam(X_cath), rig.to_cam(P)
+    r_px = rig.camera.f_px * (RADIUS_MM + float(distractor[2])) / Xc[:, 2].mean()
+    for f in (lambda Y: Y, rig.mirror.reflect):
+        a, b = rig.camera.project_ideal(f(Xc)), rig.camera.project_ideal(f(Pc))
+        if np.sqrt(((a[:, None] - b[None]) ** 2).sum(-1)).min() < r_px:
+            return True
+    return False
+
+
 def _outside_or_near(uv, poly, margin_px) -> np.ndarray:
     """Points of ``uv`` outside the convex polygon ``poly`` or within ``margin_px`` of its edges."""
     import cv2
@@ -271,9 +315,18 @@ def run_condition(cond: Condition, shape_list=None, seed: int = 11) -> Condition
     out = []
     bg = R.finish(rig, scene, ctx, R.compose(rig, scene, ctx, [], []), np.random.default_rng(seed + 999)) if cond.background else None
     for k, (name, X, s) in enumerate(shape_list or shapes()):
-        img = R.render_frame(rig, scene, ctx, X, s, RADIUS_MM, BAND_MM, np.random.default_rng(seed + 1000 + k))
+        rng = np.random.default_rng(seed + 1000 + k)
+        if cond.raycast:
+            from ..vision import raycast as RC
+
+            img = RC.render_frame(rig, X, s, RADIUS_MM, [BAND_MM], ray_scene(cfg.scene), rng)
+        else:
+            img = R.render_frame(rig, scene, ctx, X, s, RADIUS_MM, BAND_MM, rng)
         res = reconstruct_frame(img, rig_used, params, bg)
         truth_reasons = true_conditions(rig, X, scene.tip_cap_mm, ctx.wall)
+        truth_reasons += (("something past the tip",) if scene.wire_mm > 0 else ()) + (("a bulb",) if scene.bulb_radius_mm > 0 else ())
+        if scene.distractor and _crosses(rig, X, scene.distractor):
+            truth_reasons += ("another tube crosses it",)
         if res.centerlines[1] is not None and _end_off_mm(rig, X, res, scene.tip_cap_mm, ctx.wall) > 0.5 * params.max_tip_disagreement_mm:
             truth_reasons += ("a view's end is off",)
         note = ""
@@ -286,6 +339,20 @@ def run_condition(cond: Condition, shape_list=None, seed: int = 11) -> Condition
         acc = accuracy(truth, res.positions_mm[None], np.array([res.length_mm]), np.array([True]))
         out.append(FrameScore(name, "", float(acc["rms_arc_mm"][0]), float(acc["tip_mm"][0]), res.length_mm, note, truth_reasons))
     return ConditionScore(cond, out, calib_note)
+
+
+def ray_scene(sc):
+    """The ray caster's scene for a synth ``scene:`` config: the same levels, extras and noise; the
+    highlight from a light source (Phong, its peak ``highlight_dn``), not a drawn stripe."""
+    from ..vision.raycast import RayScene
+
+    return RayScene(background_dn=sc.background_dn, mirror_dn=sc.mirror_background_dn, tube_dn=sc.tube_dn,
+                    diffuse_dn=sc.tube_shade_dn, band_dn=sc.coil_dn - sc.tube_dn, specular_dn=sc.highlight_dn,
+                    mount_dn=sc.mount_dn, mount_half_mm=tuple(sc.mount_half_mm), mount_height_mm=sc.mount_height_mm,
+                    wire_mm=sc.wire_mm, wire_radius_mm=sc.wire_radius_mm, bulb_radius_mm=sc.bulb_radius_mm,
+                    bulb_overhang_mm=sc.bulb_overhang_mm,
+                    distractor=() if sc.distractor is None else (tuple(sc.distractor[0]), tuple(sc.distractor[1]), sc.distractor[2]),
+                    blur_sigma_px=sc.blur_sigma_px, read_noise_dn=sc.read_noise_dn, gain_e_per_dn=sc.gain_e_per_dn)
 
 
 def calibrated_rig(cfg, rig, scene, ctx, cond: Condition, seed: int):
@@ -401,3 +468,62 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+
+
+def bias_field(cond: Condition | None = None, shape_list=None, seeds=range(8)) -> dict:
+    """The centreline extraction's systematic error (issue 28) on rendered shapes with the exact rig: for each
+    shape, the reconstruction error e(s) = X̂(s) − X(s) at 21 equal arc lengths over noise ``seeds`` (fresh
+    texture and noise each), split into its mean over the seeds (the bias field) and the scatter about it;
+    and each view's 2D lateral offset of the centreline points from the true projection (signed along the
+    curve's left normal, px), mean over the seeds, in 10 bins of the arc. Returns {shape: {...}}."""
+    from ..artifacts import ShapeSet
+    from ..vision import render as R
+    from ..vision.frame import FrameParams, reconstruct_frame
+    from .synth import build_rig
+
+    cond = cond or CONDITIONS[0]
+    cfg = synth_config(cond)
+    rig = build_rig(cfg)
+    scene = cfg.scene.to_vision()
+    params = FrameParams(RADIUS_MM, L_MM, **cond.frame)
+    out = {}
+    sq = np.linspace(0, L_MM, 21)
+    for k, (name, X, s) in enumerate(shape_list or shapes()):
+        errs, lat = [], []
+        for seed in seeds:
+            ctx = R.prepare(rig, scene, 100 + seed)
+            img = R.render_frame(rig, scene, ctx, X, s, RADIUS_MM, BAND_MM, np.random.default_rng(2000 + 31 * seed + k))
+            res = reconstruct_frame(img, rig, params)
+            if res.flag:
+                continue
+            sr = np.linspace(0, res.length_mm, len(res.positions_mm))
+            Xr = np.stack([np.interp(sq, sr, res.positions_mm[:, c]) for c in range(3)], 1)
+            Xt = np.stack([np.interp(sq, s, X[:, c]) for c in range(3)], 1)
+            errs.append(Xr - Xt)
+            lat.append([_lateral_offsets(rig, X, s, res.centerlines[v], v) for v in range(2)])
+        E = np.array(errs)
+        mean = E.mean(0)
+        out[name] = {"n": len(E), "s_mm": sq, "bias_mm": mean, "scatter_mm": np.sqrt(((E - mean) ** 2).sum(-1).mean(0)),
+                     "systematic_fraction": float((mean ** 2).sum() / max((E ** 2).sum(-1).mean(0).sum(), 1e-18)),
+                     "lateral_px": np.nanmean(np.array(lat), axis=0)}
+    return out
+
+
+def _lateral_offsets(rig, X, s, cl, view: int, bins: int = 10) -> np.ndarray:
+    """Mean signed lateral offset (px, along the true projected curve's left normal) of a view's centreline
+    points from the true projection, in ``bins`` bins of the arc length."""
+    from scipy.spatial import cKDTree
+
+    Xc = rig.to_cam(X)
+    Y = Xc if view == 0 else rig.mirror.reflect(Xc)
+    uv = rig.camera.project_ideal(Y)
+    t = np.gradient(uv, axis=0)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    nrm = np.stack([-t[:, 1], t[:, 0]], 1)
+    p = rig.camera.undistort(cl.points)
+    _, k = cKDTree(uv).query(p)
+    k = np.clip(k, 1, len(uv) - 2)
+    # the offset from the true curve's local chord through the nearest sample
+    off = ((p - uv[k]) * nrm[k]).sum(1)
+    b = np.minimum((s[k] / s[-1] * bins).astype(int), bins - 1)
+    return np.array([off[b == i].mean() if np.any(b == i) else np.nan for i in range(bins)])

@@ -60,6 +60,24 @@ def band_edges(img, qx, qy, nx, ny, r_px):
             lo = i
         if ts[i] > 0 and (hi < 0 or d[i] > d[hi]):
             hi = i
+    # the strongest pair of local extrema 2r ± 25 % apart (centerline._edge_pair: a highlight stripe's own steps
+    # do not replace the walls); else the single strongest step on each side
+    best, bl, bh = -1.0, -1, -1
+    for i in range(n):
+        if ts[i] >= 0:
+            break
+        if not (d[i] < 0 and d[i] <= d[max(i - 1, 0)] and d[i] <= d[min(i + 1, n - 1)]):
+            continue
+        for j in range(i + 1, n):
+            if ts[j] <= 0 or not (d[j] > 0 and d[j] >= d[j - 1] and d[j] >= d[min(j + 1, n - 1)]):
+                continue
+            dw = (ts[j] - ts[i]) - 2 * r_px
+            if abs(dw) < 0.25 * 2 * r_px:
+                st = min(-d[i], d[j]) * np.exp(-(dw / (0.2 * 2 * r_px)) ** 2)
+                if st > best:
+                    best, bl, bh = st, i, j
+    if bl >= 0:
+        lo, hi = bl, bh
     out = np.empty(2)
     for m, idx in enumerate((lo, hi)):
         i = min(max(idx, 1), n - 2)

@@ -70,6 +70,9 @@ class Calibration:
     sigma: dict = field(default_factory=dict)  # 1σ of the estimated intrinsics ('f_px', 'k1', 'k2') from the Jacobian
     notes: list = field(default_factory=list)  # e.g. distortion terms fixed again because the boards did not determine them
     mirror_corners_px: list = field(default_factory=list)  # (N, 2) mirror-view corners of each image used (observed px)
+    rig_cov: np.ndarray | None = None  # (q, q) covariance of the rig parameters ``rig_names`` (:func:`calibrate_rig`)
+    rig_names: tuple = ()  # log_f?, k1?, k2?, mirror_theta, mirror_phi, mirror_d, reg_rv0..2, reg_t0..2 (the last board)
+    rig_x: np.ndarray | None = None  # (q,) their values at the solution
 
 
 def find_boards(img: np.ndarray, board: Board, max_boards: int = 2, work_px: int = 500) -> list[np.ndarray]:
@@ -441,18 +444,29 @@ def calibrate_rig(pairs: list[ViewPair], board: Board, K0, dist0=None, estimate_
     n, d = (-n, -d) if d < 0 else (n, d)
     names = (["f_px"] if estimate_focal else []) + (["k1"] if estimate_k1 else []) + (["k2"] if estimate_k2 else [])
     sigma = {}
+    J = sol.jac.toarray() if hasattr(sol.jac, "toarray") else sol.jac
+    s2 = float(np.sum(sol.fun ** 2)) / max(J.shape[0] - J.shape[1], 1)
+    try:
+        cov = np.linalg.inv(J.T @ J) * s2
+    except np.linalg.LinAlgError:
+        cov = None
     if names:
-        J = sol.jac.toarray() if hasattr(sol.jac, "toarray") else sol.jac
-        s2 = float(np.sum(sol.fun ** 2)) / max(J.shape[0] - J.shape[1], 1)
-        try:
-            cov = np.linalg.inv(J.T @ J) * s2
+        if cov is None:
+            sigma = {k: float("inf") for k in names}
+        else:
             sd = np.sqrt(np.maximum(np.diag(cov)[:len(names)], 0))
             sigma = {k: float(v * (K[0, 0] if k == "f_px" else 1.0)) for k, v in zip(names, sd)}  # f is log-parametrised
-        except np.linalg.LinAlgError:
-            sigma = {k: float("inf") for k in names}
-    return Calibration(K, dist, G.unit(n), float(d), R, t, rms_d, rms_m, per,
-                       np.array([p.consistency for p in pairs]), np.array([p.ids_verified for p in pairs]),
-                       int(sol.nfev), bool(sol.success), sigma)
+    cal = Calibration(K, dist, G.unit(n), float(d), R, t, rms_d, rms_m, per,
+                      np.array([p.consistency for p in pairs]), np.array([p.ids_verified for p in pairs]),
+                      int(sol.nfev), bool(sol.success), sigma)
+    if cov is not None:  # the rig's parameters: the intrinsics, the mirror and the last (registration) board's pose
+        g = len(names) + 3
+        idx = list(range(g)) + list(range(len(x0) - 6, len(x0)))
+        cal.rig_cov = cov[np.ix_(idx, idx)]
+        cal.rig_names = tuple(["log_f" if k == "f_px" else k for k in names] + ["mirror_theta", "mirror_phi", "mirror_d"]
+                              + [f"reg_rv{i}" for i in range(3)] + [f"reg_t{i}" for i in range(3)])
+        cal.rig_x = sol.x[idx].copy()
+    return cal
 
 
 def _refracted_start(wall, pairs, board: Board, n, d):

@@ -32,6 +32,8 @@ class Centerline2D:
     end: np.ndarray  # (2,) visible end of the tube
     end_tangent: np.ndarray  # (2,) unit tangent at the end
     coarse: np.ndarray  # (M, 2) coarse ordered centreline
+    protrusion_px: float = 0.0  # a thinner object (guide wire) seen past the tube's end, px along the tangent (0: none)
+    end_width_ratio: float = 1.0  # widest dark band within 1.5 r of the end over the body's median width (a bulb: > 1)
 
 
 class CenterlineError(Exception):
@@ -143,14 +145,42 @@ def _peak(d, idx):
     return i + np.clip(off, -1, 1)
 
 
+def _edge_pair(d, ts, r_px):
+    """Sample indices (lo, hi) of each profile's two tube edges in the derivative ``d`` (N, n): the
+    bright→dark step entering the tube (a local minimum at t < 0) and the dark→bright step leaving it
+    (a local maximum at t > 0). First the strongest step on each side (the single-edge rule, which the
+    sub-pixel refinement accepts within 2r ± 25 %); where their distance is not the width, of all pairs
+    of such steps 2r ± 25 % apart the strongest (min of the two step heights, × a Gaussian weight of the
+    width's deviation, σ = 20 % of 2r). (The tracker, ``_track_kernel.band_edges``, takes the best pair
+    first: following the tube past a highlight matters more there than a clutter edge beside it.) A highlight stripe inside the tube adds steps of its own,
+    stronger than the walls on a glossy tube; the width prior keeps the walls (both edges, the real
+    intensity profile: dark walls, a bright stripe anywhere between them). The narrower window of the
+    fallback keeps a clutter edge beside the tube from pairing with a wall."""
+    lo = np.argmin(np.where(ts[None] < 0, d, np.inf), axis=1)
+    hi = np.argmax(np.where(ts[None] > 0, d, -np.inf), axis=1)
+    dl, dr = np.pad(d, ((0, 0), (1, 1)), mode="edge")[:, :-2], np.pad(d, ((0, 0), (1, 1)), mode="edge")[:, 2:]
+    cand_l = (ts[None] < 0) & (d <= dl) & (d <= dr) & (d < 0)
+    cand_r = (ts[None] > 0) & (d >= dl) & (d >= dr) & (d > 0)
+    dw = (ts[None, :] - ts[:, None]) - 2 * r_px  # [i, j]: t_j − t_i − 2r
+    width_ok = np.abs(dw) < 0.25 * 2 * r_px
+    strength = np.minimum(-d[:, :, None], d[:, None, :]) * np.exp(-(dw / (0.2 * 2 * r_px)) ** 2)[None]  # (N, i, j)
+    ok = cand_l[:, :, None] & cand_r[:, None, :] & width_ok[None]
+    score = np.where(ok, strength, -np.inf).reshape(len(d), -1)
+    best = np.argmax(score, axis=1)
+    has = np.isfinite(score[np.arange(len(d)), best])
+    glob_ok = np.abs((ts[hi] - ts[lo]) - 2 * r_px) < 0.25 * 2 * r_px  # the single-edge rule's pair has the width: kept
+    use = has & ~glob_ok
+    n = d.shape[1]
+    return np.where(use, best // n, lo), np.where(use, best % n, hi)
+
+
 def _edges(img_f, pts, normals, r_px, step=0.5):
     from scipy.ndimage import gaussian_filter1d
 
     half = 1.8 * r_px
     ts, prof = _profiles(img_f, pts, normals, half, step)
     d = np.gradient(gaussian_filter1d(prof, 1.0, axis=1), axis=1)
-    lo = np.argmin(np.where(ts[None] < 0, d, np.inf), axis=1)  # bright→dark entering the tube
-    hi = np.argmax(np.where(ts[None] > 0, d, -np.inf), axis=1)  # dark→bright leaving it
+    lo, hi = _edge_pair(d, ts, r_px)
     tl = np.interp(_peak(d, lo), np.arange(len(ts)), ts)
     tr = np.interp(_peak(d, hi), np.arange(len(ts)), ts)
     contrast = np.minimum(-d[np.arange(len(d)), lo], d[np.arange(len(d)), hi])
@@ -212,6 +242,31 @@ def extract(img: np.ndarray, seed_px, dir0, r_px: float, step_px: float = 3.0) -
     nrm, _ = _normals(pts)
     tail = idx[-6:]
     side = _profiles(img_f, pts[tail], nrm[tail], 1.7 * r_px, 1.7 * r_px)[1][:, [0, -1]]  # beside the tube
-    t_end = _end_crossing(ts, prof[0], r_px, float(np.median(side)))
+    bg = float(np.median(side))
+    t_end = _end_crossing(ts, prof[0], r_px, bg)
+    inner = float(np.median(gaussian_filter1d(prof[0], 2.0)[ts <= 0.8 * r_px]))
+    tw, widths = _width_profile(img_f, pts[last], tdir, r_px, t_end, 0.5 * (inner + bg))
+    protrusion = 0.0
+    if tw is not None and t_end - tw > 0.5 * r_px:  # the axis stays dark well past where the band narrowed: a wire
+        protrusion, t_end = t_end - tw, tw
+    body = float(np.median(width[idx]))
+    near = widths[0][(widths[1] > t_end - 1.5 * r_px) & (widths[1] < t_end - 0.3 * r_px)]
+    ratio = float(near.max() / max(body, 1e-9)) if near.size else 1.0
     end = pts[last] + t_end * tdir
-    return Centerline2D(pts[idx], nrm[idx], width[idx], end, tdir, coarse)
+    return Centerline2D(pts[idx], nrm[idx], width[idx], end, tdir, coarse, protrusion, ratio)
+
+
+def _width_profile(img_f, p0, tdir, r_px, t_end, level, frac: float = 0.4):
+    """The dark band's width along the tangent from ``p0`` (the last good centre) to ``t_end`` (the axis
+    profile's end): at each 0.5 px, the run of samples below ``level`` across the tangent through the
+    axis point. Returns (t where the width first falls below ``frac`` × 2r — the tube's own end, which a
+    thin guide wire on the axis does not extend — or None, and (widths, t) arrays)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    t = np.arange(0.0, max(t_end, 0.5) + 0.5, 0.5)
+    nrm = np.array([-tdir[1], tdir[0]])
+    ts, prof = _profiles(img_f, p0[None] + t[:, None] * tdir[None], np.repeat(nrm[None], len(t), 0), 2.0 * r_px, 0.5)
+    dark = (gaussian_filter1d(prof, 1.0, axis=1) < level) & (np.abs(ts) <= 1.2 * r_px)[None]
+    w = 0.5 * dark.sum(1)  # dark samples across (a highlight stripe inside the tube only lowers it a little)
+    narrow = np.flatnonzero((w < frac * 2 * r_px) & (t > 0.5 * r_px))
+    return (float(t[narrow[0]]) if narrow.size else None), (w, t)

@@ -31,14 +31,18 @@ class FrameParams:
     min_sin: float = 0.3
     iterations: int = 8
     n_samples: int = 101
-    max_rms_px: float = 1.0
+    max_rms_px: float = 3.0  # hard cap; the χ² limit (residual_floor_px, residual_alpha) decides first
     max_end_px: float = 6.0
-    length_tol_mm: float = 2.5
+    length_tol_mm: float = 0.35  # 0.7 × the tip target: the length's error is a lower bound of the tip's
     min_matches: int = 10
     border_px: float = 3.0
     tip_cap_mm: float = 0.0  # tip model: 0 a flat cut, the radius a hemisphere, else the cap's length
     max_tip_disagreement_mm: float = 0.5  # the two views' tips along the curve may differ by this (the tip target)
     min_tip_gain: float = 0.35  # a view sees its tip's position when sin(tangent, viewing ray) ≥ this
+    residual_floor_px: float = 0.7  # model floor of the centreline residual (:func:`residual_limit_px`)
+    residual_alpha: float = 1e-3  # false-flag probability per view of the χ² residual test
+    min_coverage: float = 0.8  # fraction of the curve's length with image support, per view
+    max_end_width_ratio: float = 1.12  # the band near the tip at most this × the tube's width (else: a bulb)
 
 
 @dataclass
@@ -52,8 +56,14 @@ class FrameResult:
     end_residual_px: tuple[float, float] = (float("nan"), float("nan"))
     n_matches: int = 0
     time_s: float = 0.0
+    noise_dn: float = float("nan")  # the image's noise (:func:`image_noise_dn`)
+    sigma_c_px: tuple[float, float] = (float("nan"), float("nan"))  # each view's centreline noise (its point scatter)
+    rms_limit_px: tuple[float, float] = (float("nan"), float("nan"))  # each view's χ² residual limit
+    coverage: tuple[float, float] = (float("nan"), float("nan"))  # fraction of the curve's length with support, per view
+    protrusion_mm: float = 0.0  # a thinner object past the tube's end (guide wire), projected length, mm (0: none)
     centerlines: tuple = field(default=(None, None))
     tip: ST.TipEstimate | None = None
+    position_cov_mm2: np.ndarray | None = None  # (n, 3, 3) per-point covariance (:func:`position_covariance`)
 
 
 def _r_px(view, f_px, X_cath, radius_mm):
@@ -92,10 +102,13 @@ def _mirror_edge(pts, end, outline, tube_width_px) -> str:
     return ""
 
 
-def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams, background: np.ndarray | None = None) -> FrameResult:
+def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams, background: np.ndarray | None = None,
+                      rig_cov=None) -> FrameResult:
     """Reconstruct one frame (see module doc). ``img``: 8-bit grayscale of the rig's size;
     ``background``: optionally a catheter-free image of the same scene, subtracted first (the
-    tube stays dark on a flat background; static clutter cancels)."""
+    tube stays dark on a flat background; static clutter cancels); ``rig_cov``: the calibration's
+    :class:`~mricath_cli.vision.rigcov.RigCovariance`, propagated into the points' covariance (None:
+    an exact rig, no such term)."""
     t0 = time.perf_counter()
     cam = rig.camera
     if background is not None:
@@ -152,17 +165,130 @@ def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams, background: np.
     length, tip_flag = _tip_length(tip, p)
     Xs, T, _ = ST.arc_length_samples(fit, p.n_samples, length)
     Rk = ST.bishop_frames(T)
+    cov = position_covariance(fit, tip, length, T, p, views, cam.f_px)
+    if rig_cov is not None:
+        from .rigcov import position_cov
+
+        cov = cov + position_cov(rig, rig_cov, Xs)
     res = FrameResult("", Xs, Rk, length, fit.rms_px, fit.max_px, fit.end_residual_px, int(len(X)),
-                      time.perf_counter() - t0, tuple(cls), tip)
-    if max(fit.rms_px) > p.max_rms_px:
-        res.flag = f"poor fit: centreline residual RMS {max(fit.rms_px):.2f} px > {p.max_rms_px} px"
-    elif tip_flag:
-        res.flag = tip_flag
-    elif max(fit.end_residual_px) > p.max_end_px:
-        res.flag = f"tip not consistent between the views ({max(fit.end_residual_px):.1f} px from the observed end)"
-    elif abs(length - p.length_mm) > p.length_tol_mm:
-        res.flag = f"fitted length {length:.1f} mm differs from the catheter's {p.length_mm:.1f} mm (end lost or cut off)"
+                      centerlines=tuple(cls), tip=tip, position_cov_mm2=cov)
+    res.noise_dn = image_noise_dn(img)
+    res.sigma_c_px = tuple(centreline_noise_px(q) for q in pts)
+    res.rms_limit_px = tuple(residual_limit_px(fit, v, res.sigma_c_px[v], p) for v in range(2))
+    res.coverage = tuple(coverage(fit, views[v], pts[v], r_px[v], p.step_px) for v in range(2))
+    mm_px = float(views[0].project(fit.ctrl[-1:])[1][0]) / cam.f_px
+    res.protrusion_mm = max(c.protrusion_px for c in cls) * mm_px
+    res.flag = _frame_flag(res, fit, cls, tip_flag, length, p)
+    res.time_s = time.perf_counter() - t0
     return res
+
+
+def _frame_flag(res: FrameResult, fit, cls, tip_flag: str, length: float, p: FrameParams) -> str:
+    """The first failed check of a fitted frame ('' when it passes), in order: image support (coverage),
+    the χ² residual test, the hard residual cap, the tip model (a bulb), the views' tips, the end, the length."""
+    names = ("direct", "mirror")
+    for v in range(2):
+        if res.coverage[v] < p.min_coverage:
+            return (f"poor fit: the {names[v]} view supports only {100 * res.coverage[v]:.0f} % of the catheter's length "
+                    f"(< {100 * p.min_coverage:.0f} %): the tube is lost along part of it (too faint, or crossed or hidden by "
+                    "another dark object)")
+    for v in range(2):
+        if fit.rms_px[v] > res.rms_limit_px[v]:
+            return (f"poor fit: {names[v]} centreline residual RMS {fit.rms_px[v]:.2f} px > its χ² limit {res.rms_limit_px[v]:.2f} px "
+                    f"(centreline noise {res.sigma_c_px[v]:.2f} px, floor {p.residual_floor_px} px)")
+    if max(fit.rms_px) > p.max_rms_px:
+        return f"poor fit: centreline residual RMS {max(fit.rms_px):.2f} px > {p.max_rms_px} px"
+    wr = min(c.end_width_ratio for c in cls)
+    if wr > p.max_end_width_ratio:
+        return (f"tip disagrees with the declared tip model: the tube is {wr:.2f}× its width near the end in both views "
+                f"(> {p.max_end_width_ratio}): a bulb")
+    if tip_flag:
+        return tip_flag
+    if max(fit.end_residual_px) > p.max_end_px:
+        return f"tip not consistent between the views ({max(fit.end_residual_px):.1f} px from the observed end)"
+    if abs(length - p.length_mm) > p.length_tol_mm:
+        return (f"fitted length {length:.2f} mm differs from the catheter's {p.length_mm:.2f} mm by more than the tip target "
+                f"{p.length_tol_mm} mm (end lost or cut off, or something past the tip)")
+    return ""
+
+
+def image_noise_dn(img) -> float:
+    """The image's noise σ, DN: 1.4826 × MAD of the horizontal neighbouring-pixel differences / √2 (a
+    high-pass image; robust to the edges, which are few: the scene is smooth at one pixel after the optics)."""
+    d = np.diff(np.asarray(img, np.float32)[::4], axis=1).ravel()
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0))
+
+
+def centreline_noise_px(pts) -> float:
+    """A view's centreline noise σ_c, px: the scatter of its points' second differences across the curve,
+    1.4826 MAD / √6 (independent point errors; the curve itself is straight at the 3 px step)."""
+    q = np.asarray(pts, float)
+    if len(q) < 5:
+        return float("nan")
+    t = G.unit(q[2:] - q[:-2])
+    d2 = q[:-2] - 2 * q[1:-1] + q[2:]
+    lat = -d2[:, 0] * t[:, 1] + d2[:, 1] * t[:, 0]
+    return float(1.4826 * np.median(np.abs(lat - np.median(lat))) / np.sqrt(6.0))
+
+
+def residual_limit_px(fit, v: int, sigma_c: float, p: FrameParams) -> float:
+    """The χ² limit of view ``v``'s residual RMS: √((floor² + σ_c²) · χ²_{N_eff}(1 − α) / N_eff), N_eff the
+    view's point count over the residuals' correlation inflation (neighbouring points share misfit)."""
+    from scipy.stats import chi2
+
+    n_eff = max(fit.n_points[v] / max(fit.inflation[v], 1.0), 2.0)
+    s2 = p.residual_floor_px ** 2 + (0.0 if not np.isfinite(sigma_c) else sigma_c ** 2)
+    return float(np.sqrt(s2 * chi2.ppf(1 - p.residual_alpha, n_eff) / n_eff))
+
+
+def coverage(fit, view, pts, r_px: float, step_px: float) -> float:
+    """Fraction of the fitted curve's length (catheter frame) whose projection has a centreline point of
+    the view within r/2 + the step: the length with image support."""
+    from scipy.spatial import cKDTree
+
+    tau = np.linspace(0, 1, 400)
+    X = fit.sample(tau)
+    ds = np.linalg.norm(np.diff(X, axis=0), axis=1)
+    uv = view.project(0.5 * (X[1:] + X[:-1]))[0]
+    d = cKDTree(pts).query(uv)[0]
+    return float(ds[d <= 0.5 * r_px + step_px].sum() / max(ds.sum(), 1e-12))
+
+
+def length_sigma_mm(tip: ST.TipEstimate, rms_px, p: FrameParams, views, X_tip, f_px) -> float:
+    """1σ of the catheter's length (where the tip lies along the curve): the larger of the views' scatter
+    (half their disagreement, when both see the tip) and each view's end noise (its centreline residual,
+    in mm at the tip's depth, over its gain sin(t̂, v̂)), combined with the gain² weights of :func:`_tip_length`."""
+    g = np.array(tip.gain)
+    a = np.array(tip.arc_mm)
+    ok = g >= p.min_tip_gain
+    if not ok.any():
+        ok = np.ones(2, bool)
+    w = np.where(ok, g ** 2, 0.0)
+    w = w / max(w.sum(), 1e-12)
+    mm_px = np.array([float(v.project(X_tip[None])[1][0]) / f_px for v in views])
+    s_end = np.asarray(rms_px, float) * mm_px / np.maximum(g, 0.05)
+    s2 = float((w ** 2 * s_end ** 2).sum())
+    if ok.all():
+        s2 = max(s2, 0.25 * float(a[0] - a[1]) ** 2)
+    return float(np.sqrt(s2))
+
+
+def position_covariance(fit: ST.CurveFit, tip: ST.TipEstimate, length: float, T, p: FrameParams, views, f_px) -> np.ndarray:
+    """(n, 3, 3) covariance of the n resampled points: the curve fit's (:meth:`~.stereo.CurveFit.point_covariance`,
+    from the reprojection residuals) at each point's place on the curve (the tip's for the straight
+    continuation past its end), plus the length's 1σ (:func:`length_sigma_mm`) along the tangent,
+    scaled by the point's fraction of the length (points sit at equal fractions of it)."""
+    n = len(T)
+    tau = np.linspace(0, 1, 2001)
+    X = fit.sample(tau)
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))])
+    sq = np.linspace(0, length, n)
+    tq = np.interp(np.minimum(sq, s[-1]), s, tau)
+    C = fit.point_covariance(tq)
+    sL = length_sigma_mm(tip, fit.rms_px, p, views, X[-1], f_px)
+    frac = sq / max(length, 1e-12)
+    C = C + (sL * frac)[:, None, None] ** 2 * np.einsum("ni,nj->nij", T, T)
+    return 0.5 * (C + np.swapaxes(C, 1, 2))
 
 
 def _tip_length(tip: ST.TipEstimate, p: FrameParams) -> tuple[float, str]:

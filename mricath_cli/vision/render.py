@@ -25,7 +25,7 @@ plus Gaussian read noise, and 8-bit quantisation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -64,6 +64,16 @@ class Scene:
     clutter_dn: float = 0.0
     clutter_size_px: float = 20.0
     tip_cap_mm: float = 0.0
+    highlight_dn: float = 0.0  # a specular highlight stripe along the tube's axis (a wet, glossy tube), DN above the tube
+    highlight_width: float = 0.22  # its half-width as a fraction of the radius
+    highlight_offset: float = 0.35  # its centre's offset from the axis (fraction of the radius; the light is to one side)
+    wire_mm: float = 0.0  # a guide wire protruding this far straight out of the tip (0: none)
+    wire_radius_mm: float = 0.3
+    bulb_radius_mm: float = 0.0  # a spherical tip bulb of this radius (0: none) ...
+    bulb_overhang_mm: float = 0.0  # ... whose far side lies this far past the centreline's end (the apex)
+    bubble_radius_mm: float = 0.0  # an air bubble on the tube's edge (0: none) ...
+    bubble_s_mm: float = 0.0  # ... at this arc length from the tip
+    distractor: tuple = ()  # a second dark tube: ((x0, y0, z0), (x1, y1, z1), radius_mm), catheter frame
 
 
 @dataclass(frozen=True)
@@ -268,6 +278,13 @@ def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
     Returns (x0, y0, alpha, value) for the ROI, or None when nothing is visible.
     """
     ss = ss or scene.supersample
+    smp = tube_samples(K, X, s_mm, radius_mm, band_mm, scene, w, h, ss)
+    return None if smp is None else _splat(*smp, ss, w, h)
+
+
+def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, highlight: bool = True):
+    """The supersamples (kx, ky, value, depth) that hit the tube around ``X`` (see :func:`tube_layer`)."""
+    ss = ss or scene.supersample
     X = np.asarray(X, float)
     s_mm = np.asarray(s_mm, float)
     f = float(K[0, 0])
@@ -331,6 +348,8 @@ def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
     inside = body | cap
     side = np.sign(D[:, 0] * dv[:, 1] - D[:, 1] * dv[:, 0])
     val = scene.tube_dn + scene.tube_shade_dn * cosn + scene.specular_dn * np.exp(-((side * u - 0.4) / 0.15) ** 2)
+    if highlight and scene.highlight_dn > 0:
+        val = val + scene.highlight_dn * np.exp(-((side * u - scene.highlight_offset) / scene.highlight_width) ** 2)
     s_pair = s_mm[idx] + t * (s_mm[idx + 1] - s_mm[idx])
     bands = _bands(band_mm)
     if bands.size:
@@ -341,8 +360,79 @@ def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
     cap_val = scene.tube_dn + (0.5 * scene.tube_shade_dn if cap_shade is None else scene.tube_shade_dn * cap_shade)
     val = np.where(use_cap, cap_val, val)
     depth = np.where(use_cap, cap_depth, body_depth)
+    # a sample's own segment is the one it projects onto (unclipped foot): rank the clipped pairs of the
+    # neighbouring segments behind it, else a tube heading towards the camera shows their shading
+    depth = depth + np.where(use_cap, 0.0, 1e3 * np.abs(traw - t))
     m = inside
-    return _splat(kx[m], ky[m], val[m].astype(np.float32), depth[m], ss, w, h)
+    return kx[m], ky[m], val[m].astype(np.float32), depth[m]
+
+
+def sphere_samples(K, C, radius_mm, w, h, ss, shade):
+    """The supersamples (kx, ky, value, depth) of a sphere (camera frame centre ``C``): exact ray hits;
+    ``shade(cosn)`` the value from |cos| of the incidence."""
+    C = np.asarray(C, float)
+    f = float(K[0, 0])
+    c = C[:2] / C[2] * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
+    rp = f * radius_mm / C[2] + 2.0
+    _, kx, ky = _grid_pairs((c - rp)[None], (c + rp)[None], ss, w, h)
+    if kx.size == 0:
+        return None
+    ray = np.stack([((kx + 0.5) / ss - 0.5 - K[0, 2]) / K[0, 0], ((ky + 0.5) / ss - 0.5 - K[1, 2]) / K[1, 1], np.ones(kx.size)], 1)
+    a = (ray * ray).sum(1)
+    b = ray @ C
+    disc = b * b - a * (C @ C - radius_mm ** 2)
+    hit = disc > 0
+    lam = (b[hit] - np.sqrt(disc[hit])) / a[hit]
+    nrm = G.unit(lam[:, None] * ray[hit] - C)
+    cosn = np.abs((nrm * G.unit(ray[hit])).sum(1))
+    return kx[hit], ky[hit], shade(cosn).astype(np.float32), lam
+
+
+def scene_objects(rig: Rig, Xc, s_mm, radius_mm, scene: Scene) -> dict:
+    """Camera-frame points of the extra objects that are not tied to the tube's own frame: the bubble's
+    centre (beside the tube as the real camera sees it) and the second tube's ends; reflect them for the mirror."""
+    out = {}
+    if scene.bubble_radius_mm > 0:
+        sb = s_mm[-1] - scene.bubble_s_mm
+        Xb = np.array([np.interp(sb, s_mm, Xc[:, k]) for k in range(3)])
+        side = G.unit(np.cross(G.unit(Xc[-1] - Xc[-2]), Xb))
+        out["bubble"] = (Xb + (radius_mm + 0.6 * scene.bubble_radius_mm) * side)[None]
+    if scene.distractor:
+        out["distractor"] = rig.to_cam(np.asarray(scene.distractor[:2], float))
+    return out
+
+
+def _extras_samples(K, Xc, s_mm, radius_mm, scene: Scene, w, h, ss, objs):
+    """Samples of the scene's extra objects around the (camera-frame) tube ``Xc``: a guide wire out of the
+    tip, a tip bulb, and the ``objs`` of :func:`scene_objects` (a bubble, a second dark tube) in this view's frame."""
+    out = []
+    t_end = G.unit(Xc[-1] - Xc[-2])
+    if scene.wire_mm > 0:
+        dl = np.linspace(-2 * radius_mm, scene.wire_mm, 40)
+        out.append(tube_samples(K, Xc[-1] + dl[:, None] * t_end, dl - dl[0], scene.wire_radius_mm, None,
+                                replace(scene, tip_cap_mm=0.0), w, h, ss, highlight=False))
+    if scene.bulb_radius_mm > 0:
+        C = Xc[-1] + (scene.bulb_overhang_mm - scene.bulb_radius_mm) * t_end
+        out.append(sphere_samples(K, C, scene.bulb_radius_mm, w, h, ss, lambda c: scene.tube_dn + scene.tube_shade_dn * c))
+    if "bubble" in objs:
+        out.append(sphere_samples(K, objs["bubble"][0], scene.bubble_radius_mm, w, h, ss, lambda c: 55.0 + 160.0 * c ** 4))
+    if "distractor" in objs:
+        P = np.linspace(objs["distractor"][0], objs["distractor"][1], 60)
+        sd = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+        out.append(tube_samples(K, P, sd, float(scene.distractor[2]), None, replace(scene, tip_cap_mm=0.0), w, h, ss,
+                                highlight=False))
+    return [o for o in out if o is not None]
+
+
+def scene_layer(K, Xc, s_mm, radius_mm, band_mm, scene: Scene, w, h, objs=None, ss=None):
+    """The tube and the scene's extra objects (:func:`_extras_samples`) in one z-buffered layer."""
+    ss = ss or scene.supersample
+    parts = [tube_samples(K, Xc, s_mm, radius_mm, band_mm, scene, w, h, ss)]
+    parts += _extras_samples(K, Xc, s_mm, radius_mm, scene, w, h, ss, objs or {})
+    parts = [p for p in parts if p is not None]
+    if not parts:
+        return None
+    return _splat(*(np.concatenate([p[k] for p in parts]) for k in range(4)), ss, w, h)
 
 
 def _bands(band_mm) -> np.ndarray:
@@ -505,8 +595,11 @@ def render_frame(rig: Rig, scene: Scene, ctx: RenderContext, X_cath, s_mm, radiu
     """One 8-bit catadioptric frame of the catheter whose centreline (catheter frame) is ``X_cath`` (S, 3)."""
     cam = rig.camera
     Xc = rig.to_cam(X_cath)
-    direct = tube_layer(cam.K, _app(ctx, Xc), s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
-    mirror = tube_layer(cam.K, _app(ctx, rig.mirror.reflect(Xc)), s_mm, radius_mm, band_mm, scene, cam.width, cam.height)
+    objs = scene_objects(rig, Xc, np.asarray(s_mm, float), radius_mm, scene)
+    direct = scene_layer(cam.K, _app(ctx, Xc), s_mm, radius_mm, band_mm, scene, cam.width, cam.height,
+                         {k: _app(ctx, v) for k, v in objs.items()})
+    mirror = scene_layer(cam.K, _app(ctx, rig.mirror.reflect(Xc)), s_mm, radius_mm, band_mm, scene, cam.width, cam.height,
+                         {k: _app(ctx, rig.mirror.reflect(v)) for k, v in objs.items()})
     return finish(rig, scene, ctx, compose(rig, scene, ctx, [direct], [mirror]), rng)
 
 

@@ -47,9 +47,21 @@ class CurveFit:
     end_residual_px: tuple[float, float]
     n_matches: int
     iterations: int
+    cov_p: np.ndarray | None = None  # (P, P) covariance of the unknowns [α, C_2, …, C_{M−1}] (:func:`_fit_covariance`)
+    base_dir: np.ndarray | None = None  # the clamp direction ẑ (C_1 = α ẑ)
+    n_points: tuple[int, int] = (0, 0)  # centreline points per view
+    inflation: tuple[float, float] = (1.0, 1.0)  # the residuals' correlation inflation per view (:func:`_correlation_inflation`)
 
     def sample(self, tau) -> np.ndarray:
         return _design(np.asarray(tau, float), self.knots, len(self.ctrl)) @ self.ctrl
+
+    def point_covariance(self, tau) -> np.ndarray:
+        """(n, 3, 3) covariance of the curve's points X(τ) from :attr:`cov_p` (C_0 = 0 is exact)."""
+        L = _lin_map(_design(np.asarray(tau, float), self.knots, len(self.ctrl)), self.base_dir)
+        return np.einsum("nip,pq,njq->nij", L, self.cov_p, L)
+
+
+TIP_ROWS = 0  # smoothing rows at the tip that are third differences (see fit_curve's smooth_rows)
 
 
 def _knots(M, k=3):
@@ -159,6 +171,16 @@ def tip_overhang_mm(radius_mm, cap_mm, cos_view):
     return float(np.hypot(radius_mm * cos_view, cap_mm * sin_view) - cap_mm * sin_view)
 
 
+END_LATERAL = 1.0  # weight of the end constraint across the projected tangent, relative to along it (fit_curve)
+
+
+def _projected_tangent(view, C) -> np.ndarray:
+    """Unit direction of the curve's tangent at its end ``C[-1]`` in the view's image."""
+    Xtip, ttip = C[-1], G.unit(C[-1] - C[-2])
+    a, b = view.project(Xtip[None])[0][0], view.project((Xtip + ttip)[None])[0][0]
+    return G.unit(b - a)
+
+
 def _end_target(view, C, end, radius_mm, f_px, cap_mm=0.0):
     """Where the tip's apex (the curve's end) should project, given the observed visible end:
     the visible end reaches :func:`tip_overhang_mm` beyond it along the projected tangent."""
@@ -171,6 +193,43 @@ def _end_target(view, C, end, radius_mm, f_px, cap_mm=0.0):
         r_px = f_px * radius_mm / abs(wt[0])
         return end - r_px * cosv * u2, float(wt[0])
     return end - f_px / abs(wt[0]) * tip_overhang_mm(radius_mm, cap_mm, cosv) * u2, float(wt[0])
+
+
+def _lin_map(Bmat, z):
+    """(n, 3, P): X(τ) = A p for p = [α, C_2, …, C_{M−1}] (C_0 = 0, C_1 = α ẑ)."""
+    M = Bmat.shape[1]
+    A = np.empty((Bmat.shape[0], 3, 1 + 3 * (M - 2)))
+    A[:, :, 0] = Bmat[:, 1:2] * z[None]
+    A[:, :, 1:] = np.einsum("nj,cd->ncjd", Bmat[:, 2:], np.eye(3)).reshape(Bmat.shape[0], 3, -1)
+    return A
+
+
+def _correlation_inflation(r) -> float:
+    """1 + 2 Σ ρ_k of residuals ``r`` ordered along the curve (ρ_k their lag-k autocorrelation, summed while
+    ρ_k > 0.05): how many times fewer independent errors there are than points (≥ 1)."""
+    r = np.asarray(r, float) - np.mean(r)
+    v = float(r @ r)
+    if len(r) < 4 or v <= 0:
+        return 1.0
+    tau = 1.0
+    for k in range(1, len(r) // 2):
+        rho = float(r[:-k] @ r[k:]) / v
+        if rho <= 0.05:
+            break
+        tau += 2 * rho
+    return tau
+
+
+def _fit_covariance(blocks, H) -> np.ndarray:
+    """Covariance of the regularised least-squares unknowns p = H⁻¹ Aᵀ b (H = AᵀA + λ²SᵀS): the sandwich
+    H⁻¹ (Σ_v s_v² τ_v A_vᵀA_v) H⁻¹ over the views v, s_v² the mean squared residual of view v and τ_v
+    its correlation inflation (:func:`_correlation_inflation`; neighbouring centreline points share
+    misfit). ``blocks``: [(A_v, r_v)] of each view's rows and their residuals, in curve order (its point rows,
+    then its end rows, weighted like the point rows' noise)."""
+    Hi = np.linalg.pinv(H)
+    meat = sum(float(np.mean(r ** 2)) * _correlation_inflation(r) * (A.T @ A) for A, r in blocks)
+    C = Hi @ meat @ Hi
+    return 0.5 * (C + C.T)
 
 
 def _least_squares(A, b) -> np.ndarray:
@@ -202,21 +261,21 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
     tau0 = ch / ch[-1]
     Bm = _design(tau0, knots, M)
     # unknowns: alpha, C_2..C_{M-1}
-    I3 = np.eye(3)
 
     def lin_map(Bmat):
-        """(n, 3, P): X(τ) = A p for p = [α, C_2, …, C_{M−1}] (C_0 = 0, C_1 = α ẑ)."""
-        A = np.empty((Bmat.shape[0], 3, 1 + 3 * (M - 2)))
-        A[:, :, 0] = Bmat[:, 1:2] * z[None]
-        A[:, :, 1:] = np.einsum("nj,cd->ncjd", Bmat[:, 2:], I3).reshape(Bmat.shape[0], 3, -1)
-        return A
+        return _lin_map(Bmat, z)
 
     def smooth_rows():
         rows = []
         for j in range(1, M - 1):
+            # second differences of the control polygon; at the last TIP_ROWS, third differences (the curvature
+            # continued into the tip, where only the end constraint holds the curve: a second difference there
+            # pulls it straight, a lateral tip bias of ≈ κ d²/2 over the unobserved last d mm, issue 28)
+            stencil = ((j - 1, 1.0), (j, -2.0), (j + 1, 1.0)) if j < M - 1 - TIP_ROWS else \
+                ((j - 2, -1.0), (j - 1, 3.0), (j, -3.0), (j + 1, 1.0))
             for c in range(3):
                 r = np.zeros(1 + 3 * (M - 2))
-                for jj, cf in ((j - 1, 1.0), (j, -2.0), (j + 1, 1.0)):
+                for jj, cf in stencil:
                     if jj == 1:
                         r[0] += cf * z[c]
                     elif jj >= 2:
@@ -237,7 +296,7 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
     C = ctrl_of(p)
     scale = None
     for it in range(iterations):
-        rows, rhs = [], []
+        rows, rhs, blocks = [], [], []
         for view, pts, nrm, end in zip(views, pts_views, nrm_views, ends):
             tau, _ = _nearest_tau(view, C, knots, pts)
             Bv = _design(tau, knots, M)
@@ -246,18 +305,22 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
             A = np.einsum("nc,ncp->np", g[:, :3], lin_map(Bv))
             rows.append(A)
             rhs.append(-g[:, 3])
+            blocks.append((A, -g[:, 3]))
             # end constraint with the end-disk correction
             e, _ = _end_target(view, C, end, radius_mm, f_px, cap_mm)
             B1 = _design(np.array([1.0]), knots, M)
-            for k in range(2):
-                gk = view.rows(C[-1:], e[None], np.eye(2)[k:k + 1])[0]
-                rows.append(end_weight * (gk[:3] @ lin_map(B1)[0])[None])
-                rhs.append(np.array([-end_weight * gk[3]]))
+            u2 = _projected_tangent(view, C)
+            for k, (m, wk) in enumerate(((u2, 1.0), (np.array([-u2[1], u2[0]]), END_LATERAL))):
+                gk = view.rows(C[-1:], e[None], m[None])[0]
+                rows.append(wk * end_weight * (gk[:3] @ lin_map(B1)[0])[None])
+                rhs.append(np.array([-wk * end_weight * gk[3]]))
+            blocks[-1] = (np.vstack([blocks[-1][0]] + rows[-2:]), np.concatenate([blocks[-1][1]] + rhs[-2:]))
         A = np.vstack(rows)
         b = np.concatenate(rhs)
         if scale is None:
             scale = np.sqrt(len(b))
-        p = _least_squares(np.vstack([A, smooth * scale * S]), np.concatenate([b, np.zeros(len(S))]))
+        Afull = np.vstack([A, smooth * scale * S])
+        p = _least_squares(Afull, np.concatenate([b, np.zeros(len(S))]))
         Cn = ctrl_of(p)
         delta = np.abs(Cn - C).max()
         C = Cn
@@ -275,7 +338,10 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
     tau = np.linspace(0, 1, 2001)
     Xd = _design(tau, knots, M) @ C
     L = float(np.linalg.norm(np.diff(Xd, axis=0), axis=1).sum())
-    return CurveFit(C, knots, L, tuple(rms), tuple(mx), tuple(endr), len(X_init), it + 1)
+    res_v = [Ab @ p - bb for Ab, bb in blocks]  # each view's point rows, then its two end rows
+    cov = _fit_covariance([(Ab, r) for (Ab, _), r in zip(blocks, res_v)], Afull.T @ Afull)
+    return CurveFit(C, knots, L, tuple(rms), tuple(mx), tuple(endr), len(X_init), it + 1, cov, z,
+                    tuple(len(q) for q in pts_views), tuple(_correlation_inflation(r[:-2]) for r in res_v))
 
 
 def _extended(fit: CurveFit, extend_mm: float, n: int = 2001, step_mm: float = 0.05, tau_cut: float = 1.0):
