@@ -1365,6 +1365,7 @@ class SegmentationConfig(Strict):
 
     step_px: PositiveFloat = Field(3.0, description="Spacing of the centreline profiles, px.")
     background_image: Path | None = Field(None, description="A catheter-free image of the scene (same rig, same light), subtracted from every frame first; null: none.")
+    tip_bend: bool = Field(False, description="Find each view's visible end on the bend continued past the last centre point, not on the chord (removes most of the tip's sideways bias on bent shapes; a blob against the tip can fake a bend, so off by default).")
 
 
 class FitConfig(Strict):

@@ -39,7 +39,7 @@ def test_matrix_rule(cond):
     """Every unflagged frame within 0.25 mm RMS and 0.5 mm at the tip; every flag's reason true."""
     sc = _score(cond)
     assert sc.violations() == []
-    if not cond.expected_flags:
+    if not cond.expected_flags and len(sc.frames) > 1:  # (a one-frame subset cannot tell a lost condition: full matrix)
         assert sc.unflagged, "whole condition lost"
 
 
@@ -247,3 +247,42 @@ def test_flat_wall_refraction_apparent_points_lie_on_the_traced_rays():
     assert np.allclose(A[:, 2], X[:, 2])
     same = R.FlatWall(wall.normal, 5500.0, 12.0, 1.0, 1.0)
     assert np.abs(same.apparent(X) - X).max() < 1e-6
+
+
+def _frame(extra, k=0, seed=3):
+    cfg = M.synth_config(M.Condition("c", tuple(extra)))
+    rig = build_rig(cfg)
+    scene = cfg.scene.to_vision()
+    ctx = R.prepare(rig, scene, seed)
+    _, X, s = M.shapes()[k]
+    img = R.render_frame(rig, scene, ctx, X, s, M.RADIUS_MM, M.BAND_MM, np.random.default_rng(seed))
+    return X, reconstruct_frame(img, rig, FrameParams(M.RADIUS_MM, M.L_MM))
+
+
+def test_guide_wire_stops_the_tube_and_is_reported():
+    """A 2 mm guide wire out of a straight tip (seen side-on): the tube ends at its own end, the wire is
+    reported (projected length within 40 % of 2 mm), the tip within target."""
+    X, res = _frame(["scene.wire_mm=2.0", "scene.wire_radius_mm=0.35"])
+    assert res.flag == "" and 1.2 < res.protrusion_mm < 2.8
+    assert np.linalg.norm(res.positions_mm[-1] - X[-1]) < M.TIP_TARGET_MM
+    _, clean = _frame([])
+    assert clean.protrusion_mm == 0.0
+
+
+def test_residual_limit_follows_the_noise():
+    """The measured noise tracks the rendered noise (image σ and each view's centreline σ_c, strong sensor noise
+    against a clean frame); the χ² limit is √((floor² + σ_c²) χ²_{N_eff}(1 − α) / N_eff): it grows with σ_c
+    and, at N_eff = 150, α = 10⁻³, sits 1.18 × above √(floor² + σ_c²)."""
+    from types import SimpleNamespace
+
+    from mricath_cli.vision.frame import residual_limit_px
+
+    _, clean = _frame([])
+    _, noisy = _frame(list(M.STRONG_NOISE))
+    assert min(noisy.sigma_c_px) > 2 * max(clean.sigma_c_px)
+    assert noisy.noise_dn > 3 * clean.noise_dn
+    fit = SimpleNamespace(n_points=(150, 150), inflation=(1.0, 1.0))
+    p = FrameParams(M.RADIUS_MM, M.L_MM)
+    lim = [residual_limit_px(fit, 0, sc, p) for sc in (0.1, 1.0, 2.0)]
+    assert lim[0] < lim[1] < lim[2]
+    assert lim[1] / np.hypot(p.residual_floor_px, 1.0) == pytest.approx(1.18, abs=0.02)

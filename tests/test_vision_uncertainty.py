@@ -102,3 +102,15 @@ def test_frame_covariance_is_psd_and_nonzero():
         C = res.position_cov_mm2
         assert C.shape == (101, 3, 3) and np.allclose(C, np.swapaxes(C, 1, 2)) and np.linalg.eigvalsh(C).min() > -1e-12
         assert np.all(np.einsum("nii->n", C)[1:] > 0) and np.all(C[0] == 0)
+
+
+def test_tip_bias_field_removed_with_the_bend():
+    """Issue 28's systematic error: on a strongly bent shape (exact rig, true intrinsics) the reconstructed tip
+    is ~0.25 mm off sideways on every seed (the visible end, found on a straight chord past the last centre
+    point, lies beside the axis). Found on the bend continued past it (``tip_bend``), the bias is below
+    0.06 mm, less than a quarter of the chord's in the same run."""
+    shape = [M.shapes()[3]]
+    new = M.bias_field(M.Condition("bend", frame={"tip_bend": True}), shape, [0])["arc -115°"]
+    old = M.bias_field(M.CONDITIONS[0], shape, [0])["arc -115°"]
+    tip_new, tip_old = np.linalg.norm(new["bias_mm"][-1]), np.linalg.norm(old["bias_mm"][-1])
+    assert tip_new < 0.06 and tip_new < 0.25 * tip_old

@@ -491,7 +491,7 @@ def run_reconstruct(cfg: ReconstructConfig, source: str = "config", progress=Non
     params = FrameParams(radius, catheter.length_mm, sg.step_px, ft.n_ctrl, ft.smooth, ft.min_sin, ft.iterations, ft.n_samples, ck.max_rms_px,
                          ck.max_end_px, ck.length_tol_mm, ck.min_matches, ck.border_px, ft.cap_mm(radius),
                          ck.max_tip_disagreement_mm, ck.min_tip_gain, ck.residual_floor_px, ck.residual_alpha, ck.min_coverage,
-                         ck.max_end_width_ratio)
+                         ck.max_end_width_ratio, sg.tip_bend)
     background = read_image(sg.background_image, size) if sg.background_image is not None else None
     T, S = len(frames), ft.n_samples
     pos = np.full((T, S, 3), np.nan)
@@ -583,6 +583,10 @@ def summary_lines(res: ReconResult, out_p: Path, rig_p: Path | None) -> list[str
     if v.any():
         lines.append(f"centreline residual RMS (median over frames): direct {np.nanmedian(rms[v, 0]):.3f} px, "
                      f"mirror {np.nanmedian(rms[v, 1]):.3f} px")
+    pr = sh.extras["reconstruct/protrusion_mm"][0]
+    if np.any(pr[v] > 0):
+        lines.append(f"a thinner object (guide wire) past the tube's end in {int((pr[v] > 0).sum())} frame(s), up to "
+                     f"{np.max(pr[v]):.2f} mm projected: the tip is taken at the tube's end")
     if res.reference is not None:
         r = res.reference
         lines.append(f"registration check (frame {r['frame']}, zero currents): residual {r['rms_px'][0]:.2f} / {r['rms_px'][1]:.2f} px, "

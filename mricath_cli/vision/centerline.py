@@ -150,28 +150,36 @@ def _edge_pair(d, ts, r_px):
     bright→dark step entering the tube (a local minimum at t < 0) and the dark→bright step leaving it
     (a local maximum at t > 0). First the strongest step on each side (the single-edge rule, which the
     sub-pixel refinement accepts within 2r ± 25 %); where their distance is not the width, of all pairs
-    of such steps 2r ± 25 % apart the strongest (min of the two step heights, × a Gaussian weight of the
-    width's deviation, σ = 20 % of 2r). (The tracker, ``_track_kernel.band_edges``, takes the best pair
+    of such steps 2r ± 25 % apart (of the 4 strongest on each side) the strongest (min of the two step
+    heights, × a Gaussian weight of the width's deviation, σ = 20 % of 2r). (The tracker, ``_track_kernel.band_edges``, takes the best pair
     first: following the tube past a highlight matters more there than a clutter edge beside it.) A highlight stripe inside the tube adds steps of its own,
     stronger than the walls on a glossy tube; the width prior keeps the walls (both edges, the real
     intensity profile: dark walls, a bright stripe anywhere between them). The narrower window of the
     fallback keeps a clutter edge beside the tube from pairing with a wall."""
     lo = np.argmin(np.where(ts[None] < 0, d, np.inf), axis=1)
     hi = np.argmax(np.where(ts[None] > 0, d, -np.inf), axis=1)
-    dl, dr = np.pad(d, ((0, 0), (1, 1)), mode="edge")[:, :-2], np.pad(d, ((0, 0), (1, 1)), mode="edge")[:, 2:]
-    cand_l = (ts[None] < 0) & (d <= dl) & (d <= dr) & (d < 0)
-    cand_r = (ts[None] > 0) & (d >= dl) & (d >= dr) & (d > 0)
-    dw = (ts[None, :] - ts[:, None]) - 2 * r_px  # [i, j]: t_j − t_i − 2r
-    width_ok = np.abs(dw) < 0.25 * 2 * r_px
-    strength = np.minimum(-d[:, :, None], d[:, None, :]) * np.exp(-(dw / (0.2 * 2 * r_px)) ** 2)[None]  # (N, i, j)
-    ok = cand_l[:, :, None] & cand_r[:, None, :] & width_ok[None]
-    score = np.where(ok, strength, -np.inf).reshape(len(d), -1)
+    rows = np.flatnonzero(~(np.abs((ts[hi] - ts[lo]) - 2 * r_px) < 0.25 * 2 * r_px))  # the single-edge pair lacks the width
+    if rows.size == 0:
+        return lo, hi
+    dd = d[rows]
+    dl, dr = np.pad(dd, ((0, 0), (1, 1)), mode="edge")[:, :-2], np.pad(dd, ((0, 0), (1, 1)), mode="edge")[:, 2:]
+    cand_l = (ts[None] < 0) & (dd <= dl) & (dd <= dr) & (dd < 0)
+    cand_r = (ts[None] > 0) & (dd >= dl) & (dd >= dr) & (dd > 0)
+    K = 4  # the strongest candidates on each side
+    il = np.argsort(np.where(cand_l, dd, np.inf), axis=1)[:, :K]
+    ir = np.argsort(np.where(cand_r, -dd, np.inf), axis=1)[:, :K]
+    r_ = np.arange(len(rows))[:, None]
+    ok_l, ok_r = cand_l[r_, il], cand_r[r_, ir]
+    dw = (ts[ir][:, None, :] - ts[il][:, :, None]) - 2 * r_px  # (R, K, K)
+    strength = np.minimum(-dd[r_, il][:, :, None], dd[r_, ir][:, None, :]) * np.exp(-(dw / (0.2 * 2 * r_px)) ** 2)
+    ok = ok_l[:, :, None] & ok_r[:, None, :] & (np.abs(dw) < 0.25 * 2 * r_px)
+    score = np.where(ok, strength, -np.inf).reshape(len(rows), -1)
     best = np.argmax(score, axis=1)
-    has = np.isfinite(score[np.arange(len(d)), best])
-    glob_ok = np.abs((ts[hi] - ts[lo]) - 2 * r_px) < 0.25 * 2 * r_px  # the single-edge rule's pair has the width: kept
-    use = has & ~glob_ok
-    n = d.shape[1]
-    return np.where(use, best // n, lo), np.where(use, best % n, hi)
+    has = np.isfinite(score[np.arange(len(rows)), best])
+    lo, hi = lo.copy(), hi.copy()
+    lo[rows[has]] = il[np.flatnonzero(has), best[has] // K]
+    hi[rows[has]] = ir[np.flatnonzero(has), best[has] % K]
+    return lo, hi
 
 
 def _edges(img_f, pts, normals, r_px, step=0.5):
@@ -207,8 +215,9 @@ def _end_crossing(ts, prof, r_px, background_dn) -> float:
     return float(ts[i - 1] + w * (ts[i] - ts[i - 1]))
 
 
-def extract(img: np.ndarray, seed_px, dir0, r_px: float, step_px: float = 3.0) -> Centerline2D:
-    """Ordered sub-pixel centreline of the tube tracked from ``seed_px`` along ``dir0`` (module doc, steps 3–5)."""
+def extract(img: np.ndarray, seed_px, dir0, r_px: float, step_px: float = 3.0, bend: bool = False) -> Centerline2D:
+    """Ordered sub-pixel centreline of the tube tracked from ``seed_px`` along ``dir0`` (module doc, steps 3–5);
+    ``bend``: find the end on the bend continued past the last centre (:func:`_end_path`), not on the chord."""
     img_f = img.astype(np.float32)
     coarse = track(img_f, seed_px, dir0, r_px, step_px)
     if len(coarse) < 4:
@@ -232,13 +241,14 @@ def extract(img: np.ndarray, seed_px, dir0, r_px: float, step_px: float = 3.0) -
     last = idx[-1]
     k0 = max(idx[0], last - int(np.ceil(3 * r_px / step_px)))
     tdir = pts[last] - pts[k0]
-    tdir /= max(np.linalg.norm(tdir), 1e-12)
+    chord = float(np.linalg.norm(tdir))
+    tdir /= max(chord, 1e-12)
     # end point: profile along the tangent from the last good centre point
     from scipy.ndimage import gaussian_filter1d
 
-    ts, prof = _profiles(img_f, pts[last:last + 1], tdir[None], 4 * r_px + 40, 0.5)
-    sel = ts >= 0
-    ts, prof = ts[sel], prof[:, sel]
+    path = _end_path(pts[idx], pts[last], tdir, chord, r_px, bend)
+    ts = np.arange(0.0, 4 * r_px + 40 + 1e-9, 0.5)
+    prof = _path_profile(img_f, path, ts)[None]
     nrm, _ = _normals(pts)
     tail = idx[-6:]
     side = _profiles(img_f, pts[tail], nrm[tail], 1.7 * r_px, 1.7 * r_px)[1][:, [0, -1]]  # beside the tube
@@ -252,8 +262,42 @@ def extract(img: np.ndarray, seed_px, dir0, r_px: float, step_px: float = 3.0) -
     body = float(np.median(width[idx]))
     near = widths[0][(widths[1] > t_end - 1.5 * r_px) & (widths[1] < t_end - 0.3 * r_px)]
     ratio = float(near.max() / max(body, 1e-9)) if near.size else 1.0
-    end = pts[last] + t_end * tdir
-    return Centerline2D(pts[idx], nrm[idx], width[idx], end, tdir, coarse, protrusion, ratio)
+    end = path(np.array([t_end]))[0]
+    t_dir = path(np.array([t_end + 0.5]))[0] - end
+    return Centerline2D(pts[idx], nrm[idx], width[idx], end, t_dir / max(np.linalg.norm(t_dir), 1e-12), coarse, protrusion, ratio)
+
+
+def _end_path(good_pts, p_last, tdir, chord, r_px, bend: bool = True):
+    """The tube's axis continued past the last good centre ``p_last``: the circle (as a parabola) through it
+    and the chord's start, b(a) = c·a(a + chord) across the chord direction ``tdir``, c fitted to the centre
+    points of the last 4 r and kept where it is significant (|c| > 3σ; else the chord itself). The profile
+    that finds the end then follows the bend: on the straight chord the end lies about κd²/2 + κ·chord·d/2
+    beside the axis (d its distance past ``p_last``), which biased the tip sideways (issue 28).
+    Returns t ↦ points (n, 2); ``bend`` False: the chord (c = 0). (Not the default: in heavy clutter near
+    the tip, points pulled by a blob fake a bend — a straight tube read a 2.5 px sagitta over 4 r.)"""
+    nrm = np.array([-tdir[1], tdir[0]])
+    q = good_pts - p_last
+    a, b = q @ tdir, q @ nrm
+    m = a > -4 * r_px
+    c = 0.0
+    if bend and m.sum() >= 5:
+        g = a[m] * (a[m] + chord)
+        gg = float(g @ g)
+        if gg > 0:
+            c = float(g @ b[m]) / gg
+            res = b[m] - c * g
+            sd = np.sqrt(float(res @ res) / max(m.sum() - 1, 1) / gg)
+            if abs(c) <= 3 * sd:
+                c = 0.0
+    return lambda t: p_last + np.asarray(t, float)[:, None] * tdir + (c * t * (t + chord))[:, None] * nrm
+
+
+def _path_profile(img_f, path, ts):
+    """Intensities along ``path`` at the parameters ``ts`` (bilinear)."""
+    import cv2
+
+    P = path(ts).astype(np.float32)
+    return cv2.remap(img_f, P[None, :, 0], P[None, :, 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[0]
 
 
 def _width_profile(img_f, p0, tdir, r_px, t_end, level, frac: float = 0.4):

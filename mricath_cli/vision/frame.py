@@ -43,6 +43,7 @@ class FrameParams:
     residual_alpha: float = 1e-3  # false-flag probability per view of the χ² residual test
     min_coverage: float = 0.8  # fraction of the curve's length with image support, per view
     max_end_width_ratio: float = 1.12  # the band near the tip at most this × the tube's width (else: a bulb)
+    tip_bend: bool = False  # find each view's end on the bend continued past the last centre (centerline._end_path)
 
 
 @dataclass
@@ -128,7 +129,7 @@ def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams, background: np.
     cls = []
     for v in range(2):
         try:
-            cls.append(CL.extract(img, seeds[v], dirs[v], r_px[v], p.step_px))
+            cls.append(CL.extract(img, seeds[v], dirs[v], r_px[v], p.step_px, p.tip_bend))
         except CL.CenterlineError as e:
             return fail(f"{names[v]} view: {e}")
     gap = _min_distance(np.vstack([cls[0].coarse, cls[0].points]), np.vstack([cls[1].coarse, cls[1].points]))
@@ -215,7 +216,7 @@ def _frame_flag(res: FrameResult, fit, cls, tip_flag: str, length: float, p: Fra
 def image_noise_dn(img) -> float:
     """The image's noise σ, DN: 1.4826 × MAD of the horizontal neighbouring-pixel differences / √2 (a
     high-pass image; robust to the edges, which are few: the scene is smooth at one pixel after the optics)."""
-    d = np.diff(np.asarray(img, np.float32)[::4], axis=1).ravel()
+    d = np.diff(np.asarray(img)[::16].astype(np.float32), axis=1).ravel()  # every 16th row: ample samples
     return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0))
 
 
@@ -242,11 +243,11 @@ def residual_limit_px(fit, v: int, sigma_c: float, p: FrameParams) -> float:
 
 
 def coverage(fit, view, pts, r_px: float, step_px: float) -> float:
-    """Fraction of the fitted curve's length (catheter frame) whose projection has a centreline point of
-    the view within r/2 + the step: the length with image support."""
+    """Fraction of the fitted curve's length (catheter frame, 200 samples) whose projection has a centreline
+    point of the view within r/2 + the step: the length with image support."""
     from scipy.spatial import cKDTree
 
-    tau = np.linspace(0, 1, 400)
+    tau = np.linspace(0, 1, 200)
     X = fit.sample(tau)
     ds = np.linalg.norm(np.diff(X, axis=0), axis=1)
     uv = view.project(0.5 * (X[1:] + X[:-1]))[0]
@@ -279,7 +280,7 @@ def position_covariance(fit: ST.CurveFit, tip: ST.TipEstimate, length: float, T,
     continuation past its end), plus the length's 1σ (:func:`length_sigma_mm`) along the tangent,
     scaled by the point's fraction of the length (points sit at equal fractions of it)."""
     n = len(T)
-    tau = np.linspace(0, 1, 2001)
+    tau = np.linspace(0, 1, 401)
     X = fit.sample(tau)
     s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))])
     sq = np.linspace(0, length, n)

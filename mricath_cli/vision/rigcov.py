@@ -91,5 +91,5 @@ def position_cov(rig: Rig, rc: RigCovariance, X_cath, h_mm: float = 1e-3) -> np.
         h = max(1e-3 * sd[j], 1e-9)
         do = (observed(rc.perturbed(rig, j, h), X) - observed(rc.perturbed(rig, j, -h), X)) / (2 * h)
         D[:, :, j] = -np.einsum("nij,nj->ni", pinv, do)
-    C = np.einsum("nip,pq,njq->nij", D, rc.cov, D)
+    C = (D @ rc.cov) @ np.swapaxes(D, 1, 2)
     return 0.5 * (C + np.swapaxes(C, 1, 2))

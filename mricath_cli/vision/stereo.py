@@ -58,10 +58,7 @@ class CurveFit:
     def point_covariance(self, tau) -> np.ndarray:
         """(n, 3, 3) covariance of the curve's points X(τ) from :attr:`cov_p` (C_0 = 0 is exact)."""
         L = _lin_map(_design(np.asarray(tau, float), self.knots, len(self.ctrl)), self.base_dir)
-        return np.einsum("nip,pq,njq->nij", L, self.cov_p, L)
-
-
-TIP_ROWS = 0  # smoothing rows at the tip that are third differences (see fit_curve's smooth_rows)
+        return (L @ self.cov_p) @ np.swapaxes(L, 1, 2)
 
 
 def _knots(M, k=3):
@@ -171,16 +168,6 @@ def tip_overhang_mm(radius_mm, cap_mm, cos_view):
     return float(np.hypot(radius_mm * cos_view, cap_mm * sin_view) - cap_mm * sin_view)
 
 
-END_LATERAL = 1.0  # weight of the end constraint across the projected tangent, relative to along it (fit_curve)
-
-
-def _projected_tangent(view, C) -> np.ndarray:
-    """Unit direction of the curve's tangent at its end ``C[-1]`` in the view's image."""
-    Xtip, ttip = C[-1], G.unit(C[-1] - C[-2])
-    a, b = view.project(Xtip[None])[0][0], view.project((Xtip + ttip)[None])[0][0]
-    return G.unit(b - a)
-
-
 def _end_target(view, C, end, radius_mm, f_px, cap_mm=0.0):
     """Where the tip's apex (the curve's end) should project, given the observed visible end:
     the visible end reaches :func:`tip_overhang_mm` beyond it along the projected tangent."""
@@ -268,14 +255,9 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
     def smooth_rows():
         rows = []
         for j in range(1, M - 1):
-            # second differences of the control polygon; at the last TIP_ROWS, third differences (the curvature
-            # continued into the tip, where only the end constraint holds the curve: a second difference there
-            # pulls it straight, a lateral tip bias of ≈ κ d²/2 over the unobserved last d mm, issue 28)
-            stencil = ((j - 1, 1.0), (j, -2.0), (j + 1, 1.0)) if j < M - 1 - TIP_ROWS else \
-                ((j - 2, -1.0), (j - 1, 3.0), (j, -3.0), (j + 1, 1.0))
             for c in range(3):
                 r = np.zeros(1 + 3 * (M - 2))
-                for jj, cf in stencil:
+                for jj, cf in ((j - 1, 1.0), (j, -2.0), (j + 1, 1.0)):
                     if jj == 1:
                         r[0] += cf * z[c]
                     elif jj >= 2:
@@ -309,11 +291,10 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
             # end constraint with the end-disk correction
             e, _ = _end_target(view, C, end, radius_mm, f_px, cap_mm)
             B1 = _design(np.array([1.0]), knots, M)
-            u2 = _projected_tangent(view, C)
-            for k, (m, wk) in enumerate(((u2, 1.0), (np.array([-u2[1], u2[0]]), END_LATERAL))):
-                gk = view.rows(C[-1:], e[None], m[None])[0]
-                rows.append(wk * end_weight * (gk[:3] @ lin_map(B1)[0])[None])
-                rhs.append(np.array([-wk * end_weight * gk[3]]))
+            for k in range(2):
+                gk = view.rows(C[-1:], e[None], np.eye(2)[k:k + 1])[0]
+                rows.append(end_weight * (gk[:3] @ lin_map(B1)[0])[None])
+                rhs.append(np.array([-end_weight * gk[3]]))
             blocks[-1] = (np.vstack([blocks[-1][0]] + rows[-2:]), np.concatenate([blocks[-1][1]] + rhs[-2:]))
         A = np.vstack(rows)
         b = np.concatenate(rhs)
