@@ -277,7 +277,7 @@ def length_sigma_mm(tip: ST.TipEstimate, rms_px, p: FrameParams, views, X_tip, f
 def position_covariance(fit: ST.CurveFit, tip: ST.TipEstimate, length: float, T, p: FrameParams, views, f_px) -> np.ndarray:
     """(n, 3, 3) covariance of the n resampled points: the curve fit's (:meth:`~.stereo.CurveFit.point_covariance`,
     from the reprojection residuals) at each point's place on the curve (the tip's for the straight
-    continuation past its end), plus the length's 1σ (:func:`length_sigma_mm`) along the tangent,
+    continuation past its end) across the tangent, plus along it the length's 1σ (:func:`length_sigma_mm`)
     scaled by the point's fraction of the length (points sit at equal fractions of it)."""
     n = len(T)
     tau = np.linspace(0, 1, 401)
@@ -286,6 +286,10 @@ def position_covariance(fit: ST.CurveFit, tip: ST.TipEstimate, length: float, T,
     sq = np.linspace(0, length, n)
     tq = np.interp(np.minimum(sq, s[-1]), s, tau)
     C = fit.point_covariance(tq)
+    # a point at fixed τ may slide along the curve without changing a residual (only the smoothing holds it):
+    # the resampled points sit at arc-length fractions instead, so the along-tangent part is the length's
+    Pn = np.eye(3)[None] - np.einsum("ni,nj->nij", T, T)
+    C = Pn @ C @ Pn
     sL = length_sigma_mm(tip, fit.rms_px, p, views, X[-1], f_px)
     frac = sq / max(length, 1e-12)
     C = C + (sL * frac)[:, None, None] ** 2 * np.einsum("ni,nj->nij", T, T)
