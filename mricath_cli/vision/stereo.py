@@ -47,9 +47,18 @@ class CurveFit:
     end_residual_px: tuple[float, float]
     n_matches: int
     iterations: int
+    cov_p: np.ndarray | None = None  # (P, P) covariance of the unknowns [α, C_2, …, C_{M−1}] (:func:`_fit_covariance`)
+    base_dir: np.ndarray | None = None  # the clamp direction ẑ (C_1 = α ẑ)
+    n_points: tuple[int, int] = (0, 0)  # centreline points per view
+    inflation: tuple[float, float] = (1.0, 1.0)  # the residuals' correlation inflation per view (:func:`_correlation_inflation`)
 
     def sample(self, tau) -> np.ndarray:
         return _design(np.asarray(tau, float), self.knots, len(self.ctrl)) @ self.ctrl
+
+    def point_covariance(self, tau) -> np.ndarray:
+        """(n, 3, 3) covariance of the curve's points X(τ) from :attr:`cov_p` (C_0 = 0 is exact)."""
+        L = _lin_map(_design(np.asarray(tau, float), self.knots, len(self.ctrl)), self.base_dir)
+        return (L @ self.cov_p) @ np.swapaxes(L, 1, 2)
 
 
 def _knots(M, k=3):
@@ -173,6 +182,43 @@ def _end_target(view, C, end, radius_mm, f_px, cap_mm=0.0):
     return end - f_px / abs(wt[0]) * tip_overhang_mm(radius_mm, cap_mm, cosv) * u2, float(wt[0])
 
 
+def _lin_map(Bmat, z):
+    """(n, 3, P): X(τ) = A p for p = [α, C_2, …, C_{M−1}] (C_0 = 0, C_1 = α ẑ)."""
+    M = Bmat.shape[1]
+    A = np.empty((Bmat.shape[0], 3, 1 + 3 * (M - 2)))
+    A[:, :, 0] = Bmat[:, 1:2] * z[None]
+    A[:, :, 1:] = np.einsum("nj,cd->ncjd", Bmat[:, 2:], np.eye(3)).reshape(Bmat.shape[0], 3, -1)
+    return A
+
+
+def _correlation_inflation(r) -> float:
+    """1 + 2 Σ ρ_k of residuals ``r`` ordered along the curve (ρ_k their lag-k autocorrelation, summed while
+    ρ_k > 0.05): how many times fewer independent errors there are than points (≥ 1)."""
+    r = np.asarray(r, float) - np.mean(r)
+    v = float(r @ r)
+    if len(r) < 4 or v <= 0:
+        return 1.0
+    tau = 1.0
+    for k in range(1, len(r) // 2):
+        rho = float(r[:-k] @ r[k:]) / v
+        if rho <= 0.05:
+            break
+        tau += 2 * rho
+    return tau
+
+
+def _fit_covariance(blocks, H) -> np.ndarray:
+    """Covariance of the regularised least-squares unknowns p = H⁻¹ Aᵀ b (H = AᵀA + λ²SᵀS): the sandwich
+    H⁻¹ (Σ_v s_v² τ_v A_vᵀA_v) H⁻¹ over the views v, s_v² the mean squared residual of view v and τ_v
+    its correlation inflation (:func:`_correlation_inflation`; neighbouring centreline points share
+    misfit). ``blocks``: [(A_v, r_v)] of each view's rows and their residuals, in curve order (its point rows,
+    then its end rows, weighted like the point rows' noise)."""
+    Hi = np.linalg.pinv(H)
+    meat = sum(float(np.mean(r ** 2)) * _correlation_inflation(r) * (A.T @ A) for A, r in blocks)
+    C = Hi @ meat @ Hi
+    return 0.5 * (C + C.T)
+
+
 def _least_squares(A, b) -> np.ndarray:
     """min ‖A p − b‖₂ by the normal equations (5× faster than an SVD for these tall, smoothed
     systems, whose condition number is ~10²), falling back to the SVD solution when AᵀA is
@@ -202,14 +248,9 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
     tau0 = ch / ch[-1]
     Bm = _design(tau0, knots, M)
     # unknowns: alpha, C_2..C_{M-1}
-    I3 = np.eye(3)
 
     def lin_map(Bmat):
-        """(n, 3, P): X(τ) = A p for p = [α, C_2, …, C_{M−1}] (C_0 = 0, C_1 = α ẑ)."""
-        A = np.empty((Bmat.shape[0], 3, 1 + 3 * (M - 2)))
-        A[:, :, 0] = Bmat[:, 1:2] * z[None]
-        A[:, :, 1:] = np.einsum("nj,cd->ncjd", Bmat[:, 2:], I3).reshape(Bmat.shape[0], 3, -1)
-        return A
+        return _lin_map(Bmat, z)
 
     def smooth_rows():
         rows = []
@@ -237,7 +278,7 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
     C = ctrl_of(p)
     scale = None
     for it in range(iterations):
-        rows, rhs = [], []
+        rows, rhs, blocks = [], [], []
         for view, pts, nrm, end in zip(views, pts_views, nrm_views, ends):
             tau, _ = _nearest_tau(view, C, knots, pts)
             Bv = _design(tau, knots, M)
@@ -246,6 +287,7 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
             A = np.einsum("nc,ncp->np", g[:, :3], lin_map(Bv))
             rows.append(A)
             rhs.append(-g[:, 3])
+            blocks.append((A, -g[:, 3]))
             # end constraint with the end-disk correction
             e, _ = _end_target(view, C, end, radius_mm, f_px, cap_mm)
             B1 = _design(np.array([1.0]), knots, M)
@@ -253,11 +295,13 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
                 gk = view.rows(C[-1:], e[None], np.eye(2)[k:k + 1])[0]
                 rows.append(end_weight * (gk[:3] @ lin_map(B1)[0])[None])
                 rhs.append(np.array([-end_weight * gk[3]]))
+            blocks[-1] = (np.vstack([blocks[-1][0]] + rows[-2:]), np.concatenate([blocks[-1][1]] + rhs[-2:]))
         A = np.vstack(rows)
         b = np.concatenate(rhs)
         if scale is None:
             scale = np.sqrt(len(b))
-        p = _least_squares(np.vstack([A, smooth * scale * S]), np.concatenate([b, np.zeros(len(S))]))
+        Afull = np.vstack([A, smooth * scale * S])
+        p = _least_squares(Afull, np.concatenate([b, np.zeros(len(S))]))
         Cn = ctrl_of(p)
         delta = np.abs(Cn - C).max()
         C = Cn
@@ -275,7 +319,10 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
     tau = np.linspace(0, 1, 2001)
     Xd = _design(tau, knots, M) @ C
     L = float(np.linalg.norm(np.diff(Xd, axis=0), axis=1).sum())
-    return CurveFit(C, knots, L, tuple(rms), tuple(mx), tuple(endr), len(X_init), it + 1)
+    res_v = [Ab @ p - bb for Ab, bb in blocks]  # each view's point rows, then its two end rows
+    cov = _fit_covariance([(Ab, r) for (Ab, _), r in zip(blocks, res_v)], Afull.T @ Afull)
+    return CurveFit(C, knots, L, tuple(rms), tuple(mx), tuple(endr), len(X_init), it + 1, cov, z,
+                    tuple(len(q) for q in pts_views), tuple(_correlation_inflation(r[:-2]) for r in res_v))
 
 
 def _extended(fit: CurveFit, extend_mm: float, n: int = 2001, step_mm: float = 0.05, tau_cut: float = 1.0):
