@@ -1718,8 +1718,10 @@ def read_compare_differences(path) -> list[dict]:
             return []
         names = ["model_a", "model_b", "mean_tip_error_mm", "ci_mm", "p_value", "significant", "n_frames"]
         d = {n: art.read(f"differences/{n}") for n in names}
-    return [{n: (d[n][i].tolist() if n == "ci_mm" else d[n][i].item() if hasattr(d[n][i], "item") else d[n][i])
-             for n in names} for i in range(len(d["model_a"]))]
+        margin = float(art.attr("margin_mm", 0.0))
+        margin = margin if np.isfinite(margin) and margin >= 0 else 0.0
+    return [{**{n: (d[n][i].tolist() if n == "ci_mm" else d[n][i].item() if hasattr(d[n][i], "item") else d[n][i])
+                for n in names}, "margin_mm": margin} for i in range(len(d["model_a"]))]
 
 
 # --- synth / reconstruct (issue 4): kinds "rig" and "truth" ---------------------------------

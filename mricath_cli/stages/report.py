@@ -379,9 +379,12 @@ def _significance(r: Report, path: Path, rows: list[dict]) -> None:
     diffs = {frozenset((d["model_a"], d["model_b"])): d for d in read_compare_differences(path)}
     if not diffs:
         return
-    r.p("Intervals are 95 % percentile bootstraps over the frames (the unit of the experiment). Is each model really "
-        "better than the next one in the ranking? The paired difference of tip errors over the common frames, its "
-        "bootstrap interval and a sign-flip permutation test (exact for ≤ 16 frames):")
+    margin = max(float(d.get("margin_mm", 0.0)) for d in diffs.values())
+    r.p("Intervals are bootstraps over the frames (the unit of the experiment), with their coverage as measured in "
+        "docs/identify.md. Is each model really better than the next one in the ranking? The paired difference of tip "
+        "errors over the common frames, its bootstrap interval and a sign-flip permutation test (exact for ≤ 16 "
+        f"frames); a ranking is significant only when p < 0.05 and the interval clears ±{margin:.3g} mm, the "
+        "measurement's practical margin:")
     ranked = sorted(rows, key=lambda x: x["mean_tip_error_mm"])
     out = []
     for a, b in zip(ranked, ranked[1:]):
