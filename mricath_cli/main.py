@@ -132,8 +132,34 @@ def _main(version: Optional[bool] = typer.Option(None, "--version", help="Print 
         signal.signal(signal.SIGTERM, _terminate)
 
 
-def main() -> None:  # pragma: no cover
-    app()
+def main(argv: list[str] | None = None) -> None:
+    """The ``mricath`` command. With ``--json``, a usage error (unknown option, missing argument, bad value) also
+    prints one JSON error document on stdout, ``{"stage", "error", "exit_code": 2}``, like every stage's own errors."""
+    import json
+    import sys
+
+    try:  # typer ≥ 0.16 vendors click
+        from typer._click import exceptions as click_exc
+    except ImportError:  # pragma: no cover
+        from click import exceptions as click_exc
+
+    args = sys.argv[1:] if argv is None else list(argv)
+    if "--json" not in args:
+        app(args=args, prog_name="mricath")
+        return
+    try:
+        code = app(args=args, prog_name="mricath", standalone_mode=False)
+    except click_exc.UsageError as e:
+        from .cli._common import json_safe
+
+        e.show()
+        stage = next((a for a in args if not a.startswith("-")), "")
+        print(json.dumps({"stage": json_safe(stage), "error": json_safe(e.format_message()), "exit_code": e.exit_code},
+                         ensure_ascii=False))
+        sys.exit(e.exit_code)
+    except click_exc.Abort:
+        sys.exit(130)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -421,3 +421,16 @@ def test_extremes_directions_of_vision_and_paths(model, config, override):
     """Every direction that is normalized downstream (mirror normal, camera up, board axes, a path's plane normal)
     must have a norm that normalizes reliably."""
     refused(model, CONFIGS / config, [override], override.split("=")[0])
+
+
+@pytest.mark.parametrize("args", [("simulate", "--json", "--bogus"), ("simulate", "--json"),
+                                  ("compare", "--json", "--strict", "--figure-format", "gif", "x.yaml")])
+def test_usage_errors_with_json_print_one_json_error_document(args, tmp_path):
+    """Issue 22: on exit 2 `--json` printed nothing for click's own usage errors (unknown option, missing argument)."""
+    import json as _json
+
+    r = run_cli(*args, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    doc = _json.loads(r.stdout)
+    assert doc["exit_code"] == 2 and doc["stage"] == args[0] and doc["error"]
+    assert "Traceback" not in r.stderr
