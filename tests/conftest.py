@@ -32,6 +32,21 @@ def run_cli(*args, cwd=None, env=None):
                           cwd=cwd, env=e, timeout=600)
 
 
+def simulated_measurement(d, *, n=12, layout="centered", n_samples=21, out="meas.h5", extra=()):
+    """A measured shape set for stage tests: the demo currents through an nR PRB, simulated into ``d / out``
+    (``catheter.yaml``, ``currents_demo.csv`` and ``extra`` config files copied into ``d``)."""
+    import shutil
+
+    for f in ("catheter.yaml", "currents_demo.csv", *extra):
+        shutil.copy(CONFIGS / f, Path(d) / f)
+    lay = f", layout: {layout}" if layout else ""
+    (Path(d) / "sim.yaml").write_text(f"catheter: catheter.yaml\nmodel: {{type: prb, n: {n}{lay}}}\n"
+                                      f"actuation: {{currents_csv: currents_demo.csv}}\noutput: {{n_samples: {n_samples}}}\n")
+    r = run_cli("simulate", Path(d) / "sim.yaml", "-o", Path(d) / out)
+    assert r.returncode == 0, r.stderr
+    return Path(d) / out
+
+
 def svg_text(path) -> str:
     """All the text of an SVG figure (mricath's style keeps text as text: svg.fonttype none)."""
     import xml.etree.ElementTree as ET

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import shutil
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import CONFIGS, assert_figures, run_cli
+from conftest import CONFIGS, assert_figures, run_cli, simulated_measurement
 from mricath_cli.artifacts import read_compare_summary
 from mricath_cli.stages.compare import shape_errors
 
@@ -17,12 +16,7 @@ from mricath_cli.stages.compare import shape_errors
 @pytest.fixture(scope="module")
 def measured(tmp_path_factory):
     d = tmp_path_factory.mktemp("cmp")
-    for f in ("catheter.yaml", "prb_3r_star_paper.yaml", "currents_demo.csv"):
-        shutil.copy(CONFIGS / f, d / f)
-    (d / "sim.yaml").write_text("catheter: catheter.yaml\nmodel: {type: prb, n: 12, layout: centered}\n"
-                                "actuation: {currents_csv: currents_demo.csv}\noutput: {n_samples: 41}\n")
-    r = run_cli("simulate", d / "sim.yaml", "-o", d / "meas.h5")
-    assert r.returncode == 0, r.stderr
+    simulated_measurement(d, n_samples=41, extra=("prb_3r_star_paper.yaml",))
     return d
 
 

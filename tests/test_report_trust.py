@@ -15,7 +15,7 @@ from pathlib import Path
 import h5py
 import pytest
 
-from conftest import CONFIGS, run_cli
+from conftest import CONFIGS, run_cli, simulated_measurement
 
 HOSTILE = ["<img src=x onerror=alert(1)>", "<script>alert(1)</script>", "a|b", "*em* _u_ `c`", "[l](http://e.example)",
            "![i](http://e.example/x.png)", "&lt;b&gt;", "# h", "- item", "1. one", "x\ny", "<details>"]
@@ -25,13 +25,8 @@ HOSTILE = ["<img src=x onerror=alert(1)>", "<script>alert(1)</script>", "a|b", "
 def study(tmp_path_factory):
     """A measured set (a 12R PRB) and a compare artifact of two models, both under a hostile file name."""
     d = tmp_path_factory.mktemp("rep")
-    for f in ("catheter.yaml", "currents_demo.csv"):
-        shutil.copy(CONFIGS / f, d / f)
-    (d / "sim.yaml").write_text("catheter: catheter.yaml\nmodel: {type: prb, n: 12, layout: centered}\n"
-                                "actuation: {currents_csv: currents_demo.csv}\noutput: {n_samples: 21}\n")
     bad = "<img src=x onerror=alert(1)>"
-    r = run_cli("simulate", d / "sim.yaml", "-o", d / f"{bad}meas.h5")
-    assert r.returncode == 0, r.stderr
+    simulated_measurement(d, out=f"{bad}meas.h5")
     labels = [json.dumps(x) for x in ("a | b *c* [x](http://e.example) <b>bold</b>", "3R &amp; <i>")]
     (d / "cmp.yaml").write_text(f"catheter: catheter.yaml\nmeasured: '{bad}meas.h5'\nmodels:\n"
                                 f"  - {{label: {labels[0]}, model: {{type: prb, n: 3}}}}\n"

@@ -6,18 +6,13 @@ import shutil
 
 import pytest
 
-from conftest import CONFIGS, run_cli
+from conftest import CONFIGS, run_cli, simulated_measurement
 
 
 @pytest.fixture(scope="module")
 def work(tmp_path_factory):
     d = tmp_path_factory.mktemp("side")
-    for f in ("catheter.yaml", "currents_demo.csv"):
-        shutil.copy(CONFIGS / f, d / f)
-    (d / "sim.yaml").write_text("catheter: catheter.yaml\nmodel: {type: prb, n: 12, layout: centered}\n"
-                                "actuation: {currents_csv: currents_demo.csv}\noutput: {n_samples: 21}\n")
-    r = run_cli("simulate", d / "sim.yaml", "-o", d / "meas.h5")
-    assert r.returncode == 0, r.stderr
+    simulated_measurement(d)
     (d / "cmp.yaml").write_text("catheter: catheter.yaml\nmeasured: meas.h5\nmodels:\n  - {label: 3R, model: {type: prb, n: 3}}\n"
                                 "figures: {enabled: false}\n")
     return d

@@ -4,13 +4,12 @@ compile) is recorded apart. Checked from the recorded timings, never from the cl
 
 from __future__ import annotations
 
-import shutil
 
 import h5py
 import numpy as np
 import pytest
 
-from conftest import CONFIGS, run_cli
+from conftest import run_cli, simulated_measurement
 from mricath_cli.artifacts import ShapeSet, read_compare_summary
 from mricath_cli.stages.compare import PAPER_TIME_LABEL, ModelComparison, steady_median_s
 
@@ -47,11 +46,7 @@ def test_reported_time_is_the_steady_state_median(seed):
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory):
     d = tmp_path_factory.mktemp("timing")
-    for f in ("catheter.yaml", "prb_3r_star_paper.yaml", "currents_demo.csv"):
-        shutil.copy(CONFIGS / f, d / f)
-    (d / "sim.yaml").write_text("catheter: catheter.yaml\nmodel: {type: prb, n: 6}\n"
-                                "actuation: {currents_csv: currents_demo.csv}\noutput: {n_samples: 21}\n")
-    assert run_cli("simulate", d / "sim.yaml", "-o", d / "meas.h5").returncode == 0
+    simulated_measurement(d, n=6, layout=None, extra=("prb_3r_star_paper.yaml",))
     (d / "cmp.yaml").write_text("catheter: catheter.yaml\nmeasured: meas.h5\nmodels:\n"
                                 "  - {label: 3R, model: {type: prb, n: 3}}\n"
                                 "  - {label: 3R*, model: {type: prb, params: prb_3r_star_paper.yaml}}\n"
