@@ -27,7 +27,7 @@ def _args(sy, base, I):
     li = sy.inertia
     mub = sy.mu_body(I[None])[0]
     return (sy.lengths, sy.stiff, sy.kvc, base, li.mt, li.ma, li.ir, li.ip, li.drag_zeta_mm, li.drag_quad,
-            li.drag_lin, sy.s, sy.fw, sy.fb, sy.tw, sy.tb, mub, sy.bf)
+            li.drag_lin, sy.s, sy.fw, sy.fb, sy.tw, sy.tb, mub, sy.bf, sy.cp)
 
 
 def _moving_base(rng):
@@ -47,7 +47,8 @@ def test_newton_matrix_matches_finite_differences_of_the_residual(seed):
 
     def R(a):
         res = np.empty(3 * n)
-        K.residual(a, th_hat, v_hat, alpha, *args, np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), res, ws, dws)
+        K.residual(a, th_hat, v_hat, alpha, *args, np.empty(K.CS), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)),
+                   res, ws, dws)
         return res
 
     J = np.empty((3 * n, 3 * n))

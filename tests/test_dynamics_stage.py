@@ -55,7 +55,8 @@ def test_a_corrupt_time_series_is_refused(tmp_path):
 
 @pytest.mark.parametrize("change, field", [
     ({"model": {"type": "rod"}}, "model.type"),
-    ({"contact": {"surface": {"type": "plane", "point_mm": [0, 0, 90], "normal": [0, 0, -1]}}}, "contact"),
+    ({"contact": {"surface": {"type": "plane", "point_mm": [0, 0, 90], "normal": [0, 0, -1], "stiffness_n_per_mm": 0.1}}},
+     "dynamics.contact"),  # contact in time needs its damping (tests/test_dynamics_contact.py)
     ({"actuation": {"currents_a": [[0, 0, 0]]}}, "actuation"),
 ])
 def test_dynamics_refuses_what_it_cannot_do(tmp_path, change, field):

@@ -80,6 +80,25 @@ class BaseMotionConfig(Strict):
         return self
 
 
+class DynamicsContactConfig(Strict):
+    """The tip contact of ``contact:`` in the time domain (docs/dynamics.md, "Contact"): a penalty normal force with
+    Hunt–Crossley damping, the Coulomb friction of ``contact.friction_coefficient`` regularized."""
+
+    penalty_stiffness_n_per_mm: PositiveFloat | None = Field(
+        None, description="Rigid surface only (required there): the penalty k of the normal force k δ, N/mm; the rest "
+                          "state indents by λ/k and the contact's frequency √(k/m_eff) must be resolved by dt_s. A "
+                          "compliant surface uses its own stiffness_n_per_mm.")
+    damping_s_per_mm: NonNegFloat = Field(description="d of the Hunt–Crossley normal force k δ (1 + d δ̇), s/mm (0: "
+                                          "elastic contact, no loss).")
+    friction_velocity_mm_per_s: PositiveFloat | None = Field(
+        None, description="ε of the regularized Coulomb friction −μλ v_t/√(|v_t|² + ε²), mm/s (required when "
+                          "contact.friction_coefficient > 0): a stuck tip creeps at ε r/√(1 − r²), r = |f_t|/(μλ).")
+    penetration_tolerance_mm: PositiveFloat | None = Field(
+        None, description="Rigid surface only (required there): steps whose tip indents the surface by more are flagged.")
+    min_steps_per_contact_period: Annotated[int, Field(ge=1)] = Field(
+        10, description="Steps in contact are flagged when dt_s leaves fewer steps per contact period 1/f_c.")
+
+
 class DynamicsConfig(Strict):
     """Time-domain simulation of the PRB model in a fluid (docs/dynamics.md)."""
 
@@ -100,6 +119,8 @@ class DynamicsConfig(Strict):
                                                                "the step).")
     newton_rtol: Annotated[float, Field(gt=0, lt=1e-3)] = Field(1e-9, description="Newton tolerance of each stage, "
                                                                 "relative to the largest force term.")
+    contact: DynamicsContactConfig | None = Field(None, description="The tip contact of the config's contact: in time "
+                                                  "(required with contact:; null: no contact).")
 
     @model_validator(mode="after")
     def _span(self):

@@ -1,6 +1,7 @@
 """``dynamics:`` of a simulate config → the dynamic PRB (issue 25; docs/dynamics.md): the time series as a shape
 set (one case per kept time step, lab frame) with the joint rates, the energies, the base pose, the modes about
-the equilibria of the first and the last currents, and the step-response metrics of the tip."""
+the equilibria of the first and the last currents, and the step-response metrics of the tip; with ``contact:``, the
+tip contact as a load (:mod:`.dynamics_contact`)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,9 @@ from ..physics._so3 import matrix_to_quat
 from ..physics.dynamics import (BaseSine, BaseTable, CurrentsSine, CurrentsStep, CurrentsTable, DynamicPRB,
                                 Hydrodynamics, Modes, StepMetrics, modal_analysis, phase_error, simulate, step_metrics)
 from ..physics.prb import solve_cases
+from .dynamics_contact import ContactSummary, apply_contact, build_tip_contact, contact_equilibria
 from .inputs import build_catheter, build_prb, read_numeric_csv, sample_arc_lengths, wrench_arrays
+from .shapes import solver_options
 
 BASE_COLUMNS = ["time_s", "x_mm", "y_mm", "z_mm", "rx_rad", "ry_rad", "rz_rad"]
 
@@ -41,6 +44,7 @@ class DynamicsRun:
     method: str
     dt_s: float
     step_input: bool  # the currents are a step (the metrics are then from the step on)
+    contact: ContactSummary | None = None  # with contact: (its flags are in the shape set)
 
 
 def _per_coil(values, nc: int, source: str, field: str) -> np.ndarray:
@@ -96,8 +100,6 @@ def _check(cfg: SimulateConfig, source: str) -> None:
     a = cfg.actuation
     if cfg.model.type != "prb":
         raise InputError(source, "model.type", "dynamics needs the PRB model (the rod is static)")
-    if cfg.contact is not None:
-        raise InputError(source, "contact", "no contact in the time domain (docs/dynamics.md): remove contact or dynamics")
     if getattr(cfg, "thermal", None) is not None:
         raise InputError(source, "thermal", "the coil heating is not computed along a dynamic run yet: remove thermal or "
                          "dynamics")
@@ -106,13 +108,15 @@ def _check(cfg: SimulateConfig, source: str) -> None:
                          "only give wrenches")
 
 
-def _equilibria(m, catheter, I2: np.ndarray, wrenches, source: str):
+def _equilibria(m, catheter, I2: np.ndarray, wrenches, source: str, tc=None, options=None):
     from ..physics.loads import WrenchArrays
 
     wr = None
     if wrenches is not None:
         wr = WrenchArrays(wrenches.s_mm, wrenches.world, np.repeat(wrenches.force_n, 2, 0),
                           np.repeat(wrenches.torque_nmm, 2, 0))
+    if tc is not None:
+        return contact_equilibria(m, catheter, I2, wr, tc, options, source)
     eq = solve_cases(m, catheter, currents_a=I2 if catheter.n_coils else None, wrenches=wr)
     if not eq.converged.all():
         raise InputError(source, "dynamics.currents", "the equilibrium (eq. 8) of the first or last currents did not "
@@ -131,14 +135,14 @@ def _modes_extras(prefix: str, md: Modes, dt: float, method: str) -> dict:
     }
 
 
-def _system(cfg: SimulateConfig, catheter, source: str):
-    """The PRB model, the dynamic system (fluid, constant wrenches) and the wrenches of a config."""
+def _system(cfg: SimulateConfig, catheter, source: str, contact=None):
+    """The PRB model, the dynamic system (fluid, constant wrenches, tip contact) and the wrenches of a config."""
     m = build_prb(cfg.model, catheter, source)
     wr = wrench_arrays(cfg.actuation.wrenches, catheter, 1, source)
     f = cfg.dynamics.fluid
     hyd = Hydrodynamics(f.added_mass_coefficient, f.drag_coefficient, f.linear_drag_ns_per_mm2, f.kelvin_voigt_time_s,
                         f.rotary_inertia)
-    return m, DynamicPRB(m, catheter, hyd, wr), wr
+    return m, DynamicPRB(m, catheter, hyd, wr, contact=contact), wr
 
 
 def _checked_base(d, source: str):
@@ -208,9 +212,10 @@ def simulate_dynamics(cfg: SimulateConfig, source: str = "config", progress=None
     cfg.limits.check(d.n_steps, "max_cases", source, "dynamics.dt_s", "time steps")
     currents, files = build_currents(d, catheter, source)
     base, bfiles = _checked_base(d, source)
-    m, sy, wr = _system(cfg, catheter, source)
+    tc = build_tip_contact(cfg, catheter, source)
+    m, sy, wr = _system(cfg, catheter, source, tc)
     I2 = currents.at(np.array([0.0, d.t_end_s]))
-    eq = _equilibria(m, catheter, I2, wr, source)
+    eq = _equilibria(m, catheter, I2, wr, source, tc, solver_options(cfg.solver))
     r = simulate(sy, currents, d.t_end_s, d.dt_s, d.method, theta0=eq.theta[0] if d.start_at_equilibrium else None,
                  base_motion=base, rtol=d.newton_rtol, progress=progress)
     keep = _kept(r.time_s.size, d.output_every)
@@ -227,6 +232,9 @@ def simulate_dynamics(cfg: SimulateConfig, source: str = "config", progress=None
         flag_reason=np.array([""] * keep.size, dtype=object), converged=ok,
         iterations=extras["dynamics/newton_iterations"][0], joint_angles_rad=r.theta[keep], prb_lengths_mm=m.lengths_mm,
         prb_stiffness_nmm_per_rad=m.stiffness_nmm_per_rad, extras=extras)
+    cs = None
+    if tc is not None:
+        cs = apply_contact(shapes, sy, r, keep, d, d.contact.penetration_tolerance_mm)
     run = DynamicsRun(shapes, md0, md1, step, axis, tips[0], tips[1], r.converged, r.message, r.wall_s, d.t_end_s,
-                      d.method, d.dt_s, d.currents.step is not None)
+                      d.method, d.dt_s, d.currents.step is not None, cs)
     return run, ([cath_path] if cath_path else []) + files + bfiles

@@ -128,6 +128,12 @@ def dynamics_summary(run, out_p: Path, figs: dict, n_modes: int) -> StageSummary
     warn = [] if run.converged else [f"the integration stopped: {run.message}; the series ends there"]
     if st is not None and st.settling_time_s != st.settling_time_s:
         warn.append("the tip did not settle within the simulated time (settling time reported as NaN)")
+    cs = run.contact
+    if cs is not None:
+        lines.append(f"tip contact: in contact at {cs.n_in_contact} kept step(s), max normal force {cs.max_normal_force_n:.4g} N, "
+                     f"max indentation {cs.max_penetration_mm:.3g} mm, dissipated {cs.dissipated_nmm:.3g} N·mm; contact "
+                     f"frequency {cs.frequency_hz:.4g} Hz ({cs.steps_per_period:.3g} steps per period)")
+        warn += [f"contact: {w}; {cs.n_flagged} step(s) flagged invalid in the artifact" for w in cs.reasons]
     md = run.modes_final
     data = {"model": sh.model, "n_steps_kept": sh.n_cases, "method": run.method, "dt_s": run.dt_s,
             "t_end_s": run.t_end_s, "wall_s": run.wall_s, "converged": bool(run.converged),
@@ -136,5 +142,10 @@ def dynamics_summary(run, out_p: Path, figs: dict, n_modes: int) -> StageSummary
             "step": None if st is None else {"overshoot": st.overshoot, "peak_time_s": st.peak_time_s,
                                              "settling_time_s": st.settling_time_s,
                                              "damped_frequency_hz": st.damped_frequency_hz}}
-    return StageSummary("simulate", lines, data, {"shapes": str(out_p), **figs}, n_flagged=0 if run.converged else 1,
+    if cs is not None:
+        data["contact"] = {"max_normal_force_n": cs.max_normal_force_n, "max_penetration_mm": cs.max_penetration_mm,
+                           "dissipated_nmm": cs.dissipated_nmm, "frequency_hz": cs.frequency_hz,
+                           "steps_per_period": cs.steps_per_period, "n_flagged": cs.n_flagged}
+    n_flag = (0 if run.converged else 1) + (cs.n_flagged if cs is not None else 0)
+    return StageSummary("simulate", lines, data, {"shapes": str(out_p), **figs}, n_flagged=n_flag,
                         warnings=warn)

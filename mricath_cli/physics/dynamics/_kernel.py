@@ -28,6 +28,7 @@ from numba import njit
 
 from .._linalg_kernel import lu_factor, lu_solve
 from ..prb._kernel import _coeffs, eval_case, workspace
+from ._contact_kernel import CS, add_contact, add_contact_matrix, tip_jacobian, tip_state
 
 BASE = 24
 MIDPOINT, SDIRK2 = 0, 1
@@ -185,8 +186,9 @@ def inertial_forces(lengths, theta, v, a, base, mt, ma, ir, ip, zq, cq, cl, gen,
 # ---- one implicit stage: M(Θ) A + F(Θ, V) = 0 with Θ = Θ̂ + α² A, V = V̂ + α A --------------------------
 @njit(cache=True)
 def residual(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir, ip, zq, cq, cl,
-             s, fw, fb, tw, tb, mub, bf, Th, V, gen, res, ws, dws):
-    """Stage residual res (3n) of the equations of motion; returns (‖res‖∞, its scale, U, T)."""
+             s, fw, fb, tw, tb, mub, bf, cp, cst, Th, V, gen, res, ws, dws):
+    """Stage residual res (3n) of the equations of motion, the tip contact's force −Q_c included
+    (:mod:`._contact_kernel`; state into ``cst``); returns (‖res‖∞, its scale, U, T)."""
     n = lengths.shape[0] - 1
     for i in range(n):
         for c in range(3):
@@ -203,19 +205,23 @@ def residual(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir, ip,
             kt = stiff[i, c] * Th[i, c]
             sc = max(sc, abs(kt), abs(kt - res[3 * i + c]), abs(gen[i, c]), abs(kd))  # |Kθ|, |Q|, |M A + h|, …
             res[3 * i + c] += gen[i, c] + kd
-            rn = max(rn, abs(res[3 * i + c]))
+    sc = max(sc, add_contact(lengths, dws, cp, res, cst))  # dws: the chain at (Θ, V), from inertial_forces
+    for k in range(3 * n):
+        rn = max(rn, abs(res[k]))
     return rn, sc, U, ke
 
 
 @njit(cache=True)
 def newton_matrix(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir, ip, zq, cq, cl,
-                  s, fw, fb, tw, tb, mub, bf, exact, J, ws, dws):
+                  s, fw, fb, tw, tb, mub, bf, cp, exact, J, ws, dws):
     """The Newton matrix of a stage, ∂res/∂A = M + α (∂gen/∂V + C_KV) + α² (K_t + ∂gen/∂Θ).
 
     M exactly (gen is affine in A: columns gen(e_k) − gen(0)) and K_t analytic (eq. 8's tangent,
     :func:`eval_case`). ``exact``: ∂gen/∂V (gyroscopic and drag terms) and ∂gen/∂Θ by forward differences;
     otherwise they are left out (simplified Newton): at the steps the dynamics use they are a few per cent
     of M + α² K_t (they vanish at rest), so Newton still contracts by a large factor per iteration.
+    The tip contact's −J_pᵀ (α² ∂f/∂x + α ∂f/∂v) J_p is always in (:func:`._contact_kernel.add_contact_matrix`):
+    a stiff penalty and a regularized friction dominate the matrix where they act.
     """
     n = lengths.shape[0] - 1
     N = 3 * n
@@ -244,6 +250,7 @@ def newton_matrix(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir
         for r in range(N):
             J[r, k] += g0[r // 3, r % 3] - g1[r // 3, r % 3]
         J[k, k] += alpha * kvc[i, c]
+    add_contact_matrix(lengths, dws, cp, alpha, J)  # dws: the chain at (Θ, V) (A does not move it)
     if not exact:
         return True
     inertial_forces(lengths, Th, V, A, base, mt, ma, ir, ip, zq, cq, cl, g1, dws)
@@ -265,7 +272,8 @@ def newton_matrix(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir
 
 @njit(cache=True)
 def solve_stage(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir, ip, zq, cq, cl,
-                s, fw, fb, tw, tb, mub, bf, LU, piv, lu_state, rtol, floor, maxit, exact, Th, V, gen, res, ws, dws):
+                s, fw, fb, tw, tb, mub, bf, cp, cst, LU, piv, lu_state, rtol, floor, maxit, exact, Th, V, gen, res, ws,
+                dws):
     """Newton on the stage acceleration A (in place), the Newton matrix reused while it converges.
 
     The matrix (:func:`newton_matrix`) is rebuilt when none is kept, when α changed, or when an iteration
@@ -283,7 +291,7 @@ def solve_stage(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir, 
     ex = exact
     while it < maxit:
         rn, sc, U, ke = residual(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir, ip, zq, cq, cl,
-                                 s, fw, fb, tw, tb, mub, bf, Th, V, gen, res, ws, dws)
+                                 s, fw, fb, tw, tb, mub, bf, cp, cst, Th, V, gen, res, ws, dws)
         if not rn < 1e300:
             return it, built, False
         tol = rtol * sc + floor
@@ -295,7 +303,7 @@ def solve_stage(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir, 
             fresh = False
         if lu_state[0] == 0.0 or lu_state[1] != alpha or (slow and not fresh):
             newton_matrix(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir, ip, zq, cq, cl,
-                          s, fw, fb, tw, tb, mub, bf, ex, LU, ws, dws)
+                          s, fw, fb, tw, tb, mub, bf, cp, ex, LU, ws, dws)
             built += 1
             fresh = True
             if not lu_factor(LU, piv):
@@ -316,26 +324,32 @@ def solve_stage(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir, 
 
 
 @njit(cache=True)
-def end_energy(lengths, stiff, theta, v, base, mt, ma, ir, ip, zq, cq, cl, s, fw, fb, tw, tb, mub, bf, ws, dws):
-    """(T, U): kinetic energy of links 1..n and eq. (8)'s potential at a state (N·mm)."""
+def end_energy(lengths, stiff, theta, v, base, mt, ma, ir, ip, zq, cq, cl, s, fw, fb, tw, tb, mub, bf, cp, cst, ws, dws):
+    """(T, U): kinetic energy of links 1..n and eq. (8)'s potential at a state (N·mm); the tip contact's state
+    (:mod:`._contact_kernel`: λ, f_t, gap, U_c, P_c, δ̇) into ``cst``."""
     n = theta.shape[0]
     gen = np.empty((n, 3))
-    res = np.empty(3 * n)
+    res = np.zeros(3 * n)
     ke = inertial_forces(lengths, theta, v, np.zeros((n, 3)), base, mt, ma, ir, ip, zq, cq, cl, gen, dws)
+    for k in range(CS):
+        cst[k] = 0.0
+    add_contact(lengths, dws, cp, res, cst)
     U = eval_case(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bf, False, res, np.empty((1, 1)), ws)
     return ke, U
 
 
 @njit(cache=True)
-def run_chunk(method, h, lengths, stiff, kvc, mt, ma, ir, ip, zq, cq, cl, s, fw, fb, tw, tb, mub, bf, base,
-              theta, v, Ag, LU, piv, lu_state, rtol, floor, maxit, exact, out_th, out_v, out_T, out_U, out_it, out_jac):
+def run_chunk(method, h, lengths, stiff, kvc, mt, ma, ir, ip, zq, cq, cl, s, fw, fb, tw, tb, mub, bf, cp, base,
+              theta, v, Ag, LU, piv, lu_state, rtol, floor, maxit, exact, out_th, out_v, out_T, out_U, out_c, out_it,
+              out_jac):
     """Advance ``theta``, ``v`` (n, 3, in place) over C steps of size h.
 
     Per step c the inputs are given at the stage times and the step end: ``fw``, ``tw``, ``mub``
     (C, S+1, L, 3), ``bf`` (C, S+1, 3), ``base`` (C, S+1, 24); ``fb``, ``tb`` (L, 3) are constant.
     ``method``: :data:`MIDPOINT` (one stage at t + h/2) or :data:`SDIRK2` (stages at t + γh, t + h).
     ``Ag`` (S + 1, n, 3): the stage accelerations of the last step and one more history slot (the Newton
-    starts are extrapolated from them; zeros at the start). Returns the number of
+    starts are extrapolated from them; zeros at the start). ``cp``: the tip contact (:mod:`._contact_kernel`;
+    kind 0: none), its state at each step end into ``out_c`` (C, CS). Returns the number of
     steps completed (C unless a stage failed to converge).
     """
     n = theta.shape[0]
@@ -345,6 +359,7 @@ def run_chunk(method, h, lengths, stiff, kvc, mt, ma, ir, ip, zq, cq, cl, s, fw,
     V = np.empty((n, 3))
     gen = np.empty((n, 3))
     res = np.empty(3 * n)
+    cst = np.empty(CS)
     th_hat = np.empty((n, 3))
     v_hat = np.empty((n, 3))
     C = base.shape[0]
@@ -376,7 +391,7 @@ def run_chunk(method, h, lengths, stiff, kvc, mt, ma, ir, ip, zq, cq, cl, s, fw,
                         v_hat[i, k] = v[i, k] + h * (1.0 - GAMMA) * Ag[0, i, k]
                         th_hat[i, k] = theta[i, k] + h * (1.0 - GAMMA) * V1 + alpha * v_hat[i, k]
             it, b, ok = solve_stage(Ag[st], th_hat, v_hat, alpha, lengths, stiff, kvc, base[c, st], mt, ma, ir, ip,
-                                    zq, cq, cl, s, fw[c, st], fb, tw[c, st], tb, mub[c, st], bf[c, st], LU, piv,
+                                    zq, cq, cl, s, fw[c, st], fb, tw[c, st], tb, mub[c, st], bf[c, st], cp, cst, LU, piv,
                                     lu_state, rtol, floor, maxit, exact, Th, V, gen, res, ws, dws)
             its += it
             jac += b
@@ -393,7 +408,7 @@ def run_chunk(method, h, lengths, stiff, kvc, mt, ma, ir, ip, zq, cq, cl, s, fw,
                     theta[i, k] = th_hat[i, k] + alpha * alpha * Ag[1, i, k]
         e = fw.shape[1] - 1
         T, U = end_energy(lengths, stiff, theta, v, base[c, e], mt, ma, ir, ip, zq, cq, cl, s, fw[c, e], fb, tw[c, e],
-                          tb, mub[c, e], bf[c, e], ws, dws)
+                          tb, mub[c, e], bf[c, e], cp, out_c[c], ws, dws)
         out_th[c] = theta
         out_v[c] = v
         out_T[c] = T
@@ -436,3 +451,25 @@ def linear_matrices(lengths, stiff, kvc, theta, base, mt, ma, ir, ip, zq, cl, s,
             C[r, k] = (g0[r // 3, r % 3] - g1[r // 3, r % 3]) / 2e-3
         C[k, k] += kvc[i, c]
         inertial_forces(lengths, theta, V, Z, base, mt, ma, ir, ip, zq, cq0, cl, g1, dws)
+
+
+@njit(cache=True)
+def contact_state(lengths, theta, v, base, cp, Q, Jp, cst):
+    """The tip contact at a state (θ, θ̇ (n, 3), base state (24,)): its generalized force Q_c (3n,) into ``Q``, the
+    tip's position Jacobian J_p (3, 3n) into ``Jp``, its state into ``cst`` (:mod:`._contact_kernel`); returns
+    the tip's position (3,) and velocity (3,) in the lab."""
+    n = theta.shape[0]
+    dws = dyn_workspace(n)
+    _forward(lengths, theta, v, np.zeros((n, 3)), base, dws)
+    for k in range(3 * n):
+        Q[k] = 0.0
+    for k in range(CS):
+        cst[k] = 0.0
+    add_contact(lengths, dws, cp, Q, cst)
+    for k in range(3 * n):
+        Q[k] = -Q[k]
+    x = np.empty(3)
+    xd = np.empty(3)
+    tip_state(lengths, dws, x, xd)
+    tip_jacobian(dws, x, Jp)
+    return x, xd

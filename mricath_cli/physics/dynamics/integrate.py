@@ -43,7 +43,9 @@ class DynamicResult:
     ``theta``, ``theta_dot`` (T+1, n, 3); ``kinetic_nmm``, ``potential_nmm`` (T+1,): the links' kinetic
     energy (with their added mass) and eq. (8)'s potential U; ``base`` (T+1, 24) base states;
     ``currents_a`` (T+1, n_coils); ``newton_iterations``, ``matrices`` (T,) per step;
-    ``converged``: every step's Newton converged; ``message`` says where it stopped otherwise.
+    ``converged``: every step's Newton converged; ``message`` says where it stopped otherwise;
+    ``contact`` (T+1, CS): the tip contact's state (:mod:`._contact_kernel`: λ, f_t (3, lab), gap, U_c, P_c, δ̇;
+    zeros without contact).
     """
 
     time_s: np.ndarray
@@ -60,11 +62,26 @@ class DynamicResult:
     method: str
     dt_s: float
     wall_s: float
+    contact: np.ndarray | None = None
+
+    @property
+    def contact_energy_nmm(self) -> np.ndarray:
+        """U_c = ½ k δ² of the tip contact (T+1,), N·mm."""
+        return np.zeros_like(self.kinetic_nmm) if self.contact is None else self.contact[:, 5]
+
+    @property
+    def contact_dissipated_nmm(self) -> np.ndarray:
+        """Work dissipated by the contact's damping and friction since t = 0 (T+1,), N·mm: the trapezoidal
+        integral of P_c ≥ 0 over the steps (O(h²))."""
+        if self.contact is None:
+            return np.zeros_like(self.kinetic_nmm)
+        P = self.contact[:, 6]
+        return np.concatenate([[0.0], np.cumsum(0.5 * self.dt_s * (P[1:] + P[:-1]))])
 
     @property
     def energy_nmm(self) -> np.ndarray:
-        """T + U (N·mm)."""
-        return self.kinetic_nmm + self.potential_nmm
+        """T + U + U_c (N·mm): with the contact's potential."""
+        return self.kinetic_nmm + self.potential_nmm + self.contact_energy_nmm
 
 
 def _stage_times(method: str, t: np.ndarray, h: float) -> np.ndarray:
@@ -125,12 +142,14 @@ def simulate(system: DynamicPRB, currents, t_end_s: float, dt_s: float, method: 
     out_th, out_v = np.empty((steps + 1, n, 3)), np.empty((steps + 1, n, 3))
     out_T, out_U = np.empty(steps + 1), np.empty(steps + 1)
     its, mats = np.zeros(steps, np.int64), np.zeros(steps, np.int64)
+    out_c = np.zeros((steps + 1, _kernel.CS))
     states = (lambda t: base_at_rest(np.size(t))) if base_motion is None else base_motion.states
     base0 = states(np.zeros(1))
     fw, tw, mub, bf = system.loads_in_base(currents.at(np.zeros(1)), base0)
     out_T[0], out_U[0] = _kernel.end_energy(system.lengths, system.stiff, theta, v, base0[0], li.mt, li.ma, li.ir, li.ip,
                                             li.drag_zeta_mm, li.drag_quad, li.drag_lin, system.s, fw[0], system.fb,
-                                            tw[0], system.tb, mub[0], bf[0], _prb_ws(n), _kernel.dyn_workspace(n))
+                                            tw[0], system.tb, mub[0], bf[0], system.cp, out_c[0], _prb_ws(n),
+                                            _kernel.dyn_workspace(n))
     out_th[0], out_v[0] = theta, v
     code = _kernel.MIDPOINT if method == "midpoint" else _kernel.SDIRK2
 
@@ -141,9 +160,10 @@ def simulate(system: DynamicPRB, currents, t_end_s: float, dt_s: float, method: 
         sh = lambda a: np.ascontiguousarray(a.reshape((C, S + 1) + a.shape[1:]))  # noqa: E731
         return _kernel.run_chunk(code, float(dt_s), system.lengths, system.stiff, system.kvc, li.mt, li.ma, li.ir,
                                  li.ip, li.drag_zeta_mm, li.drag_quad, li.drag_lin, system.s, sh(fw), system.fb, sh(tw),
-                                 system.tb, sh(mub), sh(bf), sh(base), theta, v, Ag, LU, piv, lu_state, float(rtol), floor,
-                                 int(max_iter), bool(exact_newton), out_th[done + 1:], out_v[done + 1:],
-                                 out_T[done + 1:], out_U[done + 1:], its[done:], mats[done:])
+                                 system.tb, sh(mub), sh(bf), system.cp, sh(base), theta, v, Ag, LU, piv, lu_state,
+                                 float(rtol), floor, int(max_iter), bool(exact_newton), out_th[done + 1:],
+                                 out_v[done + 1:], out_T[done + 1:], out_U[done + 1:], out_c[done + 1:], its[done:],
+                                 mats[done:])
 
     chunk(0, 0)  # loads (or compiles) the kernel before the clock starts: wall_s is the integration alone
     t0 = time.perf_counter()
@@ -154,6 +174,9 @@ def simulate(system: DynamicPRB, currents, t_end_s: float, dt_s: float, method: 
         done += k
         if k < C:
             message = f"Newton did not converge in the step from t = {done * dt_s:.6g} s"
+            if system.contact is not None and out_c[done, 4] < 0.05 * float(np.max(system.lengths)):
+                message += (" (tip at the contact surface, gap {:.3g} mm: the step cannot resolve the contact; shorten "
+                            "dt_s or lower the contact stiffness)".format(out_c[done, 4]))
             break
         if progress is not None:
             progress(done / steps)
@@ -161,7 +184,8 @@ def simulate(system: DynamicPRB, currents, t_end_s: float, dt_s: float, method: 
     m = done + 1
     times = dt_s * np.arange(m)
     return DynamicResult(times, out_th[:m], out_v[:m], out_T[:m], out_U[:m], states(times), currents.at(times),
-                         its[:done], mats[:done], done == steps, message, method, float(dt_s), wall)
+                         its[:done], mats[:done], done == steps, message, method, float(dt_s), wall,
+                         None if system.contact is None else out_c[:m])
 
 
 def _prb_ws(n: int):

@@ -39,8 +39,13 @@ class Modes:
     kind: np.ndarray
 
 
-def linearize(system: DynamicPRB, theta: np.ndarray, currents_a) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(M, C, K), each (3n, 3n), about ``theta`` (n, 3) at rest with constant ``currents_a`` (n_coils,)."""
+def linearize(system: DynamicPRB, theta: np.ndarray, currents_a, with_contact: bool = True
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(M, C, K), each (3n, 3n), about ``theta`` (n, 3) at rest with constant ``currents_a`` (n_coils,).
+
+    With a tip contact (``system.contact``, ``with_contact``): K and C also hold −∂Q_c/∂θ and −∂Q_c/∂θ̇ of the
+    contact force (central differences; the penalty's stiffness, the geometric term of the force's lever, the
+    normal damping's and the regularized friction's slopes at rest, μλ/ε along the surface)."""
     n = system.n_joints
     N = 3 * n
     base = np.zeros(24)
@@ -51,7 +56,28 @@ def linearize(system: DynamicPRB, theta: np.ndarray, currents_a) -> tuple[np.nda
     _kernel.linear_matrices(system.lengths, system.stiff, system.kvc, np.ascontiguousarray(theta, float).reshape(n, 3),
                             base, li.mt, li.ma, li.ir, li.ip, li.drag_zeta_mm, li.drag_lin, system.s, system.fw,
                             system.fb, system.tw, system.tb, np.ascontiguousarray(mub), system.bf, M, C, K)
+    if with_contact and system.contact is not None:
+        _contact_tangents(system, np.asarray(theta, float).reshape(-1), base, C, K)
     return M, C, K
+
+
+def _contact_tangents(system: DynamicPRB, th: np.ndarray, base: np.ndarray, C: np.ndarray, K: np.ndarray) -> None:
+    """K −= ∂Q_c/∂θ, C −= ∂Q_c/∂θ̇ at rest (central differences; the velocity step well inside the friction's
+    regularization ε, where Q_c is linear in θ̇ to O((v/ε)²))."""
+    from .tip_contact import contact_generalized
+
+    N = th.size
+    L = float(system.lengths.sum())
+    c = system.contact
+    ht = 1e-7
+    hv = 1e-4 * (c.friction_velocity_mm_per_s if c.friction_coefficient > 0 else 1.0) / L
+    z = np.zeros(N)
+    q = lambda t, v: contact_generalized(system, t, v, base)[0]  # noqa: E731
+    for k in range(N):
+        e = np.zeros(N)
+        e[k] = 1.0
+        K[:, k] -= (q(th + ht * e, z) - q(th - ht * e, z)) / (2 * ht)
+        C[:, k] -= (q(th, hv * e) - q(th, -hv * e)) / (2 * hv)
 
 
 @single_threaded
@@ -109,3 +135,20 @@ def torsion_clamped_free_hz(gj_nmm2: float, polar_inertia_kg_mm: float, length_m
     """f_k = (2k − 1)/(4 L) √(GJ / (ρ J)) of a uniform shaft clamped at one end (ρJ per length in kg·mm)."""
     k = np.arange(1, k_modes + 1)
     return (2 * k - 1) / (4 * length_mm) * np.sqrt(gj_nmm2 / (polar_inertia_kg_mm * 1e-3))
+
+
+def contact_frequency_hz(system, theta: np.ndarray, currents_a) -> float:
+    """f_c = √(k / m_eff) / 2π at ``theta`` (base at rest): the contact's own frequency, with the tip's effective
+    mass along the normal 1/m_eff = νᵀ J_p M⁻¹ J_pᵀ ν (M with the added mass). NaN without contact."""
+    from .inputs import base_at_rest
+    from .tip_contact import contact_generalized
+
+    c = system.contact
+    if c is None:
+        return float("nan")
+    M = linearize(system, theta, currents_a, with_contact=False)[0]
+    _, Jp, x, _, _ = contact_generalized(system, theta, np.zeros_like(theta), base_at_rest(1)[0])
+    nu = c.surface.normal_at(x)
+    b = Jp.T @ nu
+    inv_m = float(b @ np.linalg.solve(0.5 * (M + M.T), b))
+    return float(np.sqrt(c.stiffness_n_per_mm * inv_m) / (2 * np.pi))

@@ -17,6 +17,7 @@ from ..catheter import Catheter
 from ..loads import WrenchArrays, pack_loads
 from ..prb import PRBModel, forward_kinematics
 from .inertia import Hydrodynamics, LinkInertia, link_inertia
+from .tip_contact import NO_CONTACT, TipContact
 
 
 @dataclass
@@ -35,6 +36,8 @@ class DynamicPRB:
         Constant point wrenches (one case); world-frame ones are fixed in the lab.
     gravity : bool
         Gravity with buoyancy on (as :func:`..loads.pack_loads`).
+    contact : TipContact, optional
+        The tip's contact with a surface fixed in the lab (penalty, damping, friction; :mod:`.tip_contact`).
     """
 
     model: PRBModel
@@ -42,6 +45,7 @@ class DynamicPRB:
     hydro: Hydrodynamics
     wrenches: WrenchArrays | None = None
     gravity: bool = True
+    contact: TipContact | None = None
     inertia: LinkInertia = field(init=False)
 
     def __post_init__(self):
@@ -52,6 +56,7 @@ class DynamicPRB:
         self.lengths = np.ascontiguousarray(m.lengths_mm, float)
         self.stiff = np.ascontiguousarray(m.stiffness_nmm_per_rad, float)
         self.kvc = self.hydro.kelvin_voigt_time_s * self.stiff
+        self.cp = NO_CONTACT.copy() if self.contact is None else self.contact.params()
         nc = self.catheter.n_coils
         cur = np.vstack([np.zeros(nc), np.eye(nc)]) if nc else None
         B = nc + 1
