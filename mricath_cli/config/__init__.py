@@ -35,7 +35,7 @@ from .model import (  # noqa: F401
 )
 from .dynamics import (  # noqa: F401
     FluidConfig, CurrentsStepConfig, CurrentsSineConfig, DynamicsCurrentsConfig, BaseSineConfig, BaseMotionConfig,
-    DynamicsConfig
+    DynamicsContactConfig, DynamicsConfig
 )
 from .thermal import (  # noqa: F401
     ThermalCoilSetConfig, ThermalConfig
