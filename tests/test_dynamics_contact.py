@@ -349,3 +349,46 @@ def test_bad_contact_configs_are_refused_naming_the_field(tmp_path, dyn, field):
     with pytest.raises(InputError, match=field):
         api.simulate(cfg, tmp_path / "x.h5", base_dir=tmp_path)
     assert not (tmp_path / "x.h5").exists()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_newton_matrix_with_contact_matches_finite_differences_of_the_residual(seed):
+    """The stage Newton matrix with an indented, sliding tip (penalty, damping, friction) against central differences
+    of the stage residual in A: equal up to the variation of J_p left out (≤ 1 % of the contact's own part, which
+    is here a few per cent of the matrix, M dominating at this step)."""
+    from mricath_cli.physics.dynamics import _kernel as K
+    from mricath_cli.physics.prb._kernel import workspace
+
+    rng, cat, m, I, surf = _wall_case(seed, k=0.5)
+    pk = pack_loads(cat, 1, currents_a=I[None], link_lengths_mm=m.lengths_mm[None])
+    th = solve_contact(m.broadcast(1), pk, surf).equilibrium.theta[0]
+    n = th.shape[0]
+    tc = TipContact(surf, 0.5, 0.05, 0.4, 0.5)
+    sy = DynamicPRB(m, cat, Hydrodynamics(1.0, 1.2, 3e-8, 2e-3), contact=tc)
+    li, mub = sy.inertia, sy.mu_body(I[None])[0]
+    args = (sy.lengths, sy.stiff, sy.kvc, REST, li.mt, li.ma, li.ir, li.ip, li.drag_zeta_mm, li.drag_quad, li.drag_lin,
+            sy.s, sy.fw, sy.fb, sy.tw, sy.tb, mub, sy.bf)
+    alpha = 2e-4
+    v_hat = rng.normal(size=(n, 3)) * 0.05  # the tip slides at ~ mm/s
+    A = np.zeros((n, 3))
+    th_hat = th - alpha**2 * A
+    ws, dws = workspace(n), K.dyn_workspace(n)
+
+    def R(a, cp):
+        res = np.empty(3 * n)
+        K.residual(a, th_hat, v_hat, alpha, *args, cp, np.empty(K.CS), np.empty((n, 3)), np.empty((n, 3)),
+                   np.empty((n, 3)), res, ws, dws)
+        return res
+
+    assert R(A, sy.cp)[0] != R(A, np.zeros(CK.CP))[0]  # the contact acts
+    J, J0 = np.empty((3 * n, 3 * n)), np.empty((3 * n, 3 * n))
+    K.newton_matrix(A, th_hat, v_hat, alpha, *args, sy.cp, True, J, ws, dws)
+    K.newton_matrix(A, th_hat, v_hat, alpha, *args, np.zeros(CK.CP), True, J0, ws, dws)
+    Jfd = np.empty_like(J)
+    for k in range(3 * n):
+        e = np.zeros(3 * n)
+        e[k] = 1e-3
+        Jfd[:, k] = (R(A + e.reshape(n, 3), sy.cp) - R(A - e.reshape(n, 3), sy.cp)) / 2e-3
+    part = np.abs(J - J0).max()
+    assert part > 0.02 * np.abs(J).max()
+    assert np.abs(J - Jfd).max() <= 1e-2 * part

@@ -7,6 +7,10 @@ Cases (the prototype, gravity off, a 0.03 A step of the axial coil at t = 0):
   linear drag for ζ₁ ≈ 0.3; PRB coil-aware 10R, SDIRK2, h = 2 ms; PyElastica (position Verlet,
   32 elements, h = 25 µs; quick: 16 elements, 50 µs, 0.45 s) on the same horizon;
 * **in water with material damping**: C_a = 1, C_d = 1.2, Kelvin–Voigt τ = 2 ms, SDIRK2 h = 2 ms, 2 s.
+* **stepped into a wall** (configs/dynamics/prototype_contact_water.yaml; gravity on, 0.05 A axial step): the
+  same fluid, a compliant plane (0.1 N/mm) at y = 20 mm with Hunt–Crossley d = 0.05 s/mm and Coulomb μ = 0.3
+  regularized over 0.5 mm/s; SDIRK2 h = 0.25 ms (13 steps per contact period), 1 s (quick 0.3 s); the ratio
+  against the same run without the wall in this process.
 
 Real-time factor = simulated time / wall time (median of repeats; PyElastica once). The step-response metrics of
 both are printed from the same runs.
@@ -92,7 +96,28 @@ def run(quick: bool) -> list[str]:
                  f"{int(r.matrices.sum())} Newton matrices")
     lines.append(row("Dynamic PRB 10R in water with material damping (2 s), vs real time", f"{2.0 / w:.1f}×", "≥ 10×",
                      "—", 2.0 / w >= 10))
+    lines += _contact_rows(m, hyd, 0.3 if quick else 1.0, repeat)
     return lines
+
+
+def _contact_rows(m, hyd, t_end: float, repeat: int) -> list[str]:
+    """The prototype stepped into a compliant wall with friction, against the same run without the wall."""
+    from ..physics.contact import Surface
+    from ..physics.dynamics import DynamicPRB, TipContact
+
+    cat = _prototype()
+    wall = TipContact(Surface("plane", (0.0, 20.0, 0.0), (0.0, -1.0, 0.0), stiffness_n_per_mm=0.1,
+                              tube_radius_mm=0.5 * cat.tube.outer_diameter_mm), 0.1, 0.05, 0.3, 0.5)
+    I, dt = np.array([0.05, 0.0, 0.0]), 2.5e-4
+    w0, _ = _prb_time(DynamicPRB(m, cat, hyd), I, t_end, dt, "sdirk2", repeat)
+    w, r = _prb_time(DynamicPRB(m, cat, hyd, contact=wall), I, t_end, dt, "sdirk2", repeat)
+    touch = r.contact[:, 0] > 0
+    return [f"dynamic PRB 10R stepped into a wall (0.1 N/mm, d 0.05 s/mm, μ 0.3, ε 0.5 mm/s; SDIRK2 h = 0.25 ms), "
+            f"{t_end} s: median {w:.3f} s ({t_end / w:.1f}× real time), without the wall {w0:.3f} s (×{w / w0:.2f}); "
+            f"in contact {100 * touch.mean():.0f} % of the steps, max λ {r.contact[:, 0].max():.4f} N, "
+            f"{r.newton_iterations.mean():.1f} Newton iterations/step, {int(r.matrices.sum())} Newton matrices",
+            row(f"Dynamic PRB 10R with tip contact ({t_end} s, h = 0.25 ms), vs real time", f"{t_end / w:.1f}×", "converges",
+                f"×{w / w0:.2f} the same run without contact", bool(r.converged))]
 
 
 def figure_prb_vs_elastica(path, t_end: float = 1.6, n_elem: int = 32, dt_rod: float = 2.5e-5) -> dict:
