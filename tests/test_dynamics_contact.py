@@ -277,18 +277,24 @@ def _stage_config(**contact_dyn):
 
 
 def test_cli_simulate_with_dynamics_and_contact_writes_the_series(tmp_path):
-    """``mricath simulate`` on the prototype stepped into a compliant wall with friction: exit 0, the time series
-    with the contact datasets (checked reader), the force balancing the load at the last step's equilibrium in
-    the artifact's modes, the contact frequency resolved (no flag)."""
+    """``mricath simulate`` with the shipped configs/dynamics/prototype_contact_water.yaml (shortened): exit 0 under
+    --strict, the time series with the contact datasets (checked reader): the tip stopped by the wall, friction
+    inside the cone, the dissipated work non-decreasing, the contact frequency resolved (no flag)."""
     import yaml
 
     from conftest import run_cli
     from mricath_cli.artifacts import open_artifact, read_dynamics
 
-    cfg = tmp_path / "dc.yaml"
-    cfg.write_text(yaml.safe_dump(_stage_config()))
+    from conftest import CONFIGS
+
+    shipped = yaml.safe_load((CONFIGS / "dynamics" / "prototype_contact_water.yaml").read_text())
+    mine = _stage_config()
+    for key in ("contact",):
+        assert shipped[key] == mine[key]  # the inline config of these tests is the shipped one, shortened
+    assert shipped["dynamics"]["contact"] == mine["dynamics"]["contact"]
     out = tmp_path / "dc.h5"
-    r = run_cli("simulate", cfg, "-o", out, "--strict")
+    r = run_cli("simulate", CONFIGS / "dynamics" / "prototype_contact_water.yaml", "-o", out, "--strict", "--set",
+                "dynamics.t_end_s=0.3", "--set", "model.n=4", "--set", "output.n_samples=11")
     assert r.returncode == 0, r.stderr
     assert "tip contact" in r.stdout and "steps per period" in r.stdout
     s = read_dynamics(out)
@@ -392,3 +398,21 @@ def test_newton_matrix_with_contact_matches_finite_differences_of_the_residual(s
     part = np.abs(J - J0).max()
     assert part > 0.02 * np.abs(J).max()
     assert np.abs(J - Jfd).max() <= 1e-2 * part
+
+
+def test_the_contact_kinematics_follow_the_base_motion():
+    """The tip's lab position and velocity the contact uses (the kernel's forward recursion with a moving base)
+    against the lab frames of :meth:`DynamicPRB.frames` and their time differences along a random base motion."""
+    from mricath_cli.physics.dynamics import BaseSine
+
+    rng = np.random.default_rng(7)
+    cat = random_catheter(rng, coils=False)
+    m = layout(cat, 3, "centered")
+    sy = DynamicPRB(m, cat, Hydrodynamics(1.0, 0, 0, 0), contact=TipContact(Surface("plane", (0, 0, -5), (0, 0, 1)), 1.0, 0.0))
+    b = BaseSine(rng.normal(size=3) * 3, rng.normal(size=3) * 0.2, 1.7, 0.3)
+    th, thd = rng.normal(size=(3, 3)) * 0.3, rng.normal(size=(3, 3))
+    t, h = 0.21, 1e-6
+    x, xd = contact_generalized(sy, th, thd, b.states(np.array([t]))[0])[2:4]
+    pos = lambda tt: sy.frames((th + (tt - t) * thd)[None], b.states(np.array([tt])), [cat.length_mm])[0][0, 0]  # noqa: E731
+    assert np.allclose(x, pos(t), atol=1e-10 * cat.length_mm)
+    assert np.allclose(xd, (pos(t + h) - pos(t - h)) / (2 * h), rtol=1e-6, atol=1e-6)
