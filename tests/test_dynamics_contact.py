@@ -28,7 +28,8 @@ def _tip(m, theta):
 
 def _wall_case(seed, k=None, coils=True):
     """A random catheter under random currents (and gravity; scaled to a free tip deflection ≤ 20 % L) whose free
-    tip would cross a random plane: the plane through 40–70 % of the tip's deflection, its normal tilted from the deflection up to 30°."""
+    tip would cross a random plane: the plane through 40–70 % of the tip's deflection, its normal tilted from the
+    deflection up to 30°, the base mount on its free side."""
     rng = np.random.default_rng(seed)
     cat = random_catheter(rng, coils=coils, gravity=True)
     n = int(rng.integers(3, 6))
@@ -39,14 +40,18 @@ def _wall_case(seed, k=None, coils=True):
         d = _tip(m, solve_cases(m, cat, currents_a=I[None]).theta[0]) - np.array([0.0, 0.0, L])
         I = I * min(1.0, 0.2 * L / np.linalg.norm(d))
     u = d / np.linalg.norm(d)
-    w = rng.normal(size=3)
-    w -= (w @ u) * u
-    nu = -(u + np.tan(np.radians(rng.uniform(0, 30))) * w / np.linalg.norm(w))
-    nu /= np.linalg.norm(nu)
     r = 0.5 * cat.tube.outer_diameter_mm
-    p = np.array([0.0, 0.0, L]) + rng.uniform(0.4, 0.7) * d
     k = float(rng.uniform(0.05, 1.0)) if k is None else k
-    return rng, cat, m, I, Surface("plane", tuple(p), tuple(nu), stiffness_n_per_mm=k, tube_radius_mm=r)
+    for _ in range(100):  # the base mount on the free side, clear of the surface (as simulate requires)
+        w = rng.normal(size=3)
+        w -= (w @ u) * u
+        nu = -(u + np.tan(np.radians(rng.uniform(0, 30))) * w / np.linalg.norm(w))
+        nu /= np.linalg.norm(nu)
+        p = np.array([0.0, 0.0, L]) + rng.uniform(0.4, 0.7) * d
+        surf = Surface("plane", tuple(p), tuple(nu), stiffness_n_per_mm=k, tube_radius_mm=r)
+        if surf.gap(np.zeros(3)) > r:
+            return rng, cat, m, I, surf
+    raise AssertionError("no plane with the base on its free side")
 
 
 # ---- the force and its derivatives -----------------------------------------------------------------------------
@@ -416,3 +421,26 @@ def test_the_contact_kinematics_follow_the_base_motion():
     pos = lambda tt: sy.frames((th + (tt - t) * thd)[None], b.states(np.array([tt])), [cat.length_mm])[0][0, 0]  # noqa: E731
     assert np.allclose(x, pos(t), atol=1e-10 * cat.length_mm)
     assert np.allclose(xd, (pos(t + h) - pos(t - h)) / (2 * h), rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.parametrize("seed, kind", [(3, "plane"), (4, "sphere_out"), (6, "sphere_in"), (7, "sphere_in")])
+def test_every_surface_kind_holds_its_static_contact_at_rest(seed, kind):
+    """Planes and spheres (outside; inside: a chamber wall) through the same touch point with the same normal: started
+    at rest at :func:`solve_contact`'s compliant equilibrium, the dynamics stay there with its normal force."""
+    rng, cat, m, I, plane = _wall_case(seed)
+    L = cat.length_mm
+    p, nu = np.array(plane.point_mm), np.array(plane.normal)
+    R = float(rng.uniform(2, 10)) * L
+    k = plane.stiffness_n_per_mm
+    surf = plane if kind == "plane" else Surface("sphere", tuple(p - R * nu if kind == "sphere_out" else p + R * nu),
+                                                 radius_mm=R, inside=kind == "sphere_in", stiffness_n_per_mm=k,
+                                                 tube_radius_mm=plane.tube_radius_mm)
+    assert surf.gap(np.zeros(3)) > 0
+    pk = pack_loads(cat, 1, currents_a=I[None], link_lengths_mm=m.lengths_mm[None])
+    sc = solve_contact(m.broadcast(1), pk, surf)
+    assert sc.equilibrium.converged[0] and sc.contact.active[0]
+    sy = DynamicPRB(m, cat, Hydrodynamics(1.0, 1.2, 0.0, 2e-3), contact=TipContact(surf, k, 0.02, 0.3, 0.5))
+    r = simulate(sy, CurrentsStep(0.0, I, I), 0.02, 1e-3, "sdirk2", theta0=sc.equilibrium.theta[0], rtol=1e-12)
+    assert r.converged and np.abs(r.theta - sc.equilibrium.theta[0]).max() <= 1e-9
+    assert np.allclose(r.contact[:, 0], sc.contact.normal_force_n[0], rtol=1e-8)
+    assert np.allclose(r.contact[:, 4], sc.contact.gap_mm[0], rtol=1e-8)
