@@ -444,3 +444,22 @@ def test_every_surface_kind_holds_its_static_contact_at_rest(seed, kind):
     assert r.converged and np.abs(r.theta - sc.equilibrium.theta[0]).max() <= 1e-9
     assert np.allclose(r.contact[:, 0], sc.contact.normal_force_n[0], rtol=1e-8)
     assert np.allclose(r.contact[:, 4], sc.contact.gap_mm[0], rtol=1e-8)
+
+
+def test_body_contact_under_base_motion_is_flagged(tmp_path):
+    """A wall 3 mm beside the axis and a base swaying 3 mm toward it: the tube's body crosses the wall (only the tip
+    is resisted): those steps are flagged with the reason, the summary warns; the tip never presses."""
+    from mricath_cli import api
+
+    cfg = _stage_config()
+    cfg["contact"]["surface"]["point_mm"] = [0, 3, 0]
+    cfg["dynamics"].update(t_end_s=0.12, currents={"step": {"time_s": 0.0, "before_a": [0, 0, 0], "after_a": [0, 0, 0]}},
+                           base_motion={"sine": {"amplitude_mm": [0, 3, 0], "rotation_amplitude_rad": [0.05, 0, 0],
+                                                 "frequency_hz": 2.0, "phase_rad": 0}})
+    run = api.simulate(cfg, tmp_path / "x.h5", base_dir=tmp_path)
+    sh = run.result[0] if isinstance(run.result, tuple) else run.result
+    body = sh.extras["contact/body_contact"][0]
+    assert body.any() and not body.all() and np.array_equal(~sh.valid_mask(), body)
+    assert all("body contact" in sh.flag_reason[t] for t in np.flatnonzero(body))
+    assert any("body contact" in w for w in run.summary.warnings)
+    assert "never pressed" in run.summary.lines[-1] or any("never pressed" in x for x in run.summary.lines)

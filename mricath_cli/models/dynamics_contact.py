@@ -89,7 +89,7 @@ def apply_contact(shapes: ShapeSet, sy, r, keep: np.ndarray, dyn, rigid_toleranc
     flag_contact(shapes, st, sy.contact.surface)
     pen = np.maximum(0.0, -r.contact[:, 4])
     deep = int(np.argmax(pen))
-    fc = contact_frequency_hz(sy, r.theta[deep], r.currents_a[deep]) if pen[deep] > 0 else float("nan")
+    fc = contact_frequency_hz(sy, r.theta[deep], r.currents_a[deep], r.base[deep]) if pen[deep] > 0 else float("nan")
     spp = 1.0 / (fc * r.dt_s) if np.isfinite(fc) else float("inf")
     valid, reason = shapes.valid_mask().copy(), np.array(list(shapes.flag_reason), dtype=object)
     why = []

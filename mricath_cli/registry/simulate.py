@@ -113,6 +113,8 @@ def modal_lines(md, n_modes: int, label: str) -> list[str]:
 
 
 def dynamics_summary(run, out_p: Path, figs: dict, n_modes: int) -> StageSummary:
+    import numpy as np
+
     sh = run.shapes
     rt = run.t_end_s / run.wall_s if run.wall_s > 0 else float("inf")
     lines = [f"wrote {out_p}: {sh.n_cases} time steps kept of {run.t_end_s:g} s ({run.method}, h = {run.dt_s:g} s), "
@@ -129,10 +131,13 @@ def dynamics_summary(run, out_p: Path, figs: dict, n_modes: int) -> StageSummary
     if st is not None and st.settling_time_s != st.settling_time_s:
         warn.append("the tip did not settle within the simulated time (settling time reported as NaN)")
     cs = run.contact
-    if cs is not None:
+    if cs is not None and cs.max_normal_force_n == 0:
+        lines.append("tip contact: the tip never pressed on the surface")
+    elif cs is not None:
         lines.append(f"tip contact: in contact at {cs.n_in_contact} kept step(s), max normal force {cs.max_normal_force_n:.4g} N, "
                      f"max indentation {cs.max_penetration_mm:.3g} mm, dissipated {cs.dissipated_nmm:.3g} N·mm; contact "
                      f"frequency {cs.frequency_hz:.4g} Hz ({cs.steps_per_period:.3g} steps per period)")
+    if cs is not None:
         warn += [f"contact: {w}; {cs.n_flagged} step(s) flagged invalid in the artifact" for w in cs.reasons]
     md = run.modes_final
     data = {"model": sh.model, "n_steps_kept": sh.n_cases, "method": run.method, "dt_s": run.dt_s,
@@ -143,9 +148,10 @@ def dynamics_summary(run, out_p: Path, figs: dict, n_modes: int) -> StageSummary
                                              "settling_time_s": st.settling_time_s,
                                              "damped_frequency_hz": st.damped_frequency_hz}}
     if cs is not None:
+        fin = lambda v: v if np.isfinite(v) else None  # noqa: E731  (no contact: no frequency)
         data["contact"] = {"max_normal_force_n": cs.max_normal_force_n, "max_penetration_mm": cs.max_penetration_mm,
-                           "dissipated_nmm": cs.dissipated_nmm, "frequency_hz": cs.frequency_hz,
-                           "steps_per_period": cs.steps_per_period, "n_flagged": cs.n_flagged}
+                           "dissipated_nmm": cs.dissipated_nmm, "frequency_hz": fin(cs.frequency_hz),
+                           "steps_per_period": fin(cs.steps_per_period), "n_flagged": cs.n_flagged}
     n_flag = (0 if run.converged else 1) + (cs.n_flagged if cs is not None else 0)
     return StageSummary("simulate", lines, data, {"shapes": str(out_p), **figs}, n_flagged=n_flag,
                         warnings=warn)

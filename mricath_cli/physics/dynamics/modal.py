@@ -137,9 +137,10 @@ def torsion_clamped_free_hz(gj_nmm2: float, polar_inertia_kg_mm: float, length_m
     return (2 * k - 1) / (4 * length_mm) * np.sqrt(gj_nmm2 / (polar_inertia_kg_mm * 1e-3))
 
 
-def contact_frequency_hz(system, theta: np.ndarray, currents_a) -> float:
-    """f_c = √(k / m_eff) / 2π at ``theta`` (base at rest): the contact's own frequency, with the tip's effective
-    mass along the normal 1/m_eff = νᵀ J_p M⁻¹ J_pᵀ ν (M with the added mass). NaN without contact."""
+def contact_frequency_hz(system, theta: np.ndarray, currents_a, base=None) -> float:
+    """f_c = √(k / m_eff) / 2π at ``theta`` with the base state ``base`` (24,; default at rest): the contact's own
+    frequency, with the tip's effective mass along the normal 1/m_eff = νᵀ J_p M⁻¹ J_pᵀ ν (M, with the added mass, does
+    not depend on the base pose; J_p and ν are lab vectors). NaN without contact."""
     from .inputs import base_at_rest
     from .tip_contact import contact_generalized
 
@@ -147,7 +148,8 @@ def contact_frequency_hz(system, theta: np.ndarray, currents_a) -> float:
     if c is None:
         return float("nan")
     M = linearize(system, theta, currents_a, with_contact=False)[0]
-    _, Jp, x, _, _ = contact_generalized(system, theta, np.zeros_like(theta), base_at_rest(1)[0])
+    base = base_at_rest(1)[0] if base is None else base
+    _, Jp, x, _, _ = contact_generalized(system, theta, np.zeros_like(theta), base)
     nu = c.surface.normal_at(x)
     b = Jp.T @ nu
     inv_m = float(b @ np.linalg.solve(0.5 * (M + M.T), b))
