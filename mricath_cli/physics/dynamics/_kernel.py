@@ -13,6 +13,7 @@ inertial wrenches. Each link's inertial wrench is Kirchhoff's (body frame, about
     F = M_vv v̇ + M_vω ω̇ + ω × p,    N = M_ωv v̇ + M_ωω ω̇ + ω × π + v × p,    (p, π) = M_b (v, ω),
 
 exact for a rigid body moving with its added (fluid) mass (Lamb, *Hydrodynamics*, §§ 124–126).
+With ``contact:`` the tip contact's generalized force Q_c = J_pᵀ f joins Q (:mod:`._contact_kernel`).
 The twists come from the forward recursion of the chain (eq. 2): ω_j = ω_{j−1} + W_j θ̇_j with
 W_j = R_{j−1} J_l(θ_j) (eq. 5) and α_j = α_{j−1} + W_j θ̈_j + ω_{j−1} × W_j θ̇_j + R_{j−1} (dJ_l[θ̇_j] θ̇_j).
 
