@@ -206,7 +206,8 @@ def residual(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir, ip,
             kt = stiff[i, c] * Th[i, c]
             sc = max(sc, abs(kt), abs(kt - res[3 * i + c]), abs(gen[i, c]), abs(kd))  # |Kθ|, |Q|, |M A + h|, …
             res[3 * i + c] += gen[i, c] + kd
-    sc = max(sc, add_contact(lengths, dws, cp, res, cst))  # dws: the chain at (Θ, V), from inertial_forces
+    if cp[0] != 0.0:  # (no call without a contact: the no-contact steps cost what they did)
+        sc = max(sc, add_contact(lengths, dws, cp, res, cst))  # dws: the chain at (Θ, V), from inertial_forces
     for k in range(3 * n):
         rn = max(rn, abs(res[k]))
     return rn, sc, U, ke
@@ -251,7 +252,8 @@ def newton_matrix(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir
         for r in range(N):
             J[r, k] += g0[r // 3, r % 3] - g1[r // 3, r % 3]
         J[k, k] += alpha * kvc[i, c]
-    add_contact_matrix(lengths, dws, cp, alpha, J)  # dws: the chain at (Θ, V) (A does not move it)
+    if cp[0] != 0.0:
+        add_contact_matrix(lengths, dws, cp, alpha, J)  # dws: the chain at (Θ, V) (A does not move it)
     if not exact:
         return True
     inertial_forces(lengths, Th, V, A, base, mt, ma, ir, ip, zq, cq, cl, g1, dws)
@@ -330,11 +332,13 @@ def end_energy(lengths, stiff, theta, v, base, mt, ma, ir, ip, zq, cq, cl, s, fw
     (:mod:`._contact_kernel`: λ, f_t, gap, U_c, P_c, δ̇) into ``cst``."""
     n = theta.shape[0]
     gen = np.empty((n, 3))
-    res = np.zeros(3 * n)
+    res = np.empty(3 * n)
     ke = inertial_forces(lengths, theta, v, np.zeros((n, 3)), base, mt, ma, ir, ip, zq, cq, cl, gen, dws)
     for k in range(CS):
         cst[k] = 0.0
-    add_contact(lengths, dws, cp, res, cst)
+    if cp[0] != 0.0:
+        res[:] = 0.0
+        add_contact(lengths, dws, cp, res, cst)
     U = eval_case(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bf, False, res, np.empty((1, 1)), ws)
     return ke, U
 
