@@ -12,7 +12,7 @@ import numpy as np
 
 from ..artifacts import ShapeSet
 from ..errors import InputError
-from ..physics.contact import ContactState, body_penetration
+from ..physics.contact import ContactState, body_penetration, prb_body_samples
 from ..physics.dynamics import TipContact, contact_frequency_hz
 from .contact import build_surface, flag_contact, prb_with_contact
 
@@ -67,14 +67,17 @@ def contact_equilibria(m, catheter, currents_a, wrenches, tc: TipContact, option
     return eq
 
 
-def _state(sy, r, keep: np.ndarray, s_mm: np.ndarray, x: np.ndarray) -> ContactState:
-    """The static model's contact state of the kept steps (lab frame)."""
+def _state(sy, r, keep: np.ndarray) -> ContactState:
+    """The static model's contact state of the kept steps (lab frame; the body sampled 16 times per link, as the
+    static model's check)."""
     c = r.contact[keep]
     T = keep.size
     tc = sy.contact
-    tip = x[:, -1]
     L = float(sy.lengths.sum())
-    bc, bs, bp = body_penetration(tc.surface, s_mm, x, False, 1e-9 * L)
+    s_body = prb_body_samples(sy.model)
+    x = sy.frames(r.theta[keep], r.base[keep], s_body)[0]
+    tip = x[:, -1]
+    bc, bs, bp = body_penetration(tc.surface, s_body, x, False, 1e-9 * L)
     z = np.zeros(T)
     return ContactState(active=c[:, 0] > 0, normal_force_n=c[:, 0].copy(), tangential_force_n=c[:, 1:4].copy(),
                         normal=tc.surface.normal_at(tip), contact_point_mm=tip, gap_mm=c[:, 4].copy(), body_contact=bc,
@@ -85,7 +88,7 @@ def apply_contact(shapes: ShapeSet, sy, r, keep: np.ndarray, dyn, rigid_toleranc
     """Add the contact series to ``shapes`` (in place) and flag its steps: body contact (:func:`.contact.flag_contact`),
     an indentation beyond ``rigid_tolerance_mm`` (a rigid surface's penalty), and, where the tip touches, a step
     that leaves fewer than ``dyn.contact.min_steps_per_contact_period`` steps per contact period."""
-    st = _state(sy, r, keep, shapes.s_mm, shapes.positions_mm)
+    st = _state(sy, r, keep)
     flag_contact(shapes, st, sy.contact.surface)
     pen = np.maximum(0.0, -r.contact[:, 4])
     deep = int(np.argmax(pen))
