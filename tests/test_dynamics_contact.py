@@ -316,6 +316,12 @@ def test_cli_simulate_with_dynamics_and_contact_writes_the_series(tmp_path):
     W = s.data["dynamics/contact_dissipated_nmm"]
     assert np.all(np.diff(W) >= 0) and W[-1] > 0
     assert 1.0 / (fc * 2.5e-4) >= 10 and s.shapes.valid_mask().all()
+    from mricath_cli import api  # the report's dynamics section states the contact from the same datasets
+
+    api.report({"title": "t", "dynamics": str(out)}, tmp_path / "report.md", base_dir=tmp_path)
+    text = (tmp_path / "report.md").read_text()
+    assert f"in contact at {int(act.sum())} of {T} kept instants" in text
+    assert f"max normal force {lam.max():.4g} N" in text and f"max indentation {pen.max():.3g} mm" in text
 
 
 @pytest.mark.parametrize("change, dyn_change, expect", [

@@ -531,6 +531,8 @@ def _section_dynamics(r: Report, path: Path, n_modes: int = 6) -> None:
     d = read_dynamics(path)
     with open_artifact(path, "shape_set") as art:
         method, dt, conv = art.attr("dynamics_method", ""), art.attr("dynamics_dt_s", None), art.attr("dynamics_converged", True)
+        force = art.read("contact/normal_force_n", optional=True)
+        pen = art.read("contact/penetration_mm", optional=True)
     t = d.time_s
     r.h2(f"Dynamics in water ({d.shapes.model})")
     r.p(f"{t[-1]:g} s simulated, {t.size} instants kept ({method}, h = {_f(dt, '{:g}')} s)"
@@ -550,6 +552,12 @@ def _section_dynamics(r: Report, path: Path, n_modes: int = 6) -> None:
             + f", damped frequency {_f(g('damped_frequency_hz'), '{:.4g}')} Hz.")
         r.headline.append(f"dynamics: first mode {md['natural_hz'][0]:.3g} Hz, settling "
                           + (f"{settle:.3g} s" if np.isfinite(settle) else "not reached"))
+    if force is not None:  # issue 25: tip contact as a load in the time domain (docs/dynamics.md, "Contact")
+        W = d.data.get("dynamics/contact_dissipated_nmm")
+        r.p(f"Tip contact: in contact at {int(np.sum(force > 0))} of {force.size} kept instants, max normal force "
+            f"{float(np.max(force)):.4g} N"
+            + (f", max indentation {float(np.max(pen)):.3g} mm" if pen is not None else "")
+            + (f", work dissipated by the contact {float(W[-1]):.3g} N·mm" if W is not None and W.size else "") + ".")
     _figures_beside(r, path, (("tip", "Tip against time"), ("step", "Step response (tip along the step)"),
                      ("spectrum", "Spectrum of the tip motion, with the modal frequencies")))
 
