@@ -60,6 +60,26 @@ def test_units_from_names(name, unit):
     assert unit_of(name) == unit
 
 
+@pytest.mark.parametrize("name, unit", [("stiffness_n_per_mm", "N/mm"), ("damping_s_per_mm", "s/mm"),
+                                        ("friction_velocity_mm_per_s", "mm/s"), ("drag_ns_per_mm2", "N·s/mm²"),
+                                        ("h_w_per_m2k", "W/(m²·K)"), ("curvature_per_mm", "1/mm"),
+                                        ("modes/final/natural_hz", "Hz"), ("n_per_link", ""), ("pairs_per_x", "")])
+def test_compound_units_from_names(name, unit):
+    """A ``_per_`` name reads numerator/denominator (the config reference showed N/mm as '1/mm', mm/s as 's')."""
+    assert unit_of(name) == unit
+
+
+def test_every_plausible_range_states_the_unit_its_field_name_carries():
+    """The unit column (from the name) and the plausible column (plausible.RANGES) of one field agree; a name that
+    carries no unit is allowed only for a dimensionless or angle-valued range."""
+    from mricath_cli.plausible import RANGES
+
+    same = {("1/mm", "rad/mm")}  # a curvature: rad is dimensionless
+    bad = [(k, unit_of(k.rsplit(".", 1)[1]), r.unit) for k, r in RANGES.items()
+           if unit_of(k.rsplit(".", 1)[1]) not in ("", r.unit) and (unit_of(k.rsplit(".", 1)[1]), r.unit) not in same]
+    assert not bad
+
+
 def test_config_cli():
     r = run_cli("config", "show", "actuate")
     assert r.returncode == 0 and "solver.max_current_a" in r.stdout and "[A]" in r.stdout, r.stderr

@@ -42,7 +42,7 @@ OLD_ARTIFACTS = [
     'artifact_kind_at', 'refuse_overwrite', 'atomic_path', 'ArtifactWriter', '_created_utc', '_attr', 'Spec',
     '_rows', '_check_arc', '_check_unit', '_check_rotation', '_check_psd', '_CHECKS', '_S', '_SHAPE_SET',
     '_RIG', '_TRUTH', '_PARAMS', '_REFERENCE', '_ACTUATE', '_COMPARE', '_SWEEP', '_IDENTIFIED', 'SCHEMAS',
-    '_DIM_ATTRS', '_LIST_ATTRS', '_ROOT_ATTRS', '_UNIT_SUFFIXES', 'unit_of', 'spec_for', '_decode', 'Artifact',
+    '_DIM_ATTRS', '_LIST_ATTRS', '_ROOT_ATTRS', 'unit_of', 'spec_for', '_decode', 'Artifact',
     '_as_array', '_dtype_of', '_refuse_foreign_storage', '_check_root', 'open_artifact', 'check_artifact',
     'iter_datasets', 'ShapeSet', 'write_shape_set', 'read_shape_set', 'ReferenceSet', 'write_reference',
     'reference_checksum', 'read_reference', 'reusable_reference', 'ParamsResult', 'write_params', '_ROOT_KNOWN',
@@ -53,7 +53,7 @@ OLD_ARTIFACTS = [
 ]
 
 OLD_CONFIG_REFERENCE = [
-    'KINDS', 'EXAMPLES', '_UNITS', '_REFERENCED', 'FieldRow', 'unit_of', '_members', '_constraints',
+    'KINDS', 'EXAMPLES', '_REFERENCED', 'FieldRow', 'unit_of', '_members', '_constraints',
     'type_name', '_default', 'field_rows', '_doc', 'show_text', 'schema_json', '_cell', 'reference_markdown'
 ]
 

@@ -42,7 +42,7 @@ from .provenance import (  # noqa: F401
 from .specs import (  # noqa: F401
     Spec, _rows, _check_arc, _check_unit, _check_rotation, _check_psd, _CHECKS, _S, _SHAPE_SET, _RIG, _TRUTH,
     _PARAMS, _REFERENCE, _ACTUATE, _COMPARE, _SWEEP, _IDENTIFIED, SCHEMAS, _DIM_ATTRS, _LIST_ATTRS, _ROOT_ATTRS,
-    _UNIT_SUFFIXES, unit_of, spec_for
+    unit_of, spec_for
 )
 from .writer import (  # noqa: F401
     _umask, _file_mode, _TEMP_SUFFIX_MAX, _name_max, _temp_prefix, _temp_suffix, _temp_beside, _publish, _PENDING,

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..units import unit_of as _unit_of_name
+
 
 # ---- the schema: what every dataset must hold ----------------------------------------------
 @dataclass(frozen=True)
@@ -469,14 +471,9 @@ _ROOT_ATTRS = ("format", "kind", "schema_version", "mricath_version", "stage", "
 
 
 # the unit a dataset's name promises (docs/conventions.md: units go in names), longest suffix first
-_UNIT_SUFFIXES = (("_rad_per_s", "rad/s"), ("_nmm_per_rad", "N·mm/rad"), ("_mm_per_a", "mm/A"), ("_nmm", "N·mm"), ("_mpa", "MPa"), ("_mm", "mm"), ("_rad", "rad"),
-                  ("_deg", "deg"), ("_px", "px"), ("_a", "A"), ("_n", "N"), ("_s", "s"), ("_t", "T"))
-
-
 def unit_of(name: str) -> str | None:
-    """The unit the dataset name ends in (``positions_mm`` → ``mm``), or None."""
-    base = name.rsplit("/", 1)[-1]
-    return next((u for suf, u in _UNIT_SUFFIXES if base.endswith(suf)), None)
+    """The unit the dataset name ends in (``positions_mm`` → ``mm``; :func:`mricath_cli.units.unit_of`), or None."""
+    return _unit_of_name(name) or None
 
 
 def spec_for(kind: str, name: str) -> Spec | None:

@@ -19,6 +19,7 @@ from pydantic_core import PydanticUndefined
 
 from .. import config as C
 from ..plausible import RANGES
+from ..units import unit_of
 
 KINDS: dict[str, type[BaseModel]] = {
     "catheter": C.CatheterConfig,
@@ -56,12 +57,6 @@ EXAMPLES = {
     "workspace": "configs/workspace_prototype.yaml, configs/examples/workspace.yaml",
 }
 
-# unit of a field from its name's suffix (docs/conventions.md: units in names); longest first
-_UNITS = [
-    ("_nmm_per_rad", "N·mm/rad"), ("_w_per_m2k", "W/(m²·K)"), ("_j_per_k", "J/K"), ("_kg_per_mm3", "kg/mm³"), ("_per_mm", "1/mm"), ("_mps2", "m/s²"), ("_mm2", "mm²"),
-    ("_mpa", "MPa"), ("_nmm", "N·mm"), ("_deg", "deg"), ("_rad", "rad"), ("_mm", "mm"), ("_kg", "kg"), ("_px", "px"),
-    ("_dn", "DN"), ("_a", "A"), ("_t", "T"), ("_n", "N"), ("_s", "s"), ("_w", "W"), ("_k", "K"), ("_c", "°C"),
-]
 _REFERENCED = {C.CatheterConfig: "catheter", C.LoadSetConfig: "loads", C.SimulateConfig: "simulate"}
 
 
@@ -75,13 +70,6 @@ class FieldRow:
     default: str
     meaning: str
     plausible: str = ""
-
-
-def unit_of(name: str) -> str:
-    for suffix, unit in _UNITS:
-        if name.endswith(suffix):
-            return unit
-    return ""
 
 
 def _members(t) -> list:
