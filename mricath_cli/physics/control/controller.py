@@ -41,6 +41,17 @@ class ControllerOptions:
     """‖D‖_F is capped at this × ‖J_model‖_F (a secant from noisy, disturbed measurements must not swamp the model)."""
 
 
+def damped_pinv(J: np.ndarray, damping: float, rank_rtol: float) -> tuple[np.ndarray, float, int]:
+    """J⁺_λ = Σ_i σ_i/(σ_i² + λ²) v_i u_iᵀ (n, m) of J (m, n), λ² = damping · σ_max², σ_i < rank_rtol · σ_max dropped;
+    (matrix, smallest kept σ, rank)."""
+    U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    if s.size == 0 or not s[0] > 0:
+        return np.zeros((J.shape[1], J.shape[0])), 0.0, 0
+    keep = s > rank_rtol * s[0]
+    g = np.where(keep, s / (s * s + damping * s[0] ** 2), 0.0)
+    return (Vt.T * g) @ U.T, float(s[keep][-1]), int(keep.sum())
+
+
 @dataclass
 class ControllerUpdate:
     """One controller update (recorded as the controller state)."""
@@ -89,13 +100,7 @@ class DLSController:
 
     def gain_matrix(self, J: np.ndarray) -> tuple[np.ndarray, float, int]:
         """J⁺_λ (n_coils, m) of the matched Jacobian J (m, n_coils); (matrix, smallest kept σ, rank)."""
-        U, s, Vt = np.linalg.svd(J, full_matrices=False)
-        if s.size == 0 or not s[0] > 0:
-            return np.zeros((J.shape[1], J.shape[0])), 0.0, 0
-        keep = s > self.options.rank_rtol * s[0]
-        lam2 = self.options.damping * s[0] ** 2
-        g = np.where(keep, s / (s * s + lam2), 0.0)
-        return (Vt.T * g) @ U.T, float(s[keep][-1]), int(keep.sum())
+        return damped_pinv(J, self.options.damping, self.options.rank_rtol)
 
     def update(self, t_s: float, target_mm: np.ndarray, measured_mm: np.ndarray, u_at_frame_a: np.ndarray) -> ControllerUpdate:
         """The new commanded currents from the measurement ``measured_mm`` of the frame taken under ``u_at_frame_a``

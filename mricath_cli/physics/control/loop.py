@@ -134,12 +134,7 @@ def simulate_loop(plant: Plant, target: Callable[[float], np.ndarray], timing: T
                     rec[k].append(v)
         else:
             cmd = np.asarray(open_loop(tn + timing.dt_s), float)
-        if math.isfinite(max_du):
-            du = np.asarray(cmd, float) - u_app
-            slew[n] = bool(np.any(np.abs(du) > max_du))
-            u_app = u_app + np.clip(du, -max_du, max_du)
-        else:
-            u_app = np.asarray(cmd, float).copy()
+        u_app, slew[n] = slew_step(u_app, cmd, max_du)
         U[n] = u_app
     m = controller.basis.shape[0] if controller is not None else 3
     arr = lambda k, shape: np.asarray(rec[k], float).reshape(shape)  # noqa: E731
@@ -149,6 +144,14 @@ def simulate_loop(plant: Plant, target: Callable[[float], np.ndarray], timing: T
                       arr("xm", (nu, 3)), arr("smin", (-1,)), np.asarray(rec["rank"], int).reshape(-1),
                       arr("bn", (-1,)), np.asarray(rec["mok"], bool).reshape(-1),
                       np.asarray(rec["sat"], bool).reshape(-1), arr("wall", (-1,)), arr("rho", (-1,)), slew)
+
+
+def slew_step(u_app: np.ndarray, cmd, max_du: float) -> tuple[np.ndarray, bool]:
+    """The applied currents moved toward ``cmd`` by at most ``max_du`` per coil (inf: at once); (currents, held back?)."""
+    if not math.isfinite(max_du):
+        return np.asarray(cmd, float).copy(), False
+    du = np.asarray(cmd, float) - u_app
+    return u_app + np.clip(du, -max_du, max_du), bool(np.any(np.abs(du) > max_du))
 
 
 def _linear_radius(plant, controller: DLSController, up, t_s: float, d: int, a_lag: float) -> float:

@@ -1,0 +1,176 @@
+"""Force regulation at tip contact (issue 26): convergence on generated contact cases, the scalar-gain decay, the
+delay boundary, closed against open loop under mismatch, and the flags (lost contact, unstable state, force limit)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mricath_cli.bench._inverse_cases import contact_case
+from mricath_cli.models.control_contact import (PRBContactModel, contact_feedforward, contact_reading,
+                                                lateral_stiffness_n_per_mm, prb_contact_map)
+from mricath_cli.physics.contact import tangent_basis
+from mricath_cli.physics.control import ControllerOptions, Disturbances, Sine, Timing, delay_gain_limit
+from mricath_cli.physics.control.force import (ContactPlant, ContactReading, ForceController, ForceTarget,
+                                               LinearContactModel, simulate_force_loop)
+from mricath_cli.physics.control.force_metrics import (LOST_CONTACT, OVER_FORCE, SETTLED, UNSTABLE, UNSTABLE_CONTACT,
+                                                       force_metrics)
+from mricath_cli.physics.control.truth import true_catheter
+from mricath_cli.physics.prb import layout
+
+
+def _case(seed, true=None):
+    """A generated contact case (targets reached by forward contact solves) and its plant / model parts."""
+    c = contact_case(seed, n_points=2)
+    nu = c.surface.normal_at(c.points_mm[-1])
+    return c, tangent_basis(nu)[0], 1.0 / lateral_stiffness_n_per_mm(c.catheter)
+
+
+@pytest.mark.parametrize("seed,match_tangent", [(0, True), (1, False), (2, True), (3, False)])
+def test_force_loop_converges_to_a_reachable_target_force(seed, match_tangent):
+    """Perfect model, no noise or latency, quasi-static contact plant: the true force converges to a force reached by a
+    forward contact solve (and the tip to its position along a tangent), in a stable active contact."""
+    c, tg, w = _case(seed)
+    plant = ContactPlant(prb_contact_map(c.model, c.catheter, c.surface), c.catheter.n_coils, "plant")
+    ctl = ForceController(PRBContactModel(c.model, c.catheter, c.surface),
+                          ControllerOptions(gain=0.6, damping=1e-8, max_current_a=c.max_current_a), w,
+                          tg if match_tangent else None)
+    F, p = float(c.force_n[-1]), c.points_mm[-1]
+    res = simulate_force_loop(plant, ForceTarget(np.array([F]), p[None], np.array([5.0])), Timing(1.5, 0.05, 20.0),
+                              controller=ctl)
+    assert abs(res.force_n[0] - F) > 1e-3 * F  # it had to move
+    assert abs(res.force_n[-1] - F) <= 1e-7 * F, f"{res.force_n[-1]} N against {F} N"
+    if match_tangent:
+        assert abs(tg @ (res.true_tip_mm[-1] - p)) < 1e-6
+    m = force_metrics(res, 1.0, 1e-3 * F, 10 * F, tg if match_tangent else None)
+    assert res.active[-5:].all() and res.stable[-5:].all()
+    assert m.status == SETTLED, m.reason
+
+
+@pytest.mark.parametrize("K", [0.3, 0.8, 1.4])
+def test_linear_contact_force_error_decays_as_one_minus_k_to_the_k(K):
+    """λ = λ0 + a·u for plant and model, no delay: the force error is (1 − K)^k e_0 at every frame."""
+    rng = np.random.default_rng(int(10 * K))
+    a = rng.normal(size=4) * 0.05
+    lin = LinearContactModel(a, 0.02)
+    plant = ContactPlant(lin.contact_map(), 4, "linear")
+    ctl = ForceController(lin, ControllerOptions(gain=K, damping=0.0, max_current_a=10.0), 7.0)
+    res = simulate_force_loop(plant, ForceTarget(np.array([0.05]), np.zeros((1, 3)), np.array([9.0])),
+                              Timing(1.0, 0.05, 20.0), controller=ctl)
+    e = 0.05 - res.force_n
+    k = np.arange(e.size)
+    np.testing.assert_allclose(e, e[0] * (1 - K) ** k, atol=1e-15, rtol=1e-9)
+
+
+@pytest.mark.parametrize("d", [1, 2])
+def test_force_loop_stability_boundary_against_latency(d):
+    """d frames of latency: the linear force loop is stable just below K = 2 sin(π/(2(2d+1))) and unstable above."""
+    lin = LinearContactModel([0.03, -0.02], 100.0)  # far from opening: the loop stays linear
+    out = []
+    for K in (0.95 * delay_gain_limit(d), 1.05 * delay_gain_limit(d)):
+        plant = ContactPlant(lin.contact_map(), 2, "linear")
+        ctl = ForceController(lin, ControllerOptions(gain=K, damping=0.0, max_current_a=1e6), 1.0)
+        res = simulate_force_loop(plant, ForceTarget(np.array([100.05]), np.zeros((1, 3)), np.array([99.0])),
+                                  Timing(60.0, 0.1, 10.0, latency_s=0.1 * d), controller=ctl)
+        e = np.abs(100.05 - res.force_n)
+        out.append(e[-50:].max() / e[:50].max())
+    assert out[0] < 0.5 and out[1] > 2.0, out
+
+
+def _mismatch_case(seed):
+    """The true catheter (E × 1.25, coils tilted 0.08 rad, |B0| × 0.95) presses under the generator's currents: its
+    force and tip are the target (reachable on the plant by construction); the model is the nominal catheter."""
+    c, tg, w = _case(seed)
+    n = c.model.n_joints
+    true = true_catheter(c.catheter, youngs_scale=1.25, coil_tilt_rad=0.08, b0_scale=0.95)
+    m_true, m_nom = layout(true, n, "uniform"), layout(c.catheter, n, "uniform")
+    th = None
+    for s in np.linspace(0, 1, 13)[1:]:  # the same ramp as the construction, on the plant
+        rd, th = contact_reading(m_true, true, c.surface, s * c.truth_currents_a[-1], np.zeros(3), th, None)
+    assert rd.ok and rd.active and rd.stable
+    return c, tg, w, true, m_true, m_nom, rd
+
+
+@pytest.mark.parametrize("seed", [2, 3, 4])
+def test_force_closed_loop_beats_open_loop_under_mismatch(seed):
+    """Model mismatch (E, coil tilt, B0), 1 frame of latency, sensor noise: the closed loop's true force error RMS is a
+    fraction of the open loop's (the nominal model's contact inverse, actuate's, applied alone). Seeds 0, 1, 5 of the
+    generator give no open loop to compare with (the nominal inverse finds only an unstable state, or none)."""
+    c, tg, w, true, m_true, m_nom, rd = _mismatch_case(seed)
+    F, p = rd.force_n, rd.tip_mm
+    inv = contact_feedforward(m_nom, c.catheter, c.surface, p[None], [F], tg, c.max_current_a, restarts=1)
+    assert inv.converged[0], inv.reason
+    ff = lambda t: inv.currents_a[0]  # noqa: E731
+    tim = Timing(3.0, 0.05, 20.0, latency_s=0.05)
+    tgt = ForceTarget(np.array([F]), p[None], np.array([9.0]))
+    runs = {}
+    for kind in ("open", "closed"):
+        plant = ContactPlant(prb_contact_map(m_true, true, c.surface), true.n_coils, "true", tau_s=0.05)
+        ctl = ForceController(PRBContactModel(m_nom, c.catheter, c.surface),
+                              ControllerOptions(gain=0.4, max_current_a=c.max_current_a), w, tg, ff)
+        kw = {"controller": ctl} if kind == "closed" else {"open_loop": ff}
+        res = simulate_force_loop(plant, tgt, tim, force_noise_n=0.002 * F, seed=3, **kw)
+        runs[kind] = force_metrics(res, 1.5, 0.02 * F, 10 * F, tg)
+    o, cl = runs["open"].rms_force_error_n, runs["closed"].rms_force_error_n
+    assert o > 0.02 * F, "the mismatch must matter in open loop"
+    assert cl < o / 5, f"closed {cl:.3g} N vs open {o:.3g} N (×{o / cl:.2f})"
+    assert runs["closed"].status in ("settled", "tracking"), runs["closed"].reason
+
+
+def test_force_loop_flags_lost_contact_and_the_force_limit():
+    """The loop starts off the surface (no force at zero currents): lost contact is flagged in a window that holds that
+    step, not after; a limit below the force reached is flagged with its steps."""
+    lin = LinearContactModel([0.01, 0.01], 0.0)
+    plant = ContactPlant(lin.contact_map(), 2, "linear")
+    ctl = ForceController(lin, ControllerOptions(gain=0.5, max_current_a=1.0), 1.0)
+    res = simulate_force_loop(plant, ForceTarget(np.array([0.015]), np.zeros((1, 3)), np.array([9.0])),
+                              Timing(2.0, 0.05, 20.0), controller=ctl)
+    m = force_metrics(res, 0.0, 1e-3, 0.01)
+    assert OVER_FORCE in m.flags and m.over_limit_steps == int(np.sum(res.force_n > 0.01)) > 0
+    assert LOST_CONTACT in m.flags  # the first step: no force yet at zero currents
+    assert m.status in (LOST_CONTACT, OVER_FORCE)
+    m = force_metrics(res, 1.0, 1e-3, 1.0)
+    assert m.flags == [] and m.status == SETTLED
+
+
+def test_force_loop_flags_an_unstable_contact_state_and_a_saturated_loop():
+    """A contact map whose states above 0.03 N fail the stability check: flagged; a target out of current reach: the
+    currents saturate, flagged unstable (saturated loop)."""
+    lin = LinearContactModel([0.1], 0.0)
+
+    def cmap(u, b, f, s):
+        r = lin.reading(np.asarray(u, float))
+        return ContactReading(r.force_n, r.tip_mm, r.active, r.force_n <= 0.03, True, False, -1.0), None
+
+    ctl = ForceController(lin, ControllerOptions(gain=0.5, max_current_a=1.0), 1.0)
+    res = simulate_force_loop(ContactPlant(cmap, 1, "x"), ForceTarget(np.array([0.04]), np.zeros((1, 3)),
+                              np.array([9.0])), Timing(2.0, 0.05, 20.0), controller=ctl)
+    m = force_metrics(res, 0.5, 1e-3, 1.0)
+    assert m.status == UNSTABLE_CONTACT and m.unstable_contact_fraction > 0.5
+    lin = LinearContactModel([0.02], 0.0)
+    ctl = ForceController(lin, ControllerOptions(gain=0.5, max_current_a=1.0), 1.0)
+    res = simulate_force_loop(ContactPlant(lin.contact_map(), 1, "x"), ForceTarget(np.array([0.05]), np.zeros((1, 3)),
+                              np.array([9.0])), Timing(2.0, 0.05, 20.0), controller=ctl)
+    m = force_metrics(res, 0.5, 1e-3, 1.0)
+    assert m.status == UNSTABLE and "limit" in m.reason and res.saturated[-5:].all()
+
+
+def test_force_loop_follows_a_moving_surface_with_heartbeat():
+    """Base motion moves the surface relative to the catheter: the plant's force changes with it, the closed loop
+    keeps the contact and holds the force closer than the open loop (prototype-like random case)."""
+    c, tg, w = _case(0)
+    F, p = float(c.force_n[-1]), c.points_mm[-1]
+    nu = c.surface.normal_at(p)
+    dist = Disturbances((Sine(0.5 * F * w, 1.0, tuple(nu)),))  # half the force at the cantilever's stiffness
+    out = {}
+    for kind in ("open", "closed"):
+        plant = ContactPlant(prb_contact_map(c.model, c.catheter, c.surface), c.catheter.n_coils, "p", 0.0, dist)
+        ctl = ForceController(PRBContactModel(c.model, c.catheter, c.surface),
+                              ControllerOptions(gain=0.8, max_current_a=c.max_current_a), w, None,
+                              lambda t: c.truth_currents_a[-1])
+        kw = {"controller": ctl} if kind == "closed" else {"open_loop": lambda t: c.truth_currents_a[-1]}
+        res = simulate_force_loop(plant, ForceTarget(np.array([F]), p[None], np.array([9.0])),
+                                  Timing(2.0, 0.05, 20.0), **kw)
+        out[kind] = force_metrics(res, 0.5, 0.05 * F, 10 * F)
+    assert out["open"].rms_force_error_n > 0.05 * F
+    assert out["closed"].rms_force_error_n < out["open"].rms_force_error_n
