@@ -174,3 +174,74 @@ def test_force_loop_follows_a_moving_surface_with_heartbeat():
         out[kind] = force_metrics(res, 0.5, 0.05 * F, 10 * F)
     assert out["open"].rms_force_error_n > 0.05 * F
     assert out["closed"].rms_force_error_n < out["open"].rms_force_error_n
+
+
+# --- the command --------------------------------------------------------------------------------------------------
+def test_control_command_in_force_mode_writes_a_checked_artifact(tmp_path):
+    """configs/control_contact.yaml (a 5R plant to keep it short): control.h5 in force mode reads back checked, the
+    summary's numbers are the artifact's, the force figure is written."""
+    import json
+
+    from conftest import run_cli
+    from mricath_cli.artifacts import check_artifact, read_control
+
+    out = tmp_path / "control.h5"
+    common = ["--set", "plant.model.n=5", "--set", "contact.feedforward_restarts=0", "--set", "timing.duration_s=0.6",
+              "--set", "metrics.from_s=0.2"]
+    p = run_cli("control", "configs/control_contact.yaml", "-o", out, "--json", *common)
+    assert p.returncode == 0, p.stderr
+    assert check_artifact(out)[0] == "control"
+    d = read_control(out)
+    assert d["mode"] == "force" and set(d["metrics"]) == {"closed", "open"}
+    assert d["closed"]["force_n"].shape == (31,) and d["closed"]["frames/measured_force_n"].shape == (7,)
+    js = json.loads(p.stdout)["summary"]
+    assert js["closed_rms_force_error_n"] == pytest.approx(d["metrics"]["closed"]["rms_force_error_n"])
+    assert (tmp_path / "control_force.png").stat().st_size > 1000
+
+
+def test_control_command_in_force_mode_flags_every_step_over_the_force_limit(tmp_path):
+    """A limit between the target (4 mN) and the closed loop's first overshoot: --strict exits 3, and the artifact's
+    flagged step count is the number of steps whose true force exceeds the limit."""
+    from conftest import run_cli
+    from mricath_cli.artifacts import read_control
+
+    out = tmp_path / "b.h5"
+    p = run_cli("control", "configs/control_contact.yaml", "-o", out, "--strict", "--set", "plant.model.n=5",
+                "--set", "contact.feedforward_restarts=0", "--set", "timing.duration_s=0.6", "--set", "metrics.from_s=0.2",
+                "--set", "output.open_loop=false", "--set", "output.figures=false",
+                "--set", "contact.targets.1.force_n=0.004", "--set", "contact.max_force_n=0.0045")
+    d = read_control(out)
+    over = int(np.sum(d["closed"]["force_n"] > 0.0045))
+    assert over > 0, "the overshoot this test relies on is gone"
+    assert p.returncode == 3 and "force limit" in p.stdout + p.stderr, p.stdout + p.stderr
+    assert d["metrics"]["closed"]["over_limit_steps"] == over
+
+
+def test_control_refuses_force_mode_configs_it_cannot_run(tmp_path):
+    """A target point off the surface, a target above the limit, a rod plant: exit 2 with one line naming the field."""
+    from conftest import run_cli
+
+    for sets, field in ((["contact.targets.0.point_mm=[0, 31, 94]"], "point_mm"),
+                        (["contact.max_force_n=0.005"], "max_force_n"), (["plant.model.type=rod"], "contact")):
+        args = [a for s in sets for a in ("--set", s)]
+        p = run_cli("control", "configs/control_contact.yaml", "-o", tmp_path / "x.h5", *args)
+        assert p.returncode == 2 and field in p.stderr and "Traceback" not in p.stderr, (sets, p.stderr)
+        assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.h5").exists()
+
+
+def test_report_shows_a_force_mode_control_run(tmp_path):
+    """The report reads a force-mode control.h5: its table has the artifact's metrics and the force figure."""
+    from conftest import run_cli
+    from mricath_cli.artifacts import read_control
+
+    out = tmp_path / "control.h5"
+    p = run_cli("control", "configs/control_contact.yaml", "-o", out, "--set", "plant.model.n=4", "--set",
+                "contact.feedforward_restarts=0", "--set", "timing.duration_s=0.4", "--set", "metrics.from_s=0.2")
+    assert p.returncode == 0, p.stderr
+    (tmp_path / "r.yaml").write_text(f"control: {out}\n")
+    p = run_cli("report", tmp_path / "r.yaml", "-o", tmp_path / "report.md")
+    assert p.returncode == 0, p.stderr
+    md = (tmp_path / "report.md").read_text()
+    m = read_control(out)["metrics"]["closed"]
+    assert "Force regulation at tip contact" in md and f"{m['rms_force_error_n']:.3g}" in md
+    assert "control_force.png" in md or "data:image/png" in (tmp_path / "report.html").read_text()

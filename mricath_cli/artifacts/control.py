@@ -80,7 +80,7 @@ def write_control(path, res, provenance: Provenance, attrs: dict | None = None) 
 
 
 def read_control(path) -> dict:
-    """A control artifact, every dataset checked: ``{"attrs", "basis", "metrics": {run: {name: value}}, "status":
+    """A control artifact, every dataset checked (a force-mode one: :func:`_read_force`'s layout, ``"mode": "force"``): ``{"attrs", "basis", "metrics": {run: {name: value}}, "status":
     {run: status}, "closed": {name: array}, "open": {…} (if written), "feedforward": {…}}``."""
     with open_artifact(path, "control") as art:
         if "N" not in art.dims:
@@ -88,6 +88,8 @@ def read_control(path) -> dict:
         runs = art.json_attr("runs", list)
         if not runs or runs[0] != "closed" or not set(runs) <= {"closed", "open"}:
             raise ArtifactError(art.path, "runs", f"expected ['closed'] or ['closed', 'open'], found {runs}")
+        if art.attrs.get("mode") == "force":
+            return _read_force(art, runs)
         names = [str(x) for x in art.read("metrics/names")]
         if tuple(names) != METRIC_NAMES:
             raise ArtifactError(art.path, "metrics/names", f"expected {list(METRIC_NAMES)}")
@@ -102,3 +104,93 @@ def read_control(path) -> dict:
             out[r] = {k: art.read(f"{r}/{k}") for k in keys}
         out["feedforward"] = {k: art.read(f"feedforward/{k}") for k in ("t_s", "currents_a", "reached")}
         return out
+
+
+# ---------------------------------------------------------------------------------------
+# force mode (contact: in the config): attribute mode = "force"
+# ---------------------------------------------------------------------------------------
+_F_STEP = (("t_s", "s", "(N,) simulation clock"), ("target_force_n", "N", "(N,) target normal contact force"),
+           ("target_point_mm", "mm", "(N, 3) target tip (centreline) point on the surface, catheter frame"),
+           ("force_n", "N", "(N,) the true normal contact force (0: open)"),
+           ("true_tip_mm", "mm", "(N, 3) the true tip (base motion included)"),
+           ("active", "", "(N,) the true tip presses on the surface"),
+           ("stable", "", "(N,) the true contact state passed the stability check (reduced Hessian > 0)"),
+           ("min_eig_nmm_per_rad", "N·mm/rad", "(N,) smallest reduced-Hessian eigenvalue of the true state"),
+           ("body_contact", "", "(N,) another part of the body penetrates the surface"),
+           ("plant_ok", "", "(N,) the plant's contact solve converged"),
+           ("currents_a", "A", "(N, K) currents applied over (t_n, t_{n+1}]"),
+           ("currents_eff_a", "A", "(N, K) the currents the catheter followed at t_n (after its lag)"),
+           ("base_mm", "mm", "(N, 3) base displacement"), ("slew_limited", "", "(N,) the slew limit held the currents back"),
+           ("frames/t_s", "s", "(F,) time each frame was taken"),
+           ("frames/arrival_s", "s", "(F,) time it reached the controller"),
+           ("frames/measured_force_n", "N", "(F,) the measured normal force (noise included)"),
+           ("frames/measured_mm", "mm", "(F, 3) the measured tip (noise included)"))
+_F_UPDATES = (("controller/t_s", "s", "(U,) time of each controller update"),
+              ("controller/command_a", "A", "(U, K) commanded currents after the update"),
+              ("controller/feedforward_a", "A", "(U, K) the feed-forward part"),
+              ("controller/force_error_n", "N", "(U,) target − measured force used"),
+              ("controller/tangent_error_mm", "mm", "(U,) tangent · (target − measured tip) used (NaN: not matched)"),
+              ("controller/model_force_n", "N", "(U,) the controller model's force at the command"),
+              ("controller/model_active", "", "(U,) the model's tip presses on its surface"),
+              ("controller/sigma_min", "", "(U,) smallest kept singular value of the weighted Jacobian, mm/A"),
+              ("controller/rank", "", "(U,) its rank kept"), ("controller/model_ok", "", "(U,) the model's solve converged"),
+              ("controller/saturated", "", "(U,) the command hit the current limit"),
+              ("controller/step_time_s", "s", "(U,) wall time of the update"))
+_F_ATTR = {"frames/t_s": "frame_t_s", "frames/arrival_s": "frame_arrival_s", "frames/measured_force_n": "measured_force_n",
+           "frames/measured_mm": "measured_mm", "min_eig_nmm_per_rad": "min_eig", "controller/t_s": "update_t_s",
+           "controller/command_a": "command_a", "controller/feedforward_a": "feedforward_a",
+           "controller/model_force_n": "model_force_n", "controller/model_active": "model_active",
+           "controller/sigma_min": "sigma_min", "controller/rank": "rank", "controller/model_ok": "model_ok",
+           "controller/saturated": "saturated", "controller/step_time_s": "step_time_s"}
+
+
+def write_force_control(path, res, provenance: Provenance) -> None:
+    """Write a :class:`~mricath_cli.stages.control.ForceControlResult` (``mode`` = force): groups ``closed/``, ``open/``,
+    ``force_metrics/`` (names × runs), ``feedforward/`` (one knot per held target), ``tangent``."""
+    from ..physics.control.force_metrics import FORCE_METRIC_NAMES
+
+    runs = [r for r in (res.closed, res.open) if r is not None]
+    a = {"mode": "force", "n_steps": int(res.closed.loop.t_s.size), "coil_names": json.dumps(list(res.coil_names)),
+         "runs": json.dumps([r.kind for r in runs]), "plant": res.plant_label, "model": res.model_label,
+         "improvement": float(res.improvement), "max_force_n": float(res.max_force_n), "match_tangent": bool(res.match_tangent)}
+    for r in runs:
+        a[f"{r.kind}_status"], a[f"{r.kind}_reason"] = r.metrics.status, r.metrics.reason
+        a[f"{r.kind}_flags"] = json.dumps(r.metrics.flags)
+    with ArtifactWriter(path, "control", provenance, a) as w:
+        w.dataset("tangent", res.tangent, "", "(3,) the matched tangent of the surface (unit, catheter frame)")
+        for r in runs:
+            L = r.loop
+            err = L.update_error
+            data = {"controller/force_error_n": err[:, 0],
+                    "controller/tangent_error_mm": err[:, 1] if err.shape[1] > 1 else np.full(err.shape[0], np.nan)}
+            for name, unit, desc in _F_STEP + (_F_UPDATES if r.kind == "closed" else ()):
+                v = data[name] if name in data else getattr(L, _F_ATTR.get(name, name))
+                w.dataset(f"{r.kind}/{name}", v, unit, desc)
+        w.dataset("force_metrics/names", np.array(FORCE_METRIC_NAMES, dtype=object), "", "(Q,) metric names (units in the names)")
+        w.dataset("force_metrics/runs", np.array([r.kind for r in runs], dtype=object), "", "(R,) closed, open")
+        w.dataset("force_metrics/values", np.array([[float(getattr(r.metrics, n)) for n in FORCE_METRIC_NAMES]
+                                                    for r in runs], float), "", "(R, Q) metric values (NaN: not defined)")
+        w.dataset("force_metrics/status", np.array([r.metrics.status for r in runs], dtype=object), "",
+                  "(R,) settled | tracking | unstable | plant failed | unstable contact | lost contact | force limit")
+        w.dataset("feedforward/t_s", res.ff_knots_t_s, "s", "(P,) start of each held target")
+        w.dataset("feedforward/currents_a", res.ff_knots_a, "A", "(P, K) the model's contact inverse at each target")
+        w.dataset("feedforward/reached", np.asarray(res.ff_reached, bool), "", "(P,) the inverse reached it (stable)")
+        write_heating_if_any(w, getattr(res, "heating", None))
+
+
+def _read_force(art, runs: list[str]) -> dict:
+    from ..physics.control.force_metrics import FORCE_METRIC_NAMES
+
+    names = [str(x) for x in art.read("force_metrics/names")]
+    if tuple(names) != FORCE_METRIC_NAMES:
+        raise ArtifactError(art.path, "force_metrics/names", f"expected {list(FORCE_METRIC_NAMES)}")
+    vals, st = art.read("force_metrics/values"), [str(x) for x in art.read("force_metrics/status")]
+    if vals.shape != (len(runs), len(names)) or len(st) != len(runs):
+        raise ArtifactError(art.path, "force_metrics/values", f"expected shape ({len(runs)}, {len(names)})")
+    out = {"mode": "force", "attrs": dict(art.attrs), "tangent": art.read("tangent"),
+           "coil_names": art.json_attr("coil_names", list),
+           "metrics": {r: dict(zip(names, map(float, v))) for r, v in zip(runs, vals)}, "status": dict(zip(runs, st))}
+    for r in runs:
+        out[r] = {k: art.read(f"{r}/{k}") for k, _, _ in _F_STEP + (_F_UPDATES if r == "closed" else ())}
+    out["feedforward"] = {k: art.read(f"feedforward/{k}") for k in ("t_s", "currents_a", "reached")}
+    return out

@@ -459,6 +459,19 @@ _CONTROL = {  # control (issue 26): N steps, F frames, U updates, K coils, m mat
     "feedforward/t_s": _S(("P",), ge=0),
     "feedforward/currents_a": _S(("P", "K")),
     "feedforward/reached": _S(("P",), "b"),
+    # force mode (contact: in the config; attribute mode = force)
+    "tangent": _S((3,)),
+    "*/target_force_n": _S(("N",), ge=0),
+    "*/target_point_mm": _S(("N", 3)),
+    "*/force_n": _S(("N",), finite=False, ge=0),
+    "*/active": _S(("N",), "b"),
+    "*/stable": _S(("N",), "b"),
+    "*/body_contact": _S(("N",), "b"),
+    "*/frames/measured_force_n": _S(("F",), finite=False),
+    "force_metrics/names": _S(("Q",), "s"),
+    "force_metrics/runs": _S(("R",), "s"),
+    "force_metrics/values": _S(("R", "Q"), finite=False),
+    "force_metrics/status": _S(("R",), "s"),
 }
 _CONTROL.update(_THERMAL)  # the closed loop's heating, T = its steps (issue 27)
 SCHEMAS["control"] = _CONTROL

@@ -68,7 +68,7 @@ from .workspace import (  # noqa: F401
 from .control import (  # noqa: F401
     SineConfig, PlantErrorsConfig, TipForceConfig, PlantConfig, MeasurementConfig, ControllerConfig,
     ControlCircleConfig, ControlPointConfig, ControlTargetConfig, ControlTimingConfig, ControlMetricsConfig,
-    ControlOutputConfig, ControlConfig
+    ControlOutputConfig, ControlContactTargetConfig, ControlContactConfig, ControlConfig
 )
 from .vision import (  # noqa: F401
     BoardConfig, BoardFrameConfig, SynthCameraConfig, SynthMirrorConfig, SceneConfig, SynthBoardPoseConfig,

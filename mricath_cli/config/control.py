@@ -14,7 +14,7 @@ from .base import NonNegFloat, NonZeroVec3, PositiveFloat, Strict, Vec3
 from .catheter import CatheterConfig
 from .dynamics import FluidConfig
 from .model import ModelConfig
-from .simulate import LimitsConfig, SolverConfig
+from .simulate import LimitsConfig, SolverConfig, SurfaceConfig
 from .thermal import ThermalConfig
 
 
@@ -164,6 +164,48 @@ class ControlTargetConfig(Strict):
         return self
 
 
+class ControlContactTargetConfig(Strict):
+    """One force target, held for ``hold_s``: press the tip on the surface at ``point_mm`` with ``force_n``."""
+
+    point_mm: Vec3 = Field(description="Where the tube touches the surface (on it), catheter frame, mm.")
+    force_n: PositiveFloat = Field(description="Target normal contact force, N.")
+    hold_s: PositiveFloat = Field(description="How long this target is held, s.")
+
+
+class ControlContactConfig(Strict):
+    """Force regulation at tip contact (docs/control.md, "Force mode"): the plant presses its tip on ``surface``, a
+    force sensor reads the normal force at the imaging rate (its latency, its noise), the controller regulates it."""
+
+    surface: SurfaceConfig = Field(description="The contact surface (as in simulate's contact:), fixed in the scanner; "
+                                   "base motion moves the catheter against it.")
+    targets: list[ControlContactTargetConfig] = Field(min_length=1, description="Force targets held in turn.")
+    tangent: NonZeroVec3 = Field(description="A direction along the surface: the tip's position along it is matched "
+                                 "by the feed-forward inverse (the direction across it is left free) and, with "
+                                 "match_tangent, by the feedback.")
+    match_tangent: bool = Field(False, description="Also regulate the tip's position along tangent (2 matched "
+                                "conditions; false: the force alone).")
+    max_force_n: PositiveFloat = Field(description="Safety limit of the true contact force, N: every step above it is "
+                                       "flagged (force limit).")
+    settle_tol_n: PositiveFloat = Field(description="Settled: the true force error stays ≤ this to the end, N.")
+    force_noise_n: NonNegFloat = Field(0.0, description="Gaussian noise of the measured force, σ, N (read with each "
+                                       "frame, measurement.latency_s late).")
+    force_weight_mm_per_n: PositiveFloat | None = Field(None, description="w: the force row of the controller's "
+                                                        "Jacobian in mm per N (null: the cantilever compliance L³/3EI).")
+    feedforward_restarts: Annotated[int, Field(ge=0, le=64)] = Field(8, description="Restarts of the feed-forward "
+                                                                      "contact inverse (actuate's) per target.")
+
+    @model_validator(mode="after")
+    def _limits(self):
+        worst = max(t.force_n for t in self.targets)
+        if worst > self.max_force_n:
+            raise ValueError(f"a target force ({worst:g} N) exceeds max_force_n = {self.max_force_n:g} N")
+        if self.surface.type == "plane" and self.surface.normal is not None:
+            t, n = (tuple(x / math.hypot(*v) for x in v) for v in (self.tangent, self.surface.normal))
+            if abs(sum(a * b for a, b in zip(t, n))) > 1 - 1e-6:
+                raise ValueError(f"tangent {list(self.tangent)} lies along the surface normal: give a direction in the plane")
+        return self
+
+
 class ControlTimingConfig(Strict):
     """The simulation clock: the plant advances in steps of ``dt_s``; frames and latency lie on this grid."""
 
@@ -196,13 +238,30 @@ class ControlConfig(Strict):
     plant: PlantConfig = Field(default_factory=PlantConfig, description="The true catheter.")
     measurement: MeasurementConfig = Field(description="The imaging.")
     controller: ControllerConfig = Field(default_factory=ControllerConfig, description="The controller.")
-    target: ControlTargetConfig = Field(description="The target tip path.")
+    target: ControlTargetConfig | None = Field(None, description="The target tip path (position mode; or give contact).")
+    contact: ControlContactConfig | None = Field(None, description="Force regulation at tip contact (force mode; "
+                                                 "instead of target).")
     timing: ControlTimingConfig = Field(description="Simulated time and step.")
     metrics: ControlMetricsConfig = Field(default_factory=ControlMetricsConfig, description="Metrics and statuses.")
     equilibrium: SolverConfig = Field(default_factory=SolverConfig, description="Equilibrium solver of plant and model.")
     output: ControlOutputConfig = Field(default_factory=ControlOutputConfig, description="Side outputs.")
     limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
     thermal: ThermalConfig | None = Field(None, description="Coil heating of the closed loop's currents (null: not computed; docs/thermal.md): the transient follows the loop's clock (timing.dt_s; thermal.dwell_s is not used), and the steps over max_power_w / max_rise_k are flagged.")
+
+    @model_validator(mode="after")
+    def _mode(self):
+        if (self.target is None) == (self.contact is None):
+            raise ValueError("give exactly one of target (tip position) or contact (force regulation)")
+        if self.contact is not None:
+            p, c = self.plant, self.controller
+            if p.type != "quasi_static" or p.model.type != "prb" or c.model.type != "prb":
+                raise ValueError("contact: force regulation needs a quasi-static PRB plant and a PRB controller model "
+                                 "(the contact equilibrium and its analytic sensitivity)")
+            if p.errors.intrinsic_curvature_per_mm != (0.0, 0.0, 0.0):
+                raise ValueError("contact: intrinsic curvature needs the rod plant, which force mode does not have")
+            if c.broyden or c.feedforward_actuate is not None:
+                raise ValueError("contact: broyden and feedforward_actuate are for the position mode")
+        return self
 
     @model_validator(mode="after")
     def _grid(self):

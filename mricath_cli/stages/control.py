@@ -76,12 +76,8 @@ def _label(m: ModelConfig, prb) -> str:
 def build_plant(cfg: ControlConfig, nominal: Catheter, source: str):
     """The true catheter and its quasi-static plant (label, plant)."""
     e, p = cfg.plant.errors, cfg.plant
-    cath = true_catheter(nominal, e.youngs_scale, e.shear_scale, e.length_scale, e.diameter_scale, e.coil_tilt_rad,
-                         e.coil_tilt_axis, e.b0_scale, e.b0_tilt_rad, e.b0_tilt_axis)
+    cath, dist = _true_and_disturbances(cfg, nominal)
     opts = solver_options(cfg.equilibrium)
-    dist = Disturbances(tuple(Sine(s.amplitude, s.frequency_hz, s.direction, s.phase_rad) for s in p.base_motion),
-                        tuple(p.tip_force.force_n),
-                        tuple(Sine(s.amplitude, s.frequency_hz, s.direction, s.phase_rad) for s in p.tip_force.sines))
     if p.type == "dynamic":
         return _dynamic_plant(cfg, cath, dist, source)
     if p.model.type == "rod":
@@ -91,6 +87,15 @@ def build_plant(cfg: ControlConfig, nominal: Catheter, source: str):
         prb = build_prb(p.model, cath, f"{source}: plant.model")
         tip, label = prb_tip_map(prb, cath, opts), prb.name
     return label, QuasiStaticPlant(tip, nominal.n_coils, label, p.lag_tau_s, dist)
+
+
+def _true_and_disturbances(cfg: ControlConfig, nominal: Catheter) -> tuple[Catheter, Disturbances]:
+    """The true catheter (the nominal one with ``plant.errors``) and the plant's disturbances."""
+    e, p = cfg.plant.errors, cfg.plant
+    cath = true_catheter(nominal, e.youngs_scale, e.shear_scale, e.length_scale, e.diameter_scale, e.coil_tilt_rad,
+                         e.coil_tilt_axis, e.b0_scale, e.b0_tilt_rad, e.b0_tilt_axis)
+    sines = lambda ss: tuple(Sine(x.amplitude, x.frequency_hz, x.direction, x.phase_rad) for x in ss)  # noqa: E731
+    return cath, Disturbances(sines(p.base_motion), tuple(p.tip_force.force_n), sines(p.tip_force.sines))
 
 
 def _dynamic_plant(cfg: ControlConfig, cath: Catheter, dist: Disturbances, source: str):
@@ -198,7 +203,10 @@ def timing(cfg: ControlConfig) -> Timing:
 # the stage
 # ---------------------------------------------------------------------------------------
 def run_control(cfg: ControlConfig, source: str = "config", on_phase: Callable[[str], None] | None = None) -> ControlResult:
-    """Closed loop (and open loop) on the same plant and disturbances; metrics of both."""
+    """Closed loop (and open loop) on the same plant and disturbances; metrics of both (force mode with contact:,
+    :func:`run_force_control`)."""
+    if cfg.contact is not None:
+        return run_force_control(cfg, source, on_phase)
     nominal, _, cath_path = build_catheter(cfg.catheter)
     if nominal.n_coils == 0:
         raise InputError(source, "catheter.coil_sets", "a closed loop needs at least one coil")
@@ -286,8 +294,16 @@ def make_figures(res: ControlResult, stem: Path) -> list[Path]:
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title(f"closed: {res.closed.metrics.status}" + ("" if res.open is None else f"; open/closed RMS ×{res.improvement:.2f}"))
     out.append(save_figure(fig, stem.with_name(stem.name + "_error.png")))
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for k, name in enumerate(res.coil_names):
+    out.append(_currents_figure(res.coil_names, c, o, stem))
+    return out
+
+
+def _currents_figure(coil_names, c, o, stem: Path) -> Path:
+    """<stem>_currents.png: the applied currents of the closed loop ``c`` and the open loop ``o`` (or None)."""
+    from ..reporting.figures import pyplot, save_figure
+
+    fig, ax = pyplot().subplots(figsize=(8, 4))
+    for k, name in enumerate(coil_names):
         col = f"C{k % 10}"
         ax.plot(c.t_s, c.currents_a[:, k], color=col, label=f"{name} closed")
         if o is not None:
@@ -295,8 +311,7 @@ def make_figures(res: ControlResult, stem: Path) -> list[Path]:
     ax.set_xlabel("t (s)")
     ax.set_ylabel("current (A)")
     ax.legend(fontsize=6, ncol=2)
-    out.append(save_figure(fig, stem.with_name(stem.name + "_currents.png")))
-    return out
+    return save_figure(fig, stem.with_name(stem.name + "_currents.png"))
 
 
 def summary_lines(res: ControlResult) -> list[str]:
@@ -319,4 +334,165 @@ def summary_lines(res: ControlResult) -> list[str]:
     if not res.ff_reached.all():
         lines.append(f"feed-forward: the {res.model_label} inverse did not reach {int((~res.ff_reached).sum())} of "
                      f"{res.ff_reached.size} knot(s) (it uses the closest currents)")
+    return lines
+
+
+# ---------------------------------------------------------------------------------------
+# force mode: regulation of the tip contact force (contact: in the config)
+# ---------------------------------------------------------------------------------------
+@dataclass
+class ForceRun:
+    kind: str  # "closed" | "open"
+    loop: object  # physics.control.force.ForceLoopResult
+    metrics: object  # physics.control.force_metrics.ForceMetrics
+
+
+@dataclass
+class ForceControlResult:
+    """Force regulation at tip contact: the closed (and open) loop on the same contact plant."""
+
+    closed: ForceRun
+    open: ForceRun | None
+    coil_names: list[str]
+    plant_label: str
+    model_label: str
+    tangent: np.ndarray  # (3,) unit, in the surface at the first target
+    match_tangent: bool
+    max_force_n: float
+    ff_reached: np.ndarray  # (P,) the feed-forward inverse reached (stable) each target
+    ff_reason: list[str]
+    ff_knots_t_s: np.ndarray
+    ff_knots_a: np.ndarray  # (P, K)
+    inputs: list[Path] = field(default_factory=list)
+    heating: object = None
+    mode: str = "force"
+
+    @property
+    def currents_a(self) -> np.ndarray:
+        return self.closed.loop.currents_a
+
+    @property
+    def improvement(self) -> float:
+        """Open-loop RMS force error / closed-loop RMS force error (NaN without the open loop)."""
+        if self.open is None or not self.closed.metrics.rms_force_error_n > 0:
+            return float("nan")
+        return self.open.metrics.rms_force_error_n / self.closed.metrics.rms_force_error_n
+
+
+def _force_parts(cfg: ControlConfig, nominal: Catheter, source: str):
+    """(plant label, plant, model label, controller's contact model, nominal PRB, surface, targets, unit tangent)."""
+    from ..models.contact import build_surface
+    from ..models.control_contact import PRBContactModel, prb_contact_map
+    from ..physics.control.force import ContactPlant, ForceTarget
+
+    cc, p = cfg.contact, cfg.plant
+    surf = build_surface(cc, source, nominal)
+    on = [float(surf.distance(np.asarray(t.point_mm, float))) for t in cc.targets]
+    bad = int(np.argmax(np.abs(on)))
+    if abs(on[bad]) > 1e-6 * max(1.0, nominal.length_mm):
+        raise InputError(source, f"contact.targets[{bad}].point_mm", f"a point on the surface (it lies {on[bad]:.4g} mm off it)")
+    cath, dist = _true_and_disturbances(cfg, nominal)
+    opts = solver_options(cfg.equilibrium)
+    true_surf = build_surface(cc, source, cath)  # the true tube's radius
+    prb_true = build_prb(p.model, cath, f"{source}: plant.model")
+    plant = ContactPlant(prb_contact_map(prb_true, cath, true_surf, opts), nominal.n_coils, prb_true.name, p.lag_tau_s, dist)
+    prb = build_prb(cfg.controller.model, nominal, f"{source}: controller.model")
+    pts = np.array([surf.centre_point(np.asarray(t.point_mm, float)) for t in cc.targets])
+    target = ForceTarget(np.array([t.force_n for t in cc.targets]), pts, np.array([t.hold_s for t in cc.targets]))
+    nu = surf.normal_at(pts[0])
+    tg = np.asarray(cc.tangent, float) - (np.asarray(cc.tangent, float) @ nu) * nu
+    return prb_true.name, plant, prb.name, PRBContactModel(prb, nominal, surf, opts), prb, surf, target, tg / np.linalg.norm(tg)
+
+
+def run_force_control(cfg: ControlConfig, source: str = "config", on_phase: Callable[[str], None] | None = None):
+    """Force regulation: the closed loop (feed-forward from actuate's contact inverse + feedback on the measured force)
+    and the open loop (the feed-forward alone) on the same true contact plant."""
+    from ..models.control_contact import contact_feedforward, lateral_stiffness_n_per_mm
+    from ..physics.control.force import ForceController, simulate_force_loop
+    from ..physics.control.force_metrics import force_metrics
+
+    nominal, _, cath_path = build_catheter(cfg.catheter)
+    if nominal.n_coils == 0:
+        raise InputError(source, "catheter.coil_sets", "a closed loop needs at least one coil")
+    tim, cc, c, me = timing(cfg), cfg.contact, cfg.controller, cfg.metrics
+    cfg.limits.check(tim.n_steps, "max_cases", source, "timing.duration_s", "simulation steps")
+    sets = _thermal_sets(cfg, nominal, source)
+    plant_label, plant, model_label, model, prb, surf, target, tg = _force_parts(cfg, nominal, source)
+    inv = contact_feedforward(prb, nominal, surf, target.point_mm, target.force_n, tg, c.max_current_a,
+                              solver_options(cfg.equilibrium), cc.feedforward_restarts)
+    U = np.where(np.isfinite(inv.currents_a), inv.currents_a, 0.0)
+    tk = np.concatenate([[0.0], np.cumsum(target.hold_s)[:-1]])
+    u_ff = lambda t: U[target.index(t)]  # noqa: E731
+    w = cc.force_weight_mm_per_n or 1.0 / lateral_stiffness_n_per_mm(nominal)
+    ctl = ForceController(model, controller_options(cfg), w, tg if cc.match_tangent else None,
+                          u_ff if c.feedforward else None)
+    kw = dict(force_noise_n=cc.force_noise_n, noise_mm=cfg.measurement.noise_mm, seed=cfg.measurement.seed)
+    metr = lambda r: force_metrics(r, me.from_s, cc.settle_tol_n, cc.max_force_n, tg if cc.match_tangent else None,  # noqa: E731
+                                   me.growth_limit)
+    if on_phase:
+        on_phase("closed loop")
+    closed = simulate_force_loop(plant, target, tim, controller=ctl, **kw)
+    opened = None
+    if cfg.output.open_loop:
+        if on_phase:
+            on_phase("open loop")
+        ol = simulate_force_loop(plant, target, tim, open_loop=lambda t: np.clip(u_ff(t), -c.max_current_a, c.max_current_a), **kw)
+        opened = ForceRun("open", ol, metr(ol))
+    res = ForceControlResult(ForceRun("closed", closed, metr(closed)), opened, list(nominal.coil_names), plant_label,
+                             model_label, tg, cc.match_tangent, cc.max_force_n, np.asarray(inv.converged, bool),
+                             list(inv.reason), tk, U, [p for p in (cath_path,) if p is not None])
+    if sets is not None:
+        from ..models.thermal import heating
+
+        res.heating = heating(sets, nominal, res.currents_a, cfg.thermal.model_copy(update={"dwell_s": cfg.timing.dt_s}))
+    return res
+
+
+def make_force_figures(res: ForceControlResult, stem: Path) -> list[Path]:
+    """<stem>_force.png (target, true force closed and open, measured force, the limit) and <stem>_currents.png."""
+    from ..reporting.figures import pyplot, save_figure
+
+    plt = pyplot()
+    stem, out = Path(stem), []
+    c, o = res.closed.loop, None if res.open is None else res.open.loop
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.plot(c.t_s, 1e3 * c.target_force_n, "k--", lw=1.2, label="target")
+    if o is not None:
+        ax.plot(o.t_s, 1e3 * o.force_n, color="tab:orange", lw=1.0,
+                label=f"open loop: RMS error {1e3 * res.open.metrics.rms_force_error_n:.3g} mN")
+    ax.plot(c.t_s, 1e3 * c.force_n, color="tab:blue", lw=1.2,
+            label=f"closed loop: RMS error {1e3 * res.closed.metrics.rms_force_error_n:.3g} mN")
+    ax.plot(c.frame_arrival_s, 1e3 * c.measured_force_n, ".", color="tab:blue", ms=2, alpha=0.5, label="measured (arrival)")
+    ax.axhline(1e3 * res.max_force_n, color="tab:red", lw=0.8, ls=":", label="max_force_n")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("normal contact force (mN)")
+    ax.set_title(f"plant {res.plant_label}, model {res.model_label}: closed {res.closed.metrics.status}")
+    ax.legend(fontsize=7)
+    out.append(save_figure(fig, stem.with_name(stem.name + "_force.png")))
+    out.append(_currents_figure(res.coil_names, c, o, stem))
+    return out
+
+
+def force_summary_lines(res: ForceControlResult) -> list[str]:
+    """Each run's force metrics and status, the flags, and the improvement of closing the loop."""
+    lines = []
+    for r in (res.closed, res.open):
+        if r is None:
+            continue
+        m = r.metrics
+        lines.append(f"{r.kind:6s} loop: force error RMS {1e3 * m.rms_force_error_n:.3g} mN, max "
+                     f"{1e3 * m.max_force_error_n:.3g} mN, max force {1e3 * m.max_force_n:.3g} mN, contact lost "
+                     f"{100 * m.lost_contact_fraction:.3g} % of the window, currents RMS {m.current_rms_a:.3g} A: {m.status}"
+                     + (f" ({m.reason})" if m.reason else ""))
+        if res.match_tangent and np.isfinite(m.rms_tangent_error_mm):
+            lines.append(f"        tip along the tangent: RMS error {m.rms_tangent_error_mm:.3g} mm")
+    m = res.closed.metrics
+    if np.isfinite(m.settling_time_s):
+        lines.append(f"settling time {m.settling_time_s:.3g} s, overshoot {m.overshoot_pct:.3g} %")
+    if res.open is not None:
+        lines.append(f"open-loop / closed-loop force error RMS = {res.improvement:.3g} (plant {res.plant_label}, "
+                     f"model {res.model_label})")
+    for i in np.flatnonzero(~res.ff_reached):
+        lines.append(f"feed-forward: the {res.model_label} contact inverse did not reach target {i} ({res.ff_reason[i]}); "
+                     "it uses the closest currents")
     return lines

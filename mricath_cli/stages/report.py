@@ -560,6 +560,8 @@ def _section_control(r: Report, path: Path) -> None:
 
     d = read_control(path)
     at = d["attrs"]
+    if d.get("mode") == "force":
+        return _section_force_control(r, path, d)
     r.h2(f"Closed-loop control: plant {at.get('plant', '')}, model {at.get('model', '')}")
     names = ("rms_error_mm", "max_error_mm", "current_rms_a", "current_peak_a", "spectral_radius_max")
     r.table(["loop", "status", *names], [[k, d["status"][k], *[_f(m[n]) for n in names]] for k, m in d["metrics"].items()])
@@ -577,6 +579,21 @@ def _section_control(r: Report, path: Path) -> None:
             + f"; {int(np.sum(t['flagged']))} of {t['flagged'].size} steps over a thermal limit (docs/thermal.md).")
     _figures_beside(r, path, (("tracking", "True tip, closed and open loop"), ("error", "True tracking error in time"),
                      ("currents", "Applied currents")))
+
+
+def _section_force_control(r: Report, path: Path, d: dict) -> None:
+    """Force regulation at tip contact (control.h5 with mode = force, docs/control.md "Force mode")."""
+    at = d["attrs"]
+    r.h2(f"Force regulation at tip contact: plant {at.get('plant', '')}, model {at.get('model', '')}")
+    names = ("rms_force_error_n", "max_force_error_n", "max_force_n", "over_limit_steps", "lost_contact_fraction",
+             "rms_tangent_error_mm", "current_rms_a")
+    r.table(["loop", "status", *names], [[k, d["status"][k], *[_f(m[n], "{:.3g}") for n in names]]
+                                         for k, m in d["metrics"].items()])
+    if "open" in d["metrics"]:
+        r.p(f"Open-loop / closed-loop RMS force error = {_f(float(at.get('improvement', float('nan'))), '{:.3g}')} on the "
+            f"same contact plant, disturbances and sensing (the true force against the target; limit "
+            f"{_f(float(at.get('max_force_n', float('nan'))), '{:.3g}')} N).")
+    _figures_beside(r, path, (("force", "True contact force, closed and open loop"), ("currents", "Applied currents")))
 
 
 def _section_control_study(r: Report, path: Path) -> None:

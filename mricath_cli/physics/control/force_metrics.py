@@ -46,7 +46,7 @@ class ForceMetrics:
 
 
 def _overshoot(res: ForceLoopResult, w: np.ndarray) -> float:
-    if np.unique(res.target_force_n).size != 1:
+    if np.unique(res.target_force_n).size != 1 or not np.any(w):
         return float("nan")
     F, f0 = float(res.target_force_n[0]), float(res.force_n[0])
     step = F - f0
