@@ -67,6 +67,10 @@ def write_control(path, res, provenance: Provenance, attrs: dict | None = None) 
             data["tracking_error_mm"] = tracking_error(L, res.basis)
             for name, unit, desc in _STEP + _FRAMES + (_UPDATES if r.kind == "closed" else ()):
                 w.dataset(f"{r.kind}/{name}", data[name], unit, desc)
+            if getattr(L, "measured_shape_mm", None) is not None:  # measurement.shape: the shapes the imaging saw
+                w.dataset(f"{r.kind}/frames/measured_shape_mm", L.measured_shape_mm, "mm",
+                          "(F, S, 3) the measured shape (reconstruction-like errors drawn from measurement.shape)")
+                w.dataset(f"{r.kind}/frames/shape_s_mm", L.shape_s_mm, "mm", "(S,) arc lengths of the measured shape")
         w.dataset("metrics/names", np.array(METRIC_NAMES, dtype=object), "", "(Q,) metric names (units in the names)")
         w.dataset("metrics/runs", np.array([r.kind for r in runs], dtype=object), "", "(R,) closed, open")
         w.dataset("metrics/values", np.array([[getattr(r.metrics, n) for n in METRIC_NAMES] for r in runs], float), "",
@@ -102,6 +106,10 @@ def read_control(path) -> dict:
         for r in runs:
             keys = [n for n, _, _ in _STEP + _FRAMES + (_UPDATES if r == "closed" else ())]
             out[r] = {k: art.read(f"{r}/{k}") for k in keys}
+            for k in ("frames/measured_shape_mm", "frames/shape_s_mm"):
+                v = art.read(f"{r}/{k}", optional=True)
+                if v is not None:
+                    out[r][k] = v
         out["feedforward"] = {k: art.read(f"feedforward/{k}") for k in ("t_s", "currents_a", "reached")}
         return out
 

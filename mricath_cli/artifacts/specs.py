@@ -431,6 +431,8 @@ _CONTROL = {  # control (issue 26): N steps, F frames, U updates, K coils, m mat
     "*/frames/t_s": _S(("F",), ge=0),  # before "*/t_s": the first matching pattern wins
     "*/frames/arrival_s": _S(("F",), ge=0),
     "*/frames/measured_mm": _S(("F", 3), finite=False),
+    "*/frames/measured_shape_mm": _S(("F", "S", 3), finite=False),  # measurement.shape
+    "*/frames/shape_s_mm": _S(("S",), ge=0),
     "*/t_s": _S(("N",), ge=0),
     "*/target_mm": _S(("N", 3)),
     "*/true_tip_mm": _S(("N", 3), finite=False),

@@ -66,7 +66,8 @@ from .workspace import (  # noqa: F401
     WorkspaceSamplingConfig, WorkspaceConfig
 )
 from .control import (  # noqa: F401
-    SineConfig, PlantErrorsConfig, TipForceConfig, PlantConfig, MeasurementConfig, ControllerConfig,
+    SineConfig, PlantErrorsConfig, TipForceConfig, PlantConfig, ShapeViewConfig, ShapeMeasurementConfig,
+    MeasurementConfig, ControllerConfig,
     ControlCircleConfig, ControlPointConfig, ControlTargetConfig, ControlTimingConfig, ControlMetricsConfig,
     ControlOutputConfig, ControlContactTargetConfig, ControlContactConfig, ControlConfig
 )

@@ -94,13 +94,51 @@ class PlantConfig(Strict):
         return self
 
 
+class ShapeViewConfig(Strict):
+    """One view of the parametric shape-error model: an error σ across its viewing direction."""
+
+    direction: NonZeroVec3 = Field(description="The view's viewing direction, catheter frame (normalized).")
+    lateral_mm: NonNegFloat = Field(description="σ of the error across the viewing direction (in the image plane), mm.")
+
+
+class ShapeMeasurementConfig(Strict):
+    """The measured shape, with errors drawn like reconstruction errors (docs/control.md, "Measurement"): the per-point
+    covariance of a shape set (reconstruct's uncertainty/position_cov_mm2, averaged over its valid frames), or the
+    parametric model iid + smooth along the arc + a lateral σ per view."""
+
+    shape_set: Path | None = Field(None, description="A shape set with uncertainty/position_cov_mm2 (reconstruct's); its "
+                                   "points at equal fractions of the catheter's length.")
+    points: Annotated[int, Field(ge=2, le=400)] | None = Field(None, description="Parametric model: points along the arc "
+                                                                "(equally spaced from base to tip).")
+    iid_mm: NonNegFloat = Field(0.0, description="Parametric: σ of an error independent per point and axis, mm.")
+    smooth_mm: NonNegFloat = Field(0.0, description="Parametric: σ of an error smooth along the arc (each axis), mm.")
+    smooth_length_mm: PositiveFloat | None = Field(None, description="Parametric: its correlation length along the "
+                                                   "arc (squared-exponential), mm.")
+    views: list[ShapeViewConfig] = Field(default_factory=list, description="Parametric: a lateral error per view.")
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        parametric = self.points is not None
+        if parametric == (self.shape_set is not None):
+            raise ValueError("give exactly one of shape_set (reconstruct's covariances) or points (the parametric model)")
+        if not parametric and (self.iid_mm or self.smooth_mm or self.views or self.smooth_length_mm is not None):
+            raise ValueError("iid_mm, smooth_mm, smooth_length_mm and views are the parametric model's (with points)")
+        if parametric and self.smooth_mm > 0 and self.smooth_length_mm is None:
+            raise ValueError("smooth_mm needs smooth_length_mm")
+        if parametric and not (self.iid_mm or self.smooth_mm or any(v.lateral_mm for v in self.views)):
+            raise ValueError("the parametric shape error is zero: give iid_mm, smooth_mm or a view's lateral_mm")
+        return self
+
+
 class MeasurementConfig(Strict):
-    """What the imaging sees: the tip, at a frame rate, late and noisy."""
+    """What the imaging sees: the tip (or the shape), at a frame rate, late and noisy."""
 
     imaging_rate_hz: PositiveFloat = Field(description="Frames per second (real-time MRI 5–20 Hz, the camera rig 30).")
     latency_s: NonNegFloat = Field(0.0, description="Time from a frame to its tip reaching the controller, s.")
     noise_mm: NonNegFloat = Field(0.0, description="Gaussian noise of the measured tip, σ per axis, mm.")
     seed: Annotated[int, Field(ge=0)] = Field(0, description="Seed of the noise (the same seed gives the same run).")
+    shape: ShapeMeasurementConfig | None = Field(None, description="Measure the shape with reconstruction-like errors "
+                                                 "(the controller sees its tip point; noise_mm adds to it); null: the tip only.")
 
 
 class ControllerConfig(Strict):
@@ -252,6 +290,8 @@ class ControlConfig(Strict):
     def _mode(self):
         if (self.target is None) == (self.contact is None):
             raise ValueError("give exactly one of target (tip position) or contact (force regulation)")
+        if self.measurement.shape is not None and self.plant.model.type != "prb":
+            raise ValueError("measurement.shape needs a PRB plant (the shape of the rod plant is not kept)")
         if self.contact is not None:
             p, c = self.plant, self.controller
             if p.type != "quasi_static" or p.model.type != "prb" or c.model.type != "prb":
@@ -259,6 +299,8 @@ class ControlConfig(Strict):
                                  "(the contact equilibrium and its analytic sensitivity)")
             if p.errors.intrinsic_curvature_per_mm != (0.0, 0.0, 0.0):
                 raise ValueError("contact: intrinsic curvature needs the rod plant, which force mode does not have")
+            if self.measurement.shape is not None:
+                raise ValueError("measurement.shape is for the position mode (force mode reads the tip and the force)")
             if c.broyden or c.feedforward_actuate is not None:
                 raise ValueError("contact: broyden and feedforward_actuate are for the position mode")
         return self

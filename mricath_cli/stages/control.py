@@ -25,6 +25,8 @@ from ..physics.catheter import Catheter
 from ..physics.control import (ControllerOptions, Disturbances, DLSController, LoopResult, Metrics, PRBTipModel,
                                QuasiStaticPlant, RodTipModel, Sine, Timing, loop_metrics, prb_tip_map, rod_tip_map,
                                simulate_loop)
+from ..physics.control.plant import prb_shape_map
+from ..physics.control.shape_noise import ShapeNoise, ViewError, block_covariance, parametric_covariance
 from ..physics.control.truth import true_catheter
 from ..physics.inverse import InverseOptions, PRBForward, RodForward, plane_basis, solve_tip_path
 
@@ -85,7 +87,8 @@ def build_plant(cfg: ControlConfig, nominal: Catheter, source: str):
         tip, label = rod_tip_map(cath, rp), "rod"
     else:
         prb = build_prb(p.model, cath, f"{source}: plant.model")
-        tip, label = prb_tip_map(prb, cath, opts), prb.name
+        return prb.name, QuasiStaticPlant(prb_tip_map(prb, cath, opts), nominal.n_coils, prb.name, p.lag_tau_s, dist,
+                                          prb_shape_map(prb))
     return label, QuasiStaticPlant(tip, nominal.n_coils, label, p.lag_tau_s, dist)
 
 
@@ -115,6 +118,33 @@ def _dynamic_plant(cfg: ControlConfig, cath: Catheter, dist: Disturbances, sourc
     label = f"{prb.name} dynamic"
     return label, DynamicPlant(DynamicPRB(prb, cath, hyd, wr), cath.n_coils, label, p.integration_dt_s,
                                p.integration_method, dist)
+
+
+def shape_noise(cfg: ControlConfig, nominal: Catheter, source: str) -> tuple[ShapeNoise | None, Path | None]:
+    """The measured shape's error model of ``measurement.shape`` (None without it) at equal fractions of the true
+    catheter's length, and the shape set read (for the provenance)."""
+    sh = cfg.measurement.shape
+    if sh is None:
+        return None, None
+    L = _true_and_disturbances(cfg, nominal)[0].length_mm
+    if sh.points is not None:
+        s = np.linspace(0.0, L, sh.points)
+        views = tuple(ViewError(tuple(v.direction), v.lateral_mm) for v in sh.views)
+        return ShapeNoise(s, parametric_covariance(s, sh.iid_mm, sh.smooth_mm, sh.smooth_length_mm or 1.0, views)), None
+    from ..artifacts import read_shape_set
+
+    ss = read_shape_set(sh.shape_set)
+    C = ss.position_cov_mm2
+    field_ = "uncertainty/position_cov_mm2"
+    if C is None:
+        raise InputError(sh.shape_set, field_, "a shape set with per-point covariances (reconstruct's)")
+    ok = ss.valid_mask() & np.all(np.isfinite(C), axis=(1, 2, 3))
+    if not ok.any() or not ss.s_mm[-1] > 0:
+        raise InputError(sh.shape_set, field_, "at least one valid frame with a finite covariance, and s_mm ending > 0")
+    try:
+        return ShapeNoise(ss.s_mm / ss.s_mm[-1] * L, block_covariance(C[ok].mean(axis=0))), Path(sh.shape_set)
+    except ValueError as e:
+        raise InputError(sh.shape_set, field_, f"a positive semi-definite covariance ({e})") from None
 
 
 def build_model(cfg: ControlConfig, nominal: Catheter, source: str):
@@ -220,20 +250,21 @@ def run_control(cfg: ControlConfig, source: str = "config", on_phase: Callable[[
     c, me = cfg.controller, cfg.metrics
     ctl = DLSController(tip_model, controller_options(cfg), basis, u_ff if c.feedforward else None)
     noise, seed = cfg.measurement.noise_mm, cfg.measurement.seed
+    shp, shape_set = shape_noise(cfg, nominal, source)
     if on_phase:
         on_phase("closed loop")
-    closed = simulate_loop(plant, r, tim, controller=ctl, noise_mm=noise, seed=seed)
+    closed = simulate_loop(plant, r, tim, controller=ctl, noise_mm=noise, seed=seed, shape_noise=shp)
     mc = loop_metrics(closed, basis, me.from_s, me.settle_tol_mm, static, me.growth_limit)
     opened = None
     if cfg.output.open_loop:
         if on_phase:
             on_phase("open loop")
         ol = simulate_loop(plant, r, tim, open_loop=lambda t: np.clip(u_ff(t), -c.max_current_a, c.max_current_a),
-                           noise_mm=noise, seed=seed)
+                           noise_mm=noise, seed=seed, shape_noise=shp)
         opened = ControlRun("open", ol, loop_metrics(ol, basis, me.from_s, me.settle_tol_mm, static, me.growth_limit))
     res = ControlResult(ControlRun("closed", closed, mc), opened, basis, list(nominal.coil_names), plant_label,
                         model_label, static, np.asarray(reached, bool), tk, U_knots,
-                        [p for p in (cath_path, cfg.controller.feedforward_actuate) if p is not None])
+                        [p for p in (cath_path, cfg.controller.feedforward_actuate, shape_set) if p is not None])
     if sets is not None:
         from ..models.thermal import heating
 

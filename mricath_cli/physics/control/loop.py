@@ -25,6 +25,7 @@ import numpy as np
 
 from .controller import DLSController
 from .plant import Plant
+from .shape_noise import ShapeNoise
 from .stability import frames_of_delay, spectral_radius
 
 
@@ -77,14 +78,20 @@ class LoopResult:
     step_time_s: np.ndarray  # (U,) wall time of each controller update (model solve + Jacobian + step)
     spectral_radius: np.ndarray  # (U,) of the loop linearized at the update (NaN: the plant has no dx/du)
     slew_limited: np.ndarray  # (N,) the slew limit held the applied currents back over (t_n, t_{n+1}]
+    measured_shape_mm: np.ndarray | None = None  # (F, S, 3) the measured shape (shape_noise given), else None
+    shape_s_mm: np.ndarray | None = None  # (S,) its arc lengths
 
 
 def simulate_loop(plant: Plant, target: Callable[[float], np.ndarray], timing: Timing,
                   controller: DLSController | None = None, open_loop: Callable[[float], np.ndarray] | None = None,
-                  noise_mm: float = 0.0, seed: int = 0, linearize: bool = True) -> LoopResult:
+                  noise_mm: float = 0.0, seed: int = 0, linearize: bool = True,
+                  shape_noise: ShapeNoise | None = None) -> LoopResult:
     """Run the loop for ``timing.duration_s``: closed (``controller``) or open (``open_loop(t)`` currents).
 
     ``linearize``: the spectral radius of the loop linearized at every update (the plant's dx/du by differences).
+    ``shape_noise``: each frame measures the plant's shape at ``shape_noise.s_mm`` (the last one the tip) with its
+    reconstruction-like errors (:mod:`.shape_noise`; on top of ``noise_mm``), and the tip the controller sees is the
+    measured shape's last point.
     """
     import time
 
@@ -98,7 +105,7 @@ def simulate_loop(plant: Plant, target: Callable[[float], np.ndarray], timing: T
         controller.reset(0.0)
     t = np.arange(N) * timing.dt_s
     rec = {k: [] for k in ("ft", "fa", "y", "ut", "cmd", "ff", "e", "xm", "smin", "rank", "bn", "mok", "sat", "wall",
-                           "rho")}
+                           "rho", "shape")}
     T = every * timing.dt_s
     d = frames_of_delay(lat * timing.dt_s, T)
     tau = getattr(plant, "tau_s", 0.0)
@@ -116,7 +123,12 @@ def simulate_loop(plant: Plant, target: Callable[[float], np.ndarray], timing: T
         X[n], Ueff[n], B[n], ok[n] = smp.tip_mm, smp.currents_eff_a, smp.base_mm, smp.ok
         R[n] = target(tn)
         if n % every == 0:
-            y = smp.tip_mm + (rng.normal(0.0, noise_mm, 3) if noise_mm > 0 else 0.0)
+            y = smp.tip_mm
+            if shape_noise is not None:
+                shp = plant.shape(shape_noise.s_mm) + shape_noise.draw(rng)
+                rec["shape"].append(shp)
+                y = shp[-1]
+            y = y + (rng.normal(0.0, noise_mm, 3) if noise_mm > 0 else 0.0)
             queue.append((n + lat, tn, y, u_app.copy()))
             rec["ft"].append(tn), rec["fa"].append(tn + lat * timing.dt_s), rec["y"].append(y)
         if controller is not None:
@@ -143,7 +155,9 @@ def simulate_loop(plant: Plant, target: Callable[[float], np.ndarray], timing: T
                       arr("ut", (-1,)), arr("cmd", (nu, nc)), arr("ff", (nu, nc)), arr("e", (nu, m)),
                       arr("xm", (nu, 3)), arr("smin", (-1,)), np.asarray(rec["rank"], int).reshape(-1),
                       arr("bn", (-1,)), np.asarray(rec["mok"], bool).reshape(-1),
-                      np.asarray(rec["sat"], bool).reshape(-1), arr("wall", (-1,)), arr("rho", (-1,)), slew)
+                      np.asarray(rec["sat"], bool).reshape(-1), arr("wall", (-1,)), arr("rho", (-1,)), slew,
+                      None if shape_noise is None else arr("shape", (-1, shape_noise.n_points, 3)),
+                      None if shape_noise is None else shape_noise.s_mm.copy())
 
 
 def slew_step(u_app: np.ndarray, cmd, max_du: float) -> tuple[np.ndarray, bool]:

@@ -82,8 +82,11 @@ class QuasiStaticPlant:
     name: str
     tau_s: float = 0.0
     disturbances: Disturbances = field(default_factory=Disturbances)
+    shape_map: Callable[[object, np.ndarray], np.ndarray] | None = None
+    """(state, arc lengths (S,)) → the centreline (S, 3) relative to the base (:func:`prb_shape_map`), or None."""
     _u: np.ndarray = field(init=False, repr=False)
     _state: object = field(init=False, repr=False, default=None)
+    _base: np.ndarray = field(init=False, repr=False, default=None)
 
     def __post_init__(self):
         self.reset()
@@ -91,6 +94,13 @@ class QuasiStaticPlant:
     def reset(self) -> None:
         self._u = np.zeros(self.n_coils)
         self._state = None
+        self._base = np.zeros(3)
+
+    def shape(self, s_mm) -> np.ndarray:
+        """The true centreline (S, 3) at arc lengths ``s_mm`` after the last step, world frame (base motion included)."""
+        if self.shape_map is None or self._state is None:
+            raise ValueError(f"the plant {self.name} gives no shape")
+        return self.shape_map(self._state, np.asarray(s_mm, float)) + self._base
 
     def step(self, t_s: float, dt_s: float, currents_a) -> PlantSample:
         u = np.asarray(currents_a, float)
@@ -99,7 +109,7 @@ class QuasiStaticPlant:
         tip, state, ok = self.tip_map(self._u, self.disturbances.force_at(t_s), self._state)
         if ok:
             self._state = state
-        base = self.disturbances.base_at(t_s)
+        base = self._base = self.disturbances.base_at(t_s)
         return PlantSample(tip + base, bool(ok), self._u.copy(), base)
 
     def jacobian(self, t_s: float, step_a: float = 1e-6) -> np.ndarray | None:
@@ -141,6 +151,14 @@ def prb_tip_map(model: PRBModel, catheter: Catheter, options: SolverOptions | No
         return p.tip(th), th, True
 
     return tip
+
+
+def prb_shape_map(model: PRBModel) -> Callable[[object, np.ndarray], np.ndarray]:
+    """The centreline of :func:`prb_tip_map`'s state θ (n, 3) at arc lengths s (S,) (eq. 2), relative to the base."""
+    from ..prb.kinematics import forward_kinematics
+
+    m = model.broadcast(1)
+    return lambda theta, s: forward_kinematics(m, np.reshape(theta, (1, -1, 3)), s)[0][0]
 
 
 def rod_tip_map(catheter: Catheter, params) -> TipMap:
@@ -239,6 +257,11 @@ class DynamicPlant:
                      self._ws, x)
         base = self.disturbances.base_at(t_s)
         return PlantSample(x + base, ok and bool(np.all(np.isfinite(x))), u.copy(), base)
+
+    def shape(self, s_mm) -> np.ndarray:
+        """The true centreline (S, 3) at ``s_mm`` after the last step, world frame (eq. 2 at the dynamic state)."""
+        x = prb_shape_map(self.system.model)(self._th, np.asarray(s_mm, float))
+        return x + self.disturbances.base_at(self._t)
 
     def jacobian(self, t_s: float, step_a: float = 1e-6):
         return None
