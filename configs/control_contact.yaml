@@ -1,7 +1,7 @@
 # mricath control in force mode: regulate the prototype's tip contact force on a wall (issue 26; docs/control.md,
 # "Force mode"). The wall of make contact's ablation line (y = 30 mm, rigid); the targets: 4 mN, then 6 mN, at a point
 # of that line, the tip's position along the line (x) matched too. The true catheter is a 10R PRB with the control_prototype
-# errors, a 50 ms lag and a heartbeat pushing the base against the wall; the controller knows the nominal 3R model.
+# errors, a 50 ms lag and a 1.5 mm heartbeat pushing the base against the wall; the controller knows the nominal 3R model.
 # Force sensing with each 10 Hz frame, 100 ms late, 0.2 mN noise.
 catheter: catheter.yaml
 plant:
@@ -16,7 +16,7 @@ plant:
     b0_scale: 0.97
     b0_tilt_rad: 0.03
   base_motion:
-    - {amplitude: 0.3, frequency_hz: 1.2, direction: [0, 1, 0]}     # heartbeat toward the wall, mm
+    - {amplitude: 1.5, frequency_hz: 1.2, direction: [0, 1, 0]}     # heartbeat toward the wall, mm
 measurement:
   imaging_rate_hz: 10
   latency_s: 0.1
@@ -24,7 +24,7 @@ measurement:
   seed: 1
 controller:
   model: {type: prb, n: 3}
-  gain: 0.3
+  gain: 0.15
   max_current_a: 0.3
   slew_a_per_s: 2.0
   feedforward: true

@@ -245,3 +245,28 @@ def test_report_shows_a_force_mode_control_run(tmp_path):
     m = read_control(out)["metrics"]["closed"]
     assert "Force regulation at tip contact" in md and f"{m['rms_force_error_n']:.3g}" in md
     assert "control_force.png" in md or "data:image/png" in (tmp_path / "report.html").read_text()
+
+
+def test_force_mode_runs_under_sweep(tmp_path):
+    """Two points over the force target under mricath sweep: each collects its closed-loop force error from
+    force_metrics/values, equal to the point's own artifact."""
+    from pathlib import Path
+
+    from conftest import run_cli
+    from mricath_cli.artifacts import read_control
+
+    (tmp_path / "s.yaml").write_text(
+        f"stage: control\nbase: {Path('configs/control_contact.yaml').resolve()}\n"
+        "parameters:\n  - {path: controller.gain, values: [0.15, 0.5]}\ndesign: {kind: grid}\n"
+        "fixed: ['output.figures=false', 'timing.duration_s=0.4', 'output.open_loop=false', 'metrics.from_s=0.2', "
+        "'plant.model.n=3', 'contact.feedforward_restarts=0']\n"
+        "collect:\n  - {name: rms_force, dataset: force_metrics/values, index: [0, 0]}\n")
+    p = run_cli("sweep", tmp_path / "s.yaml", "-o", tmp_path / "sw", "--scheduler", "serial")
+    assert p.returncode in (0, 4), p.stdout + p.stderr
+    import pandas as pd
+
+    t = pd.read_csv(tmp_path / "sw" / "sweep.csv")
+    assert len(t) == 2
+    arts = sorted((tmp_path / "sw" / "points").glob("*/control.h5"))
+    got = sorted(float(read_control(a)["metrics"]["closed"]["rms_force_error_n"]) for a in arts)
+    np.testing.assert_allclose(sorted(t["rms_force"]), got, rtol=1e-9)  # the CSV keeps 12 digits

@@ -3,6 +3,8 @@ experiment on the prototype (10R quasi-static plant with its errors, heartbeat, 
 
 Comparators (same process): the numpy path of :mod:`..physics.inverse` (``PRBForward.solve`` + its implicit
 derivative) for the step; real time for the experiment. Targets: issue 26 (step ≤ 0.2 ms, 10-s experiment ≤ 2 s).
+Also the closing note's numbers: closed against open loop under mismatch with heartbeat at 10 Hz and 100 ms, on the
+circle and in force mode.
 """
 
 from __future__ import annotations
@@ -84,5 +86,34 @@ def _experiment_lines(quick: bool) -> list[str]:
                 f"real time 10 s (×{10.0 / dyn[False]:.1f} faster)", dyn[False] <= 2.0)]
 
 
+def _closing_note_lines(quick: bool) -> list[str]:
+    """Issue 26's closing note: closed against open loop under mismatch with heartbeat, 10 Hz imaging, 100 ms latency,
+    on the prototype: the tip on the circle (configs/control_prototype.yaml, 10 s) and, in force mode, a 4 mN contact
+    force held on a wall (configs/control_contact.yaml, one target; 4 s when quick, else 10 s)."""
+    from ..config import ControlConfig, load_config
+    from ..stages.control import run_control
+
+    root = Path(__file__).resolve().parents[2] / "configs"
+    cfg, _ = load_config(ControlConfig, root / "control_prototype.yaml", ["timing.duration_s=10"])
+    r = run_control(cfg)
+    c, o = r.closed.metrics, r.open.metrics
+    T = 4 if quick else 10
+    f_cfg, _ = load_config(ControlConfig, root / "control_contact.yaml", [
+        f"timing.duration_s={T}", f"contact.targets=[{{point_mm: [0, 30, 94], force_n: 0.004, hold_s: {T}}}]"])
+    f = run_control(f_cfg)
+    fc, fo = f.closed.metrics, f.open.metrics
+    return [f"closing note (10 Hz imaging, 100 ms latency, model mismatch, heartbeat): tip on the circle, 10 s: closed "
+            f"RMS {c.rms_error_mm:.3g} mm ({c.status}) vs open {o.rms_error_mm:.3g} mm, open/closed ×{r.improvement:.2f}; "
+            f"4 mN held on the wall, {T} s: closed force error RMS {1e3 * fc.rms_force_error_n:.3g} mN ({fc.status}) vs "
+            f"open {1e3 * fo.rms_force_error_n:.3g} mN, ×{f.improvement:.2f}; the tip along the wall's line "
+            f"{fc.rms_tangent_error_mm:.3g} mm vs {fo.rms_tangent_error_mm:.3g} mm",
+            row("closed vs open loop, circle, mismatch + heartbeat, 10 Hz / 100 ms", f"×{r.improvement:.2f}",
+                "> 1 (closed better)", f"open {o.rms_error_mm:.3g} mm vs closed {c.rms_error_mm:.3g} mm RMS",
+                r.improvement > 1),
+            row("closed vs open loop, 4 mN contact force, mismatch + heartbeat, 10 Hz / 100 ms", f"×{f.improvement:.2f}",
+                "> 1 (closed better)", f"open {1e3 * fo.rms_force_error_n:.3g} mN vs closed "
+                f"{1e3 * fc.rms_force_error_n:.3g} mN RMS", f.improvement > 1)]
+
+
 def run(quick: bool) -> list[str]:
-    return _step_lines(quick) + _experiment_lines(quick)
+    return _step_lines(quick) + _experiment_lines(quick) + _closing_note_lines(quick)
