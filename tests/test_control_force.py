@@ -269,4 +269,4 @@ def test_force_mode_runs_under_sweep(tmp_path):
     assert len(t) == 2
     arts = sorted((tmp_path / "sw" / "points").glob("*/control.h5"))
     got = sorted(float(read_control(a)["metrics"]["closed"]["rms_force_error_n"]) for a in arts)
-    np.testing.assert_allclose(sorted(t["rms_force"]), got, rtol=1e-9)  # the CSV keeps 12 digits
+    np.testing.assert_allclose(sorted(t["rms_force"]), got, rtol=1e-7)  # the CSV rounds to 12 decimals
