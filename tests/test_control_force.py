@@ -270,3 +270,55 @@ def test_force_mode_runs_under_sweep(tmp_path):
     arts = sorted((tmp_path / "sw" / "points").glob("*/control.h5"))
     got = sorted(float(read_control(a)["metrics"]["closed"]["rms_force_error_n"]) for a in arts)
     np.testing.assert_allclose(sorted(t["rms_force"]), got, rtol=1e-7)  # the CSV rounds to 12 decimals
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_contact_models_force_sensitivity_matches_differences_of_the_contact_solve(seed):
+    """dλ/du and dx/du of the controller's model = central differences of the contact equilibrium (warm-started
+    solves at u ± h e_k) at a generated contact state."""
+    c, _, _ = _case(seed)
+    mdl = PRBContactModel(c.model, c.catheter, c.surface)
+    th = None
+    for s in np.linspace(0, 1, 13)[1:]:
+        rd, dl, dx, th = mdl.solve(s * c.truth_currents_a[-1], th)
+    assert rd.ok and rd.active and rd.stable
+    u, h = c.truth_currents_a[-1], 1e-6
+    m = c.model.broadcast(1)
+    for k in range(u.size):
+        e = np.eye(u.size)[k] * h
+        p, m_ = (contact_reading(m, c.catheter, c.surface, u + sgn * e, np.zeros(3), th, None)[0] for sgn in (1, -1))
+        assert p.active and m_.active
+        assert (p.force_n - m_.force_n) / (2 * h) == pytest.approx(dl[k], rel=1e-5, abs=1e-7 * np.abs(dl).max())
+        np.testing.assert_allclose((p.tip_mm - m_.tip_mm) / (2 * h), dx[:, k], rtol=1e-5, atol=1e-6 * np.abs(dx).max())
+
+
+def test_force_error_decays_at_the_scalar_rate_near_a_contact_state():
+    """The PRB contact plant with its own model, force only, no delay: near the target the measured error ratio per
+    frame is 1 − K (the loop linearized: the model's dλ/du is the plant's)."""
+    c, _, w = _case(0)
+    K = 0.4
+    plant = ContactPlant(prb_contact_map(c.model, c.catheter, c.surface), c.catheter.n_coils, "plant")
+    ctl = ForceController(PRBContactModel(c.model, c.catheter, c.surface),
+                          ControllerOptions(gain=K, damping=0.0, max_current_a=c.max_current_a), w, None,
+                          lambda t: c.truth_currents_a[-1] * 0.98)  # start near the state, off the target
+    F = float(c.force_n[-1])
+    res = simulate_force_loop(plant, ForceTarget(np.array([F]), c.points_mm[-1:], np.array([9.0])),
+                              Timing(0.6, 0.05, 20.0), controller=ctl)
+    e = F - res.force_n
+    assert abs(e[1]) > 1e-4 * F
+    ratio = e[2:10] / e[1:9]
+    np.testing.assert_allclose(ratio, 1 - K, atol=2e-3)
+
+
+def test_force_mode_same_seed_same_result():
+    """Force and tip noise from the seed: the same seed gives identical runs, another seed other measurements."""
+    from mricath_cli.config import ControlConfig, load_config
+    from mricath_cli.stages.control import run_control
+
+    sets = ["timing.duration_s=0.4", "plant.model.n=3", "contact.feedforward_restarts=0", "output.open_loop=false",
+            "metrics.from_s=0.2"]
+    a, b = (run_control(load_config(ControlConfig, "configs/control_contact.yaml", sets)[0]) for _ in range(2))
+    c = run_control(load_config(ControlConfig, "configs/control_contact.yaml", sets + ["measurement.seed=5"])[0])
+    for k in ("force_n", "measured_force_n", "measured_mm", "currents_a", "command_a"):
+        np.testing.assert_array_equal(getattr(a.closed.loop, k), getattr(b.closed.loop, k))
+    assert not np.array_equal(a.closed.loop.measured_force_n, c.closed.loop.measured_force_n)
