@@ -159,9 +159,10 @@ def test_closed_loop_without_heartbeat_removes_the_model_error(tmp_path):
 def test_same_seed_same_result(tmp_path):
     from mricath_cli.stages.control import run_control
 
-    a = run_control(_prototype(tmp_path, "timing.duration_s=2", "output.open_loop=false"))
-    b = run_control(_prototype(tmp_path, "timing.duration_s=2", "output.open_loop=false"))
-    c = run_control(_prototype(tmp_path, "timing.duration_s=2", "output.open_loop=false", "measurement.seed=2"))
+    sets = ("timing.duration_s=2", "output.open_loop=false", "metrics.from_s=1")
+    a = run_control(_prototype(tmp_path, *sets))
+    b = run_control(_prototype(tmp_path, *sets))
+    c = run_control(_prototype(tmp_path, *sets, "measurement.seed=2"))
     for k in ("true_tip_mm", "measured_mm", "currents_a", "command_a"):
         np.testing.assert_array_equal(getattr(a.closed.loop, k), getattr(b.closed.loop, k))
     assert not np.array_equal(a.closed.loop.measured_mm, c.closed.loop.measured_mm)
@@ -191,6 +192,8 @@ def test_control_command_writes_a_checked_artifact_and_figures(tmp_path):
 def test_control_refuses_a_latency_off_the_clock_and_flags_an_unstable_loop(tmp_path):
     from conftest import run_cli
 
+    p = run_cli("control", "configs/control_prototype.yaml", "-o", tmp_path / "w.h5", "--set", "timing.duration_s=2")
+    assert p.returncode == 2 and "from_s" in p.stderr and not (tmp_path / "w.h5").exists()  # no evaluation window
     p = run_cli("control", "configs/control_prototype.yaml", "-o", tmp_path / "a.h5", "--set", "measurement.latency_s=0.105")
     assert p.returncode == 2 and "latency_s" in p.stderr and "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "a.h5").exists()
@@ -257,7 +260,7 @@ def test_report_shows_the_control_run_and_the_study(tmp_path):
     from mricath_cli.studies.control_map import main as study
 
     p = run_cli("control", "configs/control_prototype.yaml", "-o", tmp_path / "control.h5", "--set", "timing.duration_s=2",
-                "--set", "target.feedforward_points=12")
+                "--set", "target.feedforward_points=12", "--set", "metrics.from_s=1")
     assert p.returncode == 0, p.stderr
     import csv
 
@@ -308,13 +311,14 @@ def test_feedforward_from_actuate_is_the_same_inverse(tmp_path):
                    "  match: in_plane\nsolver: {max_current_a: 0.3}\noutput: {currents_csv: false, figures: false, replay: false}\n")
     p = run_cli("actuate", cfg, "-o", tmp_path / "act.h5")
     assert p.returncode == 0, p.stderr
-    sets = ["timing.duration_s=1", "target.feedforward_points=12", "output.open_loop=false"]
+    sets = ["timing.duration_s=1", "target.feedforward_points=12", "output.open_loop=false", "metrics.from_s=0.5"]
     a = run_control(_prototype(tmp_path, *sets))
     b = run_control(_prototype(tmp_path, *sets, f"controller.feedforward_actuate={tmp_path / 'act.h5'}"))
     np.testing.assert_allclose(b.ff_knots_a, a.ff_knots_a, atol=1e-9)
     np.testing.assert_allclose(b.closed.loop.true_tip_mm, a.closed.loop.true_tip_mm, atol=1e-6)
     with pytest.raises(InputError, match="feedforward_actuate"):
-        run_control(_prototype(tmp_path, "timing.duration_s=1", f"controller.feedforward_actuate={tmp_path / 'act.h5'}"))
+        run_control(_prototype(tmp_path, "timing.duration_s=1", "metrics.from_s=0.5",
+                               f"controller.feedforward_actuate={tmp_path / 'act.h5'}"))
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -379,7 +383,7 @@ def test_dynamic_plant_settles_on_the_quasi_static_equilibrium(tmp_path):
         x_dyn = dp.step(0.05 * k, 0.05, u).tip_mm
     assert np.linalg.norm(x_dyn - x_qs) < 0.01 * np.linalg.norm(x_qs - qs.step(0.0, 0.05, 0 * u).tip_mm)
     res = run_control(load_dynamic(tmp_path, "timing.duration_s=2", "output.open_loop=false",
-                                   "target.feedforward_points=12"))
+                                   "target.feedforward_points=12", "metrics.from_s=1"))
     assert res.closed.metrics.status in ("tracking", "unstable") and res.closed.loop.plant_ok.all()
 
 
@@ -405,6 +409,7 @@ def test_control_reports_the_heating_of_its_currents_and_flags_steps_over_a_powe
     base["catheter"] = str(Path("configs/catheter.yaml").resolve())
     base["thermal"] = {"environment": "still_water", "ambient_c": 20.0, "wire_gauge_awg": 38}
     base["timing"]["duration_s"] = 2.0
+    base["metrics"]["from_s"] = 1.0
     base["output"] = {**base.get("output", {}), "figures": False, "open_loop": False}
     base["target"]["feedforward_points"] = 12
     cfg = tmp_path / "c.yaml"

@@ -320,4 +320,7 @@ class ControlConfig(Strict):
             raise ValueError("timing.duration_s / dt_s exceeds 10⁷ steps")
         if self.timing.duration_s < dt or not math.isfinite(self.timing.duration_s / dt):
             raise ValueError("timing.duration_s must be at least one step")
+        if self.metrics.from_s >= self.timing.duration_s:
+            raise ValueError(f"metrics.from_s = {self.metrics.from_s:g} s leaves no evaluation window in "
+                             f"timing.duration_s = {self.timing.duration_s:g} s")
         return self
