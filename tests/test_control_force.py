@@ -47,6 +47,41 @@ def test_force_loop_converges_to_a_reachable_target_force(seed, match_tangent):
     assert m.status == SETTLED, m.reason
 
 
+def _surface_variant(c, kind):
+    """The generated case's plane made compliant (0.05 N/mm) or replaced by a sphere touching it at the same point
+    (radius 40 mm, the catheter outside); the target is the forward contact solve along the construction's ramp."""
+    from dataclasses import replace
+
+    from mricath_cli.physics.contact import Surface
+
+    q, nu = np.asarray(c.surface.point_mm, float), np.asarray(c.surface.normal, float)
+    surf = (replace(c.surface, stiffness_n_per_mm=0.05) if kind == "compliant" else
+            Surface("sphere", tuple(q - 40.0 * nu), radius_mm=40.0, inside=False))
+    th, m = None, c.model.broadcast(1)
+    for f in np.linspace(0, 1, 13)[1:]:
+        rd, th = contact_reading(m, c.catheter, surf, f * c.truth_currents_a[-1], np.zeros(3), th, None)
+    assert rd.ok and rd.active and rd.stable and not rd.body_contact
+    return surf, rd
+
+
+@pytest.mark.parametrize("seed,kind", [(1, "compliant"), (3, "sphere"), (4, "compliant"), (5, "sphere")])
+def test_force_loop_converges_on_compliant_and_curved_surfaces(seed, kind):
+    """The same convergence on a compliant plane and on a sphere (its normal and tangent change along the surface),
+    the tip matched along the tangent at the target."""
+    c, _, w = _case(seed)
+    surf, rd = _surface_variant(c, kind)
+    F, p = rd.force_n, rd.tip_mm
+    tg = tangent_basis(surf.normal_at(p))[1]
+    plant = ContactPlant(prb_contact_map(c.model, c.catheter, surf), c.catheter.n_coils, "plant")
+    ctl = ForceController(PRBContactModel(c.model, c.catheter, surf),
+                          ControllerOptions(gain=0.6, damping=1e-8, max_current_a=c.max_current_a), w, tg)
+    res = simulate_force_loop(plant, ForceTarget(np.array([F]), p[None], np.array([5.0])), Timing(3.0, 0.05, 20.0),
+                              controller=ctl)  # from zero currents: some cases first reach the surface after ~1 s
+    assert abs(res.force_n[-1] - F) <= 1e-6 * F, f"{res.force_n[-1]} N against {F} N"
+    assert abs(tg @ (res.true_tip_mm[-1] - p)) < 1e-6
+    assert res.active[-5:].all() and res.stable[-5:].all()
+
+
 @pytest.mark.parametrize("K", [0.3, 0.8, 1.4])
 def test_linear_contact_force_error_decays_as_one_minus_k_to_the_k(K):
     """λ = λ0 + a·u for plant and model, no delay: the force error is (1 − K)^k e_0 at every frame."""

@@ -100,13 +100,16 @@ def _closing_note_lines(quick: bool) -> list[str]:
     T = 4 if quick else 10
     f_cfg, _ = load_config(ControlConfig, root / "control_contact.yaml", [
         f"timing.duration_s={T}", f"contact.targets=[{{point_mm: [0, 30, 94], force_n: 0.004, hold_s: {T}}}]"])
+    t0 = time.perf_counter()
     f = run_control(f_cfg)
+    t_f = time.perf_counter() - t0
     fc, fo = f.closed.metrics, f.open.metrics
     return [f"closing note (10 Hz imaging, 100 ms latency, model mismatch, heartbeat): tip on the circle, 10 s: closed "
             f"RMS {c.rms_error_mm:.3g} mm ({c.status}) vs open {o.rms_error_mm:.3g} mm, open/closed ×{r.improvement:.2f}; "
             f"4 mN held on the wall, {T} s: closed force error RMS {1e3 * fc.rms_force_error_n:.3g} mN ({fc.status}) vs "
             f"open {1e3 * fo.rms_force_error_n:.3g} mN, ×{f.improvement:.2f}; the tip along the wall's line "
-            f"{fc.rms_tangent_error_mm:.3g} mm vs {fo.rms_tangent_error_mm:.3g} mm",
+            f"{fc.rms_tangent_error_mm:.3g} mm vs {fo.rms_tangent_error_mm:.3g} mm (force mode: {t_f:.3g} s of wall time "
+            f"for both loops and the feed-forward, a 10R contact plant, {T} s simulated)",
             row("closed vs open loop, circle, mismatch + heartbeat, 10 Hz / 100 ms", f"×{r.improvement:.2f}",
                 "> 1 (closed better)", f"open {o.rms_error_mm:.3g} mm vs closed {c.rms_error_mm:.3g} mm RMS",
                 r.improvement > 1),
