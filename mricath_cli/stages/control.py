@@ -519,7 +519,8 @@ def force_summary_lines(res: ForceControlResult) -> list[str]:
             lines.append(f"        tip along the tangent: RMS error {m.rms_tangent_error_mm:.3g} mm")
     m = res.closed.metrics
     if np.isfinite(m.settling_time_s):
-        lines.append(f"settling time {m.settling_time_s:.3g} s, overshoot {m.overshoot_pct:.3g} %")
+        lines.append(f"the force error stays ≤ settle_tol_n from {m.settling_time_s:.3g} s on"
+                     + (f"; overshoot {m.overshoot_pct:.3g} %" if np.isfinite(m.overshoot_pct) else ""))
     if res.open is not None:
         lines.append(f"open-loop / closed-loop force error RMS = {res.improvement:.3g} (plant {res.plant_label}, "
                      f"model {res.model_label})")
