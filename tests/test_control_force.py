@@ -357,3 +357,21 @@ def test_force_mode_same_seed_same_result():
     for k in ("force_n", "measured_force_n", "measured_mm", "currents_a", "command_a"):
         np.testing.assert_array_equal(getattr(a.closed.loop, k), getattr(b.closed.loop, k))
     assert not np.array_equal(a.closed.loop.measured_force_n, c.closed.loop.measured_force_n)
+
+
+@pytest.mark.skipif(__import__("os").environ.get("MRICATH_SLOW") != "1", reason="slow (MRICATH_SLOW=1): a contact inverse")
+def test_an_unstable_contact_state_of_the_physics_is_flagged():
+    """Generated case 0 under mismatch: the nominal model's contact inverse meets the target only in an unstable state
+    (its reduced Hessian indefinite). Fed to the nominal plant, those currents hold the tip in that state: the run is
+    flagged unstable contact, at every step in the window, with the solver's eigenvalue."""
+    c, tg, w, true, m_true, m_nom, rd = _mismatch_case(0)
+    inv = contact_feedforward(m_nom, c.catheter, c.surface, rd.tip_mm[None], [rd.force_n], tg, c.max_current_a,
+                              restarts=1)
+    assert not inv.stable[0] and inv.min_eig[0] < 0, inv.reason
+    u = inv.currents_a[0]
+    plant = ContactPlant(prb_contact_map(m_nom, c.catheter, c.surface), c.catheter.n_coils, "nominal", tau_s=0.1)
+    res = simulate_force_loop(plant, ForceTarget(np.array([rd.force_n]), rd.tip_mm[None], np.array([9.0])),
+                              Timing(2.0, 0.05, 20.0), open_loop=lambda t: u)
+    m = force_metrics(res, 1.5, 0.02 * rd.force_n, 10 * rd.force_n)
+    assert m.status == UNSTABLE_CONTACT and m.unstable_contact_fraction == 1.0, m.reason
+    assert res.min_eig[-1] == pytest.approx(inv.min_eig[0], rel=1e-6)
