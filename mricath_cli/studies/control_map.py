@@ -161,6 +161,10 @@ def main(argv: list[str]) -> int:
     except MricathError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    if cfg.target is None:
+        print(f"error: {a.config}: target: the study maps the tip's tracking (a position-mode config, not contact:)",
+              file=sys.stderr)
+        return 2
     g, l, lv = QUICK if a.quick else (GAINS, LATENCIES_S, ERROR_LEVELS)
     n = len(g) * len(l) * len(lv)
     done = [0]
