@@ -253,11 +253,14 @@ def test_control_command_in_force_mode_flags_every_step_over_the_force_limit(tmp
 
 
 def test_control_refuses_force_mode_configs_it_cannot_run(tmp_path):
-    """A target point off the surface, a target above the limit, a rod plant: exit 2 with one line naming the field."""
+    """A target point off the surface, a target above the limit, a rod plant, a tangent along a sphere's normal at the
+    target: exit 2 with one line naming the field."""
     from conftest import run_cli
 
     for sets, field in ((["contact.targets.0.point_mm=[0, 31, 94]"], "point_mm"),
-                        (["contact.max_force_n=0.005"], "max_force_n"), (["plant.model.type=rod"], "contact")):
+                        (["contact.max_force_n=0.005"], "max_force_n"), (["plant.model.type=rod"], "contact"),
+                        (["contact.surface={type: sphere, point_mm: [0, 40, 94], radius_mm: 10, inside: false, "
+                          "stiffness_n_per_mm: rigid}", "contact.tangent=[0, 1, 0]"], "tangent")):
         args = [a for s in sets for a in ("--set", s)]
         p = run_cli("control", "configs/control_contact.yaml", "-o", tmp_path / "x.h5", *args)
         assert p.returncode == 2 and field in p.stderr and "Traceback" not in p.stderr, (sets, p.stderr)

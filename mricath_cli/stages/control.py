@@ -432,6 +432,9 @@ def _force_parts(cfg: ControlConfig, nominal: Catheter, source: str):
     target = ForceTarget(np.array([t.force_n for t in cc.targets]), pts, np.array([t.hold_s for t in cc.targets]))
     nu = surf.normal_at(pts[0])
     tg = np.asarray(cc.tangent, float) - (np.asarray(cc.tangent, float) @ nu) * nu
+    if not np.linalg.norm(tg) > 1e-6 * np.linalg.norm(cc.tangent):
+        raise InputError(source, "contact.tangent", "a direction in the surface at the first target (it lies along the "
+                                                    "surface normal there)")
     return prb_true.name, plant, prb.name, PRBContactModel(prb, nominal, surf, opts), prb, surf, target, tg / np.linalg.norm(tg)
 
 
