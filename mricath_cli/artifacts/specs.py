@@ -433,6 +433,8 @@ _CONTROL = {  # control (issue 26): N steps, F frames, U updates, K coils, m mat
     "*/frames/t_s": _S(("F",), ge=0),  # before "*/t_s": the first matching pattern wins
     "*/frames/arrival_s": _S(("F",), ge=0),
     "*/frames/measured_mm": _S(("F", 3), finite=False),
+    "*/frames/measured_shape_mm": _S(("F", "S", 3), finite=False),  # measurement.shape
+    "*/frames/shape_s_mm": _S(("S",), ge=0),
     "*/t_s": _S(("N",), ge=0),
     "*/target_mm": _S(("N", 3)),
     "*/true_tip_mm": _S(("N", 3), finite=False),
@@ -461,6 +463,19 @@ _CONTROL = {  # control (issue 26): N steps, F frames, U updates, K coils, m mat
     "feedforward/t_s": _S(("P",), ge=0),
     "feedforward/currents_a": _S(("P", "K")),
     "feedforward/reached": _S(("P",), "b"),
+    # force mode (contact: in the config; attribute mode = force)
+    "tangent": _S((3,)),
+    "*/target_force_n": _S(("N",), ge=0),
+    "*/target_point_mm": _S(("N", 3)),
+    "*/force_n": _S(("N",), finite=False, ge=0),
+    "*/active": _S(("N",), "b"),
+    "*/stable": _S(("N",), "b"),
+    "*/body_contact": _S(("N",), "b"),
+    "*/frames/measured_force_n": _S(("F",), finite=False),
+    "force_metrics/names": _S(("Q",), "s"),
+    "force_metrics/runs": _S(("R",), "s"),
+    "force_metrics/values": _S(("R", "Q"), finite=False),
+    "force_metrics/status": _S(("R",), "s"),
 }
 _CONTROL.update(_THERMAL)  # the closed loop's heating, T = its steps (issue 27)
 SCHEMAS["control"] = _CONTROL

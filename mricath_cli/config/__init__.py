@@ -66,9 +66,10 @@ from .workspace import (  # noqa: F401
     WorkspaceSamplingConfig, WorkspaceConfig
 )
 from .control import (  # noqa: F401
-    SineConfig, PlantErrorsConfig, TipForceConfig, PlantConfig, MeasurementConfig, ControllerConfig,
+    SineConfig, PlantErrorsConfig, TipForceConfig, PlantConfig, ShapeViewConfig, ShapeMeasurementConfig,
+    MeasurementConfig, ControllerConfig,
     ControlCircleConfig, ControlPointConfig, ControlTargetConfig, ControlTimingConfig, ControlMetricsConfig,
-    ControlOutputConfig, ControlConfig
+    ControlOutputConfig, ControlContactTargetConfig, ControlContactConfig, ControlConfig
 )
 from .vision import (  # noqa: F401
     BoardConfig, BoardFrameConfig, SynthCameraConfig, SynthMirrorConfig, SceneConfig, SynthBoardPoseConfig,

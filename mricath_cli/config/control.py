@@ -14,7 +14,7 @@ from .base import NonNegFloat, NonZeroVec3, PositiveFloat, Strict, Vec3
 from .catheter import CatheterConfig
 from .dynamics import FluidConfig
 from .model import ModelConfig
-from .simulate import LimitsConfig, SolverConfig
+from .simulate import LimitsConfig, SolverConfig, SurfaceConfig
 from .thermal import ThermalConfig
 
 
@@ -94,13 +94,51 @@ class PlantConfig(Strict):
         return self
 
 
+class ShapeViewConfig(Strict):
+    """One view of the parametric shape-error model: an error σ across its viewing direction."""
+
+    direction: NonZeroVec3 = Field(description="The view's viewing direction, catheter frame (normalized).")
+    lateral_mm: NonNegFloat = Field(description="σ of the error across the viewing direction (in the image plane), mm.")
+
+
+class ShapeMeasurementConfig(Strict):
+    """The measured shape, with errors drawn like reconstruction errors (docs/control.md, "Measurement"): the per-point
+    covariance of a shape set (reconstruct's uncertainty/position_cov_mm2, averaged over its valid frames), or the
+    parametric model iid + smooth along the arc + a lateral σ per view."""
+
+    shape_set: Path | None = Field(None, description="A shape set with uncertainty/position_cov_mm2 (reconstruct's); its "
+                                   "points at equal fractions of the catheter's length.")
+    points: Annotated[int, Field(ge=2, le=400)] | None = Field(None, description="Parametric model: points along the arc "
+                                                                "(equally spaced from base to tip).")
+    iid_mm: NonNegFloat = Field(0.0, description="Parametric: σ of an error independent per point and axis, mm.")
+    smooth_mm: NonNegFloat = Field(0.0, description="Parametric: σ of an error smooth along the arc (each axis), mm.")
+    smooth_length_mm: PositiveFloat | None = Field(None, description="Parametric: its correlation length along the "
+                                                   "arc (squared-exponential), mm.")
+    views: list[ShapeViewConfig] = Field(default_factory=list, description="Parametric: a lateral error per view.")
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        parametric = self.points is not None
+        if parametric == (self.shape_set is not None):
+            raise ValueError("give exactly one of shape_set (reconstruct's covariances) or points (the parametric model)")
+        if not parametric and (self.iid_mm or self.smooth_mm or self.views or self.smooth_length_mm is not None):
+            raise ValueError("iid_mm, smooth_mm, smooth_length_mm and views are the parametric model's (with points)")
+        if parametric and self.smooth_mm > 0 and self.smooth_length_mm is None:
+            raise ValueError("smooth_mm needs smooth_length_mm")
+        if parametric and not (self.iid_mm or self.smooth_mm or any(v.lateral_mm for v in self.views)):
+            raise ValueError("the parametric shape error is zero: give iid_mm, smooth_mm or a view's lateral_mm")
+        return self
+
+
 class MeasurementConfig(Strict):
-    """What the imaging sees: the tip, at a frame rate, late and noisy."""
+    """What the imaging sees: the tip (or the shape), at a frame rate, late and noisy."""
 
     imaging_rate_hz: PositiveFloat = Field(description="Frames per second (real-time MRI 5–20 Hz, the camera rig 30).")
     latency_s: NonNegFloat = Field(0.0, description="Time from a frame to its tip reaching the controller, s.")
     noise_mm: NonNegFloat = Field(0.0, description="Gaussian noise of the measured tip, σ per axis, mm.")
     seed: Annotated[int, Field(ge=0)] = Field(0, description="Seed of the noise (the same seed gives the same run).")
+    shape: ShapeMeasurementConfig | None = Field(None, description="Measure the shape with reconstruction-like errors "
+                                                 "(the controller sees its tip point; noise_mm adds to it); null: the tip only.")
 
 
 class ControllerConfig(Strict):
@@ -164,6 +202,48 @@ class ControlTargetConfig(Strict):
         return self
 
 
+class ControlContactTargetConfig(Strict):
+    """One force target, held for ``hold_s``: press the tip on the surface at ``point_mm`` with ``force_n``."""
+
+    point_mm: Vec3 = Field(description="Where the tube touches the surface (on it), catheter frame, mm.")
+    force_n: PositiveFloat = Field(description="Target normal contact force, N.")
+    hold_s: PositiveFloat = Field(description="How long this target is held, s.")
+
+
+class ControlContactConfig(Strict):
+    """Force regulation at tip contact (docs/control.md, "Force mode"): the plant presses its tip on ``surface``, a
+    force sensor reads the normal force at the imaging rate (its latency, its noise), the controller regulates it."""
+
+    surface: SurfaceConfig = Field(description="The contact surface (as in simulate's contact:), fixed in the scanner; "
+                                   "base motion moves the catheter against it.")
+    targets: list[ControlContactTargetConfig] = Field(min_length=1, description="Force targets held in turn.")
+    tangent: NonZeroVec3 = Field(description="A direction along the surface: the tip's position along it is matched "
+                                 "by the feed-forward inverse (the direction across it is left free) and, with "
+                                 "match_tangent, by the feedback.")
+    match_tangent: bool = Field(False, description="Also regulate the tip's position along tangent (2 matched "
+                                "conditions; false: the force alone).")
+    max_force_n: PositiveFloat = Field(description="Safety limit of the true contact force, N: every step above it is "
+                                       "flagged (force limit).")
+    settle_tol_n: PositiveFloat = Field(description="Settled: the true force error stays ≤ this to the end, N.")
+    force_noise_n: NonNegFloat = Field(0.0, description="Gaussian noise of the measured force, σ, N (read with each "
+                                       "frame, measurement.latency_s late).")
+    force_weight_mm_per_n: PositiveFloat | None = Field(None, description="w: the force row of the controller's "
+                                                        "Jacobian in mm per N (null: the cantilever compliance L³/3EI).")
+    feedforward_restarts: Annotated[int, Field(ge=0, le=64)] = Field(8, description="Restarts of the feed-forward "
+                                                                      "contact inverse (actuate's) per target.")
+
+    @model_validator(mode="after")
+    def _limits(self):
+        worst = max(t.force_n for t in self.targets)
+        if worst > self.max_force_n:
+            raise ValueError(f"a target force ({worst:g} N) exceeds max_force_n = {self.max_force_n:g} N")
+        if self.surface.type == "plane" and self.surface.normal is not None:
+            t, n = (tuple(x / math.hypot(*v) for x in v) for v in (self.tangent, self.surface.normal))
+            if abs(sum(a * b for a, b in zip(t, n))) > 1 - 1e-6:
+                raise ValueError(f"tangent {list(self.tangent)} lies along the surface normal: give a direction in the plane")
+        return self
+
+
 class ControlTimingConfig(Strict):
     """The simulation clock: the plant advances in steps of ``dt_s``; frames and latency lie on this grid."""
 
@@ -196,13 +276,34 @@ class ControlConfig(Strict):
     plant: PlantConfig = Field(default_factory=PlantConfig, description="The true catheter.")
     measurement: MeasurementConfig = Field(description="The imaging.")
     controller: ControllerConfig = Field(default_factory=ControllerConfig, description="The controller.")
-    target: ControlTargetConfig = Field(description="The target tip path.")
+    target: ControlTargetConfig | None = Field(None, description="The target tip path (position mode; or give contact).")
+    contact: ControlContactConfig | None = Field(None, description="Force regulation at tip contact (force mode; "
+                                                 "instead of target).")
     timing: ControlTimingConfig = Field(description="Simulated time and step.")
     metrics: ControlMetricsConfig = Field(default_factory=ControlMetricsConfig, description="Metrics and statuses.")
     equilibrium: SolverConfig = Field(default_factory=SolverConfig, description="Equilibrium solver of plant and model.")
     output: ControlOutputConfig = Field(default_factory=ControlOutputConfig, description="Side outputs.")
     limits: LimitsConfig = Field(default_factory=LimitsConfig, description="Bounds on the size of the work.")
     thermal: ThermalConfig | None = Field(None, description="Coil heating of the closed loop's currents (null: not computed; docs/thermal.md): the transient follows the loop's clock (timing.dt_s; thermal.dwell_s is not used), and the steps over max_power_w / max_rise_k are flagged.")
+
+    @model_validator(mode="after")
+    def _mode(self):
+        if (self.target is None) == (self.contact is None):
+            raise ValueError("give exactly one of target (tip position) or contact (force regulation)")
+        if self.measurement.shape is not None and self.plant.model.type != "prb":
+            raise ValueError("measurement.shape needs a PRB plant (the shape of the rod plant is not kept)")
+        if self.contact is not None:
+            p, c = self.plant, self.controller
+            if p.type != "quasi_static" or p.model.type != "prb" or c.model.type != "prb":
+                raise ValueError("contact: force regulation needs a quasi-static PRB plant and a PRB controller model "
+                                 "(the contact equilibrium and its analytic sensitivity)")
+            if p.errors.intrinsic_curvature_per_mm != (0.0, 0.0, 0.0):
+                raise ValueError("contact: intrinsic curvature needs the rod plant, which force mode does not have")
+            if self.measurement.shape is not None:
+                raise ValueError("measurement.shape is for the position mode (force mode reads the tip and the force)")
+            if c.broyden or c.feedforward_actuate is not None:
+                raise ValueError("contact: broyden and feedforward_actuate are for the position mode")
+        return self
 
     @model_validator(mode="after")
     def _grid(self):
@@ -219,4 +320,7 @@ class ControlConfig(Strict):
             raise ValueError("timing.duration_s / dt_s exceeds 10⁷ steps")
         if self.timing.duration_s < dt or not math.isfinite(self.timing.duration_s / dt):
             raise ValueError("timing.duration_s must be at least one step")
+        if self.metrics.from_s >= self.timing.duration_s:
+            raise ValueError(f"metrics.from_s = {self.metrics.from_s:g} s leaves no evaluation window in "
+                             f"timing.duration_s = {self.timing.duration_s:g} s")
         return self
