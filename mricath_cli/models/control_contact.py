@@ -14,7 +14,7 @@ import numpy as np
 
 from ..physics.catheter import Catheter
 from ..physics.contact import Surface, currents_for_contact_force, solve_contact
-from ..physics.contact.inverse import _sensitivity
+from ..physics.contact import contact_sensitivity
 from ..physics.control.force import ContactMap, ContactReading
 from ..physics.loads import WrenchArrays, pack_loads
 from ..physics.prb.equilibrium import SolverOptions
@@ -76,7 +76,7 @@ class PRBContactModel:
         K = self.n_coils
         if not rd.ok:
             return rd, np.full(K, np.nan), np.full((3, K), np.nan), state
-        _, dx, dl = _sensitivity(self.m, self.catheter, self.surface, u, th, np.array([rd.force_n if rd.active else 0.0]),
+        _, dx, dl = contact_sensitivity(self.m, self.catheter, self.surface, u, th, np.array([rd.force_n if rd.active else 0.0]),
                                  rd.active, self.k_lat)
         return rd, np.asarray(dl, float).reshape(K), np.asarray(dx, float), th
 

@@ -14,7 +14,7 @@ from .friction import (
     FrictionResult, solve_friction, RodFrictionResult, solve_rod_friction
 )
 from .inverse import (
-    ContactForceResult, matched_tangents, tip_error_mm, gauss_newton_step,
+    ContactForceResult, contact_sensitivity, matched_tangents, tip_error_mm, gauss_newton_step,
     currents_for_contact_force, rod_currents_for_contact_force
 )
 
@@ -22,6 +22,6 @@ __all__ = [
     "Surface", "ContactState", "ContactResult", "body_penetration", "prb_body_samples", "kkt_residual",
     "reduced_min_eig", "solve_contact", "RodContactResult", "sub_idx", "solve_rod_contact",
     "rod_tip_compliance", "constrained_index", "rod_contact_index", "FrictionResult", "solve_friction",
-    "RodFrictionResult", "solve_rod_friction", "ContactForceResult", "tangent_basis", "matched_tangents",
+    "RodFrictionResult", "solve_rod_friction", "ContactForceResult", "contact_sensitivity", "tangent_basis", "matched_tangents",
     "tip_error_mm", "gauss_newton_step", "currents_for_contact_force", "rod_currents_for_contact_force"
 ]

@@ -85,8 +85,11 @@ def _state(model, catheter, surface, u, theta0, opts):
     return r, loads
 
 
-def _sensitivity(model, catheter, surface, u, theta, lam, active, k_lat):
-    """d(x_L)/du (3, K) and d(λ or λ̃)/du (K,) at the equilibrium (θ, λ)."""
+def contact_sensitivity(model, catheter, surface, u, theta, lam, active, k_lat):
+    """The tip x_L, d(x_L)/du (3, K) and d(λ or λ̃)/du (K,) at the contact equilibrium (θ, λ): the implicit derivative
+    of the KKT system, −(∂F/∂(θ, λ))⁻¹ ∂F/∂u, with ∂F/∂u exact by differences because F is affine in the currents
+    (eq. 8's coil moments). ``active`` False (open): dx/du of the free equilibrium, and λ̃' = −k_lat ν·dx/du, the
+    force a stiffness ``k_lat`` along the normal ν would add (the extension that steers an open tip back)."""
     K = u.size
     N = 3 * model.n_joints
     loads = lambda v: pack_loads(catheter, 1, v[None], None, link_lengths_mm=model.lengths_mm)  # noqa: E731
@@ -147,7 +150,7 @@ def _contact_point(m, catheter, surface, p, F, T, u, theta, opts, max_iter, max_
                       f"point; the currents control {rank} of the {e.size} matched conditions there (rank of their "
                       f"derivative; each coil set's torque is ⟂ B0: at most 2 per set)")
             break
-        x0, dx, dl = _sensitivity(m, catheter, surface, u, theta, np.array([lam if active else 0.0]), active, k_lat)
+        x0, dx, dl = contact_sensitivity(m, catheter, surface, u, theta, np.array([lam if active else 0.0]), active, k_lat)
         A = np.concatenate([T @ dx, (dl * L / F)[None]], 0)
         sv = np.linalg.svd(A, compute_uv=False)
         rank = int(np.sum(sv > 1e-6 * max(sv[0], 1e-300)))
