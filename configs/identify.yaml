@@ -25,4 +25,7 @@ fit:
   frames: null              # every valid frame: the frame sandwich needs more frames (16) than free parameters (15)
   points: 10
   covariance: frames_cr3    # errors correlated along each frame's curve, each frame's leverage removed (docs/identify.md)
+  common_error:             # the reconstruction's frame-common error field, marginalized (docs/identify.md)
+    sd_mm: null             # no prior: σ_c estimated from the residuals (a bias field measured on the rig: its RMS)
+    length_mm: 30.0         # its correlation length along the arc (about a third of the catheter's 101 mm)
 profile: []                 # e.g. [E_mpa]: a profile-likelihood plot and interval (a refit per grid point)

@@ -51,9 +51,11 @@ def _problem(design, free, common=False):
 
 
 def linear_coverage(design, free, errors: dict, covariance="points", common=False, reps=200, seed=1,
-                    jackknife=False) -> dict:
+                    marginal: tuple | None = None, sigma_c: list | None = None) -> dict:
     """Share of draws whose 95 % interval covers the truth, per physical parameter, for the fit linearized at
-    the truth: x̂ = J⁺ e (the SVD solve truncated as the covariance is), r = J x̂ − e."""
+    the truth: x̂ = J⁺ e (the SVD solve truncated as the covariance is), r = J x̂ − e. ``marginal``
+    (length_mm, sd_mm): a frame-common error field marginalized (fit.common_error); σ_c per draw is appended
+    to ``sigma_c``."""
     from mricath_cli.models.linearized import linear_uncertainty
 
     prob = _problem(design, free, common)
@@ -64,13 +66,17 @@ def linear_coverage(design, free, errors: dict, covariance="points", common=Fals
     _, _, _, s, X, q = design
     T = X.shape[0]
     clusters = np.repeat(np.arange(T), q.size * 3) if covariance != "points" else None
+    M = prob.common_modes(marginal[0]) if marginal else None
     rng = np.random.default_rng(seed)
     hits = np.zeros(len(names))
     for _ in range(reps):
         e = prob.weigh(reconstruction_errors(rng, s, X, **errors)[:, q])
         x = Vt[keep].T @ ((U[:, keep].T @ e) / S[keep])
         u = linear_uncertainty(J, J @ x - e, names, prob.scales(), x, x, clusters=clusters, n_nuisance=prob.n_nuisance,
-                               jackknife=covariance == "frames_cr3")
+                               jackknife=covariance == "frames_cr3", common=M,
+                               common_sd=marginal[1] if marginal else 0.0)
+        if sigma_c is not None:
+            sigma_c.append(u.sigma_common)
         hits += np.abs(x) <= u.t_quantile * u.std
     return {n: hits[i] / reps for i, n in enumerate(names) if n in PHYS}
 
@@ -116,6 +122,58 @@ def test_common_offsets_cover_a_frame_common_error_field(design):
     assert min(common.values()) >= 0.9, common
 
 
+def test_marginalized_common_error_covers_a_frame_common_field(design):
+    """A smooth error field common to all frames (0.008 mm, correlation length 30 mm): the CR3 sandwich alone
+    covers E < 85 % (the part the parameters absorb shows in no residual); with the field marginalized
+    (fit.common_error, no prior: σ_c estimated from the residuals by moments) every parameter covers ≥ 90 % and
+    σ_c is recovered to within −40/+20 %; under iid errors σ_c is estimated ≈ 0 (no widening)."""
+    err = {"iid_mm": 0.003, "common_mm": 0.008}
+    free = PHYS + BASE + SCALES
+    cr3 = linear_coverage(design, free, err, "frames_cr3", reps=150)
+    sc: list[float] = []
+    marg = linear_coverage(design, free, err, "frames_cr3", reps=150, marginal=(30.0, 0.0), sigma_c=sc)
+    assert cr3["E_mpa"] < 0.85, cr3
+    assert min(marg.values()) >= 0.9, marg
+    assert 0.6 * 0.008 <= np.median(sc) <= 1.2 * 0.008, np.median(sc)
+    sc_iid: list[float] = []
+    linear_coverage(design, free, {"iid_mm": 0.01}, "frames_cr3", reps=40, marginal=(30.0, 0.0), sigma_c=sc_iid)
+    assert np.median(sc_iid) < 0.1 * 0.01, sc_iid
+
+
+def test_common_variance_is_unbiased_on_a_linear_model():
+    """The moments estimator of σ_c² (models/linearized.common_variance) on e = M z σ_c + ε σ with a random J and
+    modes M partly inside J's span: the mean estimate over draws is σ_c² within 10 %, and σ² A + σ_c² G Gᵀ is the
+    Monte-Carlo variance of x̂ (within 15 %; the shared part is most of it for the columns that absorb modes)."""
+    from mricath_cli.models.linearized import common_variance
+
+    rng = np.random.default_rng(3)
+    N, F, m = 400, 5, 12
+    M = rng.normal(size=(N, m))
+    J = np.column_stack([M[:, :3] @ rng.normal(size=(3, 3)), rng.normal(size=(N, F - 3))])  # 3 columns absorb modes
+    U, S, Vt = np.linalg.svd(J, full_matrices=False)
+    inv2, flat = 1.0 / S**2, np.zeros(F, bool)
+    sc, sd = 0.3, 1.0
+    est, xs = [], []
+    for _ in range(400):
+        z = rng.normal(size=m)
+        e = sc * M @ z + sd * rng.normal(size=N)
+        x = Vt.T @ ((U.T @ e) / S)
+        s_c, G = common_variance(J, e - J @ x, M, Vt, inv2, S, flat, N - F)
+        est.append(s_c**2)
+        xs.append(x)
+    assert abs(np.mean(est) / sc**2 - 1) < 0.1, np.mean(est)
+    model = sd**2 * np.diag((Vt.T * inv2) @ Vt) + sc**2 * np.diag(G @ G.T)
+    assert np.allclose(np.var(np.array(xs), axis=0), model, rtol=0.15), (np.var(np.array(xs), axis=0), model)
+
+
+def test_common_error_and_common_offsets_are_refused_together():
+    from mricath_cli.config import IdentifyFitConfig
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="common_error and common_offsets"):
+        IdentifyFitConfig(common_offsets=True, common_error={"sd_mm": None, "length_mm": 30.0})
+
+
 def test_frame_sandwich_with_too_few_frames_falls_back_and_says_so():
     """T ≤ F frames: the sandwich (rank ≤ T − 1) would shrink by construction: the plain covariance is reported,
     with a note; with more frames a sandwich below the plain variance is raised to it, with a note."""
@@ -148,7 +206,13 @@ PIPELINE_METHODS = {  # name: (extra free parameters, fit options)
     "self-calibration + frame sandwich": (SCALES, {"covariance": "frames"}),
     "self-calibration + CR3 frame sandwich": (SCALES, {"covariance": "frames_cr3"}),
     "self-calibration + common offsets + frame sandwich": (SCALES, {"covariance": "frames", "common_offsets": True}),
+    "self-calibration + common error field marginalized (ℓ 30 mm) + points": (
+        SCALES, {"covariance": "points", "common_error": {"sd_mm": None, "length_mm": 30.0}}),
+    "self-calibration + common error field marginalized (ℓ 30 mm) + CR3": (
+        SCALES, {"covariance": "frames_cr3", "common_error": {"sd_mm": None, "length_mm": 30.0}}),
 }
+DEMO_METHOD = "self-calibration + common error field marginalized (ℓ 30 mm) + CR3"
+"""The row of configs/identify.yaml's fit options (checked against the file in the test)."""
 
 
 def _pipeline_cfg(shapes, truth, extra, fit):
@@ -170,11 +234,16 @@ def _pipeline_cfg(shapes, truth, extra, fit):
 @slow
 def test_pipeline_coverage_over_seeds():
     """synth → reconstruct → identify over seeds (sensor read noise 0.3–2.4 DN): coverage per parameter and
-    interval method; the method of configs/identify.yaml must cover every physical parameter in ≥ 90 % (the
-    target of issue 28). Measured once (docs/identify.md): E 12/16 and G 14/16 — this fails until the
-    reconstruction's remaining seed-common bias is removed or modelled."""
+    interval method; the method of configs/identify.yaml (DEMO_METHOD) must cover every physical parameter in
+    ≥ 90 % of the seeds (the target of issue 28; measured: docs/identify.md)."""
+    import yaml
+
     from _identify_pipeline import pipeline_case
+    from conftest import CONFIGS
     from mricath_cli.stages.identify import run_identify
+
+    demo_fit = yaml.safe_load((CONFIGS / "identify.yaml").read_text())["fit"]
+    assert {k: demo_fit.get(k) for k in PIPELINE_METHODS[DEMO_METHOD][1]} == PIPELINE_METHODS[DEMO_METHOD][1], demo_fit
 
     n = int(os.environ.get("MRICATH_COVERAGE_SEEDS", "16"))
     root = Path(os.environ.get("MRICATH_COVERAGE_DIR", "build/identify-coverage"))
@@ -195,7 +264,7 @@ def test_pipeline_coverage_over_seeds():
     print("| method | " + " | ".join(names) + " |")
     for m, row in table.items():
         print(f"| {m} | " + " | ".join(f"{sum(row[c])}/{len(row[c])}" for c in names) + " |")
-    chosen = table["self-calibration + CR3 frame sandwich"]
+    chosen = table[DEMO_METHOD]
     assert all(np.mean(v) >= 0.9 for v in chosen.values()), chosen
 
 

@@ -9,7 +9,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from .base import PositiveFloat, Strict
+from .base import NonNegFloat, PositiveFloat, Strict
 from .catheter import CatheterConfig
 from .model import ModelConfig, RodOptions
 from .simulate import LimitsConfig, SolverConfig
@@ -30,6 +30,16 @@ class IdentifyParameterConfig(Strict):
         if self.bounds is not None and not self.bounds[0] < self.bounds[1]:
             raise ValueError(f"bounds must be [lower, upper] with lower < upper, got {list(self.bounds)}")
         return self
+
+
+class CommonErrorConfig(Strict):
+    """A frame-common error field of the measured centrelines, marginalized (docs/identify.md)."""
+
+    sd_mm: NonNegFloat | None = Field(description="Prior standard deviation of the field per coordinate, mm (e.g. "
+                                      "the reconstruction's bias field measured on rendered replicas of the rig, "
+                                      "docs/vision.md); the residuals' own estimate is used where larger; null: the "
+                                      "estimate alone.")
+    length_mm: PositiveFloat = Field(description="Correlation length of the field along the arc, mm (squared-exponential).")
 
 
 class IdentifyFitConfig(Strict):
@@ -61,6 +71,16 @@ class IdentifyFitConfig(Strict):
     common_offsets: bool = Field(False, description="Estimate a frame-common error of every fitted point (3 × points "
                                  "nuisance offsets, profiled out in closed form): the reconstruction's systematic "
                                  "field along the arc; the base translation is then not identifiable (docs/identify.md).")
+    common_error: CommonErrorConfig | None = Field(None, description="Marginalize a frame-common error field of the "
+                                                   "measured points (the reconstruction's systematic part) with a "
+                                                   "prior: the spread it gives the estimates is added to their "
+                                                   "covariance (docs/identify.md); null: none. Not with common_offsets.")
+
+    @model_validator(mode="after")
+    def _one_common_model(self):
+        if self.common_error is not None and self.common_offsets:
+            raise ValueError("common_error and common_offsets model the same frame-common field: set one of them")
+        return self
 
 
 class IdentifiabilityConfig(Strict):

@@ -15,7 +15,8 @@ LOAD_TOL = 0.05
 def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: np.ndarray, x_hat: np.ndarray,
                        theta_hat: np.ndarray, rcond: float = 1e-3, max_correlation: float = 0.98,
                        level: float = 0.95, clusters: np.ndarray | None = None, n_nuisance: int = 0,
-                       jackknife: bool = False) -> Uncertainty:
+                       jackknife: bool = False, common: np.ndarray | None = None,
+                       common_sd: float = 0.0) -> Uncertainty:
     """Gauss–Newton covariance σ̂² (JᵀJ)⁻¹ through the SVD of the scaled Jacobian, flat and strongly
     correlated directions, and the identifiable combinations (module doc).
 
@@ -24,7 +25,13 @@ def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: n
     Student's t on T − 1 degrees of freedom: it holds when the errors are correlated within a frame
     (a reconstruction's smooth errors along the curve), which the plain σ̂² (JᵀJ)⁻¹ assumes away.
     ``n_nuisance`` unknowns already profiled out of ``r`` and ``J`` (identify's common offsets) are taken
-    off the degrees of freedom, N − p − n_nuisance."""
+    off the degrees of freedom, N − p − n_nuisance.
+
+    ``common`` (N, m): the modes M of an error shared by all frames (identify's frame-common error field),
+    marginalized as a random effect e = M z + ε, z ~ N(0, σ_c² I): σ_c is the larger of the prior ``common_sd``
+    and its estimate from the residuals by moments (:func:`common_variance`), and its spread
+    σ_c² A JᵀM MᵀJ A (A = (JᵀJ)⁺) is added to the covariance: the part of the shared error that the
+    parameters absorb, which no residual shows, bounded by the prior."""
     from scipy.stats import t as student
 
     N, F = J.shape
@@ -39,6 +46,13 @@ def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: n
     method = "points"
     if clusters is not None:
         cov, dof, method = _frame_sandwich(J, r, clusters, Vt, inv2, cov, dof, names, notes, jackknife)
+    sigma_common = common_est = float("nan")
+    if common is not None:
+        est, G = common_variance(J, r, common, Vt, inv2, S, flat, dof_plain=N - F - n_nuisance)
+        sigma_common = max(est, float(common_sd))
+        cov = cov + sigma_common**2 * G @ G.T
+        method += " + common error"
+        common_est = est
     cov_sub = cov.copy()
     ident = ~((np.abs(Vt[flat]) > LOAD_TOL).any(axis=0)) if flat.any() else np.ones(F, bool)
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -51,7 +65,7 @@ def linear_uncertainty(J: np.ndarray, r: np.ndarray, names: list[str], scales: n
     tq = float(student.ppf(0.5 + level / 2, dof)) if dof > 0 else float("inf")
     cond = float(S[0] / S[-1]) if S.size and S[-1] > 0 else float("inf")
     u = Uncertainty(sigma, dof, cov, std, corr, S, Vt, cond, ident, tq, flat=flat, covariance_subspace=cov_sub,
-                    method=method, notes=notes)
+                    method=method, notes=notes, sigma_common=sigma_common, sigma_common_estimate=common_est)
     u.combinations = _flat_combinations(J, S, Vt, flat, names, scales, theta_hat, sigma, inv2)
     u.combinations += _correlated_pairs(u, names, scales, theta_hat, max_correlation,
                                         {n for c in u.combinations for n in c.parameters})
@@ -95,6 +109,8 @@ class Uncertainty:
     covariance_subspace: np.ndarray | None = None  # (F, F) the covariance on the non-flat directions (no NaN)
     method: str = "points"  # the covariance reported: points | frames | points (frames refused)
     notes: list[str] = field(default_factory=list)  # why the covariance differs from what was asked
+    sigma_common: float = float("nan")  # σ_c of the marginalized frame-common error field (mm); NaN: none
+    sigma_common_estimate: float = float("nan")  # its estimate from the residuals (σ_c is the larger of it and the prior)
 
     def combination_std(self, g: np.ndarray) -> float:
         """Standard error of the linear combination g·x (scaled units); inf when g loads a flat direction."""
@@ -143,6 +159,28 @@ def _frame_sandwich(J, r, clusters, Vt, inv2, plain, dof, names, notes, jackknif
         notes.append("frame sandwich below the plain standard error for " + ", ".join(np.asarray(names)[low])
                      + ": raised to the plain one (a sandwich never narrows an interval)")
     return cov, T - 1, "frames_cr3" if jackknife else "frames"
+
+
+def common_variance(J, r, M, Vt, inv2, S, flat, dof_plain: int) -> tuple[float, np.ndarray]:
+    """(σ̂_c, G = A JᵀM) of a shared error e = M c + ε, c ~ N(0, σ_c² I), ε ~ N(0, σ² I): the estimates move by
+    G c, so the error adds σ_c² G Gᵀ to their covariance.
+
+    Method of moments on the residuals r = (I − H) e of the fit (H = J A Jᵀ its hat matrix): with
+    K = Mᵀ(I − H)M, E‖r‖² = σ_c² tr K + σ² (N − p) and E‖Mᵀr‖² = σ_c² tr K² + σ² tr K — two linear equations
+    in (σ_c², σ²), exact for this model whatever J and M are; σ_c² is clipped at 0. Only the part of M c that
+    the parameters cannot absorb shows in r; the model (c isotropic in the modes) carries the estimate over to
+    the part they absorb, which is what biases them."""
+    M = np.asarray(M, float)
+    U = J @ (Vt[~flat].T / S[~flat])  # the left singular vectors of the non-flat directions
+    UM = U.T @ M
+    K = M.T @ M - UM.T @ UM
+    a1, a2 = float(np.trace(K)), float(np.sum(K * K))
+    rr, m2 = float(r @ r), float(np.sum((M.T @ r) ** 2))
+    n0 = max(dof_plain, 1)
+    den = a2 - a1 * a1 / n0
+    s2c = max((m2 - a1 * rr / n0) / den, 0.0) if den > 0 else 0.0
+    A = (Vt.T * inv2) @ Vt
+    return float(np.sqrt(s2c)), A @ (J.T @ M)
 
 
 def _flat_combinations(J, S, Vt, flat, names, scales, theta_hat, sigma, inv2) -> list[Combination]:

@@ -69,6 +69,13 @@ def summary(res, out_p: Path, yaml_p: Path, figs: dict) -> StageSummary:
         rows.append({"name": p.name, "unit": p.unit, "estimate": res.estimate[i], "std": res.std[i], "ci": [lo, hi],
                      "identifiable": bool(res.identifiable[i]), "truth": tv,
                      "covered": bool(lo <= tv <= hi) if truth and np.isfinite(tv) else None})
+    if np.isfinite(u.sigma_common):
+        lines.append(f"frame-common error field marginalized: σ_c = {u.sigma_common:.3g} mm (estimated from the residuals "
+                     f"{u.sigma_common_estimate:.3g} mm; the larger of it and the prior), its spread added to the covariance")
+    free = [p.name for p in res.params if p.free]
+    ok = [n for n, i in zip(free, u.identifiable) if i]
+    lines.append("identifiable: " + (", ".join(ok) or "none") + "; not identifiable or strongly correlated: "
+                 + (", ".join(n for n in free if n not in ok) or "none"))
     for c in u.combinations:
         lines.append(f"non-identifiable: {c.note}" + (f"; identified: {c.text} = {c.estimate:.5g} ± {c.std:.3g}"
                                                        if c.text and np.isfinite(c.std) else ""))
@@ -81,6 +88,8 @@ def summary(res, out_p: Path, yaml_p: Path, figs: dict) -> StageSummary:
     return StageSummary(
         "identify", lines,
         {"parameters": rows, "sigma_mm": u.sigma, "condition_number": u.condition_number, "dof": u.dof,
+         "covariance": u.method, "sigma_common_mm": u.sigma_common if np.isfinite(u.sigma_common) else None,
+         "identifiable": ok, "not_identifiable": [n for n in free if n not in ok],
          "initial_rms_mm": res.initial_rms_mm, "final_rms_mm": res.final_rms_mm, "n_solves": res.n_solves,
          "failed": res.failed, "nonidentifiable": [{"kind": c.kind, "parameters": c.parameters, "combination": c.text,
                                                     "estimate": c.estimate, "std": c.std, "note": c.note}

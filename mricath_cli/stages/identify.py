@@ -307,6 +307,20 @@ class Problem:
             r = r - w * (r * w).sum(0) / (w**2).sum()
         return r.ravel()
 
+    def common_modes(self, length_mm: float) -> np.ndarray:
+        """M (T·Q·3, Q·3): how a frame-common error field c (mm) of the fitted points enters the weighted
+        residuals, c = (L_R ⊗ I₃) z with z ~ N(0, I) and R_qq' = exp(−(s_q − s_q')²/(2 ℓ²)) (= L_R L_Rᵀ) its
+        correlation along the arc (``length_mm`` ℓ): the residual of c is W_tq c_q (W the whitening matrix or the
+        frame weight), so e = M σ_c z for a field of σ_c mm per coordinate."""
+        T, Q = self.measured_mm.shape[:2]
+        W = self.whiten if self.whiten is not None else self.weights[:, None, None, None] * np.eye(3)[None, None]
+        W = np.broadcast_to(W, (T, Q, 3, 3))
+        M = np.zeros((T, Q, 3, Q, 3))
+        M[:, np.arange(Q), :, np.arange(Q), :] = W.transpose(1, 0, 2, 3)
+        ds = self.s_mm[:, None] - self.s_mm[None, :]
+        L = np.linalg.cholesky(np.exp(-0.5 * (ds / length_mm) ** 2) + 1e-9 * np.eye(Q))
+        return M.reshape(T * Q * 3, Q * 3) @ np.kron(L, np.eye(3))
+
     @property
     def n_nuisance(self) -> int:
         """Unknowns profiled out of the residuals in closed form (the 3Q common offsets), for the dof."""
@@ -545,7 +559,7 @@ def run_identify(cfg, source: str = "config", on_solve=None) -> IdentifyResult:
     clusters = np.repeat(np.arange(idx.size), q.size * 3) if cfg.fit.covariance != "points" else None
     unc = linear_uncertainty(np.asarray(res.jac), res.fun, [p.name for p in params if p.free], prob.scales(), res.x,
                              theta[free], idn.rcond, idn.max_correlation, idn.level, clusters, prob.n_nuisance,
-                             cfg.fit.covariance == "frames_cr3")
+                             cfg.fit.covariance == "frames_cr3", *_common(prob, cfg.fit.common_error))
     std, ci, ident = _intervals(theta, free, unc, prob.scales())
     frame_rms = np.sqrt(((X - prob.measured_mm) ** 2).sum(-1).mean(-1))  # (T,) mm, unweighted
     failed = bool(res.status <= 0 or not conv.all() or unc.dof <= 0)
@@ -559,6 +573,13 @@ def run_identify(cfg, source: str = "config", on_solve=None) -> IdentifyResult:
     out.profiles = [profile(prob, res.x, name, out, cfg) for name in cfg.profile]
     out.n_solves = prob.n_solves
     return out
+
+
+def _common(prob: Problem, ce) -> tuple:
+    """(modes, prior σ_c in mm) of ``fit.common_error`` for :func:`linear_uncertainty`; (None, 0) without one."""
+    if ce is None:
+        return None, 0.0
+    return prob.common_modes(ce.length_mm), float(ce.sd_mm or 0.0)
 
 
 def _fit(prob: Problem, cfg):
