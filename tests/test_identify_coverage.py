@@ -250,20 +250,26 @@ def test_pipeline_coverage_over_seeds():
     table: dict[str, dict[str, list[bool]]] = {}
     for k in range(n):
         shapes, truth = pipeline_case(k, root)
-        for m, (extra, fit) in PIPELINE_METHODS.items():
-            res = run_identify(_pipeline_cfg(shapes, truth, extra, fit))
+        runs = [(m, shapes, extra, fit) for m, (extra, fit) in PIPELINE_METHODS.items()]
+        bend = shapes.with_name("shapes_tip_bend.h5")  # built by `_identify_pipeline.py ROOT N chord,tip_bend`
+        if bend.exists():
+            runs += [(f"{m}, tip_bend", bend, *PIPELINE_METHODS[m]) for m in ("self-calibration + CR3 frame sandwich", DEMO_METHOD)]
+        for m, sh, extra, fit in runs:
+            res = run_identify(_pipeline_cfg(sh, truth, extra, fit))
             for i, p in enumerate(res.params):
                 if p.free and np.isfinite(res.truth[i]):
                     lo, hi = res.ci[i]
                     table.setdefault(m, {}).setdefault(p.name, []).append(bool(lo <= res.truth[i] <= hi))
             z = {p.name: round(float((res.estimate[i] - res.truth[i]) / res.std[i]), 2) for i, p in enumerate(res.params)
                  if p.free and np.isfinite(res.truth[i])}
-            print(f"case {k} {m}: (estimate − truth)/std {z}; {'; '.join(res.unc.notes)}", flush=True)
-    names = list(next(iter(table.values())))
+            flagged = [p.name for i, p in enumerate(res.params) if p.free and not res.identifiable[i]]
+            print(f"case {k} {m}: (estimate − truth)/std {z}; σ_c {res.unc.sigma_common:.3g} mm; not identifiable or "
+                  f"strongly correlated: {', '.join(flagged) or 'none'}; {'; '.join(res.unc.notes)}", flush=True)
+    names = list(table[DEMO_METHOD])
     print(f"\ncoverage of the 95 % intervals, full pipeline, {n} seeds")
     print("| method | " + " | ".join(names) + " |")
     for m, row in table.items():
-        print(f"| {m} | " + " | ".join(f"{sum(row[c])}/{len(row[c])}" for c in names) + " |")
+        print(f"| {m} | " + " | ".join(f"{sum(row[c])}/{len(row[c])}" if c in row else "–" for c in names) + " |")
     chosen = table[DEMO_METHOD]
     assert all(np.mean(v) >= 0.9 for v in chosen.values()), chosen
 

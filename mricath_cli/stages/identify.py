@@ -31,7 +31,9 @@ The reconstruction's systematic modes (issue 28) are estimated with the physics 
 its strain p̄ = (I + ε)(R_b p + t_b), ε symmetric (``recon_scale_*_pct``: a lateral scale per view —
 the direct view's lateral axis is x, the mirror's y — and along z; ``recon_shear_*_pct``), and, with
 ``fit.common_offsets``, a frame-common error c_q of every fitted point, profiled out in closed form
-(3Q unknowns off the degrees of freedom). A per-point covariance in the shape set
+(3Q unknowns off the degrees of freedom), or, with ``fit.common_error``, the same field marginalized as a
+random effect (a Gaussian process along the arc; its variance the larger of a prior and its moments estimate
+from the residuals, its spread added to the covariance: models/linearized.common_variance). A per-point covariance in the shape set
 (``uncertainty/position_cov_mm2``) whitens the residuals instead of the frame weights. With
 ``fit.covariance: frames`` and no more frames than free parameters the plain covariance is reported
 (the sandwich has rank ≤ T − 1 and would shrink by construction); a sandwich variance below the plain
