@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mricath_cli.reporting.uncertainty import CHI3_95, error_interval, sign_flip_test, small_sample_warnings, tip_uncertainty
+from mricath_cli.reporting.uncertainty import CHI3_95, DEFAULT_TIP_UNCERTAINTY_MM, error_interval, sign_flip_test, small_sample_warnings, tip_uncertainty
 
 
 def _trajectory(rng, T=12):
@@ -79,11 +79,14 @@ def test_a_real_gap_beyond_the_margin_is_found():
 def test_exact_model_interval_contains_its_true_error_zero():
     """The exact model (its shapes the truth) measured with 3-D noise of σ per axis: its per-frame errors are |n_t|
     > 0, so the bootstrap interval of the measured mean never contains 0; the error interval (widened by
-    u = 2.80 σ, clipped at 0) contains 0 in ≥ 95 % of 300 draws, and excludes it for a model 5u off."""
+    u = 2.80 σ, clipped at 0) contains 0 in ≥ 95 % of 300 draws, and excludes it for a model 5u off. A covariance
+    whose 95 % radius is below reconstruct's tip-error floor gives the floor."""
     rng = np.random.default_rng(13)
-    sigma = 0.02
+    sigma = 0.03
     u, src = tip_uncertainty(np.broadcast_to(np.eye(3) * sigma**2, (16, 5, 3, 3)))
     assert u == pytest.approx(CHI3_95 * sigma) and "covariance" in src
+    u_small, src_small = tip_uncertainty(np.broadcast_to(np.eye(3) * 0.01**2, (16, 5, 3, 3)))  # 2.80 σ < the floor
+    assert u_small == DEFAULT_TIP_UNCERTAINTY_MM and "floor" in src_small
     inside, far = [], []
     for k in range(300):
         e = np.linalg.norm(rng.normal(0, sigma, (16, 3)), axis=1)

@@ -43,7 +43,7 @@ class CompareUncertaintyConfig(Strict):
     level: Annotated[float, Field(gt=0.5, lt=1.0)] = Field(0.95, description="Confidence level of the intervals.")
     tip_uncertainty_mm: PositiveFloat | None = Field(None, description="The measurement's tip-error bound u (mm): "
                                                      "widens each model's mean-error interval (clipped at 0); null: "
-                                                     "from the shape set's per-point covariance, else 0.06 mm.")
+                                                     "from the shape set's per-point covariance (never below 0.06 mm), else 0.06 mm.")
     margin_mm: PositiveFloat | None = Field(None, description="Practical margin (mm): a ranking is significant only "
                                             "when the interval of the mean difference lies beyond ±margin; null: 2u.")
 

@@ -70,7 +70,9 @@ CHI3_95 = 2.7955
 
 def tip_uncertainty(cov_mm2: np.ndarray | None, valid: np.ndarray | None = None) -> tuple[float, str]:
     """(u, where it comes from): a 95 % bound of the measured tip's 3-D error, u = 2.80 · median_t sqrt(tr C_t / 3)
-    from the shape set's per-point covariance at the tip (T, S, 3, 3), else DEFAULT_TIP_UNCERTAINTY_MM."""
+    from the shape set's per-point covariance at the tip (T, S, 3, 3), never below DEFAULT_TIP_UNCERTAINTY_MM
+    (the covariance is a lower bound at the tip: it does not hold the end search's systematic error, docs/vision.md),
+    and that floor without a covariance."""
     if cov_mm2 is None:
         return DEFAULT_TIP_UNCERTAINTY_MM, ("reconstruct's tip-error floor on synthetic rigs (the shape set has no "
                                             "per-point covariance)")
@@ -81,7 +83,11 @@ def tip_uncertainty(cov_mm2: np.ndarray | None, valid: np.ndarray | None = None)
     sig = sig[np.isfinite(sig)]
     if not sig.size:
         return DEFAULT_TIP_UNCERTAINTY_MM, "reconstruct's tip-error floor (no finite tip covariance)"
-    return float(CHI3_95 * np.median(sig)), "the shape set's per-point covariance at the tip (95 % radius)"
+    u = float(CHI3_95 * np.median(sig))
+    if u < DEFAULT_TIP_UNCERTAINTY_MM:
+        return DEFAULT_TIP_UNCERTAINTY_MM, (f"reconstruct's tip-error floor on synthetic rigs (above the per-point "
+                                            f"covariance's 95 % radius at the tip, {u:.3g} mm: a lower bound there)")
+    return u, "the shape set's per-point covariance at the tip (95 % radius)"
 
 
 def error_interval(x: np.ndarray, u: float, n_boot: int = 2000, seed: int = 0, level: float = 0.95) -> tuple[float, float]:
