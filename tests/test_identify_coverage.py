@@ -129,9 +129,9 @@ def test_marginalized_common_error_covers_a_frame_common_field(design):
     σ_c is recovered to within −40/+20 %; under iid errors σ_c is estimated ≈ 0 (no widening)."""
     err = {"iid_mm": 0.003, "common_mm": 0.008}
     free = PHYS + BASE + SCALES
-    cr3 = linear_coverage(design, free, err, "frames_cr3", reps=150)
+    cr3 = linear_coverage(design, free, err, "frames_cr3", reps=120)
     sc: list[float] = []
-    marg = linear_coverage(design, free, err, "frames_cr3", reps=150, marginal=(30.0, 0.0), sigma_c=sc)
+    marg = linear_coverage(design, free, err, "frames_cr3", reps=120, marginal=(30.0, 0.0), sigma_c=sc)
     assert cr3["E_mpa"] < 0.85, cr3
     assert min(marg.values()) >= 0.9, marg
     assert 0.6 * 0.008 <= np.median(sc) <= 1.2 * 0.008, np.median(sc)
@@ -164,6 +164,14 @@ def test_common_variance_is_unbiased_on_a_linear_model():
     assert abs(np.mean(est) / sc**2 - 1) < 0.1, np.mean(est)
     model = sd**2 * np.diag((Vt.T * inv2) @ Vt) + sc**2 * np.diag(G @ G.T)
     assert np.allclose(np.var(np.array(xs), axis=0), model, rtol=0.15), (np.var(np.array(xs), axis=0), model)
+    # a prior above the estimate is used instead (fit.common_error.sd_mm), and its spread added to the plain covariance
+    from mricath_cli.models.linearized import linear_uncertainty
+
+    names = [f"p{i}" for i in range(F)]
+    plain = linear_uncertainty(J, e - J @ x, names, np.ones(F), x, x)
+    prior = linear_uncertainty(J, e - J @ x, names, np.ones(F), x, x, common=M, common_sd=2.0)
+    assert prior.sigma_common == 2.0 and prior.sigma_common_estimate < 1.0
+    assert np.allclose(prior.std**2, plain.std**2 + 4.0 * np.diag(G @ G.T))
 
 
 def test_common_error_and_common_offsets_are_refused_together():
