@@ -366,3 +366,13 @@ def test_cr3_sandwich_is_the_leave_one_frame_out_jackknife():
     jack = (T - 1) / T * d.T @ d
     assert not u.notes and u.method == "frames_cr3" and u.dof == T - 1
     assert np.allclose(u.covariance, jack, rtol=1e-8)
+
+
+def test_report_states_the_error_model_of_the_intervals():
+    """The report's sentence on what identify's intervals assume follows the covariance the artifact records."""
+    from mricath_cli.stages.report import _identify_error_model
+
+    assert "independent point errors" in _identify_error_model({"covariance": "points (frames refused)"})
+    cr3 = _identify_error_model({"covariance": "frames_cr3 + common error", "sigma_common_mm": 0.0033})
+    assert "leverage removed" in cr3 and "σ_c = 0.0033 mm" in cr3 and "independent" not in cr3
+    assert "common" not in _identify_error_model({"covariance": "frames"})

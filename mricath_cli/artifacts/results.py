@@ -553,7 +553,9 @@ def write_identified(path, res, provenance: Provenance, attrs: dict | None = Non
     sc = np.array([p.scale for p in P])[free]
     a = {"n_parameters": len(P), "n_free": int(free.sum()), "status": res.status, "message": res.message,
          "converged": bool(res.converged), "failed": bool(res.failed), "n_solves": res.n_solves,
-         "n_evaluations": res.n_evaluations, "level": float(res.level)}
+         "n_evaluations": res.n_evaluations, "level": float(res.level), "covariance": u.method}
+    if np.isfinite(u.sigma_common):
+        a["sigma_common_mm"] = float(u.sigma_common)
     a.update(attrs or {})
     s = lambda xs: np.array(list(xs), dtype=object)  # noqa: E731
     with ArtifactWriter(path, "identified", provenance, a) as w:

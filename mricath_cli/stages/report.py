@@ -291,9 +291,9 @@ def _section_identify(r: Report, path: Path) -> None:
     lev = int(round(100 * float(a["attrs"].get("level", 0.95))))
     r.p(f"Weighted least squares on {a['fit/frames'].size} measured frames × {a['fit/s_mm'].size} points: RMS "
         f"{float(a['fit/initial_rms_mm']):.4g} → {float(a['fit/final_rms_mm']):.4g} mm, σ̂ = {float(a['fit/sigma_mm']):.3g} mm, "
-        f"condition number {float(a['fit/condition_number']):.3g}. Intervals are linearized (Gauss–Newton, Student t); "
-        "they assume independent point errors, which a reconstruction's smooth errors along the curve are not, so they "
-        "can be too narrow on measured data" + (" (the fit failed: " + str(a["attrs"].get("message")) + ")" if a["attrs"].get("failed") else "") + ".")
+        f"condition number {float(a['fit/condition_number']):.3g}. Intervals are linearized (Gauss–Newton, Student t), "
+        + _identify_error_model(a["attrs"])
+        + (" (the fit failed: " + str(a["attrs"].get("message")) + ")" if a["attrs"].get("failed") else "") + ".")
     rows, n_cov, n_t = [], 0, 0
     for i in np.flatnonzero(free):
         lo, hi = a["parameters/ci_low"][i], a["parameters/ci_high"][i]
@@ -313,6 +313,21 @@ def _section_identify(r: Report, path: Path) -> None:
     r.headline.append("identify: " + ", ".join(f"{names[i]} {a['parameters/estimate'][i]:.4g}" + (
         f" (truth {truth[i]:.4g})" if truth is not None else "") for i in np.flatnonzero(free)[:3])
         + (f"; {n_cov}/{n_t} intervals cover the truth" if n_t else ""))
+
+
+def _identify_error_model(attrs) -> str:
+    """What the identified artifact's intervals assume about the measurement errors, from its ``covariance``."""
+    m = str(attrs.get("covariance", "points"))
+    if m.startswith("frames"):
+        what = ("the covariance a sandwich over frames (errors correlated along each frame's curve"
+                + (", each frame's leverage removed" if m.startswith("frames_cr3") else "") + ")")
+    else:
+        what = ("the covariance assumes independent point errors, which a reconstruction's smooth errors along the "
+                "curve are not, so they can be too narrow on measured data")
+    if "common error" in m:
+        what += (f", with a frame-common error field marginalized (σ_c = {float(attrs.get('sigma_common_mm', 0.0)):.3g} mm;"
+                 " docs/identify.md gives the coverage over the full pipeline)")
+    return what
 
 
 def _section_calibration(r: Report, path: Path) -> None:
