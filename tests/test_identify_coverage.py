@@ -140,6 +140,39 @@ def test_marginalized_common_error_covers_a_frame_common_field(design):
     assert np.median(sc_iid) < 0.1 * 0.01, sc_iid
 
 
+def _random_design(rng):
+    """A random catheter (tests/_dynamics_cases: uniform tube L 60–150 mm, one three-coil set) under 16 random
+    frames of currents, its rod shapes at 41 arc lengths and the 10 fitted points (the truth of a linear study)."""
+    from _dynamics_cases import random_catheter
+    from mricath_cli.physics.rod import RodParams, solve_rod
+
+    cat, rod = random_catheter(rng), RodParams()
+    I = rng.uniform(-1, 1, (16, 3)) * 0.3 * np.array([1.0, 0.5, 0.5])
+    s = np.linspace(0, cat.length_mm, 41)
+    sol = solve_rod(cat, I, None, s, rod)
+    assert sol.converged.all()
+    return cat, rod, I, s, sol.positions_mm, np.arange(4, 41, 4)
+
+
+@pytest.mark.parametrize("k", [3] if os.environ.get("MRICATH_SLOW") != "1" else [0, 1, 2, 3])
+def test_marginalized_common_error_covers_on_random_catheters(k):
+    """Catheters the study did not see (draw k of seed 7): a frame-common field of 0.02 mm whose correlation
+    length is drawn in [L/6, 2L/3], marginalized with the rule ℓ = L/3 (fit.common_error, no prior): every
+    parameter covers ≥ 90 % of 80 draws. CR3 alone covers E in < 50 % on draw 3 (the default suite's; the slow
+    run has all four, on which CR3 alone covers 94–100 % on the other three)."""
+    rng = np.random.default_rng(7)
+    for _ in range(k + 1):
+        design = _random_design(rng)
+        true_l = design[0].length_mm * rng.uniform(1 / 6, 2 / 3)
+    err = {"iid_mm": 0.003, "common_mm": 0.02, "length_mm": true_l}
+    free = PHYS + BASE + SCALES
+    marg = linear_coverage(design, free, err, "frames_cr3", reps=80, marginal=(design[0].length_mm / 3, 0.0))
+    assert min(marg.values()) >= 0.9, marg
+    if k == 3:
+        cr3 = linear_coverage(design, free, err, "frames_cr3", reps=80)
+        assert cr3["E_mpa"] < 0.5, cr3
+
+
 def test_common_variance_is_unbiased_on_a_linear_model():
     """The moments estimator of σ_c² (models/linearized.common_variance) on e = M z σ_c + ε σ with a random J and
     modes M partly inside J's span: the mean estimate over draws is σ_c² within 10 %, and σ² A + σ_c² G Gᵀ is the
