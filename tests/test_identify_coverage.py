@@ -159,7 +159,7 @@ def test_marginalized_common_error_covers_on_random_catheters(k):
     """Catheters the study did not see (draw k of seed 7): a frame-common field of 0.02 mm whose correlation
     length is drawn in [L/6, 2L/3], marginalized with the rule ℓ = L/3 (fit.common_error, no prior): every
     parameter covers ≥ 90 % of 80 draws. CR3 alone covers E in < 50 % on draw 3 (the default suite's; the slow
-    run has all four, on which CR3 alone covers 94–100 % on the other three)."""
+    run has all four; on the other three CR3 alone covers 88–100 %)."""
     rng = np.random.default_rng(7)
     for _ in range(k + 1):
         design = _random_design(rng)
