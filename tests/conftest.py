@@ -117,6 +117,42 @@ def _run_cli_here(argv, cwd, env):
     return subprocess.CompletedProcess(["mricath", *argv], code, text[0], text[1])
 
 
+def make_here(target, *variables, cwd=ROOT):
+    """Run ``make target variables...`` with its ``mricath`` commands in this process: Make's own dry run (``make
+    -n``: every recipe line of the target's graph, in an order Make may run them, with Make's expansions) gives the
+    lines; each ``$(BIN)/mricath ARGS`` line runs through :func:`run_cli` (``mricath_cli.main.main``, as the console
+    script calls it), every other line through the shell, as Make would, in ``cwd``. Stops at the first failing
+    line. Returns a CompletedProcess: the return code of the first failing line (else 0), the commands' stdout and
+    stderr joined. For a pipeline test that checks the stages' outputs and Make's graph (not Make's process
+    handling): the commands are Make's, the CPU is one process's instead of one interpreter start and kernel load
+    per stage (``BIN`` must be passed among ``variables``)."""
+    import shlex
+    import subprocess
+
+    args = [str(v) for v in variables]
+    bin_dir = next((a.split("=", 1)[1] for a in args if a.startswith("BIN=")), None)
+    assert bin_dir, "make_here needs BIN=..."
+    dry = subprocess.run(["make", "--no-print-directory", "-n", target, *args], cwd=cwd, capture_output=True,
+                         text=True, timeout=120)
+    if dry.returncode != 0:
+        return dry
+    out, err = [], []
+    for line in dry.stdout.replace("\\\n", " ").splitlines():
+        words = shlex.split(line) if line.strip() else []
+        if not words:
+            continue
+        if words[0] == os.path.join(bin_dir, "mricath"):
+            r = run_cli(*words[1:], cwd=cwd)
+        else:
+            r = subprocess.run(line, shell=True, cwd=cwd, capture_output=True, text=True, timeout=600)
+        out.append(r.stdout)
+        err.append(r.stderr)
+        if r.returncode != 0:
+            err.append(f"make_here: exit {r.returncode} from: {line}\n")
+            return subprocess.CompletedProcess(["make", target, *args], r.returncode, "".join(out), "".join(err))
+    return subprocess.CompletedProcess(["make", target, *args], 0, "".join(out), "".join(err))
+
+
 def simulated_measurement(d, *, n=12, layout="centered", n_samples=21, out="meas.h5", extra=()):
     """A measured shape set for stage tests: the demo currents through an nR PRB, simulated into ``d / out``
     (``catheter.yaml``, ``currents_demo.csv`` and ``extra`` config files copied into ``d``)."""

@@ -197,16 +197,15 @@ def test_compare_reports_contact_force_error_against_the_rod(work):
 def test_make_contact_holds_the_catheter_against_the_wall_at_the_target_force(tmp_path):
     """make contact: 3R finds the currents for 4 mN along a line on the wall; the rod and 3R* are simulated
     under them against the wall, and compare gives every model's contact-force error against the rod."""
-    import subprocess
     import sys
     from pathlib import Path
 
+    from conftest import make_here  # Make's commands for the target, the mricath ones in this process
     from mricath_cli.artifacts import read_actuate, read_compare_summary
 
     root = Path(__file__).resolve().parents[1]
     out = tmp_path / "cx"
-    r = subprocess.run(["make", "--no-print-directory", "contact", f"CXOUT={out}", f"BIN={Path(sys.executable).parent}"],
-                       cwd=root, capture_output=True, text=True, timeout=600)
+    r = make_here("contact", f"CXOUT={out}", f"BIN={Path(sys.executable).parent}", cwd=root)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     a = read_actuate(out / "actuate.h5")
     assert a.reached.all() and np.allclose(a.replay_force_n, 0.004, rtol=1e-2)

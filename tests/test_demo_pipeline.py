@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT, assert_figures
+from conftest import ROOT, assert_figures, make_here
 from mricath_cli.artifacts import read_compare_summary, read_shape_set
 
 
@@ -19,11 +19,11 @@ from mricath_cli.artifacts import read_compare_summary, read_shape_set
 def test_demo_pipeline_smoke(tmp_path):
     out = tmp_path / "ci"
     bin_dir = Path(sys.executable).parent
-    # -j2: the independent branches (calibrate → actuate beside reconstruct → compare, identify) side by side, as
-    # Make's dependency graph allows; the outputs are those of a serial run
-    cmd = ["make", "--no-print-directory", "-j2", "demo", f"OUTDIR={out}", f"BIN={bin_dir}",
-           "CALIB_CFG=configs/calibrate_ci.yaml", "ACTUATE_CFG=configs/actuate_circle_ci.yaml", "FIGURE_FORMATS=svg"]
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    variables = [f"OUTDIR={out}", f"BIN={bin_dir}", "CALIB_CFG=configs/calibrate_ci.yaml",
+                 "ACTUATE_CFG=configs/actuate_circle_ci.yaml", "FIGURE_FORMATS=svg"]
+    cmd = ["make", "--no-print-directory", "demo", *variables]
+    # Make's commands for the demo, in Make's order, the mricath ones in this process (conftest.make_here)
+    r = make_here("demo", *variables)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     # ends with the report path and its headline table
     lines = r.stdout.splitlines()
@@ -91,8 +91,7 @@ def test_example_pipeline_own_catheter(tmp_path):
     from mricath_cli.artifacts import read_actuate
 
     out = tmp_path / "ex"
-    cmd = ["make", "--no-print-directory", "example", f"EXOUT={out}", f"BIN={Path(sys.executable).parent}"]
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    r = make_here("example", f"EXOUT={out}", f"BIN={Path(sys.executable).parent}")  # Make's commands, in process
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     rows = {x["model"]: x for x in read_compare_summary(out / "compare.h5")}
     assert rows["3R* (calibrated)"]["mean_tip_error_mm"] < rows["3R"]["mean_tip_error_mm"]
