@@ -20,7 +20,8 @@ def test_demo_pipeline_smoke(tmp_path):
     out = tmp_path / "ci"
     bin_dir = Path(sys.executable).parent
     variables = [f"OUTDIR={out}", f"BIN={bin_dir}", "CALIB_CFG=configs/calibrate_ci.yaml",
-                 "ACTUATE_CFG=configs/actuate_circle_ci.yaml", "FIGURE_FORMATS=svg"]
+                 "ACTUATE_CFG=configs/actuate_circle_ci.yaml", "WORKSPACE_CFG=configs/workspace_ci.yaml",
+                 "FIGURE_FORMATS=svg"]
     cmd = ["make", "--no-print-directory", "demo", *variables]
     # Make's commands for the demo, in Make's order, the mricath ones in this process (conftest.make_here)
     r = make_here("demo", *variables)
