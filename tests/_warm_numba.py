@@ -50,6 +50,7 @@ def warm_prb() -> None:
     w1 = stack_load_sets([LoadSet((PointWrench(cat.length_mm, (0.004, -0.002, 0.0)),))])
     r1 = solve_cases(m, cat, cur[:1], w1)
     prb_sensitivity(m, cat, r1.theta, cur[:1], w1)
+    warm_inverse_and_control(cat, m)
     for B in (2, SERIAL_MAX_BATCH + 4):  # numpy backend, conservative loads: the compiled Cholesky step
         mb = PRBModel.uniform(cat.tube, 3).broadcast(B)
         solve_equilibrium(mb, pack_loads(cat, B, rng.uniform(-0.1, 0.1, (B, cat.n_coils)), None,
@@ -59,6 +60,19 @@ def warm_prb() -> None:
     img = np.full((64, 64), 0.2, np.float32)
     img[30:34, 4:60] = 1.0
     track(img, (6.0, 32.0), (1.0, 0.0), 2.0, 1.0)
+
+
+def warm_inverse_and_control(cat, m) -> None:
+    """actuate's tip-path inverse (the PRB forward model) and the controller's compiled tip map dx/du."""
+    from mricath_cli.physics.control.models import PRBTipModel
+    from mricath_cli.physics.inverse import InverseOptions, PRBForward, solve_tip_path
+    from mricath_cli.physics.prb import forward_kinematics, solve_cases
+
+    u = np.array([[0.04, 0.02, -0.03], [0.05, 0.01, -0.02]])
+    res = solve_cases(m, cat, u, warm_start=True)
+    targets = forward_kinematics(m.broadcast(2), res.theta, [cat.length_mm])[0][:, 0]
+    solve_tip_path(PRBForward(m, cat), targets, options=InverseOptions(max_current_a=0.3))
+    PRBTipModel(m, cat).solve(u[0], None)
 
 
 def warm_rod() -> None:
