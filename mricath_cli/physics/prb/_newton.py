@@ -191,7 +191,7 @@ def newton_workspace(n):
             np.empty(N), np.empty(N))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def newton_case(lengths, k, th0, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_step, n_escapes, ws, nws, th_out):
     """Solve one case from θ0 (n, 3); θ written to ``th_out``.
 
@@ -343,31 +343,40 @@ def solve_packed(geo, cur, n, tol, max_iter, max_step, n_escapes, th0, th_out, i
     ``cur`` (B, n_coils) currents. Outputs per case b: θ ``th_out[b]``, ``iters[b]``, residual, min_eig, energy in
     ``fout[:, b]``, converged, stable, pending in ``bout[:, b]`` (as :func:`solve_range`). Returns the number of
     cases that did not converge.
+
+    The cases are unpacked into :func:`solve_range`'s per-case arrays and solved by it (the same Newton, so the
+    same results): the Newton loop is then compiled once, in :func:`solve_range`, instead of once more here
+    (``np.int64(0)``, not a literal 0: a literal would compile :func:`solve_range` once more).
     """
     B, nc = cur.shape[0], cur.shape[1]
     K, L = int(geo[0]), int(geo[1])
     N = 3 * n
-    lengths = geo[2:n + 3]
-    k = geo[n + 3:N + n + 3].reshape((n, 3))
     o = N + n + 3
-    s = geo[o:o + L]
-    fw = geo[o + L:o + 4 * L].reshape((L, 3))
-    bf = geo[o + 4 * L:o + 4 * L + 3]
     Mk = geo[o + 4 * L + 3:o + 4 * L + 3 + 3 * K * nc].reshape((K, nc, 3))
-    zero = np.zeros((L, 3))
-    mub = np.zeros((L, 3))
-    ws = workspace(n)
-    nws = newton_workspace(n)
-    failed = 0
+    lengths, k, th, s = np.empty((B, n + 1)), np.empty((B, n, 3)), np.empty((B, n, 3)), np.empty((B, L))
+    fw, zero, mub, bf = np.empty((B, L, 3)), np.zeros((B, L, 3)), np.zeros((B, L, 3)), np.empty((B, 3))
     for b in range(B):
+        for i in range(n + 1):
+            lengths[b, i] = geo[2 + i]
+        for i in range(n):
+            for a in range(3):
+                k[b, i, a] = geo[n + 3 + 3 * i + a]
+                th[b, i, a] = th0[i, a]
+        for i in range(L):
+            s[b, i] = geo[o + i]
+            for a in range(3):
+                fw[b, i, a] = geo[o + L + 3 * i + a]
+        for a in range(3):
+            bf[b, a] = geo[o + 4 * L + a]
         for i in range(K):
             for a in range(3):
                 acc = 0.0
                 for c in range(nc):
                     acc += cur[b, c] * Mk[i, c, a]
-                mub[i, a] = acc
-        c_, it, r, lam, en, st, pe = newton_case(lengths, k, th0, s, fw, zero, zero, zero, mub, bf, tol, max_iter,
-                                                 max_step, n_escapes, ws, nws, th_out[b])
-        iters[b], fout[0, b], fout[1, b], fout[2, b], bout[0, b], bout[1, b], bout[2, b] = it, r, lam, en, c_, st, pe
-        failed += not c_
+                mub[b, i, a] = acc
+    solve_range(np.int64(0), B, lengths, k, th, s, fw, zero, zero, zero, mub, bf, tol, max_iter, max_step, n_escapes,
+                th_out, bout[0], iters, fout[0], fout[1], fout[2], bout[1], bout[2])
+    failed = 0
+    for b in range(B):
+        failed += not bout[0, b]
     return failed

@@ -88,23 +88,24 @@ def _rhs1(y, fd, mud, c, us, d, shear, b, out):
 
 @njit(cache=True)
 def _rk4_row(y0, h, steps, fd, mud, c, us, d, shear, b, y, k1, k2, k3, k4, yt):
-    """Integrate one state y0 (18,) over length h with RK4 in ``steps`` steps, into y."""
+    """Integrate one state y0 (18,) over length h with RK4 in ``steps`` steps, into y.
+
+    The four stages are one loop around a single (inlined) :func:`_rhs1`: the same operations as four
+    written-out stages, with a quarter of the code for numba and LLVM to compile (this function is
+    linked into every shooting kernel above it)."""
     for i in range(18):
         y[i] = y0[i]
     dt = h / steps
     half = 0.5 * dt
     sixth = dt / 6.0
     for _ in range(steps):
-        _rhs1(y, fd, mud, c, us, d, shear, b, k1)
-        for i in range(18):
-            yt[i] = y[i] + half * k1[i]
-        _rhs1(yt, fd, mud, c, us, d, shear, b, k2)
-        for i in range(18):
-            yt[i] = y[i] + half * k2[i]
-        _rhs1(yt, fd, mud, c, us, d, shear, b, k3)
-        for i in range(18):
-            yt[i] = y[i] + dt * k3[i]
-        _rhs1(yt, fd, mud, c, us, d, shear, b, k4)
+        for st in range(4):
+            ks = k1 if st == 0 else k2 if st == 1 else k3 if st == 2 else k4
+            _rhs1(y if st == 0 else yt, fd, mud, c, us, d, shear, b, ks)
+            if st < 3:
+                a = dt if st == 2 else half
+                for i in range(18):
+                    yt[i] = y[i] + a * ks[i]
         for i in range(18):
             y[i] = y[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
 
@@ -380,7 +381,7 @@ def _norms(r):
     return np.sqrt(s), m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _line_search(Y, delta, r, args, W, Yt, rt, tries):
     """Backtracking on ‖r‖₂ (Armijo, ``tries`` halvings), the first step capped at 1 rad of rotation.
 
@@ -410,7 +411,7 @@ def _accept(Y, r, Yt, rt):
         r[i] = rt[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _polish(Y, A, r, res, args, W, Yt, rt, delta):
     """One chord step at a converged iterate (the last Jacobian, one segment map per segment):
     kept if it lowers max |r|, so the returned state is far inside the tolerance. Returns max |r|."""
@@ -433,7 +434,7 @@ def _workspace(M):
     return np.empty((8, _NX)), np.empty((M, _NT, _NT)), np.zeros(N), np.empty(N)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _newton_case(Y, args, tol, max_iter, fd_step):
     """Damped Newton on the shooting system of one case, in place on Y (M, 18).
 
@@ -495,7 +496,7 @@ def _newton_case(Y, args, tol, max_iter, fd_step):
     return False, it, res, work
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _newton_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
                 conv, iters, res, work):
     args = (lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b)
@@ -522,7 +523,7 @@ def newton_parallel(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, she
                     conv, iters, res, work)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sign_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out):
     W, A, r, delta = _workspace(Y.shape[1])
     _jacobian(Y[k], lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b,
