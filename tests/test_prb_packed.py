@@ -122,3 +122,19 @@ def test_wrong_current_columns_raise_as_before(catheter, rng):
         solve_cases(model, catheter, bad)
     with pytest.raises(ValueError):
         solve_cases(model, catheter, bad, warm_start=True)
+
+
+def test_packed_result_holds_the_state_of_the_dataclass_constructor(catheter, rng):
+    """The fast path builds its EquilibriumResult without the dataclass __init__: the attributes that the
+    constructor and defer_min_eig set, every field readable, min_eig filled on demand, and it pickles."""
+    import pickle
+
+    model = PRBModel.uniform(catheter.tube, int(rng.integers(1, 6)))
+    cur = rng.uniform(-0.1, 0.1, (3, catheter.n_coils))
+    fast = solve_cases(model, catheter, cur)
+    keys = set(fast.__dict__)
+    assert "_min_eig_fill" in keys  # min_eig not computed yet
+    built = eq.EquilibriumResult(**{f.name: getattr(fast, f.name) for f in dataclasses.fields(eq.EquilibriumResult)})
+    assert set(built.__dict__) | {"_min_eig_fill"} == keys
+    _same(fast, _existing(model, catheter, cur))
+    assert np.array_equal(pickle.loads(pickle.dumps(fast)).min_eig, fast.min_eig, equal_nan=True)

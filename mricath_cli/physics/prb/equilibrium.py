@@ -659,11 +659,20 @@ def _kernel_options(opts: SolverOptions) -> tuple:
     return float(opts.tol_residual_nmm), int(opts.max_iter), float(opts.max_step_rad), int(opts.saddle_escapes)
 
 
+_KERNEL: list = [None]  # ._newton.solve_packed, imported on first use (a function-level import costs ~1.7 µs a call)
+
+
+def _load_kernel():
+    from ._newton import solve_packed
+
+    _KERNEL[0] = solve_packed
+    return solve_packed
+
+
 def _packed_call(plan: _FastPlan, cur, th0, opts: SolverOptions):
     """Solve with :func:`._newton.solve_packed`: θ, converged, iterations, residual, min_eig, energy, stable,
     pending (as :func:`_newton_compiled`)."""
-    from ._newton import solve_packed
-
+    solve_packed = _KERNEL[0] or _load_kernel()
     B = cur.shape[0]
     th, iters, f, b = np.empty((B, plan.n, 3)), np.empty(B, np.int64), np.empty((3, B)), np.empty((3, B), np.bool_)
     failed = solve_packed(plan.geo, cur, plan.n, *_kernel_options(opts), th0, th, iters, f, b)
@@ -717,7 +726,6 @@ def _trajectory_packed(plan: _FastPlan, catheter, currents_a, theta0, opts: Solv
 def _packed_result(plan: _FastPlan, out, catheter, currents_a, batch: int, t0: float, restarts):
     """The :class:`EquilibriumResult` of :func:`_packed_call`'s outputs (min_eig of the pending cases deferred)."""
     theta, conv, iters, res_, mineig, energy, stable, pending = out
-    res = EquilibriumResult(theta, conv, iters, res_, mineig, energy, restarts, stable, time.perf_counter() - t0)
 
     def fill():
         from ..loads import pack_loads
@@ -730,7 +738,13 @@ def _packed_result(plan: _FastPlan, out, catheter, currents_a, batch: int, t0: f
             mineig[pi] = _min_eig_at(lengths[pi], np.broadcast_to(plan.k, (batch, n, 3))[pi], loads.take(pi), theta[pi])
         return mineig
 
-    return res.defer_min_eig(fill)
+    # the fields as EquilibriumResult(...) then defer_min_eig(fill) set them, in one step: the dataclass __init__
+    # and the min_eig property cost ~2 µs, a tenth of the 3R single solve
+    res = object.__new__(EquilibriumResult)
+    res.__dict__.update(theta=theta, converged=conv, iterations=iters, residual=res_, _min_eig=mineig, energy=energy,
+                        restarts=restarts, stable=stable, solve_time_s=time.perf_counter() - t0, case_time_s=None,
+                        _min_eig_fill=fill)
+    return res
 
 
 _solve_compiled_limited = single_threaded(_solve_compiled)  # the parallel ranges: one BLAS thread each
