@@ -88,24 +88,23 @@ def _rhs1(y, fd, mud, c, us, d, shear, b, out):
 
 @njit(cache=True)
 def _rk4_row(y0, h, steps, fd, mud, c, us, d, shear, b, y, k1, k2, k3, k4, yt):
-    """Integrate one state y0 (18,) over length h with RK4 in ``steps`` steps, into y.
-
-    The four stages are one loop around a single (inlined) :func:`_rhs1`: the same operations as four
-    written-out stages, with a quarter of the code for numba and LLVM to compile (this function is
-    linked into every shooting kernel above it)."""
+    """Integrate one state y0 (18,) over length h with RK4 in ``steps`` steps, into y."""
     for i in range(18):
         y[i] = y0[i]
     dt = h / steps
     half = 0.5 * dt
     sixth = dt / 6.0
     for _ in range(steps):
-        for st in range(4):
-            ks = k1 if st == 0 else k2 if st == 1 else k3 if st == 2 else k4
-            _rhs1(y if st == 0 else yt, fd, mud, c, us, d, shear, b, ks)
-            if st < 3:
-                a = dt if st == 2 else half
-                for i in range(18):
-                    yt[i] = y[i] + a * ks[i]
+        _rhs1(y, fd, mud, c, us, d, shear, b, k1)
+        for i in range(18):
+            yt[i] = y[i] + half * k1[i]
+        _rhs1(yt, fd, mud, c, us, d, shear, b, k2)
+        for i in range(18):
+            yt[i] = y[i] + half * k2[i]
+        _rhs1(yt, fd, mud, c, us, d, shear, b, k3)
+        for i in range(18):
+            yt[i] = y[i] + dt * k3[i]
+        _rhs1(yt, fd, mud, c, us, d, shear, b, k4)
         for i in range(18):
             y[i] = y[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
 
