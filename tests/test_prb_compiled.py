@@ -159,3 +159,15 @@ def test_compiled_frame_quaternions_match_forward_kinematics(catheter, rng):
         x, R = forward_kinematics(model, th, s)
         x2, q2 = frame_quaternions(model, th, s)
         assert np.abs(x2 - x).max() <= 1e-12 and np.abs(q2 - matrix_to_quat(R)).max() <= 1e-12
+
+
+def test_compiled_sum_is_numpys_pairwise_sum_bit_for_bit():
+    """The line search's sums (``_newton._np_sum``) in numpy's order, so that its decisions match the numpy
+    path's: every length from 0 to 700 and long ones (several levels of the pairwise tree), entries over 16
+    orders of magnitude (where a sequential sum differs in the last bits on most lengths)."""
+    from mricath_cli.physics.prb._newton import _np_sum
+
+    rng = np.random.default_rng(7)
+    for n in [*range(701), 1023, 1024, 1031, 4097, 100003]:
+        a = rng.normal(size=n) * 10.0 ** rng.uniform(-8, 8, n)
+        assert _np_sum(a) == a.sum(), n

@@ -37,36 +37,64 @@ from ._kernel import cholesky_factor, cholesky_newton, eval_case, workspace
 
 
 @njit(cache=True)
-def _np_sum(a):
-    """Σ a in numpy's pairwise order (``ndarray.sum`` of a contiguous 1-D array), bit for bit."""
-    n = a.shape[0]
+def _block_sum(a, lo, n):
+    """Σ a[lo:lo + n], n ≤ 128, as numpy sums one block: one accumulator below 8 entries, else eight."""
     if n < 8:
         res = 0.0
-        for i in range(n):
+        for i in range(lo, lo + n):
             res += a[i]
         return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = lo + 8
+    stop = lo + n - n % 8
+    while i < stop:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < lo + n:
+        res += a[i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _np_sum(a):
+    """Σ a in numpy's pairwise order (``ndarray.sum`` of a contiguous 1-D array), bit for bit: blocks of at most
+    128 entries (:func:`_block_sum`) joined as a binary tree, each range split at half its length rounded down to
+    a multiple of 8. The tree is walked with explicit stacks, not by recursion: a recursive function costs numba
+    a second type inference (about 1 s of a first run's compile)."""
+    n = a.shape[0]
     if n <= 128:
-        r0, r1, r2, r3, r4, r5, r6, r7 = a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]
-        i = 8
-        stop = n - n % 8
-        while i < stop:
-            r0 += a[i]
-            r1 += a[i + 1]
-            r2 += a[i + 2]
-            r3 += a[i + 3]
-            r4 += a[i + 4]
-            r5 += a[i + 5]
-            r6 += a[i + 6]
-            r7 += a[i + 7]
-            i += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            res += a[i]
-            i += 1
-        return res
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _np_sum(a[:n2]) + _np_sum(a[n2:])
+        return _block_sum(a, 0, n)
+    los, lens, expanded, vals = np.empty(64, np.int64), np.empty(64, np.int64), np.empty(64, np.bool_), np.empty(64)
+    los[0], lens[0], expanded[0] = 0, n, False
+    sp, vp = 1, 0  # ranges to visit; partial sums, left before right
+    while sp > 0:
+        lo, m = los[sp - 1], lens[sp - 1]
+        if m <= 128:
+            vals[vp] = _block_sum(a, lo, m)
+            vp += 1
+            sp -= 1
+        elif expanded[sp - 1]:  # both halves summed
+            vals[vp - 2] = vals[vp - 2] + vals[vp - 1]
+            vp -= 1
+            sp -= 1
+        else:
+            expanded[sp - 1] = True
+            n2 = m // 2
+            n2 -= n2 % 8
+            los[sp], lens[sp], expanded[sp] = lo + n2, m - n2, False  # the right half, summed second
+            los[sp + 1], lens[sp + 1], expanded[sp + 1] = lo, n2, False
+            sp += 2
+    return vals[0]
 
 
 @njit(cache=True)
