@@ -235,11 +235,12 @@ COMPILE_TARGET_S = 15.0
 """Issue 24: the kernels' compile on a machine's first run (a fresh numba cache), at most this long."""
 
 
-def compile_probe(groups=("prb", "rod")) -> dict:
+def compile_probe(groups=("prb", "rod"), breakdown: bool = False) -> dict:
     """In this process: the first call of every compiled physics kernel a demo stage uses, per group (wall s,
     CPU s): ``prb`` (single solves, trajectories, batches of per-case models, min_eig on demand, frames) and
     ``rod`` (one solve, sampled). Run by :func:`first_run_rows` in subprocesses, and by ``make demo`` (``python -m
-    mricath_cli.bench.prb --warm GROUP``) to fill the cache with the two groups side by side."""
+    mricath_cli.bench.prb --warm GROUP``) to fill the cache with the two groups side by side. ``breakdown``: also
+    ``"kernels"``, the CPU seconds of each function's own compile (:class:`_CompileRecorder`)."""
     cath = _setup()
 
     def prb():
@@ -258,12 +259,43 @@ def compile_probe(groups=("prb", "rod")) -> dict:
 
         solve_rod(cath, np.full((1, cath.n_coils), 0.05), None, np.linspace(0.0, cath.length_mm, 5), RodParams())
 
-    out = {}
+    out, rec = {}, _CompileRecorder() if breakdown else None
     for name in groups:
         w, c = time.perf_counter(), time.process_time()
         {"prb": prb, "rod": rod}[name]()
         out[name] = (time.perf_counter() - w, time.process_time() - c)
+    if rec is not None:
+        out["kernels"] = rec.close()
     return out
+
+
+class _CompileRecorder:
+    """CPU seconds of each numba compile in this process, its callees' compiles excluded (numba's event API;
+    a callee is compiled while its caller is typed, so the events nest). Keyed by the function's name."""
+
+    def __init__(self):
+        from numba.core import event
+
+        class Listener(event.Listener):
+            def on_start(_, ev):
+                self.stack.append([time.process_time(), 0.0])
+
+            def on_end(_, ev):
+                t0, inner = self.stack.pop()
+                dt = time.process_time() - t0
+                name = ev.data["dispatcher"].py_func.__name__
+                self.excl[name] = self.excl.get(name, 0.0) + dt - inner
+                if self.stack:
+                    self.stack[-1][1] += dt
+
+        self.stack, self.excl, self.listener = [], {}, Listener()
+        event.register("numba:compile", self.listener)
+
+    def close(self) -> dict:
+        from numba.core import event
+
+        event.unregister("numba:compile", self.listener)
+        return self.excl
 
 
 def _probe(groups, env):
@@ -271,7 +303,8 @@ def _probe(groups, env):
     import subprocess
     import sys
 
-    code = f"import json; from mricath_cli.bench.prb import compile_probe; print(json.dumps(compile_probe({groups!r})))"
+    code = (f"import json; from mricath_cli.bench.prb import compile_probe; "
+            f"print(json.dumps(compile_probe({groups!r}, breakdown=True)))")
     return subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True)
 
 
@@ -297,11 +330,14 @@ def first_run_rows(quick: bool) -> list[str]:
     try:
         t0 = time.perf_counter()
         procs = [_probe((g,), env) for g in ("prb", "rod")]
-        fresh = {}
+        fresh, kernels = {}, {}
         for p in procs:
-            fresh.update(_probe_result(p))
+            r = _probe_result(p)
+            kernels.update(r.pop("kernels"))
+            fresh.update(r)
         pair_wall = time.perf_counter() - t0
         warm = _probe_result(_probe(("prb", "rod"), env))
+        warm.pop("kernels")
     finally:
         shutil.rmtree(cache, ignore_errors=True)
     cpu = sum(v[1] for v in fresh.values())
@@ -313,7 +349,17 @@ def first_run_rows(quick: bool) -> list[str]:
                 f"{side:.1f} s CPU (longest)", f"≤ {COMPILE_TARGET_S:g} s",
                 f"{pair_wall:.1f} s wall on this shared machine", side <= COMPILE_TARGET_S),
             "    CPU time: the compile is single-threaded, so on an idle core its wall time; later processes load the "
-            "cache: " + ", ".join(f"{k} {v[0]:.2f} s" for k, v in warm.items()) + " (the stages' 'first call')"]
+            "cache: " + ", ".join(f"{k} {v[0]:.2f} s" for k, v in warm.items()) + " (the stages' 'first call')",
+            _breakdown_line(kernels)]
+
+
+def _breakdown_line(kernels: dict) -> str:
+    """The compile's largest parts, by function (CPU s, callees excluded), and what the rest adds up to."""
+    top = sorted(kernels.items(), key=lambda kv: -kv[1])
+    head = ", ".join(f"{k} {v:.1f}" for k, v in top[:8])
+    rest = sum(v for _, v in top[8:])
+    return (f"    compile by function (CPU s, its callees excluded; numba re-optimizes and re-emits every callee linked "
+            f"into each compiled function that calls it): {head}; {len(top) - 8} others {rest:.1f}")
 
 
 def run(quick: bool) -> list[str]:

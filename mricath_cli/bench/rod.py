@@ -141,19 +141,45 @@ def _accuracy_lines(cat, jobs, s, tips, L) -> list[str]:
 
 
 def _trajectory_lines(cat, root_dir, s, p, quick) -> list[str]:
-    """Warm-started along the demo currents trajectory (configs/simulate_rod.yaml), per case."""
+    """Warm-started along the demo currents trajectory (configs/simulate_rod.yaml), per case.
+
+    Judged on the process's CPU time (all its threads: a thread left spinning by an earlier bench would count),
+    which is the wall time of this single-threaded solve on an idle core: on a shared machine the wall time also
+    counts the waits for a core (the full ``make bench`` once read 2.6 ms/case where the rod bench alone read
+    1.3 ms; run after each earlier bench module in one process, the CPU time stayed at 1.5–1.6 ms/case and no
+    other thread used CPU, while the wall time followed the machine's load, 2.8–10 ms/case at load averages 8–11
+    on 2 cores). Both are printed, with the load average."""
+    import os
+
     from ..physics.rod import solve_rod
     from ..models.inputs import read_currents_csv
-    from . import median_time, row
+    from . import row
 
     U = read_currents_csv(root_dir / "currents_demo.csv", cat.coil_names)
     r = 2 if quick else 5
-    tw = median_time(lambda: solve_rod(cat, U, None, s, p, warm_start=True), repeat=r) / len(U)
-    tc = median_time(lambda: [solve_rod(cat, U[b:b + 1], None, s, p) for b in range(len(U))], repeat=r) / len(U)
-    return [f"rod along the demo trajectory ({len(U)} cases, warm-started, one after the other): {1e3 * tw:.2f} ms "
-            f"per case; cold single solves of the same cases {1e3 * tc:.2f} ms per case",
-            row("Rod along the demo trajectory", f"{1e3 * tw:.2f} ms/case", "≤ 2 ms/case",
-                f"×{tc / tw:.2f} the speed of cold single solves ({1e3 * tc:.2f} ms)", tw <= 2e-3)]
+    load0 = os.getloadavg()[0]
+    tw, cw = (t / len(U) for t in _wall_and_cpu(lambda: solve_rod(cat, U, None, s, p, warm_start=True), r))
+    tc, cc = (t / len(U) for t in _wall_and_cpu(lambda: [solve_rod(cat, U[b:b + 1], None, s, p) for b in range(len(U))], r))
+    load = 0.5 * (load0 + os.getloadavg()[0])
+    return [f"rod along the demo trajectory ({len(U)} cases, warm-started, one after the other): {1e3 * cw:.2f} ms "
+            f"per case CPU ({1e3 * tw:.2f} ms wall, load average {load:.1f} on {os.cpu_count()} cores); cold single "
+            f"solves of the same cases {1e3 * cc:.2f} ms CPU ({1e3 * tc:.2f} ms wall)",
+            row("Rod along the demo trajectory (CPU time: the wall time on an idle core)",
+                f"{1e3 * cw:.2f} ms/case", "≤ 2 ms/case",
+                f"×{cc / cw:.2f} the speed of cold single solves ({1e3 * cc:.2f} ms); wall {1e3 * tw:.2f} ms at load "
+                f"{load:.1f}", cw <= 2e-3)]
+
+
+def _wall_and_cpu(fn, repeat: int) -> tuple[float, float]:
+    """Medians of the wall time and of the process's CPU time of ``fn`` (s), after one warm-up call."""
+    fn()
+    w, c = [], []
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        w.append(time.perf_counter() - t0)
+        c.append(time.process_time() - c0)
+    return statistics.median(w), statistics.median(c)
 
 
 def _segment_lines(cat, job, quick) -> list[str]:

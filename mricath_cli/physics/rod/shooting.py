@@ -402,6 +402,13 @@ def _solve_batch(rod: _Rod, ld: _Loads, p: RodParams, guess=None, on_done=None):
 _PARITY_CACHE: dict = {}  # sign det J of the unloaded rod per discretization (pure function of the key)
 
 
+PARITY_PARALLEL_MIN = 256
+"""Batches of at least this many cases take their parity on numba's threads. One case's parity is one Jacobian
+(~0.14 ms); after a parallel region GNU OpenMP's threads spin for ~10 ms of CPU before they sleep, which on a
+busy machine takes a core from the solve that follows: along the demo trajectory (16 cases) the parallel parity
+cost 2.06 ms CPU and 3.06 ms wall per case, the serial one 1.49 ms and 2.23 ms (make bench's rod row)."""
+
+
 def _parity(Y, rod: _Rod, ld: _Loads, p: RodParams):
     """sign det of the shooting Jacobian at Y, relative to the unloaded rod's (+1 / −1).
 
@@ -412,7 +419,7 @@ def _parity(Y, rod: _Rod, ld: _Loads, p: RodParams):
     from ._kernel import jacobian_sign_parallel, jacobian_sign_serial
 
     sgn = np.zeros(Y.shape[0])
-    run = jacobian_sign_serial if Y.shape[0] == 1 else jacobian_sign_parallel
+    run = jacobian_sign_serial if Y.shape[0] < PARITY_PARALLEL_MIN else jacobian_sign_parallel
     run(np.ascontiguousarray(Y), *_kernel_args(rod, ld), float(p.fd_step), sgn)
     key = (rod.nodes.tobytes(), rod.us.tobytes(), rod.c.tobytes(), None if rod.d is None else rod.d.tobytes(),
            rod.steps, p.fd_step, None if rod.cseg is None else rod.cseg.tobytes())
