@@ -143,12 +143,13 @@ def _accuracy_lines(cat, jobs, s, tips, L) -> list[str]:
 def _trajectory_lines(cat, root_dir, s, p, quick) -> list[str]:
     """Warm-started along the demo currents trajectory (configs/simulate_rod.yaml), per case.
 
-    Judged on the process's CPU time (all its threads: a thread left spinning by an earlier bench would count),
-    which is the wall time of this single-threaded solve on an idle core: on a shared machine the wall time also
-    counts the waits for a core (the full ``make bench`` once read 2.6 ms/case where the rod bench alone read
-    1.3 ms; run after each earlier bench module in one process, the CPU time stayed at 1.5–1.6 ms/case and no
-    other thread used CPU, while the wall time followed the machine's load, 2.8–10 ms/case at load averages 8–11
-    on 2 cores). Both are printed, with the load average."""
+    Judged on the process's CPU time (all its threads), which is the wall time of this single-threaded solve on
+    an idle core; the wall time and the load average are printed beside it. The full ``make bench`` once read
+    2.6 ms/case where the rod bench alone read 1.3 ms. Measured: run after each earlier bench module in one
+    process, the solving thread's CPU time stayed at 1.5–1.6 ms/case while the wall time followed the machine's
+    load (2.8–10 ms/case at load averages 8–11 on 2 cores); and the trajectory's parity check ran on numba's
+    threads, whose spin after the parallel region cost 0.6 ms CPU per case and, on a busy machine, a core
+    (now serial below ``shooting.PARITY_PARALLEL_MIN`` cases: 2.06 → 1.49 ms CPU per case)."""
     import os
 
     from ..physics.rod import solve_rod
