@@ -137,10 +137,11 @@ def _copy(dst, src):
 
 @njit(cache=True)
 def _conservative(fb, tw, tb):
-    """The case's loads derive from a potential: no world-fixed or body torque, no follower force."""
-    for a in (fb, tw, tb):
-        for v in a.ravel():
-            if v != 0.0:
+    """The case's loads derive from a potential: no world-fixed or body torque, no follower force (fb, tw, tb:
+    (L, 3) each; index loops, cheaper to compile than iterating a tuple of raveled arrays)."""
+    for r in range(fb.shape[0]):
+        for c in range(3):
+            if fb[r, c] != 0.0 or tw[r, c] != 0.0 or tb[r, c] != 0.0:
                 return False
     return True
 
