@@ -160,7 +160,7 @@ def _seg_end(y0, lam, h, steps, c, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b,
         out[12 + i] -= lam * W[5, i]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _dot_cols(yn, ye, i, j):
     """(R_nᵀ R_e)_ij for row-major rotations stored at y[3:12]."""
     return yn[3 + i] * ye[3 + j] + yn[6 + i] * ye[6 + j] + yn[9 + i] * ye[9 + j]
