@@ -37,36 +37,64 @@ from ._kernel import cholesky_factor, cholesky_newton, eval_case, workspace
 
 
 @njit(cache=True)
-def _np_sum(a):
-    """Σ a in numpy's pairwise order (``ndarray.sum`` of a contiguous 1-D array), bit for bit."""
-    n = a.shape[0]
+def _block_sum(a, lo, n):
+    """Σ a[lo:lo + n], n ≤ 128, as numpy sums one block: one accumulator below 8 entries, else eight."""
     if n < 8:
         res = 0.0
-        for i in range(n):
+        for i in range(lo, lo + n):
             res += a[i]
         return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = lo + 8
+    stop = lo + n - n % 8
+    while i < stop:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < lo + n:
+        res += a[i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _np_sum(a):
+    """Σ a in numpy's pairwise order (``ndarray.sum`` of a contiguous 1-D array), bit for bit: blocks of at most
+    128 entries (:func:`_block_sum`) joined as a binary tree, each range split at half its length rounded down to
+    a multiple of 8. The tree is walked with explicit stacks, not by recursion: a recursive function costs numba
+    a second type inference (about 1 s of a first run's compile)."""
+    n = a.shape[0]
     if n <= 128:
-        r0, r1, r2, r3, r4, r5, r6, r7 = a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]
-        i = 8
-        stop = n - n % 8
-        while i < stop:
-            r0 += a[i]
-            r1 += a[i + 1]
-            r2 += a[i + 2]
-            r3 += a[i + 3]
-            r4 += a[i + 4]
-            r5 += a[i + 5]
-            r6 += a[i + 6]
-            r7 += a[i + 7]
-            i += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            res += a[i]
-            i += 1
-        return res
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _np_sum(a[:n2]) + _np_sum(a[n2:])
+        return _block_sum(a, 0, n)
+    los, lens, expanded, vals = np.empty(64, np.int64), np.empty(64, np.int64), np.empty(64, np.bool_), np.empty(64)
+    los[0], lens[0], expanded[0] = 0, n, False
+    sp, vp = 1, 0  # ranges to visit; partial sums, left before right
+    while sp > 0:
+        lo, m = los[sp - 1], lens[sp - 1]
+        if m <= 128:
+            vals[vp] = _block_sum(a, lo, m)
+            vp += 1
+            sp -= 1
+        elif expanded[sp - 1]:  # both halves summed
+            vals[vp - 2] = vals[vp - 2] + vals[vp - 1]
+            vp -= 1
+            sp -= 1
+        else:
+            expanded[sp - 1] = True
+            n2 = m // 2
+            n2 -= n2 % 8
+            los[sp], lens[sp], expanded[sp] = lo + n2, m - n2, False  # the right half, summed second
+            los[sp + 1], lens[sp + 1], expanded[sp + 1] = lo, n2, False
+            sp += 2
+    return vals[0]
 
 
 @njit(cache=True)
@@ -109,10 +137,11 @@ def _copy(dst, src):
 
 @njit(cache=True)
 def _conservative(fb, tw, tb):
-    """The case's loads derive from a potential: no world-fixed or body torque, no follower force."""
-    for a in (fb, tw, tb):
-        for v in a.ravel():
-            if v != 0.0:
+    """The case's loads derive from a potential: no world-fixed or body torque, no follower force (fb, tw, tb:
+    (L, 3) each; index loops, cheaper to compile than iterating a tuple of raveled arrays)."""
+    for r in range(fb.shape[0]):
+        for c in range(3):
+            if fb[r, c] != 0.0 or tw[r, c] != 0.0 or tb[r, c] != 0.0:
                 return False
     return True
 
@@ -191,7 +220,7 @@ def newton_workspace(n):
             np.empty(N), np.empty(N))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def newton_case(lengths, k, th0, s, fw, fb, tw, tb, mub, bf, tol, max_iter, max_step, n_escapes, ws, nws, th_out):
     """Solve one case from θ0 (n, 3); θ written to ``th_out``.
 
@@ -343,31 +372,40 @@ def solve_packed(geo, cur, n, tol, max_iter, max_step, n_escapes, th0, th_out, i
     ``cur`` (B, n_coils) currents. Outputs per case b: θ ``th_out[b]``, ``iters[b]``, residual, min_eig, energy in
     ``fout[:, b]``, converged, stable, pending in ``bout[:, b]`` (as :func:`solve_range`). Returns the number of
     cases that did not converge.
+
+    The cases are unpacked into :func:`solve_range`'s per-case arrays and solved by it (the same Newton, so the
+    same results): the Newton loop is then compiled once, in :func:`solve_range`, instead of once more here
+    (``np.int64(0)``, not a literal 0: a literal would compile :func:`solve_range` once more).
     """
     B, nc = cur.shape[0], cur.shape[1]
     K, L = int(geo[0]), int(geo[1])
     N = 3 * n
-    lengths = geo[2:n + 3]
-    k = geo[n + 3:N + n + 3].reshape((n, 3))
     o = N + n + 3
-    s = geo[o:o + L]
-    fw = geo[o + L:o + 4 * L].reshape((L, 3))
-    bf = geo[o + 4 * L:o + 4 * L + 3]
     Mk = geo[o + 4 * L + 3:o + 4 * L + 3 + 3 * K * nc].reshape((K, nc, 3))
-    zero = np.zeros((L, 3))
-    mub = np.zeros((L, 3))
-    ws = workspace(n)
-    nws = newton_workspace(n)
-    failed = 0
+    lengths, k, th, s = np.empty((B, n + 1)), np.empty((B, n, 3)), np.empty((B, n, 3)), np.empty((B, L))
+    fw, zero, mub, bf = np.empty((B, L, 3)), np.zeros((B, L, 3)), np.zeros((B, L, 3)), np.empty((B, 3))
     for b in range(B):
+        for i in range(n + 1):
+            lengths[b, i] = geo[2 + i]
+        for i in range(n):
+            for a in range(3):
+                k[b, i, a] = geo[n + 3 + 3 * i + a]
+                th[b, i, a] = th0[i, a]
+        for i in range(L):
+            s[b, i] = geo[o + i]
+            for a in range(3):
+                fw[b, i, a] = geo[o + L + 3 * i + a]
+        for a in range(3):
+            bf[b, a] = geo[o + 4 * L + a]
         for i in range(K):
             for a in range(3):
                 acc = 0.0
                 for c in range(nc):
                     acc += cur[b, c] * Mk[i, c, a]
-                mub[i, a] = acc
-        c_, it, r, lam, en, st, pe = newton_case(lengths, k, th0, s, fw, zero, zero, zero, mub, bf, tol, max_iter,
-                                                 max_step, n_escapes, ws, nws, th_out[b])
-        iters[b], fout[0, b], fout[1, b], fout[2, b], bout[0, b], bout[1, b], bout[2, b] = it, r, lam, en, c_, st, pe
-        failed += not c_
+                mub[b, i, a] = acc
+    solve_range(np.int64(0), B, lengths, k, th, s, fw, zero, zero, zero, mub, bf, tol, max_iter, max_step, n_escapes,
+                th_out, bout[0], iters, fout[0], fout[1], fout[2], bout[1], bout[2])
+    failed = 0
+    for b in range(B):
+        failed += not bout[0, b]
     return failed

@@ -160,7 +160,7 @@ def _seg_end(y0, lam, h, steps, c, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b,
         out[12 + i] -= lam * W[5, i]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _dot_cols(yn, ye, i, j):
     """(R_nᵀ R_e)_ij for row-major rotations stored at y[3:12]."""
     return yn[3 + i] * ye[3 + j] + yn[6 + i] * ye[6 + j] + yn[9 + i] * ye[9 + j]
@@ -380,7 +380,7 @@ def _norms(r):
     return np.sqrt(s), m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _line_search(Y, delta, r, args, W, Yt, rt, tries):
     """Backtracking on ‖r‖₂ (Armijo, ``tries`` halvings), the first step capped at 1 rad of rotation.
 
@@ -410,7 +410,7 @@ def _accept(Y, r, Yt, rt):
         r[i] = rt[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _polish(Y, A, r, res, args, W, Yt, rt, delta):
     """One chord step at a converged iterate (the last Jacobian, one segment map per segment):
     kept if it lowers max |r|, so the returned state is far inside the tolerance. Returns max |r|."""
@@ -433,7 +433,7 @@ def _workspace(M):
     return np.empty((8, _NX)), np.empty((M, _NT, _NT)), np.zeros(N), np.empty(N)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _newton_case(Y, args, tol, max_iter, fd_step):
     """Damped Newton on the shooting system of one case, in place on Y (M, 18).
 
@@ -495,7 +495,7 @@ def _newton_case(Y, args, tol, max_iter, fd_step):
     return False, it, res, work
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _newton_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
                 conv, iters, res, work):
     args = (lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b)
@@ -522,7 +522,7 @@ def newton_parallel(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, she
                     conv, iters, res, work)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sign_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out):
     W, A, r, delta = _workspace(Y.shape[1])
     _jacobian(Y[k], lam[k], h, steps, C, fd[k], mud[k], Fw[k], Fb[k], Tw[k], Tb[k], mu[k], us, d, shear, b,
