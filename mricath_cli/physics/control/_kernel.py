@@ -27,7 +27,7 @@ def tip_dxdu(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bf, s_coil, m_coil, 
     N = 3 * n
     resid = np.empty(N)
     jac = np.empty((N, N))
-    eval_case(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bf, True, resid, jac, ws)
+    eval_case(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bf, np.bool_(True), resid, jac, ws)  # np.bool_: not a literal
     Rcum, P, z, W = ws[0], ws[1], ws[2], ws[3]
     # ∂r/∂u: −W_iᵀ ((R_j m_k) × b) for every joint i proximal of the coil point's link j
     drdu = np.zeros((N, n_coils))

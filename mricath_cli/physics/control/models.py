@@ -10,6 +10,7 @@ from typing import Protocol
 
 import numpy as np
 
+from .._arrays import kernel_array
 from ..catheter import Catheter
 from ..inverse.forward import coil_moment_columns
 from ..loads import pack_loads
@@ -60,7 +61,7 @@ class PackedPRB:
             return pack_loads(catheter, 1, np.asarray(u, float)[None], w, link_lengths_mm=lm)
 
         zero = packed(np.zeros(nc), np.zeros(3))
-        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+        f64 = kernel_array
         self._mu_basis = f64(np.stack([packed(np.eye(nc)[k], np.zeros(3)).mu_body[0] for k in range(nc)]))
         self._f0 = f64(zero.f_world[0])
         self._f_basis = f64(np.stack([packed(np.zeros(nc), np.eye(3)[a]).f_world[0] - self._f0 for a in range(3)]))

@@ -167,7 +167,7 @@ def add_contact(lengths, dws, cp, res, cst):
     v = np.empty(3)
     f = np.empty(3)
     tip_state(lengths, dws, x, v)
-    lam = contact_force(x, v, cp, f, np.empty((3, 3)), np.empty((3, 3)), False, cst)
+    lam = contact_force(x, v, cp, f, np.empty((3, 3)), np.empty((3, 3)), np.bool_(False), cst)
     if lam == 0.0:
         return 0.0
     Jp = np.empty((3, N))
@@ -194,7 +194,7 @@ def add_contact_matrix(lengths, dws, cp, alpha, J):
     dfdx = np.empty((3, 3))
     dfdv = np.empty((3, 3))
     tip_state(lengths, dws, x, v)
-    lam = contact_force(x, v, cp, f, dfdx, dfdv, True, np.empty(CS))
+    lam = contact_force(x, v, cp, f, dfdx, dfdv, np.bool_(True), np.empty(CS))
     if lam == 0.0:
         return
     Jp = np.empty((3, N))

@@ -197,7 +197,7 @@ def residual(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir, ip,
             Th[i, c] = th_hat[i, c] + alpha * alpha * A[i, c]
     ke = inertial_forces(lengths, Th, V, A, base, mt, ma, ir, ip, zq, cq, cl, gen, dws)
     dummy = np.empty((1, 1))
-    U = eval_case(lengths, stiff, Th, s, fw, fb, tw, tb, mub, bf, False, res, dummy, ws)
+    U = eval_case(lengths, stiff, Th, s, fw, fb, tw, tb, mub, bf, np.bool_(False), res, dummy, ws)
     rn = 0.0
     sc = 0.0
     for i in range(n):
@@ -237,7 +237,7 @@ def newton_matrix(A, th_hat, v_hat, alpha, lengths, stiff, kvc, base, mt, ma, ir
     g1 = np.empty((n, 3))
     g2 = np.empty((n, 3))
     res = np.empty(N)
-    eval_case(lengths, stiff, Th, s, fw, fb, tw, tb, mub, bf, True, res, J, ws)  # J ← K_t
+    eval_case(lengths, stiff, Th, s, fw, fb, tw, tb, mub, bf, np.bool_(True), res, J, ws)  # J ← K_t
     a2 = alpha * alpha
     for r in range(N):
         for c in range(N):
@@ -339,7 +339,7 @@ def end_energy(lengths, stiff, theta, v, base, mt, ma, ir, ip, zq, cq, cl, s, fw
     if cp[0] != 0.0:
         res[:] = 0.0
         add_contact(lengths, dws, cp, res, cst)
-    U = eval_case(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bf, False, res, np.empty((1, 1)), ws)
+    U = eval_case(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bf, np.bool_(False), res, np.empty((1, 1)), ws)
     return ke, U
 
 
@@ -433,7 +433,7 @@ def linear_matrices(lengths, stiff, kvc, theta, base, mt, ma, ir, ip, zq, cl, s,
     ws = workspace(n)
     dws = dyn_workspace(n)
     res = np.empty(N)
-    eval_case(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bf, True, res, K, ws)
+    eval_case(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bf, np.bool_(True), res, K, ws)
     g0 = np.empty((n, 3))
     g1 = np.empty((n, 3))
     Z = np.zeros((n, 3))

@@ -73,7 +73,7 @@ def _np_sum(a):
     a second type inference (about 1 s of a first run's compile)."""
     n = a.shape[0]
     if n <= 128:
-        return _block_sum(a, 0, n)
+        return _block_sum(a, np.int64(0), n)
     los, lens, expanded, vals = np.empty(64, np.int64), np.empty(64, np.int64), np.empty(64, np.bool_), np.empty(64)
     los[0], lens[0], expanded[0] = 0, n, False
     sp, vp = 1, 0  # ranges to visit; partial sums, left before right

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._arrays import kernel_array
 from .._so3 import cross, hat, left_jacobian_dT
 from ..loads import PackedLoads
 from .._threads import single_threaded
@@ -72,7 +73,7 @@ def evaluate(lengths: np.ndarray, stiffness: np.ndarray, theta: np.ndarray, load
     energy = np.empty(B)
     resid = np.empty((B, N))
     jac = np.empty((B, N, N)) if need_jacobian else np.empty((0, N, N))
-    f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+    f64 = kernel_array
     evaluate_kernel(f64(lengths), f64(stiffness), f64(theta), f64(loads.s_mm), f64(loads.f_world), f64(loads.f_body),
                     f64(loads.tau_world), f64(loads.tau_body), f64(loads.mu_body), f64(loads.b_field), need_jacobian,
                     energy, resid, jac)
@@ -276,16 +277,12 @@ def _compiled(B: int, opts: SolverOptions) -> bool:
     return opts.backend == "compiled"
 
 
-def _f64(a: np.ndarray) -> np.ndarray:
-    return a if a.dtype == np.float64 and a.flags.c_contiguous else np.ascontiguousarray(a, dtype=np.float64)
-
-
 def _newton_compiled(lengths, k, theta, loads: PackedLoads, opts: SolverOptions):
     """:func:`_newton_numpy`, per case in numba (:mod:`._newton`); each case's own conservative flag."""
     from ._newton import solve_range
 
     B, n = theta.shape[:2]
-    f64 = _f64
+    f64 = kernel_array
     out = (np.empty((B, n, 3)), np.empty(B, np.bool_), np.empty(B, np.int64), np.empty(B), np.empty(B),
            np.empty(B), np.empty(B, np.bool_), np.empty(B, np.bool_))
     args = (f64(lengths), f64(k), f64(theta), f64(loads.s_mm), f64(loads.f_world), f64(loads.f_body),

@@ -176,9 +176,9 @@ def _mismatch(ye, yn, last, out):
         return
     for i in range(3):
         out[i] = ye[i] - yn[i]
-    out[3] = 0.5 * (_dot_cols(yn, ye, 2, 1) - _dot_cols(yn, ye, 1, 2))  # vee(skew(R_nᵀ R_e))
-    out[4] = 0.5 * (_dot_cols(yn, ye, 0, 2) - _dot_cols(yn, ye, 2, 0))
-    out[5] = 0.5 * (_dot_cols(yn, ye, 1, 0) - _dot_cols(yn, ye, 0, 1))
+    for a in range(3):  # vee(skew(R_nᵀ R_e)), D = R_nᵀ R_e: out[3 + a] = ½ (D_kj − D_jk), (a, j, k) cyclic
+        j, k = (a + 1) % 3, (a + 2) % 3  # (indices, not literals: one compiled _dot_cols)
+        out[3 + a] = 0.5 * (_dot_cols(yn, ye, k, j) - _dot_cols(yn, ye, j, k))
     for i in range(6):
         out[6 + i] = ye[12 + i] - yn[12 + i]
 

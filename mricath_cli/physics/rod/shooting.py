@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from .._arrays import kernel_array
 from .._threads import single_threaded
 from .._so3 import cross, exp_so3, hat, left_jacobian
 from ..catheter import Catheter
@@ -69,18 +70,18 @@ def _rk4(y, h, fd, mud, rod: _Rod, steps: int, seg=None):
     sh = y.shape[:-1]
     K = int(np.prod(sh))
     if rod.cseg is None:
-        C = np.ascontiguousarray(np.broadcast_to(np.asarray(rod.c, float), (K, 3)))
+        C = kernel_array(np.broadcast_to(np.asarray(rod.c, float), (K, 3)))
     else:
-        C = np.ascontiguousarray(rod.cseg[np.broadcast_to(seg, sh).reshape(K)])
-    Y = np.ascontiguousarray(y.reshape(K, _NX))
-    H = np.ascontiguousarray(np.broadcast_to(h, sh + (1,)).reshape(K), dtype=float)
-    FD = np.ascontiguousarray(np.broadcast_to(fd, sh + (3,)).reshape(K, 3), dtype=float)
-    MUD = np.zeros((K, 3)) if mud is None else np.ascontiguousarray(np.broadcast_to(mud, sh + (3,)).reshape(K, 3), dtype=float)
+        C = kernel_array(rod.cseg[np.broadcast_to(seg, sh).reshape(K)])
+    Y = kernel_array(y.reshape(K, _NX))
+    H = kernel_array(np.broadcast_to(h, sh + (1,)).reshape(K))
+    FD = kernel_array(np.broadcast_to(fd, sh + (3,)).reshape(K, 3))
+    MUD = np.zeros((K, 3)) if mud is None else kernel_array(np.broadcast_to(mud, sh + (3,)).reshape(K, 3))
     us = rod.us if rod.ush is not None else np.zeros(3)
     d = np.zeros(3) if rod.d is None else np.asarray(rod.d, float)
     out = np.empty((K, _NX))
-    rk4_kernel(Y, H, FD, MUD, C, np.asarray(us, float), d, rod.d is not None,
-               np.asarray(rod.bt, float), int(steps), out)
+    rk4_kernel(Y, H, FD, MUD, C, kernel_array(us), kernel_array(d), rod.d is not None,
+               kernel_array(rod.bt), int(steps), out)
     return out.reshape(sh + (_NX,))
 
 
