@@ -2,7 +2,8 @@
 the compiled kernels instead of each compiling the same ones at once (conftest.py: pytest_configure).
 
 ``python tests/_warm_numba.py prb`` compiles the PRB kernels (serial and parallel drivers, currents alone and
-with tip wrenches); ``rod`` the Cosserat rod's, then the dynamic PRB's. The two run side by side, one per core.
+with tip wrenches); ``rod`` the Cosserat rod's; ``dynamics`` the dynamic PRB's. The three run side by side: on two
+cores they end together, at about half the sum of their compile times (no one of them is longer than that half).
 Nothing here is a test: a kernel left out is compiled by the first test that needs it, as before.
 """
 
@@ -83,7 +84,6 @@ def warm_rod() -> None:
     s = np.linspace(0, cat.length_mm, 11)
     solve_rod(cat, U, None, s)
     solve_rod(cat, U[:1], None, s)
-    warm_dynamics()  # in the rod's process (the shorter of the two)
 
 
 def warm_dynamics() -> None:
@@ -100,4 +100,4 @@ def warm_dynamics() -> None:
 
 
 if __name__ == "__main__":
-    {"prb": warm_prb, "rod": warm_rod}[sys.argv[1]]()
+    {"prb": warm_prb, "rod": warm_rod, "dynamics": warm_dynamics}[sys.argv[1]]()
