@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _geometry as G
+
 
 @dataclass
 class Centerline2D:
@@ -222,6 +224,15 @@ def extract(img: np.ndarray, seed_px, dir0, r_px: float, step_px: float = 3.0, b
     coarse = track(img_f, seed_px, dir0, r_px, step_px)
     if len(coarse) < 4:
         raise CenterlineError(f"catheter not found at the base (no tube {2 * r_px:.1f} px wide along the clamp direction)")
+    return refine(img_f, coarse, r_px, step_px, bend)
+
+
+def refine(img_f: np.ndarray, coarse: np.ndarray, r_px: float, step_px: float = 3.0, bend: bool = False,
+           guide: np.ndarray | None = None) -> Centerline2D:
+    """The sub-pixel centreline, the visible end and the tip's width profile of a coarse ordered centreline
+    (module doc, steps 3–4; ``img_f`` float32). ``guide``: a predicted path of the tube (M, 2), observed px (the
+    projection of a curve fitted to both views): the end is looked for along it past the last centre
+    (:func:`_guide_path`) instead of along the chord or its bend."""
     pts = _smooth(_resample(coarse, step_px), 2.0)
     good = np.ones(len(pts), bool)
     for _ in range(2):
@@ -246,7 +257,7 @@ def extract(img: np.ndarray, seed_px, dir0, r_px: float, step_px: float = 3.0, b
     # end point: profile along the tangent from the last good centre point
     from scipy.ndimage import gaussian_filter1d
 
-    path = _end_path(pts[idx], pts[last], tdir, chord, r_px, bend)
+    path = _end_path(pts[idx], pts[last], tdir, chord, r_px, bend) if guide is None else _guide_path(guide, pts[last])
     ts = np.arange(0.0, 4 * r_px + 40 + 1e-9, 0.5)
     prof = _path_profile(img_f, path, ts)[None]
     nrm, _ = _normals(pts)
@@ -292,6 +303,27 @@ def _end_path(good_pts, p_last, tdir, chord, r_px, bend: bool = True):
     return lambda t: p_last + np.asarray(t, float)[:, None] * tdir + (c * t * (t + chord))[:, None] * nrm
 
 
+def _guide_path(guide, p_last):
+    """t ↦ points (n, 2): the polyline ``guide`` from its point nearest ``p_last``, at arc length t along it, continued
+    straight past its end."""
+    g = np.asarray(guide, float)
+    seg = g[1:] - g[:-1]
+    L2 = np.maximum((seg * seg).sum(1), 1e-12)
+    u = np.clip(((p_last - g[:-1]) * seg).sum(1) / L2, 0, 1)
+    k = int(np.argmin(np.linalg.norm(g[:-1] + u[:, None] * seg - p_last, axis=1)))
+    s = np.concatenate([[0], np.cumsum(np.sqrt(L2))])
+    s0 = s[k] + u[k] * np.sqrt(L2[k])
+    t_end = G.unit(seg[-1])
+
+    def path(t):
+        q = s0 + np.asarray(t, float)
+        inside = np.stack([np.interp(q, s, g[:, 0]), np.interp(q, s, g[:, 1])], axis=1)
+        past = g[-1] + np.maximum(q - s[-1], 0)[:, None] * t_end
+        return np.where((q > s[-1])[:, None], past, inside) - (g[k] + u[k] * seg[k] - p_last)
+
+    return path
+
+
 def _path_profile(img_f, path, ts):
     """Intensities along ``path`` at the parameters ``ts`` (bilinear)."""
     import cv2
@@ -314,3 +346,49 @@ def _width_profile(img_f, p0, tdir, r_px, t_end, level, frac: float = 0.4):
     w = 0.5 * dark.sum(1)  # dark samples across (a highlight stripe inside the tube only lowers it a little)
     narrow = np.flatnonzero((w < frac * 2 * r_px) & (t > 0.5 * r_px))
     return (float(t[narrow[0]]) if narrow.size else None), (w, t)
+
+
+def track_along(img_f: np.ndarray, path: np.ndarray, r_px: float, step_px: float, extend_px: float) -> np.ndarray:
+    """Coarse centres of the tube followed along a predicted ``path`` (M, 2) (observed px, ordered: e.g. the
+    projection of a curve that the other view carries) and then straight past its end for ``extend_px``: at
+    each step (``step_px`` along the path) the band of width 2r is looked for across the path at the path
+    point moved by the running offset (the tube's image beside the path, updated by each accepted centre),
+    with the acceptance rule of :func:`track`; the tube has ended after 5 r of steps without it. The path, not
+    the last direction, predicts the next centre: a bend tighter in the image than :func:`track` follows (a
+    J-hook's turn seen obliquely) is followed where the path has it. Returns the accepted centres (K, 2)."""
+    from ._track_kernel import band_edges
+
+    path = np.asarray(path, float)
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    keep = np.concatenate([[True], seg > 1e-9])
+    path = path[keep]
+    if len(path) < 2:
+        return np.zeros((0, 2))
+    t_end = G.unit(path[-1] - path[-2])
+    ext = path[-1] + np.arange(1, int(np.ceil(extend_px / step_px)) + 1)[:, None] * step_px * t_end
+    path = np.vstack([path, ext])
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    sq = np.arange(0.0, s[-1], step_px)
+    P = np.stack([np.interp(sq, s, path[:, 0]), np.interp(sq, s, path[:, 1])], axis=1)
+    nrm, _ = _normals(P)
+    h, w = img_f.shape[:2]
+    img32 = np.ascontiguousarray(img_f, dtype=np.float32)
+    max_miss = max(2, int(np.ceil(5.0 * r_px / step_px)))
+    out, cons, off, miss = [], [], 0.0, 0
+    for q0, n in zip(P, nrm):
+        q = q0 + off * n
+        if not (0 <= q[0] <= w - 1 and 0 <= q[1] <= h - 1):
+            break
+        tl, tr, con = band_edges(img32, float(q[0]), float(q[1]), float(n[0]), float(n[1]), float(r_px))
+        c = 0.5 * (tl + tr)
+        min_con = max(2.0, 0.35 * float(np.median(cons))) if cons else 2.0
+        if abs((tr - tl) - 2 * r_px) < 0.35 * 2 * r_px and con > min_con and abs(c) < 0.5 * r_px:
+            out.append(q + c * n)
+            cons.append(con)
+            off += c
+            miss = 0
+        else:
+            miss += 1
+            if miss > max_miss:
+                break
+    return np.array(out).reshape(-1, 2)

@@ -44,6 +44,7 @@ class FrameParams:
     min_coverage: float = 0.8  # fraction of the curve's length with image support, per view
     max_end_width_ratio: float = 1.12  # the band near the tip at most this × the tube's width (else: a bulb)
     tip_bend: bool = False  # find each view's end on the bend continued past the last centre (centerline._end_path)
+    max_silhouette_px: float = 1.0  # a fold-over carried by the other view: its outline in the folded view within this (RMS)
 
 
 @dataclass
@@ -66,6 +67,8 @@ class FrameResult:
     tip: ST.TipEstimate | None = None
     position_cov_mm2: np.ndarray | None = None  # (n, 3, 3) per-point covariance (:func:`position_covariance`)
     folded: tuple = ()  # the views (0 direct, 1 mirror) in which the fitted curve's projection folds over itself
+    rescued: int = -1  # the view followed along the other view's curve (:func:`_rescue`), -1: none
+    silhouette_px: tuple = (float("nan"), float("nan"))  # RMS outline error in each view's fold-over (:func:`silhouette_error_px`)
 
 
 def _r_px(view, f_px, X_cath, radius_mm):
@@ -146,47 +149,295 @@ def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams, background: np.
         why = _mirror_edge(cam.undistort(cls[1].points), cam.undistort(cls[1].end[None])[0], outline, 2 * r_px[1])
         if why:
             return fail(f"the catheter's reflection {why} (cut off by the mirror's edge)", centerlines=tuple(cls))
+    img_f = img.astype(np.float32)
     pts = [cam.undistort(c.points) for c in cls]
     ends = [cam.undistort(c.end[None])[0] for c in cls]
+    use = [_unambiguous(q, r) for q, r in zip(pts, r_px)]
     for v in range(2):
-        if fold_mask(pts[v], r_px[v]).any():  # the tracked centreline itself comes back onto the tube
-            return fail(_fold_reason((v,), "its centreline"), centerlines=tuple(cls))
-    nrms = []
-    for q in pts:
-        t = G.unit(np.gradient(q, axis=0))
-        nrms.append(np.stack([-t[:, 1], t[:, 0]], axis=1))
+        if not use[v].all():  # the tracked centreline comes back onto the tube: its folded stretch and end are ambiguous
+            ends[v] = None
+    if ends[0] is None and ends[1] is None:
+        return fail(_fold_reason((0, 1), "its centreline"), centerlines=tuple(cls))
     lines = None if rig.wall is None else ST.epipolar_lines(views, pts[0], np.zeros(3))
-    i, pm = ST.match_epipolar(pts[0], pts[1], rig.epipole, p.min_sin, lines)
+    i, pm = ST.match_epipolar(pts[0][use[0]], pts[1][use[1]], rig.epipole, p.min_sin, lines if lines is None else lines[use[0]])
     if i.size < p.min_matches:
         return fail(f"too few epipolar matches ({i.size} < {p.min_matches})", centerlines=tuple(cls))
-    X = ST.triangulate(views, pts[0][i], pm)
-    ok = X[:, 2] > 0
-    X = X[ok]
+    X = ST.triangulate(views, pts[0][use[0]][i], pm)
+    X = X[X[:, 2] > 0]
     if len(X) < p.min_matches:
         return fail("triangulated points lie above the base mount", centerlines=tuple(cls))
-    fit = ST.fit_curve(views, pts, nrms, ends, np.array([0.0, 0.0, 1.0]), X, p.radius_mm, cam.f_px,
-                       p.n_ctrl, p.smooth, iterations=p.iterations, cap_mm=p.tip_cap_mm)
-    tip = ST.tip_arcs(fit, views, pts, ends, p.radius_mm, cam.f_px, p.tip_cap_mm)
+    data = _ViewData(pts, use, ends)
+    fit = _fit(views, data, X, p, cam.f_px)
+    res = _evaluate(img, fit, views, data, cls, r_px, p, cam.f_px, rig_cov, rig, t0)
+    if res.flag and _rescuable(res.flag):
+        alt = _rescue(img_f, fit, views, cam, data, cls, r_px, p)
+        if alt is not None:
+            res2 = _evaluate(img, alt[0], views, alt[1], alt[2], r_px, p, cam.f_px, rig_cov, rig, t0)
+            res2.rescued = alt[3]
+            if not res2.flag or _rank(res2.flag) > _rank(res.flag):
+                res = res2
+    res.time_s = time.perf_counter() - t0
+    return res
+
+
+@dataclass
+class _ViewData:
+    """Each view's centreline points (ideal px, ordered), which of them the fit uses (the unambiguous ones), and its
+    visible end (None: ambiguous, e.g. inside a fold-over)."""
+
+    pts: list
+    use: list
+    ends: list
+
+    def fit_points(self):
+        return [q[u] for q, u in zip(self.pts, self.use)]
+
+
+def _unambiguous(q, r_px: float) -> np.ndarray:
+    """The points of an ordered centreline outside its fold-over (:func:`fold_mask`, widened by a tube radius
+    along the curve on both sides): where the tube crosses or runs along itself its edges belong to either branch."""
+    return ~_widened(q, fold_mask(q, r_px), r_px)
+
+
+def _widened(q, mask, r_px: float) -> np.ndarray:
+    """``mask`` of an ordered curve ``q`` widened to every point within ``r_px`` of a masked one along the curve (the
+    fold mask marks the decimated points of its pairs)."""
+    if not mask.any():
+        return mask
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+    return np.abs(s[:, None] - s[mask][None]).min(1) <= r_px
+
+
+def _normals_of(q):
+    t = G.unit(np.gradient(q, axis=0))
+    return np.stack([-t[:, 1], t[:, 0]], axis=1)
+
+
+def _fit(views, data: _ViewData, X_init, p: FrameParams, f_px, end_along: bool = False):
+    pts = data.fit_points()
+    return ST.fit_curve(views, pts, [_normals_of(q) for q in pts], data.ends, np.array([0.0, 0.0, 1.0]), X_init, p.radius_mm,
+                        f_px, p.n_ctrl, p.smooth, iterations=p.iterations, cap_mm=p.tip_cap_mm, end_along=end_along)
+
+
+def _evaluate(img, fit, views, data: _ViewData, cls, r_px, p: FrameParams, f_px, rig_cov, rig, t0) -> FrameResult:
+    """The frame's result from a fit: the tip and length, resampled points and frames, covariance and every check."""
+    pts = data.fit_points()
+    tip = ST.tip_arcs(fit, views, pts, data.ends, p.radius_mm, f_px, p.tip_cap_mm)
     length, tip_flag = _tip_length(tip, p)
+    if not np.isfinite(length):
+        return FrameResult(tip_flag, centerlines=tuple(cls), time_s=time.perf_counter() - t0)
     Xs, T, _ = ST.arc_length_samples(fit, p.n_samples, length)
     Rk = ST.bishop_frames(T)
-    cov = position_covariance(fit, tip, length, T, p, views, cam.f_px)
+    cov = position_covariance(fit, tip, length, T, p, views, f_px)
     if rig_cov is not None:
         from .rigcov import position_cov
 
         cov = cov + position_cov(rig, rig_cov, Xs)
-    res = FrameResult("", Xs, Rk, length, fit.rms_px, fit.max_px, fit.end_residual_px, int(len(X)),
+    res = FrameResult("", Xs, Rk, length, fit.rms_px, fit.max_px, fit.end_residual_px, int(fit.n_matches),
                       centerlines=tuple(cls), tip=tip, position_cov_mm2=cov)
     res.noise_dn = image_noise_dn(img)
     res.sigma_c_px = tuple(centreline_noise_px(q) for q in pts)
     res.rms_limit_px = tuple(residual_limit_px(fit, v, res.sigma_c_px[v], p) for v in range(2))
-    res.coverage = tuple(coverage(fit, views[v], pts[v], r_px[v], p.step_px) for v in range(2))
-    mm_px = float(views[0].project(fit.ctrl[-1:])[1][0]) / cam.f_px
+    zones = [fold_zone(fit, views[v], r_px[v]) for v in range(2)]
+    res.coverage = coverage_views(fit, views, pts, r_px, p.step_px, zones)
+    mm_px = float(views[0].project(fit.ctrl[-1:])[1][0]) / f_px
     res.protrusion_mm = max(c.protrusion_px for c in cls) * mm_px
-    res.folded = tuple(v for v in range(2) if fold_zone(fit, views[v], r_px[v]).any())
-    res.flag = _frame_flag(res, fit, cls, tip_flag, length, p)
-    res.time_s = time.perf_counter() - t0
+    res.folded = tuple(v for v in range(2) if zones[v].any())
+    res.silhouette_px = tuple(silhouette_error_px(img, fit, views[v], rig.camera, zones[v], r_px[v], pts[v]) if zones[v].any()
+                              else float("nan") for v in range(2))
+    res.flag = _frame_flag(res, fit, cls, tip_flag, length, p, data, zones)
     return res
+
+
+_RESCUABLE = ("supports only", "residual RMS", "tip end disagrees", "tip not consistent", "fitted length", "fold-over",
+              "tip end not observable")
+
+
+def _rescuable(flag: str) -> bool:
+    return any(w in flag for w in _RESCUABLE)
+
+
+def _rank(flag: str) -> int:
+    """How far a fit got through the checks (:func:`_frame_flag`'s order; a later failure is a better fit)."""
+    order = ("supports only", "χ² limit", "poor fit", "fold-over", "tip model", "tip end", "tip not consistent", "fitted length")
+    for k, w in enumerate(order):
+        if w in flag:
+            return k
+    return len(order)
+
+
+def _reach(fit, views, pts) -> list[float]:
+    """Each view's reach: the curve parameter τ of its last fitted point (where its support ends)."""
+    return [float(ST._nearest_tau(v, fit.ctrl, fit.knots, q[-1:])[0][0]) if len(q) else 0.0 for v, q in zip(views, pts)]
+
+
+def _to_observed(cam, uv):
+    """Ideal pixels → observed (distorted) pixels."""
+    if not cam.has_distortion:
+        return uv
+    return cam.project(np.linalg.solve(cam.K, G.to_h(uv).T).T)
+
+
+def _rescue(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams):
+    """Carry the curve through where one view lost the tube (a bend tighter in its image than its tracker follows,
+    a fold-over): the view W that reaches less far along the fitted curve is refitted without its end (the other
+    view then carries the curve past W's support), the tube is followed in W along that curve's projection
+    (:func:`.centerline.track_along`), W's centreline and end are refined again, its fold-over stretch left out,
+    and both views are fitted again. Returns (fit, data, centrelines, W) or None."""
+    reach = _reach(fit, views, data.fit_points())
+    W = int(np.argmin(reach))
+    if reach[1 - W] - reach[W] < 0.02 and data.ends[W] is not None:
+        return None
+    d1 = _ViewData(list(data.pts), list(data.use), list(data.ends))
+    d1.ends[W] = None
+    X0 = fit.sample(np.linspace(0, 1, 120))[1:]
+    fit1 = _fit(views, d1, X0, p, cam.f_px)
+    q = data.fit_points()[W]
+    tau0 = float(ST._nearest_tau(views[W], fit1.ctrl, fit1.knots, q[-1:])[0][0]) if len(q) else 0.0
+    path = _to_observed(cam, views[W].project(fit1.sample(np.linspace(tau0, 1, 300)))[0])
+    img32 = img_f
+    new = CL.track_along(img32, path, r_px[W], p.step_px, 8 * r_px[W])
+    if len(new) < 2:
+        return None
+    old = cls[W].coarse
+    last_obs = _to_observed(cam, q[-1:])[0] if len(q) else old[0]
+    k = int(np.argmin(np.linalg.norm(old - last_obs, axis=1)))
+    coarse = np.vstack([old[:k + 1], new])
+    try:
+        clw = CL.refine(img32, coarse, r_px[W], p.step_px, p.tip_bend)
+    except CL.CenterlineError:
+        return None
+    cls2 = list(cls)
+    cls2[W] = clw
+    d2 = _ViewData(list(data.pts), list(data.use), list(data.ends))
+    d2.pts[W] = cam.undistort(clw.points)
+    d2.use[W] = _unambiguous(d2.pts[W], r_px[W])
+    # where the curve carried by the other view folds over in W's image, W's points and end are ambiguous
+    tz = np.linspace(0, 1, 400)
+    zone = fold_zone(fit1, views[W], r_px[W])
+    if zone.any():
+        from scipy.spatial import cKDTree
+
+        uvz = views[W].project(fit1.sample(tz[zone]))[0]
+        d2.use[W] &= cKDTree(uvz).query(d2.pts[W])[0] > r_px[W]
+    ahead = bool(zone[tz >= tau0 - 0.02].any())
+    d2.ends[W] = cam.undistort(clw.end[None])[0] if d2.use[W].all() and not ahead else None
+    if d2.ends[0] is None and d2.ends[1] is None:
+        return None
+    fit2 = _fit(views, d2, fit1.sample(np.linspace(0, 1, 120))[1:], p, cam.f_px)
+    d3, cls3 = _ends_along(img32, fit2, views, cam, d2, cls2, r_px, p)
+    if d3.ends[0] is None and d3.ends[1] is None:
+        return None
+    return _fit(views, d3, fit2.sample(np.linspace(0, 1, 120))[1:], p, cam.f_px, end_along=True), d3, tuple(cls3), W
+
+
+def _ends_along(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams):
+    """Both views' centrelines refined again with their ends looked for along the fitted curve's projection past
+    the last centre (:func:`.centerline.refine`'s ``guide``): near a tip that bends in the image the chord's
+    profile leaves the tube through its side."""
+    d = _ViewData(list(data.pts), list(data.use), list(data.ends))
+    out = list(cls)
+    tau = np.linspace(0, 1, 300)
+    for v in range(2):
+        if data.ends[v] is None:
+            continue
+        guide = _to_observed(cam, views[v].project(fit.sample(tau))[0])
+        try:
+            c = CL.refine(img_f, cls[v].coarse, r_px[v], p.step_px, p.tip_bend, guide=guide)
+        except CL.CenterlineError:
+            continue
+        q = cam.undistort(c.points)
+        u = _unambiguous(q, r_px[v])
+        out[v], d.pts[v], d.use[v] = c, q, u
+        d.ends[v] = cam.undistort(c.end[None])[0] if u.all() else None
+    return d, out
+
+
+def silhouette_error_px(img, fit, view, cam, zone, r_px: float, pts, n: int = 400) -> float:
+    """RMS error (px) of the tube's outline in a view's fold-over (``zone``: :func:`fold_zone`, ``n`` samples): across
+    the fitted curve's projection there, the dark run that the curve predicts (every point within r of the projected
+    curve, both branches) against the run observed in the image (below the level half-way between the tube, sampled
+    at the view's points ``pts``, and the background beside it), both edges, each edge's bias on the view's single-tube
+    stretches removed. Where the other view carries the curve through the fold, this is the folded view's own test of
+    it: a branch displaced along the other view's rays (which that view cannot see) moves the outline here."""
+    from scipy.ndimage import gaussian_filter1d
+    from scipy.spatial import cKDTree
+
+    img_f = np.asarray(img, np.float32)
+    tau = np.linspace(0, 1, n)
+    uv = view.project(fit.sample(tau))[0]
+    dense = view.project(fit.sample(np.linspace(0, 1, 4 * n)))[0]
+    tree = cKDTree(dense)
+    t = G.unit(np.gradient(uv, axis=0))
+    nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
+    ts = np.arange(-4 * r_px, 4 * r_px + 1e-9, 0.5)
+    sel = np.flatnonzero(zone)[::2]
+    single = np.flatnonzero(~zone & (tau > 0.1) & (tau < 0.9))[::8]
+    if len(pts) < 5 or len(sel) == 0:
+        return float("inf")
+    q_obs = _to_observed(cam, pts)
+    axis = CL._profiles(img_f, q_obs, np.tile([1.0, 0.0], (len(q_obs), 1)), 0.0, 1.0)[1]
+    side = CL._profiles(img_f, q_obs, _normals_of(q_obs), 1.8 * r_px, 1.8 * r_px)[1][:, [0, -1]]
+    level = 0.5 * (float(np.median(axis)) + float(np.median(side)))
+
+    def edges(idx):
+        P = uv[idx, None, :] + ts[None, :, None] * nrm[idx, None, :]
+        pred = tree.query(P.reshape(-1, 2))[0].reshape(len(idx), -1) <= r_px
+        obs_pts = _to_observed(cam, P.reshape(-1, 2)).reshape(len(idx), -1, 2).astype(np.float32)
+        import cv2
+
+        prof = cv2.remap(img_f, obs_pts[..., 0], obs_pts[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        obs = gaussian_filter1d(prof, 1.0, axis=1) < level
+        out = []
+        c = len(ts) // 2
+        for a, b in zip(pred, obs):
+            if not (a[c] and b[c]):
+                out.append((np.nan, np.nan))
+                continue
+            ra, rb = _run(a, c), _run(b, c)
+            out.append((ts[rb[0]] - ts[ra[0]], ts[rb[1]] - ts[ra[1]]))
+        return np.array(out).reshape(-1, 2)
+
+    e = edges(sel)
+    bias = np.nanmedian(edges(single), axis=0) if len(single) else np.zeros(2)
+    e = e - np.where(np.isfinite(bias), bias, 0.0)
+    e[~np.isfinite(e)] = 4 * r_px  # the curve there off the dark tube altogether
+    return float(np.sqrt(np.mean(e ** 2)))
+
+
+def _run(mask, c):
+    """(first, last) index of the run of True in ``mask`` that contains index ``c``."""
+    lo = c
+    while lo > 0 and mask[lo - 1]:
+        lo -= 1
+    hi = c
+    while hi < len(mask) - 1 and mask[hi + 1]:
+        hi += 1
+    return lo, hi
+
+
+def coverage_views(fit, views, pts, r_px, step_px: float, zones, n: int = 200) -> tuple[float, float]:
+    """Each view's :func:`coverage`, where a stretch inside the view's fold-over (``zones``: :func:`fold_zone` of
+    the fitted curve's projection, ``n`` samples) counts as supported when the other view supports it outside its
+    own fold-over: the other view carries the curve through the fold."""
+    from scipy.spatial import cKDTree
+
+    tau = np.linspace(0, 1, 200)
+    X = fit.sample(tau)
+    ds = np.linalg.norm(np.diff(X, axis=0), axis=1)
+    Xm = 0.5 * (X[1:] + X[:-1])
+    sup, fz = [], []
+    for v in range(2):
+        uv = views[v].project(Xm)[0]
+        sup.append(cKDTree(pts[v]).query(uv)[0] <= 0.5 * r_px[v] + step_px if len(pts[v]) else np.zeros(len(Xm), bool))
+        z = np.asarray(zones[v], bool)
+        fz.append(np.interp(np.linspace(0, 1, len(Xm)), np.linspace(0, 1, len(z)), z.astype(float)) > 0 if z.any()
+                  else np.zeros(len(Xm), bool))
+    out = []
+    for v in range(2):
+        ok = sup[v] | (fz[v] & sup[1 - v] & ~fz[1 - v])
+        out.append(float(ds[ok].sum() / max(ds.sum(), 1e-12)))
+    return tuple(out)
 
 
 def fold_mask(uv, r_px: float) -> np.ndarray:
@@ -219,7 +470,8 @@ def fold_mask(uv, r_px: float) -> np.ndarray:
 
 def fold_zone(fit, view, r_px: float, n: int = 400) -> np.ndarray:
     """:func:`fold_mask` of the fitted curve's projection in ``view`` (``n`` samples over τ ∈ [0, 1])."""
-    return fold_mask(view.project(fit.sample(np.linspace(0, 1, n)))[0], r_px)
+    uv = view.project(fit.sample(np.linspace(0, 1, n)))[0]
+    return _widened(uv, fold_mask(uv, r_px), r_px)
 
 
 def _fold_reason(views, what: str) -> str:
@@ -229,7 +481,7 @@ def _fold_reason(views, what: str) -> str:
             "the centreline is ambiguous there)")
 
 
-def _frame_flag(res: FrameResult, fit, cls, tip_flag: str, length: float, p: FrameParams) -> str:
+def _frame_flag(res: FrameResult, fit, cls, tip_flag: str, length: float, p: FrameParams, data: _ViewData, zones) -> str:
     """The first failed check of a fitted frame ('' when it passes), in order: image support (coverage),
     the χ² residual test, the hard residual cap (a poor fit says so, and whether the fitted curve folds over itself
     in a view), a fold-over of a good fit (:func:`fold_mask`: the view is ambiguous there), the tip model (a bulb),
@@ -247,16 +499,22 @@ def _frame_flag(res: FrameResult, fit, cls, tip_flag: str, length: float, p: Fra
                     f"(centreline noise {res.sigma_c_px[v]:.2f} px, floor {p.residual_floor_px} px{also})")
     if max(fit.rms_px) > p.max_rms_px:
         return f"poor fit: centreline residual RMS {max(fit.rms_px):.2f} px > {p.max_rms_px} px"
-    if res.folded:
-        return _fold_reason(res.folded, "the fitted curve's projection, which fits both views")
-    wr = min(c.end_width_ratio for c in cls)
+    for v in res.folded:
+        if not res.silhouette_px[v] <= p.max_silhouette_px:
+            return (f"poor fit: where the fitted curve's projection folds over itself in the {names[v]} view, it misses that "
+                    f"view's outline of the tube by {res.silhouette_px[v]:.2f} px RMS (> {p.max_silhouette_px} px): the curve "
+                    "that the other view carries through the fold-over is not the tube there")
+    both = np.flatnonzero(zones[0] & zones[1]) if len(res.folded) == 2 else []
+    if len(both):  # folded in both views at the same stretch: neither view carries the curve through it
+        return _fold_reason((0, 1), "the fitted curve's projection, at the same stretch of the curve in both")
+    wr = min(c.end_width_ratio for c, e in zip(cls, data.ends) if e is not None)
     if wr > p.max_end_width_ratio:
         return (f"tip disagrees with the declared tip model: the tube is {wr:.2f}× its width near the end in both views "
                 f"(> {p.max_end_width_ratio}): a bulb")
     if tip_flag:
         return tip_flag
-    if max(fit.end_residual_px) > p.max_end_px:
-        return f"tip not consistent between the views ({max(fit.end_residual_px):.1f} px from the observed end)"
+    if np.nanmax(fit.end_residual_px) > p.max_end_px:
+        return f"tip not consistent between the views ({np.nanmax(fit.end_residual_px):.1f} px from the observed end)"
     if abs(length - p.length_mm) > p.length_tol_mm:
         return (f"fitted length {length:.2f} mm differs from the catheter's {p.length_mm:.2f} mm by more than the tip target "
                 f"{p.length_tol_mm} mm (end lost or cut off, or something past the tip)")
@@ -328,7 +586,7 @@ def length_sigma_mm(tip: ST.TipEstimate, rms_px, p: FrameParams, views, X_tip, f
     a = np.array(tip.arc_mm)
     ok = g >= p.min_tip_gain
     if not ok.any():
-        ok = np.ones(2, bool)
+        ok = np.isfinite(a)  # (a view without an end has none)
     w = np.where(ok, g ** 2, 0.0)
     w = w / max(w.sum(), 1e-12)
     mm_px = np.array([float(v.project(X_tip[None])[1][0]) / f_px for v in views])
@@ -368,7 +626,10 @@ def _tip_length(tip: ST.TipEstimate, p: FrameParams) -> tuple[float, str]:
     a = np.array(tip.arc_mm)
     ok = g >= p.min_tip_gain
     if not ok.any():
-        return float(a @ g ** 2 / max(g @ g, 1e-12)), "tip end not observable: it points along the viewing rays of both views"
+        fin = np.isfinite(a)
+        why = ("it points along the viewing rays of both views" if fin.all() else
+               "the view that has an end sees it along its viewing rays, the other's end is ambiguous (in a fold-over)")
+        return (float(a[fin] @ g[fin] ** 2 / max(g[fin] @ g[fin], 1e-12)) if fin.any() else float("nan")), f"tip end not observable: {why}"
     length = float(a[ok] @ g[ok] ** 2 / (g[ok] @ g[ok]))
     if ok.all() and abs(a[0] - a[1]) > p.max_tip_disagreement_mm:
         return length, (f"tip end disagrees between the views by {abs(a[0] - a[1]):.2f} mm along the catheter "

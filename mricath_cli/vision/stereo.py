@@ -201,6 +201,13 @@ def _end_target(view, C, end, radius_mm, f_px, cap_mm=0.0):
     return end - f_px / abs(wt[0]) * tip_overhang_mm(radius_mm, cap_mm, cosv) * u2, float(wt[0])
 
 
+def _end_dir(view, C) -> np.ndarray:
+    """The unit projected tangent (2,) at the curve's end ``C[-1]`` in ``view``."""
+    Xtip, ttip = C[-1], G.unit(C[-1] - C[-2])
+    uv = view.project(np.stack([Xtip, Xtip + ttip]))[0]
+    return G.unit(uv[1] - uv[0])
+
+
 def _lin_map(Bmat, z):
     """(n, 3, P): X(τ) = A p for p = [α, C_2, …, C_{M−1}] (C_0 = 0, C_1 = α ẑ)."""
     M = Bmat.shape[1]
@@ -261,8 +268,11 @@ def _least_squares(A, b) -> np.ndarray:
 
 def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_px,
               n_ctrl: int = 14, smooth: float = 0.02, end_weight: float = 3.0, iterations: int = 8,
-              cap_mm: float = 0.0) -> CurveFit:
+              cap_mm: float = 0.0, end_along: bool = False) -> CurveFit:
     """Fit the clamped B-spline to both views (module doc). All geometry in the catheter frame.
+
+    ``end_along``: each view's end constrains the tip only along the projected tangent there (one row, not two: an
+    end found along a predicted path, whose position across the path is the path's, not a measurement).
 
     ``views``: the (direct, mirror) views (:meth:`~mricath_cli.vision.rig.Rig.views`: catheter frame →
     ideal pixels, pinhole or refracted through a tank wall); ``pts_views``/``nrm_views``: 2D
@@ -318,14 +328,18 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
             rows.append(A)
             rhs.append(-g[:, 3])
             blocks.append((A, -g[:, 3]))
+            if end is None:  # this view's end is not known (ambiguous in a fold-over): no end rows
+                continue
             # end constraint with the end-disk correction
             e, _ = _end_target(view, C, end, radius_mm, f_px, cap_mm)
             B1 = _design(np.array([1.0]), knots, M)
-            for k in range(2):
-                gk = view.rows(C[-1:], e[None], np.eye(2)[k:k + 1])[0]
+            dirs = np.eye(2) if not end_along else _end_dir(view, C)[None]
+            for m in dirs:
+                gk = view.rows(C[-1:], e[None], m[None])[0]
                 rows.append(end_weight * _row_map(gk[None, :3], B1, z))
                 rhs.append(np.array([-end_weight * gk[3]]))
-            blocks[-1] = (np.vstack([blocks[-1][0]] + rows[-2:]), np.concatenate([blocks[-1][1]] + rhs[-2:]))
+            nd = len(dirs)
+            blocks[-1] = (np.vstack([blocks[-1][0]] + rows[-nd:]), np.concatenate([blocks[-1][1]] + rhs[-nd:]))
         A = np.vstack(rows)
         b = np.concatenate(rhs)
         if scale is None:
@@ -344,15 +358,19 @@ def fit_curve(views, pts_views, nrm_views, ends, base_dir, X_init, radius_mm, f_
         _, d = _nearest_tau(view, C, knots, pts)
         rms.append(float(np.sqrt(np.mean(d ** 2))))
         mx.append(float(d.max()))
+        if end is None:
+            endr.append(float("nan"))
+            continue
         e, _ = _end_target(view, C, end, radius_mm, f_px, cap_mm)
         endr.append(float(np.linalg.norm(view.project(Xtip[None])[0][0] - e)))
     tau = np.linspace(0, 1, 2001)
     Xd = _design(tau, knots, M) @ C
     L = float(np.linalg.norm(np.diff(Xd, axis=0), axis=1).sum())
-    res_v = [Ab @ p - bb for Ab, bb in blocks]  # each view's point rows, then its two end rows
+    res_v = [Ab @ p - bb for Ab, bb in blocks]  # each view's point rows, then its two end rows (if it has an end)
     cov = _fit_covariance([(Ab, r) for (Ab, _), r in zip(blocks, res_v)], Afull.T @ Afull)
     return CurveFit(C, knots, L, tuple(rms), tuple(mx), tuple(endr), len(X_init), it + 1, cov, z,
-                    tuple(len(q) for q in pts_views), tuple(_correlation_inflation(r[:-2]) for r in res_v))
+                    tuple(len(q) for q in pts_views),
+                    tuple(_correlation_inflation(r if e is None else r[:-(1 if end_along else 2)]) for r, e in zip(res_v, ends)))
 
 
 def _extended(fit: CurveFit, extend_mm: float, n: int = 2001, step_mm: float = 0.05, tau_cut: float = 1.0):
@@ -390,10 +408,16 @@ def tip_arcs(fit: CurveFit, views, pts_views, ends, radius_mm, f_px, cap_mm=0.0,
     length per mm, over f/Z) says how well each view sees it — a tip pointing along a viewing ray
     (gain → 0) cannot fix its own end.
     """
-    tau_cut = min(float(_nearest_tau(view, fit.ctrl, fit.knots, pts[-1:])[0][0]) for view, pts in zip(views, pts_views))
+    tau_cut = min(float(_nearest_tau(view, fit.ctrl, fit.knots, pts[-1:])[0][0])
+                  for view, pts, end in zip(views, pts_views, ends) if end is not None)  # (a view without an end: not its support)
     X, s, _ = _extended(fit, extend_mm + fit.length_mm * (1 - tau_cut), tau_cut=max(tau_cut, 0.5))
     arcs, gains, lats = [], [], []
     for view, end in zip(views, ends):
+        if end is None:  # a view without an end (ambiguous): it does not see the tip
+            arcs.append(float("nan"))
+            gains.append(0.0)
+            lats.append(float("nan"))
+            continue
         e, w = _end_target(view, fit.ctrl, end, radius_mm, f_px, cap_mm)
         uv, _ = view.project(X)
         a, b = uv[:-1], uv[1:]
