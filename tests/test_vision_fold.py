@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from mricath_cli.studies import synth_matrix as M
+from mricath_cli.vision import _geometry as G
 from mricath_cli.vision.frame import fold_mask
 
 SLOW = os.environ.get("MRICATH_SLOW") == "1"
@@ -72,13 +73,18 @@ def _assert_rule(sc):
 
 
 def test_j_hooks_never_silent_renderer():
-    """Seeded J-hooks (renderer), each under its own drawn rig pose: 0 silent frames, every reason true."""
-    _assert_rule(M.run_fold_cases(M.fold_cases(21, 12 if SLOW else 2)))
+    """Seeded J-hooks (renderer), each under its own drawn rig pose: 0 silent frames, every reason true; when slow (12
+    draws) the experiment is not lost (some frames reconstructed: the other view carries the curve through the fold)."""
+    sc = M.run_fold_cases(M.fold_cases(21, 12 if SLOW else 2))
+    _assert_rule(sc)
+    assert sc.unflagged or not SLOW
 
 
 def test_j_hooks_never_silent_ray_caster():
-    """The same rule on hooks rendered by the independent ray caster (≈ 6 s a frame: one draw; more when slow)."""
-    _assert_rule(M.run_fold_cases(M.fold_cases(22, 8 if SLOW else 1), raycast=True))
+    """The same rule on hooks rendered by the independent ray caster (≈ 6 s a frame: one draw; 8 and not lost when slow)."""
+    sc = M.run_fold_cases(M.fold_cases(22, 8 if SLOW else 1), raycast=True)
+    _assert_rule(sc)
+    assert sc.unflagged or not SLOW
 
 
 @pytest.mark.parametrize("renderer", ["render", "raycast"])
@@ -101,3 +107,74 @@ def test_a_j_hooks_shaft_is_drawn(renderer):
     uv = rig.camera.project(rig.to_cam(X))
     on = img[np.round(uv[10:-10, 1]).astype(int), np.round(uv[10:-10, 0]).astype(int)].astype(float)
     assert on.max() < cfg.scene.background_dn - 20  # dark everywhere along the centreline, the shaft included
+
+
+def _hook_frame(theta_deg, rho_mm, phi_deg, seed=0):
+    from mricath_cli.stages.synth import build_rig
+    from mricath_cli.vision import render as R
+
+    cfg = M.synth_config(M.Condition("c"))
+    rig = build_rig(cfg)
+    scene = cfg.scene.to_vision()
+    X, s = M.j_hook(np.radians(theta_deg), rho_mm, np.radians(phi_deg))
+    img = R.render_frame(rig, scene, R.prepare(rig, scene, seed), X, s, M.RADIUS_MM, None, np.random.default_rng(seed))
+    return rig, X, s, img
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_track_along_follows_a_bend_the_tracker_loses(seed):
+    """A hook seen obliquely in the direct view bends tighter in the image than the straight-predicting tracker follows;
+    following the true projection displaced by a smooth drift of up to ±r/3 (a curve carried by the other view is
+    not exact), :func:`centerline.track_along` stays on the tube to its end."""
+    from mricath_cli.vision import centerline as CL
+
+    rng = np.random.default_rng(seed)
+    rig, X, s, img = _hook_frame(rng.uniform(100, 130), rng.uniform(20, 29), rng.uniform(68, 76), seed)
+    Xc = rig.to_cam(X)
+    uv = rig.camera.project(Xc)
+    r_px = rig.camera.f_px * M.RADIUS_MM / Xc[:, 2].mean()
+    img_f = img.astype(np.float32)
+    coarse = CL.track(img_f, uv[2], uv[6] - uv[2], r_px, 3.0)
+    from scipy.spatial import cKDTree
+
+    def reach(pts):
+        return s[cKDTree(uv).query(pts)[1]].max()
+
+    k0 = int(np.argmin(np.abs(s - 0.4 * s[-1])))
+    t = G.unit(np.gradient(uv, axis=0))
+    drift = (r_px / 3) * np.sin(np.linspace(0, np.pi, len(uv) - k0) * rng.uniform(1, 3))
+    path = uv[k0:] + drift[:, None] * np.stack([-t[k0:, 1], t[k0:, 0]], 1)
+    got = CL.track_along(img_f, path, r_px, 3.0, 8 * r_px)
+    assert reach(coarse) < s[-1] - 8.0  # the tracker alone stops in the bend
+    assert reach(got) > s[-1] - 3.0  # followed to within ~2 r of the end
+    d, k = cKDTree(uv).query(got)
+    assert d[k < len(uv) - 1].max() < 0.5 * r_px  # and on the tube all the way (its end face past the last sample aside)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_silhouette_error_sees_a_branch_the_other_view_cannot(seed):
+    """A J-hook folded over in the direct view: its true curve matches the direct view's outline in the fold (RMS < the
+    1 px limit); the same curve with its returning branch moved 0.6–1.5 mm along the mirror view's rays (invisible to
+    the mirror) misses it by more."""
+    from types import SimpleNamespace
+
+    from mricath_cli.vision import frame as F
+
+    rng = np.random.default_rng(seed)
+    rig, X, s, img = _hook_frame(rng.uniform(170, 220), rng.uniform(14, 20), 90 + rng.normal(0, 5), seed)
+    views = rig.views()
+    r_px = rig.camera.f_px * M.RADIUS_MM / rig.to_cam(X)[:, 2].mean()
+    ray = G.unit(views[1].center - X[-1])  # the mirror view's ray direction near the tip (its virtual centre)
+    s0 = s[-1] - 0.75 * (s[-1] - s[np.argmax(X[:, 2])])
+    shift = rng.uniform(0.6, 1.5) * np.clip((s - s0) / 5.0, 0, 1)[:, None] * ray[None]
+
+    def curve(Y):
+        return SimpleNamespace(sample=lambda tau: np.stack([np.interp(np.asarray(tau) * s[-1], s, Y[:, k]) for k in range(3)], 1))
+
+    good, bad = curve(X), curve(X + shift)
+    zone = F.fold_zone(good, views[0], r_px)
+    assert zone.any()
+    pts = views[0].project(X[s < 0.5 * s[-1]])[0]  # the view's centreline on the single-tube shaft
+    e_good = F.silhouette_error_px(img, good, views[0], rig.camera, zone, r_px, pts)
+    e_bad = F.silhouette_error_px(img, bad, views[0], rig.camera, F.fold_zone(bad, views[0], r_px), r_px, pts)
+    assert e_good < F.FrameParams(M.RADIUS_MM, M.L_MM).max_silhouette_px < e_bad

@@ -149,7 +149,6 @@ def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams, background: np.
         why = _mirror_edge(cam.undistort(cls[1].points), cam.undistort(cls[1].end[None])[0], outline, 2 * r_px[1])
         if why:
             return fail(f"the catheter's reflection {why} (cut off by the mirror's edge)", centerlines=tuple(cls))
-    img_f = img.astype(np.float32)
     pts = [cam.undistort(c.points) for c in cls]
     ends = [cam.undistort(c.end[None])[0] for c in cls]
     use = [_unambiguous(q, r) for q, r in zip(pts, r_px)]
@@ -170,7 +169,7 @@ def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams, background: np.
     fit = _fit(views, data, X, p, cam.f_px)
     res = _evaluate(img, fit, views, data, cls, r_px, p, cam.f_px, rig_cov, rig, t0)
     if res.flag and _rescuable(res.flag):
-        alt = _rescue(img_f, fit, views, cam, data, cls, r_px, p)
+        alt = _rescue(img.astype(np.float32), fit, views, cam, data, cls, r_px, p)
         if alt is not None:
             res2 = _evaluate(img, alt[0], views, alt[1], alt[2], r_px, p, cam.f_px, rig_cov, rig, t0)
             res2.rescued = alt[3]
@@ -188,9 +187,13 @@ class _ViewData:
     pts: list
     use: list
     ends: list
+    extra: list = field(default_factory=lambda: [None, None])  # per view (points, normals) of its outline in a fold-over
 
     def fit_points(self):
         return [q[u] for q, u in zip(self.pts, self.use)]
+
+    def copy(self) -> "_ViewData":
+        return _ViewData(list(self.pts), list(self.use), list(self.ends), list(self.extra))
 
 
 def _unambiguous(q, r_px: float) -> np.ndarray:
@@ -215,7 +218,11 @@ def _normals_of(q):
 
 def _fit(views, data: _ViewData, X_init, p: FrameParams, f_px, end_along: bool = False):
     pts = data.fit_points()
-    return ST.fit_curve(views, pts, [_normals_of(q) for q in pts], data.ends, np.array([0.0, 0.0, 1.0]), X_init, p.radius_mm,
+    nrm = [_normals_of(q) for q in pts]
+    for v, e in enumerate(data.extra):
+        if e is not None:
+            pts[v], nrm[v] = np.vstack([pts[v], e[0]]), np.vstack([nrm[v], e[1]])
+    return ST.fit_curve(views, pts, nrm, data.ends, np.array([0.0, 0.0, 1.0]), X_init, p.radius_mm,
                         f_px, p.n_ctrl, p.smooth, iterations=p.iterations, cap_mm=p.tip_cap_mm, end_along=end_along)
 
 
@@ -288,7 +295,7 @@ def _rescue(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams):
     W = int(np.argmin(reach))
     if reach[1 - W] - reach[W] < 0.02 and data.ends[W] is not None:
         return None
-    d1 = _ViewData(list(data.pts), list(data.use), list(data.ends))
+    d1 = data.copy()
     d1.ends[W] = None
     X0 = fit.sample(np.linspace(0, 1, 120))[1:]
     fit1 = _fit(views, d1, X0, p, cam.f_px)
@@ -309,7 +316,7 @@ def _rescue(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams):
         return None
     cls2 = list(cls)
     cls2[W] = clw
-    d2 = _ViewData(list(data.pts), list(data.use), list(data.ends))
+    d2 = data.copy()
     d2.pts[W] = cam.undistort(clw.points)
     d2.use[W] = _unambiguous(d2.pts[W], r_px[W])
     # where the curve carried by the other view folds over in W's image, W's points and end are ambiguous
@@ -328,14 +335,21 @@ def _rescue(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams):
     d3, cls3 = _ends_along(img32, fit2, views, cam, d2, cls2, r_px, p)
     if d3.ends[0] is None and d3.ends[1] is None:
         return None
-    return _fit(views, d3, fit2.sample(np.linspace(0, 1, 120))[1:], p, cam.f_px, end_along=True), d3, tuple(cls3), W
+    fit3 = _fit(views, d3, fit2.sample(np.linspace(0, 1, 120))[1:], p, cam.f_px, end_along=True)
+    for _ in range(3):  # through W's fold-over: W's outline (both branches' outer edges) joins the other view's points
+        zone = fold_zone(fit3, views[W], r_px[W])
+        if not zone.any():
+            break
+        d3.extra[W] = silhouette_points(img_f, fit3, views[W], cam, zone, r_px[W], d3.fit_points()[W])
+        fit3 = _fit(views, d3, fit3.sample(np.linspace(0, 1, 120))[1:], p, cam.f_px, end_along=True)
+    return fit3, d3, tuple(cls3), W
 
 
 def _ends_along(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams):
     """Both views' centrelines refined again with their ends looked for along the fitted curve's projection past
     the last centre (:func:`.centerline.refine`'s ``guide``): near a tip that bends in the image the chord's
     profile leaves the tube through its side."""
-    d = _ViewData(list(data.pts), list(data.use), list(data.ends))
+    d = data.copy()
     out = list(cls)
     tau = np.linspace(0, 1, 300)
     for v in range(2):
@@ -353,56 +367,78 @@ def _ends_along(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FramePara
     return d, out
 
 
-def silhouette_error_px(img, fit, view, cam, zone, r_px: float, pts, n: int = 400) -> float:
-    """RMS error (px) of the tube's outline in a view's fold-over (``zone``: :func:`fold_zone`, ``n`` samples): across
-    the fitted curve's projection there, the dark run that the curve predicts (every point within r of the projected
-    curve, both branches) against the run observed in the image (below the level half-way between the tube, sampled
-    at the view's points ``pts``, and the background beside it), both edges, each edge's bias on the view's single-tube
-    stretches removed. Where the other view carries the curve through the fold, this is the folded view's own test of
-    it: a branch displaced along the other view's rays (which that view cannot see) moves the outline here."""
+def _outline(img, fit, view, cam, zone, r_px: float, pts, n: int = 400):
+    """The tube's outline across the fitted curve's projection in a view's fold-over (``zone``: :func:`fold_zone`, ``n``
+    samples): at every other sample in it, the dark run that the curve predicts (every point within r of the projected
+    curve, both branches) and the run observed in the image (below the level half-way between the tube, sampled at
+    the view's points ``pts``, and the background beside it). Returns (sample points (K, 2), profile normals (K, 2),
+    edge offsets observed − predicted (K, 2: left, right; NaN where either run misses the sample), observed edges
+    (K, 2) along the normals, each edge's bias (2,): the median offset on the view's single-tube stretches)."""
     from scipy.ndimage import gaussian_filter1d
     from scipy.spatial import cKDTree
+    import cv2
 
     img_f = np.asarray(img, np.float32)
     tau = np.linspace(0, 1, n)
     uv = view.project(fit.sample(tau))[0]
-    dense = view.project(fit.sample(np.linspace(0, 1, 4 * n)))[0]
-    tree = cKDTree(dense)
+    tree = cKDTree(view.project(fit.sample(np.linspace(0, 1, 4 * n)))[0])
     t = G.unit(np.gradient(uv, axis=0))
     nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
     ts = np.arange(-4 * r_px, 4 * r_px + 1e-9, 0.5)
-    sel = np.flatnonzero(zone)[::2]
-    single = np.flatnonzero(~zone & (tau > 0.1) & (tau < 0.9))[::8]
-    if len(pts) < 5 or len(sel) == 0:
-        return float("inf")
+    c = len(ts) // 2
     q_obs = _to_observed(cam, pts)
     axis = CL._profiles(img_f, q_obs, np.tile([1.0, 0.0], (len(q_obs), 1)), 0.0, 1.0)[1]
     side = CL._profiles(img_f, q_obs, _normals_of(q_obs), 1.8 * r_px, 1.8 * r_px)[1][:, [0, -1]]
     level = 0.5 * (float(np.median(axis)) + float(np.median(side)))
 
-    def edges(idx):
+    def runs(idx):
         P = uv[idx, None, :] + ts[None, :, None] * nrm[idx, None, :]
         pred = tree.query(P.reshape(-1, 2))[0].reshape(len(idx), -1) <= r_px
-        obs_pts = _to_observed(cam, P.reshape(-1, 2)).reshape(len(idx), -1, 2).astype(np.float32)
-        import cv2
+        o = _to_observed(cam, P.reshape(-1, 2)).reshape(len(idx), -1, 2).astype(np.float32)
+        obs = gaussian_filter1d(cv2.remap(img_f, o[..., 0], o[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
+                                1.0, axis=1) < level
+        off, edge = np.full((len(idx), 2), np.nan), np.full((len(idx), 2), np.nan)
+        for k, (a, b) in enumerate(zip(pred, obs)):
+            if a[c] and b[c]:
+                ra, rb = _run(a, c), _run(b, c)
+                edge[k] = ts[rb[0]], ts[rb[1]]
+                off[k] = edge[k] - (ts[ra[0]], ts[ra[1]])
+        return off, edge
 
-        prof = cv2.remap(img_f, obs_pts[..., 0], obs_pts[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        obs = gaussian_filter1d(prof, 1.0, axis=1) < level
-        out = []
-        c = len(ts) // 2
-        for a, b in zip(pred, obs):
-            if not (a[c] and b[c]):
-                out.append((np.nan, np.nan))
-                continue
-            ra, rb = _run(a, c), _run(b, c)
-            out.append((ts[rb[0]] - ts[ra[0]], ts[rb[1]] - ts[ra[1]]))
-        return np.array(out).reshape(-1, 2)
+    sel = np.flatnonzero(zone)[::2]
+    single = np.flatnonzero(~zone & (tau > 0.1) & (tau < 0.9))[::8]
+    off, edge = runs(sel)
+    b = np.nanmedian(runs(single)[0], axis=0) if len(single) else np.zeros(2)
+    return uv[sel], nrm[sel], off, edge, np.where(np.isfinite(b), b, 0.0)
 
-    e = edges(sel)
-    bias = np.nanmedian(edges(single), axis=0) if len(single) else np.zeros(2)
-    e = e - np.where(np.isfinite(bias), bias, 0.0)
-    e[~np.isfinite(e)] = 4 * r_px  # the curve there off the dark tube altogether
-    return float(np.sqrt(np.mean(e ** 2)))
+
+def silhouette_error_px(img, fit, view, cam, zone, r_px: float, pts) -> float:
+    """RMS error (px) of the tube's outline in a view's fold-over (:func:`_outline`: both edges of the dark run, the
+    predicted against the observed, each edge's single-tube bias removed; an edge where the curve leaves the dark
+    tube altogether counts 4 r). Where the other view carries the curve through the fold, this is the folded view's
+    own test of it: a branch displaced along the other view's rays (which that view cannot see) moves the outline."""
+    if len(pts) < 5 or not np.any(zone):
+        return float("inf")
+    _, _, off, _, bias = _outline(img, fit, view, cam, zone, r_px, pts)
+    e = off - bias
+    e[~np.isfinite(e)] = 4 * r_px
+    return float(np.sqrt(np.mean(e ** 2))) if e.size else float("inf")
+
+
+def silhouette_points(img, fit, view, cam, zone, r_px: float, pts):
+    """Centre points of the two outermost branches in a view's fold-over, from its observed outline (:func:`_outline`):
+    r inside each observed edge (its single-tube bias removed), with the profile's normal — (points (K, 2), normals
+    (K, 2)) for the curve fit, which assigns each to the nearest branch of the projection. Inside the fold the
+    centreline is ambiguous; the outline is not."""
+    if len(pts) < 5:
+        return None
+    uv, nrm, off, edge, bias = _outline(img, fit, view, cam, zone, r_px, pts)
+    ok = np.isfinite(edge).all(1)
+    if not ok.any():
+        return None
+    left = uv[ok] + (edge[ok, 0] - bias[0] + r_px)[:, None] * nrm[ok]
+    right = uv[ok] + (edge[ok, 1] - bias[1] - r_px)[:, None] * nrm[ok]
+    return np.vstack([left, right]), np.vstack([nrm[ok], nrm[ok]])
 
 
 def _run(mask, c):
