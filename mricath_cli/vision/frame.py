@@ -543,7 +543,7 @@ def _frame_flag(res: FrameResult, fit, cls, tip_flag: str, length: float, p: Fra
     both = np.flatnonzero(zones[0] & zones[1]) if len(res.folded) == 2 else []
     if len(both):  # folded in both views at the same stretch: neither view carries the curve through it
         return _fold_reason((0, 1), "the fitted curve's projection, at the same stretch of the curve in both")
-    wr = min(c.end_width_ratio for c, e in zip(cls, data.ends) if e is not None)
+    wr = min(c.end_width_ratio for c in cls) if all(e is not None for e in data.ends) else 0.0  # (a bulb: in both views)
     if wr > p.max_end_width_ratio:
         return (f"tip disagrees with the declared tip model: the tube is {wr:.2f}× its width near the end in both views "
                 f"(> {p.max_end_width_ratio}): a bulb")
