@@ -303,23 +303,6 @@ def _end_path(good_pts, p_last, tdir, chord, r_px, bend: bool = True):
     return lambda t: p_last + np.asarray(t, float)[:, None] * tdir + (c * t * (t + chord))[:, None] * nrm
 
 
-def _band_near(img32, q, n, r_px, min_con, max_off):
-    """Offset along ``n`` (px) of the tube's band (:func:`._track_kernel.band_edges`: width 2r ± 35 %, contrast above
-    ``min_con``) nearest ``q`` within ``max_off`` and its contrast, or None; beyond r/2 (re-acquiring after a gap, where the predicted
-    path has drifted) the profile is also taken r to either side."""
-    from ._track_kernel import band_edges
-
-    best = None
-    for shift in ((0.0,) if max_off <= 0.5 * r_px else (0.0, -r_px, r_px)):
-        p = q + shift * n
-        tl, tr, con = band_edges(img32, float(p[0]), float(p[1]), float(n[0]), float(n[1]), float(r_px))
-        c = shift + 0.5 * (tl + tr)
-        if abs((tr - tl) - 2 * r_px) < 0.35 * 2 * r_px and con > min_con and abs(c) < max_off and abs(c - shift) < 0.5 * r_px:
-            if best is None or abs(c) < abs(best[0]):
-                best = (c, con)
-    return best
-
-
 def _guide_path(guide, p_last):
     """t ↦ points (n, 2): the polyline ``guide`` from its point nearest ``p_last``, at arc length t along it, continued
     straight past its end."""
@@ -370,10 +353,11 @@ def track_along(img_f: np.ndarray, path: np.ndarray, r_px: float, step_px: float
     projection of a curve that the other view carries) and then straight past its end for ``extend_px``: at
     each step (``step_px`` along the path) the band of width 2r is looked for across the path at the path
     point moved by the running offset (the tube's image beside the path, updated by each accepted centre),
-    with the acceptance rule of :func:`track`; the tube has ended after 5 r of steps without it past the path's end
-    (12 r along the path: a tube crossing it, a fold-over, is coasted through on the prediction). The path, not
+    with the acceptance rule of :func:`track`; the tube has ended after 5 r of steps without it. The path, not
     the last direction, predicts the next centre: a bend tighter in the image than :func:`track` follows (a
     J-hook's turn seen obliquely) is followed where the path has it. Returns the accepted centres (K, 2)."""
+    from ._track_kernel import band_edges
+
     path = np.asarray(path, float)
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
     keep = np.concatenate([[True], seg > 1e-9])
@@ -390,23 +374,21 @@ def track_along(img_f: np.ndarray, path: np.ndarray, r_px: float, step_px: float
     h, w = img_f.shape[:2]
     img32 = np.ascontiguousarray(img_f, dtype=np.float32)
     max_miss = max(2, int(np.ceil(5.0 * r_px / step_px)))
-    in_path = max(2, int(np.ceil(12.0 * r_px / step_px)))  # along the path itself a longer gap (a crossing tube) is coasted
-    s_path = s[len(path) - len(ext) - 1]
     out, cons, off, miss = [], [], 0.0, 0
-    for q0, n, sk in zip(P, nrm, sq):
+    for q0, n in zip(P, nrm):
         q = q0 + off * n
         if not (0 <= q[0] <= w - 1 and 0 <= q[1] <= h - 1):
             break
+        tl, tr, con = band_edges(img32, float(q[0]), float(q[1]), float(n[0]), float(n[1]), float(r_px))
+        c = 0.5 * (tl + tr)
         min_con = max(2.0, 0.35 * float(np.median(cons))) if cons else 2.0
-        found = _band_near(img32, q, n, r_px, min_con, 0.5 * r_px if miss == 0 else 1.5 * r_px)
-        if found is not None:
-            c, con = found
+        if abs((tr - tl) - 2 * r_px) < 0.35 * 2 * r_px and con > min_con and abs(c) < 0.5 * r_px:
             out.append(q + c * n)
             cons.append(con)
             off += c
             miss = 0
         else:
             miss += 1
-            if miss > (in_path if sk < s_path else max_miss):
+            if miss > max_miss:
                 break
     return np.array(out).reshape(-1, 2)
