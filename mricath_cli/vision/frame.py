@@ -256,8 +256,9 @@ def _evaluate(img, fit, views, data: _ViewData, cls, r_px, p: FrameParams, f_px,
     return res
 
 
-_RESCUABLE = ("supports only", "residual RMS", "tip end disagrees", "tip not consistent", "fitted length", "fold-over",
-              "tip end not observable")
+# a view lost part of the tube or folds: the other view can carry the curve. Not the views' ends disagreeing while both
+# support the length (which end is right is not told by which is shorter: a dark object can lengthen the longer one)
+_RESCUABLE = ("supports only", "residual RMS", "fold-over", "tip end not observable")
 
 
 def _rescuable(flag: str) -> bool:
@@ -287,7 +288,7 @@ def _to_observed(cam, uv):
 
 def _rescue(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams):
     """Carry the curve through where one view lost the tube (a bend tighter in its image than its tracker follows,
-    a fold-over): the view W that reaches less far along the fitted curve is refitted without its end (the other
+    a fold-over; the first fit flagged by coverage, residual or fold: :data:`_RESCUABLE`): the view W that reaches less far along the fitted curve is refitted without its end (the other
     view then carries the curve past W's support), the tube is followed in W along that curve's projection
     (:func:`.centerline.track_along`), W's centreline and end are refined again, its fold-over stretch left out,
     and both views are fitted again. Returns (fit, data, centrelines, W) or None."""
