@@ -169,7 +169,7 @@ def reconstruct_frame(img: np.ndarray, rig: Rig, p: FrameParams, background: np.
     fit = _fit(views, data, X, p, cam.f_px)
     res = _evaluate(img, fit, views, data, cls, r_px, p, cam.f_px, rig_cov, rig, t0)
     if res.flag and _rescuable(res.flag):
-        alt = _rescue(img.astype(np.float32), fit, views, cam, data, cls, r_px, p)
+        alt = _rescue(img.astype(np.float32), fit, views, cam, data, cls, r_px, p, _failing(res, data, p))
         if alt is not None:
             res2 = _evaluate(img, alt[0], views, alt[1], alt[2], r_px, p, cam.f_px, rig_cov, rig, t0)
             res2.rescued = alt[3]
@@ -286,7 +286,14 @@ def _to_observed(cam, uv):
     return cam.project(np.linalg.solve(cam.K, G.to_h(uv).T).T)
 
 
-def _rescue(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams):
+def _failing(res: FrameResult, data: _ViewData, p: FrameParams) -> set:
+    """The views that fail their own checks in a fitted frame: too little support, a residual over its χ² limit, a
+    tracked centreline folded over (not a fold of a poor fit's projection: no evidence against the view)."""
+    return {v for v in range(2) if res.coverage[v] < p.min_coverage or res.rms_px[v] > res.rms_limit_px[v]
+            or data.ends[v] is None}
+
+
+def _rescue(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams, failing=frozenset((0, 1))):
     """Carry the curve through where one view lost the tube (a bend tighter in its image than its tracker follows,
     a fold-over; the first fit flagged by coverage, residual or fold: :data:`_RESCUABLE`): the view W that reaches less far along the fitted curve is refitted without its end (the other
     view then carries the curve past W's support), the tube is followed in W along that curve's projection
@@ -294,8 +301,8 @@ def _rescue(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams):
     and both views are fitted again. Returns (fit, data, centrelines, W) or None."""
     reach = _reach(fit, views, data.fit_points())
     W = int(np.argmin(reach))
-    if reach[1 - W] - reach[W] < 0.02 and data.ends[W] is not None:
-        return None
+    if (reach[1 - W] - reach[W] < 0.02 and data.ends[W] is not None) or W not in failing:
+        return None  # (the view that reaches less far must be one that fails: else the other view is not the one to trust)
     d1 = data.copy()
     d1.ends[W] = None
     X0 = fit.sample(np.linspace(0, 1, 120))[1:]
