@@ -256,9 +256,8 @@ def _evaluate(img, fit, views, data: _ViewData, cls, r_px, p: FrameParams, f_px,
     return res
 
 
-# a view lost part of the tube or folds: the other view can carry the curve. Not the views' ends disagreeing while both
-# support the length (which end is right is not told by which is shorter: a dark object can lengthen the longer one)
-_RESCUABLE = ("supports only", "residual RMS", "fold-over", "tip end not observable")
+_RESCUABLE = ("supports only", "residual RMS", "tip end disagrees", "tip not consistent", "fitted length", "fold-over",
+              "tip end not observable")
 
 
 def _rescuable(flag: str) -> bool:
@@ -295,14 +294,14 @@ def _failing(res: FrameResult, data: _ViewData, p: FrameParams) -> set:
 
 def _rescue(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams, failing=frozenset((0, 1))):
     """Carry the curve through where one view lost the tube (a bend tighter in its image than its tracker follows,
-    a fold-over; the first fit flagged by coverage, residual or fold: :data:`_RESCUABLE`): the view W that reaches less far along the fitted curve is refitted without its end (the other
+    a fold-over; the other view passing its own checks, :func:`_failing`): the view W that reaches less far along the fitted curve is refitted without its end (the other
     view then carries the curve past W's support), the tube is followed in W along that curve's projection
     (:func:`.centerline.track_along`), W's centreline and end are refined again, its fold-over stretch left out,
     and both views are fitted again. Returns (fit, data, centrelines, W) or None."""
     reach = _reach(fit, views, data.fit_points())
     W = int(np.argmin(reach))
-    if (reach[1 - W] - reach[W] < 0.02 and data.ends[W] is not None) or W not in failing:
-        return None  # (the view that reaches less far must be one that fails: else the other view is not the one to trust)
+    if (reach[1 - W] - reach[W] < 0.02 and data.ends[W] is not None) or (1 - W) in failing:
+        return None  # (the view that carries the curve must pass its own checks)
     d1 = data.copy()
     d1.ends[W] = None
     X0 = fit.sample(np.linspace(0, 1, 120))[1:]
