@@ -300,8 +300,8 @@ def _rescue(img_f, fit, views, cam, data: _ViewData, cls, r_px, p: FrameParams, 
     and both views are fitted again. Returns (fit, data, centrelines, W) or None."""
     reach = _reach(fit, views, data.fit_points())
     W = int(np.argmin(reach))
-    if (reach[1 - W] - reach[W] < 0.02 and data.ends[W] is not None) or (1 - W) in failing:
-        return None  # (the view that carries the curve must pass its own checks)
+    if (reach[1 - W] - reach[W] < 0.02 and data.ends[W] is not None) or (W not in failing and (1 - W) in failing):
+        return None  # (W passes its own checks and the view that would carry it does not: the evidence is against that one)
     d1 = data.copy()
     d1.ends[W] = None
     X0 = fit.sample(np.linspace(0, 1, 120))[1:]
