@@ -2,8 +2,9 @@
 the compiled kernels instead of each compiling the same ones at once (conftest.py: pytest_configure).
 
 ``python tests/_warm_numba.py prb`` compiles the PRB kernels (serial and parallel drivers, currents alone and
-with tip wrenches); ``rod`` the Cosserat rod's; ``dynamics`` the dynamic PRB's. The three run side by side: on two
-cores they end together, at about half the sum of their compile times (no one of them is longer than that half).
+with tip wrenches); ``rod`` the Cosserat rod's; ``dynamics`` the dynamic PRB's; ``elastica`` PyElastica's (the
+dynamics' independent reference). They run side by side: on two cores they end together, at about half the sum of
+their compile times (no one of them is longer than that half).
 Nothing here is a test: a kernel left out is compiled by the first test that needs it, as before.
 """
 
@@ -99,5 +100,18 @@ def warm_dynamics() -> None:
     modal_analysis(sy, np.zeros((3, 3)), np.zeros(3))
 
 
+def warm_elastica() -> None:
+    """PyElastica's own kernels (cached in its site-packages on first use; a fresh venv compiles them, ~20 s): the
+    step of tests/test_dynamics_elastica.py for a few time steps, when pyelastica is installed."""
+    try:
+        import elastica  # noqa: F401
+    except ImportError:
+        return
+    from mricath_cli.bench._elastica_ref import run_step, validation_case
+
+    rc = validation_case(_catheter(), 0.03)[3]
+    run_step(rc, 2e-4, 12, 5e-5, 2)
+
+
 if __name__ == "__main__":
-    {"prb": warm_prb, "rod": warm_rod, "dynamics": warm_dynamics}[sys.argv[1]]()
+    {"prb": warm_prb, "rod": warm_rod, "dynamics": warm_dynamics, "elastica": warm_elastica}[sys.argv[1]]()

@@ -18,9 +18,12 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 
 
+WARM_PARTS = ("prb", "rod", "dynamics", "elastica")  # tests/_warm_numba.py's parts, one process each
+
+
 def pytest_configure(config):
-    """With xdist, on a fresh checkout (no numba cache yet): compile the PRB, rod and dynamics kernels once, in
-    three processes side by side (tests/_warm_numba.py), before the workers start, so that the workers load them from
+    """With xdist, on a fresh checkout (no numba cache yet): compile the PRB, rod, dynamics and PyElastica kernels
+    once, in four processes side by side (tests/_warm_numba.py), before the workers start, so that the workers load them from
     the cache instead of each compiling the same kernels. ``MRICATH_TEST_WARM=0`` skips it."""
     import subprocess
 
@@ -30,8 +33,8 @@ def pytest_configure(config):
         return
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]))
     procs = [subprocess.Popen([sys.executable, str(ROOT / "tests" / "_warm_numba.py"), part], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for part in ("prb", "rod", "dynamics")]
-    for part, p in zip(("prb", "rod", "dynamics"), procs):  # a failed warm-up costs time, not results: the tests compile
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for part in WARM_PARTS]
+    for part, p in zip(WARM_PARTS, procs):  # a failed warm-up costs time, not results: the tests compile
         try:  # what is missing; but say so, since it costs every worker (and every subprocess) the compile
             err = p.communicate(timeout=600)[1]
         except subprocess.TimeoutExpired:
