@@ -306,6 +306,13 @@ def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, hi
     dv = q - foot
     rho = np.hypot(dv[:, 0], dv[:, 1])
     ri = r[idx] + t * (r[idx + 1] - r[idx])
+    # only samples within the tube's outline, or of the segments whose end caps they may hit, can be inside:
+    # drop the rest of each segment's box before the surface, cap and shading terms (the same samples result)
+    cap_mm = float(scene.tip_cap_mm)
+    keep = (rho < ri) | (idx == 0) | (idx == len(X) - 2)
+    if cap_mm > 0:
+        keep |= s_mm[idx + 1] >= s_mm[-1] - cap_mm - radius_mm
+    idx, kx, ky, q, A, D, traw, t, dv, rho, ri = (v[keep] for v in (idx, kx, ky, q, A, D, traw, t, dv, rho, ri))
     u = np.clip(rho / ri, 0, 1)
     cosn = np.sqrt(1.0 - u * u)
     # the 3D surface point of each sample (axis foot + in-plane offset + depth towards the camera)
@@ -314,7 +321,6 @@ def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, hi
     P3 = X3 + np.stack([dv[:, 0] * zf, dv[:, 1] * zf, -radius_mm * cosn], axis=1)
     t3 = G.unit(np.diff(X, axis=0))
     t_end, t_start = t3[-1], -t3[0]
-    cap_mm = float(scene.tip_cap_mm)
     X_end = X[-1]
     if cap_mm > 0:  # a rounded tip: the body ends cap_mm before the apex X[-1]
         X_end, t_end = _cap_base(X, s_mm, cap_mm)
