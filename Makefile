@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 
 test: setup
 	$(BIN)/lint-imports --no-cache
-	$(BIN)/python -m pytest -n auto --durations=15
+	$(BIN)/python -m pytest -n auto --dist loadgroup --durations=15
 
 bench: setup
 	$(BIN)/python -m mricath_cli.bench

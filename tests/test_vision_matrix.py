@@ -34,7 +34,16 @@ def _score(cond):
     return _SCORES[cond.name]
 
 
-@pytest.mark.parametrize("cond", M.CONDITIONS, ids=[c.name for c in M.CONDITIONS])
+def _wall(c) -> bool:
+    """The conditions the refraction test below compares: one xdist worker scores them once (``--dist loadgroup``)."""
+    return M.WALL in c.synth and not c.raycast
+
+
+_WALL_GROUP = pytest.mark.xdist_group("matrix_wall")
+
+
+@pytest.mark.parametrize("cond", [pytest.param(c, marks=_WALL_GROUP) if _wall(c) else c for c in M.CONDITIONS],
+                         ids=[c.name for c in M.CONDITIONS])
 def test_matrix_rule(cond):
     """Every unflagged frame within 0.25 mm RMS and 0.5 mm at the tip; every flag's reason true."""
     sc = _score(cond)
@@ -43,6 +52,7 @@ def test_matrix_rule(cond):
         assert sc.unflagged, "whole condition lost"
 
 
+@_WALL_GROUP
 def test_refraction_model_beats_the_pinhole_through_a_wall():
     """The same wall, boards and frames: calibrated and triangulated with refracted rays every frame is
     within target; with the pinhole model (k1 absorbing what it can) frames are lost to flags or worse."""
