@@ -39,7 +39,9 @@ class CommonErrorConfig(Strict):
                                       "the reconstruction's bias field measured on rendered replicas of the rig, "
                                       "docs/vision.md); the residuals' own estimate is used where larger; null: the "
                                       "estimate alone.")
-    length_mm: PositiveFloat = Field(description="Correlation length of the field along the arc, mm (squared-exponential).")
+    length_mm: PositiveFloat = Field(description="Correlation length of the field along the arc, mm (squared-exponential; "
+                                     "measured: about a third of the catheter's length covers ≥ 93 % on random "
+                                     "catheters, and a factor of 2 either way still does: docs/identify.md).")
 
 
 class IdentifyFitConfig(Strict):
