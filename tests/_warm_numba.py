@@ -75,6 +75,9 @@ def warm_inverse_and_control(cat, m) -> None:
     targets = forward_kinematics(m.broadcast(2), res.theta, [cat.length_mm])[0][:, 0]
     solve_tip_path(PRBForward(m, cat), targets, options=InverseOptions(max_current_a=0.3))
     PRBTipModel(m, cat).solve(u[0], None)
+    from mricath_cli.physics.control import prb_tip_map  # the quasi-static plant's tip (control's compiled FK)
+
+    prb_tip_map(m, cat)(u[0], np.zeros(3), None)
 
 
 def warm_rod() -> None:
@@ -85,6 +88,18 @@ def warm_rod() -> None:
     s = np.linspace(0, cat.length_mm, 11)
     solve_rod(cat, U, None, s)
     solve_rod(cat, U[:1], None, s)
+    warm_vision()
+
+
+def warm_vision() -> None:
+    """The reconstruction's small kernels that most vision tests reach (fold test, B-spline design); both xdist
+    workers would otherwise compile them."""
+    from mricath_cli.vision.frame import fold_mask
+    from mricath_cli.vision.stereo import _design, _knots
+
+    t = np.linspace(0.0, 1.0, 40)
+    fold_mask(np.stack([100 * t, 20 * np.sin(6 * t)], axis=1), 3.0)
+    _design(t, _knots(8), 8)
 
 
 def warm_dynamics() -> None:
@@ -98,6 +113,11 @@ def warm_dynamics() -> None:
     for method in ("midpoint", "sdirk2"):
         simulate(sy, step, 0.004, 0.002, method, exact_newton=method == "sdirk2")
     modal_analysis(sy, np.zeros((3, 3)), np.zeros(3))
+    from mricath_cli.physics.contact import Surface  # the tip contact's state (the modal analysis in contact)
+    from mricath_cli.physics.dynamics import TipContact
+
+    tc = TipContact(Surface("plane", (0.0, 0.0, -1.0), (0.0, 0.0, 1.0)), 1.0, 0.0)
+    modal_analysis(DynamicPRB(sy.model, cat, sy.hydro, contact=tc), np.zeros((3, 3)), np.zeros(3))
 
 
 def warm_elastica() -> None:

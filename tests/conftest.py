@@ -31,7 +31,11 @@ def pytest_configure(config):
         return
     if os.environ.get("MRICATH_TEST_WARM") == "0" or any((ROOT / "mricath_cli").rglob("*.nbi")):
         return
+    import resource
+    import time
+
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]))
+    t0, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     procs = [subprocess.Popen([sys.executable, str(ROOT / "tests" / "_warm_numba.py"), part], env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for part in WARM_PARTS]
     for part, p in zip(WARM_PARTS, procs):  # a failed warm-up costs time, not results: the tests compile
@@ -43,6 +47,18 @@ def pytest_configure(config):
         if p.returncode != 0:
             tail = (err or "").strip().splitlines()[-1:] or ["no message"]
             print(f"tests/_warm_numba.py {part} failed (the workers compile its kernels): {tail[0]}", file=sys.stderr)
+    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    _WARM_UP.append((time.perf_counter() - t0, c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime))
+
+
+_WARM_UP = []  # (wall s, CPU s) of the warm-up, when it ran: pytest's own session time below does not include it
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Say what the session time pytest prints leaves out: the warm-up ran before the session started."""
+    for wall, cpu in _WARM_UP:
+        terminalreporter.write_line(f"numba warm-up before the session (not in the time below): {wall:.1f} s wall, "
+                                    f"{cpu:.1f} s CPU in {len(WARM_PARTS)} processes ({', '.join(WARM_PARTS)})")
 
 
 @pytest.fixture(scope="session")
