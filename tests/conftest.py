@@ -229,7 +229,7 @@ def pytest_runtest_protocol(item, nextitem):
     yield
     rec = {"nodeid": item.nodeid, "self_s": round(time.process_time() - t0, 3),
            "children_s": round(children() - c0, 3),
-           "worker": os.environ.get("PYTEST_XDIST_WORKER", "main")}
+           "worker": os.environ.get("PYTEST_XDIST_WORKER", "main"), "end_unix_s": round(time.time(), 2)}
     rec["cpu_s"] = round(rec["self_s"] + rec["children_s"], 3)
     with open(path, "a", encoding="utf-8") as f:  # one short line per write: appends from the workers interleave whole
         f.write(json.dumps(rec) + "\n")
