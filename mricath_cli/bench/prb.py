@@ -254,6 +254,12 @@ def compile_probe(groups=("prb", "rod"), breakdown: bool = False) -> dict:
         r = solve_cases(m.broadcast(2), cath, cur)  # per-case parameters: the general compiled path
         frame_quaternions(m, r.theta, np.linspace(0.0, cath.length_mm, 5))
 
+    def prb_single():  # the floor: the first PRB solve alone (one call chain, compiled in one thread)
+        from ..physics.prb.equilibrium import solve_cases
+        from ..physics.prb import PRBModel
+
+        solve_cases(PRBModel.uniform(cath.tube, 3), cath, np.full((1, cath.n_coils), 0.05))
+
     def rod():
         from ..physics.rod import RodParams, solve_rod
 
@@ -262,7 +268,7 @@ def compile_probe(groups=("prb", "rod"), breakdown: bool = False) -> dict:
     out, rec = {}, _CompileRecorder() if breakdown else None
     for name in groups:
         w, c = time.perf_counter(), time.process_time()
-        {"prb": prb, "rod": rod}[name]()
+        {"prb": prb, "rod": rod, "prb_single": prb_single}[name]()
         out[name] = (time.perf_counter() - w, time.process_time() - c)
     if rec is not None:
         out["kernels"] = rec.close()
@@ -338,8 +344,11 @@ def first_run_rows(quick: bool) -> list[str]:
         pair_wall = time.perf_counter() - t0
         warm = _probe_result(_probe(("prb", "rod"), env))
         warm.pop("kernels")
+        floor_cache = tempfile.mkdtemp(prefix="mricath-numba-", dir=cache)
+        floor = _probe_result(_probe(("prb_single",), dict(env, NUMBA_CACHE_DIR=floor_cache)))
     finally:
         shutil.rmtree(cache, ignore_errors=True)
+    fk = sorted(floor.pop("kernels").items(), key=lambda kv: -kv[1])
     cpu = sum(v[1] for v in fresh.values())
     side = max(v[1] for v in fresh.values())
     parts = ", ".join(f"{k} {v[1]:.1f} s CPU ({v[0]:.1f} s wall)" for k, v in fresh.items())
@@ -350,7 +359,10 @@ def first_run_rows(quick: bool) -> list[str]:
                 f"{pair_wall:.1f} s wall on this shared machine", side <= COMPILE_TARGET_S),
             "    CPU time: the compile is single-threaded, so on an idle core its wall time; later processes load the "
             "cache: " + ", ".join(f"{k} {v[0]:.2f} s" for k, v in warm.items()) + " (the stages' 'first call')",
-            _breakdown_line(kernels)]
+            _breakdown_line(kernels),
+            f"    the floor: the first PRB solve alone (fresh cache, one process) compiles {floor['prb_single'][1]:.1f} s "
+            f"CPU, its call chain {', '.join(f'{k} {v:.1f}' for k, v in fk[:4])}, ...; numba compiles a chain in one "
+            f"thread and no stage solves without it, so no split of the groups brings the first run's wall under it"]
 
 
 def _breakdown_line(kernels: dict) -> str:
