@@ -1,5 +1,7 @@
 """The synthetic test matrix (rigs × conditions, scored against ground truth), the tip model and the new flags."""
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -14,6 +16,15 @@ SHAPES = [M.shapes()[k] for k in (0, 3)]  # straight and strongly bent (the full
 
 
 _SCORES: dict = {}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _detect_once():
+    """Board detections reused for identical images (the conditions and tests calibrating the same rendered boards)."""
+    from mricath_cli.vision.calib import reuse_detections
+
+    with reuse_detections():
+        yield
 
 
 def _shapes_for(cond):
@@ -42,8 +53,20 @@ def _wall(c) -> bool:
 _WALL_GROUP = pytest.mark.xdist_group("matrix_wall")
 
 
-@pytest.mark.parametrize("cond", [pytest.param(c, marks=_WALL_GROUP) if _wall(c) else c for c in M.CONDITIONS],
-                         ids=[c.name for c in M.CONDITIONS])
+def _rig_key(c):
+    """The rig and images a condition renders (its overrides less the knocked board images, which change one board)."""
+    return None if c.raycast else tuple(o for o in c.synth if not o.startswith("calibration.disturbed"))
+
+
+def _marks(c):
+    """The wall group, or one group per rig that several conditions render: they share its frames and boards."""
+    if _wall(c):
+        return [_WALL_GROUP]
+    same = [d for d in M.CONDITIONS if _rig_key(d) is not None and _rig_key(d) == _rig_key(c)]
+    return [pytest.mark.xdist_group(f"matrix_rig_{M.CONDITIONS.index(same[0])}")] if len(same) > 1 else []
+
+
+@pytest.mark.parametrize("cond", [pytest.param(c, marks=_marks(c)) for c in M.CONDITIONS], ids=[c.name for c in M.CONDITIONS])
 def test_matrix_rule(cond):
     """Every unflagged frame within 0.25 mm RMS and 0.5 mm at the tip; every flag's reason true."""
     sc = _score(cond)
@@ -133,17 +156,21 @@ def test_cut_off_needs_the_centreline_at_the_border():
 
 
 def _board_images(extra=(), seed=5):
+    """The boards of a rig (knocked ones included), each rendered once per process for the same inputs."""
     from mricath_cli.stages.synth import board_poses, knocked_rig
 
     cfg = M.synth_config(M.Condition("c", tuple(extra)))
     rig = build_rig(cfg)
     scene = cfg.scene.to_vision()
-    ctx = R.prepare(rig, scene, seed)
+    ctx, key = M.prepared(rig, scene, seed)
     board = cfg.calibration.board.to_vision()
     poses, reg = board_poses(cfg, rig, board)
     knocked = {d.index: d.mirror_tilt_deg for d in cfg.calibration.disturbed}
-    imgs = [(f"b{i}.png", R.render_board(knocked_rig(rig, knocked[i]) if i in knocked else rig, scene, ctx, board, Rb, tb,
-                                         np.random.default_rng(i))) for i, (Rb, tb) in enumerate(poses + [reg])]
+    imgs = []
+    for i, (Rb, tb) in enumerate(poses + [reg]):
+        rig_i = knocked_rig(rig, knocked[i]) if i in knocked else rig
+        imgs.append((f"b{i}.png", M._rendered(M._digest("board", key, rig_i, board, Rb, tb, i), lambda: R.render_board(
+            rig_i, scene, ctx, board, Rb, tb, np.random.default_rng(i)))))
     return cfg, rig, board, imgs
 
 
@@ -260,6 +287,12 @@ def test_flat_wall_refraction_apparent_points_lie_on_the_traced_rays():
 
 
 def _frame(extra, k=0, seed=3):
+    """(X, reconstruction) of shape ``k`` rendered under the overrides ``extra`` (computed once per module)."""
+    return _frame_once(tuple(extra), k, seed)
+
+
+@functools.lru_cache(maxsize=None)
+def _frame_once(extra, k, seed):
     cfg = M.synth_config(M.Condition("c", tuple(extra)))
     rig = build_rig(cfg)
     scene = cfg.scene.to_vision()

@@ -21,7 +21,7 @@ defaults serve all.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 
 import numpy as np
@@ -361,6 +361,56 @@ def _outside_or_near(uv, poly, margin_px) -> np.ndarray:
     return d < margin_px
 
 
+_RENDERS: dict = {}  # content digest of a render's inputs → its image(s): conditions of the same rig share them
+_RENDERS_MAX = 160  # about 115 MB of 1000 × 720 images: the matrix's conditions that share a rig run close together
+
+
+def _digest(*parts) -> str:
+    """A digest of ``parts`` by content: arrays by dtype, shape and bytes, dataclasses field by field, numbers exactly."""
+    import hashlib
+
+    h = hashlib.blake2b(digest_size=20)
+
+    def feed(o):
+        if isinstance(o, np.ndarray):
+            h.update(f"a{o.dtype.str}{o.shape}".encode())
+            h.update(np.ascontiguousarray(o).tobytes())
+        elif is_dataclass(o) and not isinstance(o, type):
+            h.update(f"d{type(o).__qualname__}".encode())
+            for f in fields(o):
+                feed(getattr(o, f.name))
+        elif isinstance(o, (list, tuple)):
+            h.update(f"l{len(o)}(".encode())
+            for v in o:
+                feed(v)
+            h.update(b")")
+        elif o is None or isinstance(o, (bool, int, float, str, np.number)):
+            h.update(f"{type(o).__name__}:{o!r};".encode())
+        else:
+            raise TypeError(f"no content digest for {type(o).__name__}")
+
+    for p in parts:
+        feed(p)
+    return h.hexdigest()
+
+
+def _rendered(key: str, render):
+    """``render()`` once per process for the inputs digested in ``key`` (:func:`_digest`); a copy each time."""
+    if key not in _RENDERS:
+        if len(_RENDERS) >= _RENDERS_MAX:
+            _RENDERS.pop(next(iter(_RENDERS)))
+        _RENDERS[key] = render()
+    out = _RENDERS[key]
+    return [a.copy() for a in out] if isinstance(out, list) else out.copy()
+
+
+def prepared(rig, scene, seed: int, wall=None):
+    """``render.prepare`` and the content key of its inputs (the key of every image rendered with this context)."""
+    from ..vision import render as R
+
+    return R.prepare(rig, scene, seed, wall), _digest("context", rig, scene, seed, wall)
+
+
 def synth_config(cond: Condition):
     from ..config import SynthConfig, load_config
 
@@ -381,25 +431,29 @@ def run_condition(cond: Condition, shape_list=None, seed: int = 11) -> Condition
     scene = cfg.scene.to_vision()
     from ..stages.synth import build_wall
 
-    ctx = R.prepare(rig, scene, seed, build_wall(cfg))
+    ctx, ctx_key = prepared(rig, scene, seed, build_wall(cfg))
     params = FrameParams(RADIUS_MM, L_MM, **cond.frame)
     rig_used, calib_note = rig, ""
     if cond.calibrate:
-        rig_used, calib_note = calibrated_rig(cfg, rig, scene, ctx, cond, seed)
+        rig_used, calib_note = calibrated_rig(cfg, rig, scene, ctx, cond, seed, ctx_key)
     if not cond.outline_known:
         from dataclasses import replace
 
         rig_used = replace(rig_used, mirror=replace(rig_used.mirror, center=None, outline_px=None))
     out = []
-    bg = R.finish(rig, scene, ctx, R.compose(rig, scene, ctx, [], []), np.random.default_rng(seed + 999)) if cond.background else None
+    bg = _rendered(_digest("background", ctx_key, seed + 999), lambda: R.finish(
+        rig, scene, ctx, R.compose(rig, scene, ctx, [], []), np.random.default_rng(seed + 999))) if cond.background else None
     for k, (name, X, s) in enumerate(shape_list or shapes()):
         rng = np.random.default_rng(seed + 1000 + k)
         if cond.raycast:
             from ..vision import raycast as RC
 
-            img = RC.render_frame(rig, X, s, RADIUS_MM, [BAND_MM], ray_scene(cfg.scene), rng)
+            rs = ray_scene(cfg.scene)
+            img = _rendered(_digest("ray cast", rig, X, s, RADIUS_MM, [BAND_MM], rs, seed + 1000 + k),
+                            lambda: RC.render_frame(rig, X, s, RADIUS_MM, [BAND_MM], rs, rng))
         else:
-            img = R.render_frame(rig, scene, ctx, X, s, RADIUS_MM, BAND_MM, rng)
+            img = _rendered(_digest("frame", ctx_key, X, s, RADIUS_MM, BAND_MM, seed + 1000 + k),
+                            lambda: R.render_frame(rig, scene, ctx, X, s, RADIUS_MM, BAND_MM, rng))
         res = reconstruct_frame(img, rig_used, params, bg)
         truth_reasons = true_conditions(rig, X, scene.tip_cap_mm, ctx.wall)
         truth_reasons += (("something past the tip",) if scene.wire_mm > 0 else ()) + (("a bulb",) if scene.bulb_radius_mm > 0 else ())
@@ -434,10 +488,11 @@ def ray_scene(sc):
                     blur_sigma_px=sc.blur_sigma_px, read_noise_dn=sc.read_noise_dn, gain_e_per_dn=sc.gain_e_per_dn)
 
 
-def calibrated_rig(cfg, rig, scene, ctx, cond: Condition, seed: int):
+def calibrated_rig(cfg, rig, scene, ctx, cond: Condition, seed: int, ctx_key: str | None = None):
     """Render the board and registration images of ``cfg`` (knocked-mirror images included) and
     calibrate a rig from them with the calibration of ``reconstruct``; the mirror's outline is
-    given as a user would measure it (its projected corners). Returns (rig, note)."""
+    given as a user would measure it (its projected corners). With ``ctx_key`` (:func:`prepared`) the
+    images are rendered once per process for the same inputs. Returns (rig, note)."""
     from dataclasses import replace
 
     from ..config import ReconCameraConfig
@@ -452,8 +507,12 @@ def calibrated_rig(cfg, rig, scene, ctx, cond: Condition, seed: int):
     images = []
     for i, (Rb, tb) in enumerate(poses + [reg]):
         rig_i = knocked_rig(rig, knocked[i]) if i in knocked else rig
-        images.append((f"board_{i:02d}.png" if i < len(poses) else "registration.png",
-                       R.render_board(rig_i, scene, ctx, board, Rb, tb, np.random.default_rng(seed + 500 + i))))
+
+        def render(rig_i=rig_i, Rb=Rb, tb=tb, i=i):
+            return R.render_board(rig_i, scene, ctx, board, Rb, tb, np.random.default_rng(seed + 500 + i))
+
+        img = render() if ctx_key is None else _rendered(_digest("board", ctx_key, rig_i, board, Rb, tb, seed + 500 + i), render)
+        images.append((f"board_{i:02d}.png" if i < len(poses) else "registration.png", img))
     cam_cfg = ReconCameraConfig(focal_mm=cfg.camera.focal_mm / 1.004, pixel_mm=cfg.camera.pixel_mm, **cond.calib)
     intr = None
     if cond.lens_photos:
@@ -461,7 +520,10 @@ def calibrated_rig(cfg, rig, scene, ctx, cond: Condition, seed: int):
         from ..vision.render import Board
 
         big = Board(9, 6, 6.0, 4.0)
-        photos, _ = handheld_photos(rig, scene, ctx, big, cond.lens_photos, seed + 77)
+        def shoot():
+            return handheld_photos(rig, scene, ctx, big, cond.lens_photos, seed + 77)[0]
+
+        photos = shoot() if ctx_key is None else _rendered(_digest("photos", ctx_key, big, cond.lens_photos, seed + 77), shoot)
         K0 = rig.camera.K.copy()
         K0[0, 0] = K0[1, 1] = cam_cfg.focal_mm / cam_cfg.pixel_mm
         K0[:2, 2] = [(rig.camera.width - 1) / 2, (rig.camera.height - 1) / 2]
@@ -527,6 +589,13 @@ def table(scores: list[ConditionScore]) -> list[str]:
 
 
 def main() -> None:
+    from ..vision.calib import reuse_detections
+
+    with reuse_detections():  # conditions calibrating the same rendered boards detect them once
+        _main()
+
+
+def _main() -> None:
     import sys
 
     names = sys.argv[1:]
@@ -579,8 +648,9 @@ def bias_field(cond: Condition | None = None, shape_list=None, seeds=range(8)) -
     for k, (name, X, s) in enumerate(shape_list or shapes()):
         errs, lat = [], []
         for seed in seeds:
-            ctx = R.prepare(rig, scene, 100 + seed)
-            img = R.render_frame(rig, scene, ctx, X, s, RADIUS_MM, BAND_MM, np.random.default_rng(2000 + 31 * seed + k))
+            ctx, ctx_key = prepared(rig, scene, 100 + seed)
+            img = _rendered(_digest("frame", ctx_key, X, s, RADIUS_MM, BAND_MM, 2000 + 31 * seed + k), lambda: R.render_frame(
+                rig, scene, ctx, X, s, RADIUS_MM, BAND_MM, np.random.default_rng(2000 + 31 * seed + k)))
             res = reconstruct_frame(img, rig, params)
             if res.flag:
                 continue

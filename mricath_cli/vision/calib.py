@@ -24,6 +24,7 @@ Recipe (Gluckman & Nayar 2001; Takahashi et al. CVPR 2012; Hesch et al. ECCV 201
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,7 +76,38 @@ class Calibration:
     rig_x: np.ndarray | None = None  # (q,) their values at the solution
 
 
+_REUSE: dict | None = None  # within :func:`reuse_detections`: (image bytes digest, arguments) → corners
+
+
+@contextmanager
+def reuse_detections():
+    """Within this block :func:`find_boards` on an image of the same bytes, board and arguments returns (copies of)
+    the corners it found before instead of detecting again: for studies and tests that calibrate the same
+    rendered images under several models. Nested blocks share the outermost one's store."""
+    global _REUSE
+    outer = _REUSE
+    _REUSE = {} if outer is None else outer
+    try:
+        yield
+    finally:
+        _REUSE = outer
+
+
 def find_boards(img: np.ndarray, board: Board, max_boards: int = 2, work_px: int = 500) -> list[np.ndarray]:
+    """Up to ``max_boards`` checkerboards (corners (N, 2), detector order): the direct and the mirrored one (see
+    :func:`_find_boards`; inside :func:`reuse_detections` an identical image's earlier result)."""
+    if _REUSE is None:
+        return _find_boards(img, board, max_boards, work_px)
+    import hashlib
+
+    a = np.ascontiguousarray(img)
+    key = (hashlib.blake2b(a.tobytes(), digest_size=20).hexdigest(), a.shape, a.dtype.str, board, max_boards, work_px)
+    if key not in _REUSE:
+        _REUSE[key] = _find_boards(a, board, max_boards, work_px)
+    return [c.copy() for c in _REUSE[key]]
+
+
+def _find_boards(img: np.ndarray, board: Board, max_boards: int = 2, work_px: int = 500) -> list[np.ndarray]:
     """Up to ``max_boards`` checkerboards (corners (N, 2), detector order): the direct and the mirrored one.
 
     Each board is detected on the image area-downscaled to about ``work_px`` on its long side,

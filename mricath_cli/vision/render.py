@@ -138,28 +138,58 @@ class RenderContext:
     wall: "FlatWall | None" = None  # refraction through a flat tank wall (None: the camera is in the medium)
 
 
+_TEXTURES: dict = {}  # (h, w, scale, coarse noise bytes) → texture: a wide blur is a rig's costliest step, often repeated
+
+
 def _smooth_texture(h, w, scale_px, rng) -> np.ndarray:
+    """A smooth unit-σ texture (h, w) from ``rng``'s coarse noise (read-only: reused for the same noise and size)."""
     import cv2
 
     gh, gw = max(2, int(np.ceil(h / scale_px)) + 2), max(2, int(np.ceil(w / scale_px)) + 2)
     coarse = rng.standard_normal((gh, gw)).astype(np.float32)
-    big = cv2.resize(coarse, (int(gw * scale_px), int(gh * scale_px)), interpolation=cv2.INTER_CUBIC)[:h, :w]
-    big = cv2.GaussianBlur(big, (0, 0), scale_px / 3)
-    return big / max(float(big.std()), 1e-6)
+    key = (h, w, float(scale_px), coarse.tobytes())
+    if key not in _TEXTURES:
+        big = cv2.resize(coarse, (int(gw * scale_px), int(gh * scale_px)), interpolation=cv2.INTER_CUBIC)[:h, :w]
+        big = cv2.GaussianBlur(big, (0, 0), scale_px / 3)
+        big = big / max(float(big.std()), 1e-6)
+        big.flags.writeable = False
+        if len(_TEXTURES) >= 8:  # a few rigs' worth (2.9 MB each at 1000 × 720)
+            _TEXTURES.pop(next(iter(_TEXTURES)))
+        _TEXTURES[key] = big
+    return _TEXTURES[key]
+
+
+def _block_mean(canvas: np.ndarray, ss: int) -> np.ndarray:
+    """The mean of each ``ss × ss`` block of an 8-bit canvas (float64; exactly ``reshape(…).mean(axis=(1, 3))``:
+    the integer block sums are exact, then divided by ss²)."""
+    import cv2
+
+    sums = cv2.boxFilter(canvas, cv2.CV_32S, (ss, ss), anchor=(0, 0), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    return sums[::ss, ::ss] / (ss * ss)
 
 
 def polygon_coverage(poly, h, w, ss=4, thickness: float | None = None) -> np.ndarray:
     """Anti-aliased coverage (h, w) of a filled polygon (or, with ``thickness``, its outline) in ideal pixels."""
+    cov = np.zeros((h, w), np.float32)
+    box = _coverage_box(poly, h, w, ss, thickness)
+    if box is not None:
+        x0, y0, c = box
+        cov[y0:y0 + c.shape[0], x0:x0 + c.shape[1]] = c
+    return cov
+
+
+def _coverage_box(poly, h, w, ss=4, thickness: float | None = None):
+    """:func:`polygon_coverage` on the polygon's bounding box only (zero outside it): (x0, y0, coverage float32),
+    or None where the box misses the image."""
     import cv2
 
     poly = np.asarray(poly, float)
-    cov = np.zeros((h, w), np.float32)
     lo = np.floor(poly.min(0) - (thickness or 0) - 2).astype(int)
     hi = np.ceil(poly.max(0) + (thickness or 0) + 2).astype(int)
     x0, y0 = max(lo[0], 0), max(lo[1], 0)
     x1, y1 = min(hi[0], w), min(hi[1], h)
     if x1 <= x0 or y1 <= y0:
-        return cov
+        return None
     canvas = np.zeros(((y1 - y0) * ss, (x1 - x0) * ss), np.uint8)
     pts = ((poly - [x0, y0] + 0.5) * ss - 0.5)
     pts_i = np.round(pts * 16).astype(np.int32).reshape(-1, 1, 2)
@@ -167,8 +197,7 @@ def polygon_coverage(poly, h, w, ss=4, thickness: float | None = None) -> np.nda
         cv2.fillPoly(canvas, [pts_i], 255, lineType=cv2.LINE_8, shift=4)
     else:
         cv2.polylines(canvas, [pts_i], True, 255, thickness=max(1, int(round(thickness * ss))), lineType=cv2.LINE_8, shift=4)
-    cov[y0:y1, x0:x1] = canvas.reshape(y1 - y0, ss, x1 - x0, ss).mean(axis=(1, 3)) / 255.0
-    return cov
+    return x0, y0, (_block_mean(canvas, ss) / 255.0).astype(np.float32)
 
 
 def clutter_layer(h, w, count, size_px, rng) -> np.ndarray:
@@ -193,7 +222,7 @@ def clutter_layer(h, w, count, size_px, rng) -> np.ndarray:
             ax = rng.uniform(0.125, 1.25, 2) * size_px
             cv2.ellipse(canvas, (int(c[0] * ss), int(c[1] * ss)), (max(1, int(ax[0] * ss)), max(1, int(ax[1] * ss))),
                         float(rng.uniform(0, 180)), 0, 360, 255, -1, cv2.LINE_8)
-    cov = canvas.reshape(h, ss, w, ss).mean(axis=(1, 3)).astype(np.float32) / 255.0
+    cov = _block_mean(canvas, ss).astype(np.float32) / 255.0
     return cv2.GaussianBlur(cov, (0, 0), 0.7)
 
 
@@ -243,8 +272,9 @@ def _grid_pairs(lo, hi, ss, w, h):
     cnt = nx * ny
     idx = np.repeat(np.arange(len(lo)), cnt)
     off = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    kx = k0[idx, 0] + off % np.maximum(nx[idx], 1)
-    ky = k0[idx, 1] + off // np.maximum(nx[idx], 1)
+    oy, ox = np.divmod(off, np.maximum(nx, 1)[idx])
+    kx = k0[:, 0][idx] + ox
+    ky = k0[:, 1][idx] + oy
     return idx, kx, ky
 
 
@@ -256,11 +286,7 @@ def _splat(kx, ky, val, depth, ss, w, h):
     X1, Y1 = int(kx.max() // ss) + 1, int(ky.max() // ss) + 1
     Ws, Hs = (X1 - X0) * ss, (Y1 - Y0) * ss
     lin = (ky - Y0 * ss) * Ws + (kx - X0 * ss)
-    order = np.lexsort((depth, lin))
-    lin_s = lin[order]
-    first = np.ones(lin_s.size, bool)
-    first[1:] = lin_s[1:] != lin_s[:-1]
-    sel = order[first]
+    sel = _nearest(lin, depth, Hs * Ws)
     cov = np.zeros(Hs * Ws, np.float32)
     vc = np.zeros(Hs * Ws, np.float32)
     cov[lin[sel]] = 1.0
@@ -270,6 +296,22 @@ def _splat(kx, ky, val, depth, ss, w, h):
     alpha = cov / (ss * ss)
     value = np.where(cov > 0, vsum / np.maximum(cov, 1), 0).astype(np.float32)
     return X0, Y0, alpha.astype(np.float32), value
+
+
+def _nearest(lin, depth, n):
+    """Per supersample cell ``lin`` (0 … n − 1) the sample of least ``depth``, the first of equals: the first of
+    each cell in ``np.lexsort((depth, lin))`` order (the same samples, in cell order; without a sort)."""
+    if np.isnan(depth).any():  # (NaN sorts last: the sort's own order)
+        order = np.lexsort((depth, lin))
+        first = np.ones(order.size, bool)
+        first[1:] = lin[order][1:] != lin[order][:-1]
+        return order[first]
+    best = np.full(n, np.inf)
+    np.minimum.at(best, lin, depth)
+    cand = np.flatnonzero(depth == best[lin])
+    first = np.full(n, lin.size)
+    np.minimum.at(first, lin[cand], cand)
+    return first[first < lin.size]
 
 
 def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
@@ -297,28 +339,31 @@ def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, hi
     idx, kx, ky = _grid_pairs(lo, hi, ss, w, h)
     if idx.size == 0:
         return None
-    q = np.stack([(kx + 0.5) / ss - 0.5, (ky + 0.5) / ss - 0.5], axis=1)
-    A, D = a[idx], (b - a)[idx]
-    L2 = np.maximum((D * D).sum(1), 1e-12)
-    traw = ((q - A) * D).sum(1) / L2
+    # per component (x, y) and per segment where the terms are (the same values as the (N, 2) forms)
+    qx, qy = (kx + 0.5) / ss - 0.5, (ky + 0.5) / ss - 0.5
+    d = b - a
+    L2 = np.maximum(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1], 1e-12)[idx]
+    Ax, Ay, Dx, Dy = a[:, 0][idx], a[:, 1][idx], d[:, 0][idx], d[:, 1][idx]
+    traw = ((qx - Ax) * Dx + (qy - Ay) * Dy) / L2
     t = np.clip(traw, 0.0, 1.0)
-    foot = A + t[:, None] * D
-    dv = q - foot
-    rho = np.hypot(dv[:, 0], dv[:, 1])
-    ri = r[idx] + t * (r[idx + 1] - r[idx])
+    dvx, dvy = qx - (Ax + t * Dx), qy - (Ay + t * Dy)
+    rho = np.hypot(dvx, dvy)
+    ri = r[:-1][idx] + t * (r[1:] - r[:-1])[idx]
     # only samples within the tube's outline, or of the segments whose end caps they may hit, can be inside:
     # drop the rest of each segment's box before the surface, cap and shading terms (the same samples result)
     cap_mm = float(scene.tip_cap_mm)
     keep = (rho < ri) | (idx == 0) | (idx == len(X) - 2)
     if cap_mm > 0:
         keep |= s_mm[idx + 1] >= s_mm[-1] - cap_mm - radius_mm
-    idx, kx, ky, q, A, D, traw, t, dv, rho, ri = (v[keep] for v in (idx, kx, ky, q, A, D, traw, t, dv, rho, ri))
+    keep = np.flatnonzero(keep)
+    idx, kx, ky, qx, qy, Dx, Dy, traw, t, dvx, dvy, rho, ri = (
+        v[keep] for v in (idx, kx, ky, qx, qy, Dx, Dy, traw, t, dvx, dvy, rho, ri))
     u = np.clip(rho / ri, 0, 1)
     cosn = np.sqrt(1.0 - u * u)
     # the 3D surface point of each sample (axis foot + in-plane offset + depth towards the camera)
     X3 = X[idx] + t[:, None] * (X[idx + 1] - X[idx])
     zf = X3[:, 2] / f
-    P3 = X3 + np.stack([dv[:, 0] * zf, dv[:, 1] * zf, -radius_mm * cosn], axis=1)
+    P3 = X3 + np.stack([dvx * zf, dvy * zf, -radius_mm * cosn], axis=1)
     t3 = G.unit(np.diff(X, axis=0))
     t_end, t_start = t3[-1], -t3[0]
     X_end = X[-1]
@@ -332,9 +377,9 @@ def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, hi
     beyond = (near_end & ((P3 - X_end) @ t_end > 0)) | (near_base & ((P3 - X[0]) @ t_start > 0))
     body = (rho < ri) & ~beyond
     # flat end caps: exact ray / end-disk intersection, for the samples of the end segments
-    ray = np.stack([(q[:, 0] - K[0, 2]) / K[0, 0], (q[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(q))], axis=1)
-    cap = np.zeros(len(q), bool)
-    cap_depth = np.full(len(q), np.inf)
+    ray = np.stack([(qx - K[0, 2]) / K[0, 0], (qy - K[1, 2]) / K[1, 1], np.ones(len(qx))], axis=1)
+    cap = np.zeros(len(qx), bool)
+    cap_depth = np.full(len(qx), np.inf)
     cap_shade = None
     ends = ((0, X[0], t_start),) if cap_mm > 0 else ((0, X[0], t_start), (len(X) - 2, X[-1], t_end))
     if cap_mm > 0:
@@ -343,7 +388,7 @@ def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, hi
         cm = np.flatnonzero(m)[np.isfinite(lam)]
         cap[cm] = True
         cap_depth[cm] = lam[np.isfinite(lam)]
-        cap_shade = np.zeros(len(q))
+        cap_shade = np.zeros(len(qx))
         cap_shade[cm] = cosn_cap[np.isfinite(lam)]
     for seg_i, Xe, te in ends:
         m = idx == seg_i
@@ -357,7 +402,7 @@ def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, hi
     body_depth = np.where(body, P3[:, 2], np.inf)
     use_cap = cap & (cap_depth < body_depth)
     inside = body | cap
-    side = np.sign(D[:, 0] * dv[:, 1] - D[:, 1] * dv[:, 0])
+    side = np.sign(Dx * dvy - Dy * dvx)
     val = scene.tube_dn + scene.tube_shade_dn * cosn + scene.specular_dn * np.exp(-((side * u - 0.4) / 0.15) ** 2)
     if highlight and scene.highlight_dn > 0:
         val = val + scene.highlight_dn * np.exp(-((side * u - scene.highlight_offset) / scene.highlight_width) ** 2)
@@ -553,8 +598,12 @@ def _composite(img, layer, gain=1.0, clip_alpha=None):
 
 
 def _poly_layer(poly, value, w, h):
-    cov = polygon_coverage(poly, h, w)
-    return 0, 0, cov, np.full((h, w), value, np.float32)
+    """A filled polygon's layer on its bounding box (compositing leaves the pixels of zero coverage unchanged)."""
+    box = _coverage_box(poly, h, w)
+    if box is None:
+        return None
+    x0, y0, cov = box
+    return x0, y0, cov, np.full(cov.shape, value, np.float32)
 
 
 def board_homographies(rig: Rig, board: Board, R_board, t_board):
