@@ -235,6 +235,7 @@ def photos():
     return rig, board, imgs
 
 
+@pytest.mark.xdist_group("matrix_photos")  # one worker renders and detects the 25 photos once
 def test_detector_finds_every_board_on_handheld_photos(photos):
     """25 photos of a hand-held board: perspective up to 45°, light ±50 % across, vignetting, blur, noise."""
     from mricath_cli.vision import calib as CB
@@ -244,6 +245,7 @@ def test_detector_finds_every_board_on_handheld_photos(photos):
     assert all(len(f) == 1 for f in found)
 
 
+@pytest.mark.xdist_group("matrix_photos")  # one worker renders and detects the 25 photos once
 def test_intrinsics_only_calibration_from_direct_photos(photos):
     """k1 (and f) from mirror-free photos: the distortion field within 0.5 px of the truth; an outlier photo is dropped."""
     from mricath_cli.vision import calib as CB

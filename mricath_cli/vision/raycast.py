@@ -54,6 +54,12 @@ class RayScene:
 _TUBE, _WIRE, _BULB, _DISTRACTOR, _MOUNT = 1, 2, 3, 4, 5
 
 
+def _dot(a, b):
+    """``(a * b).sum(-1)`` over a last axis of 3, term by term: the same value (the reduction adds (a₀b₀ + a₁b₁) + a₂b₂
+    to 0, hence the + 0.0 for the sign of a zero) without a reduction's per-element overhead."""
+    return (a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]) + a[..., 2] * b[..., 2] + 0.0
+
+
 def _cylinders(o, d, A, B, r):
     """Nearest hits λ (P, K) of rays o + λd (P, 3) with the finite cylinders A→B (K, 3) of radius r (K,),
     and the unit normals (P, K, 3); λ = inf where missed."""
@@ -62,12 +68,12 @@ def _cylinders(o, d, A, B, r):
     ax = L / np.maximum(h, 1e-12)[:, None]
     w = o[:, None, :] - A[None]
     dax = d @ ax.T  # (P, K)
-    wax = (w * ax[None]).sum(-1)
+    wax = _dot(w, ax[None])
     dp = d[:, None, :] - dax[..., None] * ax[None]
     wp = w - wax[..., None] * ax[None]
-    a = (dp * dp).sum(-1)
-    b = (dp * wp).sum(-1)
-    c = (wp * wp).sum(-1) - r[None] ** 2
+    a = _dot(dp, dp)
+    b = _dot(dp, wp)
+    c = _dot(wp, wp) - r[None] ** 2
     disc = b * b - a * c
     with np.errstate(invalid="ignore", divide="ignore"):
         lam = (-b - np.sqrt(np.where(disc > 0, disc, 0.0))) / np.where(a > 1e-18, a, np.nan)
@@ -81,9 +87,9 @@ def _cylinders(o, d, A, B, r):
 def _spheres(o, d, C, r):
     """Nearest hits λ (P, K) of rays with spheres C (K, 3), radii r (K,), and unit normals (P, K, 3)."""
     w = o[:, None, :] - C[None]
-    a = (d * d).sum(-1)[:, None]
-    b = (w * d[:, None, :]).sum(-1)
-    c = (w * w).sum(-1) - r[None] ** 2
+    a = _dot(d, d)[:, None]
+    b = _dot(w, d[:, None, :])
+    c = _dot(w, w) - r[None] ** 2
     disc = b * b - a * c
     lam = (-b - np.sqrt(np.where(disc > 0, disc, 0.0))) / a
     lam = np.where((disc > 0) & (lam > 0), lam, np.inf)
@@ -97,7 +103,8 @@ def _disks(o, d, C, t, r):
     with np.errstate(invalid="ignore", divide="ignore"):
         lam = ((C * t).sum(1)[None] - o @ t.T) / den
     P = o[:, None, :] + np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0)[..., None] * d[:, None, :]
-    ok = (np.abs(den) > 1e-12) & (lam > 0) & (np.linalg.norm(P - C[None], axis=-1) <= r[None])
+    Q = P - C[None]
+    ok = (np.abs(den) > 1e-12) & (lam > 0) & (np.sqrt(_dot(Q, Q)) <= r[None])  # (np.linalg.norm's own sum)
     lam = np.where(ok, lam, np.inf)
     nrm = np.broadcast_to(t[None], lam.shape + (3,))
     return lam, nrm
@@ -182,8 +189,8 @@ def _cast(o, d, g: _Geometry, sc: RayScene, ks):
     seg_len = np.linalg.norm(B - A, axis=1)
     if len(ks):
         lam, n = _cylinders(o, d, A, B, np.full(len(ks), g.radius))
-        take(lam, n, _TUBE, lambda k, lk: g.s0[ks][k] + ((o + np.nan_to_num(lk, posinf=0.0)[:, None] * d - A[k])
-                                                         * (B[k] - A[k])).sum(1) / np.maximum(seg_len[k], 1e-12))
+        take(lam, n, _TUBE, lambda k, lk: g.s0[ks][k] + _dot(o + np.nan_to_num(lk, posinf=0.0)[:, None] * d - A[k],
+                                                              B[k] - A[k]) / np.maximum(seg_len[k], 1e-12))
         j = ks[ks > 0]
         if len(j):  # the joints' spheres, cut by the end planes (past the flat ends there is no tube)
             lam, n = _spheres(o, d, g.A[j], np.full(len(j), g.radius))
@@ -206,13 +213,14 @@ def _cast(o, d, g: _Geometry, sc: RayScene, ks):
     R, t, lo, hi = g.mount
     lam_m = _box((o - t) @ R, d @ R, lo, hi)  # the box is axis-aligned in the catheter frame
     take(lam_m[:, None], None, _MOUNT)
-    dn = d / np.linalg.norm(d, axis=1, keepdims=True)
-    cosn = np.abs((nrm * dn).sum(1))
+    dn = d / np.sqrt(_dot(d, d))[:, None]
+    nd = _dot(nrm, dn)
+    cosn = np.abs(nd)
     light = np.asarray(sc.light_dir, float) / np.linalg.norm(sc.light_dir)
     half = light[None] - dn
-    half /= np.linalg.norm(half, axis=1, keepdims=True)
-    nn = nrm * np.where((nrm * dn).sum(1) > 0, -1.0, 1.0)[:, None]  # the normal facing the ray
-    spec = sc.specular_dn * np.clip((nn * half).sum(1), 0, 1) ** sc.shininess
+    half /= np.sqrt(_dot(half, half))[:, None]
+    nn = nrm * np.where(nd > 0, -1.0, 1.0)[:, None]  # the normal facing the ray
+    spec = sc.specular_dn * np.clip(_dot(nn, half), 0, 1) ** sc.shininess
     val = sc.tube_dn + sc.diffuse_dn * cosn
     inband = np.zeros(len(o), bool)
     for b0, b1 in g.bands:
