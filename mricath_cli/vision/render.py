@@ -325,7 +325,8 @@ def tube_layer(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None):
 
 
 def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, highlight: bool = True):
-    """The supersamples (kx, ky, value, depth) that hit the tube around ``X`` (see :func:`tube_layer`)."""
+    """The supersamples (kx, ky, value, depth) that hit the tube around ``X`` (see :func:`tube_layer`): in each
+    supersample cell the nearest (:func:`_front`), the only one a z-buffer can show."""
     ss = ss or scene.supersample
     X = np.asarray(X, float)
     s_mm = np.asarray(s_mm, float)
@@ -402,6 +403,13 @@ def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, hi
     body_depth = np.where(body, P3[:, 2], np.inf)
     use_cap = cap & (cap_depth < body_depth)
     inside = body | cap
+    depth = np.where(use_cap, cap_depth, body_depth)
+    # a sample's own segment is the one it projects onto (unclipped foot): rank the clipped pairs of the
+    # neighbouring segments behind it, else a tube heading towards the camera shows their shading
+    depth = depth + np.where(use_cap, 0.0, 1e3 * np.abs(traw - t))
+    w_ = _front(kx, ky, depth, np.flatnonzero(inside))
+    idx, kx, ky, t, u, cosn, Dx, Dy, dvx, dvy, use_cap, depth = (
+        v[w_] for v in (idx, kx, ky, t, u, cosn, Dx, Dy, dvx, dvy, use_cap, depth))
     side = np.sign(Dx * dvy - Dy * dvx)
     val = scene.tube_dn + scene.tube_shade_dn * cosn + scene.specular_dn * np.exp(-((side * u - 0.4) / 0.15) ** 2)
     if highlight and scene.highlight_dn > 0:
@@ -413,14 +421,22 @@ def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, hi
         coil = scene.coil_dn + 0.6 * scene.tube_shade_dn * cosn + scene.coil_stripe_dn * np.cos(
             2 * np.pi * s_pair / scene.coil_stripe_pitch_mm)
         val = np.where(inb, coil, val)
-    cap_val = scene.tube_dn + (0.5 * scene.tube_shade_dn if cap_shade is None else scene.tube_shade_dn * cap_shade)
+    cap_val = scene.tube_dn + (0.5 * scene.tube_shade_dn if cap_shade is None else scene.tube_shade_dn * cap_shade[w_])
     val = np.where(use_cap, cap_val, val)
-    depth = np.where(use_cap, cap_depth, body_depth)
-    # a sample's own segment is the one it projects onto (unclipped foot): rank the clipped pairs of the
-    # neighbouring segments behind it, else a tube heading towards the camera shows their shading
-    depth = depth + np.where(use_cap, 0.0, 1e3 * np.abs(traw - t))
-    m = inside
-    return kx[m], ky[m], val[m].astype(np.float32), depth[m]
+    return kx, ky, val.astype(np.float32), depth
+
+
+def _front(kx, ky, depth, m):
+    """The samples ``m`` (sorted indices) that are the z-buffer's choice in their supersample cell (least depth, the
+    first of equals: :func:`_nearest`), sorted: the others can never show, whatever else is drawn in the layer
+    (a later part's sample wins a cell only by a smaller depth), so they are not shaded. All ``m`` if a depth is NaN."""
+    if m.size == 0 or np.isnan(depth[m]).any():
+        return m
+    kxm, kym = kx[m], ky[m]
+    x0, y0 = int(kxm.min()), int(kym.min())
+    wc = int(kxm.max()) - x0 + 1
+    lin = (kym - y0) * wc + (kxm - x0)
+    return m[np.sort(_nearest(lin, depth[m], (int(kym.max()) - y0 + 1) * wc))]
 
 
 def sphere_samples(K, C, radius_mm, w, h, ss, shade):
