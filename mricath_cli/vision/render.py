@@ -353,9 +353,13 @@ def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, hi
     # only samples within the tube's outline, or of the segments whose end caps they may hit, can be inside:
     # drop the rest of each segment's box before the surface, cap and shading terms (the same samples result)
     cap_mm = float(scene.tip_cap_mm)
-    keep = (rho < ri) | (idx == 0) | (idx == len(X) - 2)
+    caps = np.zeros(len(X) - 1, bool)  # the segments whose samples may hit an end cap
+    caps[[0, -1]] = True
     if cap_mm > 0:
-        keep |= s_mm[idx + 1] >= s_mm[-1] - cap_mm - radius_mm
+        caps |= s_mm[1:] >= s_mm[-1] - cap_mm - radius_mm
+    inner = rho < ri
+    keep = inner | caps[idx]
+    keep &= ~_outranked(kx, ky, 1e3 * np.abs(traw - t), inner & ~_near_ends(s_mm, cap_mm, radius_mm, caps)[idx], z, radius_mm) | caps[idx]
     keep = np.flatnonzero(keep)
     idx, kx, ky, qx, qy, Dx, Dy, traw, t, dvx, dvy, rho, ri = (
         v[keep] for v in (idx, kx, ky, qx, qy, Dx, Dy, traw, t, dvx, dvy, rho, ri))
@@ -424,6 +428,27 @@ def tube_samples(K, X, s_mm, radius_mm, band_mm, scene: Scene, w, h, ss=None, hi
     cap_val = scene.tube_dn + (0.5 * scene.tube_shade_dn if cap_shade is None else scene.tube_shade_dn * cap_shade[w_])
     val = np.where(use_cap, cap_val, val)
     return kx, ky, val.astype(np.float32), depth
+
+
+def _near_ends(s_mm, cap_mm, radius_mm, caps) -> np.ndarray:
+    """The segments whose samples an end plane may cut, or that may hit a cap (those of :func:`tube_samples`)."""
+    return caps | (s_mm[1:] >= s_mm[-1] - cap_mm - 2.0 * radius_mm) | (s_mm[:-1] <= s_mm[0] + 2.0 * radius_mm)
+
+
+def _outranked(kx, ky, pen, sure, z, radius_mm) -> np.ndarray:
+    """Samples that cannot be their cell's nearest: every tube body sample's depth is its surface point's z (within
+    [min z − r, max z] of the centreline ``z``) plus its rank penalty ``pen`` (:func:`tube_samples`), so a sample whose
+    least possible depth exceeds the greatest possible depth of a ``sure`` sample (one surely inside, of a segment
+    no end cuts) in its cell loses to it (1 mm margins: far beyond rounding)."""
+    if not sure.any():
+        return np.zeros(kx.size, bool)
+    x0, y0 = int(kx.min()), int(ky.min())
+    wc = int(kx.max()) - x0 + 1
+    cell = (ky - y0) * wc + (kx - x0)
+    least = np.full((int(ky.max()) - y0 + 1) * wc, np.inf)
+    np.minimum.at(least, cell[sure], pen[sure])
+    lo, hi = float(z.min()) - radius_mm - 1.0, float(z.max()) + 1.0
+    return pen + lo > least[cell] + hi
 
 
 def _front(kx, ky, depth, m):
