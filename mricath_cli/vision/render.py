@@ -278,15 +278,16 @@ def _grid_pairs(lo, hi, ss, w, h):
     return idx, kx, ky
 
 
-def _splat(kx, ky, val, depth, ss, w, h):
-    """Z-buffer the samples (nearest wins) and block-average to pixels; returns (x0, y0, alpha, value)."""
+def _splat(kx, ky, val, depth, ss, w, h, distinct: bool = False):
+    """Z-buffer the samples (nearest wins) and block-average to pixels; returns (x0, y0, alpha, value).
+    ``distinct``: the samples are in distinct cells (one grid), each its cell's own."""
     if kx.size == 0:
         return None
     X0, Y0 = int(kx.min() // ss), int(ky.min() // ss)
     X1, Y1 = int(kx.max() // ss) + 1, int(ky.max() // ss) + 1
     Ws, Hs = (X1 - X0) * ss, (Y1 - Y0) * ss
     lin = (ky - Y0 * ss) * Ws + (kx - X0 * ss)
-    sel = _nearest(lin, depth, Hs * Ws)
+    sel = slice(None) if distinct else _nearest(lin, depth, Hs * Ws)
     cov = np.zeros(Hs * Ws, np.float32)
     vc = np.zeros(Hs * Ws, np.float32)
     cov[lin[sel]] = 1.0
@@ -607,7 +608,7 @@ def board_layer(K, Hmat, board: Board, scene: Scene, w, h, wall: "FlatWall | Non
         black = ((ci + cj) % 2 == 0) & in_sq
     val = np.where(black, scene.board_black_dn, np.where(in_sq, scene.board_white_dn, scene.board_plate_dn)).astype(np.float32)
     m = on_plate
-    return _splat(kx[m], ky[m], val[m], np.zeros(int(m.sum())), ss, w, h)
+    return _splat(kx[m], ky[m], val[m], np.zeros(int(m.sum())), ss, w, h, distinct=True)  # (one box's grid)
 
 
 _PATTERNS: dict = {}
