@@ -6,11 +6,23 @@ import numpy as np
 import pytest
 import yaml
 
+from _memo import memoized
 from conftest import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 SMALL = ["camera.focal_mm=150.6", "camera.width_px=750", "camera.height_px=600"]  # 0.2 mm/px
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _calibrate_once():
+    """The tests reconstruct the same experiment's board images again and again: its board detection and rig
+    calibration run once per distinct input (tests/_memo.py: the same results, bit for bit), every other step of
+    each reconstruct (reading, pairing, checks, frames, artifacts) runs in every test."""
+    from mricath_cli.vision import calib
+
+    with memoized((calib, "find_boards"), (calib, "calibrate_robust")) as stats:
+        yield stats
 
 
 @pytest.fixture(scope="module")
