@@ -296,19 +296,34 @@ def _snapshot(d: Path) -> dict[str, bytes]:
     return {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()}
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
-def test_synth_killed_midway_leaves_old_experiment_whole(tmp_path, sig):
-    cur = tmp_path / "cur.csv"
+@pytest.fixture(scope="module")
+def old_experiment(tmp_path_factory):
+    """The experiment a killed synth must leave whole: a finished synth into a folder holding a user's file (the
+    same for both signals: made once, copied into each test)."""
+    d = tmp_path_factory.mktemp("old")
+    cur = d / "cur.csv"
     cur.write_text("time_index,axial_a,side_x_a,side_y_a\n0,0,0,0\n1,0.09,0.03,0.0\n")
-    exp = tmp_path / "exp"
+    exp = d / "exp"
     exp.mkdir()
     (exp / "README.md").write_text("my notes\n")
     r = _synth(exp, cur)
     assert r.returncode == 0, r.stderr
     assert (exp / "README.md").read_text() == "my notes\n"  # foreign files are carried over
+    return exp
+
+
+# the killed run's frames: its kill window after frame_001 appears is the PNG writes of 14 frames and 6 boards
+# (about a second, against 50 ms of polling); more frames would only render more before the window opens
+KILLED_FRAMES = 16
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_synth_killed_midway_leaves_old_experiment_whole(tmp_path, sig, old_experiment):
+    exp = tmp_path / "exp"
+    shutil.copytree(old_experiment, exp)
     before = _snapshot(exp)
     many = tmp_path / "many.csv"
-    many.write_text("time_index,axial_a,side_x_a,side_y_a\n" + "".join(f"{i},0.05,0.01,0.0\n" for i in range(40)))
+    many.write_text("time_index,axial_a,side_x_a,side_y_a\n" + "".join(f"{i},0.05,0.01,0.0\n" for i in range(KILLED_FRAMES)))
     p = _synth(exp, many, *QUICK, wait=False)
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and not any(tmp_path.glob(".exp.*/frames/frame_001.png")):
@@ -481,16 +496,20 @@ def test_messages_bad_environment_override_blamed_on_it(work):
     one_line_error(r, "MRICATH_SET 'model.n=abc'", "model.n")
 
 
-def test_messages_truncated_png(tmp_path):
+def test_messages_truncated_png(tmp_path, capfd):
+    """One message naming the file; the C decoder's own complaints (libpng writes to file descriptor 2) silenced:
+    capfd captures the file descriptors themselves, as a subprocess's stderr would."""
     import cv2
+
+    from mricath_cli.stages.reconstruct import read_image
 
     png = tmp_path / "t.png"
     cv2.imwrite(str(png), (np.random.default_rng(0).random((200, 300)) * 255).astype(np.uint8))
     png.write_bytes(png.read_bytes()[:3000])
-    code = ("from mricath_cli.stages.reconstruct import read_image\nfrom mricath_cli.errors import InputError\n"
-            f"try:\n    read_image(r'{png}')\nexcept InputError as e:\n    print('error:', e)\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert r.stderr == "" and "t.png" in r.stdout and "truncated or corrupt" in r.stdout
+    capfd.readouterr()
+    with pytest.raises(InputError) as e:
+        read_image(png)
+    assert capfd.readouterr().err == "" and "t.png" in str(e.value) and "truncated or corrupt" in str(e.value)
 
 
 def test_messages_check_mode(work):
