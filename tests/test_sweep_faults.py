@@ -125,6 +125,24 @@ def pristine(tmp_path_factory):
     return root
 
 
+@pytest.fixture(scope="module")
+def settled(pristine, tmp_path_factory):
+    """The pristine study copied to one folder and rerun there once untouched (the copy reads its own files: its
+    points become this study's), and a snapshot of that folder: each example restores the folder from it."""
+    from mricath_cli.config import SweepConfig, load_config
+    from mricath_cli.sweep import run_sweep
+
+    root = tmp_path_factory.mktemp("t")
+    for f in ("simulate_demo.yaml", "catheter.yaml", "currents_demo.csv", "sweep.yaml"):
+        shutil.copy(pristine / f, root / f)
+    shutil.copytree(pristine / "out", root / "out")
+    cfg, _ = load_config(SweepConfig, root / "sweep.yaml", [])
+    run_sweep(cfg, str(root / "sweep.yaml"), root / "out", "serial", None)
+    snapshot = tmp_path_factory.mktemp("snapshot") / "t"
+    shutil.copytree(root, snapshot, symlinks=True)
+    return root, snapshot
+
+
 RESULT_FIELDS = ["index", "id", "status", "exit_code", "reason", "outputs", "artifact", "elapsed_s", "resumed", "artifact_sha256"]
 TAMPER = st.one_of(
     st.tuples(st.just("result_field"), st.sampled_from(RESULT_FIELDS), st.one_of(st.just("<delete>"), JUNK)),
@@ -185,21 +203,18 @@ def _tamper(root: Path, out: Path, pid: str, kind, a, b) -> None:
 
 @FEW
 @given(st.lists(TAMPER, min_size=1, max_size=2), st.integers(0, 1))
-def test_property_tampered_point_folders(pristine, tmp_path_factory, tampers, which):
+def test_property_tampered_point_folders(pristine, settled, tampers, which):
     """After any tampering, rerunning the sweep gives exactly the untouched sweep's outputs (the tampered
     points rerun), or stops with one InputError line (a point folder that is not a real folder)."""
     from mricath_cli.config import SweepConfig, load_config
     from mricath_cli.sweep import run_sweep
 
-    root = tmp_path_factory.mktemp("t")
-    for f in ("simulate_demo.yaml", "catheter.yaml", "currents_demo.csv", "sweep.yaml"):
-        shutil.copy(pristine / f, root / f)
-    shutil.copytree(pristine / "out", root / "out")
+    root, snapshot = settled
+    shutil.rmtree(root)  # the settled copy, restored byte for byte at its own path (its points are its own)
+    shutil.copytree(snapshot, root, symlinks=True)
     truth = read_sweep(pristine / "out" / "sweep.h5")["outputs/values"]
     ids = list(read_sweep(root / "out" / "sweep.h5")["points/id"])
     cfg, _ = load_config(SweepConfig, root / "sweep.yaml", [])
-    # the copy reads its own files: rerun it once untouched so that its points are this study's
-    run_sweep(cfg, str(root / "sweep.yaml"), root / "out", "serial", None)
     for kind, a, b in tampers:
         if (root / "out" / "points" / ids[which]).is_dir() or kind != "folder":
             try:
