@@ -313,7 +313,7 @@ def old_experiment(tmp_path_factory):
 
 
 # the killed run's frames: its kill window after frame_001 appears is the PNG writes of 14 frames and 6 boards
-# (about a second, against 50 ms of polling); more frames would only render more before the window opens
+# (about half the run's wall time, against 50 ms of polling); more frames would only render more before it opens
 KILLED_FRAMES = 16
 
 
