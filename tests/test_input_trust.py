@@ -306,14 +306,14 @@ def old_experiment(tmp_path_factory):
     exp = d / "exp"
     exp.mkdir()
     (exp / "README.md").write_text("my notes\n")
-    r = _synth(exp, cur)
+    r = _synth(exp, cur, *QUICK)  # the old experiment's pictures do not matter either: only that it stays whole
     assert r.returncode == 0, r.stderr
     assert (exp / "README.md").read_text() == "my notes\n"  # foreign files are carried over
     return exp
 
 
 # the killed run's frames: its kill window after frame_001 appears is the PNG writes of 14 frames and 6 boards
-# (about half the run's wall time, against 50 ms of polling); more frames would only render more before it opens
+# (over a third of the run's wall time, against 50 ms of polling); more frames would only render more before it opens
 KILLED_FRAMES = 16
 
 
