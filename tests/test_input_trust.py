@@ -317,6 +317,7 @@ def old_experiment(tmp_path_factory):
 KILLED_FRAMES = 16
 
 
+@pytest.mark.xdist_group("killed_synth")  # one worker makes the old experiment for both signals
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
 def test_synth_killed_midway_leaves_old_experiment_whole(tmp_path, sig, old_experiment):
     exp = tmp_path / "exp"

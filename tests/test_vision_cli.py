@@ -12,6 +12,8 @@ from conftest import run_cli
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 SMALL = ["camera.focal_mm=150.6", "camera.width_px=750", "camera.height_px=600"]  # 0.2 mm/px
+# one worker (make test: --dist loadgroup) builds the experiment and calibrates its rig for every test here
+pytestmark = pytest.mark.xdist_group("vision_cli")
 
 
 @pytest.fixture(scope="module", autouse=True)
