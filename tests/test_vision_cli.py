@@ -19,11 +19,12 @@ pytestmark = pytest.mark.xdist_group("vision_cli")
 @pytest.fixture(scope="module", autouse=True)
 def _calibrate_once():
     """The tests reconstruct the same experiment's board images again and again: its board detection and rig
-    calibration run once per distinct input (tests/_memo.py: the same results, bit for bit), every other step of
-    each reconstruct (reading, pairing, checks, frames, artifacts) runs in every test."""
+    calibration run once per distinct input (the detection through calib.reuse_detections, as the vision matrix
+    tests; the calibration through tests/_memo.py: the same results, bit for bit), every other step of each
+    reconstruct (reading, pairing, checks, frames, artifacts) runs in every test."""
     from mricath_cli.vision import calib
 
-    with memoized((calib, "find_boards"), (calib, "calibrate_robust")) as stats:
+    with calib.reuse_detections(), memoized((calib, "calibrate_robust")) as stats:
         yield stats
 
 
