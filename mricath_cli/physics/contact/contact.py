@@ -38,7 +38,7 @@ import numpy as np
 from .._threads import single_threaded
 from ..prb.equilibrium import EquilibriumResult, SolverOptions, evaluate, solve_equilibrium
 from ..loads import PackedLoads
-from ..prb.kinematics import PRBModel, body_jacobian, forward_kinematics
+from ..prb.kinematics import PRBModel, forward_kinematics, frames_and_body_jacobian
 
 
 @dataclass(frozen=True)
@@ -198,9 +198,8 @@ def _with_tip_force(loads: PackedLoads, L: np.ndarray, f: np.ndarray) -> PackedL
 
 def _tip_kinematics(model: PRBModel, theta: np.ndarray, L: np.ndarray):
     """Tip position (B, 3) and world position Jacobian J_p = R J^b_v (B, 3, 3n) (eqs. 3–6)."""
-    x, R = forward_kinematics(model, theta, L[:, None])
-    Jb = body_jacobian(model, theta, L[:, None])[:, 0]
-    return x[:, 0], R[:, 0] @ Jb[:, :3]
+    x, R, Jb = frames_and_body_jacobian(model, theta, L[:, None])  # one chain for both (bit-identical)
+    return x[:, 0], R[:, 0] @ Jb[:, 0, :3]
 
 
 def kkt_residual(model: PRBModel, loads: PackedLoads, surface: Surface, theta: np.ndarray, lam: np.ndarray,

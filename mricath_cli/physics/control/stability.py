@@ -28,8 +28,8 @@ def delay_gain_limit(d: int) -> float:
 
 def characteristic(k_mu: complex, d: int, a: float = 0.0) -> np.ndarray:
     """Coefficients (highest power first) of (z − 1)(z − a) z^d + Kμ (1 − a) z."""
-    base = np.polymul([1.0, -1.0], [1.0, -a])  # (z − 1)(z − a)
-    p = np.concatenate([base, np.zeros(d)]).astype(complex)  # · z^d
+    p = np.zeros(3 + d, complex)  # (z − 1)(z − a) · z^d: np.polymul's [1, −a − 1, a], without its poly1d overhead
+    p[0], p[1], p[2] = 1.0, -a - 1.0, 0.0 + a  # 0.0 + a: the convolution's sign of a zero
     p[-2] += k_mu * (1.0 - a)  # + Kμ(1 − a) z
     return p
 
@@ -41,7 +41,8 @@ def spectral_radius(mu: np.ndarray, gain: float, d: int, a: float = 0.0) -> floa
         if not np.isfinite(m):
             return float("nan")
         p = characteristic(gain * complex(m), d, a)
-        r = np.roots(np.trim_zeros(p, "b"))  # a = 0 leaves a factor z: drop the zero root
+        nz = np.flatnonzero(p)
+        r = np.roots(p[:nz[-1] + 1])  # a = 0 leaves a factor z: drop the zero root (np.trim_zeros(p, "b"))
         rho = max(rho, float(np.abs(r).max()) if r.size else 0.0)
     return rho
 

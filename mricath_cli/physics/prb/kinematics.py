@@ -370,6 +370,15 @@ def body_jacobian(model: PRBModel, theta: Theta, s_mm) -> np.ndarray:
     v_b = Rᵀ (w × (x − P_i)), ω_b = Rᵀ w; equal to Ad⁻¹ ξ_i(θ_i) of eq. (4).
     Columns of distal joints are zero.
     """
+    return frames_and_body_jacobian(model, theta, s_mm)[2]
+
+
+def frames_and_body_jacobian(model: PRBModel, theta: Theta, s_mm):
+    """:func:`forward_kinematics` and :func:`body_jacobian` from one product of exponentials (eqs. 2–6).
+
+    Returns positions (B, S, 3), rotations (B, S, 3, 3) and J^b (B, S, 6, 3n), equal bit for bit to the two
+    functions called apart (the same chain, the same operations; the contact solve's hot path).
+    """
     theta = np.asarray(theta, dtype=float)
     theta = theta[None] if theta.ndim == 2 else theta
     B, n = theta.shape[:2]
@@ -387,7 +396,7 @@ def body_jacobian(model: PRBModel, theta: Theta, s_mm) -> np.ndarray:
     w_b = Rt @ Wl
     active = (np.arange(1, n + 1)[None, None, :] <= j[:, :, None])[..., None, None]
     J = np.concatenate([v_b, w_b], axis=-2) * active  # (B,S,n,6,3)
-    return np.moveaxis(J, 2, 3).reshape(B, S, 6, 3 * n)
+    return x, R, np.moveaxis(J, 2, 3).reshape(B, S, 6, 3 * n)
 
 
 def joint_torques(model: PRBModel, theta: Theta, s_mm, wrench_body) -> np.ndarray:
