@@ -331,24 +331,27 @@ def test_cli_simulate_with_dynamics_and_contact_writes_the_series(tmp_path):
 ])
 def test_contact_flags_penetration_and_an_unresolved_step(tmp_path, change, dyn_change, expect):
     """A rigid wall's penalty that indents beyond the tolerance, and a step too long for the contact's frequency:
-    the steps are flagged invalid with the reason, the summary warns and --strict exits 3."""
+    the steps are flagged invalid with the reason, the summary warns and --strict exits 3 (one run: strict raises
+    after the artifact is written, so the flags are read back from it, checked)."""
     from mricath_cli import api
+    from mricath_cli.artifacts import open_artifact, read_dynamics
 
     cfg = _stage_config(**dyn_change)
     surf = dict(cfg["contact"]["surface"], **change.pop("surface", {}))
     cfg["contact"].update(change, surface=surf)
     if expect.startswith("steps"):
         cfg["dynamics"]["dt_s"] = 2e-3
-    run = api.simulate(cfg, tmp_path / "x.h5", base_dir=tmp_path)
-    sh = run.result[0] if isinstance(run.result, tuple) else run.result
+    with pytest.raises(api.FlaggedResults) as flagged:
+        api.simulate(cfg, tmp_path / "x.h5", base_dir=tmp_path, strict=True)
+    summary = flagged.value.summary
+    sh = read_dynamics(tmp_path / "x.h5").shapes
+    with open_artifact(tmp_path / "x.h5", "shape_set") as art:
+        pen, act = art.read("contact/penetration_mm"), art.read("contact/active")
     bad = ~sh.valid_mask()
-    pen, act = sh.extras["contact/penetration_mm"][0], sh.extras["contact/active"][0]
     should = pen > 0.01 if expect == "indents" else act
     assert should.any() and np.all(bad[should]) and np.all(bad <= act)
     assert all(expect in str(sh.flag_reason[t]) for t in np.flatnonzero(should))
-    assert any(expect in w for w in run.summary.warnings) and run.summary.n_flagged == bad.sum()
-    with pytest.raises(api.FlaggedResults):
-        api.simulate(cfg, tmp_path / "y.h5", base_dir=tmp_path, strict=True)
+    assert any(expect in w for w in summary.warnings) and summary.n_flagged == bad.sum()
 
 
 @pytest.mark.parametrize("dyn, field", [

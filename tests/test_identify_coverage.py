@@ -50,6 +50,22 @@ def _problem(design, free, common=False):
     return Problem(cat, rod, P, I, s[q], X[:, q], np.ones(len(I)), common_offsets=common)
 
 
+_LINEARIZED: dict = {}
+
+
+def _linearized(design, free, common):
+    """The problem, its free names, its Jacobian at the truth and that Jacobian's SVD, computed once per (design,
+    free, common) and shared by the studies of this module (read-only: every draw uses them as they are). The
+    design is kept in the entry, so its id cannot be reused by another design while the entry lives."""
+    key = (id(design), tuple(free), bool(common))
+    if key not in _LINEARIZED:
+        prob = _problem(design, free, common)
+        names = [p.name for p in prob.params if p.free]
+        J = prob.jacobian(np.zeros(len(names)), 1e-4)
+        _LINEARIZED[key] = (design, prob, names, J, *np.linalg.svd(J, full_matrices=False))
+    return _LINEARIZED[key][1:]
+
+
 def linear_coverage(design, free, errors: dict, covariance="points", common=False, reps=200, seed=1,
                     marginal: tuple | None = None, sigma_c: list | None = None) -> dict:
     """Share of draws whose 95 % interval covers the truth, per physical parameter, for the fit linearized at
@@ -58,10 +74,7 @@ def linear_coverage(design, free, errors: dict, covariance="points", common=Fals
     to ``sigma_c``."""
     from mricath_cli.models.linearized import linear_uncertainty
 
-    prob = _problem(design, free, common)
-    names = [p.name for p in prob.params if p.free]
-    J = prob.jacobian(np.zeros(len(names)), 1e-4)
-    U, S, Vt = np.linalg.svd(J, full_matrices=False)
+    prob, names, J, U, S, Vt = _linearized(design, free, common)
     keep = S > 1e-3 * S[0]
     _, _, _, s, X, q = design
     T = X.shape[0]
@@ -140,14 +153,17 @@ def test_marginalized_common_error_covers_a_frame_common_field(design):
     assert np.median(sc_iid) < 0.1 * 0.01, sc_iid
 
 
-def _random_design(rng):
+def _random_design(rng, solve=True):
     """A random catheter (tests/_dynamics_cases: uniform tube L 60–150 mm, one three-coil set) under 16 random
-    frames of currents, its rod shapes at 41 arc lengths and the 10 fitted points (the truth of a linear study)."""
+    frames of currents, its rod shapes at 41 arc lengths and the 10 fitted points (the truth of a linear study).
+    ``solve=False``: the draws only (the solve takes nothing from ``rng``), to skip to a later draw."""
     from _dynamics_cases import random_catheter
     from mricath_cli.physics.rod import RodParams, solve_rod
 
     cat, rod = random_catheter(rng), RodParams()
     I = rng.uniform(-1, 1, (16, 3)) * 0.3 * np.array([1.0, 0.5, 0.5])
+    if not solve:
+        return cat, rod, I
     s = np.linspace(0, cat.length_mm, 41)
     sol = solve_rod(cat, I, None, s, rod)
     assert sol.converged.all()
@@ -161,8 +177,8 @@ def test_marginalized_common_error_covers_on_random_catheters(k):
     parameter covers ≥ 90 % of 80 draws. CR3 alone covers E in < 50 % on draw 3 (the default suite's; the slow
     run has all four; on the other three CR3 alone covers 88–100 %)."""
     rng = np.random.default_rng(7)
-    for _ in range(k + 1):
-        design = _random_design(rng)
+    for j in range(k + 1):
+        design = _random_design(rng, solve=j == k)
         true_l = design[0].length_mm * rng.uniform(1 / 6, 2 / 3)
     err = {"iid_mm": 0.003, "common_mm": 0.02, "length_mm": true_l}
     free = PHYS + BASE + SCALES
