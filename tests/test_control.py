@@ -169,13 +169,25 @@ def test_same_seed_same_result(tmp_path):
 
 
 # --- the command ----------------------------------------------------------------------------------------------
-def test_control_command_writes_a_checked_artifact_and_figures(tmp_path):
+_CLI_GROUP = pytest.mark.xdist_group("control_cli")  # the command's runs below, each made once for its readers
+
+
+@pytest.fixture(scope="module")
+def command_run(tmp_path_factory):
+    """``mricath control`` on configs/control_prototype.yaml (3 s, 12 feed-forward points), with the open loop and
+    the figures: (artifact path, the completed command). Read-only for its tests."""
     from conftest import run_cli
+
+    out = tmp_path_factory.mktemp("control_cli") / "control.h5"
+    return out, run_cli("control", "configs/control_prototype.yaml", "-o", out, "--set", "timing.duration_s=3",
+                        "--json", "--set", "target.feedforward_points=12")
+
+
+@_CLI_GROUP
+def test_control_command_writes_a_checked_artifact_and_figures(command_run):
     from mricath_cli.artifacts import check_artifact, read_control
 
-    out = tmp_path / "control.h5"
-    p = run_cli("control", "configs/control_prototype.yaml", "-o", out, "--set", "timing.duration_s=3", "--json",
-                "--set", "target.feedforward_points=12")
+    out, p = command_run
     assert p.returncode == 0, p.stderr
     assert check_artifact(out)[0] == "control"
     d = read_control(out)
@@ -186,7 +198,7 @@ def test_control_command_writes_a_checked_artifact_and_figures(tmp_path):
     js = json.loads(p.stdout)["summary"]
     assert js["closed_rms_error_mm"] == pytest.approx(d["metrics"]["closed"]["rms_error_mm"])
     for f in ("tracking", "error", "currents"):
-        assert (tmp_path / f"control_{f}.png").stat().st_size > 1000
+        assert (out.parent / f"control_{f}.png").stat().st_size > 1000
 
 
 def test_control_refuses_a_latency_off_the_clock_and_flags_an_unstable_loop(tmp_path):
@@ -255,13 +267,18 @@ def test_rod_plant_carries_the_true_catheters_intrinsic_curvature(tmp_path):
     assert res.closed.metrics.status in ("tracking", "unstable") and res.plant_label == "rod"
 
 
-def test_report_shows_the_control_run_and_the_study(tmp_path):
+@_CLI_GROUP
+def test_report_shows_the_control_run_and_the_study(tmp_path, command_run):
+    """The report of a control run (the command's run above, copied here with its figures) and a study table."""
+    import shutil
+
     from conftest import run_cli
     from mricath_cli.studies.control_map import main as study
 
-    p = run_cli("control", "configs/control_prototype.yaml", "-o", tmp_path / "control.h5", "--set", "timing.duration_s=2",
-                "--set", "target.feedforward_points=12", "--set", "metrics.from_s=1")
+    out, p = command_run
     assert p.returncode == 0, p.stderr
+    for f in [out] + sorted(out.parent.glob("control_*.png")):
+        shutil.copy(f, tmp_path / f.name)
     import csv
 
     rows = [{"error_level": 0.0, "latency_s": "nan", "gain": "nan", "loop": "open", "rms_error_mm": 2.0, "status": "tracking"},
@@ -393,17 +410,13 @@ def load_dynamic(tmp_path, *sets):
     return load_config(ControlConfig, Path("configs/control_prototype_dynamic.yaml"), list(sets))[0]
 
 
-@pytest.mark.parametrize("limit_frac", [None, 0.5])
-def test_control_reports_the_heating_of_its_currents_and_flags_steps_over_a_power_limit(tmp_path, limit_frac):
-    """Issue 27 in control: thermal/ holds I²R of the closed loop's currents at every step (checked against
-    Σ R_k I_k² from the artifact's own resistances and currents), and with max_power_w below the peak the steps
-    over it, exactly those, are flagged (--strict exits 3)."""
-    import json
-
+@pytest.fixture(scope="module")
+def heating_run(tmp_path_factory):
+    """The prototype control config with a thermal section (2 s, no figures, no open loop) and its command's run:
+    (config dict, artifact path, the completed command), the same for both limits below. Read-only."""
     import yaml
 
     from conftest import run_cli
-    from mricath_cli.artifacts import check_artifact, open_artifact
 
     base = yaml.safe_load(Path("configs/control_prototype.yaml").read_text())
     base["catheter"] = str(Path("configs/catheter.yaml").resolve())
@@ -412,11 +425,33 @@ def test_control_reports_the_heating_of_its_currents_and_flags_steps_over_a_powe
     base["metrics"]["from_s"] = 1.0
     base["output"] = {**base.get("output", {}), "figures": False, "open_loop": False}
     base["target"]["feedforward_points"] = 12
+    d = tmp_path_factory.mktemp("heating")
+    (d / "c.yaml").write_text(yaml.safe_dump(base))
+    return base, d / "a.h5", run_cli("control", d / "c.yaml", "-o", d / "a.h5", "--json")
+
+
+@pytest.mark.xdist_group("control_heating")
+@pytest.mark.parametrize("limit_frac", [None, 0.5])
+def test_control_reports_the_heating_of_its_currents_and_flags_steps_over_a_power_limit(tmp_path, limit_frac,
+                                                                                        heating_run):
+    """Issue 27 in control: thermal/ holds I²R of the closed loop's currents at every step (checked against
+    Σ R_k I_k² from the artifact's own resistances and currents), and with max_power_w below the peak the steps
+    over it, exactly those, are flagged (--strict exits 3)."""
+    import copy
+    import json
+    import shutil
+
+    import yaml
+
+    from conftest import run_cli
+    from mricath_cli.artifacts import check_artifact, open_artifact
+
+    base, shared, p = heating_run
+    base = copy.deepcopy(base)
     cfg = tmp_path / "c.yaml"
-    cfg.write_text(yaml.safe_dump(base))
     out = tmp_path / "a.h5"
-    p = run_cli("control", cfg, "-o", out, "--json")
     assert p.returncode == 0, p.stderr
+    shutil.copy(shared, out)
     check_artifact(out)
     with open_artifact(out, "control") as art:
         P, R, U = art.read("thermal/power_w"), art.read("thermal/resistance_ohm"), art.read("closed/currents_a")

@@ -212,18 +212,30 @@ def test_force_loop_follows_a_moving_surface_with_heartbeat():
 
 
 # --- the command --------------------------------------------------------------------------------------------------
-def test_control_command_in_force_mode_writes_a_checked_artifact(tmp_path):
+_CLI_GROUP = pytest.mark.xdist_group("control_force_cli")  # the command's run below, made once for both its readers
+
+
+@pytest.fixture(scope="module")
+def force_command_run(tmp_path_factory):
+    """``mricath control`` on configs/control_contact.yaml in force mode (a 5R plant to keep it short), with the open
+    loop and the figures: (artifact path, the completed command). Read-only for its tests."""
+    from conftest import run_cli
+
+    out = tmp_path_factory.mktemp("force_cli") / "control.h5"
+    common = ["--set", "plant.model.n=5", "--set", "contact.feedforward_restarts=0", "--set", "timing.duration_s=0.6",
+              "--set", "metrics.from_s=0.2"]
+    return out, run_cli("control", "configs/control_contact.yaml", "-o", out, "--json", *common)
+
+
+@_CLI_GROUP
+def test_control_command_in_force_mode_writes_a_checked_artifact(force_command_run):
     """configs/control_contact.yaml (a 5R plant to keep it short): control.h5 in force mode reads back checked, the
     summary's numbers are the artifact's, the force figure is written."""
     import json
 
-    from conftest import run_cli
     from mricath_cli.artifacts import check_artifact, read_control
 
-    out = tmp_path / "control.h5"
-    common = ["--set", "plant.model.n=5", "--set", "contact.feedforward_restarts=0", "--set", "timing.duration_s=0.6",
-              "--set", "metrics.from_s=0.2"]
-    p = run_cli("control", "configs/control_contact.yaml", "-o", out, "--json", *common)
+    out, p = force_command_run
     assert p.returncode == 0, p.stderr
     assert check_artifact(out)[0] == "control"
     d = read_control(out)
@@ -231,7 +243,7 @@ def test_control_command_in_force_mode_writes_a_checked_artifact(tmp_path):
     assert d["closed"]["force_n"].shape == (31,) and d["closed"]["frames/measured_force_n"].shape == (7,)
     js = json.loads(p.stdout)["summary"]
     assert js["closed_rms_force_error_n"] == pytest.approx(d["metrics"]["closed"]["rms_force_error_n"])
-    assert (tmp_path / "control_force.png").stat().st_size > 1000
+    assert (out.parent / "control_force.png").stat().st_size > 1000
 
 
 def test_control_command_in_force_mode_flags_every_step_over_the_force_limit(tmp_path):
@@ -267,14 +279,14 @@ def test_control_refuses_force_mode_configs_it_cannot_run(tmp_path):
         assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.h5").exists()
 
 
-def test_report_shows_a_force_mode_control_run(tmp_path):
-    """The report reads a force-mode control.h5: its table has the artifact's metrics and the force figure."""
+@_CLI_GROUP
+def test_report_shows_a_force_mode_control_run(tmp_path, force_command_run):
+    """The report reads a force-mode control.h5 (the command's run above): its table has the artifact's metrics and
+    the force figure."""
     from conftest import run_cli
     from mricath_cli.artifacts import read_control
 
-    out = tmp_path / "control.h5"
-    p = run_cli("control", "configs/control_contact.yaml", "-o", out, "--set", "plant.model.n=4", "--set",
-                "contact.feedforward_restarts=0", "--set", "timing.duration_s=0.4", "--set", "metrics.from_s=0.2")
+    out, p = force_command_run
     assert p.returncode == 0, p.stderr
     (tmp_path / "r.yaml").write_text(f"control: {out}\n")
     p = run_cli("report", tmp_path / "r.yaml", "-o", tmp_path / "report.md")
