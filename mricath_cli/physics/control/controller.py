@@ -82,6 +82,7 @@ class DLSController:
     _state: object = field(init=False, default=None)
     _D: np.ndarray = field(init=False)
     _last: tuple | None = field(init=False, default=None)
+    _pinv: tuple | None = field(init=False, default=None)  # (key, the damped pseudo-inverse of the last Jacobian)
 
     def __post_init__(self):
         self.reset()
@@ -99,8 +100,16 @@ class DLSController:
         return np.clip(np.asarray(self.feedforward(t_s), float), -self.options.max_current_a, self.options.max_current_a)
 
     def gain_matrix(self, J: np.ndarray) -> tuple[np.ndarray, float, int]:
-        """J⁺_λ (n_coils, m) of the matched Jacobian J (m, n_coils); (matrix, smallest kept σ, rank)."""
-        return damped_pinv(J, self.options.damping, self.options.rank_rtol)
+        """J⁺_λ (n_coils, m) of the matched Jacobian J (m, n_coils); (matrix, smallest kept σ, rank). The last one is
+        kept: a Jacobian equal bit for bit to the last (a linear model's, every frame) gets the same result, read-only,
+        without its SVD."""
+        J = np.asarray(J, float)
+        key = (J.shape, J.tobytes(), self.options.damping, self.options.rank_rtol)
+        if self._pinv is None or self._pinv[0] != key:
+            G, smin, rank = damped_pinv(J, self.options.damping, self.options.rank_rtol)
+            G.flags.writeable = False
+            self._pinv = (key, (G, smin, rank))
+        return self._pinv[1]
 
     def update(self, t_s: float, target_mm: np.ndarray, measured_mm: np.ndarray, u_at_frame_a: np.ndarray) -> ControllerUpdate:
         """The new commanded currents from the measurement ``measured_mm`` of the frame taken under ``u_at_frame_a``
