@@ -50,9 +50,8 @@ def rodrigues_coeffs(phi2):
     sn, cs = np.sin(p), np.cos(p)
     omc = 1.0 - cs
     p4 = p2 * p2
-    closed = np.stack([sn / p, omc / p2, (p - sn) / (p2 * p), (p * sn - 2.0 * omc) / p4,
-                       (3.0 * sn - p * cs - 2.0 * p) / (p4 * p)])
+    closed = (sn / p, omc / p2, (p - sn) / (p2 * p), (p * sn - 2.0 * omc) / p4, (3.0 * sn - p * cs - 2.0 * p) / (p4 * p))
     if small.any():
         ser = np.moveaxis((phi2[..., None] ** _POW) @ _COEF.T, -1, 0)
-        closed = np.where(small, ser, closed)
-    return tuple(closed)
+        closed = tuple(np.where(small, ser, np.stack(closed)))
+    return closed

@@ -192,8 +192,11 @@ def _with_tip_force(loads: PackedLoads, L: np.ndarray, f: np.ndarray) -> PackedL
     """``loads`` plus a dead world force f (B, 3) at the tip s = L (B,)."""
     z = np.zeros_like(f)[:, None]
     cat = lambda a, b: np.ascontiguousarray(np.concatenate([a, b], axis=1))  # noqa: E731
-    return PackedLoads(cat(loads.s_mm, L[:, None]), cat(loads.f_world, f[:, None]), cat(loads.f_body, z),
-                       cat(loads.tau_world, z), cat(loads.tau_body, z), cat(loads.mu_body, z), loads.b_field)
+    out = object.__new__(PackedLoads)  # the flags are ``loads``' own: a dead world force adds no follower or torque
+    out.s_mm, out.f_world, out.f_body = cat(loads.s_mm, L[:, None]), cat(loads.f_world, f[:, None]), cat(loads.f_body, z)
+    out.tau_world, out.tau_body, out.mu_body = cat(loads.tau_world, z), cat(loads.tau_body, z), cat(loads.mu_body, z)
+    out.b_field, out.follower, out.conservative = loads.b_field, loads.follower, loads.conservative
+    return out
 
 
 def _tip_kinematics(model: PRBModel, theta: np.ndarray, L: np.ndarray):
