@@ -201,8 +201,8 @@ def _with_tip_force(loads: PackedLoads, L: np.ndarray, f: np.ndarray) -> PackedL
 
 def _tip_kinematics(model: PRBModel, theta: np.ndarray, L: np.ndarray):
     """Tip position (B, 3) and world position Jacobian J_p = R J^b_v (B, 3, 3n) (eqs. 3–6)."""
-    x, R, Jb = frames_and_body_jacobian(model, theta, L[:, None])  # one chain for both (bit-identical)
-    return x[:, 0], R[:, 0] @ Jb[:, 0, :3]
+    x, R, Jv = frames_and_body_jacobian(model, theta, L[:, None], translational_only=True)  # one chain (bit-identical)
+    return x[:, 0], R[:, 0] @ Jv[:, 0]
 
 
 def kkt_residual(model: PRBModel, loads: PackedLoads, surface: Surface, theta: np.ndarray, lam: np.ndarray,

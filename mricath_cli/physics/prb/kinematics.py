@@ -373,11 +373,12 @@ def body_jacobian(model: PRBModel, theta: Theta, s_mm) -> np.ndarray:
     return frames_and_body_jacobian(model, theta, s_mm)[2]
 
 
-def frames_and_body_jacobian(model: PRBModel, theta: Theta, s_mm):
+def frames_and_body_jacobian(model: PRBModel, theta: Theta, s_mm, translational_only: bool = False):
     """:func:`forward_kinematics` and :func:`body_jacobian` from one product of exponentials (eqs. 2–6).
 
     Returns positions (B, S, 3), rotations (B, S, 3, 3) and J^b (B, S, 6, 3n), equal bit for bit to the two
     functions called apart (the same chain, the same operations; the contact solve's hot path).
+    ``translational_only``: J^b's rows 0–2 (v_b) only, (B, S, 3, 3n), the same numbers as those rows.
     """
     theta = np.asarray(theta, dtype=float)
     theta = theta[None] if theta.ndim == 2 else theta
@@ -393,8 +394,10 @@ def frames_and_body_jacobian(model: PRBModel, theta: Theta, s_mm):
     v_w = -hat(r) @ Wl  # w × r = −r̂ w
     Rt = np.swapaxes(R, -1, -2)[:, :, None]  # (B,S,1,3,3)
     v_b = Rt @ v_w
-    w_b = Rt @ Wl
     active = (np.arange(1, n + 1)[None, None, :] <= j[:, :, None])[..., None, None]
+    if translational_only:
+        return x, R, np.moveaxis(v_b * active, 2, 3).reshape(B, S, 3, 3 * n)
+    w_b = Rt @ Wl
     J = np.concatenate([v_b, w_b], axis=-2) * active  # (B,S,n,6,3)
     return x, R, np.moveaxis(J, 2, 3).reshape(B, S, 6, 3 * n)
 
