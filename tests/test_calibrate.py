@@ -278,18 +278,19 @@ def test_cli_smoke_with_ci_config(tmp_path):
     np.testing.assert_array_equal(m.stiffness_nmm_per_rad, p.stiffness_nmm_per_rad)
     m2 = load_prb_params(out)
     np.testing.assert_array_equal(m2.lengths_mm, p.lengths_mm)
-    # a second run reuses the cached reference and gives the same result, bit for bit
+    # a second run reuses the cached reference and gives the same result, bit for bit (with --json: the summary's
+    # lines on stderr, the JSON on stdout)
     out2 = tmp_path / "out" / "params2.h5"
-    r2 = run_cli("calibrate", CONFIGS / "calibrate_ci.yaml", "-o", out2, cwd=tmp_path, env={"MRICATH_PROGRESS": "0"})
+    r2 = run_cli("calibrate", CONFIGS / "calibrate_ci.yaml", "-o", out2, "--json", cwd=tmp_path,
+                 env={"MRICATH_PROGRESS": "0"})
     assert r2.returncode == 0, r2.stderr
-    assert "reused" in r2.stdout
+    assert any(x.startswith("reference ") and "reused" in x for x in r2.stderr.splitlines()), r2.stderr
     p2 = read_params(out2)
-    r2j = run_cli("calibrate", CONFIGS / "calibrate_ci.yaml", "-o", out2, "--json", cwd=tmp_path)
-    d = json.loads(r2j.stdout)
+    d = json.loads(r2.stdout)
     assert d["summary"]["reference"]["reused"] is True and d["artifacts"]["params"] == str(out2)
     assert d["summary"]["objective"] == pytest.approx(p2.objective, rel=1e-12)
     assert [c["objective"] for c in d["summary"]["comparison"]] == pytest.approx(list(p2.comparison_objective), rel=1e-12)
-    assert "comparison on the same reference" in r2j.stderr
+    assert "comparison on the same reference" in r2.stderr
     np.testing.assert_array_equal(p2.lengths_mm, p.lengths_mm)
     np.testing.assert_array_equal(p2.history_best_cost, p.history_best_cost)
     # simulate accepts the export
