@@ -15,6 +15,48 @@ from mricath_cli.physics.inverse import prb_sensitivity
 from mricath_cli.physics.prb import forward_kinematics, layout, solve_cases
 
 
+_FRESH_INVERSE: list = []  # non-empty: every feed-forward inverse computed afresh (see below)
+
+
+@pytest.fixture
+def fresh_inverse():
+    """Within the test, every feed-forward inverse is computed, none shared."""
+    _FRESH_INVERSE.append(True)
+    yield
+    _FRESH_INVERSE.clear()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _one_feedforward_inverse_per_input():
+    """The stage's feed-forward inverse (``solve_tip_path`` of the controller's PRB model at the knots) computed once
+    per exact input in this module: most runs here invert the same prototype circle with the same model. Keyed by
+    the forward model's numbers, the catheter, the knots, the basis and the options (pickled); a copy is returned.
+    What the tests check of the inverse (the actuate comparison, reached knots) sees the same numbers; the seed test
+    turns it off (``_FRESH_INVERSE``): there each run must invert again, so that it would see an inverse that is not
+    reproducible."""
+    import copy
+    import pickle
+
+    import mricath_cli.stages.control as stage
+    from mricath_cli.physics.inverse import PRBForward
+
+    real, memo = stage.solve_tip_path, {}
+
+    def solve_tip_path(fwd, knots, basis=None, **kw):
+        if type(fwd) is not PRBForward or _FRESH_INVERSE:
+            return real(fwd, knots, basis, **kw)
+        key = pickle.dumps((fwd.model.lengths_mm, fwd.model.stiffness_nmm_per_rad, fwd.model.name, fwd.catheter,
+                            fwd.wrenches, fwd.options, np.asarray(knots), None if basis is None else np.asarray(basis),
+                            sorted(kw.items())))
+        if key not in memo:
+            memo[key] = real(fwd, knots, basis, **kw)
+        return copy.deepcopy(memo[key])
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(stage, "solve_tip_path", solve_tip_path)
+        yield
+
+
 def _reachable_target(rng, cath, model, umax=0.15):
     """A tip reached by construction: currents ramped from zero to a random u (warm-started equilibria)."""
     u = rng.uniform(-umax, umax, cath.n_coils)
@@ -156,7 +198,7 @@ def test_closed_loop_without_heartbeat_removes_the_model_error(tmp_path):
     assert res.closed.metrics.rms_error_mm < 0.1 * res.open.metrics.rms_error_mm
 
 
-def test_same_seed_same_result(tmp_path):
+def test_same_seed_same_result(tmp_path, fresh_inverse):
     from mricath_cli.stages.control import run_control
 
     sets = ("timing.duration_s=2", "output.open_loop=false", "metrics.from_s=1")
