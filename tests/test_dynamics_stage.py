@@ -24,15 +24,25 @@ def _config(**dyn):
             "output": {"n_samples": 11}, "dynamics": d}
 
 
-def test_dynamic_simulate_writes_a_checked_time_series(tmp_path, catheter):
-    out = tmp_path / "dyn.h5"
-    run = api.simulate(_config(), out, base_dir=tmp_path)
+_GROUP = pytest.mark.xdist_group("dynamics_stage")  # the run below, made once for both its readers
+
+
+@pytest.fixture(scope="module")
+def dyn_run(tmp_path_factory):
+    """``simulate`` with the default dynamics config of this module: (artifact path, the stage run). Read-only."""
+    d = tmp_path_factory.mktemp("dyn")
+    return d / "dyn.h5", api.simulate(_config(), d / "dyn.h5", base_dir=d)
+
+
+@_GROUP
+def test_dynamic_simulate_writes_a_checked_time_series(dyn_run, catheter):
+    out, run = dyn_run
     s = read_dynamics(out)
     assert s.shapes.n_cases == 61 and np.allclose(s.time_s, np.arange(61) * 0.005)
     assert np.allclose(s.shapes.positions_mm[0, -1], [0, 0, catheter.length_mm])  # straight at t = 0
     assert np.all(np.isfinite(s.data["dynamics/kinetic_energy_nmm"]))
     for name in ("tip", "step", "spectrum"):
-        assert (tmp_path / f"dyn_{name}.png").stat().st_size > 1000
+        assert (out.parent / f"dyn_{name}.png").stat().st_size > 1000
     # the modes in the artifact are those of the physics layer about the last currents' equilibrium
     m = layout(catheter, 4, "coil_aware")
     I = np.array([0.05, 0.0, 0.0])
@@ -44,9 +54,13 @@ def test_dynamic_simulate_writes_a_checked_time_series(tmp_path, catheter):
     assert any("Hz" in line for line in run.summary.lines)
 
 
-def test_a_corrupt_time_series_is_refused(tmp_path):
+@_GROUP
+def test_a_corrupt_time_series_is_refused(tmp_path, dyn_run):
+    import shutil
+
     out = tmp_path / "dyn.h5"
-    api.simulate(_config(t_end_s=0.05), out, base_dir=tmp_path)
+    shutil.copy(dyn_run[0], out)  # a good time series (the run above), read back before it is corrupted
+    read_dynamics(out)
     with h5py.File(out, "a") as f:
         f["dynamics/time_s"][3] = np.nan
     with pytest.raises(ArtifactError, match="dynamics/time_s"):
