@@ -69,18 +69,37 @@ TILTED = Surface("plane", (0.0, 30.0, 0.0), (0.0, -0.94, -0.34))
 CHAMBER = Surface("sphere", (0.0, 0.0, 50.0), radius_mm=58.0, inside=True)
 
 
+ROD_U = np.array([[0.12, 0.0, 0.0], [0.15, 0.04, 0.01]])  # the known currents of the rod contact tests below
+_CHAMBER_GROUP = pytest.mark.xdist_group("rod_chamber")  # the chamber's rod contact solve, made once for both tests
+
+
+@pytest.fixture(scope="module")
+def rod_contact(cath):
+    """``solve_rod_contact`` of the prototype under :data:`ROD_U` at 41 arc lengths against a surface, computed once
+    per surface in this module (the chamber's serves two tests). Read-only."""
+    from mricath_cli.physics.contact import solve_rod_contact
+
+    memo = {}
+
+    def solve(surf):
+        key = repr(surf)
+        if key not in memo:
+            memo[key] = solve_rod_contact(cath, ROD_U, None, np.linspace(0.0, cath.length_mm, 41), surf)
+        return memo[key]
+    return solve
+
+
 @pytest.mark.parametrize("surf", [WALL, Surface("plane", (0.0, 30.0, 0.0), (0.0, -1.0, 0.0), stiffness_n_per_mm=0.01),
-                                  TILTED, CHAMBER])
-def test_rod_currents_for_a_force_and_point_replay_through_the_rod_contact_solve(cath, surf):
+                                  TILTED, pytest.param(CHAMBER, marks=_CHAMBER_GROUP)])
+def test_rod_currents_for_a_force_and_point_replay_through_the_rod_contact_solve(cath, surf, rod_contact):
     """Targets made by the rod's own contact solve from known currents: the rod inverse, started from a 10R
     PRB inverse, finds currents whose replay (the rod contact solve, no force guess) presses with F at p:
     within 1 % as the issue asks, here to 1e-7 relative and 1e-6 mm."""
     from mricath_cli.physics.contact import solve_rod_contact
     from mricath_cli.physics.contact.inverse import rod_currents_for_contact_force
 
-    U = np.array([[0.12, 0.0, 0.0], [0.15, 0.04, 0.01]])
     s = np.linspace(0.0, cath.length_mm, 41)
-    c = solve_rod_contact(cath, U, None, s, surf).contact
+    c = rod_contact(surf).contact
     assert c.active.all()
     prb = currents_for_contact_force(PRBModel.centered(cath.tube, 10), cath, surf, c.contact_point_mm,
                                      c.normal_force_n, 0.3, restarts=0)  # a surrogate: its own misses are expected
@@ -106,17 +125,18 @@ def test_rod_inverse_from_zero_currents_and_an_unreachable_point_is_reported(cat
     assert not bad.converged[0] and bad.reason[0].startswith("not reached")
 
 
-def test_rod_contact_on_a_chamber_wall_is_a_rod_equilibrium_and_the_prb_limit(cath):
+@_CHAMBER_GROUP
+def test_rod_contact_on_a_chamber_wall_is_a_rod_equilibrium_and_the_prb_limit(cath, rod_contact):
     """Inside a sphere the normal turns with the tip (the secant's bracket does not hold; the vector Newton
     fallback solves it): the tip lies on the wall, the same rod under the dead tip force λν(x_L) has the same
     shape, and a fine centred PRB (160R) presses with the same force to 0.5 % (it converges unevenly: the coils
     fall at different places of the links as n changes; 10R +6 %, 40R −2 %, 160R +0.2 %)."""
-    from mricath_cli.physics.contact.contact import _tip_slot, solve_rod_contact
+    from mricath_cli.physics.contact.contact import _tip_slot
     from mricath_cli.physics.rod import solve_rod
 
-    U = np.array([[0.12, 0.0, 0.0], [0.15, 0.04, 0.01]])
+    U = ROD_U
     s = np.linspace(0.0, cath.length_mm, 41)
-    r = solve_rod_contact(cath, U, None, s, CHAMBER)
+    r = rod_contact(CHAMBER)
     assert r.converged.all() and r.contact.active.all() and not r.contact.body_contact.any()
     x = r.contact.contact_point_mm
     assert np.abs(CHAMBER.gap(x)).max() <= 1e-9
