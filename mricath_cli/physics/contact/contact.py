@@ -206,15 +206,16 @@ def _tip_kinematics(model: PRBModel, theta: np.ndarray, L: np.ndarray):
 
 
 def kkt_residual(model: PRBModel, loads: PackedLoads, surface: Surface, theta: np.ndarray, lam: np.ndarray,
-                 need_jacobian: bool = True):
+                 need_jacobian: bool = True, tip=None):
     """F = [F₁; F₂] of the module docstring and its Jacobian (B, 3n+1, 3n+1); also the evaluation parts.
 
-    Returns (F (B, 3n+1), J or None, x_tip (B,3), ν (B,3), J_p (B,3,3n), energy (B,)).
+    Returns (F (B, 3n+1), J or None, x_tip (B,3), ν (B,3), J_p (B,3,3n), energy (B,)). ``tip``: the (x_tip, J_p)
+    an earlier call returned at the same θ (other loads), reused instead of recomputed.
     """
     B, n = theta.shape[:2]
     L = model.total_length_mm.reshape(-1)
     L = np.broadcast_to(L, (B,)).copy()
-    x, Jp = _tip_kinematics(model, theta, L)
+    x, Jp = _tip_kinematics(model, theta, L) if tip is None else tip
     nu = surface.normal_at(x)
     ev = evaluate(model.lengths_mm, model.stiffness_nmm_per_rad, theta, _with_tip_force(loads, L, lam[:, None] * nu),
                   need_jacobian)

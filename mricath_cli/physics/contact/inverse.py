@@ -94,7 +94,8 @@ def contact_sensitivity(model, catheter, surface, u, theta, lam, active, k_lat):
     N = 3 * model.n_joints
     loads = lambda v: pack_loads(catheter, 1, v[None], None, link_lengths_mm=model.lengths_mm)  # noqa: E731
     F0, J, x, nu, Jp, _ = kkt_residual(model, loads(u), surface, theta, lam)
-    dF = np.stack([kkt_residual(model, loads(u + e), surface, theta, lam, False)[0][0] - F0[0] for e in np.eye(K)], 1)
+    dF = np.stack([kkt_residual(model, loads(u + e), surface, theta, lam, False, (x, Jp))[0][0] - F0[0]
+                   for e in np.eye(K)], 1)  # the same θ: its tip kinematics reused
     if active:
         dz = -_solve(np.repeat(J, K, 0), dF.T)  # (K, N+1)
         dx = Jp[0] @ dz[:, :N].T
