@@ -28,7 +28,7 @@ def delay_gain_limit(d: int) -> float:
 
 def characteristic(k_mu: complex, d: int, a: float = 0.0) -> np.ndarray:
     """Coefficients (highest power first) of (z − 1)(z − a) z^d + Kμ (1 − a) z."""
-    p = np.zeros(3 + d, complex)  # (z − 1)(z − a) · z^d: np.polymul's [1, −a − 1, a], without its poly1d overhead
+    p = np.zeros(3 + d, complex)  # (z − 1)(z − a) · z^d: np.polymul's [1, −a − 1, a] without its overhead
     p[0], p[1], p[2] = 1.0, -a - 1.0, 0.0 + a  # 0.0 + a: the convolution's sign of a zero
     p[-2] += k_mu * (1.0 - a)  # + Kμ(1 − a) z
     return p
