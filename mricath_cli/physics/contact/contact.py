@@ -38,7 +38,7 @@ import numpy as np
 from .._threads import single_threaded
 from ..prb.equilibrium import EquilibriumResult, SolverOptions, evaluate, solve_equilibrium
 from ..loads import PackedLoads
-from ..prb.kinematics import PRBModel, body_jacobian, forward_kinematics
+from ..prb.kinematics import PRBModel, forward_kinematics, frames_and_body_jacobian
 
 
 @dataclass(frozen=True)
@@ -192,27 +192,30 @@ def _with_tip_force(loads: PackedLoads, L: np.ndarray, f: np.ndarray) -> PackedL
     """``loads`` plus a dead world force f (B, 3) at the tip s = L (B,)."""
     z = np.zeros_like(f)[:, None]
     cat = lambda a, b: np.ascontiguousarray(np.concatenate([a, b], axis=1))  # noqa: E731
-    return PackedLoads(cat(loads.s_mm, L[:, None]), cat(loads.f_world, f[:, None]), cat(loads.f_body, z),
-                       cat(loads.tau_world, z), cat(loads.tau_body, z), cat(loads.mu_body, z), loads.b_field)
+    out = object.__new__(PackedLoads)  # the flags are ``loads``' own: a dead world force adds no follower or torque
+    out.s_mm, out.f_world, out.f_body = cat(loads.s_mm, L[:, None]), cat(loads.f_world, f[:, None]), cat(loads.f_body, z)
+    out.tau_world, out.tau_body, out.mu_body = cat(loads.tau_world, z), cat(loads.tau_body, z), cat(loads.mu_body, z)
+    out.b_field, out.follower, out.conservative = loads.b_field, loads.follower, loads.conservative
+    return out
 
 
 def _tip_kinematics(model: PRBModel, theta: np.ndarray, L: np.ndarray):
     """Tip position (B, 3) and world position Jacobian J_p = R J^b_v (B, 3, 3n) (eqs. 3–6)."""
-    x, R = forward_kinematics(model, theta, L[:, None])
-    Jb = body_jacobian(model, theta, L[:, None])[:, 0]
-    return x[:, 0], R[:, 0] @ Jb[:, :3]
+    x, R, Jv = frames_and_body_jacobian(model, theta, L[:, None], translational_only=True)  # one chain (bit-identical)
+    return x[:, 0], R[:, 0] @ Jv[:, 0]
 
 
 def kkt_residual(model: PRBModel, loads: PackedLoads, surface: Surface, theta: np.ndarray, lam: np.ndarray,
-                 need_jacobian: bool = True):
+                 need_jacobian: bool = True, tip=None):
     """F = [F₁; F₂] of the module docstring and its Jacobian (B, 3n+1, 3n+1); also the evaluation parts.
 
-    Returns (F (B, 3n+1), J or None, x_tip (B,3), ν (B,3), J_p (B,3,3n), energy (B,)).
+    Returns (F (B, 3n+1), J or None, x_tip (B,3), ν (B,3), J_p (B,3,3n), energy (B,)). ``tip``: the (x_tip, J_p)
+    an earlier call returned at the same θ (other loads), reused instead of recomputed.
     """
     B, n = theta.shape[:2]
     L = model.total_length_mm.reshape(-1)
     L = np.broadcast_to(L, (B,)).copy()
-    x, Jp = _tip_kinematics(model, theta, L)
+    x, Jp = _tip_kinematics(model, theta, L) if tip is None else tip
     nu = surface.normal_at(x)
     ev = evaluate(model.lengths_mm, model.stiffness_nmm_per_rad, theta, _with_tip_force(loads, L, lam[:, None] * nu),
                   need_jacobian)
