@@ -12,8 +12,9 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q --no-compile -e '.[test]'
-	@# the bytecode pip would write, on every core instead of one (as pip, a file that does not compile is left to import time)
-	$(BIN)/python -m compileall -qq -j 0 $(VENV)/lib || true
+	@# the bytecode pip would write, on every core instead of one, but for the packages' own test folders (as pip, a file
+	@# that does not compile is left to import time)
+	$(BIN)/python -m compileall -qq -j 0 -x '/tests?/' $(VENV)/lib || true
 	touch $(STAMP)
 
 test: setup

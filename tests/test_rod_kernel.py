@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from mricath_cli.physics.rod import shooting as R
-from mricath_cli.physics.rod._kernel import condensed_step, jacobian_blocks, jacobian_sign_parallel, jacobian_sign_serial
+from mricath_cli.physics._threads import run_ranges
+from mricath_cli.physics.rod._kernel import condensed_step, jacobian_blocks, jacobian_sign_range
 from mricath_cli.physics._so3 import exp_so3
 from mricath_cli.physics.loads import LoadSet, PointWrench, stack_load_sets
 
@@ -104,8 +105,9 @@ def test_condensed_determinant_sign_tracks_the_dense_one(catheter):
             A, r = _blocks(rod, ld, Y, p)
             s_dense = np.linalg.slogdet(_dense(A))[0]
             out, par = np.zeros(1), np.zeros(1)
-            jacobian_sign_serial(Y, *R._kernel_args(rod, ld), p.fd_step, out)
-            jacobian_sign_parallel(Y, *R._kernel_args(rod, ld), p.fd_step, par)
+            jacobian_sign_range(0, 1, Y, *R._kernel_args(rod, ld), p.fd_step, out)  # on this thread, and on the pool
+            run_ranges(jacobian_sign_range, 1, (Y, *R._kernel_args(rod, ld), p.fd_step, par), serial_max=0, min_size=1,
+                       tasks_per_thread=1)
             assert out[0] in (-1.0, 1.0) and par[0] == out[0]
             ratios.add(s_dense * out[0])
         assert len(ratios) == 1, segments
@@ -135,8 +137,8 @@ def test_compiled_sampling_matches_numpy_rk4_and_svd_projection(catheter):
 
 
 def test_batched_rod_solves_do_not_depend_on_the_thread_count(catheter):
-    """Cases run in parallel (numba prange); each is solved by the same serial steps, so the result
-    is bit-identical with one thread or all of them."""
+    """Cases run in ranges on a pool of numba's thread count (_threads.run_ranges); each is solved by the same
+    serial steps, so the result is bit-identical with one thread or all of them."""
     import numba
 
     from mricath_cli.physics.rod import solve_rod
@@ -153,7 +155,7 @@ def test_batched_rod_solves_do_not_depend_on_the_thread_count(catheter):
     finally:
         numba.set_num_threads(n0)
     assert one.converged.all()
-    single = solve_rod(catheter, U[2:3], None, s)  # one case: the serial kernel, no parallel region
+    single = solve_rod(catheter, U[2:3], None, s)  # one case: on the calling thread, no pool
     for a in ("positions_mm", "rotations", "state", "iterations", "stable", "residual"):
         assert np.array_equal(getattr(one, a), getattr(many, a)), a
         assert np.array_equal(getattr(single, a)[0], getattr(many, a)[2]), a

@@ -238,7 +238,7 @@ COMPILE_TARGET_S = 15.0
 def compile_probe(groups=("prb", "rod"), breakdown: bool = False) -> dict:
     """In this process: the first call of every compiled physics kernel a demo stage uses, per group (wall s,
     CPU s): ``prb`` (single solves, trajectories, batches of per-case models, min_eig on demand, frames) and
-    ``rod`` (one solve, sampled). Run by :func:`first_run_rows` in subprocesses, and by ``make demo`` (``python -m
+    ``rod`` (one solve and a batch, sampled). Run by :func:`first_run_rows` in subprocesses, and by ``make demo`` (``python -m
     mricath_cli.bench.prb --warm GROUP``) to fill the cache with the two groups side by side. ``breakdown``: also
     ``"kernels"``, the CPU seconds of each function's own compile (:class:`_CompileRecorder`)."""
     cath = _setup()
@@ -263,7 +263,9 @@ def compile_probe(groups=("prb", "rod"), breakdown: bool = False) -> dict:
     def rod():
         from ..physics.rod import RodParams, solve_rod
 
-        solve_rod(cath, np.full((1, cath.n_coils), 0.05), None, np.linspace(0.0, cath.length_mm, 5), RodParams())
+        s = np.linspace(0.0, cath.length_mm, 5)
+        solve_rod(cath, np.full((1, cath.n_coils), 0.05), None, s, RodParams())
+        solve_rod(cath, np.full((2, cath.n_coils), 0.05), None, s, RodParams())  # a batch, as compare's (threads)
 
     out, rec = {}, _CompileRecorder() if breakdown else None
     for name in groups:

@@ -56,3 +56,39 @@ def single_threaded(fn):
                 lib.set_num_threads(n)
 
     return wrapper
+
+
+_POOL: list = [None, 0, 0]  # executor, workers, process id
+
+
+def _thread_pool(threads: int):
+    """A pool of ``threads`` workers, kept between calls (rebuilt when the count changes, and in a forked child)."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    if _POOL[0] is None or _POOL[1] != threads or _POOL[2] != os.getpid():
+        if _POOL[0] is not None and _POOL[2] == os.getpid():
+            _POOL[0].shutdown(wait=True)
+        _POOL[:] = [ThreadPoolExecutor(threads, thread_name_prefix="mricath"), threads, os.getpid()]
+    return _POOL[0]
+
+
+def run_ranges(kernel, B: int, args, *, serial_max: int, min_size: int, tasks_per_thread: int) -> None:
+    """``kernel(lo, hi, *args)`` over the cases 0..B−1: on the calling thread up to ``serial_max`` cases (or with one
+    numba thread), else in ranges of at least ``min_size`` cases, about ``tasks_per_thread`` per thread, handed to a
+    pool of numba's thread count (``numba.get_num_threads``, so ``numba.set_num_threads`` rules it) as threads come
+    free. ``kernel`` must release the GIL (``nogil=True``) and solve each case independently of the others by the
+    same operations: then the results do not depend on the thread count or on the split."""
+    if B <= serial_max:  # before asking numba for its thread count (a few µs: the 3R single solve is ~35 µs)
+        kernel(0, B, *args)
+        return
+    import numba
+
+    threads = numba.get_num_threads()
+    if threads <= 1:
+        kernel(0, B, *args)
+        return
+    size = max(min_size, -(-B // (tasks_per_thread * threads)))
+    pool = _thread_pool(threads)
+    for f in [pool.submit(kernel, lo, min(B, lo + size), *args) for lo in range(0, B, size)]:
+        f.result()

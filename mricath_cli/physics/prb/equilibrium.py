@@ -29,7 +29,7 @@ import numpy as np
 from .._arrays import kernel_array
 from .._so3 import cross, hat, left_jacobian_dT
 from ..loads import PackedLoads
-from .._threads import single_threaded
+from .._threads import run_ranges, single_threaded
 from .kinematics import PRBModel, chain, link_index
 
 
@@ -237,36 +237,13 @@ SERIAL_MAX_BATCH = 128
 TASKS_PER_THREAD = 8
 """Larger batches are split into about this many ranges per thread, handed out as threads come free
 (a thread that shares its core with another process takes fewer), at least ``SERIAL_MAX_BATCH // 4`` cases each."""
-_POOL: list = [None, 0, 0]  # executor, workers, process id
-
-
-def _thread_pool(threads: int):
-    """A pool of ``threads`` workers, kept between calls (rebuilt when the count changes, and in a forked child)."""
-    import os
-    from concurrent.futures import ThreadPoolExecutor
-
-    if _POOL[0] is None or _POOL[1] != threads or _POOL[2] != os.getpid():
-        if _POOL[0] is not None and _POOL[2] == os.getpid():
-            _POOL[0].shutdown(wait=True)
-        _POOL[:] = [ThreadPoolExecutor(threads, thread_name_prefix="mricath-prb"), threads, os.getpid()]
-    return _POOL[0]
 
 
 def _run_ranges(solve_range, B: int, args) -> None:
-    """Solve cases 0..B−1 with ``solve_range``: on this thread, or in ranges over numba's thread count."""
-    if B <= SERIAL_MAX_BATCH:  # before asking numba for its thread count (a few µs: the 3R single solve is ~35 µs)
-        solve_range(0, B, *args)
-        return
-    import numba
-
-    threads = numba.get_num_threads()
-    if threads <= 1:
-        solve_range(0, B, *args)
-        return
-    size = max(SERIAL_MAX_BATCH // 4, -(-B // (TASKS_PER_THREAD * threads)))
-    pool = _thread_pool(threads)
-    for f in [pool.submit(solve_range, lo, min(B, lo + size), *args) for lo in range(0, B, size)]:
-        f.result()
+    """Solve cases 0..B−1 with ``solve_range``: on this thread, or in ranges over numba's thread count
+    (:func:`.._threads.run_ranges`)."""
+    run_ranges(solve_range, B, args, serial_max=SERIAL_MAX_BATCH, min_size=SERIAL_MAX_BATCH // 4,
+               tasks_per_thread=TASKS_PER_THREAD)
 
 
 def _compiled(B: int, opts: SolverOptions) -> bool:

@@ -37,7 +37,7 @@ the Morse-index parity of the equilibrium (``rod._parity``).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .._linalg_kernel import gauss_solve
 
@@ -503,21 +503,14 @@ def _newton_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shea
     conv[k], iters[k], res[k], work[k] = c, it, rs, w
 
 
-@njit(cache=True)
-def newton_serial(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
-                  conv, iters, res, work):
-    """:func:`_newton_case` for every case b of Y (B, M, 18) on the calling thread, in place; tol (B,) per case."""
-    for k in range(Y.shape[0]):
-        _newton_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
-                    conv, iters, res, work)
-
-
-@njit(cache=True, parallel=True)
-def newton_parallel(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
-                    conv, iters, res, work):
-    """:func:`newton_serial` with the cases in parallel over numba's threads; each case is independent
-    and solved by the same serial steps, so the results do not depend on the thread count."""
-    for k in prange(Y.shape[0]):
+@njit(cache=True, nogil=True)
+def newton_range(lo, hi, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
+                 conv, iters, res, work):
+    """:func:`_newton_case` for the cases lo..hi−1 of Y (B, M, 18), one after the other, in place; tol (B,) per
+    case. Releases the GIL, so that threads can run disjoint ranges of one batch at once
+    (:func:`..._threads.run_ranges`); each case is independent and solved by the same serial steps, so the results do
+    not depend on the thread count or on the split."""
+    for k in range(lo, hi):
         _newton_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, tol, max_iter, fd_step,
                     conv, iters, res, work)
 
@@ -531,17 +524,11 @@ def _sign_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear,
     out[k] = sign if ok else 0.0
 
 
-@njit(cache=True)
-def jacobian_sign_serial(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out):
-    """sign det S of the condensed shooting system per case (0 where singular), on the calling thread."""
-    for k in range(Y.shape[0]):
-        _sign_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out)
-
-
-@njit(cache=True, parallel=True)
-def jacobian_sign_parallel(Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out):
-    """:func:`jacobian_sign_serial` with the cases in parallel."""
-    for k in prange(Y.shape[0]):
+@njit(cache=True, nogil=True)
+def jacobian_sign_range(lo, hi, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out):
+    """sign det S of the condensed shooting system for the cases lo..hi−1 (0 where singular); releases the GIL
+    (as :func:`newton_range`)."""
+    for k in range(lo, hi):
         _sign_one(k, Y, lam, h, steps, C, fd, mud, Fw, Fb, Tw, Tb, mu, us, d, shear, b, fd_step, out)
 
 

@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from .._arrays import kernel_array
-from .._threads import single_threaded
+from .._threads import run_ranges, single_threaded
 from .._so3 import cross, exp_so3, hat, left_jacobian
 from ..catheter import Catheter
 from ..loads import WrenchArrays
@@ -237,7 +237,7 @@ def _newton(Y, rod: _Rod, ld: _Loads, p: RodParams, tol):
     unconverged. ``tol`` is a scalar or one value per case.
     Returns Y, converged, iterations, residual (max-abs), segment maps integrated.
     """
-    from ._kernel import newton_parallel, newton_serial
+    from ._kernel import newton_range
 
     B = Y.shape[0]
     Y = np.array(Y, dtype=float, order="C")
@@ -246,8 +246,8 @@ def _newton(Y, rod: _Rod, ld: _Loads, p: RodParams, tol):
     res = np.zeros(B)
     work = np.zeros(B, np.int64)
     tol = np.ascontiguousarray(np.broadcast_to(np.asarray(tol, float), (B,)))
-    run = newton_serial if B == 1 else newton_parallel  # no parallel region (and its spinning threads) for one case
-    run(Y, *_kernel_args(rod, ld), tol, int(p.max_iter), float(p.fd_step), conv, iters, res, work)
+    run_ranges(newton_range, B, (Y, *_kernel_args(rod, ld), tol, int(p.max_iter), float(p.fd_step), conv, iters, res,
+                                 work), serial_max=1, min_size=1, tasks_per_thread=TASKS_PER_THREAD)
     return Y, conv, iters, res, work
 
 
@@ -403,11 +403,15 @@ def _solve_batch(rod: _Rod, ld: _Loads, p: RodParams, guess=None, on_done=None):
 _PARITY_CACHE: dict = {}  # sign det J of the unloaded rod per discretization (pure function of the key)
 
 
+TASKS_PER_THREAD = 4
+"""A batch of rod solves (≥ 2 cases, ~1.5 ms each) is split into about this many ranges per thread, handed out to
+numba's thread count as threads come free (:func:`.._threads.run_ranges`; the kernels release the GIL)."""
+
 PARITY_PARALLEL_MIN = 256
-"""Batches of at least this many cases take their parity on numba's threads. One case's parity is one Jacobian
-(~0.14 ms); after a parallel region GNU OpenMP's threads spin for ~10 ms of CPU before they sleep, which on a
-busy machine takes a core from the solve that follows: along the demo trajectory (16 cases) the parallel parity
-cost 2.06 ms CPU and 3.06 ms wall per case, the serial one 1.49 ms and 2.23 ms (make bench's rod row)."""
+"""Batches of at least this many cases take their parity on threads. One case's parity is one Jacobian
+(~0.14 ms). Set when the parallel parity ran in a numba parallel region, whose GNU OpenMP threads spun for ~10 ms
+of CPU after it: along the demo trajectory (16 cases) that parity cost 2.06 ms CPU and 3.06 ms wall per case, the
+serial one 1.49 ms and 2.23 ms (make bench's rod row). The threads are now a pool that waits without spinning."""
 
 
 def _parity(Y, rod: _Rod, ld: _Loads, p: RodParams):
@@ -417,18 +421,18 @@ def _parity(Y, rod: _Rod, ld: _Loads, p: RodParams):
     −1 flags an equilibrium of odd Morse index (unstable) reached along the path from the
     stable unloaded rod.
     """
-    from ._kernel import jacobian_sign_parallel, jacobian_sign_serial
+    from ._kernel import jacobian_sign_range
 
     sgn = np.zeros(Y.shape[0])
-    run = jacobian_sign_serial if Y.shape[0] < PARITY_PARALLEL_MIN else jacobian_sign_parallel
-    run(np.ascontiguousarray(Y), *_kernel_args(rod, ld), float(p.fd_step), sgn)
+    run_ranges(jacobian_sign_range, Y.shape[0], (np.ascontiguousarray(Y), *_kernel_args(rod, ld), float(p.fd_step), sgn),
+               serial_max=PARITY_PARALLEL_MIN - 1, min_size=16, tasks_per_thread=TASKS_PER_THREAD)
     key = (rod.nodes.tobytes(), rod.us.tobytes(), rod.c.tobytes(), None if rod.d is None else rod.d.tobytes(),
            rod.steps, p.fd_step, None if rod.cseg is None else rod.cseg.tobytes())
     ref = _PARITY_CACHE.get(key)
     if ref is None:
         l0 = ld.take([0]).with_lam([0.0])
         s0 = np.zeros(1)
-        jacobian_sign_serial(_unloaded(rod, 1), *_kernel_args(rod, l0), float(p.fd_step), s0)
+        jacobian_sign_range(0, 1, _unloaded(rod, 1), *_kernel_args(rod, l0), float(p.fd_step), s0)
         ref = _PARITY_CACHE.setdefault(key, float(s0[0]))
     return sgn * ref
 
