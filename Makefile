@@ -8,12 +8,12 @@ STAMP := $(VENV)/.installed
 
 setup: $(STAMP)
 
+# the bytecode pip would write, compiled on every core instead of one, the packages' own test folders left out (as
+# with pip, a file that does not compile is left to import time)
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q --no-compile -e '.[test]'
-	@# the bytecode pip would write, on every core instead of one, but for the packages' own test folders (as pip, a file
-	@# that does not compile is left to import time)
 	$(BIN)/python -m compileall -qq -j 0 -x '/tests?/' $(VENV)/lib || true
 	touch $(STAMP)
 
