@@ -151,8 +151,10 @@ def make_here(target, *variables, cwd=ROOT):
     args = [str(v) for v in variables]
     bin_dir = next((a.split("=", 1)[1] for a in args if a.startswith("BIN=")), None)
     assert bin_dir, "make_here needs BIN=..."
-    dry = subprocess.run(["make", "--no-print-directory", "-n", target, *args], cwd=cwd, capture_output=True,
-                         text=True, timeout=120)
+    # the virtual environment's stamp (Makefile: STAMP) is taken as made: in a checkout without one, the setup recipe
+    # (venv, pip install -e) would otherwise run here and re-point the running interpreter's editable install
+    dry = subprocess.run(["make", "--no-print-directory", "-n", "--old-file=.venv/.installed", target, *args], cwd=cwd,
+                         capture_output=True, text=True, timeout=120)
     if dry.returncode != 0:
         return dry
     out, err = [], []

@@ -22,7 +22,7 @@ def test_demo_pipeline_smoke(tmp_path):
     variables = [f"OUTDIR={out}", f"BIN={bin_dir}", "CALIB_CFG=configs/calibrate_ci.yaml",
                  "ACTUATE_CFG=configs/actuate_circle_ci.yaml", "WORKSPACE_CFG=configs/workspace_ci.yaml",
                  "FIGURE_FORMATS=svg"]
-    cmd = ["make", "--no-print-directory", "demo", *variables]
+    cmd = ["make", "--no-print-directory", "--old-file=.venv/.installed", "demo", *variables]  # as make_here: no setup
     # Make's commands for the demo, in Make's order, the mricath ones in this process (conftest.make_here)
     r = make_here("demo", *variables)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
