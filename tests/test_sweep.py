@@ -175,7 +175,7 @@ def test_remote_scheduler(tmp_path):
         while time.monotonic() < deadline and not sf.exists():
             time.sleep(0.1)
         addr = json.loads(sf.read_text())["address"]
-        worker = subprocess.Popen([str(BIN / "dask"), "worker", addr, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+        worker = subprocess.Popen([str(BIN / "dask"), "worker", addr, "--no-nanny", "--nthreads", "1", "--no-dashboard"],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         p = _cfg(tmp_path, parameters=[{"path": "model.n", "values": [3, 4]}])
         r = run_cli("sweep", p, "-o", tmp_path / "remote", "--scheduler", addr)

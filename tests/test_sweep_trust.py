@@ -211,7 +211,7 @@ def test_tls_scheduler_with_the_documented_flags(tmp_path):
         time.sleep(0.2)
         addr = json.loads(sf.read_text())["address"]
         assert addr.startswith("tls://127.0.0.1:")
-        worker = subprocess.Popen([str(bin_ / "dask"), "worker", addr, "--nworkers", "1", "--nthreads", "1",
+        worker = subprocess.Popen([str(bin_ / "dask"), "worker", addr, "--no-nanny", "--nthreads", "1",
                                    "--no-dashboard", "--host", "127.0.0.1", *map(str, tls)],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         p = _sweep(tmp_path)
