@@ -65,17 +65,46 @@ def export_formats(formats) -> Iterator[None]:
 
 
 def save_figure(fig, path: Path, dpi: int | None = None) -> Path:
-    """Save ``fig`` to ``path`` (PNG) and to every requested extra format, atomically, and close it."""
+    """Save ``fig`` to ``path`` (PNG) and to every requested extra format, atomically, and close it.
+
+    The PNG is cropped to its tight box (savefig's bbox 'tight'); the SVG/PDF copies to that same box, so every
+    copy of a figure has one size in inches and the vector copies skip the tight box's layout pass (a box
+    re-measured with the vector renderer's text metrics differs from the PNG's by a point or two)."""
     from ..artifacts import atomic_path
 
     path = Path(path)
     try:
+        bbox = "tight"
         for p in [path] + [path.with_suffix(f".{f}") for f in _extra]:
             with atomic_path(p) as tmp:
-                fig.savefig(tmp, dpi=dpi or STYLE["savefig.dpi"], format=p.suffix[1:])
+                if bbox == "tight":
+                    bbox = _save_tight(fig, tmp, dpi or STYLE["savefig.dpi"], p.suffix[1:])
+                else:
+                    fig.savefig(tmp, dpi=dpi or STYLE["savefig.dpi"], format=p.suffix[1:], bbox_inches=bbox)
     finally:
         pyplot().close(fig)
     return path
+
+
+def _save_tight(fig, tmp, dpi, fmt):
+    """``fig.savefig`` as before (savefig.bbox 'tight'); returns the padded box it cropped to, in inches
+    (``Figure.get_tightbbox`` as savefig called it), or 'tight' where savefig did not call it exactly once."""
+    seen = []
+    real = fig.get_tightbbox
+
+    def spy(*args, **kwargs):
+        seen.append(real(*args, **kwargs))
+        return seen[-1]
+
+    fig.get_tightbbox = spy
+    try:
+        fig.savefig(tmp, dpi=dpi, format=fmt)  # savefig.bbox: tight (STYLE)
+    finally:
+        del fig.get_tightbbox
+    import matplotlib
+
+    pad = matplotlib.rcParams["savefig.pad_inches"]  # as savefig pads a tight box (no pad_inches given)
+    return seen[0].padded(pad, pad) if len(seen) == 1 else "tight"
 
 
 # ---------------------------------------------------------------------------------------
