@@ -205,7 +205,8 @@ def test_make_contact_holds_the_catheter_against_the_wall_at_the_target_force(tm
 
     root = Path(__file__).resolve().parents[1]
     out = tmp_path / "cx"
-    r = make_here("contact", f"CXOUT={out}", f"BIN={Path(sys.executable).parent}", cwd=root)
+    # -o: the venv's stamp is never remade here (the setup recipe's pip install would re-point a shared editable install)
+    r = make_here("contact", "-o", ".venv/.installed", f"CXOUT={out}", f"BIN={Path(sys.executable).parent}", cwd=root)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     a = read_actuate(out / "actuate.h5")
     assert a.reached.all() and np.allclose(a.replay_force_n, 0.004, rtol=1e-2)
