@@ -81,6 +81,7 @@ class DLSController:
     _fb: np.ndarray = field(init=False)
     _state: object = field(init=False, default=None)
     _D: np.ndarray = field(init=False)
+    _D_norm: float = field(init=False, default=0.0)  # ‖_D‖_F, computed where _D changes (not at every update)
     _last: tuple | None = field(init=False, default=None)
     _pinv: tuple | None = field(init=False, default=None)  # (key, the damped pseudo-inverse of the last Jacobian)
 
@@ -91,6 +92,7 @@ class DLSController:
         nc = self.model.n_coils
         self._fb = np.zeros(nc)
         self._D = np.zeros((3, nc))
+        self._D_norm = 0.0
         self._state, self._last = None, None
         self.u_cmd = self._ff(t_s)
 
@@ -134,7 +136,7 @@ class DLSController:
         self._fb = clipped - ff  # no wind-up: the integrator holds what is applied
         self.u_cmd = clipped
         return ControllerUpdate(clipped.copy(), ff, e, np.asarray(x_m, float), smin, rank,
-                                float(np.linalg.norm(self._D)), bool(ok), sat, G)
+                                self._D_norm, bool(ok), sat, G)
 
     def feedforward_only(self, t_s: float) -> np.ndarray:
         """Between measurements the feed-forward moves on: u = u_ff(t) + the integrated correction."""
@@ -154,4 +156,5 @@ class DLSController:
                 cap = self.options.broyden_max_ratio * float(np.linalg.norm(J_m))
                 nd = float(np.linalg.norm(D))
                 self._D = D if nd <= cap else D * (cap / nd)
+                self._D_norm = float(np.linalg.norm(self._D))
         self._last = (np.asarray(y, float).copy(), np.asarray(u, float).copy())
