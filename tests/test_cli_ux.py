@@ -38,7 +38,9 @@ def test_top_level_help_offers_shell_completion():
 
     r = CliRunner().invoke(app, ["--help"], env={"COLUMNS": "200"})
     assert r.exit_code == 0 and "--install-completion" in r.output and "<bool>" not in r.output
-    r = run_cli("--show-completion", "bash")
+    # typer's own switch: the shell named on the command line, not detected from the parent process (which fails
+    # where the tests' parent is no shell, e.g. a backgrounded job with SHELL unset)
+    r = run_cli("--show-completion", "bash", env={"_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION": "1"})
     assert r.returncode == 0 and "complete" in r.stdout and "mricath" in r.stdout.lower()
 
 
