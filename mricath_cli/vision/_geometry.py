@@ -47,17 +47,39 @@ def reflect_directions(v, n) -> np.ndarray:
 
 
 def distort_normalized(xn, dist) -> np.ndarray:
-    """Apply OpenCV's (k1, k2, p1, p2, k3) distortion to normalized coordinates ``(..., 2)``."""
+    """Apply OpenCV's (k1, k2, p1, p2, k3) distortion to normalized coordinates ``(..., 2)``.
+
+    A term whose coefficient is exactly zero adds ±0 to a finite value (the same number, at most a zero's sign):
+    it is left out where the coordinates are finite (a calibration fits k1 alone ~10⁴ times)."""
     dist = np.zeros(5) if dist is None else np.asarray(dist, float).ravel()
     if not np.any(dist):
         return xn
     k1, k2, p1, p2, k3 = (list(dist) + [0.0] * 5)[:5]
     x, y = xn[..., 0], xn[..., 1]
     r2 = x * x + y * y
-    radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2 ** 3
-    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-    return np.stack([xd, yd], axis=-1)
+    if not np.isfinite(r2).all():  # 0 · inf: every term as written
+        radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2 ** 3
+        xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+        yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        return np.stack([xd, yd], axis=-1)
+    radial = 1 + k1 * r2
+    if k2:
+        radial = radial + k2 * r2 * r2
+    if k3:
+        radial = radial + k3 * r2 ** 3
+    out = np.empty(xn.shape, np.result_type(xn, radial))
+    xd, yd = out[..., 0], out[..., 1]
+    np.multiply(x, radial, out=xd)
+    np.multiply(y, radial, out=yd)
+    if p1:
+        xd += 2 * p1 * x * y
+    if p2:
+        xd += p2 * (r2 + 2 * x * x)
+    if p1:
+        yd += p1 * (r2 + 2 * y * y)
+    if p2:
+        yd += 2 * p2 * x * y
+    return out
 
 
 def project(K, dist, X) -> np.ndarray:
@@ -65,8 +87,11 @@ def project(K, dist, X) -> np.ndarray:
     X = np.asarray(X, float)
     xn = X[..., :2] / X[..., 2:3]
     xd = distort_normalized(xn, dist)
-    return xd * np.array([K[0, 0], K[1, 1]]) + np.array([K[0, 2], K[1, 2]]) + np.stack(
-        [K[0, 1] * xd[..., 1], np.zeros_like(xd[..., 1])], axis=-1)
+    out = xd * np.array([K[0, 0], K[1, 1]])
+    out += np.array([K[0, 2], K[1, 2]])
+    out[..., 0] += K[0, 1] * xd[..., 1]
+    out[..., 1] += 0.0  # (the sum as an added zero column: a zero's sign)
+    return out
 
 
 def undistort_pixels(K, dist, uv) -> np.ndarray:
