@@ -60,6 +60,12 @@ def _dot(a, b):
     return (a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]) + a[..., 2] * b[..., 2] + 0.0
 
 
+def _finite(x):
+    """``x`` where finite, 0 elsewhere: ``np.nan_to_num(x, nan=0, posinf=0, neginf=0)``, the same values without its
+    per-call checks (on a λ of a hit, in (0, ∞], the same as ``np.nan_to_num(λ, posinf=0.0)``)."""
+    return np.where(np.isfinite(x), x, 0.0)
+
+
 def _cylinders(o, d, A, B, r):
     """Nearest hits λ (P, K) of rays o + λd (P, 3) with the finite cylinders A→B (K, 3) of radius r (K,),
     and the unit normals (P, K, 3); λ = inf where missed."""
@@ -80,7 +86,7 @@ def _cylinders(o, d, A, B, r):
     along = wax + lam * dax
     ok = (disc > 0) & (lam > 0) & (along >= 0) & (along <= h[None])
     lam = np.where(ok, lam, np.inf)
-    nrm = (wp + np.nan_to_num(lam, posinf=0.0)[..., None] * dp) / r[None, :, None]
+    nrm = (wp + _finite(lam)[..., None] * dp) / r[None, :, None]
     return lam, nrm
 
 
@@ -93,7 +99,7 @@ def _spheres(o, d, C, r):
     disc = b * b - a * c
     lam = (-b - np.sqrt(np.where(disc > 0, disc, 0.0))) / a
     lam = np.where((disc > 0) & (lam > 0), lam, np.inf)
-    nrm = (w + np.nan_to_num(lam, posinf=0.0)[..., None] * d[:, None, :]) / r[None, :, None]
+    nrm = (w + _finite(lam)[..., None] * d[:, None, :]) / r[None, :, None]
     return lam, nrm
 
 
@@ -102,7 +108,7 @@ def _disks(o, d, C, t, r):
     den = d @ t.T
     with np.errstate(invalid="ignore", divide="ignore"):
         lam = ((C * t).sum(1)[None] - o @ t.T) / den
-    P = o[:, None, :] + np.nan_to_num(lam, nan=0.0, posinf=0.0, neginf=0.0)[..., None] * d[:, None, :]
+    P = o[:, None, :] + _finite(lam)[..., None] * d[:, None, :]
     Q = P - C[None]
     ok = (np.abs(den) > 1e-12) & (lam > 0) & (np.sqrt(_dot(Q, Q)) <= r[None])  # (np.linalg.norm's own sum)
     lam = np.where(ok, lam, np.inf)
@@ -189,12 +195,12 @@ def _cast(o, d, g: _Geometry, sc: RayScene, ks):
     seg_len = np.linalg.norm(B - A, axis=1)
     if len(ks):
         lam, n = _cylinders(o, d, A, B, np.full(len(ks), g.radius))
-        take(lam, n, _TUBE, lambda k, lk: g.s0[ks][k] + _dot(o + np.nan_to_num(lk, posinf=0.0)[:, None] * d - A[k],
+        take(lam, n, _TUBE, lambda k, lk: g.s0[ks][k] + _dot(o + _finite(lk)[:, None] * d - A[k],
                                                               B[k] - A[k]) / np.maximum(seg_len[k], 1e-12))
         j = ks[ks > 0]
         if len(j):  # the joints' spheres, cut by the end planes (past the flat ends there is no tube)
             lam, n = _spheres(o, d, g.A[j], np.full(len(j), g.radius))
-            P = o[:, None, :] + np.nan_to_num(lam, posinf=0.0)[..., None] * d[:, None, :]
+            P = o[:, None, :] + _finite(lam)[..., None] * d[:, None, :]
             s_tip = g.s0[-1] + float(np.linalg.norm(g.B[-1] - g.A[-1]))
             near = (g.s0[j] >= s_tip - 2 * g.radius, g.s0[j] <= g.s0[0] + 2 * g.radius)  # a J-hook's shaft lies
             for (C, t, _, oid), m in zip(g.disks[:2], near):  # beyond its tip's plane: cut only near that end
