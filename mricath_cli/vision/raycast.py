@@ -219,6 +219,16 @@ def _cast(o, d, g: _Geometry, sc: RayScene, ks):
     R, t, lo, hi = g.mount
     lam_m = _box((o - t) @ R, d @ R, lo, hi)  # the box is axis-aligned in the catheter frame
     take(lam_m[:, None], None, _MOUNT)
+    val = np.full(len(o), sc.tube_dn + sc.diffuse_dn * 0.0)  # a miss (as the shading gives it: no normal; unused)
+    hit = np.flatnonzero(obj)
+    if hit.size:  # shaded where something is hit only (elementwise: the same values)
+        val[hit] = _shade(d[hit], nrm[hit], obj[hit], sval[hit], g, sc)
+    return val, obj
+
+
+def _shade(d, nrm, obj, sval, g: _Geometry, sc: RayScene):
+    """Values of the rays ``d`` that hit ``obj`` with unit normals ``nrm``: the tube's diffuse level, its coil bands
+    (``sval`` the arc length at the hit) or its Phong highlight; the mount's level."""
     dn = d / np.sqrt(_dot(d, d))[:, None]
     nd = _dot(nrm, dn)
     cosn = np.abs(nd)
@@ -228,13 +238,12 @@ def _cast(o, d, g: _Geometry, sc: RayScene, ks):
     nn = nrm * np.where(nd > 0, -1.0, 1.0)[:, None]  # the normal facing the ray
     spec = sc.specular_dn * np.clip(_dot(nn, half), 0, 1) ** sc.shininess
     val = sc.tube_dn + sc.diffuse_dn * cosn
-    inband = np.zeros(len(o), bool)
+    inband = np.zeros(len(d), bool)
     for b0, b1 in g.bands:
         inband |= (sval >= b0) & (sval <= b1)
     val = np.where((obj == _TUBE) & inband, val + sc.band_dn, val)
     val = np.where((obj == _TUBE) & ~inband, val + spec, val)
-    val = np.where(obj == _MOUNT, sc.mount_dn, val)
-    return val, obj
+    return np.where(obj == _MOUNT, sc.mount_dn, val)
 
 
 def _rays(K, uv):
