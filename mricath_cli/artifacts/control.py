@@ -24,17 +24,22 @@ _STEP = (("t_s", "s", "(N,) simulation clock"), ("target_mm", "mm", "(N, 3) targ
          ("base_mm", "mm", "(N, 3) base displacement"), ("plant_ok", "", "(N,) the plant's solve converged"),
          ("tracking_error_mm", "mm", "(N,) ‖E (true tip − target)‖ on the matched components"),
          ("slew_limited", "", "(N,) the slew limit held the currents back"))
-_FRAMES = (("frames/t_s", "s", "(F,) time each frame was taken"), ("frames/arrival_s", "s", "(F,) time it reached the controller"),
-           ("frames/measured_mm", "mm", "(F, 3) the measured tip (noise included)"))
-_UPDATES = (("controller/t_s", "s", "(U,) time of each controller update"),
-            ("controller/command_a", "A", "(U, K) commanded currents after the update"),
-            ("controller/feedforward_a", "A", "(U, K) the feed-forward part"),
+_FRAME_TIMES = (("frames/t_s", "s", "(F,) time each frame was taken"),
+                ("frames/arrival_s", "s", "(F,) time it reached the controller"))
+_FRAME_TIP = (("frames/measured_mm", "mm", "(F, 3) the measured tip (noise included)"),)
+_FRAMES = _FRAME_TIMES + _FRAME_TIP
+# the datasets both modes' controllers write (issues 26: position and force mode)
+_UPDATE_HEAD = (("controller/t_s", "s", "(U,) time of each controller update"),
+                ("controller/command_a", "A", "(U, K) commanded currents after the update"),
+                ("controller/feedforward_a", "A", "(U, K) the feed-forward part"))
+_UPDATE_FLAGS = (("controller/model_ok", "", "(U,) the model's solve converged"),
+                 ("controller/saturated", "", "(U,) the command hit the current limit"))
+_UPDATES = _UPDATE_HEAD + (
             ("controller/error_mm", "mm", "(U, m) matched error E (target − measured) used"),
             ("controller/model_tip_mm", "mm", "(U, 3) the controller model's tip at the command"),
             ("controller/sigma_min", "mm/A", "(U,) smallest kept singular value of E dx/du"),
             ("controller/rank", "", "(U,) rank of E dx/du kept"), ("controller/broyden_norm", "mm/A", "(U,) ‖D‖_F of the Broyden correction"),
-            ("controller/model_ok", "", "(U,) the model's solve converged"),
-            ("controller/saturated", "", "(U,) the command hit the current limit"),
+            ) + _UPDATE_FLAGS + (
             ("controller/step_time_s", "s", "(U,) wall time of the update (model solve + Jacobian + step)"),
             ("controller/spectral_radius", "", "(U,) of the loop linearized at the update (NaN: not computed)"))
 _LOOP_ATTR = {"t_s": "t_s", "target_mm": "target_mm", "true_tip_mm": "true_tip_mm", "currents_a": "currents_a",
@@ -129,21 +134,15 @@ _F_STEP = (("t_s", "s", "(N,) simulation clock"), ("target_force_n", "N", "(N,) 
            ("currents_a", "A", "(N, K) currents applied over (t_n, t_{n+1}]"),
            ("currents_eff_a", "A", "(N, K) the currents the catheter followed at t_n (after its lag)"),
            ("base_mm", "mm", "(N, 3) base displacement"), ("slew_limited", "", "(N,) the slew limit held the currents back"),
-           ("frames/t_s", "s", "(F,) time each frame was taken"),
-           ("frames/arrival_s", "s", "(F,) time it reached the controller"),
-           ("frames/measured_force_n", "N", "(F,) the measured normal force (noise included)"),
-           ("frames/measured_mm", "mm", "(F, 3) the measured tip (noise included)"))
-_F_UPDATES = (("controller/t_s", "s", "(U,) time of each controller update"),
-              ("controller/command_a", "A", "(U, K) commanded currents after the update"),
-              ("controller/feedforward_a", "A", "(U, K) the feed-forward part"),
+           ) + _FRAME_TIMES + (("frames/measured_force_n", "N", "(F,) the measured normal force (noise included)"),) + _FRAME_TIP
+_F_UPDATES = _UPDATE_HEAD + (
               ("controller/force_error_n", "N", "(U,) target − measured force used"),
               ("controller/tangent_error_mm", "mm", "(U,) tangent · (target − measured tip) used (NaN: not matched)"),
               ("controller/model_force_n", "N", "(U,) the controller model's force at the command"),
               ("controller/model_active", "", "(U,) the model's tip presses on its surface"),
               ("controller/sigma_min", "", "(U,) smallest kept singular value of the weighted Jacobian, mm/A"),
-              ("controller/rank", "", "(U,) its rank kept"), ("controller/model_ok", "", "(U,) the model's solve converged"),
-              ("controller/saturated", "", "(U,) the command hit the current limit"),
-              ("controller/step_time_s", "s", "(U,) wall time of the update"))
+              ("controller/rank", "", "(U,) its rank kept")) + _UPDATE_FLAGS + (
+              ("controller/step_time_s", "s", "(U,) wall time of the update"),)
 _F_ATTR = {"frames/t_s": "frame_t_s", "frames/arrival_s": "frame_arrival_s", "frames/measured_force_n": "measured_force_n",
            "frames/measured_mm": "measured_mm", "min_eig_nmm_per_rad": "min_eig", "controller/t_s": "update_t_s",
            "controller/command_a": "command_a", "controller/feedforward_a": "feedforward_a",
