@@ -96,7 +96,7 @@ def track_kernel(img, sx, sy, dx, dy, r_px, step_px, max_len_px, max_miss, back)
     nmax = int(max_len_px / step_px) + 2
     pts = np.empty((nmax, 2))
     ok = np.zeros(nmax, np.bool_)
-    cons = np.empty(nmax)
+    cons = np.empty(nmax)  # the accepted contrasts, kept sorted (their median, as np.median gives it)
     ncons = 0
     pts[0, 0], pts[0, 1] = sx, sy
     ok[0] = True
@@ -113,13 +113,19 @@ def track_kernel(img, sx, sy, dx, dy, r_px, step_px, max_len_px, max_miss, back)
         c = 0.5 * (tl + tr)
         min_con = 2.0
         if ncons > 0:
-            min_con = max(2.0, 0.35 * np.median(cons[:ncons]))
+            half = ncons // 2
+            med = cons[half] if ncons % 2 == 1 else (cons[half - 1] + cons[half]) / 2
+            min_con = max(2.0, 0.35 * med)
         good = abs((tr - tl) - 2 * r_px) < 0.35 * 2 * r_px and con > min_con and abs(c) < 0.5 * r_px
         if good:
             qx += c * nx
             qy += c * ny
             miss = 0
-            cons[ncons] = con
+            j = ncons  # insertion into the sorted contrasts
+            while j > 0 and cons[j - 1] > con:
+                cons[j] = cons[j - 1]
+                j -= 1
+            cons[j] = con
             ncons += 1
         else:
             miss += 1

@@ -49,13 +49,15 @@ def tip_dxdu(lengths, stiff, theta, s, fw, fb, tw, tb, mub, bf, s_coil, m_coil, 
     LU = np.empty((N, N))
     col = np.empty(N)
     for k in range(n_coils):
-        LU[:, :] = jac
         for r in range(N):
             col[r] = -drdu[r, k]
+            for q in range(N):  # element by element: a whole-array copy would compile numba's shape check
+                LU[r, q] = jac[r, q]
         ok, _ = gauss_solve(LU, col, 1e-14)
         if not ok:
             return False
-        dth[:, k] = col
+        for r in range(N):
+            dth[r, k] = col[r]
     # tip and J_x: the world velocity −(x − P_i)^ W_i of the tip for every joint i proximal of it
     jt = _link_of(z, s_tip)
     ds = s_tip - z[jt]

@@ -414,8 +414,10 @@ def run_chunk(method, h, lengths, stiff, kvc, mt, ma, ir, ip, zq, cq, cl, s, fw,
         e = fw.shape[1] - 1
         T, U = end_energy(lengths, stiff, theta, v, base[c, e], mt, ma, ir, ip, zq, cq, cl, s, fw[c, e], fb, tw[c, e],
                           tb, mub[c, e], bf[c, e], cp, out_c[c], ws, dws)
-        out_th[c] = theta
-        out_v[c] = v
+        for i in range(n):  # element by element: a whole-array copy would compile numba's shape check
+            for k in range(3):
+                out_th[c, i, k] = theta[i, k]
+                out_v[c, i, k] = v[i, k]
         out_T[c] = T
         out_U[c] = U
         out_it[c] = its
