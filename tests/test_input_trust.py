@@ -387,10 +387,20 @@ def test_os_disk_full(work):
 
 
 # ---- 7. files honour the umask --------------------------------------------------------------
-@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o002, 0o664), (0o077, 0o600)])
-def test_umask_honoured(work, umask, mode):
-    r = subprocess.run([sys.executable, "-m", "mricath_cli", "simulate", str(work / "sim.yaml"), "-o", str(work / "o.h5")],
-                       capture_output=True, text=True, preexec_fn=lambda: os.umask(umask), timeout=300)
+@pytest.mark.parametrize("umask,mode,process", [(0o022, 0o644, True), (0o002, 0o664, False), (0o077, 0o600, False)])
+def test_umask_honoured(work, umask, mode, process):
+    """The umask a command starts with (a process started under it) and the one it runs under (set in this process
+    just before the call: read at write time, not at import)."""
+    args = ["simulate", str(work / "sim.yaml"), "-o", str(work / "o.h5")]
+    if process:
+        r = subprocess.run([sys.executable, "-m", "mricath_cli", *args], capture_output=True, text=True,
+                           preexec_fn=lambda: os.umask(umask), timeout=300)
+    else:
+        old = os.umask(umask)
+        try:
+            r = run_cli(*args)
+        finally:
+            os.umask(old)
     assert r.returncode == 0, r.stderr
     assert stat.S_IMODE((work / "o.h5").stat().st_mode) == mode
 
