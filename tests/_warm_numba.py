@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+SHARED_CACHED = "prb: shared kernels cached"  # what the prb part prints once the kernels it shares are cached
 
 
 def _catheter():
@@ -30,6 +31,14 @@ def warm_prb() -> None:
     from mricath_cli.physics.prb import PRBModel
 
     cat, rng, opts = _catheter(), np.random.default_rng(0), SolverOptions(backend="compiled")
+    # first the case kernel the dynamic PRB shares (eval_case, reached through evaluate): conftest starts the
+    # dynamics part once this line says it is in the cache, so that it loads it instead of compiling it again
+    from mricath_cli.physics.prb.equilibrium import evaluate
+
+    m = PRBModel.uniform(cat.tube, 3).broadcast(2)
+    evaluate(m.lengths_mm, m.stiffness_nmm_per_rad, np.zeros((2, 3, 3)),
+             pack_loads(cat, 2, np.zeros((2, cat.n_coils)), None, link_lengths_mm=m.lengths_mm))
+    print(SHARED_CACHED, flush=True)
     for n in (3, 9):
         for B in (2, SERIAL_MAX_BATCH + 4):
             m = PRBModel.uniform(cat.tube, n).broadcast(B)

@@ -24,7 +24,8 @@ WARM_PARTS = ("prb", "rod", "dynamics", "elastica")  # tests/_warm_numba.py's pa
 def pytest_configure(config):
     """With xdist, on a fresh checkout (no numba cache yet): compile the PRB, rod, dynamics and PyElastica kernels
     once, in four processes side by side (tests/_warm_numba.py), before the workers start, so that the workers load them from
-    the cache instead of each compiling the same kernels. ``MRICATH_TEST_WARM=0`` skips it."""
+    the cache instead of each compiling the same kernels; the dynamics part once the prb part has cached the kernel they
+    share. ``MRICATH_TEST_WARM=0`` skips it."""
     import subprocess
 
     if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
@@ -34,11 +35,21 @@ def pytest_configure(config):
     import resource
     import time
 
+    import _warm_numba
+
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]))
     t0, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
-    procs = [subprocess.Popen([sys.executable, str(ROOT / "tests" / "_warm_numba.py"), part], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for part in WARM_PARTS]
-    for part, p in zip(WARM_PARTS, procs):  # a failed warm-up costs time, not results: the tests compile
+
+    def start(part):
+        return subprocess.Popen([sys.executable, str(ROOT / "tests" / "_warm_numba.py"), part], env=env,
+                                stdout=subprocess.PIPE if part == "prb" else subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                text=True)
+
+    procs = {part: start(part) for part in WARM_PARTS if part != "dynamics"}
+    while procs["prb"].stdout.readline() not in ("", _warm_numba.SHARED_CACHED + "\n"):  # or the part ended
+        pass
+    procs["dynamics"] = start("dynamics")  # the kernel it shares with prb is in the cache now
+    for part, p in procs.items():  # a failed warm-up costs time, not results: the tests compile
         try:  # what is missing; but say so, since it costs every worker (and every subprocess) the compile
             err = p.communicate(timeout=600)[1]
         except subprocess.TimeoutExpired:
