@@ -28,6 +28,10 @@ def pytest_configure(config):
     share. ``MRICATH_TEST_WARM=0`` skips it."""
     import subprocess
 
+    if hasattr(config, "workerinput"):  # an xdist worker: the other worker keeps the other core busy, so OpenCV's
+        import cv2  # own threads only add their overhead (findChessboardCornersSB: +21 % CPU on two threads)
+
+        cv2.setNumThreads(1)
     if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
         return
     if os.environ.get("MRICATH_TEST_WARM") == "0" or any((ROOT / "mricath_cli").rglob("*.nbi")):
