@@ -9,16 +9,18 @@ STAMP := $(VENV)/.installed
 setup: $(STAMP)
 
 # the venv's pip: the newest, put there by this Python's own pip where it has one (the venv's bundled pip is not
-# installed only to be replaced), else bundled and upgraded. Then the bytecode pip would write, compiled on every
-# core instead of one, leaving out what the tests and the tool never import (the packages' test folders, pip and
-# setuptools, pygments' lexers); as with pip, a file that does not compile is left to import time.
+# installed only to be replaced), else bundled and upgraded. Then the bytecode pip would write, and mricath's own
+# (where the environment says not to write bytecode, each process would compile the source again), compiled on
+# every core instead of one, leaving out what the tests and the tool never import (the packages' test folders, pip
+# and setuptools, pygments' lexers); as with pip, a file that does not compile is left to import time.
 $(STAMP): pyproject.toml
 	$(PY) -m venv --without-pip $(VENV)
 	$(PY) -m pip --python $(BIN)/python install -q --upgrade pip 2>/dev/null || \
 	  { $(BIN)/python -m ensurepip >/dev/null && $(BIN)/python -m pip install -q --upgrade pip; }
 	$(BIN)/pip install -q --no-compile -e '.[test]'
 	$(BIN)/python -m compileall -qq -j 0 \
-	  -x '/tests?/|/site-packages/(pip|setuptools|pkg_resources|_distutils_hack)/|/pygments/lexers/' $(VENV)/lib || true
+	  -x '/tests?/|/site-packages/(pip|setuptools|pkg_resources|_distutils_hack)/|/pygments/lexers/' $(VENV)/lib mricath_cli \
+	  || true
 	touch $(STAMP)
 
 test: setup
