@@ -37,6 +37,7 @@ def pytest_configure(config):
     if os.environ.get("MRICATH_TEST_WARM") == "0" or any((ROOT / "mricath_cli").rglob("*.nbi")):
         return
     import resource
+    import select
     import time
 
     import _warm_numba
@@ -50,9 +51,11 @@ def pytest_configure(config):
                                 text=True)
 
     procs = {part: start(part) for part in WARM_PARTS if part != "dynamics"}
-    while procs["prb"].stdout.readline() not in ("", _warm_numba.SHARED_CACHED + "\n"):  # or the part ended
-        pass
-    procs["dynamics"] = start("dynamics")  # the kernel it shares with prb is in the cache now
+    deadline = time.monotonic() + 600  # the prb part's line, its end, or (hung) ten minutes
+    while select.select([procs["prb"].stdout], [], [], max(deadline - time.monotonic(), 0))[0]:
+        if procs["prb"].stdout.readline() in ("", _warm_numba.SHARED_CACHED + "\n"):
+            break
+    procs["dynamics"] = start("dynamics")  # the kernel it shares with prb is in the cache now (or never will be)
     for part, p in procs.items():  # a failed warm-up costs time, not results: the tests compile
         try:  # what is missing; but say so, since it costs every worker (and every subprocess) the compile
             err = p.communicate(timeout=600)[1]
