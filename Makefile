@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test demo bench sample-data paper example contact clean identify-coverage compare-coverage
+.PHONY: setup test suite-timing demo bench sample-data paper example contact clean identify-coverage compare-coverage
 
 setup: $(STAMP)
 
@@ -26,6 +26,11 @@ $(STAMP): pyproject.toml
 test: setup
 	$(BIN)/lint-imports --no-cache
 	$(BIN)/python -m pytest -n auto --dist loadgroup --durations=15
+
+# where make test's time goes (issue 23; tools/suite_timing.py): the warm-up before the session and each test's CPU.
+# Run it on a fresh clone (make test's own run fills the numba cache the warm-up would compile).
+suite-timing: setup
+	$(BIN)/python -m pytest -n auto --dist loadgroup -p no:cacheprovider -p tools.suite_timing
 
 bench: setup
 	$(BIN)/python -m mricath_cli.bench

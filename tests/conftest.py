@@ -32,18 +32,17 @@ def pytest_configure(config):
         import cv2  # own threads only add their overhead (findChessboardCornersSB: +21 % CPU on two threads)
 
         cv2.setNumThreads(1)
-    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return
+    if not getattr(config.option, "numprocesses", None):
         return
     if os.environ.get("MRICATH_TEST_WARM") == "0" or any((ROOT / "mricath_cli").rglob("*.nbi")):
         return
-    import resource
     import select
     import time
 
     import _warm_numba
 
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]))
-    t0, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
 
     def start(part):
         return subprocess.Popen([sys.executable, str(ROOT / "tests" / "_warm_numba.py"), part], env=env,
@@ -65,18 +64,6 @@ def pytest_configure(config):
         if p.returncode != 0:
             tail = (err or "").strip().splitlines()[-1:] or ["no message"]
             print(f"tests/_warm_numba.py {part} failed (the workers compile its kernels): {tail[0]}", file=sys.stderr)
-    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    _WARM_UP.append((time.perf_counter() - t0, c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime))
-
-
-_WARM_UP = []  # (wall s, CPU s) of the warm-up, when it ran: pytest's own session time below does not include it
-
-
-def pytest_terminal_summary(terminalreporter):
-    """Say what the session time pytest prints leaves out: the warm-up ran before the session started."""
-    for wall, cpu in _WARM_UP:
-        terminalreporter.write_line(f"numba warm-up before the session (not in the time below): {wall:.1f} s wall, "
-                                    f"{cpu:.1f} s CPU in {len(WARM_PARTS)} processes ({', '.join(WARM_PARTS)})")
 
 
 @pytest.fixture(scope="session")
@@ -225,31 +212,3 @@ def assert_figures(out_dir, expected: dict) -> None:
         text = svg_text(svg)
         missing = [lab for lab in labels if lab not in text]
         assert not missing, f"{name}.svg lacks {missing}; has: {text[:400]}"
-
-
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_protocol(item, nextitem):
-    """``MRICATH_TEST_CPU=path`` (opt-in): append one JSON line per test to ``path`` with the CPU seconds of its
-    setup + call + teardown: ``self_s`` (time.process_time of this process, every thread) and ``children_s``
-    (user + sys of the waited-for subprocesses, ``make`` and the commands it runs: resource.RUSAGE_CHILDREN).
-    CPU, not wall: on a shared machine the wall clock measures the neighbours. Nothing is recorded without it."""
-    path = os.environ.get("MRICATH_TEST_CPU")
-    if not path:
-        yield
-        return
-    import json
-    import resource
-    import time
-
-    def children():
-        r = resource.getrusage(resource.RUSAGE_CHILDREN)
-        return r.ru_utime + r.ru_stime
-
-    t0, c0 = time.process_time(), children()
-    yield
-    rec = {"nodeid": item.nodeid, "self_s": round(time.process_time() - t0, 3),
-           "children_s": round(children() - c0, 3),
-           "worker": os.environ.get("PYTEST_XDIST_WORKER", "main"), "end_unix_s": round(time.time(), 2)}
-    rec["cpu_s"] = round(rec["self_s"] + rec["children_s"], 3)
-    with open(path, "a", encoding="utf-8") as f:  # one short line per write: appends from the workers interleave whole
-        f.write(json.dumps(rec) + "\n")
